@@ -1,0 +1,380 @@
+"""Case files: one TOML file per case, checked field by field, turned into a :class:`Case`.
+
+Every mistake in a file is reported as ``FILE: [section] field: problem. Fix: ...``
+(:class:`CaseError`); nothing is silently defaulted that a case author may have
+meant otherwise. The format is documented in ``docs/case-format.md``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from reference_impl import geometry
+from reference_impl import texture as tex
+from reference_impl.scene import (
+    LIGHT_KINDS,
+    SHADING_MODES,
+    SURFACE_KINDS,
+    TEXTURE_FILTERS,
+    TEXTURE_WRAPS,
+    Camera,
+    Light,
+    Material,
+    Scene,
+    Surface,
+    Texture,
+)
+
+TAGS = (
+    "plane", "sphere", "mesh", "ambient", "diffuse", "specular", "point", "directional",
+    "flat", "gouraud", "phong", "grazing", "even-exponent", "light-behind",
+    "high-exponent", "nonuniform-scale", "texture",
+)  # fmt: skip
+DECLARED_ONLY_TAGS = ("grazing", "light-behind")  # about the scene's intent; all others are derived and checked
+HIGH_EXPONENT = 1000.0
+DEFAULT_MASKED_SHARE_CAP = 0.10
+
+
+class CaseError(ValueError):
+    """A case file that cannot be used; the message names the file, the field and the fix."""
+
+    def __init__(self, path, where: str, problem: str, fix: str):
+        self.path, self.where, self.problem, self.fix = str(path), where, problem, fix
+        super().__init__(f"{path}: {where}: {problem}. Fix: {fix}")
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    path: Path
+    description: str
+    tags: tuple[str, ...]
+    scene: Scene
+    hash: str  # sha256 (first 16 hex digits) of the file and every file it refers to
+    masked_share_cap: float = DEFAULT_MASKED_SHARE_CAP
+    extra_tolerance: float = 0.0
+    tolerance_reason: str = ""
+    data: dict = field(default_factory=dict, compare=False, repr=False)  # the parsed TOML
+
+
+_SCHEMA = {
+    "": {"description": str, "tags": list, "shading": str},
+    "camera": {"eye": "vec3", "target": "vec3", "up": "vec3", "fov_y": float, "width": int, "height": int,
+               "near": float, "far": float},
+    "object": {"kind": str, "size": "vec2", "subdivisions": int, "radius": float, "slices": int, "stacks": int,
+               "file": str, "translate": "vec3", "rotate_axis": "vec3", "rotate_deg": float, "scale": "vec3"},
+    "material": {"Ka": "vec3", "Kd": "vec3", "Ks": "vec3", "specular_power": float},
+    "light": {"kind": str, "position": "vec3", "direction": "vec3", "La": "vec3", "Ld": "vec3", "Ls": "vec3"},
+    "texture": {"kind": str, "cells": "vec2", "colors": list, "texels_per_cell": int, "file": str,
+                "filter": str, "wrap": str},
+    "tolerance": {"masked_share_cap": float, "extra_abs": float, "reason": str},
+}  # fmt: skip
+_REQUIRED = {
+    "": ("description", "tags", "shading"),
+    "camera": ("eye", "target", "fov_y", "width", "height"),
+    "object": ("kind",),
+    "material": ("Ka", "Kd", "Ks", "specular_power"),
+    "light": ("kind", "La", "Ld", "Ls"),
+}
+
+
+class _Reader:
+    """Reads typed fields out of one section, raising :class:`CaseError` with the fix."""
+
+    def __init__(self, path: Path, data: dict, section: str):
+        self.path, self.section = path, section
+        self.data = data if section == "" else data.get(section, {})
+        if not isinstance(self.data, dict):
+            raise CaseError(path, f"[{section}]", "must be a table", f"write it as a [{section}] section")
+        allowed = _SCHEMA[section]
+        for key in self.data:
+            if section == "" and key in _SCHEMA:
+                continue
+            if key not in allowed:
+                close = difflib.get_close_matches(key, allowed, n=1)
+                hint = f"did you mean {close[0]!r}?" if close else f"allowed: {', '.join(allowed)}"
+                raise CaseError(path, self.where(key), "unknown field", hint)
+        for key in _REQUIRED.get(section, ()):
+            if key not in self.data:
+                raise CaseError(path, self.where(key), "missing", f"add {key} = {_example(allowed[key])}")
+
+    def where(self, key: str) -> str:
+        return f"[{self.section}] {key}" if self.section else key
+
+    def get(self, key: str, default=None):
+        if key not in self.data:
+            return default
+        value, kind = self.data[key], _SCHEMA[self.section][key]
+        fail = lambda what: CaseError(self.path, self.where(key), f"{what}, got {value!r}", f"write {key} = {_example(kind)}")  # noqa: E731
+        if kind in ("vec3", "vec2"):
+            n = int(kind[-1])
+            if not (isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)):
+                raise fail(f"must be a list of {n} numbers")
+            return np.array(value, dtype=np.float64)
+        if kind is float:
+            if not _is_number(value):
+                raise fail("must be a number")
+            return float(value)
+        if kind is int:
+            if not (isinstance(value, int) and not isinstance(value, bool)):
+                raise fail("must be a whole number")
+            return value
+        if not isinstance(value, kind):
+            raise fail(f"must be a {kind.__name__}")
+        return value
+
+    def choice(self, key: str, options, default=None) -> str:
+        value = self.get(key, default)
+        if value not in options:
+            raise CaseError(self.path, self.where(key), f"{value!r} is not one of {', '.join(options)}",
+                            f"write {key} = \"{options[0]}\"")  # fmt: skip
+        return value
+
+    def positive(self, key: str, default=None, strict=True):
+        value = self.get(key, default)
+        if value is None or (value <= 0 if strict else value < 0):
+            raise CaseError(self.path, self.where(key), f"must be {'> 0' if strict else '>= 0'}, got {value!r}",
+                            f"give {key} a {'positive' if strict else 'non-negative'} value")  # fmt: skip
+        return value
+
+    def colour(self, key: str) -> np.ndarray:
+        value = self.get(key)
+        if np.any(value < 0):
+            raise CaseError(self.path, self.where(key), f"colours must be >= 0, got {list(value)}",
+                            "use linear RGB values in [0, 1] (a little above 1 is allowed)")  # fmt: skip
+        return value
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+
+
+def _example(kind) -> str:
+    return {"vec3": "[0.0, 1.0, 0.0]", "vec2": "[8, 8]", float: "1.0", int: "256", str: '"..."', list: "[...]"}[kind]
+
+
+def load_case(path: str | Path) -> Case:
+    """Read, validate and hash one case file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(path, "TOML", str(exc), "fix the TOML syntax at the position given") from None
+    top = _Reader(path, data, "")
+    for section in _SCHEMA:
+        if section:
+            _Reader(path, data, section)  # reject unknown fields everywhere
+    description = top.get("description").strip()
+    if not description:
+        raise CaseError(path, "description", "is empty", "say which mistake this case is there to catch")
+    shading = top.choice("shading", SHADING_MODES)
+    camera = _camera(path, data)
+    surface, world, referenced = _surface(path, data)
+    material = _material(path, data)
+    light = _light(path, data)
+    texture, tex_file = _texture(path, data)
+    referenced += tex_file
+    scene = Scene(camera, surface, world, material, light, texture, shading)
+    _check_camera_outside(path, scene)
+    tags = _tags(path, top.get("tags"), scene)
+    tol = _Reader(path, data, "tolerance")
+    cap = tol.get("masked_share_cap", DEFAULT_MASKED_SHARE_CAP)
+    extra = tol.get("extra_abs", 0.0)
+    reason = tol.get("reason", "")
+    if (cap != DEFAULT_MASKED_SHARE_CAP or extra) and not reason.strip():
+        raise CaseError(path, "[tolerance] reason", "an override needs a written reason",
+                        "add reason = \"why the error model does not cover this case\"")  # fmt: skip
+    if not 0 <= cap <= 1 or extra < 0:
+        raise CaseError(path, "[tolerance]", "masked_share_cap must be in [0, 1] and extra_abs >= 0",
+                        "correct the override")  # fmt: skip
+    return Case(path.stem, path, description, tags, scene, _hash(path, referenced), cap, extra, reason, data)
+
+
+def _camera(path, data) -> Camera:
+    r = _Reader(path, data, "camera")
+    eye, target, up = r.get("eye"), r.get("target"), r.get("up", np.array([0.0, 1.0, 0.0]))
+    forward = target - eye
+    if np.linalg.norm(forward) == 0:
+        raise CaseError(path, "[camera] target", "equals eye", "move the target away from the eye")
+    if np.linalg.norm(np.cross(forward, up)) < 1e-9 * np.linalg.norm(forward) * np.linalg.norm(up):
+        raise CaseError(path, "[camera] up", "is parallel to the view direction", "choose an up vector across it")
+    fov = r.positive("fov_y")
+    if fov >= 180:
+        raise CaseError(path, "[camera] fov_y", f"must be below 180 degrees, got {fov}", "use e.g. fov_y = 45.0")
+    width, height = r.positive("width"), r.positive("height")
+    if width > 4096 or height > 4096:
+        raise CaseError(path, "[camera] width/height", "at most 4096 pixels", "use a smaller image")
+    near, far = r.positive("near", 0.1), r.positive("far", 100.0)
+    if far <= near:
+        raise CaseError(path, "[camera] far", f"must be greater than near ({near})", "increase far")
+    return Camera(eye, target, up, fov, width, height, near, far)
+
+
+def _surface(path, data):
+    r = _Reader(path, data, "object")
+    kind = r.choice("kind", SURFACE_KINDS)
+    referenced = []
+    if kind == "plane":
+        size = r.get("size", np.array([2.0, 2.0]))
+        if np.any(size <= 0):
+            raise CaseError(path, "[object] size", "both extents must be > 0", "write size = [4.0, 4.0]")
+        surface = Surface("plane", size=(float(size[0]), float(size[1])), subdivisions=r.positive("subdivisions", 1))
+    elif kind == "sphere":
+        slices, stacks = r.positive("slices", 64), r.positive("stacks", 32)
+        if slices < 3 or stacks < 2:
+            raise CaseError(path, "[object] slices/stacks", "need slices >= 3 and stacks >= 2", "use 64 and 32")
+        surface = Surface("sphere", radius=r.positive("radius", 1.0), slices=slices, stacks=stacks)
+    else:
+        file = r.get("file")
+        if file is None:
+            raise CaseError(path, "[object] file", "a mesh needs an OBJ file", 'add file = "meshes/torus.obj"')
+        mesh_path = (path.parent / file).resolve()
+        if not mesh_path.is_file():
+            raise CaseError(path, "[object] file", f"{file} does not exist", "give a path relative to the case file")
+        try:
+            geometry.load_obj(mesh_path)
+        except ValueError as exc:
+            raise CaseError(path, "[object] file", str(exc), "export the mesh with normals and uvs (v/vt/vn)") from None
+        surface = Surface("mesh", mesh_path=str(mesh_path))
+        referenced.append(mesh_path)
+    scale = r.get("scale", np.ones(3))
+    if np.any(scale == 0):
+        raise CaseError(path, "[object] scale", "a zero scale flattens the object", "use non-zero factors")
+    axis = r.get("rotate_axis", np.array([0.0, 1.0, 0.0]))
+    if not np.any(axis):
+        raise CaseError(path, "[object] rotate_axis", "is the zero vector", "write rotate_axis = [0.0, 1.0, 0.0]")
+    world = geometry.model_matrix(r.get("translate", np.zeros(3)), axis, r.get("rotate_deg", 0.0), scale)
+    return surface, world, referenced
+
+
+def _material(path, data) -> Material:
+    r = _Reader(path, data, "material")
+    s = r.positive("specular_power")
+    return Material(r.colour("Ka"), r.colour("Kd"), r.colour("Ks"), s)
+
+
+def _light(path, data) -> Light:
+    r = _Reader(path, data, "light")
+    kind = r.choice("kind", LIGHT_KINDS)
+    other = "direction" if kind == "point" else "position"
+    need = "position" if kind == "point" else "direction"
+    if other in r.data:
+        raise CaseError(path, f"[light] {other}", f"a {kind} light has no {other}", f"remove it and give {need}")
+    value = r.get(need)
+    if value is None:
+        raise CaseError(path, f"[light] {need}", "missing", f"add {need} = [x, y, z]")
+    if need == "direction" and not np.any(value):
+        raise CaseError(path, "[light] direction", "is the zero vector", "give the direction the light travels")
+    return Light(kind, r.colour("La"), r.colour("Ld"), r.colour("Ls"), **{need: value})
+
+
+def _texture(path, data):
+    if "texture" not in data:
+        return Texture(None), []
+    r = _Reader(path, data, "texture")
+    kind = r.choice("kind", ("white", "checker", "image"), "white")
+    filt = r.choice("filter", TEXTURE_FILTERS, "nearest")
+    wrap = r.choice("wrap", TEXTURE_WRAPS, "repeat")
+    if kind == "white":
+        return Texture(None, filt, wrap), []
+    if kind == "checker":
+        cells = r.get("cells", np.array([8.0, 8.0]))
+        if np.any(cells < 1) or np.any(cells != np.round(cells)):
+            raise CaseError(path, "[texture] cells", "must be two whole numbers >= 1", "write cells = [8, 8]")
+        colors = r.get("colors", [[1.0, 1.0, 1.0], [0.25, 0.25, 0.25]])
+        if not (len(colors) == 2 and all(isinstance(c, list) and len(c) == 3 and all(_is_number(x) and x >= 0 for x in c) for c in colors)):
+            raise CaseError(path, "[texture] colors", "must be two RGB triples >= 0",
+                            "write colors = [[1.0, 1.0, 1.0], [0.25, 0.25, 0.25]]")  # fmt: skip
+        texels = tex.checker((int(cells[0]), int(cells[1])), colors, r.positive("texels_per_cell", 1))
+        return Texture(texels, filt, wrap), []
+    file = r.get("file")
+    image_path = (path.parent / file).resolve() if file else None
+    if image_path is None or not image_path.is_file():
+        raise CaseError(path, "[texture] file", f"{file!r} does not exist", "give an image path relative to the case file")
+    # Values are used as stored (raw, linear): no sRGB decoding, as the GL backend uploads them.
+    texels = np.asarray(Image.open(image_path).convert("RGB"), dtype=np.float64) / 255.0
+    return Texture(texels, filt, wrap), [image_path]
+
+
+def _check_camera_outside(path, scene: Scene) -> None:
+    if scene.surface.kind != "sphere":
+        return
+    eye_obj = np.linalg.inv(scene.world) @ np.append(scene.camera.eye, 1.0)
+    if np.linalg.norm(eye_obj[:3]) <= scene.surface.radius:
+        raise CaseError(path, "[camera] eye", "is inside the sphere", "move the camera outside the object")
+
+
+def derived_tags(scene: Scene) -> set[str]:
+    """Tags that follow from the parameters; a case must declare exactly these (plus declared-only ones)."""
+    m, light = scene.material, scene.light
+    tags = {scene.surface.kind, light.kind, scene.shading}
+    if np.any(light.La * m.Ka):
+        tags.add("ambient")
+    if np.any(light.Ld * m.Kd):
+        tags.add("diffuse")
+    if np.any(light.Ls * m.Ks):
+        tags.add("specular")
+        s = m.specular_power
+        if s == round(s) and round(s) % 2 == 0:
+            tags.add("even-exponent")
+        if s >= HIGH_EXPONENT:
+            tags.add("high-exponent")
+    if not scene.texture.is_white:
+        tags.add("texture")
+    scale = np.linalg.norm(scene.world[:3, :3], axis=0)
+    if not np.allclose(scale, scale[0], rtol=1e-9):
+        tags.add("nonuniform-scale")
+    return tags
+
+
+def _tags(path, tags, scene) -> tuple[str, ...]:
+    if not all(isinstance(t, str) for t in tags):
+        raise CaseError(path, "tags", "must be a list of strings", 'write tags = ["plane", "phong"]')
+    unknown = [t for t in tags if t not in TAGS]
+    if unknown:
+        raise CaseError(path, "tags", f"unknown tag {unknown[0]!r}", f"use tags from: {', '.join(TAGS)}")
+    declared = set(tags)
+    derived = derived_tags(scene)
+    missing = sorted(derived - declared)
+    if missing:
+        raise CaseError(path, "tags", f"missing {', '.join(missing)} (they follow from the parameters)",
+                        f"add {', '.join(repr(t) for t in missing)} to tags")  # fmt: skip
+    extra = sorted(declared - derived - set(DECLARED_ONLY_TAGS))
+    if extra:
+        raise CaseError(path, "tags", f"{', '.join(extra)} do not apply to these parameters",
+                        f"remove {', '.join(repr(t) for t in extra)} or change the scene")  # fmt: skip
+    return tuple(t for t in TAGS if t in declared)
+
+
+def _hash(path: Path, referenced) -> str:
+    h = hashlib.sha256(path.read_bytes())
+    for ref in referenced:
+        h.update(Path(ref).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def discover(case_dir: str | Path, patterns=None) -> list[Path]:
+    """Case files in ``case_dir`` whose stem matches any glob in ``patterns`` (all if none)."""
+    import fnmatch
+
+    files = sorted(Path(case_dir).glob("*.toml"))
+    if patterns:
+        files = [f for f in files if any(fnmatch.fnmatch(f.stem, p) or fnmatch.fnmatch(f.name, p) for p in patterns)]
+    return files
+
+
+def load_cases(case_dir: str | Path, patterns=None) -> list[Case]:
+    return [load_case(p) for p in discover(case_dir, patterns)]
+
+
+def case_summary(case: Case) -> dict:
+    """The case parameters as plain JSON (for results and reports)."""
+    return json.loads(json.dumps(case.data, default=str))

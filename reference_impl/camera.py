@@ -1,0 +1,83 @@
+"""Camera matrices exactly as OpenGL / glm build them, and rays through pixel centres.
+
+Conventions (SPEC §3): right-handed world, y up; images indexed (row, col) with row 0
+at the top; pixel (row, col) is sampled at its centre.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .scene import Camera
+
+
+def normalize(v: np.ndarray) -> np.ndarray:
+    """``v / |v|`` along the last axis (GLSL ``normalize``)."""
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def look_at(eye, target, up) -> np.ndarray:
+    """The view matrix of ``glm::lookAt(eye, target, up)`` (row-major NumPy 4x4).
+
+    Camera space has the camera at the origin looking down -z, with y up.
+    """
+    eye, target, up = (np.asarray(a, dtype=np.float64) for a in (eye, target, up))
+    f = normalize(target - eye)
+    s = normalize(np.cross(f, up))
+    u = np.cross(s, f)
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = s, u, -f
+    view[:3, 3] = -view[:3, :3] @ eye
+    return view
+
+
+def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """The projection matrix of ``glm::perspective`` (OpenGL clip space, z in [-w, w])."""
+    f = 1.0 / np.tan(np.radians(fov_y_deg) / 2.0)
+    proj = np.zeros((4, 4))
+    proj[0, 0] = f / aspect
+    proj[1, 1] = f
+    proj[2, 2] = (far + near) / (near - far)
+    proj[2, 3] = 2.0 * far * near / (near - far)
+    proj[3, 2] = -1.0
+    return proj
+
+
+def view_matrix(camera: Camera) -> np.ndarray:
+    return look_at(camera.eye, camera.target, camera.up)
+
+
+def projection_matrix(camera: Camera) -> np.ndarray:
+    return perspective(camera.fov_y, camera.width / camera.height, camera.near, camera.far)
+
+
+def pixel_centre_rays(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """World-space rays through every pixel centre.
+
+    Returns
+    -------
+    origin : (3,) ndarray
+        The eye.
+    directions : (H, W, 3) ndarray
+        Unit directions; row 0 is the top row of the image.
+
+    Notes
+    -----
+    Pixel (row, col) has its centre at NDC
+    ``x = 2 (col + 0.5) / W - 1``, ``y = 1 - 2 (row + 0.5) / H``; the ray is the
+    inverse of ``proj @ view`` applied to that point on the far plane, so it is the
+    very ray the rasteriser's projection maps to the pixel centre.
+    """
+    W, H = camera.width, camera.height
+    x_ndc = 2.0 * (np.arange(W) + 0.5) / W - 1.0
+    y_ndc = 1.0 - 2.0 * (np.arange(H) + 0.5) / H
+    inv_vp = np.linalg.inv(projection_matrix(camera) @ view_matrix(camera))
+    far_points = np.empty((H, W, 4))
+    far_points[..., 0] = x_ndc[None, :]
+    far_points[..., 1] = y_ndc[:, None]
+    far_points[..., 2] = 1.0
+    far_points[..., 3] = 1.0
+    world = far_points @ inv_vp.T
+    world = world[..., :3] / world[..., 3:4]
+    eye = np.asarray(camera.eye, dtype=np.float64)
+    return eye, normalize(world - eye)

@@ -1,0 +1,163 @@
+"""The two expectations of a case (SPEC §4): per-pixel colour, tolerance and don't-care mask.
+
+- ``mesh``: the exact triangles the GPU draws, rasterised like OpenGL
+  (:mod:`reference_impl.raster`) and shaded in the case's mode. Backends that draw the
+  triangles are judged against it.
+- ``analytic``: the ideal plane or sphere, cast at pixel centres
+  (:mod:`reference_impl.analytic`), with the model evaluated per pixel whatever the
+  case's mode: it is the limit every mode tends to as tessellation gets finer. It
+  measures tessellation error and judges backends that render the ideal surface.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from . import geometry
+from .analytic import intersect
+from .camera import projection_matrix, view_matrix
+from .lighting import TermPlan, plan_for
+from .raster import Raster, rasterize
+from .scene import Scene
+from .shading import fragment_shader, shade_fragments, vertex_lighting, vertex_shader
+from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES
+
+EXPECTATION_KINDS = ("mesh", "analytic")
+
+
+@dataclass
+class Expectation:
+    """What a conforming render of a case must show, pixel by pixel.
+
+    ``image`` and ``tolerance`` are (H, W, 3); ``mask`` is (H, W) of don't-care reason
+    codes (0: judged; see :data:`reference_impl.tolerance.MASK_REASONS`).
+    """
+
+    kind: str
+    image: np.ndarray
+    tolerance: np.ndarray
+    mask: np.ndarray
+    coverage: np.ndarray  # (H, W) bool
+    triangle: np.ndarray | None = None  # (H, W) visible triangle id (mesh only), -1 background
+
+
+def has_analytic(scene: Scene) -> bool:
+    return scene.surface.kind in ("plane", "sphere")
+
+
+@lru_cache(maxsize=16)
+def _tessellate(surface) -> geometry.Mesh:
+    return geometry.tessellate(surface)
+
+
+def drawn_mesh(scene: Scene) -> geometry.Mesh:
+    """The triangles every backend draws for this case (unwelded for flat shading)."""
+    mesh = _tessellate(scene.surface)
+    return geometry.unweld_flat(mesh) if scene.shading == "flat" else mesh
+
+
+def mvp_matrix(scene: Scene) -> np.ndarray:
+    """``MVP = proj * view * world``."""
+    return projection_matrix(scene.camera) @ view_matrix(scene.camera) @ scene.world
+
+
+def scene_plan(scene: Scene) -> TermPlan:
+    return plan_for(scene.material, scene.light, scene.texture.is_white)
+
+
+def _new_images(scene: Scene):
+    H, W = scene.camera.height, scene.camera.width
+    image = np.tile(np.asarray(scene.background, dtype=np.float64), (H * W, 1))
+    tolerance = np.full((H * W, 3), ABS_FLOOR)
+    mask = np.zeros(H * W, dtype=np.uint8)
+    return image, tolerance, mask
+
+
+def _mark(mask, pix, reason: str):
+    mask[pix] = MASK_CODES[reason]
+
+
+def _display(v):
+    return np.clip(v, 0.0, 1.0)
+
+
+def mesh_raster(scene: Scene) -> Raster:
+    mesh = drawn_mesh(scene)
+    clip = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T
+    return rasterize(clip, mesh.triangles, scene.camera.width, scene.camera.height, EDGE_BAND)
+
+
+def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:
+    """Rasterise the drawn triangles like OpenGL and shade every covered pixel.
+
+    Parameters
+    ----------
+    plan : TermPlan, optional
+        Terms to compute; default: only those the case needs (:func:`scene_plan`).
+    dtype : numpy dtype
+        float64 for the expectation; float32 emulates a GPU's arithmetic.
+    """
+    plan = plan or scene_plan(scene)
+    H, W = scene.camera.height, scene.camera.width
+    vo = vertex_shader(drawn_mesh(scene), scene.world, dtype)
+    r = mesh_raster(scene)
+    vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
+    image, tolerance, mask = _new_images(scene)
+    sh = shade_fragments(scene, vo, r.tri, r.bary, plan, dtype, vl)
+    image[r.pix], tolerance[r.pix] = sh.colour, sh.tolerance
+    # Reasons are written lowest priority first, so the most telling one stays.
+    _mark(mask, r.pix[sh.texel_ambiguous], "texel-boundary")
+    _mark(mask, r.pix[sh.guard_ambiguous], "ndl-guard")
+    # Pixels that a legal rasteriser could give to another triangle or to the background.
+    if len(r.alt_pix):
+        alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl)
+        bound = np.maximum(tolerance[r.alt_pix], alt.tolerance)
+        differs = np.any(np.abs(_display(alt.colour) - _display(image[r.alt_pix])) > bound, axis=1)
+        on_background = r.owner[r.alt_pix] < 0
+        _mark(mask, r.alt_pix[differs & ~on_background], "edge")
+        _mark(mask, r.alt_pix[differs & on_background], "silhouette")
+    if len(r.bg_alt_pix):
+        bg = np.asarray(scene.background, dtype=np.float64)
+        differs = np.any(np.abs(_display(image[r.bg_alt_pix]) - _display(bg)) > tolerance[r.bg_alt_pix], axis=1)
+        _mark(mask, r.bg_alt_pix[differs], "silhouette")
+    return Expectation(
+        "mesh",
+        image.reshape(H, W, 3).astype(dtype, copy=False),
+        tolerance.reshape(H, W, 3),
+        mask.reshape(H, W),
+        (r.owner >= 0).reshape(H, W),
+        r.owner.reshape(H, W),
+    )
+
+
+def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:
+    """Cast the ideal surface at pixel centres and evaluate the model per pixel."""
+    plan = plan or scene_plan(scene)
+    H, W = scene.camera.height, scene.camera.width
+    hits = intersect(scene)
+    image, tolerance, mask = _new_images(scene)
+    sh = fragment_shader(scene, hits.position, hits.normal, hits.uv, plan, dtype)
+    image[hits.pix], tolerance[hits.pix] = sh.colour, sh.tolerance
+    _mark(mask, hits.pix[sh.texel_ambiguous], "texel-boundary")
+    _mark(mask, hits.pix[sh.guard_ambiguous], "ndl-guard")
+    _mark(mask, np.flatnonzero(hits.edge_distance.ravel() <= EDGE_BAND), "silhouette")
+    coverage = np.zeros(H * W, dtype=bool)
+    coverage[hits.pix] = True
+    return Expectation(
+        "analytic",
+        image.reshape(H, W, 3).astype(dtype, copy=False),
+        tolerance.reshape(H, W, 3),
+        mask.reshape(H, W),
+        coverage.reshape(H, W),
+    )
+
+
+def expectation(scene: Scene, kind: str, **kwargs) -> Expectation:
+    if kind == "mesh":
+        return mesh_expectation(scene, **kwargs)
+    if kind == "analytic":
+        return analytic_expectation(scene, **kwargs)
+    raise ValueError(f"unknown expectation {kind!r}; use one of {EXPECTATION_KINDS}")

@@ -1,0 +1,234 @@
+"""Triangle meshes: the tessellated plane and UV sphere, OBJ files, transforms.
+
+The meshes built here are *the very triangles the GPU draws*: backends upload them
+unchanged and the `mesh` expectation rasterises them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .camera import normalize
+from .scene import Surface
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """An indexed triangle mesh in object space.
+
+    ``triangles[t] = (i0, i1, i2)``; ``i2`` is the provoking vertex (OpenGL's default
+    last-vertex convention), which flat shading uses.
+    """
+
+    positions: np.ndarray  # (V, 3) float64
+    normals: np.ndarray  # (V, 3) float64, unit
+    uvs: np.ndarray  # (V, 2) float64
+    triangles: np.ndarray  # (T, 3) int64
+
+    def __post_init__(self):
+        V = len(self.positions)
+        if self.normals.shape != (V, 3) or self.uvs.shape != (V, 2):
+            raise ValueError("mesh attributes must have one row per vertex")
+        if self.triangles.ndim != 2 or self.triangles.shape[1] != 3:
+            raise ValueError("triangles must be an (T, 3) index array")
+        if len(self.triangles) and (self.triangles.min() < 0 or self.triangles.max() >= V):
+            raise ValueError("a triangle index is out of range")
+
+
+def make_plane(size=(2.0, 2.0), subdivisions: int = 1) -> Mesh:
+    """The plane ``y = 0``, ``|x| <= size[0]/2``, ``|z| <= size[1]/2``, normal +y.
+
+    ``uv = (x / size[0] + 1/2, z / size[1] + 1/2)``: u runs along +x, v along +z.
+    Each of the ``subdivisions**2`` quads is split along its (0,0)-(1,1) diagonal.
+    """
+    n = int(subdivisions)
+    s = np.linspace(0.0, 1.0, n + 1)
+    u, v = np.meshgrid(s, s, indexing="xy")  # v varies along rows (z), u along columns (x)
+    uvs = np.stack([u.ravel(), v.ravel()], axis=1)
+    positions = np.stack(
+        [(uvs[:, 0] - 0.5) * size[0], np.zeros(len(uvs)), (uvs[:, 1] - 0.5) * size[1]], axis=1
+    )
+    normals = np.tile([0.0, 1.0, 0.0], (len(uvs), 1))
+    j, i = np.meshgrid(np.arange(n), np.arange(n), indexing="xy")
+    a = (i * (n + 1) + j).ravel()  # (u_j, v_i)
+    b, c, d = a + 1, a + n + 2, a + n + 1  # (u_j+1, v_i), (u_j+1, v_i+1), (u_j, v_i+1)
+    # counter-clockwise seen from +y
+    triangles = np.concatenate([np.stack([a, d, c], 1), np.stack([a, c, b], 1)])
+    return Mesh(positions, normals, uvs, triangles.astype(np.int64))
+
+
+def sphere_point(u, v, radius: float = 1.0) -> np.ndarray:
+    """The lab's sphere parametrisation: ``theta = pi v`` from the +y pole, ``phi = 2 pi u``.
+
+    ``p = r (cos(phi) sin(theta), cos(theta), sin(phi) sin(theta))``; the uv seam is on +x.
+    """
+    theta, phi = np.pi * np.asarray(v), 2.0 * np.pi * np.asarray(u)
+    return radius * np.stack(
+        [np.cos(phi) * np.sin(theta), np.cos(theta), np.sin(phi) * np.sin(theta)], axis=-1
+    )
+
+
+def sphere_uv(unit_point: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`sphere_point` on the unit sphere: ``u in [0, 1)``, ``v in [0, 1]``."""
+    x, y, z = unit_point[..., 0], unit_point[..., 1], unit_point[..., 2]
+    u = np.mod(np.arctan2(z, x) / (2.0 * np.pi), 1.0)
+    v = np.arccos(np.clip(y, -1.0, 1.0)) / np.pi
+    return np.stack([u, v], axis=-1)
+
+
+def make_uv_sphere(radius: float = 1.0, slices: int = 64, stacks: int = 32) -> Mesh:
+    """A UV sphere of ``slices x stacks`` quads with analytic normals and uv.
+
+    The seam column is duplicated (u = 0 and u = 1) so uv is continuous on every
+    triangle; the two triangles of each pole quad that have zero area are left out,
+    so there are ``2 slices (stacks - 1)`` triangles (3968 for 64 x 32).
+    """
+    u, v = np.meshgrid(np.arange(slices + 1) / slices, np.arange(stacks + 1) / stacks)
+    uvs = np.stack([u.ravel(), v.ravel()], axis=1)
+    positions = sphere_point(uvs[:, 0], uvs[:, 1], radius)
+    normals = sphere_point(uvs[:, 0], uvs[:, 1], 1.0)
+    j, i = np.meshgrid(np.arange(slices), np.arange(stacks))
+    a = i * (slices + 1) + j  # (theta_i, phi_j)
+    b, c, d = a + slices + 1, a + slices + 2, a + 1
+    upper = np.stack([a, d, c], -1)[1:].reshape(-1, 3)  # degenerate at the north pole row
+    lower = np.stack([a, c, b], -1)[:-1].reshape(-1, 3)  # degenerate at the south pole row
+    return Mesh(positions, normals, uvs, np.concatenate([upper, lower]).astype(np.int64))
+
+
+def load_obj(path: str | Path) -> Mesh:
+    """Read a Wavefront OBJ file with ``v``, ``vt``, ``vn`` and ``f v/vt/vn`` records.
+
+    Polygons are split into fans (the provoking vertex of each triangle is its last);
+    each distinct ``v/vt/vn`` triple becomes one vertex. Every face must name a normal
+    and a texture coordinate: the lighting model needs both.
+    """
+    path = Path(path)
+    pos, tex, nrm, corners, faces = [], [], [], {}, []
+    for line_no, raw in enumerate(path.read_text().splitlines(), 1):
+        parts = raw.split("#", 1)[0].split()
+        if not parts:
+            continue
+        tag, args = parts[0], parts[1:]
+        try:
+            if tag == "v":
+                pos.append([float(a) for a in args[:3]])
+            elif tag == "vt":
+                tex.append([float(a) for a in args[:2]])
+            elif tag == "vn":
+                nrm.append([float(a) for a in args[:3]])
+            elif tag == "f":
+                ids = []
+                for corner in args:
+                    fields = corner.split("/")
+                    if len(fields) != 3 or not fields[1] or not fields[2]:
+                        raise ValueError(f"face corner {corner!r} needs the form v/vt/vn")
+                    key = tuple(_obj_index(int(f), n) for f, n in zip(fields, (len(pos), len(tex), len(nrm))))
+                    ids.append(corners.setdefault(key, len(corners)))
+                faces.extend([ids[0], ids[k], ids[k + 1]] for k in range(1, len(ids) - 1))
+        except (ValueError, IndexError) as exc:
+            raise ValueError(f"{path}:{line_no}: cannot read {raw.strip()!r}: {exc}") from None
+    if not faces:
+        raise ValueError(f"{path}: no faces found")
+    keys = np.array(list(corners), dtype=np.int64)
+    positions, uvs, normals = np.array(pos)[keys[:, 0]], np.array(tex)[keys[:, 1]], np.array(nrm)[keys[:, 2]]
+    return Mesh(positions, normalize(normals), uvs, np.array(faces, dtype=np.int64))
+
+
+def _obj_index(i: int, count: int) -> int:
+    index = i - 1 if i > 0 else count + i
+    if not 0 <= index < count:
+        raise ValueError(f"index {i} refers to no record")
+    return index
+
+
+def save_obj(mesh: Mesh, path: str | Path, comment: str = "") -> None:
+    """Write ``mesh`` as OBJ with one ``v/vt/vn`` index per corner."""
+    lines = [f"# {c}" for c in comment.splitlines()]
+    lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.positions]
+    lines += [f"vt {u:.9g} {v:.9g}" for u, v in mesh.uvs]
+    lines += [f"vn {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.normals]
+    lines += ["f " + " ".join(f"{i + 1}/{i + 1}/{i + 1}" for i in tri) for tri in mesh.triangles]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def make_torus(major: float = 0.7, minor: float = 0.3, slices: int = 48, rings: int = 24) -> Mesh:
+    """A torus around the y axis: ``slices`` segments around y, ``rings`` around the tube."""
+    u, v = np.meshgrid(np.arange(slices + 1) / slices, np.arange(rings + 1) / rings)
+    phi, theta = 2 * np.pi * u.ravel(), 2 * np.pi * v.ravel()
+    centre = np.stack([np.cos(phi), np.zeros_like(phi), np.sin(phi)], 1)
+    normals = np.cos(theta)[:, None] * centre + np.sin(theta)[:, None] * np.array([0.0, 1.0, 0.0])
+    positions = major * centre + minor * normals
+    j, i = np.meshgrid(np.arange(slices), np.arange(rings))
+    a = i * (slices + 1) + j
+    b, c, d = a + slices + 1, a + slices + 2, a + 1
+    triangles = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    tri = triangles
+    face = np.cross(positions[tri[:, 1]] - positions[tri[:, 0]], positions[tri[:, 2]] - positions[tri[:, 0]])
+    flip = np.einsum("ij,ij->i", face, normals[tri].sum(1)) < 0
+    triangles[flip] = triangles[flip][:, [0, 2, 1]]
+    return Mesh(positions, normals, np.stack([u.ravel(), v.ravel()], 1), triangles.astype(np.int64))
+
+
+def tessellate(surface: Surface, base_dir: Path | None = None) -> Mesh:
+    """The triangle mesh of a case's surface (welded, smooth normals)."""
+    if surface.kind == "plane":
+        return make_plane(surface.size, surface.subdivisions)
+    if surface.kind == "sphere":
+        return make_uv_sphere(surface.radius, surface.slices, surface.stacks)
+    path = Path(surface.mesh_path)
+    return load_obj(path if path.is_absolute() or base_dir is None else base_dir / path)
+
+
+def face_normals(mesh: Mesh) -> np.ndarray:
+    """Unit face normals in object space, oriented like the mesh's vertex normals."""
+    p = mesh.positions[mesh.triangles]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    n = normalize(n)
+    flip = np.einsum("ij,ij->i", n, mesh.normals[mesh.triangles].sum(axis=1)) < 0
+    n[flip] *= -1.0
+    return n
+
+
+def unweld_flat(mesh: Mesh) -> Mesh:
+    """The mesh flat cases draw: three vertices per triangle, each with the face normal.
+
+    A flat shader is then a Gouraud shader whose lighting varying is declared ``flat``
+    (SPEC §2): the provoking (last) vertex carries the triangle's face normal.
+    """
+    corners = mesh.triangles.ravel()
+    n = np.repeat(face_normals(mesh), 3, axis=0)
+    tris = np.arange(len(corners), dtype=np.int64).reshape(-1, 3)
+    return Mesh(mesh.positions[corners], n, mesh.uvs[corners], tris)
+
+
+def translation(t) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = t
+    return m
+
+
+def rotation(axis, degrees: float) -> np.ndarray:
+    """Rotation by ``degrees`` about ``axis`` (right-hand rule), as ``glm::rotate``."""
+    axis = normalize(np.asarray(axis, dtype=np.float64))
+    a = np.radians(degrees)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    m = np.eye(4)
+    m[:3, :3] = np.eye(3) + np.sin(a) * k + (1 - np.cos(a)) * (k @ k)
+    return m
+
+
+def scaling(s) -> np.ndarray:
+    return np.diag([*np.asarray(s, dtype=np.float64), 1.0])
+
+
+def model_matrix(translate=(0, 0, 0), rotate_axis=(0, 1, 0), rotate_deg=0.0, scale=(1, 1, 1)) -> np.ndarray:
+    """``world = T * R * S``: scale first, then rotate, then translate."""
+    return translation(translate) @ rotation(rotate_axis, rotate_deg) @ scaling(scale)
+
+
+def normal_matrix(world: np.ndarray) -> np.ndarray:
+    """``worldIT = inverse(transpose(world))``: normals go through it with w = 0."""
+    return np.linalg.inv(world.T)

@@ -1,0 +1,196 @@
+"""The lighting model of the lab (SPEC §2), vectorised over fragments.
+
+Every function works on arrays of shape (N, 3) (or a broadcastable (3,)) and keeps
+the dtype it is given, so the same code evaluates the model in float64 (the truth)
+and in float32 (what a GPU does). The GLSL names of the lab are reused: ``toLight``
+is ``l``, ``toEye`` is ``e``, ``di`` and ``si`` are the diffuse and specular factors.
+
+Source: the lab text, ``shared/seeds/000_6f18883b916d1e2d.txt`` ("8. Gyakorlat -
+01_Lights"), sections *Ambiens / Diffúz / Spekuláris fény számítása* and *Végső
+intenzitás számítása*.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .scene import Light, Material
+
+
+@dataclass(frozen=True)
+class TermPlan:
+    """Which parts of the model a case needs; everything else is never computed.
+
+    Built by :func:`plan_for`. :data:`FULL_PLAN` computes everything (used by the
+    benchmark to show what the plan saves, and by tests to show it changes nothing).
+    """
+
+    ambient: bool = True
+    diffuse: bool = True
+    specular: bool = True
+    texture: bool = True
+
+
+FULL_PLAN = TermPlan()
+
+
+def plan_for(material: Material, light: Light, white_texture: bool) -> TermPlan:
+    """The terms that can be non-zero for this material, light and texture."""
+    return TermPlan(
+        ambient=bool(np.any(light.La * material.Ka)),
+        diffuse=bool(np.any(light.Ld * material.Kd)),
+        specular=bool(np.any(light.Ls * material.Ks)),
+        texture=not white_texture,
+    )
+
+
+def _normalize(v):
+    return v / np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
+
+
+def _dot(a, b):
+    return np.sum(a * b, axis=-1)
+
+
+def light_vector(light: Light, position: np.ndarray, dtype=np.float64) -> np.ndarray:
+    """``toLight``: the unit vector from the surface towards the light.
+
+    ``l = normalize(q - p)`` for a point light at ``q``; ``l = -normalize(d)`` for a
+    directional light travelling along ``d``, which is one constant (3,) vector: no
+    per-fragment work at all.
+    """
+    if light.kind == "directional":
+        return -_normalize(np.asarray(light.direction, dtype=dtype))
+    return _normalize(np.asarray(light.position, dtype=dtype) - position)
+
+
+def ambient_term(La, Ka) -> np.ndarray:
+    """Ambient light, independent of position and normal.
+
+    .. math:: L_{ambient} = l_{ambient} * k_{ambient}
+
+    Lab code: ``vec4 ambient = La * Ka;`` (component-wise product).
+    """
+    return La * Ka
+
+
+def diffuse_factor(toLight, normal) -> tuple[np.ndarray, np.ndarray]:
+    """``ndl = dot(l, n)`` and ``di = clamp(ndl, 0, 1)``.
+
+    Lab code: ``float di = clamp( dot( toLight, normal), 0.0f, 1.0f );``: negative
+    light makes no sense, so the cosine is clamped to zero.
+    """
+    ndl = _dot(toLight, normal)
+    return ndl, np.clip(ndl, 0.0, 1.0)
+
+
+def diffuse_term(di, Ld, Kd) -> np.ndarray:
+    """Lambertian diffuse light.
+
+    .. math:: L_{diffuse} = \\mathrm{clamp}(\\langle l, n \\rangle, 0, 1) * l_{diffuse} * k_{diffuse}
+
+    Lab code: ``vec4 diffuse = Ld*Kd*di;``.
+    """
+    return di[..., None] * (Ld * Kd)
+
+
+def reflect(incident, normal) -> np.ndarray:
+    """GLSL ``reflect(I, N) = I - 2 dot(N, I) N``; with ``I = -l``: ``r = 2 ndl n - l``."""
+    return incident - 2.0 * _dot(normal, incident)[..., None] * normal
+
+
+def specular_factor(toLight, normal, toEye, specular_power) -> tuple[np.ndarray, np.ndarray]:
+    """``e_dot_r = dot(e, r)`` with ``r = reflect(-l, n)``, and ``si = pow(clamp(e_dot_r, 0, 1), s)``.
+
+    Lab code: ``float si = pow( clamp( dot(e, r), 0.0f, 1.0f ), specular_power );``.
+    The clamp comes first, so ``pow`` never sees a negative base. Callers evaluate it
+    only where ``ndl > 0`` (the lab's warning: with an even exponent a light behind the
+    surface would otherwise make a highlight).
+    """
+    r = reflect(-toLight, normal)
+    e_dot_r = _dot(toEye, r)
+    return e_dot_r, np.power(np.clip(e_dot_r, 0.0, 1.0), specular_power)
+
+
+def specular_term(si, Ls, Ks) -> np.ndarray:
+    """Phong specular light.
+
+    .. math:: L_{specular} = \\langle e, r \\rangle^{s} * l_{specular} * k_{specular}
+       \\quad \\text{where } \\langle l, n \\rangle > 0, \\text{ else } 0
+
+    Lab code: ``vec4 specular = Ls*Ks*si;``.
+    """
+    return si[..., None] * (Ls * Ks)
+
+
+@dataclass
+class LightingTerms:
+    """The three terms at N shading points and the intermediate values the error model needs."""
+
+    ambient: np.ndarray  # (3,)
+    diffuse: np.ndarray  # (N, 3)
+    specular: np.ndarray  # (N, 3)
+    ndl: np.ndarray  # (N,) dot(l, n); zeros when neither diffuse nor specular is planned
+    e_dot_r: np.ndarray  # (N,) dot(e, r) where ndl > -guard_band, else 0
+
+    @property
+    def total(self) -> np.ndarray:
+        """``ambient + diffuse + specular``: the lighting before the texture."""
+        return self.ambient + self.diffuse + self.specular
+
+
+def evaluate_lighting(
+    position: np.ndarray,
+    normal: np.ndarray,
+    eye: np.ndarray,
+    light: Light,
+    material: Material,
+    plan: TermPlan = FULL_PLAN,
+    dtype=np.float64,
+    guard_band: float = 0.0,
+) -> LightingTerms:
+    """Evaluate the model at N points with unit normals (SPEC §2).
+
+    Parameters
+    ----------
+    position, normal : (N, 3) ndarray
+        World-space position ``p`` and unit normal ``n``.
+    eye : (3,) array_like
+        Camera position ``c``.
+    plan : TermPlan
+        Terms to compute; a term left out is exactly zero for this case.
+    dtype : numpy dtype
+        Arithmetic precision (float64 for the expectation, float32 to emulate a GPU).
+    guard_band : float
+        ``e_dot_r`` is also computed where ``-guard_band < ndl <= 0`` (the error model
+        needs the highlight an implementation could show there); the specular term
+        stays zero there.
+    """
+    position = np.asarray(position, dtype=dtype)
+    normal = np.asarray(normal, dtype=dtype)
+    N = len(position)
+    Ka, Kd, Ks = (np.asarray(k, dtype=dtype) for k in (material.Ka, material.Kd, material.Ks))
+    La, Ld, Ls = (np.asarray(k, dtype=dtype) for k in (light.La, light.Ld, light.Ls))
+    ambient = ambient_term(La, Ka) if plan.ambient else np.zeros(3, dtype)
+    diffuse = np.zeros((N, 3), dtype)
+    specular = np.zeros((N, 3), dtype)
+    ndl = np.zeros(N, dtype)
+    e_dot_r = np.zeros(N, dtype)
+    if plan.diffuse or plan.specular:
+        toLight = light_vector(light, position, dtype)
+        ndl, di = diffuse_factor(toLight, normal)
+        ndl = np.broadcast_to(ndl, (N,)).astype(dtype, copy=False)
+        if plan.diffuse:
+            diffuse = diffuse_term(np.broadcast_to(di, (N,)), Ld, Kd)
+        if plan.specular:
+            near_lit = np.flatnonzero(ndl > -guard_band)
+            l_lit = toLight if toLight.ndim == 1 else toLight[near_lit]
+            toEye = _normalize(np.asarray(eye, dtype=dtype) - position[near_lit])
+            s = np.asarray(material.specular_power, dtype=dtype)
+            x, si = specular_factor(l_lit, normal[near_lit], toEye, s)
+            e_dot_r[near_lit] = x
+            lit = ndl[near_lit] > 0  # the lab's guard: no highlight from behind the surface
+            specular[near_lit[lit]] = specular_term(si[lit], Ls, Ks)
+    return LightingTerms(ambient, diffuse, specular, ndl, e_dot_r)

@@ -1,0 +1,135 @@
+r"""The error model: how far a correct float32 GPU may legally be from the float64 truth.
+
+A pixel conforms when every channel satisfies ``|rendered - expected| <= tolerance``
+(SPEC §5). The tolerance is built term by term from the steps a shader performs,
+not from one hand-tuned constant. Where a legal implementation may take a different
+*decision* (which triangle covers a pixel, which texel is nearest, whether ``ndl > 0``),
+no tolerance is meaningful: the pixel is don't-care and carries a reason.
+
+Notation: :math:`u = 2^{-24}` is the unit roundoff of float32; ``+ - *`` are
+correctly rounded in GLSL (relative error ``u``).
+
+1. **Directions.** A GPU forms ``l``, ``e`` and ``n`` from float32 positions and
+   normals that went through float32 4x4 transforms (``~4u |M| |v|`` each) and were
+   interpolated with float32 barycentrics: ``llvmpipe`` evaluates attribute planes
+   ``a0 + x dadx + y dady`` at window coordinates up to ~2^10, so the weights carry
+   a relative error of order ``2^10 u``; a real GPU interpolates with similar
+   precision. ``normalize`` adds ``inversesqrt`` (2 ULP) and a product. We bound the
+   error of each unit vector by :data:`EPS_DIR` ``= 2^{-18}`` (64 times ``2^{-24}``
+   ``x 2^{10}`` would be looser; measured llvmpipe errors are 10-50 times smaller:
+   see ``docs/error-model.md``).
+2. **Diffuse.** ``ndl = dot(l, n)``: ``|δndl| <= |δl| + |δn| + 3u`` ``= 2 EPS_DIR + 3u``
+   (:data:`EPS_NDL`). ``clamp`` is 1-Lipschitz, so ``|δdi| <= EPS_NDL`` (and 0 where
+   ``ndl <= -EPS_NDL``: every implementation clamps to exactly 0 there).
+3. **Reflection.** ``r = reflect(-l, n) = 2 ndl n - l``:
+   ``|δr| <= 2|δndl| + 2|δn| + |δl| + 4u = 7 EPS_DIR + O(u)``; ``x = dot(e, r)``:
+   ``|δx| <= |δe| + |δr| + 3u`` = :data:`EPS_EDOTR` ``= 8 EPS_DIR + 8u``.
+4. **Specular power.** ``si = pow(clamp(x, 0, 1), s)``. Input error propagates
+   exactly through the monotone map ``f(x) = clamp(x,0,1)^s``:
+   ``δsi_in = max(f(x + δx) - f(x), f(x) - f(x - δx))`` (this covers ``s < 1``
+   where ``f'`` is unbounded at 0). GLSL defines ``pow(x, y) = exp2(y log2 x)``:
+   ``log2`` has absolute error ``< 2^{-21}`` on [0.5, 2] and 3 ULP elsewhere,
+   ``exp2`` has ``(3 + 2|t|)`` ULP (KhronosGroup/GLSL ``chapters/variables.adoc``,
+   precision table). With ``t = s log2 x``:
+   ``δsi_pow / si <= ln2 (s δlog2 + |t| u) + (3 + 2|t|) 2^{-23}``.
+5. **Ambiguous guard.** Where ``|ndl| <= EPS_NDL`` an implementation may or may not
+   take the ``ndl > 0`` branch: when the highlight there exceeds the tolerance the
+   pixel is don't-care (reason ``ndl-guard``); in Gouraud and flat shading the
+   vertex's possible highlight is added to the tolerance instead (it is a range of
+   legal vertex colours, weighted by the vertex's barycentric weight).
+6. **Sum and texture.** ``L = ambient + diffuse + specular``, each product and sum
+   adds ``u`` relative (``4u |L|`` in all). The texture multiplies ``L``: ``2u|colour|``.
+   Linear filtering may use reduced-precision weights: the GL spec leaves sub-texel
+   precision to the implementation and common GPUs use 8 bits, so a lookup may be
+   off by :data:`TEX_WEIGHT_ERR` ``= 2^{-8}`` times the 2x2 footprint's range
+   (llvmpipe on RGBA32F measures 4e-6, far inside). Under ``nearest``, a lookup within
+   :data:`TEXEL_BAND` ``= 2^{-8}`` texel of a texel boundary may land on either side:
+   don't-care (reason ``texel-boundary``) where the texels differ.
+7. **Interpolated colours** (Gouraud): the weights' relative error :data:`EPS_DIR`
+   times the largest vertex colour, plus the weighted vertex tolerances.
+8. **Coverage.** Vertices are snapped to 1/256 pixel; float32 vertex transforms move
+   window positions by ~1e-4 px, which can move a snapped vertex by one step. Pixel
+   centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
+   decided either way: don't-care (``silhouette`` against the background, ``edge``
+   between triangles) wherever the two outcomes differ by more than the tolerance.
+9. A floor of :data:`ABS_FLOOR` ``= 2^{-20}`` covers the rounding of values near 0.
+
+Both images are clamped to [0, 1] before comparison (SPEC §2), so the tolerance is
+only needed below 1; it is reported unclamped.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+U = 2.0**-24
+EPS_DIR = 2.0**-18
+EPS_NDL = 2 * EPS_DIR + 3 * U
+EPS_EDOTR = 8 * EPS_DIR + 8 * U
+TEX_WEIGHT_ERR = 2.0**-8
+TEXEL_BAND = 2.0**-8
+EDGE_BAND = 2.0**-7
+ABS_FLOOR = 2.0**-20
+
+# Don't-care reasons: code -> (name, what it means). Code 0 is "judged".
+MASK_REASONS = {
+    1: ("silhouette", "pixel centre within rounding of the object's outline: covered or not is legal either way"),
+    2: ("edge", "pixel centre within rounding of an edge between triangles whose colours differ"),
+    3: ("ndl-guard", "dot(l, n) within rounding of 0 where the ndl > 0 guard decides a visible highlight"),
+    4: ("texel-boundary", "nearest-filter lookup within rounding of a boundary between different texels"),
+}
+MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
+
+
+def pow_relative_error(x: np.ndarray, s: float) -> np.ndarray:
+    """Relative error bound of GLSL ``pow(x, s) = exp2(s * log2(x))`` for ``x`` in (0, 1].
+
+    .. math:: \\frac{|\\delta|}{x^s} \\le \\ln 2\\,(s\\,\\epsilon_{\\log_2} + |t| u) + (3 + 2|t|)\\,2^{-23},
+       \\quad t = s \\log_2 x
+
+    with :math:`\\epsilon_{\\log_2} = 2^{-21}` on [0.5, 2], else :math:`3 \\cdot 2^{-23} |\\log_2 x|`
+    (GLSL 4.60 §4.7.1, precision of built-ins).
+    """
+    x = np.clip(x, np.finfo(np.float64).tiny, 1.0)
+    log2x = np.log2(x)
+    t = np.abs(s * log2x)
+    eps_log = np.where(x >= 0.5, 2.0**-21, 3 * 2.0**-23 * np.abs(log2x))
+    return np.log(2.0) * (s * eps_log + t * U) + (3 + 2 * t) * 2.0**-23
+
+
+def specular_factor_error(e_dot_r: np.ndarray, s: float) -> np.ndarray:
+    """Bound of ``|δ si|`` for ``si = pow(clamp(x, 0, 1), s)`` (items 3-4 of the model)."""
+    f = lambda x: np.power(np.clip(x, 0.0, 1.0), s)  # noqa: E731
+    si = f(e_dot_r)
+    propagated = np.maximum(f(e_dot_r + EPS_EDOTR) - si, si - f(e_dot_r - EPS_EDOTR))
+    return propagated + si * pow_relative_error(e_dot_r, s)
+
+
+def lighting_tolerance(terms, material, light) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per channel bound of the error in ``L = ambient + diffuse + specular``.
+
+    Returns
+    -------
+    tolerance : (N, 3) ndarray
+    guard_ambiguous : (N,) bool
+        ``|ndl| <= EPS_NDL``: the ``ndl > 0`` decision may go either way here.
+    guard_specular : (N, 3) ndarray
+        The highlight an implementation taking the branch would add there.
+    """
+    Ld_Kd = np.asarray(light.Ld) * np.asarray(material.Kd)
+    Ls_Ks = np.asarray(light.Ls) * np.asarray(material.Ks)
+    s = float(material.specular_power)
+    ndl = terms.ndl.astype(np.float64)
+    diffuse_lit = (ndl > -EPS_NDL)[:, None]
+    tol = np.abs(terms.total) * 4 * U
+    tol = tol + np.where(diffuse_lit, EPS_NDL * Ld_Kd, 0.0)
+    x = terms.e_dot_r.astype(np.float64)
+    has_spec = bool(np.any(Ls_Ks))
+    if has_spec:
+        tol = tol + np.where((ndl > 0)[:, None], specular_factor_error(x, s)[:, None] * Ls_Ks, 0.0)
+    guard_ambiguous = (np.abs(ndl) <= EPS_NDL) & has_spec
+    guard_specular = np.zeros_like(tol)
+    if np.any(guard_ambiguous):
+        si = np.power(np.clip(x[guard_ambiguous], 0.0, 1.0), s) + specular_factor_error(x[guard_ambiguous], s)
+        guard_specular[guard_ambiguous] = si[:, None] * Ls_Ks
+    return tol, guard_ambiguous, guard_specular
