@@ -1,0 +1,168 @@
+"""The one comparison engine: a rendered image against an expectation -> a :class:`Verdict`.
+
+Everything that reports on a comparison (the CLI, ``results.json``, the HTML report,
+the pytest plugin) reads the verdict built here, the way numpy builds every
+``assert_allclose`` message on one engine.
+
+A pixel conforms when every channel satisfies ``|rendered - expected| <= tolerance``
+after both are clamped to [0, 1] (SPEC §5). Don't-care pixels are not judged; a case
+passes when no judged pixel fails and the masked share of the object's pixels stays
+at or under the cap, so masking cannot make a case pass. SSIM, PSNR and the error
+statistics explain a verdict; they never make it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from skimage.metrics import peak_signal_noise_ratio, structural_similarity
+
+from reference_impl.expectation import Expectation
+from reference_impl.tolerance import MASK_REASONS
+
+# Fixed and recorded in every results.json, so SSIM values are comparable across runs.
+SSIM_SETTINGS = {"data_range": 1.0, "channel_axis": 2, "win_size": 7, "gaussian_weights": False}
+FIRST_MISMATCHES = 5
+
+
+@dataclass
+class Verdict:
+    status: str  # "passed" | "failed" | "error"
+    reason: str
+    metrics: dict = field(default_factory=dict)
+    mismatches: list = field(default_factory=list)  # first failing pixels, row-major order
+    failing: np.ndarray | None = None  # (H, W) bool, judged pixels outside tolerance
+    error: np.ndarray | None = None  # (H, W) max channel |rendered - expected| (display)
+
+    def summary(self) -> str:
+        """A numpy-style mismatch summary; its wording is pinned by a test."""
+        m = self.metrics
+        if self.status == "error":
+            return f"Error: {self.reason}"
+        total = m["pixels"]
+        lines = [
+            f"{'Conforms' if self.status == 'passed' else 'Does not conform'}: "
+            f"{self.reason}",
+            f"Mismatched pixels: {m['failing_pixels']} / {total} ({100 * m['failing_pixels'] / total:.2f}%)",
+            f"Masked pixels: {m['masked_pixels']} / {total} ({100 * m['masked_share']:.2f}% of the object, "
+            f"cap {100 * m['masked_share_cap']:.0f}%)"
+            + (": " + ", ".join(f"{k} {v}" for k, v in m["masked_by_reason"].items()) if m["masked_by_reason"] else ""),
+            f"Max abs error: {m['max_abs_error']:.3g}, mean {m['mean_abs_error']:.3g}, RMSE {m['rmse']:.3g}, "
+            f"SSIM {m['ssim']:.5f}, PSNR {'inf' if m['psnr'] is None else format(m['psnr'], '.2f')} dB",
+        ]
+        w = m.get("worst_pixel")
+        if w:
+            lines.append(
+                f"Worst pixel (row {w['row']}, col {w['col']}): RENDERED {_rgb(w['rendered'])}, "
+                f"EXPECTED {_rgb(w['expected'])} +- {_rgb(w['tolerance'])}"
+            )
+        if self.mismatches:
+            lines.append("First mismatches (row, col): RENDERED vs EXPECTED +- TOLERANCE")
+            for x in self.mismatches:
+                lines.append(
+                    f"  ({x['row']}, {x['col']}): {_rgb(x['rendered'])} vs {_rgb(x['expected'])} +- {_rgb(x['tolerance'])}"
+                )
+        return "\n".join(lines)
+
+
+def _rgb(v) -> str:
+    return "[" + ", ".join(f"{c:.6g}" for c in v) + "]"
+
+
+def _pixel(row, col, rendered, expected, tolerance) -> dict:
+    return {
+        "row": int(row),
+        "col": int(col),
+        "rendered": [float(c) for c in rendered[row, col]],
+        "expected": [float(c) for c in expected[row, col]],
+        "tolerance": [float(c) for c in tolerance[row, col]],
+    }
+
+
+def non_finite_error(rendered: np.ndarray) -> Verdict | None:
+    """An ``error`` verdict when the image holds NaN or infinity (a broken shader, not a wrong one)."""
+    bad = ~np.all(np.isfinite(rendered), axis=-1)
+    if not bad.any():
+        return None
+    r, c = np.argwhere(bad)[0]
+    return Verdict("error", f"NaN or infinite output at {int(bad.sum())} pixels, first at (row {r}, col {c})")
+
+
+def judge(
+    rendered: np.ndarray,
+    expected: Expectation,
+    masked_share_cap: float = 0.10,
+    extra_tolerance: float = 0.0,
+) -> Verdict:
+    """Judge ``rendered`` (H, W, 3) against ``expected`` pixel by pixel.
+
+    Parameters
+    ----------
+    rendered : ndarray
+        Linear RGB, row 0 at the top; any float dtype.
+    expected : Expectation
+        Colour, per-pixel tolerance and don't-care mask.
+    masked_share_cap : float
+        Largest share of the object's pixels (covered or masked) that may be masked.
+    extra_tolerance : float
+        A case's written-down widening of every pixel's tolerance (default none).
+    """
+    if rendered.shape != expected.image.shape:
+        return Verdict(
+            "error",
+            f"image has shape {rendered.shape}, expected {expected.image.shape} (H, W, 3): "
+            "render at the case's width and height",
+        )
+    broken = non_finite_error(rendered)
+    if broken:
+        return broken
+    r = np.clip(rendered.astype(np.float64), 0.0, 1.0)
+    e = np.clip(expected.image.astype(np.float64), 0.0, 1.0)
+    tol = expected.tolerance + extra_tolerance
+    abs_err = np.abs(r - e)
+    judged = expected.mask == 0
+    failing = np.any(abs_err > tol, axis=-1) & judged
+    error = abs_err.max(axis=-1)
+
+    H, W = expected.mask.shape
+    masked = ~judged
+    footprint = int(np.count_nonzero(expected.coverage | masked))
+    masked_share = float(masked.sum()) / max(footprint, 1)
+    by_reason = {
+        MASK_REASONS[code][0]: int(n)
+        for code, n in zip(*np.unique(expected.mask[masked], return_counts=True))
+    }
+    err_judged = abs_err[judged]
+    headroom = (tol - abs_err)[judged]
+    psnr = peak_signal_noise_ratio(e, r, data_range=1.0) if np.any(r != e) else None
+    metrics = {
+        "ssim": float(structural_similarity(e, r, **SSIM_SETTINGS)),
+        "psnr": None if psnr is None else float(psnr),  # null: the images are identical
+        "max_abs_error": float(err_judged.max()) if err_judged.size else 0.0,
+        "mean_abs_error": float(err_judged.mean()) if err_judged.size else 0.0,
+        "rmse": float(np.sqrt(np.mean(err_judged**2))) if err_judged.size else 0.0,
+        "min_headroom": float(headroom.min()) if headroom.size else 0.0,
+        "max_error_over_tolerance": float((abs_err / tol)[judged].max()) if err_judged.size else 0.0,
+        "failing_pixels": int(failing.sum()),
+        "masked_pixels": int(masked.sum()),
+        "masked_share": masked_share,
+        "masked_share_cap": masked_share_cap,
+        "masked_by_reason": by_reason,
+        "covered_pixels": int(expected.coverage.sum()),
+        "pixels": H * W,
+        "worst_pixel": None,
+    }
+    if judged.any():
+        ratio = np.where(judged, (abs_err / tol).max(axis=-1), -1.0)
+        row, col = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        metrics["worst_pixel"] = _pixel(row, col, r, e, tol)
+    mismatches = [_pixel(row, col, r, e, tol) for row, col in np.argwhere(failing)[:FIRST_MISMATCHES]]
+    if failing.any():
+        status, reason = "failed", f"{int(failing.sum())} pixels outside tolerance"
+    elif masked_share > masked_share_cap:
+        status = "failed"
+        reason = f"masked share {100 * masked_share:.1f}% is above the cap of {100 * masked_share_cap:.0f}%"
+    else:
+        status, reason = "passed", "every judged pixel is within tolerance"
+    return Verdict(status, reason, metrics, mismatches, failing, error)

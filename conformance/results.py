@@ -1,0 +1,79 @@
+"""``results.json`` (schema ``conformance-results/1``): one flat record per
+(case, backend, expectation), the run's environment, and the image files they name.
+
+The HTML report is a pure function of this file and the files it names.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+SCHEMA = "conformance-results/1"
+STATUSES = ("passed", "failed", "error", "skipped")
+
+
+def cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def base_environment() -> dict:
+    import skimage
+
+    return {
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "cpu": cpu_name(),
+        "cpu_count": os.cpu_count(),
+        "numpy": np.__version__,
+        "scikit-image": skimage.__version__,
+    }
+
+
+def display_png(image: np.ndarray, path: Path) -> None:
+    """Write linear RGB as an 8-bit PNG of the display-clamped values (no gamma applied)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(np.round(np.clip(np.nan_to_num(image), 0, 1) * 255).astype(np.uint8)).save(path)
+
+
+def write_results(results: dict, out_dir: Path) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "results.json"
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(results, indent=1, allow_nan=False))
+    tmp.replace(path)  # a reader never sees a half-written file
+    return path
+
+
+def read_results(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable results file ({exc})") from None
+    if data.get("schema") != SCHEMA:
+        raise ValueError(f"{path}: schema is {data.get('schema')!r}, expected {SCHEMA!r}")
+    return data
+
+
+def counted(record: dict) -> bool:
+    """Whether a record counts towards the exit status (informational ones never do)."""
+    return not record.get("informational", False)
+
+
+def exit_status(results: dict) -> int:
+    """0 when no counted record failed or broke."""
+    bad = [r for r in results["records"] if counted(r) and r["status"] in ("failed", "error")]
+    return 1 if bad else 0
