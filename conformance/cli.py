@@ -53,8 +53,12 @@ def _run(args) -> int:
     if unknown:
         print(f"conformance: unknown backend {unknown[0]!r}; known: {', '.join(backend_names())}", file=sys.stderr)
         return 2
-    options = {"shaders": args.shaders, "gl_renderer": args.gl_renderer}
+    options = {"shaders": args.shaders, "gl_renderer": args.gl_renderer, "timeout": args.timeout, "profile": args.profile}
     backends = [create_backend(n, **options) for n in names]
+    for b in backends:
+        if b.availability().fatal:  # the user asked for something that cannot be: never fall back silently
+            print(f"conformance: backend {b.name}: {b.availability().reason}", file=sys.stderr)
+            return 2
     if not args.backend:  # "every available backend"
         backends = [b for b in backends if b.availability().ok]
     results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=sys.argv)
@@ -95,6 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="GLSL folder for the gl backend (default: %(default)s)")  # fmt: skip
     run.add_argument("--gl-renderer", default="any", metavar="SUBSTRING",
                      help="refuse to run unless GL_RENDERER contains this (e.g. llvmpipe, NVIDIA); default: any")  # fmt: skip
+    run.add_argument("--profile", default="elte", metavar="NAME_OR_FILE",
+                     help="binding profile: GLSL names for each role (default: %(default)s; see shaders/profiles/)")  # fmt: skip
+    run.add_argument("--timeout", type=float, default=20.0, metavar="S",
+                     help="wall-clock limit per render in seconds (gl backend; default: %(default)s)")  # fmt: skip
     run.add_argument("--out", default="reports/latest", metavar="DIR", help="output folder (default: %(default)s)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)

@@ -23,7 +23,7 @@ from .lighting import TermPlan, plan_for
 from .raster import Raster, rasterize
 from .scene import Scene
 from .shading import fragment_shader, shade_fragments, vertex_lighting, vertex_shader
-from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES
+from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES, sample_position_tolerance
 
 EXPECTATION_KINDS = ("mesh", "analytic")
 
@@ -123,10 +123,11 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         bg = np.asarray(scene.background, dtype=np.float64)
         differs = np.any(np.abs(_display(image[r.bg_alt_pix]) - _display(bg)) > tolerance[r.bg_alt_pix], axis=1)
         _mark(mask, r.bg_alt_pix[differs], "silhouette")
+    image = image.reshape(H, W, 3)
     return Expectation(
         "mesh",
-        image.reshape(H, W, 3).astype(dtype, copy=False),
-        tolerance.reshape(H, W, 3),
+        image.astype(dtype, copy=False),
+        tolerance.reshape(H, W, 3) + sample_position_tolerance(image),
         mask.reshape(H, W),
         (r.owner >= 0).reshape(H, W),
         r.owner.reshape(H, W),
@@ -146,10 +147,11 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     _mark(mask, np.flatnonzero(hits.edge_distance.ravel() <= EDGE_BAND), "silhouette")
     coverage = np.zeros(H * W, dtype=bool)
     coverage[hits.pix] = True
+    image = image.reshape(H, W, 3)
     return Expectation(
         "analytic",
-        image.reshape(H, W, 3).astype(dtype, copy=False),
-        tolerance.reshape(H, W, 3),
+        image.astype(dtype, copy=False),
+        tolerance.reshape(H, W, 3) + sample_position_tolerance(image),
         mask.reshape(H, W),
         coverage.reshape(H, W),
     )

@@ -21,7 +21,7 @@ import numpy as np
 from . import texture as tex
 from .geometry import Mesh, normal_matrix
 from .lighting import LightingTerms, TermPlan, evaluate_lighting
-from .scene import Scene
+from .scene import Scene, Texture
 from .tolerance import ABS_FLOOR, EPS_DIR, EPS_NDL, TEX_WEIGHT_ERR, TEXEL_BAND, U, lighting_tolerance
 
 
@@ -69,6 +69,8 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
         tol = lighting_tol + np.abs(colour) * 2 * U + ABS_FLOOR
         return colour, tol, texel_ambiguous
     texture = scene.texture
+    if texture.is_white:  # a plan that samples anyway (FULL_PLAN): one white texel
+        texture = Texture(np.ones((1, 1, 3)), texture.filter, texture.wrap)
     uv64 = np.asarray(uv, dtype=np.float64)
     texel = tex.sample(texture, uv64).astype(dtype)
     colour = lighting * texel

@@ -47,6 +47,14 @@ correctly rounded in GLSL (relative error ``u``).
    don't-care (reason ``texel-boundary``) where the texels differ.
 7. **Interpolated colours** (Gouraud): the weights' relative error :data:`EPS_DIR`
    times the largest vertex colour, plus the weighted vertex tolerances.
+7b. **Sample position.** A GPU interpolates every varying from float32 plane
+   equations set up from float32 window positions; on thin triangles seen edge-on
+   (near a silhouette) a small error in those becomes a large error in the weights.
+   Its effect is that of evaluating the pixel at a position off by up to
+   :data:`SAMPLE_POSITION_ERR` ``= 2^{-12}`` px, i.e. ``2^{-12} |grad C|``. The
+   gradient is estimated on the expected image with one-sided differences, the
+   smaller side, so a discontinuity (an outline, a texel edge) does not count.
+   Measured on llvmpipe: errors up to 6e-5 px equivalent (``docs/error-model.md``).
 8. **Coverage.** Vertices are snapped to 1/256 pixel; float32 vertex transforms move
    window positions by ~1e-4 px, which can move a snapped vertex by one step. Pixel
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
@@ -70,6 +78,7 @@ TEX_WEIGHT_ERR = 2.0**-8
 TEXEL_BAND = 2.0**-8
 EDGE_BAND = 2.0**-7
 ABS_FLOOR = 2.0**-20
+SAMPLE_POSITION_ERR = 2.0**-12
 
 # Don't-care reasons: code -> (name, what it means). Code 0 is "judged".
 MASK_REASONS = {
@@ -133,3 +142,22 @@ def lighting_tolerance(terms, material, light) -> tuple[np.ndarray, np.ndarray, 
         si = np.power(np.clip(x[guard_ambiguous], 0.0, 1.0), s) + specular_factor_error(x[guard_ambiguous], s)
         guard_specular[guard_ambiguous] = si[:, None] * Ls_Ks
     return tol, guard_ambiguous, guard_specular
+
+
+def sample_position_tolerance(image: np.ndarray) -> np.ndarray:
+    """``SAMPLE_POSITION_ERR * (|dC/dx| + |dC/dy|)`` per channel (item 7b of the model).
+
+    Each derivative is the smaller of the forward and backward differences, so a
+    pixel next to a discontinuity takes the slope of its smooth side.
+    """
+    def smooth_slope(axis):
+        d = np.abs(np.diff(image, axis=axis))
+        pad = [(0, 0)] * image.ndim
+        pad[axis] = (1, 0)
+        before = np.pad(d, pad, constant_values=np.inf)
+        pad[axis] = (0, 1)
+        after = np.pad(d, pad, constant_values=np.inf)
+        slope = np.minimum(before, after)
+        return np.where(np.isfinite(slope), slope, 0.0)
+
+    return SAMPLE_POSITION_ERR * (smooth_slope(0) + smooth_slope(1))

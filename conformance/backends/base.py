@@ -21,6 +21,7 @@ from conformance.cases import Case
 class Availability:
     ok: bool
     reason: str = ""
+    fatal: bool = False  # a configuration the user must fix (wrong device, bad folder): stop the run
 
 
 @dataclass
@@ -83,4 +84,4 @@ def create_backend(name: str, **options) -> Backend:
 
 def _load_builtin() -> None:
     # Imported lazily: a backend's heavy dependencies load only when it is asked for.
-    from conformance.backends import reference  # noqa: F401
+    from conformance.backends import gl, reference  # noqa: F401

@@ -1,0 +1,259 @@
+"""The GL side of the `gl` backend: runs inside a spawned worker process.
+
+Everything that touches OpenGL is here, and the context is created in exactly one
+place (:func:`create_context`). The parent process (``gl.py``) sends jobs through a
+pipe and enforces the wall-clock limit; a shader that hangs or crashes takes only
+this process down.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+
+import numpy as np
+
+from conformance.grading.glsl import compile_messages, declarations
+from conformance.grading.profiles import ATTRIBUTE_TYPES, UNIFORM_TYPES, Profile
+from reference_impl.camera import projection_matrix, view_matrix
+from reference_impl.expectation import drawn_mesh
+from reference_impl.geometry import normal_matrix
+
+GL_TYPE_NAMES = {
+    5124: "int", 5126: "float", 35664: "vec2", 35665: "vec3", 35666: "vec4", 35667: "ivec2", 35668: "ivec3",
+    35669: "ivec4", 35670: "bool", 35674: "mat2", 35675: "mat3", 35676: "mat4", 35678: "sampler2D",
+}  # fmt: skip
+
+
+class ShaderError(Exception):
+    """A problem with the submitted shaders; the message names the file, the line and the fix."""
+
+
+def create_context():
+    """The one place an OpenGL context is created: headless EGL, OpenGL 3.3 core or newer."""
+    import moderngl
+
+    return moderngl.create_context(standalone=True, backend="egl", require=330)
+
+
+def context_info(ctx) -> dict:
+    import glcontext
+    import moderngl
+
+    return {
+        "GL_RENDERER": ctx.info["GL_RENDERER"],
+        "GL_VERSION": ctx.info["GL_VERSION"],
+        "GL_VENDOR": ctx.info["GL_VENDOR"],
+        "moderngl": moderngl.__version__,
+        "glcontext": getattr(glcontext, "__version__", "unknown"),
+    }
+
+
+def role_values(case) -> dict:
+    """The value of every role the harness can bind, for this case (SPEC §6)."""
+    scene = case.scene
+    cam, light, m = scene.camera, scene.light, scene.material
+    view, proj = view_matrix(cam), projection_matrix(cam)
+    values = {
+        "MVP": proj @ view @ scene.world, "world": scene.world, "worldIT": normal_matrix(scene.world),
+        "view": view, "proj": proj, "eye": cam.eye,
+        "La": light.La, "Ld": light.Ld, "Ls": light.Ls, "Ka": m.Ka, "Kd": m.Kd, "Ks": m.Ks,
+        "specular_power": m.specular_power, "texture": 0,
+    }  # fmt: skip
+    # The other light type's uniform is set to (0, 0, 0), so one shader can serve both.
+    zero = np.zeros(3)
+    values["light_position"] = light.position if light.kind == "point" else zero
+    values["light_direction"] = light.direction if light.kind == "directional" else zero
+    return values
+
+
+class BoundProgram:
+    """A linked program and how each role maps onto its declared, active names."""
+
+    def __init__(self, ctx, pair, profile: Profile):
+        import moderngl
+
+        self.pair, self.profile, self.warnings = pair, profile, []
+        vname, fname = pair.vertex.name, pair.fragment.name
+        vdecl, fdecl = declarations(pair.vertex_source), declarations(pair.fragment_source)
+        self._check_interface(vdecl, fdecl, vname, fname)
+        out_names = [d.name for d in fdecl if d.storage == "out"]
+        colour = next((n for n in profile.outputs["colour"] if n in out_names), None)
+        if colour is None:
+            raise ShaderError(
+                f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}. "
+                f"Fix: declare `out vec4 {profile.outputs['colour'][0]};` and write the colour to it"
+            )
+        try:
+            self.prog = ctx.program(
+                vertex_shader=pair.vertex_source,
+                fragment_shader=pair.fragment_source,
+                fragment_outputs={colour: 0},
+            )
+        except moderngl.Error as exc:
+            lines = compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname})
+            kind = "link" if "Linker" in str(exc) else "compile"
+            raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given") from None
+        declared = {}
+        for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
+            declared.setdefault((d.storage, d.name), (d, file))
+        self.attributes = self._bind("in", profile.attributes, ATTRIBUTE_TYPES, declared, only_file=vname)
+        self.uniforms = self._bind("uniform", profile.uniforms, UNIFORM_TYPES, declared)
+        if "position" not in self.attributes:
+            raise ShaderError(
+                f"{vname}: no active vertex position attribute ({' or '.join(profile.attributes['position'])}). "
+                f"Fix: declare `in vec3 {profile.attributes['position'][0]};` and use it for gl_Position"
+            )
+        if "MVP" not in self.uniforms and not {"proj", "view", "world"} <= set(self.uniforms):
+            raise ShaderError(
+                f"{vname}: no active transform: declare `uniform mat4 {profile.uniforms['MVP'][0]};` "
+                "(or proj, view and world) and set gl_Position = MVP * vec4(position, 1)"
+            )
+
+    def _check_interface(self, vdecl, fdecl, vname, fname):
+        outs = {d.name: d for d in vdecl if d.storage == "out"}
+        for d in fdecl:
+            if d.storage != "in":
+                continue
+            if d.name not in outs:
+                raise ShaderError(
+                    f"{fname}:{d.line}: reads `in {d.type} {d.name}` but {vname} never declares it. "
+                    f"Fix: declare `out {d.type} {d.name};` in {vname} and write it"
+                )
+            if outs[d.name].type != d.type:
+                o = outs[d.name]
+                raise ShaderError(
+                    f"{fname}:{d.line}: `in {d.type} {d.name}` does not match `out {o.type} {d.name}` at "
+                    f"{vname}:{o.line}. Fix: give both the same type"
+                )
+
+    def _bind(self, storage, roles, types, declared, only_file=None) -> dict:
+        """role -> active GLSL name, checking types; unused declarations become warnings."""
+        bound = {}
+        for role, names in roles.items():
+            for name in names:
+                found = declared.get((storage, name))
+                if found is None or (only_file and found[1] != only_file):
+                    continue
+                decl, file = found
+                if decl.type not in types[role]:
+                    raise ShaderError(
+                        f"{file}:{decl.line}: {storage} {name} is declared {decl.type}; the harness sets it as "
+                        f"{' or '.join(types[role])}. Fix: declare `{storage} {types[role][0]} {name};`"
+                    )
+                if name not in self.prog:
+                    self.warnings.append(
+                        f"{file}:{decl.line}: {storage} {name} is declared but unused (the compiler removed it)"
+                    )
+                    break
+                member = self.prog[name]
+                gl_type = GL_TYPE_NAMES.get(getattr(member, "gl_type", None), decl.type)
+                if gl_type not in types[role]:
+                    raise ShaderError(
+                        f"{file}:{decl.line}: {name} is {gl_type} to the driver; expected {' or '.join(types[role])}"
+                    )
+                bound[role] = name
+                break
+        return bound
+
+    def set_uniforms(self, values: dict) -> None:
+        for role, name in self.uniforms.items():
+            member, value = self.prog[name], values[role]
+            if role == "texture":
+                member.value = 0
+            elif role == "specular_power":
+                member.value = float(value)
+            elif member.dimension == 16:
+                member.write(np.asarray(value, dtype="f4").T.tobytes())  # moderngl is column-major
+            else:
+                v = np.asarray(value, dtype="f4")
+                member.write(np.append(v, np.float32(1.0)).tobytes() if member.dimension == 4 else v.tobytes())
+
+
+class Renderer:
+    def __init__(self):
+        t0 = time.perf_counter()
+        self.ctx = create_context()
+        self.context_seconds = time.perf_counter() - t0
+        self.info = context_info(self.ctx)
+        self.programs: dict = {}
+
+    def program(self, pair, profile) -> tuple[BoundProgram, float]:
+        key = (pair.vertex_source, pair.fragment_source, profile.name, profile.path)
+        if key in self.programs:
+            return self.programs[key], 0.0
+        t0 = time.perf_counter()
+        try:
+            bound = BoundProgram(self.ctx, pair, profile)
+        except ShaderError as exc:
+            bound = exc
+        self.programs[key] = bound
+        return bound, time.perf_counter() - t0
+
+    def render(self, case, pair, profile) -> tuple[np.ndarray, dict, list]:
+        import moderngl
+
+        ctx = self.ctx
+        seconds = {"context": self.context_seconds}
+        self.context_seconds = 0.0  # counted once, on the first render
+        bound, seconds["compile"] = self.program(pair, profile)
+        if isinstance(bound, ShaderError):
+            raise bound
+        scene = case.scene
+        W, H = scene.camera.width, scene.camera.height
+        mesh = drawn_mesh(scene)
+        t0 = time.perf_counter()
+        streams = {"position": mesh.positions, "normal": mesh.normals, "texcoord": mesh.uvs}
+        buffers = [ctx.buffer(np.ascontiguousarray(streams[role], dtype="f4").tobytes()) for role in bound.attributes]
+        content = [
+            (buf, f"{streams[role].shape[1]}f", name)
+            for buf, (role, name) in zip(buffers, bound.attributes.items())
+        ]
+        ibo = ctx.buffer(np.ascontiguousarray(mesh.triangles, dtype="i4").tobytes())
+        vao = ctx.vertex_array(bound.prog, content, ibo)
+        texels = np.ones((1, 1, 3)) if scene.texture.is_white else scene.texture.texels
+        rgba = np.concatenate([texels, np.ones(texels.shape[:2] + (1,))], axis=-1).astype("f4")
+        tex = ctx.texture((rgba.shape[1], rgba.shape[0]), 4, np.ascontiguousarray(rgba).tobytes(), dtype="f4")
+        filt = moderngl.LINEAR if scene.texture.filter == "linear" else moderngl.NEAREST
+        tex.filter = (filt, filt)
+        tex.repeat_x = tex.repeat_y = scene.texture.wrap == "repeat"
+        tex.use(0)
+        colour = ctx.texture((W, H), 4, dtype="f4")
+        depth = ctx.depth_renderbuffer((W, H))
+        fbo = ctx.framebuffer(color_attachments=[colour], depth_attachment=depth)
+        bound.set_uniforms(role_values(case))
+        fbo.use()
+        ctx.viewport = (0, 0, W, H)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        vao.render(moderngl.TRIANGLES)
+        ctx.finish()
+        seconds["render"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        data = fbo.read(components=4, dtype="f4")
+        image = np.frombuffer(data, dtype="f4").reshape(H, W, 4)[::-1, :, :3].copy()  # GL reads bottom row first
+        seconds["readback"] = time.perf_counter() - t0
+        for obj in (vao, ibo, *buffers, tex, fbo, colour, depth):
+            obj.release()
+        return image, seconds, list(bound.warnings)
+
+
+def worker_main(conn) -> None:
+    """Serve jobs from the parent until the pipe closes: ``("info",)`` or ``("render", case, pair, profile)``."""
+    renderer = None
+    while True:
+        try:
+            job = conn.recv()
+        except EOFError:
+            return
+        try:
+            renderer = renderer or Renderer()
+            if job[0] == "info":
+                conn.send(("ok", renderer.info))
+            else:
+                conn.send(("ok", *renderer.render(*job[1:])))
+        except ShaderError as exc:
+            conn.send(("shader-error", str(exc)))
+        except Exception as exc:  # the GL stack failed: report it, keep serving
+            conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))

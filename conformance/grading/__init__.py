@@ -1,0 +1,1 @@
+"""Student submissions: folders of shaders, binding profiles, GLSL inspection."""

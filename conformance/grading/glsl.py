@@ -1,0 +1,77 @@
+"""Reading GLSL sources without a GPU: declarations with their lines, and compile logs.
+
+The GL driver removes unused uniforms and attributes, and Mesa links a fragment
+shader that reads an input the vertex shader never writes; telling "declared but
+unused" from "not declared", and checking the interface, needs the source itself.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+_QUALIFIERS = r"(?:(?:highp|mediump|lowp|flat|smooth|noperspective|centroid|invariant)\s+)*"
+_DECL = re.compile(
+    r"(?:layout\s*\([^)]*\)\s*)?" + _QUALIFIERS + r"\b(uniform|in|out)\s+" + _QUALIFIERS + r"(\w+)\s+([^;{}()]+);"
+)
+_NAME = re.compile(r"^\s*(\w+)\s*(\[[^\]]*\])?\s*$")
+
+
+@dataclass(frozen=True)
+class Declaration:
+    storage: str  # uniform | in | out
+    type: str
+    name: str
+    line: int  # 1-based, in the file as written
+
+
+def strip_comments(source: str) -> str:
+    """Blank out comments, keeping every newline so line numbers stay right."""
+    def blank(m):
+        return re.sub(r"[^\n]", " ", m.group(0))
+
+    return re.sub(r"/\*.*?\*/|//[^\n]*", blank, source, flags=re.S)
+
+
+def declarations(source: str) -> list[Declaration]:
+    """Global ``uniform``/``in``/``out`` declarations (interface blocks are not read)."""
+    code = strip_comments(source)
+    found = []
+    for m in _DECL.finditer(code):
+        storage, gtype, names = m.groups()
+        line = code.count("\n", 0, m.start(1)) + 1
+        for part in names.split(","):
+            n = _NAME.match(part.split("=")[0])
+            if n:
+                found.append(Declaration(storage, gtype, n.group(1), line))
+    return found
+
+
+_MESA = re.compile(r"^\s*\d+:(\d+)\((\d+)\):\s*(.*)$")  # 0:LINE(COL): error: ...
+_NVIDIA = re.compile(r"^\s*\d+\((\d+)\)\s*:\s*(.*)$")  # 0(LINE) : error C0000: ...
+
+
+def compile_messages(log: str, stage_files: dict[str, str]) -> list[str]:
+    """Turn a moderngl compile/link error into ``FILE:LINE:COL: message`` lines.
+
+    ``stage_files`` maps moderngl's stage headers (``vertex_shader``,
+    ``fragment_shader``) to the file names the user knows.
+    """
+    out, current = [], None
+    for raw in log.splitlines():
+        line = raw.strip()
+        if line in stage_files:
+            current = stage_files[line]
+            continue
+        if not line or set(line) <= {"="} or line in ("GLSL Compiler failed", "GLSL Linker failed"):
+            continue
+        m = _MESA.match(line)
+        if m:
+            out.append(f"{current or '?'}:{m.group(1)}:{m.group(2)}: {m.group(3)}")
+            continue
+        m = _NVIDIA.match(line)
+        if m:
+            out.append(f"{current or '?'}:{m.group(1)}: {m.group(2)}")
+            continue
+        out.append(f"{current}: {line}" if current else line)
+    return out
