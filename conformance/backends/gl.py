@@ -1,16 +1,20 @@
 """The `gl` backend: GLSL shaders through moderngl on a headless EGL context.
 
-Shaders are untrusted input, so every render happens in a spawned (never forked:
-forking after EGL hangs, moderngl issue 414) worker process, under a wall-clock
-limit. A hang or a crash is that case's ``error``; the next case gets a fresh worker.
+Shaders are untrusted input, so every render happens in a separate worker process
+(a fresh interpreter, never a fork: forking after EGL hangs, moderngl issue 414),
+under a wall-clock limit. A hang or a crash is that case's ``error``; the next case gets a fresh worker.
 """
 
 from __future__ import annotations
 
-import multiprocessing
+import select
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 from conformance.backends.base import Availability, Backend, BackendError, Render, register
+from conformance.backends.gl_worker import receive_message, send_message
 from conformance.cases import Case
 from conformance.grading.glsl import declarations
 from conformance.grading.profiles import load_profile
@@ -37,42 +41,48 @@ class GLBackend(Backend):
             self.submission = load_submission(self.shaders_dir)
         except (ValueError, SubmissionError) as exc:
             self._problem = str(exc)
-        self._proc = self._conn = None
+        self._proc = None
         self._info = None
         self._availability = None
 
     # -- worker management -------------------------------------------------------
     def _start(self):
-        ctx = multiprocessing.get_context("spawn")
-        parent, child = ctx.Pipe()
-        from conformance.backends.gl_worker import worker_main
-
-        self._proc = ctx.Process(target=worker_main, args=(child,), daemon=True, name="conformance-gl-worker")
-        self._proc.start()
-        child.close()
-        self._conn = parent
+        # A fresh interpreter (exec, not fork: forking after EGL hangs, moderngl
+        # issue 414), which also works from scripts without a __main__ guard.
+        self._log = tempfile.TemporaryFile()
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "conformance.backends.gl_worker"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log,
+        )  # fmt: skip
 
     def _stop(self):
         if self._proc is not None:
-            if self._proc.is_alive():
-                self._proc.kill()
-            self._proc.join(5)
-            self._conn.close()
-        self._proc = self._conn = None
+            self._proc.kill()
+            self._proc.wait(5)
+            for stream in (self._proc.stdin, self._proc.stdout, self._log):
+                stream.close()
+        self._proc = None
+
+    def _worker_log(self) -> str:
+        self._log.seek(0)
+        tail = self._log.read()[-600:].decode("utf-8", "replace").strip()
+        return f"; its last words: {tail}" if tail else ""
 
     def _ask(self, job, timeout):
-        if self._proc is None or not self._proc.is_alive():
+        if self._proc is None or self._proc.poll() is not None:
             self._start()
-        self._conn.send(job)
-        if not self._conn.poll(timeout):
-            self._stop()
-            raise BackendError(f"timeout: no result within {timeout:g} s (the shader ran too long or hung)")
         try:
-            return self._conn.recv()
-        except (EOFError, ConnectionError):
-            code = self._proc.exitcode if self._proc else None
+            send_message(self._proc.stdin, job)
+            ready, _, _ = select.select([self._proc.stdout], [], [], timeout)
+            if not ready:
+                self._stop()
+                raise BackendError(f"timeout: no result within {timeout:g} s (the shader ran too long or hung)")
+            return receive_message(self._proc.stdout)
+        except (EOFError, BrokenPipeError):
+            code = self._proc.wait(5)
+            detail = self._worker_log()
             self._stop()
-            raise BackendError(f"crash: the GL worker died (exit code {code}) while rendering") from None
+            raise BackendError(f"crash: the GL worker died (exit code {code}) while rendering{detail}") from None
 
     # -- the contract -------------------------------------------------------------
     def availability(self) -> Availability:

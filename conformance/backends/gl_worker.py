@@ -8,6 +8,10 @@ this process down.
 
 from __future__ import annotations
 
+import os
+import pickle
+import struct
+import sys
 import time
 import traceback
 
@@ -239,21 +243,50 @@ class Renderer:
         return image, seconds, list(bound.warnings)
 
 
-def worker_main(conn) -> None:
-    """Serve jobs from the parent until the pipe closes: ``("info",)`` or ``("render", case, pair, profile)``."""
+def send_message(stream, obj) -> None:
+    """Length-prefixed pickle: the parent and the worker talk through a pair of pipes."""
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    stream.write(struct.pack("<Q", len(data)) + data)
+    stream.flush()
+
+
+def receive_message(stream):
+    header = stream.read(8)
+    if len(header) < 8:
+        raise EOFError("the other side closed the pipe")
+    (size,) = struct.unpack("<Q", header)
+    data = stream.read(size)
+    if len(data) < size:
+        raise EOFError("the other side closed the pipe")
+    return pickle.loads(data)
+
+
+def worker_main() -> None:
+    """Serve jobs from the parent until stdin closes: ``("info",)`` or ``("render", case, pair, profile)``.
+
+    The protocol uses the original stdout; fd 1 is pointed at stderr first, so
+    anything a driver prints cannot corrupt it.
+    """
+    reply = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    jobs = sys.stdin.buffer
     renderer = None
     while True:
         try:
-            job = conn.recv()
+            job = receive_message(jobs)
         except EOFError:
             return
         try:
             renderer = renderer or Renderer()
             if job[0] == "info":
-                conn.send(("ok", renderer.info))
+                send_message(reply, ("ok", renderer.info))
             else:
-                conn.send(("ok", *renderer.render(*job[1:])))
+                send_message(reply, ("ok", *renderer.render(*job[1:])))
         except ShaderError as exc:
-            conn.send(("shader-error", str(exc)))
+            send_message(reply, ("shader-error", str(exc)))
         except Exception as exc:  # the GL stack failed: report it, keep serving
-            conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
+            send_message(reply, ("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
+
+
+if __name__ == "__main__":
+    worker_main()
