@@ -49,7 +49,7 @@ class Verdict:
             f"cap {100 * m['masked_share_cap']:.0f}%)"
             + (": " + ", ".join(f"{k} {v}" for k, v in m["masked_by_reason"].items()) if m["masked_by_reason"] else ""),
             f"Max abs error: {m['max_abs_error']:.3g}, mean {m['mean_abs_error']:.3g}, RMSE {m['rmse']:.3g}, "
-            f"SSIM {m['ssim']:.5f}, PSNR {'inf' if m['psnr'] is None else format(m['psnr'], '.2f')} dB",
+            f"SSIM {'n/a' if m['ssim'] is None else format(m['ssim'], '.5f')}, PSNR {'inf' if m['psnr'] is None else format(m['psnr'], '.2f')} dB",
         ]
         w = m.get("worst_pixel")
         if w:
@@ -137,7 +137,8 @@ def judge(
     headroom = (tol - abs_err)[judged]
     psnr = peak_signal_noise_ratio(e, r, data_range=1.0) if np.any(r != e) else None
     metrics = {
-        "ssim": float(structural_similarity(e, r, **SSIM_SETTINGS)),
+        # SSIM needs the 7 x 7 window inside the image; null for smaller images.
+        "ssim": float(structural_similarity(e, r, **SSIM_SETTINGS)) if min(H, W) >= SSIM_SETTINGS["win_size"] else None,
         "psnr": None if psnr is None else float(psnr),  # null: the images are identical
         "max_abs_error": float(err_judged.max()) if err_judged.size else 0.0,
         "mean_abs_error": float(err_judged.mean()) if err_judged.size else 0.0,

@@ -1,0 +1,272 @@
+"""The `gl` backend against the reference: real GLSL on a headless EGL context.
+
+Paired in moderngl's spirit: the reference's emulation (``reference_impl``) and the
+driver (``moderngl``) must agree on every case, and every known mistake must not.
+Everything here skips, with the reason, where no EGL context can be created.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conformance.backends.base import BackendError
+from conformance.backends.gl import GLBackend
+from conformance.cases import load_cases
+from conformance.harness import run_cases
+from conformance.judge import judge
+from reference_impl.expectation import mesh_expectation, mesh_raster, mvp_matrix
+
+ROOT = Path(__file__).resolve().parents[2]
+CASES = load_cases(ROOT / "cases")
+MISTAKES = sorted(p for p in (ROOT / "shaders" / "mistakes").iterdir() if p.is_dir())
+
+
+@pytest.fixture(scope="module")
+def expectations():
+    return {c.name: mesh_expectation(c.scene) for c in CASES}
+
+
+def _backend(shaders, **kw) -> GLBackend:
+    backend = GLBackend(shaders=shaders, **kw)
+    availability = backend.availability()
+    if not availability.ok:
+        backend.close()
+        pytest.skip(f"gl backend unavailable: {availability.reason}")
+    return backend
+
+
+@pytest.fixture(scope="module")
+def reference_gl():
+    backend = _backend(ROOT / "shaders" / "reference")
+    yield backend
+    backend.close()
+
+
+def _verdicts(backend, expectations, cases=CASES):
+    out = {}
+    for case in cases:
+        if backend.supports(case, "mesh"):
+            continue
+        try:
+            out[case.name] = judge(backend.render(case, "mesh").image, expectations[case.name])
+        except BackendError as exc:
+            out[case.name] = exc
+    return out
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_reference_shaders_conform(reference_gl, expectations, case):
+    render = reference_gl.render(case, "mesh")
+    verdict = judge(render.image, expectations[case.name], case.masked_share_cap)
+    assert verdict.status == "passed", verdict.summary()
+    assert set(render.seconds) == {"context", "compile", "render", "readback"}
+
+
+def test_renderer_is_recorded(reference_gl):
+    env = reference_gl.environment()
+    assert env["GL_RENDERER"] and env["GL_VERSION"]
+
+
+def test_coverage_and_triangle_ownership_match_the_driver(reference_gl):
+    """The NumPy rasteriser picks the same triangle as the driver wherever it is not ambiguous."""
+    from conformance.backends.gl_worker import create_context
+
+    ctx = create_context()
+    case = next(c for c in CASES if c.name == "05_sphere_phong")
+    scene = case.scene
+    from reference_impl.expectation import drawn_mesh
+
+    mesh = drawn_mesh(scene)
+    W, H = scene.camera.width, scene.camera.height
+    prog = ctx.program(
+        vertex_shader="#version 330 core\nin vec3 p; uniform mat4 MVP; void main(){ gl_Position = MVP * vec4(p, 1); }",
+        fragment_shader="#version 330 core\nout vec4 c; void main(){ c = vec4(float(gl_PrimitiveID), 1, 0, 1); }",
+    )
+    prog["MVP"].write(mvp_matrix(scene).T.astype("f4").tobytes())
+    vao = ctx.vertex_array(prog, [(ctx.buffer(mesh.positions.astype("f4").tobytes()), "3f", "p")],
+                           ctx.buffer(mesh.triangles.astype("i4").tobytes()))  # fmt: skip
+    fbo = ctx.framebuffer([ctx.texture((W, H), 4, dtype="f4")], ctx.depth_renderbuffer((W, H)))
+    fbo.use()
+    ctx.enable(ctx.DEPTH_TEST)
+    fbo.clear(0, 0, 0, 0, depth=1.0)
+    vao.render()
+    img = np.frombuffer(fbo.read(components=4, dtype="f4"), "f4").reshape(H, W, 4)[::-1]
+    gl_owner = np.where(img[..., 1] > 0, img[..., 0].round().astype(int), -1).ravel()
+    raster = mesh_raster(scene)
+    ambiguous = np.zeros(W * H, bool)
+    ambiguous[raster.alt_pix] = True
+    ambiguous[raster.bg_alt_pix] = True
+    assert np.array_equal(gl_owner >= 0, raster.owner >= 0), "coverage differs from the driver"
+    differ = np.flatnonzero(gl_owner != raster.owner)
+    assert ambiguous[differ].all(), f"unambiguous pixels owned by another triangle: {differ[~ambiguous[differ]][:5]}"
+    ctx.release()
+
+
+def test_every_known_mistake_fails_a_case(expectations, capsys):
+    caught = {}
+    for folder in MISTAKES:
+        backend = _backend(folder)
+        verdicts = _verdicts(backend, expectations)
+        backend.close()
+        caught[folder.name] = sorted(
+            name for name, v in verdicts.items() if isinstance(v, BackendError) or v.status != "passed"
+        )
+    with capsys.disabled():
+        print("\nknown mistakes and the cases that catch them:")
+        for name, cases in caught.items():
+            print(f"  {name:24s} {', '.join(c[:2] for c in cases)}")
+    assert all(caught.values()), f"slipped through every case: {[n for n, c in caught.items() if not c]}"
+    # The cases that exist to catch one mistake do catch it (SPEC §4).
+    assert "09_light_behind_grazing_even" in caught["no-ndl-guard"]
+    assert "12_nonuniform_scale" in caught["normal-world-matrix"]
+    assert "11_high_exponent_sphere" in caught["blinn-phong"]
+
+
+def test_template_fails_every_lit_case(expectations):
+    backend = _backend(ROOT / "shaders" / "template")
+    verdicts = _verdicts(backend, expectations)
+    backend.close()
+    lit = [c for c in CASES if {"diffuse", "specular"} & set(c.tags)]
+    assert len(verdicts) == len(CASES)
+    for case in lit:
+        assert verdicts[case.name].status == "failed", case.name
+
+
+def _submission(tmp_path, frag=None, vert=None, name="sub") -> Path:
+    folder = tmp_path / name
+    folder.mkdir()
+    ref = ROOT / "shaders" / "reference"
+    (folder / "phong.vert").write_text(vert if vert is not None else (ref / "phong.vert").read_text())
+    (folder / "phong.frag").write_text(frag if frag is not None else (ref / "phong.frag").read_text())
+    return folder
+
+
+REF_FRAG = (ROOT / "shaders" / "reference" / "phong.frag").read_text()
+CASE = next(c for c in CASES if c.name == "05_sphere_phong")
+
+
+def _render_error(folder) -> str:
+    backend = _backend(folder)
+    try:
+        with pytest.raises(BackendError) as info:
+            backend.render(CASE, "mesh")
+    finally:
+        backend.close()
+    return str(info.value)
+
+
+def test_compile_error_names_file_line_and_fix(tmp_path):
+    frag = REF_FRAG.replace("vec3 ambient = La * Ka;", "vec3 ambient = La * Kx;")  # an undeclared name
+    message = _render_error(_submission(tmp_path, frag=frag))
+    line = next(i for i, text in enumerate(frag.splitlines(), 1) if "La * Kx" in text)
+    assert message.startswith("compile error:") and "Fix: correct the GLSL at the line given" in message
+    assert f"phong.frag:{line}:" in message and "Kx" in message
+
+
+def test_link_error_is_an_error(tmp_path):
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace(
+        "uniform mat4 world;", "uniform mat4 world;\nuniform vec3 La;\nout vec3 dummy;"
+    ).replace("vs_out_tex0 = vs_in_tex0;", "vs_out_tex0 = vs_in_tex0; dummy = La;")
+    frag = REF_FRAG.replace("uniform vec3 La;", "uniform vec4 La;").replace("La * Ka", "La.rgb * Ka")
+    message = _render_error(_submission(tmp_path, frag=frag, vert=vert))
+    assert "link error" in message
+
+
+def test_input_never_written_by_the_vertex_shader(tmp_path):
+    frag = REF_FRAG.replace("in vec2 vs_out_tex0;", "in vec2 vs_out_tex0;\nin vec3 vs_out_colour;").replace(
+        "fs_out_col = vec4(", "fs_out_col = vec4(vs_out_colour + "
+    )
+    message = _render_error(_submission(tmp_path, frag=frag))
+    assert "reads `in vec3 vs_out_colour` but phong.vert never declares it" in message
+
+
+def test_wrong_uniform_type(tmp_path):
+    frag = REF_FRAG.replace("uniform float specular_power;", "uniform int specular_power;").replace(
+        "specular_power);", "float(specular_power));"
+    )
+    message = _render_error(_submission(tmp_path, frag=frag))
+    assert "specular_power is declared int" in message and "Fix: declare `uniform float specular_power;`" in message
+
+
+def test_missing_position_attribute(tmp_path):
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("vs_in_pos", "position")
+    message = _render_error(_submission(tmp_path, vert=vert))
+    assert "no active vertex position attribute" in message and "in vec3 vs_in_pos" in message
+
+
+def test_declared_but_unused_uniform_warns(tmp_path):
+    frag = REF_FRAG.replace("vec3 ambient = La * Ka;", "vec3 ambient = vec3(0.1);")  # La and Ka now unused
+    backend = _backend(_submission(tmp_path, frag=frag))
+    render = backend.render(CASE, "mesh")
+    backend.close()
+    warnings = render.info["warnings"]
+    assert any(w.startswith("phong.frag:") and "uniform La is declared but unused" in w for w in warnings), warnings
+
+
+def test_nan_output_is_an_error(tmp_path, expectations):
+    frag = REF_FRAG.replace("fs_out_col = vec4(", "fs_out_col = vec4(vec3(0.0) / 0.0 + ")
+    backend = _backend(_submission(tmp_path, frag=frag))
+    verdict = judge(backend.render(CASE, "mesh").image, expectations[CASE.name])
+    backend.close()
+    assert verdict.status == "error" and "NaN or infinite output" in verdict.reason
+
+
+# llvmpipe cuts every loop at 65,535 iterations, so one endless loop ends in time;
+# eight long sequential loops of transcendentals take ~18 s at 256 x 256 here, far
+# past the 2 s limit the test sets (a GPU has no such cut: a real hang stays a hang).
+HANG = "float burn(vec2 seed)\n{\n\tfloat acc = 0.0;\n" + "".join(
+    f"\tfor (int i = 0; i < 60000; i++) acc += sin(seed.x * float(i) + {n}.0) * cos(seed.y * float(i) + acc);\n"
+    for n in range(8)
+) + "\treturn acc;\n}\n"
+
+
+def test_a_hanging_shader_times_out_and_the_run_goes_on(tmp_path):
+    frag = REF_FRAG.replace("void main()", HANG + "\nvoid main()").replace(
+        "fs_out_col = vec4(", "fs_out_col = vec4(vec3(burn(vs_out_tex0) * 1e-30) + "
+    )
+    folder = _submission(tmp_path, frag=frag)
+    ref = ROOT / "shaders" / "reference"
+    for ext in ("vert", "frag"):  # a healthy Gouraud pair beside the hanging Phong one
+        (folder / f"gouraud.{ext}").write_text((ref / f"gouraud.{ext}").read_text())
+    backend = _backend(folder, timeout=2)
+    cases = [c for c in CASES if c.name in ("05_sphere_phong", "06_sphere_gouraud")]
+    results = run_cases(cases, [backend], tmp_path / "out", quiet=True)
+    by_case = {r["case"]: r for r in results["records"]}
+    assert by_case["05_sphere_phong"]["status"] == "error"
+    assert by_case["05_sphere_phong"]["reason"].startswith("timeout")
+    assert by_case["06_sphere_gouraud"]["status"] == "passed"
+    assert json.loads((tmp_path / "out" / "results.json").read_text())["records"][1]["status"] == "passed"
+
+
+def test_wrong_renderer_stops_the_run(tmp_path):
+    probe = GLBackend(shaders=ROOT / "shaders" / "reference")
+    if not probe.availability().ok:
+        probe.close()
+        pytest.skip(f"gl backend unavailable: {probe.availability().reason}")
+    probe.close()
+    cmd = [sys.executable, "-m", "conformance.cli", "run", "--backend", "gl", "--gl-renderer", "NoSuchGPU",
+           "--case", "01_*", "--out", str(tmp_path), "--quiet"]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "does not contain 'NoSuchGPU'" in proc.stderr and "Refusing to run" in proc.stderr
+    assert not (tmp_path / "results.json").exists()
+
+
+def test_skips_say_why(tmp_path):
+    folder = _submission(tmp_path)  # Phong only
+    frag = REF_FRAG.replace("uniform vec3 light_dir;\t\t// directional light: the direction the light travels\n", "")
+    frag = frag.replace("light_dir != vec3(0) ? -normalize(light_dir) : ", "")
+    (folder / "phong.frag").write_text(frag)
+    backend = GLBackend(shaders=folder)
+    gouraud = next(c for c in CASES if c.scene.shading == "gouraud")
+    directional = next(c for c in CASES if c.scene.shading == "phong" and c.scene.light.kind == "directional")
+    assert backend.supports(gouraud, "mesh") == "the submission has no gouraud shader (gouraud.vert + gouraud.frag)"
+    assert backend.supports(directional, "mesh").startswith("the shader declares no uniform for directional lights")
+    assert backend.supports(CASE, "mesh") is None
+    backend.close()

@@ -1,0 +1,55 @@
+"""The command line as a user meets it."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from conformance.cases import TAGS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "conformance.cli", *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=ROOT)  # fmt: skip
+
+
+def test_help_explains_the_backends():
+    proc = _cli("run", "--help")
+    assert proc.returncode == 0
+    for word in ("reference", "gl", "--shaders", "--gl-renderer", "--timeout", "results.json", "Exit status"):
+        assert word in proc.stdout
+
+
+def test_reference_run_writes_results_for_every_case(tmp_path):
+    proc = _cli("run", "--backend", "reference", "--out", str(tmp_path), "--quiet")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["schema"] == "conformance-results/1"
+    cases = {r["case"]: r for r in results["records"]}
+    assert len(cases) >= 14
+    assert set().union(*(r["tags"] for r in cases.values())) == set(TAGS)
+    mesh = [r for r in results["records"] if r["expectation"] == "mesh"]
+    assert all(r["status"] == "passed" and not r["informational"] for r in mesh)
+    analytic = [r for r in results["records"] if r["expectation"] == "analytic"]
+    assert all(r["informational"] for r in analytic)
+    assert all(len(r["case_hash"]) == 16 for r in results["records"])
+    record = mesh[0]
+    for key in ("ssim", "psnr", "max_abs_error", "mean_abs_error", "rmse", "failing_pixels", "masked_pixels",
+                "covered_pixels", "worst_pixel"):  # fmt: skip
+        assert key in record["metrics"]
+    assert (tmp_path / record["images"]["rendered"]).is_file()
+
+
+def test_bad_case_file_is_a_clear_error(tmp_path):
+    (tmp_path / "bad.toml").write_text('description = "x"\ntags = []\nshading = "phong"\n[camera]\neye = [0, 0]\n')
+    proc = _cli("run", "--backend", "reference", "--cases", str(tmp_path), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2
+    assert "bad.toml: [camera] target: missing. Fix: add target = [0.0, 1.0, 0.0]" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_no_matching_case(tmp_path):
+    proc = _cli("run", "--backend", "reference", "--case", "nothing*", "--out", str(tmp_path))
+    assert proc.returncode == 2 and "no case" in proc.stderr

@@ -1,0 +1,74 @@
+"""The comparison engine: verdicts, metrics and the mismatch summary (pinned: it is API)."""
+
+import numpy as np
+
+from conformance.judge import judge
+from reference_impl.expectation import Expectation
+
+
+def _expectation(h=8, w=8, value=0.5, tol=1e-3):
+    image = np.full((h, w, 3), value)
+    return Expectation("mesh", image, np.full((h, w, 3), tol), np.zeros((h, w), np.uint8), np.ones((h, w), bool))
+
+
+def test_identical_images_pass_with_null_psnr():
+    exp = _expectation()
+    v = judge(exp.image.copy(), exp)
+    assert v.status == "passed" and v.metrics["psnr"] is None and v.metrics["ssim"] == 1.0
+    assert v.metrics["failing_pixels"] == 0 and v.metrics["max_abs_error"] == 0.0
+
+
+def test_one_bad_pixel_fails_and_is_named():
+    exp = _expectation()
+    rendered = exp.image.copy()
+    rendered[1, 2] = [0.6, 0.5, 0.5]
+    v = judge(rendered, exp)
+    assert v.status == "failed"
+    assert v.metrics["failing_pixels"] == 1  # mean 0.1 / 192 values; PSNR 10 log10(192 / 0.01)
+    assert v.metrics["worst_pixel"]["row"] == 1 and v.metrics["worst_pixel"]["col"] == 2
+    assert v.summary() == (
+        "Does not conform: 1 pixels outside tolerance\n"
+        "Mismatched pixels: 1 / 64 (1.56%)\n"
+        "Masked pixels: 0 / 64 (0.00% of the object, cap 10%)\n"
+        "Max abs error: 0.1, mean 0.000521, RMSE 0.00722, SSIM 0.93838, PSNR 42.83 dB\n"
+        "Worst pixel (row 1, col 2): RENDERED [0.6, 0.5, 0.5], EXPECTED [0.5, 0.5, 0.5] +- [0.001, 0.001, 0.001]\n"
+        "First mismatches (row, col): RENDERED vs EXPECTED +- TOLERANCE\n"
+        "  (1, 2): [0.6, 0.5, 0.5] vs [0.5, 0.5, 0.5] +- [0.001, 0.001, 0.001]"
+    )
+
+
+def test_masked_pixels_are_not_judged_but_capped():
+    exp = _expectation()
+    exp.mask[:2, :] = 1  # silhouette: 16 of 64 pixels
+    rendered = exp.image.copy()
+    rendered[0, 0] = 0.0
+    v = judge(rendered, exp, masked_share_cap=0.5)
+    assert v.status == "passed" and v.metrics["masked_by_reason"] == {"silhouette": 16}
+    v = judge(rendered, exp, masked_share_cap=0.2)
+    assert v.status == "failed" and "masked share 25.0% is above the cap of 20%" in v.reason
+
+
+def test_display_clamp_means_overexposure_is_not_an_error():
+    exp = _expectation(value=1.3)
+    v = judge(np.ones((8, 8, 3)), exp)
+    assert v.status == "passed"
+
+
+def test_nan_is_an_error_not_a_failure():
+    exp = _expectation()
+    rendered = exp.image.copy()
+    rendered[3, 1, 2] = np.nan
+    v = judge(rendered, exp)
+    assert v.status == "error" and v.reason == "NaN or infinite output at 1 pixels, first at (row 3, col 1)"
+    assert v.summary() == "Error: " + v.reason
+
+
+def test_small_images_have_no_ssim():
+    exp = Expectation("mesh", np.zeros((4, 4, 3)), np.full((4, 4, 3), 1e-3), np.zeros((4, 4), np.uint8), np.ones((4, 4), bool))
+    v = judge(np.zeros((4, 4, 3)), exp)
+    assert v.status == "passed" and v.metrics["ssim"] is None and "SSIM n/a" in v.summary()
+
+
+def test_wrong_shape_is_an_error():
+    v = judge(np.zeros((2, 2, 3)), _expectation())
+    assert v.status == "error" and "render at the case's width and height" in v.reason
