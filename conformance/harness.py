@@ -63,62 +63,96 @@ def _write_images(out_dir: Path, rec: dict, rendered, exp, verdict: Verdict | No
     rec["images"]["data"] = str(data)
 
 
-def run_cases(
-    cases: list[Case], backends: list[Backend], out_dir: Path, quiet: bool = False, command: list[str] | None = None
-) -> dict:
-    out_dir = Path(out_dir)
-    availability = {b.name: b.availability() for b in backends}
-    environment = base_environment()
-    for b in backends:
-        environment[b.name] = b.environment() if availability[b.name].ok else {"unavailable": availability[b.name].reason}
-    results = {
-        "schema": SCHEMA,
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "command": command or [],
-        "environment": environment,
-        "ssim_settings": SSIM_SETTINGS,
-        "mask_reasons": {name: text for name, text in MASK_REASONS.values()},
-        "records": [],
-    }
-    bar = tqdm(total=len(cases) * len(backends), disable=quiet, unit="render", desc="conformance")
-    for case in cases:
+class Run:
+    """One run: backends, the results it accumulates, and where it writes them.
+
+    ``expectation(case, kind)`` replaces the strict expectation (grading widens it
+    to the admissible variants); ``on_failure(case, backend, render, expectation,
+    verdict)`` may return extra fields for a failed or broken record (the diagnosis).
+    """
+
+    def __init__(self, backends: list[Backend], out_dir: Path, command=None, expectation=None, on_failure=None):
+        self.backends, self.out_dir = backends, Path(out_dir)
+        self.expectation = expectation or (lambda case, kind: compute_expectation(case.scene, kind))
+        self.on_failure = on_failure
+        self.availability = {b.name: b.availability() for b in backends}
+        environment = base_environment()
+        for b in backends:
+            ok = self.availability[b.name].ok
+            environment[b.name] = b.environment() if ok else {"unavailable": self.availability[b.name].reason}
+        self.results = {
+            "schema": SCHEMA,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "command": command or [],
+            "environment": environment,
+            "ssim_settings": SSIM_SETTINGS,
+            "mask_reasons": {name: text for name, text in MASK_REASONS.values()},
+            "records": [],
+        }
+
+    def case(self, case: Case, on_render=None) -> list[dict]:
+        """Render and judge one case on every backend; returns its records (also kept and written)."""
         cache: dict[str, tuple] = {}
-        for backend in backends:
+        records = []
+        for backend in self.backends:
             for kind in backend.expectations:
                 rec = _record(case, backend, kind)
-                results["records"].append(rec)
-                if not availability[backend.name].ok:
-                    rec["reason"] = f"backend unavailable: {availability[backend.name].reason}"
-                    continue
-                skip = backend.supports(case, kind)
-                if skip:
-                    rec["reason"] = skip
-                    continue
-                if kind not in cache:
-                    t0 = time.perf_counter()
-                    cache[kind] = (compute_expectation(case.scene, kind), time.perf_counter() - t0)
-                exp, exp_seconds = cache[kind]
-                rec["seconds"]["expectation"] = exp_seconds
-                bar.set_postfix_str(f"{case.name} {backend.name}/{kind}")
-                try:
-                    render = backend.render(case, kind)
-                except BackendError as exc:
-                    rec["status"], rec["reason"] = "error", str(exc)
-                    _write_images(out_dir, rec, None, exp, None)
-                    continue
-                rec["seconds"].update(render.seconds)
-                rec["info"] = render.info
-                t0 = time.perf_counter()
-                verdict = judge(render.image, exp, case.masked_share_cap, case.extra_tolerance)
-                rec["seconds"]["judge"] = time.perf_counter() - t0
-                rec["status"], rec["reason"], rec["metrics"] = verdict.status, verdict.reason, verdict.metrics or None
-                rec["mismatches"] = verdict.mismatches
-                rec["summary"] = verdict.summary()
-                _write_images(out_dir, rec, render.image, exp, verdict)
+                records.append(rec)
+                if on_render:
+                    on_render(case, backend, kind)
+                self._judge(case, backend, kind, rec, cache)
+        self.results["records"].extend(records)
+        write_results(self.results, self.out_dir)  # after every case: a killed run keeps what finished
+        return records
+
+    def _judge(self, case, backend, kind, rec, cache) -> None:
+        availability = self.availability[backend.name]
+        if not availability.ok:
+            rec["reason"] = f"backend unavailable: {availability.reason}"
+            return
+        skip = backend.supports(case, kind)
+        if skip:
+            rec["reason"] = skip
+            return
+        if kind not in cache:
+            t0 = time.perf_counter()
+            cache[kind] = (self.expectation(case, kind), time.perf_counter() - t0)
+        exp, exp_seconds = cache[kind]
+        rec["seconds"]["expectation"] = exp_seconds
+        try:
+            render = backend.render(case, kind)
+        except BackendError as exc:
+            rec["status"], rec["reason"] = "error", str(exc)
+            _write_images(self.out_dir, rec, None, exp, None)
+            return
+        rec["seconds"].update(render.seconds)
+        rec["info"] = render.info
+        t0 = time.perf_counter()
+        verdict = judge(render.image, exp, case.masked_share_cap, case.extra_tolerance)
+        rec["seconds"]["judge"] = time.perf_counter() - t0
+        rec["status"], rec["reason"], rec["metrics"] = verdict.status, verdict.reason, verdict.metrics or None
+        rec["mismatches"] = verdict.mismatches
+        rec["summary"] = verdict.summary()
+        _write_images(self.out_dir, rec, render.image, exp, verdict)
+        if self.on_failure and verdict.status != "passed":
+            t0 = time.perf_counter()
+            rec.update(self.on_failure(case, backend, render, exp, verdict))
+            rec["seconds"]["diagnosis"] = time.perf_counter() - t0
+
+    def close(self) -> dict:
+        for b in self.backends:
+            b.close()
+        write_results(self.results, self.out_dir)
+        return self.results
+
+
+def run_cases(
+    cases: list[Case], backends: list[Backend], out_dir: Path, quiet: bool = False, command=None, **hooks
+) -> dict:
+    """Run every case on every backend with a progress bar; returns the results (also written)."""
+    run = Run(backends, out_dir, command, **hooks)
+    with tqdm(total=len(cases), disable=quiet, unit="case", desc="conformance") as bar:
+        for case in cases:
+            run.case(case, on_render=lambda c, b, k: bar.set_postfix_str(f"{c.name} {b.name}/{k}"))
             bar.update(1)
-        write_results(results, out_dir)  # after every case: a killed run keeps what finished
-    bar.close()
-    for b in backends:
-        b.close()
-    write_results(results, out_dir)
-    return results
+    return run.close()

@@ -1,0 +1,130 @@
+"""``conformance grade``: many submissions, each graded in its own process under a
+wall-clock limit, a few at a time, with a summary table rewritten as each finishes
+(a killed batch keeps everything that finished).
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from jinja2 import Environment, PackageLoader, select_autoescape
+from tqdm import tqdm
+
+from conformance.grading.grade import RUBRIC
+
+RENDERS_PER_CASE = 4  # the render, and three re-renders for the term diagnosis of a failure
+
+
+def _unique_names(submissions: list[Path]) -> list[str]:
+    names, seen = [], {}
+    for sub in submissions:
+        base = sub.resolve().name or "submission"
+        seen[base] = seen.get(base, 0) + 1
+        names.append(base if seen[base] == 1 else f"{base}-{seen[base]}")
+    return names
+
+
+def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
+    row = {"submission": name, "path": str(sub), "report": f"{name}/index.html", "status": "graded", "problem": ""}
+    results_file = folder / "results.json"
+    if problem or not results_file.is_file():
+        row.update(status="error", problem=problem or "no results were written")
+        if not results_file.is_file():
+            row["report"] = ""
+            return row
+    results = json.loads(results_file.read_text())
+    records = [r for r in results["records"] if r["status"] in ("passed", "failed", "error")]
+    row["cases_passed"] = sum(r["status"] == "passed" for r in records)
+    row["cases_judged"] = len(records)
+    row["score"] = row["cases_passed"] / len(records) if records else None
+    if results.get("submission", {}).get("error"):
+        row.update(status="error", problem=results["submission"]["error"])
+    row["rubric"] = results.get("rubric", {})
+    row["mistakes"] = likely_mistakes(results["records"])
+    return row
+
+
+def likely_mistakes(records: list[dict]) -> list[str]:
+    """The mistake ids named in the most failing cases (ties all named)."""
+    counts = {}
+    for r in records:
+        for m in r.get("diagnosis", {}).get("mistakes", []):
+            counts[m["id"]] = counts.get(m["id"], 0) + 1
+    top = max(counts.values(), default=0)
+    return sorted(i for i, n in counts.items() if n == top)
+
+
+def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
+    items = [item for item, _ in RUBRIC]
+    csv_path = out_dir / "summary.csv"
+    with csv_path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["submission", "status", "score", *items, "mistakes", "feedback", "problem"])
+        for row in rows:
+            rub = row.get("rubric", {})
+            feedback = " | ".join(f"{i}: {rub[i]['feedback']}" for i in items if rub.get(i, {}).get("feedback") and rub[i]["score"] is not None)
+            w.writerow([
+                row["submission"], row["status"],
+                "" if row.get("score") is None else f"{row['score']:.3f}",
+                *["" if rub.get(i, {}).get("score") is None else f"{rub[i]['passed']}/{rub[i]['judged']}" for i in items],
+                " ".join(row.get("mistakes", [])), feedback, row["problem"],
+            ])  # fmt: skip
+    env = Environment(loader=PackageLoader("conformance.grading", "templates"), autoescape=select_autoescape(["html", "j2"]))
+    page = env.get_template("summary.html.j2").render(rows=rows, items=items, created=time.strftime("%Y-%m-%d %H:%M"))
+    html_path = out_dir / "summary.html"
+    html_path.write_text(page)
+    return html_path, csv_path
+
+
+def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, timeout=20.0, profile="elte", quiet=False) -> int:
+    from conformance.cases import discover
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    n_cases = len(discover(cases_dir, case_globs))
+    limit = timeout * RENDERS_PER_CASE * n_cases + 120  # a safety net around the per-render limits
+    names = _unique_names(submissions)
+    pending = list(zip(names, submissions))
+    running, rows = {}, {}
+    with tqdm(total=len(pending), disable=quiet, unit="submission", desc="grading") as bar:
+        while pending or running:
+            while pending and len(running) < max(1, jobs):
+                name, sub = pending.pop(0)
+                folder = out_dir / name
+                cmd = [sys.executable, "-m", "conformance.grading.grade", str(sub), "--out", str(folder),
+                       "--cases", str(cases_dir), "--profile", str(profile), "--timeout", str(timeout)]  # fmt: skip
+                for g in case_globs or ():
+                    cmd += ["--case", g]
+                log = (out_dir / f".{name}.log").open("w")
+                running[name] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), time.monotonic(), sub, log)
+            time.sleep(0.1)
+            for name, (proc, started, sub, log) in list(running.items()):
+                problem = None
+                if proc.poll() is None:
+                    if time.monotonic() - started <= limit:
+                        continue
+                    proc.kill()
+                    proc.wait()
+                    problem = f"timeout: grading took longer than {limit:g} s and was stopped"
+                elif proc.returncode != 0:
+                    log.flush()
+                    tail = (out_dir / f".{name}.log").read_text(errors="replace").strip().splitlines()[-3:]
+                    problem = f"grading crashed (exit code {proc.returncode}): {' '.join(tail)}"
+                log.close()
+                del running[name]
+                rows[name] = _row(name, sub, out_dir / name, problem)
+                write_summary([rows[n] for n in names if n in rows], out_dir)
+                bar.update(1)
+    ordered = [rows[n] for n in names]
+    html_path, csv_path = write_summary(ordered, out_dir)
+    if not quiet:
+        for row in ordered:
+            score = "-" if row.get("score") is None else f"{100 * row['score']:.0f}%"
+            print(f"{row['submission']:28s} {row['status']:7s} {score:>5s}  {' '.join(row.get('mistakes', [])) or html.unescape(row['problem'])}")
+    print(f"summary: {html_path} and {csv_path}")
+    return 1 if any(r["status"] == "error" and not r.get("cases_judged") for r in ordered) else 0

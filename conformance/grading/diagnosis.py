@@ -1,0 +1,149 @@
+"""Why is a render wrong? Name the known mistake that explains it, and the term that is off.
+
+1. **Mistakes.** The reference renders the case under each known mistake
+   (:data:`conformance.grading.variants.MISTAKES`, rasterised exactly like the
+   correct expectation). A mistake is named when it explains the submission clearly
+   better than the correct model: its mean error on the judged pixels is at most
+   half the correct model's, and at least half the failing pixels fall within
+   tolerance of it. Mistakes that give the same image as the best one (a wrong
+   reflect sign and a wrong view-vector sign do) are named together.
+2. **Terms.** The submission is rendered again with ``Ka``, ``Kd`` and ``Ks`` zeroed
+   in turn; the difference is its ambient, diffuse or specular contribution, checked
+   against the reference's own contribution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from conformance.grading.variants import MISTAKES, render_variant
+from reference_impl.expectation import Expectation, mesh_expectation, mesh_raster
+
+CLEARLY_BETTER = 0.5  # a mistake's error must be at most this share of the correct model's
+EXPLAINED_SHARE = 0.5  # ... and explain at least this share of the failing pixels
+TERMS = {"ambient": "Ka", "diffuse": "Kd", "specular": "Ks"}
+
+
+def _clip(image):
+    return np.clip(np.nan_to_num(image, nan=0.0), 0.0, 1.0)
+
+
+def _nan_pixels(image) -> np.ndarray:
+    return ~np.all(np.isfinite(image), axis=-1)
+
+
+def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation) -> list[dict]:
+    """The known mistakes that explain ``rendered``, best first, each with its evidence."""
+    scene = case.scene
+    judged = expected.mask == 0
+    raster = mesh_raster(scene)
+    broken = _nan_pixels(rendered)
+    R = _clip(rendered)
+    E = np.clip(expected.image, 0.0, 1.0)
+    err_correct = float(np.abs(R - E)[judged].mean())
+    failing = np.any(np.abs(R - E) > expected.tolerance, axis=-1) & judged
+    candidates = []
+    for mistake in MISTAKES:
+        M = render_variant(scene, mistake, raster)
+        if broken.any():
+            # NaN output: which mistake makes NaN at the same pixels?
+            nan_m = _nan_pixels(M)
+            overlap = float((broken & nan_m).sum()) / max(float((broken | nan_m).sum()), 1.0)
+            if overlap >= 0.5:
+                candidates.append((1.0 - overlap, mistake, {"nan_pixels": int(broken.sum()), "nan_overlap": overlap}, M))
+            continue
+        diff = np.abs(R - _clip(M))
+        err_m = float(diff[judged].mean())
+        within = np.all(diff <= expected.tolerance + 1e-6, axis=-1)
+        explained = float(within[failing].mean()) if failing.any() else 0.0
+        if err_m <= CLEARLY_BETTER * err_correct and explained >= EXPLAINED_SHARE:
+            evidence = {
+                "error_correct_model": err_correct,
+                "error_this_mistake": err_m,
+                "failing_pixels": int(failing.sum()),
+                "explained_pixels": int((within & failing).sum()),
+            }
+            candidates.append((err_m, mistake, evidence, M))
+    if not candidates:
+        return []
+    candidates.sort(key=lambda c: c[0])
+    best_image = _clip(candidates[0][3])
+    named = []
+    for score, mistake, evidence, M in candidates:
+        same = np.all(np.abs(_clip(M) - best_image) <= expected.tolerance + 1e-6, axis=-1)[judged].mean() >= 0.99
+        if same or score <= 1.1 * candidates[0][0]:
+            named.append({"id": mistake.id, "description": mistake.description, "fix": mistake.fix, "evidence": evidence})
+    return named
+
+
+def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender) -> dict:
+    """``{"ambient": ..., "diffuse": ..., "specular": ...}``: each ``ok``, ``missing``, ``wrong`` or ``not in case``.
+
+    ``rerender(case)`` renders a modified case with the submission.
+    """
+    if _nan_pixels(rendered).any():
+        return {term: "unknown (NaN output)" for term in TERMS}
+    scene = case.scene
+    judged = expected.mask == 0
+    R = rendered.astype(np.float64)
+    E = mesh_expectation(scene).image
+    out = {}
+    for term, field in TERMS.items():
+        zeroed = replace(scene.material, **{field: np.zeros(3)})
+        modified = replace(case, scene=replace(scene, material=zeroed))
+        reference_term = E - mesh_expectation(modified.scene).image
+        if np.abs(reference_term[judged]).max(initial=0.0) <= 1e-4:
+            out[term] = "not in case"
+            continue
+        try:
+            submission_term = R - np.nan_to_num(rerender(modified).astype(np.float64))
+        except Exception as exc:  # the re-render broke: say so, do not guess
+            out[term] = f"unknown ({exc})"
+            continue
+        err = np.abs(submission_term - reference_term)
+        if np.all(err[judged] <= 2 * expected.tolerance[judged] + 1e-5):
+            out[term] = "ok"
+        elif np.abs(submission_term[judged]).max(initial=0.0) <= 1e-4:
+            out[term] = "missing"
+        else:
+            out[term] = "wrong"
+    return out
+
+
+def blamed_terms(diagnosis: dict) -> set[str] | None:
+    """The lighting terms a failure is attributed to, or ``None`` when it spoils the whole image."""
+    from conformance.grading.variants import MISTAKES
+
+    by_id = {m.id: m for m in MISTAKES}
+    named = [by_id[m["id"]] for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
+    if named:
+        if any(m.terms is None for m in named):
+            return None
+        return set().union(*(m.terms for m in named))
+    terms = diagnosis.get("terms", {})
+    bad = {t for t, status in terms.items() if status in ("missing", "wrong")}
+    if bad and not any(str(status).startswith("unknown") for status in terms.values()):
+        return bad
+    return None
+
+
+def sentence(mistakes: list[dict], terms: dict) -> str:
+    """One sentence of feedback for a student."""
+    if mistakes:
+        if len(mistakes) == 1:
+            m = mistakes[0]
+            return f"It looks like {m['description']} ({m['id']}): {m['fix']}."
+        ids = " or ".join(f"{m['description']} ({m['id']})" for m in mistakes)
+        return f"It looks like {ids}: {mistakes[0]['fix']}."
+    bad = [t for t, status in terms.items() if status in ("missing", "wrong")]
+    if bad:
+        return "The " + " and ".join(f"{t} term is {terms[t]}" for t in bad) + "; the other terms match."
+    return "The image differs from the expected one, but no single known mistake or term explains it."
+
+
+def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
+    mistakes = diagnose_mistakes(case, rendered, expected)
+    terms = diagnose_terms(case, rendered, expected, rerender) if rerender is not None else {}
+    return {"mistakes": mistakes, "terms": terms, "sentence": sentence(mistakes, terms)}

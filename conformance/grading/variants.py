@@ -1,0 +1,204 @@
+"""Other ways to write the model: known mistakes, and admissible (correct) variants.
+
+The reference (``reference_impl``) computes the one true model. Grading needs two
+more things, both built here from the reference's own pieces:
+
+- :data:`MISTAKES`: the model as students get it wrong, one flag per mistake, so the
+  diagnosis can render a case under each and see which explains a submission;
+- :data:`ADMISSIBLE`: the ways the lab admits of writing it right. Most give the
+  same image to rounding (listed, with why); the ones that do not widen the grading
+  expectation to the range they span (:func:`grading_expectation`).
+
+Teachers extend either list by adding a :class:`Variant` (``docs/grading.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from reference_impl import texture as tex
+from reference_impl.camera import normalize
+from reference_impl.expectation import Expectation, drawn_mesh, mesh_raster, mvp_matrix
+from reference_impl.geometry import normal_matrix
+from reference_impl.lighting import ambient_term, diffuse_term, reflect, specular_term
+from reference_impl.raster import rasterize
+from reference_impl.scene import Scene
+from reference_impl.tolerance import EDGE_BAND
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One way of writing the shader; every field at its default is the lab's solution."""
+
+    id: str
+    description: str
+    fix: str = ""  # one sentence for the student, for mistakes
+    changes_image: bool = True  # admissible variants: False when equal to rounding (see why)
+    why: str = ""
+    terms: tuple[str, ...] | None = None  # mistakes: the lighting terms it spoils (None: the whole image)
+    # lighting terms
+    ambient: bool = True
+    diffuse: bool = True
+    specular: bool = True
+    texture: bool = True
+    lighting: bool = True  # False: texture only
+    diffuse_clamp: bool = True
+    ndl_guard: bool = True
+    specular_clamp: bool = True
+    reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
+    view_sign: float = 1.0  # e = normalize(c - p); -1: normalize(p - c)
+    blinn: bool = False
+    light_direction_sign: float = -1.0  # l = -normalize(d); +1: normalize(d)
+    # vertex stage
+    renormalize: bool = True  # normalise the interpolated normal
+    vertex_normalize: bool = False  # normalise it in the vertex shader too
+    normal_through: str = "worldIT"  # worldIT | world | world_w1
+    world_position: bool = True
+    per_vertex: bool = False  # lighting in the vertex shader whatever the mode
+    # output
+    srgb: bool = False
+    flipped: bool = False
+    transposed_mvp: bool = False
+
+
+MISTAKES = [
+    Variant("no-lighting", "no lighting at all: the texture only", "compute ambient + diffuse + specular and multiply the texture by it", lighting=False),
+    Variant("missing-ambient", "the ambient term is missing", "add the ambient term La * Ka", ambient=False, terms=('ambient',)),
+    Variant("missing-diffuse", "the diffuse term is missing", "add the diffuse term Ld * Kd * clamp(dot(l, n), 0, 1)", diffuse=False, terms=('diffuse',)),
+    Variant("missing-specular", "the specular term is missing", "add the specular term Ls * Ks * pow(clamp(dot(e, r), 0, 1), specular_power)", specular=False, terms=('specular',)),
+    Variant("no-diffuse-clamp", "dot(l, n) is not clamped: light from behind darkens the surface", "clamp the diffuse factor: clamp(dot(l, n), 0, 1)", diffuse_clamp=False, terms=('diffuse',)),
+    Variant("no-ndl-guard", "a light behind the surface still makes a highlight", "add no specular light where dot(l, n) <= 0", ndl_guard=False, terms=('specular',)),
+    Variant("no-specular-clamp", "dot(e, r) is not clamped before pow", "clamp before pow: pow(clamp(dot(e, r), 0, 1), specular_power)", specular_clamp=False, terms=('specular',)),
+    Variant("normal-not-normalized", "the interpolated normal is not re-normalised", "normalize the normal in the fragment shader", renormalize=False, terms=('diffuse', 'specular')),
+    Variant("normal-world-matrix", "normals go through world instead of inverse(transpose(world))", "transform normals with worldIT = inverse(transpose(world))", normal_through="world", terms=('diffuse', 'specular')),
+    Variant("normal-translated", "the normal goes through world with w = 1 and picks up the translation", "transform the normal as a direction: (worldIT * vec4(n, 0)).xyz", normal_through="world_w1", terms=('diffuse', 'specular')),
+    Variant("reflect-sign", "the reflection is reflect(l, n)", "reflect the incoming direction: r = reflect(-l, n)", reflect_incident_sign=1.0, terms=('specular',)),
+    Variant("view-vector-sign", "the view vector points from the eye to the surface", "e = normalize(eye_pos - position), from the surface to the eye", view_sign=-1.0, terms=('specular',)),
+    Variant("blinn-phong", "Blinn-Phong's half vector instead of the reflection vector", "use the reflection vector r = reflect(-l, n) and dot(e, r), not the half vector", blinn=True, terms=('specular',)),
+    Variant("vertex-lighting", "lighting is computed per vertex (Gouraud) where per-pixel lighting is asked", "compute the lighting in the fragment shader from interpolated position and normal", per_vertex=True),
+    Variant("no-texture", "the texture is not multiplied in", "multiply the lighting by texture(texImage, uv)", texture=False),
+    Variant("srgb-output", "the output is gamma-encoded", "write linear values: no pow(colour, 1/2.2)", srgb=True),
+    Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
+    Variant("light-direction-sign", "the directional light is taken to point at the light", "light_dir is the direction the light travels: toLight = -normalize(light_dir)", light_direction_sign=1.0, terms=('diffuse', 'specular')),
+    Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection", flipped=True),
+    Variant("matrix-transposed", "the transpose of MVP is applied (vector * matrix)", "multiply matrix * vector: MVP * vec4(vs_in_pos, 1)", transposed_mvp=True),
+]  # fmt: skip
+MISTAKE_IDS = [m.id for m in MISTAKES]
+
+ADMISSIBLE = [
+    Variant("vertex-normalized", "the normal is normalised in the vertex shader as well",
+            why="interpolating unit normals moves the normal by ~1e-3 under non-uniform scale", vertex_normalize=True),
+    Variant("max-instead-of-clamp", "max(dot(l, n), 0) instead of clamp(..., 0, 1)", changes_image=False,
+            why="dot of unit vectors never exceeds 1 beyond rounding"),
+    Variant("reflect-written-out", "r = 2 dot(n, l) n - l instead of reflect(-l, n)", changes_image=False,
+            why="the same expression; GLSL reflect is defined as I - 2 dot(N, I) N"),
+    Variant("vec4-colours", "colour uniforms declared vec4 instead of vec3", changes_image=False,
+            why="the harness sets w = 1 and only RGB is judged"),
+    Variant("if-guard", "if (ndl > 0) instead of multiplying by step(0, ndl)", changes_image=False,
+            why="the two differ only at ndl == 0, where the ndl-guard mask applies"),
+    Variant("normal-w1-inverse-transpose", "the normal goes through worldIT with w = 1", changes_image=False,
+            why="worldIT's last column is (0, 0, 0, 1) for an affine world matrix: the translation lands in w"),
+    Variant("vectors-in-vertex-shader", "toLight and toEye computed unnormalised in the vertex shader, normalised per pixel",
+            changes_image=False, why="q - p and c - p are affine in p, so interpolating them is exact"),
+]  # fmt: skip
+
+
+def _lighting(scene: Scene, p, n, v: Variant):
+    """The model at points ``p`` with normals ``n`` (already normalised as the variant does)."""
+    light, m = scene.light, scene.material
+    N = len(p)
+    if not v.lighting:
+        return np.ones((N, 3))
+    if light.kind == "directional":
+        toLight = np.broadcast_to(v.light_direction_sign * normalize(np.asarray(light.direction, float)), (N, 3))
+    else:
+        toLight = normalize(np.asarray(light.position) - p)
+    ndl = np.sum(toLight * n, axis=-1)
+    di = np.clip(ndl, 0.0, 1.0) if v.diffuse_clamp else ndl
+    total = np.zeros((N, 3))
+    if v.ambient:
+        total = total + ambient_term(light.La, m.Ka)
+    if v.diffuse:
+        total = total + diffuse_term(di, light.Ld, m.Kd)
+    if v.specular:  # computed even with Ks = 0: NaN * 0 is still NaN, as on a GPU
+        toEye = v.view_sign * normalize(np.asarray(scene.camera.eye) - p)
+        if v.blinn:
+            x = np.sum(n * normalize(toLight + toEye), axis=-1)
+        else:
+            x = np.sum(toEye * reflect(v.reflect_incident_sign * toLight, n), axis=-1)
+        base = np.clip(x, 0.0, 1.0) if v.specular_clamp else x
+        # GLSL's pow(x, y) = exp2(y log2 x) is undefined for x < 0: NaN on llvmpipe
+        si = np.where(base < 0, np.nan, np.power(np.abs(base), m.specular_power))
+        if v.ndl_guard:
+            si = np.where(ndl > 0, si, 0.0)
+        total = total + specular_term(si, light.Ls, m.Ks)
+    return total
+
+
+def _vertex_stage(scene: Scene, mesh, v: Variant):
+    world = scene.world
+    pos = mesh.positions @ world[:3, :3].T + world[:3, 3] if v.world_position else mesh.positions
+    if v.normal_through == "worldIT":
+        norm = mesh.normals @ normal_matrix(world)[:3, :3].T
+    elif v.normal_through == "world":
+        norm = mesh.normals @ world[:3, :3].T
+    else:  # world with w = 1
+        norm = mesh.normals @ world[:3, :3].T + world[:3, 3]
+    if v.vertex_normalize:
+        norm = normalize(norm)
+    return pos, norm
+
+
+def _transposed_raster(scene: Scene):
+    mesh = drawn_mesh(scene)
+    clip = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene)  # (MVP^T v)^T = v^T MVP
+    return rasterize(clip, mesh.triangles, scene.camera.width, scene.camera.height, EDGE_BAND)
+
+
+def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
+    """The image a shader written as ``v`` renders, rasterised exactly like the reference.
+
+    ``raster`` may carry the case's :func:`reference_impl.expectation.mesh_raster`.
+    """
+    H, W = scene.camera.height, scene.camera.width
+    mesh = drawn_mesh(scene)
+    if v.transposed_mvp:
+        raster = _transposed_raster(scene)
+    raster = raster or mesh_raster(scene)
+    pos, norm = _vertex_stage(scene, mesh, v)
+    corners = mesh.triangles[raster.tri]
+    bary = raster.bary
+    interp = lambda a: np.einsum("nj,njk->nk", bary, a[corners])  # noqa: E731
+    mode = "gouraud" if v.per_vertex and scene.shading == "phong" else scene.shading
+    if mode == "phong":
+        n = interp(norm)
+        lighting = _lighting(scene, interp(pos), normalize(n) if v.renormalize else n, v)
+    else:
+        vertex = _lighting(scene, pos, normalize(norm), v)
+        lighting = interp(vertex) if mode == "gouraud" else vertex[corners[:, 2]]
+    colour = lighting
+    if v.texture and not scene.texture.is_white:
+        colour = lighting * tex.sample(scene.texture, interp(mesh.uvs))
+    if v.srgb:
+        colour = np.power(np.clip(colour, 0.0, None), 1 / 2.2)
+    image = np.tile(np.asarray(scene.background, float), (H * W, 1))
+    image[raster.pix] = colour
+    image = image.reshape(H, W, 3)
+    return image[::-1].copy() if v.flipped else image
+
+
+def grading_expectation(scene: Scene, exact: Expectation) -> Expectation:
+    """The strict expectation widened to the range the admissible variants span.
+
+    Each pixel's expectation becomes the midpoint of the lowest and highest
+    admissible colour, and its tolerance grows by half their spread.
+    """
+    raster = mesh_raster(scene)
+    lo = hi = np.clip(exact.image.astype(np.float64), 0.0, 1.0)
+    for v in ADMISSIBLE:
+        if v.changes_image:
+            img = np.clip(render_variant(scene, v, raster), 0.0, 1.0)
+            lo, hi = np.minimum(lo, img), np.maximum(hi, img)
+    return replace(exact, image=(lo + hi) / 2, tolerance=exact.tolerance + (hi - lo) / 2)
