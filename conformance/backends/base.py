@@ -84,4 +84,4 @@ def create_backend(name: str, **options) -> Backend:
 
 def _load_builtin() -> None:
     # Imported lazily: a backend's heavy dependencies load only when it is asked for.
-    from conformance.backends import gl, reference  # noqa: F401
+    from conformance.backends import gl, mitsuba, reference  # noqa: F401
