@@ -134,7 +134,9 @@ def judge(
         for code, n in zip(*np.unique(expected.mask[masked], return_counts=True))
     }
     err_judged = abs_err[judged]
-    headroom = (tol - abs_err)[judged]
+    # Headroom on the object's judged pixels: the background would always show the floor.
+    on_object = judged & expected.coverage if np.any(judged & expected.coverage) else judged
+    headroom = (tol - abs_err)[on_object]
     psnr = peak_signal_noise_ratio(e, r, data_range=1.0) if np.any(r != e) else None
     metrics = {
         # SSIM needs the 7 x 7 window inside the image; null for smaller images.
@@ -143,7 +145,7 @@ def judge(
         "max_abs_error": float(err_judged.max()) if err_judged.size else 0.0,
         "mean_abs_error": float(err_judged.mean()) if err_judged.size else 0.0,
         "rmse": float(np.sqrt(np.mean(err_judged**2))) if err_judged.size else 0.0,
-        "min_headroom": float(headroom.min()) if headroom.size else 0.0,
+        "min_headroom": float(headroom.min()) if headroom.size else 0.0,  # object pixels
         "max_error_over_tolerance": float((abs_err / tol)[judged].max()) if err_judged.size else 0.0,
         "failing_pixels": int(failing.sum()),
         "masked_pixels": int(masked.sum()),
