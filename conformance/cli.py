@@ -22,14 +22,32 @@ Backends:
   reference  the NumPy reference itself: float32 evaluation judged against the
              float64 `mesh` expectation, and the tessellation error against the
              `analytic` one (information only)
-  gl         GLSL shaders through moderngl on a headless EGL context
+  gl         GLSL shaders through moderngl on a headless EGL context, each
+             render in a separate worker process under --timeout
+  mitsuba    Mitsuba 3 with the lab's model as the `lab_phong` integrator
+             (llvm_ad_rgb when a libLLVM >= 17 is found, else scalar_rgb;
+             CONFORMANCE_MITSUBA_VARIANT=scalar_rgb forces the fallback)
 
-Writes OUT/results.json (schema conformance-results/1) and the images it names.
+Writes OUT/results.json (schema conformance-results/1), the images it names, the
+HTML report OUT/index.html and OUT/junit.xml.
 Exit status: 0 when no counted result failed or broke, 1 otherwise, 2 for bad input.
 
 Examples:
   conformance run --backend reference --out reports/ref
-  conformance run --backend gl --shaders shaders/mistakes/no_ndl_guard --case '09_*'
+  conformance run --backend gl --shaders shaders/mistakes/no-ndl-guard --case '09_*'
+  conformance report reports/latest/results.json
+"""
+
+
+GRADE_EPILOG = """\
+A submission is a folder with phong.vert + phong.frag and optionally gouraud.* and
+flat.* (a shaders.toml may map other file names). Cases whose mode has no shader are
+skipped. Rubric items: ambient, diffuse, specular, point light, directional light,
+Phong, Gouraud, flat. Exit status: 0 when every submission was graded (whatever its
+score), 1 when one could not be graded at all, 2 for bad input.
+
+Example:
+  conformance grade submissions/* --out reports/grades --jobs 2
 """
 
 
@@ -63,7 +81,38 @@ def _run(args) -> int:
         backends = [b for b in backends if b.availability().ok]
     results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=sys.argv)
     _print_summary(results, Path(args.out))
+    from conformance.report import write_reports
+
+    html, _ = write_reports(results, Path(args.out))
+    print(f"report: {html}")
     return exit_status(results)
+
+
+def _report(args) -> int:
+    from conformance.report import write_reports
+    from conformance.results import read_results
+
+    try:
+        results = read_results(args.results)
+    except ValueError as exc:
+        print(f"conformance: {exc}", file=sys.stderr)
+        return 2
+    results_dir = Path(args.results).parent
+    html, junit = write_reports(results, results_dir, Path(args.out) if args.out else results_dir)
+    print(f"report: {html}\njunit: {junit}")
+    return 0
+
+
+def _grade(args) -> int:
+    from conformance.grading.batch import grade_batch
+
+    missing = [s for s in args.submissions if not Path(s).is_dir()]
+    if missing:
+        print(f"conformance: {missing[0]}: not a folder; a submission is a folder with phong.vert and phong.frag",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    return grade_batch([Path(s) for s in args.submissions], Path(args.out), args.cases, args.case, args.jobs,
+                       args.timeout, args.profile, args.quiet)  # fmt: skip
 
 
 def _print_summary(results: dict, out: Path) -> None:
@@ -106,6 +155,28 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default="reports/latest", metavar="DIR", help="output folder (default: %(default)s)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)
+    report = sub.add_parser("report", help="rebuild the HTML report and junit.xml from a results.json",
+                            description="Rebuild OUT/index.html and OUT/junit.xml from RESULTS_JSON and the image "
+                            "and data files it names (nothing is rendered again).")  # fmt: skip
+    report.add_argument("results", metavar="RESULTS_JSON", help="a results.json written by conformance run")
+    report.add_argument("--out", metavar="DIR", help="output folder (default: the results file's folder)")
+    report.set_defaults(func=_report)
+    grade = sub.add_parser(
+        "grade", help="grade student submissions (folders of GLSL shaders)", epilog=GRADE_EPILOG,
+        description="Grade each SUBMISSION_DIR in its own process under a wall-clock limit: judge its shaders "
+        "against every case (allowing the admissible ways of writing the model), diagnose each failure, score "
+        "the rubric items, and write OUT/NAME/results.json + index.html and OUT/summary.html + summary.csv.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )  # fmt: skip
+    grade.add_argument("submissions", nargs="+", metavar="SUBMISSION_DIR")
+    grade.add_argument("--out", default="reports/grades", metavar="DIR", help="output folder (default: %(default)s)")
+    grade.add_argument("--jobs", type=int, default=2, metavar="N", help="submissions graded at once (default: %(default)s)")
+    grade.add_argument("--timeout", type=float, default=20.0, metavar="S", help="limit per render, seconds (default: %(default)s)")
+    grade.add_argument("--profile", default="elte", metavar="NAME_OR_FILE", help="binding profile (default: %(default)s)")
+    grade.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR", help="folder of case files")
+    grade.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
+    grade.add_argument("--quiet", action="store_true", help="no progress bar")
+    grade.set_defaults(func=_grade)
     return parser
 
 

@@ -1,0 +1,170 @@
+"""pytest plugin: ``pytest --conformance-shaders DIR`` grades a folder of shaders, one test per case.
+
+Registered through the ``pytest11`` entry point. Without ``--conformance-shaders``
+(or the ini option ``conformance_shaders``) it stays out of the way; with it, only
+the conformance tests run, and each one compares: a test cannot pass without a
+render judged against the reference.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+OPTIONS = {
+    "shaders": "folder of GLSL shaders to grade (phong.vert + phong.frag, optionally gouraud.*, flat.*)",
+    "profile": "binding profile name or TOML file (default: elte)",
+    "report": "folder for results.json, the HTML report and images (default: reports/pytest)",
+    "cases": "folder of case files (default: the shipped cases)",
+    "timeout": "wall-clock limit per render in seconds (default: 20)",
+}
+
+
+def pytest_addoption(parser):
+    group = parser.getgroup("conformance", "shading conformance suite")
+    for name, text in OPTIONS.items():
+        group.addoption(f"--conformance-{name}", dest=f"conformance_{name}", default=None, help=text)
+        parser.addini(f"conformance_{name}", text)
+
+
+def _option(config, name: str):
+    return config.getoption(f"conformance_{name}") or config.getini(f"conformance_{name}") or None
+
+
+class ConformanceFailure(Exception):
+    """A case the shaders do not pass; carries the labelled verdict."""
+
+
+class _Grader:
+    """The session's one GL backend and run, created on first use."""
+
+    def __init__(self, config):
+        self.config = config
+        self.run = None
+        self.out_dir = Path(_option(config, "report") or "reports/pytest")
+
+    def grade(self, case) -> dict:
+        if self.run is None:
+            from conformance.backends.gl import GLBackend
+            from conformance.grading.grade import grading_run
+
+            backend = GLBackend(
+                shaders=_option(self.config, "shaders"),
+                profile=_option(self.config, "profile") or "elte",
+                timeout=float(_option(self.config, "timeout") or 20),
+            )
+            availability = backend.availability()
+            if availability.fatal:
+                raise pytest.UsageError(f"conformance: {availability.reason}")
+            self.run = grading_run(backend, self.out_dir, ["pytest", "--conformance-shaders", _option(self.config, "shaders")])
+        return self.run.case(case)[0]
+
+    def finish(self):
+        if self.run is None:
+            return None
+        from conformance.grading.grade import rubric
+        from conformance.report import write_reports
+
+        results = self.run.close()
+        results["rubric"] = rubric(results["records"])
+        html, _ = write_reports(results, self.out_dir)
+        return html
+
+
+class ConformanceCollector(pytest.Collector):
+    def __init__(self, *, cases, grader, **kwargs):
+        super().__init__(**kwargs)
+        self.cases, self.grader = cases, grader
+
+    def collect(self):
+        for case in self.cases:
+            yield ConformanceItem.from_parent(self, name=case.name, case=case, grader=self.grader)
+
+
+class ConformanceItem(pytest.Item):
+    def __init__(self, *, case, grader, **kwargs):
+        super().__init__(**kwargs)
+        self.case, self.grader = case, grader
+
+    def runtest(self):
+        record = self.grader.grade(self.case)
+        if record["status"] == "skipped":
+            pytest.skip(record["reason"])
+        if record["status"] != "passed":
+            raise ConformanceFailure(format_failure(record, self.grader.out_dir))
+
+    def repr_failure(self, excinfo, style=None):
+        if isinstance(excinfo.value, ConformanceFailure):
+            return str(excinfo.value)
+        return super().repr_failure(excinfo, style)
+
+    def reportinfo(self):
+        return self.case.path, None, f"conformance case {self.case.name}"
+
+
+def format_failure(record: dict, out_dir: Path) -> str:
+    """The verdict in labelled lines: what the case catches, the numbers, the likely mistake, the images."""
+    m = record.get("metrics") or {}
+    lines = [
+        f"case:      {record['case']} ({record['case_file']}, hash {record['case_hash']})",
+        f"catches:   {' '.join(record['description'].split())}",
+        f"verdict:   {record['status']}: {record['reason'].splitlines()[0] if record['reason'] else ''}",
+    ]
+    if m:
+        lines.append(
+            f"metrics:   failing pixels {m['failing_pixels']} (must be 0), masked {100 * m['masked_share']:.2f}% "
+            f"(cap {100 * m['masked_share_cap']:.0f}%), max |error| {m['max_abs_error']:.3g}, "
+            f"SSIM {m['ssim'] if m['ssim'] is None else round(m['ssim'], 4)} (information only)"
+        )
+    detail = record.get("summary") or record["reason"]
+    lines += ["summary:   " + line if i == 0 else "           " + line for i, line in enumerate(detail.splitlines())]
+    diagnosis = record.get("diagnosis") or {}
+    for i, mistake in enumerate(diagnosis.get("mistakes", [])):
+        label = "mistake:   " if i == 0 else "           "
+        ev = mistake["evidence"]
+        why = (f"mean error {ev['error_this_mistake']:.3g} against {ev['error_correct_model']:.3g} for the correct model; "
+               f"explains {ev['explained_pixels']} of {ev['failing_pixels']} failing pixels") if "error_this_mistake" in ev else (
+               f"NaN at the same pixels ({100 * ev['nan_overlap']:.0f}% overlap)")  # fmt: skip
+        lines.append(f"{label}{mistake['id']}: {mistake['description']} ({why})")
+    if diagnosis.get("terms"):
+        lines.append("terms:     " + ", ".join(f"{t} {s}" for t, s in diagnosis["terms"].items()))
+    if diagnosis.get("sentence"):
+        lines.append(f"feedback:  {diagnosis['sentence']}")
+    for i, (kind, rel) in enumerate(record.get("images", {}).items()):
+        lines.append(f"{'images:    ' if i == 0 else '           '}{kind}: {out_dir / rel}")
+    return "\n".join(lines)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    shaders = _option(config, "shaders")
+    if not shaders:
+        return
+    from conformance.cases import CaseError, load_cases
+    from conformance.cli import DEFAULT_CASES
+
+    try:
+        cases = load_cases(_option(config, "cases") or DEFAULT_CASES)
+    except CaseError as exc:
+        raise pytest.UsageError(f"conformance: bad case file: {exc}") from None
+    if items:  # grading a submission: the folder's own tests are not what was asked for
+        config.hook.pytest_deselected(items=list(items))
+    grader = _Grader(config)
+    config._conformance_grader = grader
+    collector = ConformanceCollector.from_parent(session, name=f"conformance[{Path(shaders).name}]", cases=cases,
+                                                 grader=grader)  # fmt: skip
+    items[:] = list(collector.collect())
+
+
+def pytest_sessionfinish(session):
+    grader = getattr(session.config, "_conformance_grader", None)
+    if grader is not None:
+        html = grader.finish()
+        if html:
+            session.config._conformance_report = html
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    html = getattr(config, "_conformance_report", None)
+    if html:
+        terminalreporter.write_line(f"conformance report: {html}")

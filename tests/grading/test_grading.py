@@ -1,0 +1,197 @@
+"""Grading: never fail a correct shader, never pass a wrong one, and name the mistake."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conformance.backends.gl import GLBackend
+from conformance.cases import load_cases
+from conformance.grading.batch import grade_batch, likely_mistakes
+from conformance.grading.diagnosis import diagnose_mistakes
+from conformance.grading.grade import grading_run, rubric
+from conformance.grading.variants import ADMISSIBLE, MISTAKE_IDS, MISTAKES, Variant, render_variant
+from conformance.judge import judge
+from reference_impl.expectation import mesh_expectation
+
+ROOT = Path(__file__).resolve().parents[2]
+CASES = load_cases(ROOT / "cases")
+MISTAKE_DIRS = sorted(p for p in (ROOT / "shaders" / "mistakes").iterdir() if p.is_dir())
+CORRECT_DIRS = [ROOT / "shaders" / "reference", *sorted((ROOT / "shaders" / "admissible").iterdir())]
+
+
+def _gl(folder, **kw) -> GLBackend:
+    backend = GLBackend(shaders=folder, **kw)
+    if not backend.availability().ok:
+        backend.close()
+        pytest.skip(f"gl backend unavailable: {backend.availability().reason}")
+    return backend
+
+
+def _grade(folder, tmp_path, cases=CASES, terms=False):
+    """Grade in this process; the term re-renders are optional to keep the suite fast."""
+    backend = _gl(folder)
+    run = grading_run(backend, tmp_path / folder.name)
+    if not terms:
+        from conformance.grading import diagnosis
+
+        run.on_failure = lambda case, b, render, exp, verdict: {
+            "diagnosis": {"mistakes": diagnosis.diagnose_mistakes(case, render.image, exp), "terms": {}}
+        }
+    for case in cases:
+        run.case(case)
+    return run.close()
+
+
+def test_default_variant_is_the_reference():
+    for case in CASES:
+        image = render_variant(case.scene, Variant("reference", "the lab's solution"))
+        assert np.array_equal(np.clip(image, 0, 1), np.clip(mesh_expectation(case.scene).image, 0, 1)), case.name
+
+
+def test_every_mistake_id_has_a_folder_and_a_fix():
+    assert {p.name for p in MISTAKE_DIRS} == set(MISTAKE_IDS)
+    assert all(m.fix and m.description for m in MISTAKES)
+    assert all(v.why for v in ADMISSIBLE)
+
+
+def test_reflect_and_view_sign_give_the_same_image():
+    case = next(c for c in CASES if c.name == "05_sphere_phong")
+    a = render_variant(case.scene, next(m for m in MISTAKES if m.id == "reflect-sign"))
+    b = render_variant(case.scene, next(m for m in MISTAKES if m.id == "view-vector-sign"))
+    assert np.allclose(a, b, atol=1e-12)
+
+
+@pytest.mark.parametrize("folder", CORRECT_DIRS, ids=[p.name for p in CORRECT_DIRS])
+def test_correct_submissions_pass_every_case(folder, tmp_path):
+    results = _grade(folder, tmp_path)
+    bad = [(r["case"], r["status"], r["reason"]) for r in results["records"] if r["status"] != "passed"]
+    assert not bad, bad
+    assert len(results["records"]) == len(CASES)
+
+
+def test_strict_run_keeps_exactness(tmp_path):
+    """The admissible range is for grading only: `conformance run` judges one variant."""
+    backend = _gl(ROOT / "shaders" / "admissible" / "vertex-normalized")
+    case = next(c for c in CASES if c.name == "12_nonuniform_scale")
+    verdict = judge(backend.render(case, "mesh").image, mesh_expectation(case.scene))
+    backend.close()
+    assert verdict.status == "failed" and 1e-4 < verdict.metrics["max_abs_error"] < 1e-2
+
+
+@pytest.mark.parametrize("folder", MISTAKE_DIRS, ids=[p.name for p in MISTAKE_DIRS])
+def test_each_mistake_is_failed_and_diagnosed(folder, tmp_path):
+    results = _grade(folder, tmp_path)
+    failed = [r for r in results["records"] if r["status"] in ("failed", "error")]
+    assert failed, "the mistake passed every case"
+    named = likely_mistakes(results["records"])
+    assert folder.name in named, f"diagnosed as {named}"
+    # Another mistake may be named beside it only where it gives the very same image
+    # (reflect-sign and view-vector-sign always do; normal-world-matrix and
+    # normal-translated do on an object without translation).
+    by_id = {m.id: m for m in MISTAKES}
+    cases = {c.name: c for c in CASES}
+    for other in set(named) - {folder.name}:
+        for r in failed:
+            if other in [m["id"] for m in r.get("diagnosis", {}).get("mistakes", [])]:
+                scene = cases[r["case"]].scene
+                a, b = render_variant(scene, by_id[folder.name]), render_variant(scene, by_id[other])
+                assert np.allclose(np.nan_to_num(a), np.nan_to_num(b), atol=1e-9), (other, r["case"])
+
+
+def test_terms_tell_which_term_is_wrong(tmp_path):
+    cases = [c for c in CASES if c.name in ("04_specular_plane", "05_sphere_phong")]
+    results = _grade(ROOT / "shaders" / "mistakes" / "blinn-phong", tmp_path, cases, terms=True)
+    for record in results["records"]:
+        terms = record["diagnosis"]["terms"]
+        assert terms["ambient"] == "ok" and terms["diffuse"] == "ok" and terms["specular"] == "wrong", terms
+        assert record["diagnosis"]["sentence"].startswith("It looks like Blinn-Phong's half vector")
+    scores = rubric(results["records"])
+    assert scores["ambient"]["score"] == 1.0 and scores["diffuse"]["score"] == 1.0
+    assert scores["specular"]["score"] == 0.0 and "blinn-phong" in scores["specular"]["feedback"]
+
+
+def test_a_correct_render_names_no_mistake():
+    case = next(c for c in CASES if c.name == "11_high_exponent_sphere")
+    exp = mesh_expectation(case.scene)
+    assert diagnose_mistakes(case, exp.image.astype(np.float32), exp) == []
+
+
+HANG_FRAG = (ROOT / "shaders" / "reference" / "phong.frag").read_text().replace(
+    "void main()",
+    "float burn(vec2 s)\n{\n\tfloat a = 0.0;\n"
+    + "".join(f"\tfor (int i = 0; i < 60000; i++) a += sin(s.x * float(i) + {n}.0) * cos(s.y * float(i) + a);\n" for n in range(8))
+    + "\treturn a;\n}\n\nvoid main()",
+).replace("fs_out_col = vec4(", "fs_out_col = vec4(vec3(burn(vs_out_tex0) * 1e-30) + ")
+
+
+def test_a_batch_completes_around_a_hang_and_a_compile_error(tmp_path):
+    _gl(ROOT / "shaders" / "reference").close()  # skip early where there is no GL
+    hang = tmp_path / "subs" / "hangs"
+    broken = tmp_path / "subs" / "does-not-compile"
+    for folder, frag in ((hang, HANG_FRAG), (broken, "#version 330 core\nout vec4 fs_out_col;\nvoid main() { oops }\n")):
+        folder.mkdir(parents=True)
+        (folder / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
+        (folder / "phong.frag").write_text(frag)
+    mistakes = [ROOT / "shaders" / "mistakes" / m for m in
+                ("blinn-phong", "missing-ambient", "no-ndl-guard", "normal-world-matrix", "no-texture", "reflect-sign")]  # fmt: skip
+    subs = [*CORRECT_DIRS, *mistakes, hang, broken]
+    assert len(subs) >= 12
+    out = tmp_path / "grades"
+    globs = ["04_*", "09_*", "12_*", "13_*"]
+    status = grade_batch(subs, out, ROOT / "cases", globs, jobs=2, timeout=3, quiet=True)
+    assert status == 0
+    rows = {r["submission"]: r for r in csv.DictReader((out / "summary.csv").open())}
+    assert len(rows) == len(subs)
+    for folder in CORRECT_DIRS:
+        assert rows[folder.name]["score"] == "1.000", rows[folder.name]
+    for m in mistakes:
+        assert m.name in rows[m.name]["mistakes"].split(), rows[m.name]
+    assert rows["hangs"]["score"] == "0.000" and "timeout" in rows["hangs"]["feedback"]
+    assert rows["does-not-compile"]["score"] == "0.000" and "compile error" in rows["does-not-compile"]["feedback"]
+    hang_results = json.loads((out / "hangs" / "results.json").read_text())
+    assert all(r["reason"].startswith("timeout") for r in hang_results["records"] if r["status"] == "error")
+    page = (out / "summary.html").read_text()
+    assert page.count("<tr>") == len(subs) + 1 and "blinn-phong" in page
+
+
+def _pytest(args, cwd, timeout=600):
+    return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout)  # fmt: skip
+
+
+def test_pytest_plugin_passes_the_reference(tmp_path):
+    _gl(ROOT / "shaders" / "reference").close()
+    proc = _pytest(["--conformance-shaders", str(ROOT / "shaders" / "reference"), "--conformance-report",
+                    str(tmp_path / "report"), "-q"], tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    assert f"{len(CASES)} passed" in proc.stdout
+    assert (tmp_path / "report" / "results.json").is_file() and (tmp_path / "report" / "index.html").is_file()
+
+
+def test_pytest_plugin_names_the_mistake_from_the_ini_file(tmp_path):
+    _gl(ROOT / "shaders" / "reference").close()
+    (tmp_path / "pytest.ini").write_text(
+        f"[pytest]\nconformance_shaders = {ROOT / 'shaders' / 'mistakes' / 'normal-world-matrix'}\n"
+        f"conformance_report = {tmp_path / 'report'}\n"
+    )
+    proc = _pytest(["-q"], tmp_path)
+    assert proc.returncode == 1
+    out = proc.stdout
+    assert "FAILED" in out and "12_nonuniform_scale" in out
+    assert "mistake:   normal-world-matrix" in out
+    for label in ("case:", "catches:", "verdict:", "metrics:", "summary:", "feedback:", "images:"):
+        assert label in out
+    assert "Traceback" not in out and "def runtest" not in out  # the verdict, not our stack
+
+
+def test_pytest_plugin_stays_out_of_the_way(tmp_path):
+    (tmp_path / "test_x.py").write_text("def test_x():\n    assert True\n")
+    proc = _pytest(["-q"], tmp_path)
+    assert proc.returncode == 0 and "1 passed" in proc.stdout
