@@ -83,6 +83,13 @@ class BoundProgram:
         self._check_interface(vdecl, fdecl, vname, fname)
         out_names = [d.name for d in fdecl if d.storage == "out"]
         colour = next((n for n in profile.outputs["colour"] if n in out_names), None)
+        vec4_outs = [d for d in fdecl if d.storage == "out" and d.type == "vec4"]
+        if colour is None and len(vec4_outs) == 1:  # one colour output under another name: use it
+            colour = vec4_outs[0].name
+            self.warnings.append(
+                f"{fname}:{vec4_outs[0].line}: the colour output is called {colour}; "
+                f"the {profile.name} profile expects {profile.outputs['colour'][0]}"
+            )
         if colour is None:
             raise ShaderError(
                 f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}. "
@@ -108,6 +115,11 @@ class BoundProgram:
                 f"{vname}: no active vertex position attribute ({' or '.join(profile.attributes['position'])}). "
                 f"Fix: declare `in vec3 {profile.attributes['position'][0]};` and use it for gl_Position"
             )
+        for role in ("La", "Ld", "Ls", "Ka", "Kd", "Ks", "specular_power", "eye"):
+            if role not in self.uniforms and not any(("uniform", n) in declared for n in profile.uniforms[role]):
+                self.warnings.append(
+                    f"no uniform for {role} ({' or '.join(profile.uniforms[role])}): the harness cannot set it"
+                )
         if "MVP" not in self.uniforms and not {"proj", "view", "world"} <= set(self.uniforms):
             raise ShaderError(
                 f"{vname}: no active transform: declare `uniform mat4 {profile.uniforms['MVP'][0]};` "
@@ -171,7 +183,8 @@ class BoundProgram:
                 member.write(np.asarray(value, dtype="f4").T.tobytes())  # moderngl is column-major
             else:
                 v = np.asarray(value, dtype="f4")
-                member.write(np.append(v, np.float32(1.0)).tobytes() if member.dimension == 4 else v.tobytes())
+                w = np.float32(0.0 if role == "light_direction" else 1.0)  # a direction has w = 0
+                member.write(np.append(v, w).tobytes() if member.dimension == 4 else v.tobytes())
 
 
 class Renderer:

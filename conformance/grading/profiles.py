@@ -12,12 +12,12 @@ from pathlib import Path
 
 PROFILE_DIR = Path(__file__).resolve().parent.parent.parent / "shaders" / "profiles"
 
-# role -> GLSL types the harness can set for it
+# role -> GLSL types the harness can set for it (a vec4 gets w = 1, or w = 0 for a direction)
 ATTRIBUTE_TYPES = {"position": ("vec3",), "normal": ("vec3",), "texcoord": ("vec2",)}
 OUTPUT_TYPES = {"colour": ("vec4",)}
 UNIFORM_TYPES = {
     "MVP": ("mat4",), "world": ("mat4",), "worldIT": ("mat4",), "view": ("mat4",), "proj": ("mat4",),
-    "eye": ("vec3",), "light_position": ("vec3",), "light_direction": ("vec3",),
+    "eye": ("vec3", "vec4"), "light_position": ("vec3", "vec4"), "light_direction": ("vec3", "vec4"),
     "La": ("vec3", "vec4"), "Ld": ("vec3", "vec4"), "Ls": ("vec3", "vec4"),
     "Ka": ("vec3", "vec4"), "Kd": ("vec3", "vec4"), "Ks": ("vec3", "vec4"),
     "specular_power": ("float",), "texture": ("sampler2D",),
