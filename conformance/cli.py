@@ -106,13 +106,15 @@ def _report(args) -> int:
 def _grade(args) -> int:
     from conformance.grading.batch import grade_batch
 
-    missing = [s for s in args.submissions if not Path(s).is_dir()]
-    if missing:
-        print(f"conformance: {missing[0]}: not a folder; a submission is a folder with phong.vert and phong.frag",
-              file=sys.stderr)  # fmt: skip
+    folders = [Path(s) for s in args.submissions if Path(s).is_dir()]
+    for s in args.submissions:  # a shell glob may catch a stray file (a README): say so, go on
+        if not Path(s).is_dir():
+            print(f"conformance: skipping {s}: not a folder (a submission is a folder with phong.vert and phong.frag)",
+                  file=sys.stderr)  # fmt: skip
+    if not folders:
+        print("conformance: no submission folder given", file=sys.stderr)
         return 2
-    return grade_batch([Path(s) for s in args.submissions], Path(args.out), args.cases, args.case, args.jobs,
-                       args.timeout, args.profile, args.quiet)  # fmt: skip
+    return grade_batch(folders, Path(args.out), args.cases, args.case, args.jobs, args.timeout, args.profile, args.quiet)
 
 
 def _print_summary(results: dict, out: Path) -> None:

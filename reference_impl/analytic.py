@@ -4,6 +4,13 @@ The plane ``y = 0`` (a rectangle) and the sphere ``|p| = r`` are intersected in 
 space: a ray ``o + t d`` becomes ``o' + t d'`` with ``o' = world^-1 o`` and
 ``d' = world^-1 d``, so a non-uniformly scaled sphere (an ellipsoid) is still a
 quadratic with a closed-form root, and ``t`` is the same parameter in both spaces.
+
+Only what the image needs is computed. The ray directions are affine in the pixel's NDC
+coordinates (:func:`reference_impl.camera.ray_matrix`), so each component over the image
+is one outer sum and ``d`` need not be unit length (the hit point does not depend on
+it). A sphere is cast only inside the bounding box of its outline; the distance to the
+outline is evaluated only where it can be small; points, normals and uv are computed
+for covered pixels only, and uv only when a texture is sampled.
 """
 
 from __future__ import annotations
@@ -12,64 +19,184 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import pixel_centre_rays
+from .camera import pixel_ndc, ray_matrix
 from .geometry import normal_matrix, sphere_uv
 from .scene import Scene
+from .tolerance import EDGE_BAND
+
+BLOCK_PIXELS = 16384  # pixels cast at a time (see cast_blocks)
 
 
 @dataclass
 class SurfaceHits:
     """Where each pixel-centre ray meets the surface (arrays over the N covered pixels)."""
 
-    pix: np.ndarray  # (N,) flat pixel indices
+    pix: np.ndarray  # (N,) flat pixel indices, ascending
     position: np.ndarray  # (N, 3) world space
     normal: np.ndarray  # (N, 3) world space, through worldIT, unnormalised
-    uv: np.ndarray  # (N, 2)
-    edge_distance: np.ndarray  # (H, W) estimated distance to the outline, pixels
+    uv: np.ndarray | None  # (N, 2); None when not asked for
+    edge_distance: np.ndarray  # (H, W) estimated distance to the outline, pixels, where <= edge_limit; else +inf
 
 
-def _distance_to_zero(f: np.ndarray) -> np.ndarray:
-    """``|f| / |grad f|`` on the pixel grid: distance in pixels to the curve ``f = 0``."""
+def _affine_grid(c, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``c[0] x + c[1] y + c[2]`` on the grid of ``x`` (one per column) and ``y`` (one per row)."""
+    return (c[0] * x + c[2])[None, :] + (c[1] * y)[:, None]
+
+
+def _outline_distance(f: np.ndarray, limit: float) -> np.ndarray:
+    """``|f| / |grad f|`` on the pixel grid (``np.gradient``): distance in pixels to the curve ``f = 0``.
+
+    Evaluated only where it can be at most ``limit``; +inf elsewhere. The bound
+    ``hypot(gx, gy) <= |gx| + |gy|`` finds those pixels cheaply (``hypot`` is slow).
+    """
     gy, gx = np.gradient(f)
+    out = np.full(f.shape, np.inf)
+    with np.errstate(invalid="ignore"):
+        near = np.nonzero(np.abs(f) <= (2 * limit) * (np.abs(gx) + np.abs(gy)))  # 2x: room for rounding
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.abs(f) / np.hypot(gx, gy)
+        out[near] = np.abs(f[near]) / np.hypot(gx[near], gy[near])
+    return out
 
 
-def intersect(scene: Scene) -> SurfaceHits:
+def _conic_extent(alpha: float, beta: float, gamma: float) -> tuple[float, float] | None:
+    """The interval where ``alpha s^2 + 2 beta s + gamma >= 0`` when ``alpha < 0``; None if unbounded or empty."""
+    disc = beta * beta - alpha * gamma
+    if not alpha < 0 or not disc >= 0:
+        return None
+    roots = (-beta + np.sqrt(disc)) / alpha, (-beta - np.sqrt(disc)) / alpha
+    return min(roots), max(roots)
+
+
+def sphere_window(o, Md, radius: float, width: int, height: int, margin: int = 2) -> tuple[slice, slice]:
+    """Rows and columns within ``margin`` pixels of the bounding box of a sphere's outline.
+
+    Parameters
+    ----------
+    o : (3,) ndarray
+        The eye in object space.
+    Md : (3, 3) ndarray
+        Object-space ray directions: ``d = Md @ (x, y, 1)`` at NDC ``(x, y)``.
+
+    Notes
+    -----
+    A ray meets the sphere where ``Q = (o.d)^2 - |d|^2 (|o|^2 - r^2) > 0``: a quadratic
+    form ``z^T q z`` in ``z = (x, y, 1)``. When the sphere lies wholly in front of the
+    eye the outline ``Q = 0`` is an ellipse; the lines ``x = const`` tangent to it are
+    where the quadratic in ``y`` has a double root, which gives the extent in ``x``
+    (and likewise in ``y``). Otherwise the whole image is returned. Two pixels beyond the
+    outline the distance estimate of :func:`_outline_distance` is still about two pixels
+    (for a quadric ``|f| / |grad f|`` grows with the distance), so no pixel outside the
+    window is within the silhouette band.
+    """
+    beta = Md.T @ o
+    q = np.outer(beta, beta) - (o @ o - radius**2) * (Md.T @ Md)
+    det = q[0, 1] ** 2 - q[0, 0] * q[1, 1]
+    xs = _conic_extent(det, q[0, 1] * q[1, 2] - q[1, 1] * q[0, 2], q[1, 2] ** 2 - q[1, 1] * q[2, 2])
+    ys = _conic_extent(det, q[0, 1] * q[0, 2] - q[0, 0] * q[1, 2], q[0, 2] ** 2 - q[0, 0] * q[2, 2])
+    if xs is None or ys is None or not (q[0, 0] < 0 and q[1, 1] < 0):
+        return slice(0, height), slice(0, width)
+    col = [(x + 1.0) * (0.5 * width) - 0.5 for x in xs]  # NDC -> pixel index
+    row = [(1.0 - y) * (0.5 * height) - 0.5 for y in ys[::-1]]
+    cols = slice(int(np.clip(np.floor(col[0]) - margin, 0, width)), int(np.clip(np.ceil(col[1]) + margin + 1, 0, width)))
+    rows = slice(int(np.clip(np.floor(row[0]) - margin, 0, height)), int(np.clip(np.ceil(row[1]) + margin + 1, 0, height)))
+    return rows, cols
+
+
+def _grow(s: slice, size: int) -> slice:
+    """``s`` one pixel wider on each side, within ``[0, size)``."""
+    return slice(max(s.start - 1, 0), min(s.stop + 1, size))
+
+
+def _row_blocks(rows: slice, outer: slice, width: int):
+    """Consecutive blocks of ``rows`` of about :data:`BLOCK_PIXELS` pixels, each with its halo:
+    the block grown by one row within ``outer`` (the neighbours its central differences need)."""
+    step = max(1, BLOCK_PIXELS // max(width, 1))
+    for start in range(rows.start, rows.stop, step):
+        block = slice(start, min(start + step, rows.stop))
+        yield block, slice(max(block.start - 1, outer.start), min(block.stop + 1, outer.stop))
+
+
+def intersect(scene: Scene, uv: bool = True, edge_limit: float = 2 * EDGE_BAND) -> SurfaceHits:
+    """Cast the ray through every pixel centre against the case's plane or sphere.
+
+    Parameters
+    ----------
+    uv : bool
+        Compute texture coordinates (only needed when a texture is sampled).
+    edge_limit : float
+        ``edge_distance`` is evaluated where it is at most this many pixels.
+    """
+    edge_distance = np.full((scene.camera.height, scene.camera.width), np.inf)
+    blocks = list(cast_blocks(scene, edge_distance, uv, edge_limit))
+
+    def joined(name, columns):
+        parts = [getattr(b, name) for b in blocks]
+        return np.concatenate([p.T for p in parts], axis=1).T if parts else np.zeros((0, columns))
+
+    pix = np.concatenate([b.pix for b in blocks]) if blocks else np.zeros(0, np.int64)
+    return SurfaceHits(pix, joined("position", 3), joined("normal", 3), joined("uv", 2) if uv else None, edge_distance)
+
+
+def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_limit: float = 2 * EDGE_BAND):
+    """:func:`intersect` by blocks of image rows: yields the :class:`SurfaceHits` of each block.
+
+    Each block's temporaries stay in cache and their memory is reused by the next block
+    (fresh memory costs a page fault per 4 KiB). ``edge_distance`` (H, W), filled with +inf
+    by the caller, receives the outline distances of each block; every yielded hit refers to it.
+    """
     camera, surface, world = scene.camera, scene.surface, scene.world
-    origin, dirs = pixel_centre_rays(camera)
+    H, W = camera.height, camera.width
+    x, y = pixel_ndc(camera)
     inv = np.linalg.inv(world)
-    o = inv[:3, :3] @ origin + inv[:3, 3]
-    d = dirs @ inv[:3, :3].T  # (H, W, 3), not unit
+    o = inv[:3, :3] @ np.asarray(camera.eye, dtype=np.float64) + inv[:3, 3]
+    Md = inv[:3, :3] @ ray_matrix(camera)  # object-space direction d = Md @ (x, y, 1), not unit
+    world_it = normal_matrix(world)[:3, :3]
     if surface.kind == "plane":
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -o[1] / d[..., 1]
-        hit = o + t[..., None] * d
-        hx, hz = surface.size[0] / 2, surface.size[1] / 2
-        inside = np.minimum(hx - np.abs(hit[..., 0]), hz - np.abs(hit[..., 2]))  # > 0 on the rectangle
-        ahead = np.isfinite(t) & (t > 0)
-        covered = ahead & (inside > 0)
-        # Rays that never meet the plane are nowhere near its outline.
-        edge_distance = np.where(ahead, _distance_to_zero(np.where(ahead, inside, 0.0)), np.inf)
-        pix = np.flatnonzero(covered)
-        p_obj = hit.reshape(-1, 3)[pix]
-        n_obj = np.tile([0.0, 1.0, 0.0], (len(pix), 1))
-        uv = np.stack([p_obj[:, 0] / surface.size[0] + 0.5, p_obj[:, 2] / surface.size[1] + 0.5], axis=1)
+        rows, cols, halo_rows, halo_cols = slice(0, H), slice(0, W), slice(0, H), slice(0, W)
     elif surface.kind == "sphere":
-        a = np.einsum("hwk,hwk->hw", d, d)
-        b = d @ o
-        c = o @ o - surface.radius**2
-        disc = b * b - a * c  # > 0 where the ray meets the sphere
-        covered = disc > 0
-        edge_distance = _distance_to_zero(disc / a)
-        pix = np.flatnonzero(covered)
-        a_, b_, disc_ = a.ravel()[pix], b.ravel()[pix], disc.ravel()[pix]
-        t = (-b_ - np.sqrt(disc_)) / a_  # the near root: the camera is outside
-        p_obj = o + t[:, None] * d.reshape(-1, 3)[pix]
-        n_obj = p_obj / surface.radius
-        uv = sphere_uv(n_obj)
+        rows, cols = sphere_window(o, Md, surface.radius, W, H)
+        halo_rows, halo_cols = _grow(rows, H), _grow(cols, W)  # one more pixel for the central differences
     else:
         raise ValueError(f"surface {surface.kind!r} has no closed form: the analytic expectation is for plane and sphere")
-    position = p_obj @ world[:3, :3].T + world[:3, 3]
-    normal = n_obj @ normal_matrix(world)[:3, :3].T
-    return SurfaceHits(pix, position, normal, uv, edge_distance)
+    xs = x[halo_cols]
+    inner_cols = slice(cols.start - halo_cols.start, cols.stop - halo_cols.start)
+    for block, halo in _row_blocks(rows, halo_rows, halo_cols.stop - halo_cols.start):
+        ys = y[halo]
+        r = slice(block.start - halo.start, block.stop - halo.start), inner_cols  # the block within the halo
+        d = [_affine_grid(Md[k], xs, ys) for k in range(3)]
+        if surface.kind == "plane":
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = -o[1] / d[1]
+                hit_x, hit_z = o[0] + t * d[0], o[2] + t * d[2]
+                inside = np.minimum(surface.size[0] / 2 - np.abs(hit_x), surface.size[1] / 2 - np.abs(hit_z))  # > 0 on it
+            ahead = np.isfinite(t) & (t > 0)
+            # Rays that never meet the plane are nowhere near its outline.
+            edge_distance[block, cols] = np.where(ahead, _outline_distance(np.where(ahead, inside, 0.0), edge_limit), np.inf)[r]
+            covered = np.zeros(t.shape, dtype=bool)
+            covered[r] = ahead[r] & (inside[r] > 0)
+            k = np.flatnonzero(covered)
+            t_k = t.ravel()[k]
+            p_obj = np.stack([hit_x.ravel()[k], o[1] + t_k * d[1].ravel()[k], hit_z.ravel()[k]])  # (3, N)
+            n_obj = np.zeros_like(p_obj)
+            n_obj[1] = 1.0
+            tex = np.stack([p_obj[0] / surface.size[0] + 0.5, p_obj[2] / surface.size[1] + 0.5], axis=1) if uv else None
+        else:
+            a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+            b = _affine_grid(Md.T @ o, xs, ys)  # o . d is affine in (x, y) too
+            disc = b * b - a * (o @ o - surface.radius**2)  # > 0 where the ray's line meets the sphere
+            ahead = b < 0  # t = -b / a at the outline: a sphere behind the eye has none in the image
+            edge_distance[block, cols] = np.where(ahead, _outline_distance(disc / a, edge_limit), np.inf)[r]
+            covered = np.zeros(a.shape, dtype=bool)
+            covered[r] = (disc[r] > 0) & ahead[r]
+            k = np.flatnonzero(covered)
+            a_k, b_k, disc_k = a.ravel()[k], b.ravel()[k], disc.ravel()[k]
+            t = (-b_k - np.sqrt(disc_k)) / a_k  # the near root: the camera is outside
+            p_obj = np.stack([o[c] + t * d[c].ravel()[k] for c in range(3)])  # (3, N)
+            n_obj = p_obj / surface.radius
+            tex = sphere_uv(n_obj.T) if uv else None
+        i, j = np.divmod(k, len(xs))
+        pix = (i + halo.start) * W + (j + halo_cols.start)
+        # (3, N) products transposed: (N, 3) arrays stored channel by channel, see reference_impl.lighting
+        position = (world[:3, :3] @ p_obj + world[:3, 3:]).T
+        normal = (world_it @ n_obj).T
+        yield SurfaceHits(pix, position, normal, tex, edge_distance)

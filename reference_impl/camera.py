@@ -51,6 +51,36 @@ def projection_matrix(camera: Camera) -> np.ndarray:
     return perspective(camera.fov_y, camera.width / camera.height, camera.near, camera.far)
 
 
+def pixel_ndc(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """NDC coordinates of the pixel centres: ``x`` (W,) per column, ``y`` (H,) per row.
+
+    Pixel (row, col) has its centre at ``x = 2 (col + 0.5) / W - 1``,
+    ``y = 1 - 2 (row + 0.5) / H`` (row 0 is the top row of the image).
+    """
+    W, H = camera.width, camera.height
+    return 2.0 * (np.arange(W) + 0.5) / W - 1.0, 1.0 - 2.0 * (np.arange(H) + 0.5) / H
+
+
+def ray_matrix(camera: Camera) -> np.ndarray:
+    """The 3x3 matrix ``M`` with ``M @ (x, y, 1)`` the world-space direction of the ray through NDC ``(x, y)``.
+
+    The direction is not unit length; it is a positive multiple of the ray from the eye
+    through the pixel centre (:func:`pixel_ndc`), so the rays of a whole image are
+    three affine functions of ``x`` and ``y`` and need no per-pixel matrix product.
+
+    Notes
+    -----
+    The point on the far plane is ``P = inverse(proj @ view) @ (x, y, 1, 1)`` in
+    homogeneous coordinates, with ``P_w = 1 / far > 0`` for every pixel, so
+    ``P_xyz / P_w - eye`` is a positive multiple of ``P_xyz - P_w eye``: linear in ``(x, y, 1)``.
+    This is the very ray the rasteriser's projection maps to the pixel centre.
+    """
+    inv_vp = np.linalg.inv(projection_matrix(camera) @ view_matrix(camera))
+    eye = np.asarray(camera.eye, dtype=np.float64)
+    P = np.column_stack([inv_vp[:, 0], inv_vp[:, 1], inv_vp[:, 2] + inv_vp[:, 3]])  # P(x, y) = P @ (x, y, 1)
+    return P[:3] - np.outer(eye, P[3])
+
+
 def pixel_centre_rays(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
     """World-space rays through every pixel centre.
 
@@ -60,24 +90,8 @@ def pixel_centre_rays(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
         The eye.
     directions : (H, W, 3) ndarray
         Unit directions; row 0 is the top row of the image.
-
-    Notes
-    -----
-    Pixel (row, col) has its centre at NDC
-    ``x = 2 (col + 0.5) / W - 1``, ``y = 1 - 2 (row + 0.5) / H``; the ray is the
-    inverse of ``proj @ view`` applied to that point on the far plane, so it is the
-    very ray the rasteriser's projection maps to the pixel centre.
     """
-    W, H = camera.width, camera.height
-    x_ndc = 2.0 * (np.arange(W) + 0.5) / W - 1.0
-    y_ndc = 1.0 - 2.0 * (np.arange(H) + 0.5) / H
-    inv_vp = np.linalg.inv(projection_matrix(camera) @ view_matrix(camera))
-    far_points = np.empty((H, W, 4))
-    far_points[..., 0] = x_ndc[None, :]
-    far_points[..., 1] = y_ndc[:, None]
-    far_points[..., 2] = 1.0
-    far_points[..., 3] = 1.0
-    world = far_points @ inv_vp.T
-    world = world[..., :3] / world[..., 3:4]
-    eye = np.asarray(camera.eye, dtype=np.float64)
-    return eye, normalize(world - eye)
+    x, y = pixel_ndc(camera)
+    M = ray_matrix(camera)
+    d = x[None, :, None] * M[:, 0] + y[:, None, None] * M[:, 1] + M[:, 2]
+    return np.asarray(camera.eye, dtype=np.float64), normalize(d)

@@ -17,7 +17,7 @@ from functools import lru_cache
 import numpy as np
 
 from . import geometry
-from .analytic import intersect
+from .analytic import cast_blocks
 from .camera import projection_matrix, view_matrix
 from .lighting import TermPlan, plan_for
 from .raster import Raster, rasterize
@@ -26,6 +26,9 @@ from .shading import fragment_shader, shade_fragments, vertex_lighting, vertex_s
 from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES, sample_position_tolerance
 
 EXPECTATION_KINDS = ("mesh", "analytic")
+# Fragments shaded at a time: the temporaries stay in cache, and their memory is reused
+# from block to block instead of being fresh pages (a page fault per 4 KiB) every time.
+_BLOCK = 16384
 
 
 @dataclass
@@ -84,6 +87,45 @@ def _display(v):
     return np.clip(v, 0.0, 1.0)
 
 
+def _paint(image, tolerance, mask, pix, shade) -> None:
+    """Shade the fragments at flat pixel indices ``pix`` block by block and write them into the images.
+
+    ``shade(lo, hi)`` returns the :class:`~reference_impl.shading.Shaded` of fragments ``lo:hi``.
+    """
+    for lo in range(0, len(pix), _BLOCK):
+        hi = min(lo + _BLOCK, len(pix))
+        sh, p = shade(lo, hi), pix[lo:hi]
+        image[p], tolerance[p] = sh.colour, sh.tolerance
+        # Reasons are written lowest priority first, so the most telling one stays.
+        _mark(mask, p[sh.texel_ambiguous], "texel-boundary")
+        _mark(mask, p[sh.guard_ambiguous], "ndl-guard")
+
+
+def _with_sample_position(tolerance: np.ndarray, image: np.ndarray, coverage: np.ndarray) -> np.ndarray:
+    """``tolerance + sample_position_tolerance(image)``, evaluated around the covered pixels only.
+
+    The term is built from differences between 4-neighbours, so it is 0 wherever a pixel
+    and its neighbours are the constant background: farther than one pixel from the
+    bounding box of the covered pixels. It is evaluated on the box grown by two pixels
+    (the neighbours of the next ring) and added on the box grown by one.
+    ``tests/reference_impl/test_expectation.py`` checks this against the whole image.
+    """
+    rows, cols = np.flatnonzero(coverage.any(axis=1)), np.flatnonzero(coverage.any(axis=0))
+    if not len(rows):
+        return tolerance
+
+    def grown(first, last, by, size):
+        return slice(max(first - by, 0), min(last + 1 + by, size))
+
+    H, W = coverage.shape
+    ring1 = grown(rows[0], rows[-1], 1, H), grown(cols[0], cols[-1], 1, W)
+    ring2 = grown(rows[0], rows[-1], 2, H), grown(cols[0], cols[-1], 2, W)
+    term = sample_position_tolerance(image[ring2])
+    inner = tuple(slice(a.start - b.start, a.stop - b.start) for a, b in zip(ring1, ring2))
+    tolerance[ring1] += term[inner]
+    return tolerance
+
+
 def mesh_raster(scene: Scene) -> Raster:
     mesh = drawn_mesh(scene)
     clip = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T
@@ -106,11 +148,8 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     r = mesh_raster(scene)
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
     image, tolerance, mask = _new_images(scene)
-    sh = shade_fragments(scene, vo, r.tri, r.bary, plan, dtype, vl)
-    image[r.pix], tolerance[r.pix] = sh.colour, sh.tolerance
-    # Reasons are written lowest priority first, so the most telling one stays.
-    _mark(mask, r.pix[sh.texel_ambiguous], "texel-boundary")
-    _mark(mask, r.pix[sh.guard_ambiguous], "ndl-guard")
+    _paint(image, tolerance, mask, r.pix,
+           lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl))  # fmt: skip
     # Pixels that a legal rasteriser could give to another triangle or to the background.
     if len(r.alt_pix):
         alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl)
@@ -123,13 +162,13 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         bg = np.asarray(scene.background, dtype=np.float64)
         differs = np.any(np.abs(_display(image[r.bg_alt_pix]) - _display(bg)) > tolerance[r.bg_alt_pix], axis=1)
         _mark(mask, r.bg_alt_pix[differs], "silhouette")
-    image = image.reshape(H, W, 3)
+    image, coverage = image.reshape(H, W, 3), (r.owner >= 0).reshape(H, W)
     return Expectation(
         "mesh",
         image.astype(dtype, copy=False),
-        tolerance.reshape(H, W, 3) + sample_position_tolerance(image),
+        _with_sample_position(tolerance.reshape(H, W, 3), image, coverage),
         mask.reshape(H, W),
-        (r.owner >= 0).reshape(H, W),
+        coverage,
         r.owner.reshape(H, W),
     )
 
@@ -138,22 +177,25 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     """Cast the ideal surface at pixel centres and evaluate the model per pixel."""
     plan = plan or scene_plan(scene)
     H, W = scene.camera.height, scene.camera.width
-    hits = intersect(scene)
     image, tolerance, mask = _new_images(scene)
-    sh = fragment_shader(scene, hits.position, hits.normal, hits.uv, plan, dtype)
-    image[hits.pix], tolerance[hits.pix] = sh.colour, sh.tolerance
-    _mark(mask, hits.pix[sh.texel_ambiguous], "texel-boundary")
-    _mark(mask, hits.pix[sh.guard_ambiguous], "ndl-guard")
-    _mark(mask, np.flatnonzero(hits.edge_distance.ravel() <= EDGE_BAND), "silhouette")
     coverage = np.zeros(H * W, dtype=bool)
-    coverage[hits.pix] = True
-    image = image.reshape(H, W, 3)
+    edge_distance = np.full((H, W), np.inf)
+    for hits in cast_blocks(scene, edge_distance, uv=plan.texture):  # blocks of rows, cast and shaded in turn
+
+        def shade(lo, hi, hits=hits):
+            uv = None if hits.uv is None else hits.uv[lo:hi]
+            return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype)
+
+        _paint(image, tolerance, mask, hits.pix, shade)
+        coverage[hits.pix] = True
+    _mark(mask, np.flatnonzero(edge_distance.ravel() <= EDGE_BAND), "silhouette")
+    image, coverage = image.reshape(H, W, 3), coverage.reshape(H, W)
     return Expectation(
         "analytic",
         image.astype(dtype, copy=False),
-        tolerance.reshape(H, W, 3) + sample_position_tolerance(image),
+        _with_sample_position(tolerance.reshape(H, W, 3), image, coverage),
         mask.reshape(H, W),
-        coverage.reshape(H, W),
+        coverage,
     )
 
 

@@ -8,11 +8,17 @@ is ``l``, ``toEye`` is ``e``, ``di`` and ``si`` are the diffuse and specular fac
 Source: the lab text, ``shared/seeds/000_6f18883b916d1e2d.txt`` ("8. Gyakorlat -
 01_Lights"), sections *Ambiens / Diffúz / Spekuláris fény számítása* and *Végső
 intenzitás számítása*.
+
+Layout: (N, 3) arrays made here are stored channel by channel (``np.zeros((3, N)).T``,
+each of x, y, z or r, g, b contiguous). Values are the same in any layout, but NumPy's
+loops along a last axis of length 3 are 3 to 4 times faster this way; the functions
+below keep the layout they are given (:func:`rgb_scaled` and :func:`take_rows` make it).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -54,6 +60,25 @@ def _dot(a, b):
     return np.sum(a * b, axis=-1)
 
 
+def rgb_scaled(factor, rgb) -> np.ndarray:
+    """``factor[..., None] * rgb``, stored channel by channel (see the module notes on layout)."""
+    return np.moveaxis(np.multiply.outer(rgb, factor), 0, -1)
+
+
+def zeros_rgb(n: int, dtype=np.float64) -> np.ndarray:
+    """An (n, 3) array of zeros stored channel by channel."""
+    return np.zeros((3, n), dtype).T
+
+
+def take_rows(v: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``v[index]`` for an (N, k) array, stored channel by channel; a (k,) constant is returned as is."""
+    if v.ndim == 1:
+        return v
+    if isinstance(index, slice):
+        return v[index]
+    return np.take(v.T, index, axis=1).T
+
+
 def light_vector(light: Light, position: np.ndarray, dtype=np.float64) -> np.ndarray:
     """``toLight``: the unit vector from the surface towards the light.
 
@@ -93,7 +118,7 @@ def diffuse_term(di, Ld, Kd) -> np.ndarray:
 
     Lab code: ``vec4 diffuse = Ld*Kd*di;``.
     """
-    return di[..., None] * (Ld * Kd)
+    return rgb_scaled(di, Ld * Kd)
 
 
 def reflect(incident, normal) -> np.ndarray:
@@ -122,7 +147,7 @@ def specular_term(si, Ls, Ks) -> np.ndarray:
 
     Lab code: ``vec4 specular = Ls*Ks*si;``.
     """
-    return si[..., None] * (Ls * Ks)
+    return rgb_scaled(si, Ls * Ks)
 
 
 @dataclass
@@ -135,7 +160,7 @@ class LightingTerms:
     ndl: np.ndarray  # (N,) dot(l, n); zeros when neither diffuse nor specular is planned
     e_dot_r: np.ndarray  # (N,) dot(e, r) where ndl > -guard_band, else 0
 
-    @property
+    @cached_property
     def total(self) -> np.ndarray:
         """``ambient + diffuse + specular``: the lighting before the texture."""
         return self.ambient + self.diffuse + self.specular
@@ -174,8 +199,7 @@ def evaluate_lighting(
     Ka, Kd, Ks = (np.asarray(k, dtype=dtype) for k in (material.Ka, material.Kd, material.Ks))
     La, Ld, Ls = (np.asarray(k, dtype=dtype) for k in (light.La, light.Ld, light.Ls))
     ambient = ambient_term(La, Ka) if plan.ambient else np.zeros(3, dtype)
-    diffuse = np.zeros((N, 3), dtype)
-    specular = np.zeros((N, 3), dtype)
+    diffuse, specular = zeros_rgb(N, dtype), zeros_rgb(N, dtype)
     ndl = np.zeros(N, dtype)
     e_dot_r = np.zeros(N, dtype)
     if plan.diffuse or plan.specular:
@@ -186,11 +210,14 @@ def evaluate_lighting(
             diffuse = diffuse_term(np.broadcast_to(di, (N,)), Ld, Kd)
         if plan.specular:
             near_lit = np.flatnonzero(ndl > -guard_band)
-            l_lit = toLight if toLight.ndim == 1 else toLight[near_lit]
-            toEye = _normalize(np.asarray(eye, dtype=dtype) - position[near_lit])
+            if len(near_lit) == N:  # nothing to leave out: skip the copies
+                near_lit = slice(None)
+            toEye = _normalize(np.asarray(eye, dtype=dtype) - take_rows(position, near_lit))
             s = np.asarray(material.specular_power, dtype=dtype)
-            x, si = specular_factor(l_lit, normal[near_lit], toEye, s)
+            x, si_near = specular_factor(take_rows(toLight, near_lit), take_rows(normal, near_lit), toEye, s)
             e_dot_r[near_lit] = x
-            lit = ndl[near_lit] > 0  # the lab's guard: no highlight from behind the surface
-            specular[near_lit[lit]] = specular_term(si[lit], Ls, Ks)
+            si_near[~(ndl[near_lit] > 0)] = 0.0  # the lab's guard: no highlight from behind the surface
+            si = np.zeros(N, dtype)
+            si[near_lit] = si_near
+            specular = specular_term(si, Ls, Ks)
     return LightingTerms(ambient, diffuse, specular, ndl, e_dot_r)

@@ -15,9 +15,11 @@ Pipeline, as the GL spec orders it (OpenGL 4.5 core, §13.6 and §14.6):
    (llvmpipe sets up interpolation from them, see ``shared/notes/platform.md``);
 6. depth test ``GL_LESS``: the nearest fragment wins, the first drawn on a tie.
 
-Work is proportional to the pixels inside each triangle's bounding box: the
-(triangle, pixel) pairs of all boxes are enumerated at once with ``np.repeat``, never
-a loop over pixels or triangles. The pairs within ``band`` pixels of an edge are kept
+Work is proportional to the pixels a triangle covers: for each (triangle, row) the
+three edges bound a span of columns (in floating point, slightly widened), and the
+(triangle, pixel) pairs of all spans are enumerated at once with ``np.repeat``, never
+a loop over pixels or triangles; the exact integer tests then decide every pair of a
+span. The pairs within ``band`` pixels of an edge are kept
 as *alternatives*: a rasteriser that rounds slightly differently could legally pick
 them, and the expectation turns them into don't-care pixels where that changes the
 colour.
@@ -26,11 +28,13 @@ colour.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
 SUBPIXEL = 256  # 1 / 2**GL_SUBPIXEL_BITS pixel
-_CHUNK_PAIRS = 1 << 16  # pairs per chunk: the temporaries stay in cache
+_GUARD_BAND_PX = 2.0**21  # window coordinates beyond +-2^21 px are not drawn (fixed point < 2^29)
+_CHUNK_PAIRS = 1 << 14  # pairs per chunk: the temporaries stay in cache and their memory is reused
 
 
 @dataclass
@@ -114,10 +118,18 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     """
     corners, source, weights = clip_near_far(np.asarray(clip, dtype=np.float64), triangles)
     w = corners[..., 3]
-    ndc = corners[..., :3] / w[..., None]
-    xw = (ndc[..., 0] + 1.0) * (0.5 * width)  # window coordinates, y up
-    yw = (ndc[..., 1] + 1.0) * (0.5 * height)
-    zw = (ndc[..., 2] + 1.0) * 0.5
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ndc = corners[..., :3] / w[..., None]
+        xw = (ndc[..., 0] + 1.0) * (0.5 * width)  # window coordinates, y up
+        yw = (ndc[..., 1] + 1.0) * (0.5 * height)
+        zw = (ndc[..., 2] + 1.0) * 0.5
+        # Only a broken transform puts a vertex at w <= 0 or outside this guard band
+        # (clipped geometry has w >= near); such triangles are not drawn, which also
+        # keeps the int64 edge products below 2^62.
+        drawable = np.all((w > 0) & (np.abs(xw) < _GUARD_BAND_PX) & (np.abs(yw) < _GUARD_BAND_PX), axis=1)
+    if not drawable.all():
+        corners, source, w, xw, yw, zw = (a[drawable] for a in (corners, source, w, xw, yw, zw))
+        weights = None if weights is None else weights[drawable]
     X = np.rint(xw * SUBPIXEL).astype(np.int64)
     Y = np.rint(yw * SUBPIXEL).astype(np.int64)
 
@@ -133,7 +145,7 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     dx, dy = Xc[:, [2, 0, 1]] - x1, Yc[:, [2, 0, 1]] - y1
     tie_inside = (dy < 0) | ((dy == 0) & (dx > 0))  # interior towards +x, or +y when horizontal
     inv_len = 1.0 / np.hypot(dx, dy)
-    outline = _outline_edges(x1, y1, x1 + dx, y1 + dy)
+    outline = _outline_edges(Xc, Yc)
 
     # Pixel-centre boxes, widened by the band; row index counts from the top.
     band_fx = band * SUBPIXEL
@@ -142,60 +154,63 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     c1 = np.minimum(np.floor((Xc.max(1) + band_fx - half) / SUBPIXEL), width - 1).astype(np.int64)
     ylo = np.maximum(np.ceil((Yc.min(1) - band_fx - half) / SUBPIXEL), 0).astype(np.int64)
     yhi = np.minimum(np.floor((Yc.max(1) + band_fx - half) / SUBPIXEL), height - 1).astype(np.int64)
-    ncol, nrow = np.maximum(c1 - c0 + 1, 0), np.maximum(yhi - ylo + 1, 0)
-    counts = ncol * nrow
 
-    # Edge i as E_i(P) = A_i Px + B_i Py + C_i, exact in int64; one contiguous array per edge.
+    # Edge i as E_i(P) = A_i Px + B_i Py + C_i, exact in int64.
     A, B = -dy, dx
     C = dy * x1 - dx * y1
-    edges = [(A[:, i].copy(), B[:, i].copy(), C[:, i].copy(), tie_inside[:, i].copy(), inv_len[:, i].copy(),
-              outline[:, i].copy()) for i in range(3)]  # fmt: skip
     zc = np.take_along_axis(zw[live], order, 1) / area_c[:, None]
     # Depth slack of a fragment moved by the band, plus a 24-bit depth buffer's step.
     z_slack = (np.abs((A * zc).sum(1)) + np.abs((B * zc).sum(1))) * 2 * band_fx + 2.0**-23
-    zc = [zc[:, i].copy() for i in range(3)]
 
-    # Enumerate the (triangle, pixel) pairs of all boxes in chunks that stay in cache,
-    # keeping only pairs inside or within the band of the triangle. A pair is *sure*
+    # The (triangle, row) spans, then their pixels in chunks that keep the temporaries in
+    # cache, keeping only pairs inside or within the band of the triangle. A pair is *sure*
     # when its pixel is covered by this triangle or its neighbours across interior
     # edges whatever the rounding: farther than the band from every outline edge.
+    sp = _row_spans(c0, c1, ylo, yhi, A, B, C, inv_len, band_fx)
+    counts = np.maximum(sp.last - sp.first + 1, 0)
+    span_start = np.cumsum(counts) - counts  # index of each span's first pair
+    Px0, Py = sp.first * SUBPIXEL + half, sp.row * SUBPIXEL + half  # the first pixel centre of each span
+    pix0 = (height - 1 - sp.row) * width + sp.first  # its flat pixel index (rows counted from the top)
+    # Per span and edge: E_i at the first pixel centre (exact), its step from one pixel to the
+    # next, the tie rule as a threshold (E_i > -1 owns a centre on the edge, E_i > 0 does not),
+    # 1 / |edge|, and the distance a pixel must keep from the edge to be sure (outline edges only).
+    E_first = [A[sp.tri, i] * Px0 + B[sp.tri, i] * Py + C[sp.tri, i] for i in range(3)]
+    E_step = [A[sp.tri, i] * SUBPIXEL for i in range(3)]
+    E_floor = [-tie_inside[sp.tri, i].astype(np.int64) for i in range(3)]
+    inv_s = [inv_len[sp.tri, i] for i in range(3)]
+    sure_reach = [np.where(outline[sp.tri, i], band_fx, -np.inf) for i in range(3)]
+    zc_s = [zc[sp.tri, i] for i in range(3)]
     chunk_ends = np.searchsorted(np.cumsum(counts), np.arange(1, counts.sum() // _CHUNK_PAIRS + 1) * _CHUNK_PAIRS)
-    bounds = np.unique(np.concatenate([[0], chunk_ends, [len(live)]]))
+    bounds = np.unique(np.concatenate([[0], chunk_ends, [len(counts)]]))
     parts = []
-    for lo, hi in zip(bounds[:-1], bounds[1:]):
-        cnt = counts[lo:hi]
-        t_local = np.repeat(np.arange(lo, hi), cnt)
-        k = np.arange(len(t_local), dtype=np.int64) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        nc = ncol[t_local]
-        q, rem = np.divmod(k, nc)
-        gx = c0[t_local] + rem  # column
-        gy = ylo[t_local] + q  # GL window row, counted from the bottom
-        Px = gx * SUBPIXEL + half
-        Py = gy * SUBPIXEL + half
-        inside = np.ones(len(t_local), dtype=bool)
-        d_outline = np.full(len(t_local), np.inf)  # distance to the nearest outline edge
-        d_all = np.full(len(t_local), np.inf)
+    for lo, hi in pairwise(bounds):
+        s = np.repeat(np.arange(lo, hi), counts[lo:hi])  # the span of each pair
+        k = np.arange(span_start[lo], span_start[lo] + len(s)) - span_start[s]  # its column within the span
+        inside = np.ones(len(s), dtype=bool)
+        sure = np.ones(len(s), dtype=bool)
+        d_all = np.full(len(s), np.inf)  # distance to the nearest edge, negative outside
         E = []
-        for Ai, Bi, Ci, tie_i, inv_i, outline_i in edges:
-            Ei = Ai[t_local] * Px + Bi[t_local] * Py + Ci[t_local]
-            inside &= (Ei > 0) | ((Ei == 0) & tie_i[t_local])
-            di = Ei * inv_i[t_local]  # signed distance, 1/256 px
+        for i in range(3):
+            Ei = E_first[i][s] + E_step[i][s] * k
+            inside &= Ei > E_floor[i][s]
+            di = Ei * inv_s[i][s]  # signed distance, 1/256 px
             np.minimum(d_all, di, out=d_all)
-            np.minimum(d_outline, np.where(outline_i[t_local], di, np.inf), out=d_outline)
+            sure &= di > sure_reach[i][s]
             E.append(Ei)
         keep = np.flatnonzero(d_all >= -band_fx)
-        tk = t_local[keep]
-        z = E[0][keep] * zc[0][tk] + E[1][keep] * zc[1][tk] + E[2][keep] * zc[2][tk]
-        parts.append((tk, (height - 1 - gy[keep]) * width + gx[keep], z, inside[keep], d_outline[keep] > band_fx))
+        span = s[keep]
+        z = E[0][keep] * zc_s[0][span] + E[1][keep] * zc_s[1][span] + E[2][keep] * zc_s[2][span]
+        parts.append((sp.tri[span], pix0[span] + k[keep], z, inside[keep], sure[keep]))
     if not parts:  # nothing in view
         parts = [(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, bool), np.zeros(0, bool))]
     t_local, pix_all, z, inside, sure = (np.concatenate(a) for a in zip(*parts))
 
     # Depth test: nearest wins, the first drawn on a tie (live is in draw order).
     cand = np.flatnonzero(inside)
+    pix_c, z_c = pix_all[cand], z[cand]
     zmin = np.full(width * height, np.inf)
-    np.minimum.at(zmin, pix_all[cand], z[cand])
-    front = cand[z[cand] == zmin[pix_all[cand]]]
+    np.minimum.at(zmin, pix_c, z_c)
+    front = cand[z_c == zmin[pix_c]]
     owner_rt = np.full(width * height, len(live), dtype=np.int64)
     np.minimum.at(owner_rt, pix_all[front], t_local[front])
     owner_rt[owner_rt == len(live)] = -1
@@ -205,9 +220,10 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     # no surface covers for sure.
     zsure = np.full(width * height, np.inf)
     np.minimum.at(zsure, pix_all[sure], z[sure])
-    ambiguous = np.flatnonzero(~sure | ~inside)
-    touched = np.unique(pix_all[ambiguous])  # pixels some edge band passes through
-    at_touched = np.flatnonzero(np.isin(pix_all, touched))
+    is_touched = np.zeros(width * height, dtype=bool)  # pixels some edge band passes through
+    is_touched[pix_all[~sure | ~inside]] = True
+    touched = np.flatnonzero(is_touched)
+    at_touched = np.flatnonzero(is_touched[pix_all])
     possible = at_touched[z[at_touched] <= zsure[pix_all[at_touched]] + z_slack[t_local[at_touched]]]
     alt = possible[t_local[possible] != owner_rt[pix_all[possible]]]
     bg_alt = touched[np.isinf(zsure[touched]) & (owner_rt[touched] >= 0)]
@@ -221,21 +237,64 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt)
 
 
-def _outline_edges(x0, y0, x1, y1) -> np.ndarray:
+@dataclass
+class _Spans:
+    """Per (triangle, row): the columns ``first..last`` that may hold pixels of the triangle."""
+
+    tri: np.ndarray  # (S,) raster triangle
+    row: np.ndarray  # (S,) GL window row, counted from the bottom
+    first: np.ndarray  # (S,) first column
+    last: np.ndarray  # (S,) last column; last < first for an empty span
+
+
+def _row_spans(c0, c1, ylo, yhi, A, B, C, inv_len, reach) -> _Spans:
+    """The columns of each (triangle, row) whose pixel centre may lie within ``reach`` of the triangle.
+
+    Edge i keeps the centres with ``E_i >= -reach |edge_i|``: for ``A_i > 0`` a lower bound
+    on the column, for ``A_i < 0`` an upper bound, for ``A_i = 0`` (horizontal) all or
+    nothing. The bounds are computed in floating point with a margin (1/16 pixel), so a
+    span holds every pair that the exact tests of :func:`rasterize` keep, and a few more.
+    """
+    nrow = np.maximum(yhi - ylo + 1, 0)
+    tri = np.repeat(np.arange(len(nrow)), nrow)
+    row = np.repeat(ylo, nrow) + np.arange(nrow.sum()) - np.repeat(np.cumsum(nrow) - nrow, nrow)
+    Py = row * SUBPIXEL + SUBPIXEL // 2
+    first, last = c0[tri].astype(np.float64), c1[tri].astype(np.float64)
+    margin = SUBPIXEL / 16
+    for i in range(3):
+        a = A[tri, i]
+        rhs = -(reach + margin) / inv_len[tri, i] - (B[tri, i] * Py + C[tri, i])  # need a * Px >= rhs
+        with np.errstate(divide="ignore", invalid="ignore"):
+            col = (rhs / a - SUBPIXEL // 2) / SUBPIXEL  # where a * Px = rhs, in columns
+        first = np.where(a > 0, np.maximum(first, np.ceil(col)), first)
+        last = np.where(a < 0, np.minimum(last, np.floor(col)), last)
+        last = np.where((a == 0) & (rhs > 0), first - 1, last)  # horizontal edge with the row outside
+    return _Spans(tri, row, first.astype(np.int64), last.astype(np.int64))
+
+
+def _outline_edges(Xc: np.ndarray, Yc: np.ndarray) -> np.ndarray:
     """True for directed edges (all triangles counter-clockwise) that bound the drawn surface.
 
+    ``Xc, Yc`` are the snapped corners (T, 3); edge i runs from corner i+1 to corner i+2.
     An edge is interior when another triangle has it reversed: the two lie on opposite
     sides of it, so one of them covers any pixel near it. Otherwise (a mesh border, or a
     fold where a front and a back triangle meet: the silhouette) a pixel near it may be
-    covered or not.
+    covered or not. Positions are numbered first, so an edge is one integer.
     """
-    fwd = np.stack([x0, y0, x1, y1], -1).reshape(-1, 4)
-    rev = np.stack([x1, y1, x0, y0], -1).reshape(-1, 4)
-    _, ids = np.unique(np.concatenate([fwd, rev]), axis=0, return_inverse=True)
-    ids = ids.ravel()
-    n = len(fwd)
-    interior = np.isin(ids[n:], ids[:n])
-    return ~interior.reshape(x0.shape)
+    x, y = Xc.ravel(), Yc.ravel()
+    order = np.lexsort((y, x))
+    xs, ys = x[order], y[order]
+    new_point = np.ones(len(x), dtype=bool)
+    new_point[1:] = (xs[1:] != xs[:-1]) | (ys[1:] != ys[:-1])
+    point = np.empty(len(x), dtype=np.int64)
+    point[order] = np.cumsum(new_point) - 1
+    point = point.reshape(Xc.shape)
+    n = int(point.max()) + 1 if point.size else 1
+    start, end = point[:, [1, 2, 0]], point[:, [2, 0, 1]]
+    forward = np.sort((start * n + end).ravel())
+    reverse = end * n + start
+    found = forward[np.minimum(np.searchsorted(forward, reverse), len(forward) - 1)] == reverse
+    return ~found
 
 
 class _InterpolationSetup:
@@ -257,9 +316,9 @@ class _InterpolationSetup:
         Screen-space weights ``lambda_i`` come from the unsnapped window positions;
         ``b_i = (lambda_i / w_i) / sum_j (lambda_j / w_j)`` (GL 4.5 §14.6.1, eq. 14.9).
         """
-        px = (pix % width) + 0.5
-        py = (height - 1 - pix // width) + 0.5
-        bary = np.empty((len(rt), 3))
+        row, col = np.divmod(pix, width)
+        px, py = col + 0.5, (height - 1 - row) + 0.5
+        bary = np.empty((3, len(rt))).T  # stored channel by channel, see reference_impl.lighting
         for i, (a, b, c) in enumerate(self.planes):
             bary[:, i] = a[rt] * px + b[rt] * py + c[rt]
         bary /= bary.sum(axis=1, keepdims=True)

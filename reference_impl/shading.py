@@ -20,7 +20,7 @@ import numpy as np
 
 from . import texture as tex
 from .geometry import Mesh, normal_matrix
-from .lighting import LightingTerms, TermPlan, evaluate_lighting
+from .lighting import LightingTerms, TermPlan, evaluate_lighting, take_rows
 from .scene import Scene, Texture
 from .tolerance import ABS_FLOOR, EPS_DIR, EPS_NDL, TEX_WEIGHT_ERR, TEXEL_BAND, U, lighting_tolerance
 
@@ -92,7 +92,8 @@ def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np
     tol, guard, guard_spec = lighting_tolerance(terms, scene.material, scene.light)
     colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype)
     # An ambiguous guard only matters where the possible highlight exceeds the tolerance.
-    guard &= np.any(guard_spec > tol, axis=-1)
+    g = np.flatnonzero(guard)
+    guard[g] = np.any(guard_spec[g] > tol[g], axis=-1)
     return Shaded(colour, tol, guard, texel_amb)
 
 
@@ -113,6 +114,29 @@ def vertex_lighting(scene: Scene, vo: VertexOutputs, plan: TermPlan, dtype=np.fl
     return VertexLighting(terms, terms.total, tol + guard_spec)
 
 
+def interpolate(attr: np.ndarray, corners: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """``sum_j bary[:, j] * attr[corners[j]]``: a vertex attribute at N fragments.
+
+    Parameters
+    ----------
+    attr : (V, k) ndarray
+        One row per vertex.
+    corners : (3, N) ndarray
+        The vertex ids of each fragment's triangle, one row per corner.
+    bary : (N, 3) ndarray
+        Perspective-correct barycentric weights.
+
+    Returns
+    -------
+    (N, k) ndarray, stored channel by channel (see :mod:`reference_impl.lighting`).
+    """
+    b0, b1, b2 = bary.T
+    out = np.empty((attr.shape[1], corners.shape[1]), dtype=np.result_type(attr, bary))
+    for k, component in enumerate(attr.T):
+        out[k] = b0 * component[corners[0]] + b1 * component[corners[1]] + b2 * component[corners[2]]
+    return out.T
+
+
 def shade_fragments(
     scene: Scene, vo: VertexOutputs, tri, bary, plan: TermPlan, dtype=np.float64, vl: VertexLighting | None = None
 ) -> Shaded:
@@ -121,25 +145,22 @@ def shade_fragments(
     ``vl`` may carry the per-vertex lighting already computed for this mesh.
     """
     bary = np.asarray(bary, dtype=dtype)
-    corners = vo.triangles[tri]  # (N, 3)
-
-    def interpolate(attr):
-        a = attr[corners]  # (N, 3, k)
-        return np.einsum("nj,njk->nk", bary, a)
-
-    uv = interpolate(vo.vs_out_tex) if plan.texture else None
+    corners = np.take(vo.triangles.T, tri, axis=1)  # (3, N)
+    uv = interpolate(vo.vs_out_tex, corners, bary) if plan.texture else None
     if scene.shading == "phong":
-        return fragment_shader(scene, interpolate(vo.vs_out_pos), interpolate(vo.vs_out_norm), uv, plan, dtype)
+        position = interpolate(vo.vs_out_pos, corners, bary)
+        return fragment_shader(scene, position, interpolate(vo.vs_out_norm, corners, bary), uv, plan, dtype)
     vl = vl or vertex_lighting(scene, vo, plan, dtype)
     n = len(tri)
     if scene.shading == "gouraud":
-        lighting = interpolate(vl.total)
-        v_tol = np.einsum("nj,njk->nk", bary.astype(np.float64), vl.tolerance[corners])
-        v_max = np.abs(vl.total[corners]).max(axis=1)
+        lighting = interpolate(vl.total, corners, bary)
+        v_tol = interpolate(vl.tolerance, corners, bary.astype(np.float64))
+        v_max = np.maximum(np.maximum(np.abs(take_rows(vl.total, corners[0])), np.abs(take_rows(vl.total, corners[1]))),
+                           np.abs(take_rows(vl.total, corners[2])))  # fmt: skip
         lighting_tol = v_tol + EPS_DIR * v_max  # interpolation weights' error
     else:  # flat: the provoking vertex decides the whole triangle
-        prov = corners[:, 2]
-        lighting = vl.total[prov]
-        lighting_tol = vl.tolerance[prov]
+        prov = corners[2]
+        lighting = take_rows(vl.total, prov)
+        lighting_tol = take_rows(vl.tolerance, prov)
     colour, tol, texel_amb = apply_texture(scene, plan, uv, lighting, lighting_tol, dtype)
     return Shaded(colour, tol, np.zeros(n, dtype=bool), texel_amb)

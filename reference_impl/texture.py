@@ -19,6 +19,12 @@ def checker(cells=(8, 8), colors=((1.0, 1.0, 1.0), (0.25, 0.25, 0.25)), texels_p
     return np.asarray(colors, dtype=np.float64)[parity]
 
 
+def _lookup(texels: np.ndarray, row: np.ndarray, col: np.ndarray) -> np.ndarray:
+    """``texels[row, col]``, stored channel by channel (see :mod:`reference_impl.lighting`)."""
+    flat = texels.reshape(-1, texels.shape[-1]).T  # (channels, texels)
+    return np.moveaxis(np.take(flat, row * texels.shape[1] + col, axis=1), 0, -1)
+
+
 def _wrap(index: np.ndarray, size: int, wrap: str) -> np.ndarray:
     return np.mod(index, size) if wrap == "repeat" else np.clip(index, 0, size - 1)
 
@@ -33,7 +39,7 @@ def sample_nearest(texture: Texture, uv: np.ndarray) -> np.ndarray:
     x, y, W, H = _texel_coords(texture, uv)
     col = _wrap(np.floor(x).astype(np.int64), W, texture.wrap)
     row = _wrap(np.floor(y).astype(np.int64), H, texture.wrap)
-    return texture.texels[row, col]
+    return _lookup(texture.texels, row, col)
 
 
 def _linear_corners(texture: Texture, uv: np.ndarray):
@@ -44,7 +50,7 @@ def _linear_corners(texture: Texture, uv: np.ndarray):
     c0, c1 = (_wrap(k.astype(np.int64), W, texture.wrap) for k in (x0, x0 + 1))
     r0, r1 = (_wrap(k.astype(np.int64), H, texture.wrap) for k in (y0, y0 + 1))
     t = texture.texels
-    return t[r0, c0], t[r0, c1], t[r1, c0], t[r1, c1], a[..., None], b[..., None]
+    return _lookup(t, r0, c0), _lookup(t, r0, c1), _lookup(t, r1, c0), _lookup(t, r1, c1), a[..., None], b[..., None]
 
 
 def sample_linear(texture: Texture, uv: np.ndarray) -> np.ndarray:
@@ -63,8 +69,8 @@ def linear_footprint_range(texture: Texture, uv: np.ndarray) -> np.ndarray:
 
     A filter whose weights are off by ``w`` is off by at most ``w`` times this.
     """
-    corners = np.stack(_linear_corners(texture, uv)[:4])
-    return corners.max(axis=0) - corners.min(axis=0)
+    t00, t01, t10, t11 = _linear_corners(texture, uv)[:4]
+    return np.maximum(np.maximum(t00, t01), np.maximum(t10, t11)) - np.minimum(np.minimum(t00, t01), np.minimum(t10, t11))
 
 
 def nearest_boundary_ambiguous(texture: Texture, uv: np.ndarray, texel_fraction: float) -> np.ndarray:

@@ -114,6 +114,11 @@ def specular_factor_error(e_dot_r: np.ndarray, s: float) -> np.ndarray:
     return propagated + si * pow_relative_error(e_dot_r, s)
 
 
+def _rgb(factor, rgb):
+    """``factor[:, None] * rgb`` with each channel contiguous (faster for the per-channel sums that follow)."""
+    return np.moveaxis(np.multiply.outer(rgb, factor), 0, -1)
+
+
 def lighting_tolerance(terms, material, light) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per channel bound of the error in ``L = ambient + diffuse + specular``.
 
@@ -129,13 +134,16 @@ def lighting_tolerance(terms, material, light) -> tuple[np.ndarray, np.ndarray, 
     Ls_Ks = np.asarray(light.Ls) * np.asarray(material.Ks)
     s = float(material.specular_power)
     ndl = terms.ndl.astype(np.float64)
-    diffuse_lit = (ndl > -EPS_NDL)[:, None]
     tol = np.abs(terms.total) * 4 * U
-    tol = tol + np.where(diffuse_lit, EPS_NDL * Ld_Kd, 0.0)
+    tol += _rgb((ndl > -EPS_NDL).astype(np.float64), EPS_NDL * Ld_Kd)  # 0 where every implementation clamps to 0
     x = terms.e_dot_r.astype(np.float64)
     has_spec = bool(np.any(Ls_Ks))
     if has_spec:
-        tol = tol + np.where((ndl > 0)[:, None], specular_factor_error(x, s)[:, None] * Ls_Ks, 0.0)
+        # exactly 0 where ndl <= 0 (no highlight) and where x <= -EPS_EDOTR (clamped to 0 either way)
+        lit = np.flatnonzero((ndl > 0) & (x > -EPS_EDOTR))
+        err = np.zeros(len(x))
+        err[lit] = specular_factor_error(x[lit], s)
+        tol += _rgb(err, Ls_Ks)
     guard_ambiguous = (np.abs(ndl) <= EPS_NDL) & has_spec
     guard_specular = np.zeros_like(tol)
     if np.any(guard_ambiguous):
@@ -148,16 +156,22 @@ def sample_position_tolerance(image: np.ndarray) -> np.ndarray:
     """``SAMPLE_POSITION_ERR * (|dC/dx| + |dC/dy|)`` per channel (item 7b of the model).
 
     Each derivative is the smaller of the forward and backward differences, so a
-    pixel next to a discontinuity takes the slope of its smooth side.
+    pixel next to a discontinuity takes the slope of its smooth side; border pixels
+    take their one neighbour's.
     """
-    def smooth_slope(axis):
-        d = np.abs(np.diff(image, axis=axis))
-        pad = [(0, 0)] * image.ndim
-        pad[axis] = (1, 0)
-        before = np.pad(d, pad, constant_values=np.inf)
-        pad[axis] = (0, 1)
-        after = np.pad(d, pad, constant_values=np.inf)
-        slope = np.minimum(before, after)
-        return np.where(np.isfinite(slope), slope, 0.0)
 
-    return SAMPLE_POSITION_ERR * (smooth_slope(0) + smooth_slope(1))
+    def smooth_slope(axis):
+        slope = np.zeros_like(image, dtype=np.float64)
+        if image.shape[axis] < 2:
+            return slope
+        d = np.abs(np.diff(image, axis=axis))
+        at = lambda sl: tuple(sl if a == axis else slice(None) for a in range(image.ndim))  # noqa: E731
+        np.minimum(d[at(slice(None, -1))], d[at(slice(1, None))], out=slope[at(slice(1, -1))])
+        slope[at(slice(0, 1))], slope[at(slice(-1, None))] = d[at(slice(0, 1))], d[at(slice(-1, None))]
+        slope[~np.isfinite(slope)] = 0.0
+        return slope
+
+    out = smooth_slope(0)
+    out += smooth_slope(1)
+    out *= SAMPLE_POSITION_ERR
+    return out

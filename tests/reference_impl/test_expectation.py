@@ -1,0 +1,90 @@
+"""The two expectations of every shipped case (reference_impl.expectation): the error model's live check,
+results pinned against the implementation before its performance work, and plan and block invariance."""
+
+import json
+from functools import cache
+
+import numpy as np
+import pytest
+from refimpl_digest import DIGESTS, KINDS, digest
+from refimpl_scenes import resized, shipped_cases
+
+from reference_impl import expectation as E
+from reference_impl.lighting import FULL_PLAN
+from reference_impl.tolerance import sample_position_tolerance
+
+CASES = shipped_cases()
+ids = [c.name for c in CASES]
+
+
+@cache
+def exp64(name: str, kind: str):
+    case = next(c for c in CASES if c.name == name)
+    return E.expectation(case.scene, kind)
+
+
+@pytest.mark.parametrize("case", CASES, ids=ids)
+def test_float32_evaluation_stays_within_the_tolerance(case):
+    """The error model's live check: the reference's own float32 arithmetic is a legal GPU."""
+    ref = exp64(case.name, "mesh")
+    f32 = E.mesh_expectation(case.scene, dtype=np.float32)
+    assert f32.image.dtype == np.float32
+    judged = ref.mask == 0
+    err = np.abs(np.clip(f32.image.astype(np.float64), 0, 1) - np.clip(ref.image, 0, 1))
+    excess = (err - ref.tolerance)[judged]
+    assert excess.max() <= 0, f"{np.sum(excess > 0)} values over the tolerance, worst by {excess.max():.3g}"
+    assert np.mean(ref.mask[ref.coverage] != 0) <= case.masked_share_cap  # masking is not how it passes
+
+
+@pytest.mark.parametrize("case", CASES, ids=ids)
+def test_results_are_those_of_the_implementation_before_the_performance_work(case):
+    """Digests in data/expectation_digests.json were made with the code before it was made faster; regenerate
+    them (python tests/reference_impl/refimpl_digest.py) only for a change meant to alter results."""
+    saved = json.loads(DIGESTS.read_text()).get(case.name)
+    if saved is None or saved["hash"] != case.hash:
+        pytest.skip(f"{case.name} is new or changed since the digests were made")
+    for kind in KINDS:
+        if kind not in saved:
+            continue
+        now = digest(exp64(case.name, kind))
+        for key in ("mask", "coverage", "triangle"):
+            assert now.get(key) == saved[kind].get(key), f"{kind} {key} changed"
+        np.testing.assert_allclose(now["image"], saved[kind]["image"], rtol=1e-10, err_msg=f"{kind} image")
+        np.testing.assert_allclose(now["tolerance"], saved[kind]["tolerance"], rtol=1e-8, err_msg=f"{kind} tolerance")
+
+
+@pytest.mark.parametrize("case", CASES, ids=ids)
+def test_skipping_unneeded_terms_changes_nothing(case):
+    scene = resized(case.scene, 48)
+    for kind in E.EXPECTATION_KINDS if E.has_analytic(scene) else ("mesh",):
+        a, b = E.expectation(scene, kind), E.expectation(scene, kind, plan=FULL_PLAN)
+        np.testing.assert_array_equal(a.image, b.image)
+        np.testing.assert_array_equal(a.tolerance, b.tolerance)
+        np.testing.assert_array_equal(a.mask, b.mask)
+
+
+@pytest.mark.parametrize("case", CASES, ids=ids)
+def test_sample_position_term_on_the_covered_box_equals_the_whole_image(case):
+    scene = resized(case.scene, 40, 32)
+    exp = E.mesh_expectation(scene)
+    image = np.where(exp.coverage[..., None], exp.image, np.asarray(scene.background))
+    base = np.random.default_rng(0).random(image.shape)
+    np.testing.assert_array_equal(E._with_sample_position(base.copy(), image, exp.coverage),
+                                  base + sample_position_tolerance(image))  # fmt: skip
+
+
+def test_shading_in_blocks_changes_nothing(monkeypatch):
+    case = next(c for c in CASES if "texture" in c.tags and c.scene.shading == "phong")
+    scene = resized(case.scene, 40)
+    whole = [E.mesh_expectation(scene), E.analytic_expectation(scene)]
+    monkeypatch.setattr(E, "_BLOCK", 37)
+    for a, b in zip(whole, [E.mesh_expectation(scene), E.analytic_expectation(scene)]):
+        np.testing.assert_array_equal(a.image, b.image)
+        np.testing.assert_array_equal(a.tolerance, b.tolerance)
+        np.testing.assert_array_equal(a.mask, b.mask)
+
+
+def test_mask_reasons_are_known_codes():
+    for case in CASES[:4]:
+        exp = exp64(case.name, "mesh")
+        assert set(np.unique(exp.mask)) <= {0, 1, 2, 3, 4}

@@ -1,0 +1,121 @@
+"""Meshes and transforms (reference_impl.geometry): the triangles every backend draws."""
+
+import re
+
+import numpy as np
+import pytest
+
+from reference_impl import geometry
+
+
+@pytest.mark.parametrize("slices, stacks", [(3, 2), (8, 4), (64, 32), (17, 9)])
+def test_uv_sphere_counts_normals_and_uv(slices, stacks):
+    radius = 1.7
+    mesh = geometry.make_uv_sphere(radius, slices, stacks)
+    # each of the slices x stacks quads gives 2 triangles, except the degenerate one of each pole quad
+    assert len(mesh.triangles) == 2 * slices * (stacks - 1)
+    assert len(mesh.positions) == (slices + 1) * (stacks + 1)  # the seam column is duplicated
+    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, rtol=1e-14)
+    np.testing.assert_allclose(mesh.positions, radius * mesh.normals, rtol=1e-14, atol=1e-15)
+    assert mesh.uvs.min() == 0.0 and mesh.uvs.max() == 1.0
+    # no triangle has zero area, and every one faces outwards (counter-clockwise seen from outside)
+    p = mesh.positions[mesh.triangles]
+    face = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    assert np.all(np.einsum("ij,ij->i", face, p.mean(axis=1)) > 0)
+
+
+def test_sphere_uv_inverts_sphere_point():
+    u, v = np.meshgrid(np.linspace(0, 0.999, 13), np.linspace(0.01, 0.99, 7))
+    uv = geometry.sphere_uv(geometry.sphere_point(u, v))
+    np.testing.assert_allclose(uv[..., 0], u, atol=1e-12)
+    np.testing.assert_allclose(uv[..., 1], v, atol=1e-12)
+
+
+def test_plane_counts_normals_and_uv():
+    mesh = geometry.make_plane((4.0, 2.0), 3)
+    assert len(mesh.triangles) == 2 * 3 * 3 and len(mesh.positions) == 16
+    np.testing.assert_array_equal(mesh.normals, np.tile([0.0, 1.0, 0.0], (16, 1)))
+    np.testing.assert_allclose(mesh.positions[:, 0], (mesh.uvs[:, 0] - 0.5) * 4.0)  # u along +x
+    np.testing.assert_allclose(mesh.positions[:, 2], (mesh.uvs[:, 1] - 0.5) * 2.0)  # v along +z
+    p = mesh.positions[mesh.triangles]
+    assert np.all(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])[:, 1] > 0)  # counter-clockwise from +y
+
+
+def test_obj_round_trip(tmp_path):
+    mesh = geometry.make_torus(slices=12, rings=6)
+    path = tmp_path / "torus.obj"
+    geometry.save_obj(mesh, path, comment="a test torus\nsecond line")
+    back = geometry.load_obj(path)
+    assert back.triangles.shape == mesh.triangles.shape
+    # %.9g keeps 9 significant digits; compare the corners triangle by triangle (vertex order may change)
+    np.testing.assert_allclose(back.positions[back.triangles], mesh.positions[mesh.triangles], atol=1e-8)
+    np.testing.assert_allclose(back.normals[back.triangles], mesh.normals[mesh.triangles], atol=1e-8)
+    np.testing.assert_allclose(back.uvs[back.triangles], mesh.uvs[mesh.triangles], atol=1e-8)
+
+
+def test_obj_polygons_become_fans_with_the_last_vertex_provoking(tmp_path):
+    path = tmp_path / "quad.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/1 2/1/1 3/1/1 4/1/1\n")
+    mesh = geometry.load_obj(path)
+    np.testing.assert_array_equal(mesh.triangles, [[0, 1, 2], [0, 2, 3]])
+
+
+@pytest.mark.parametrize("text, line, message", [
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\n", 5, "needs the form v/vt/vn"),
+    ("v 0 0 0\nvt 0 0\nvn 0 0 1\n# a comment\nf 1/1/1 2/1/1 3/1/1\n", 5, "refers to no record"),
+    ("v 0 0 zero\n", 1, "cannot read"),
+])  # fmt: skip
+def test_load_obj_errors_name_the_file_and_the_line(tmp_path, text, line, message):
+    path = tmp_path / "bad.obj"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=re.escape(f"{path}:{line}:") + ".*" + message):
+        geometry.load_obj(path)
+
+
+def test_load_obj_without_faces_is_an_error(tmp_path):
+    path = tmp_path / "empty.obj"
+    path.write_text("v 0 0 0\n")
+    with pytest.raises(ValueError, match=re.escape(str(path)) + ": no faces"):
+        geometry.load_obj(path)
+
+
+def test_unweld_flat_gives_face_normals_at_every_corner():
+    mesh = geometry.make_uv_sphere(1.0, 12, 6)
+    flat = geometry.unweld_flat(mesh)
+    assert len(flat.positions) == 3 * len(mesh.triangles)
+    p, n = flat.positions[flat.triangles], flat.normals[flat.triangles]
+    np.testing.assert_array_equal(n[:, 0], n[:, 2])  # one normal per triangle
+    np.testing.assert_array_equal(n[:, 1], n[:, 2])
+    np.testing.assert_allclose(np.linalg.norm(n[:, 2], axis=1), 1.0, rtol=1e-14)
+    for a, b in ((0, 1), (1, 2), (2, 0)):  # perpendicular to every edge
+        np.testing.assert_allclose(np.einsum("ij,ij->i", n[:, 2], p[:, b] - p[:, a]), 0.0, atol=1e-14)
+    smooth = mesh.normals[mesh.triangles].sum(axis=1)
+    assert np.all(np.einsum("ij,ij->i", n[:, 2], smooth) > 0)  # oriented like the smooth normals
+    np.testing.assert_array_equal(flat.uvs[flat.triangles], mesh.uvs[mesh.triangles])
+
+
+def test_normal_matrix_keeps_normals_perpendicular_under_nonuniform_scale():
+    world = geometry.model_matrix((0.5, -1.0, 2.0), (1.0, 2.0, 0.5), 40.0, (1.6, 0.6, 1.0))
+    mesh = geometry.make_uv_sphere(1.0, 16, 8)
+    tri = mesh.triangles
+    tangent = mesh.positions[tri[:, 1]] - mesh.positions[tri[:, 0]]  # an edge: a tangent direction
+    normal = geometry.face_normals(mesh)
+    t_world = tangent @ world[:3, :3].T  # directions go through world with w = 0
+    n_world = normal @ geometry.normal_matrix(world)[:3, :3].T
+    cos = np.einsum("ij,ij->i", t_world, n_world) / np.linalg.norm(t_world, axis=1) / np.linalg.norm(n_world, axis=1)
+    np.testing.assert_allclose(cos, 0.0, atol=1e-12)
+    # the mistake this guards against: normals through world itself are no longer perpendicular
+    n_wrong = normal @ world[:3, :3].T
+    wrong = np.einsum("ij,ij->i", t_world, n_wrong) / np.linalg.norm(t_world, axis=1) / np.linalg.norm(n_wrong, axis=1)
+    assert np.abs(wrong).max() > 0.1
+
+
+def test_model_matrix_order_is_translate_rotate_scale():
+    world = geometry.model_matrix((1.0, 2.0, 3.0), (0.0, 0.0, 1.0), 90.0, (2.0, 1.0, 1.0))
+    # (1, 0, 0) scaled to (2, 0, 0), rotated 90 degrees about z to (0, 2, 0), moved to (1, 4, 3)
+    np.testing.assert_allclose(world @ [1.0, 0.0, 0.0, 1.0], [1.0, 4.0, 3.0, 1.0], atol=1e-15)
+
+
+def test_mesh_rejects_bad_indices():
+    with pytest.raises(ValueError, match="out of range"):
+        geometry.Mesh(np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 2)), np.array([[0, 1, 3]]))

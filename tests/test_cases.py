@@ -1,0 +1,122 @@
+"""Case files (conformance.cases): every shipped case loads, and bad files are rejected with the file,
+the field and the fix."""
+
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from conformance.cases import TAGS, CaseError, load_case, load_cases
+
+CASES_DIR = Path(__file__).resolve().parents[1] / "cases"
+
+GOOD = """\
+description = "A test sphere: catches nothing, it only has to load."
+tags = ["sphere", "ambient", "diffuse", "specular", "point", "phong"]
+shading = "phong"
+
+[camera]
+eye = [0.0, 0.5, 3.0]
+target = [0.0, 0.0, 0.0]
+fov_y = 45.0
+width = 32
+height = 32
+
+[object]
+kind = "sphere"
+radius = 1.0
+slices = 16
+stacks = 8
+
+[material]
+Ka = [0.1, 0.1, 0.1]
+Kd = [0.6, 0.5, 0.4]
+Ks = [0.5, 0.5, 0.5]
+specular_power = 21.0
+
+[light]
+kind = "point"
+position = [2.0, 2.0, 3.0]
+La = [0.5, 0.5, 0.5]
+Ld = [0.8, 0.8, 0.8]
+Ls = [0.9, 0.9, 0.9]
+"""
+
+
+def write(tmp_path, text, name="case.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def edited(old: str, new: str) -> str:
+    assert old in GOOD
+    return GOOD.replace(old, new)
+
+
+def test_the_good_file_loads(tmp_path):
+    case = load_case(write(tmp_path, GOOD))
+    assert case.name == "case" and case.scene.surface.kind == "sphere" and case.scene.light.kind == "point"
+
+
+@pytest.mark.parametrize("text, where, problem", [
+    (edited("specular_power", "specular_pow"), r"\[material\] specular_pow", r"unknown field.*did you mean 'specular_power'\?"),
+    (edited("Kd = [0.6, 0.5, 0.4]\n", ""), r"\[material\] Kd", r"missing.*Fix: add Kd = "),
+    (edited("width = 32", 'width = "32"'), r"\[camera\] width", r"must be a whole number.*Fix: write width = 256"),
+    (edited("fov_y = 45.0", "fov_y = [45.0]"), r"\[camera\] fov_y", "must be a number"),
+    (edited('"phong"]', '"phong", "cube"]'), "tags", r"unknown tag 'cube'.*Fix: use tags from"),
+    (edited('"specular", ', ""), "tags", r"missing specular \(they follow from the parameters\).*Fix: add 'specular'"),
+    (edited('"point", ', '"point", "texture", '), "tags", r"texture do not apply.*Fix: remove 'texture'"),
+    (edited("position = [2.0, 2.0, 3.0]", "position = [2.0, 2.0, 3.0]\ndirection = [0.0, -1.0, 0.0]"),
+     r"\[light\] direction", r"a point light has no direction.*Fix: remove it and give position"),
+    (GOOD + "\n[tolerance]\nextra_abs = 0.01\n", r"\[tolerance\] reason", r"an override needs a written reason"),
+    (edited("eye = [0.0, 0.5, 3.0]", "eye = [0.0, 0.2, 0.5]"), r"\[camera\] eye", r"is inside the sphere.*Fix: move the camera"),
+    (edited("[camera]", "[camera"), "TOML", r"Fix: fix the TOML syntax"),
+    (edited('kind = "sphere"', 'kind = "mesh"\nfile = "meshes/nothing.obj"').replace("radius = 1.0\nslices = 16\nstacks = 8\n", "")
+     .replace('"sphere"', '"mesh"'), r"\[object\] file", r"meshes/nothing.obj does not exist"),
+    (edited('kind = "point"', 'kind = "spot"'), r"\[light\] kind", r"'spot' is not one of point, directional"),
+    (edited('description = "A test sphere: catches nothing, it only has to load."', 'description = "  "'),
+     "description", "is empty"),
+])  # fmt: skip
+def test_bad_files_name_the_file_the_field_and_the_fix(tmp_path, text, where, problem):
+    path = write(tmp_path, text)
+    with pytest.raises(CaseError, match=re.escape(str(path)) + ": " + where + ": .*" + problem):
+        load_case(path)
+
+
+def test_a_mesh_file_that_cannot_be_read_is_named(tmp_path):
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nf 1 1 1\n")
+    text = edited('kind = "sphere"\nradius = 1.0\nslices = 16\nstacks = 8', 'kind = "mesh"\nfile = "broken.obj"')
+    text = text.replace('"sphere"', '"mesh"')
+    path = write(tmp_path, text)
+    with pytest.raises(CaseError, match=r"\[object\] file: .*broken.obj:2: .*v/vt/vn"):
+        load_case(path)
+
+
+SHIPPED = load_cases(CASES_DIR)
+
+
+def test_every_shipped_case_loads_and_they_cover_the_vocabulary():
+    assert len(SHIPPED) >= 14
+    assert set().union(*(c.tags for c in SHIPPED)) == set(TAGS)
+    for case in SHIPPED:
+        assert case.description.strip(), case.name
+        assert len(case.hash) == 16
+    assert len({c.hash for c in SHIPPED}) == len(SHIPPED)
+
+
+def test_the_hash_changes_with_the_file_and_with_the_mesh_it_refers_to(tmp_path):
+    mesh_case = next(c for c in SHIPPED if c.scene.surface.kind == "mesh")
+    (tmp_path / "meshes").mkdir()
+    shutil.copy(mesh_case.scene.surface.mesh_path, tmp_path / "meshes" / "torus.obj")
+    path = tmp_path / "mesh_case.toml"
+    shutil.copy(mesh_case.path, path)
+    first = load_case(path).hash
+    assert load_case(path).hash == first  # stable
+    path.write_text(path.read_text() + "\n# a comment\n")
+    second = load_case(path).hash
+    assert second != first
+    with open(tmp_path / "meshes" / "torus.obj", "a") as obj:
+        obj.write("# edited\n")
+    assert load_case(path).hash != second
