@@ -41,7 +41,7 @@ def _record(case: Case, backend: Backend, kind: str) -> dict:
     }
 
 
-def _write_images(out_dir: Path, rec: dict, rendered, exp, verdict: Verdict | None) -> None:
+def _write_images(out_dir: Path, rec: dict, rendered, exp, extra_tolerance: float = 0.0) -> None:
     folder = Path("images") / rec["case"]
     stem = f"{rec['backend']}-{rec['expectation']}"
     expected_png = folder / f"expected-{rec['expectation']}.png"
@@ -57,7 +57,7 @@ def _write_images(out_dir: Path, rec: dict, rendered, exp, verdict: Verdict | No
         out_dir / data,
         rendered=rendered.astype(np.float32),
         expected=exp.image.astype(np.float32),
-        tolerance=exp.tolerance.astype(np.float32),
+        tolerance=(exp.tolerance + extra_tolerance).astype(np.float32),  # as judged
         mask=exp.mask,
     )
     rec["images"]["data"] = str(data)
@@ -123,7 +123,7 @@ class Run:
             render = backend.render(case, kind)
         except BackendError as exc:
             rec["status"], rec["reason"] = "error", str(exc)
-            _write_images(self.out_dir, rec, None, exp, None)
+            _write_images(self.out_dir, rec, None, exp)
             return
         rec["seconds"].update(render.seconds)
         rec["info"] = render.info
@@ -133,7 +133,7 @@ class Run:
         rec["status"], rec["reason"], rec["metrics"] = verdict.status, verdict.reason, verdict.metrics or None
         rec["mismatches"] = verdict.mismatches
         rec["summary"] = verdict.summary()
-        _write_images(self.out_dir, rec, render.image, exp, verdict)
+        _write_images(self.out_dir, rec, render.image, exp, case.extra_tolerance)
         if self.on_failure and verdict.status != "passed":
             t0 = time.perf_counter()
             rec.update(self.on_failure(case, backend, render, exp, verdict))

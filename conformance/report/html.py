@@ -183,19 +183,6 @@ def _case_parameters(case_file, results_dir: Path) -> tuple[list, str]:
     return sections, ""
 
 
-def _extra_tolerance(case_file, results_dir: Path) -> float:
-    sections, _ = _case_parameters(case_file, results_dir)
-    for name, items in sections:
-        if name == "tolerance":
-            for key, text in items:
-                if key == "extra_abs":
-                    try:
-                        return float(text)
-                    except ValueError:
-                        return 0.0
-    return 0.0
-
-
 def _colourbar(cmap_lut: np.ndarray, vmax: float) -> dict:
     stops = []
     for i in range(11):
@@ -209,7 +196,7 @@ def _luminance(image: np.ndarray) -> np.ndarray:
     return image @ np.array([0.2126, 0.7152, 0.0722])
 
 
-def _diagnostics(npz: Path, extra_tolerance: float, assets: Path, stem: str, lut: np.ndarray) -> dict:
+def _diagnostics(npz: Path, assets: Path, stem: str, lut: np.ndarray) -> dict:
     """Heatmap, exceedance and don't-care images for one record's float data."""
     try:
         with np.load(npz, allow_pickle=False) as z:
@@ -224,7 +211,7 @@ def _diagnostics(npz: Path, extra_tolerance: float, assets: Path, stem: str, lut
     H, W = mask.shape
     r = np.clip(np.nan_to_num(rendered[..., :3].astype(np.float64), nan=0.0), 0.0, 1.0)
     e = np.clip(expected[..., :3].astype(np.float64), 0.0, 1.0)
-    tol = tolerance[..., :3].astype(np.float64) + extra_tolerance
+    tol = tolerance[..., :3].astype(np.float64)  # as judged: a case's extra_abs is already in it
     abs_err = np.abs(r - e)
     judged = mask == 0
     failing = np.any(abs_err > tol, axis=-1) & judged
@@ -384,7 +371,7 @@ def _record_view(i: int, rec: dict, files: _Files, assets: Path, lut: np.ndarray
     src = files.source(images.get("data"))
     if src is not None:
         stem = f"{i:03d}-{slug(view['case'])}-{slug(view['backend'])}-{slug(view['expectation'])}"
-        diag = _diagnostics(src, _extra_tolerance(rec.get("case_file"), files.results_dir), assets, stem, lut)
+        diag = _diagnostics(src, assets, stem, lut)
         view["diag"] = diag
         if not diag["error"]:
             by_reason = m.get("masked_by_reason") or {}
