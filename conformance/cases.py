@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import difflib
 import hashlib
-import json
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -373,8 +372,3 @@ def discover(case_dir: str | Path, patterns=None) -> list[Path]:
 
 def load_cases(case_dir: str | Path, patterns=None) -> list[Case]:
     return [load_case(p) for p in discover(case_dir, patterns)]
-
-
-def case_summary(case: Case) -> dict:
-    """The case parameters as plain JSON (for results and reports)."""
-    return json.loads(json.dumps(case.data, default=str))

@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from conformance.backends.base import Backend, BackendError
 from conformance.cases import Case
-from conformance.judge import SSIM_SETTINGS, Verdict, judge
+from conformance.judge import SSIM_SETTINGS, judge
 from conformance.results import SCHEMA, base_environment, display_png, write_results
 from reference_impl.expectation import expectation as compute_expectation
 from reference_impl.tolerance import MASK_REASONS

@@ -32,8 +32,6 @@ class Verdict:
     reason: str
     metrics: dict = field(default_factory=dict)
     mismatches: list = field(default_factory=list)  # first failing pixels, row-major order
-    failing: np.ndarray | None = None  # (H, W) bool, judged pixels outside tolerance
-    error: np.ndarray | None = None  # (H, W) max channel |rendered - expected| (display)
 
     def summary(self) -> str:
         """A numpy-style mismatch summary; its wording is pinned by a test."""
@@ -123,7 +121,6 @@ def judge(
     abs_err = np.abs(r - e)
     judged = expected.mask == 0
     failing = np.any(abs_err > tol, axis=-1) & judged
-    error = abs_err.max(axis=-1)
 
     H, W = expected.mask.shape
     masked = ~judged
@@ -168,4 +165,4 @@ def judge(
         reason = f"masked share {100 * masked_share:.1f}% is above the cap of {100 * masked_share_cap:.0f}%"
     else:
         status, reason = "passed", "every judged pixel is within tolerance"
-    return Verdict(status, reason, metrics, mismatches, failing, error)
+    return Verdict(status, reason, metrics, mismatches)
