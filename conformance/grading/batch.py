@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import html
+from collections import Counter
 import json
 import subprocess
 import sys
@@ -47,6 +48,8 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
         row.update(status="error", problem=results["submission"]["error"])
     row["rubric"] = results.get("rubric", {})
     row["mistakes"] = likely_mistakes(results["records"])
+    sentences = Counter(r["diagnosis"]["sentence"] for r in results["records"] if r.get("diagnosis", {}).get("mistakes"))
+    row["headline"] = sentences.most_common(1)[0][0] if sentences else ""
     return row
 
 

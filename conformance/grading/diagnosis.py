@@ -119,9 +119,9 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]] for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
     if named:
-        if any(m.terms is None for m in named):
-            return None
-        return set().union(*(m.terms for m in named))
+        # Named together means the same image: the term-specific explanation is the one to act on.
+        specific = [m for m in named if m.terms is not None]
+        return set().union(*(m.terms for m in specific)) if specific else None
     terms = diagnosis.get("terms", {})
     bad = {t for t, status in terms.items() if status in ("missing", "wrong")}
     if bad and not any(str(status).startswith("unknown") for status in terms.values()):
