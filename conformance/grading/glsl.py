@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 _QUALIFIERS = r"(?:(?:highp|mediump|lowp|flat|smooth|noperspective|centroid|invariant)\s+)*"
 _DECL = re.compile(
-    r"(?:layout\s*\([^)]*\)\s*)?" + _QUALIFIERS + r"\b(uniform|in|out)\s+" + _QUALIFIERS + r"(\w+)\s+([^;{}()]+);"
+    r"(?:layout\s*\([^)]*\)\s*)?" + _QUALIFIERS + r"\b(uniform|in|out)\s+" + _QUALIFIERS + r"(\w+)\s+([^;{}]+);"
 )
 _NAME = re.compile(r"^\s*(\w+)\s*(\[[^\]]*\])?\s*$")
 
@@ -40,11 +40,22 @@ def declarations(source: str) -> list[Declaration]:
     for m in _DECL.finditer(code):
         storage, gtype, names = m.groups()
         line = code.count("\n", 0, m.start(1)) + 1
-        for part in names.split(","):
-            n = _NAME.match(part.split("=")[0])
+        for part in _top_level_split(names):
+            n = _NAME.match(part.split("=")[0])  # a uniform may have an initializer: = vec3(0, 5, 5)
             if n:
                 found.append(Declaration(storage, gtype, n.group(1), line))
     return found
+
+
+def _top_level_split(text: str) -> list[str]:
+    """Split declarators on the commas outside parentheses: ``a = vec2(0, 1), b``."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        depth += {"(": 1, ")": -1}.get(ch, 0)
+        if ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    return parts + [text[start:]]
 
 
 _MESA = re.compile(r"^\s*\d+:(\d+)\((\d+)\):\s*(.*)$")  # 0:LINE(COL): error: ...

@@ -1,0 +1,32 @@
+"""Reading GLSL without a GPU: declarations (as students write them) and compile logs."""
+
+from conformance.grading.glsl import compile_messages, declarations
+
+SOURCE = """#version 330 core
+// uniform vec3 commented_out;
+layout(location = 1) in vec3 vs_in_norm;
+uniform vec3 light_pos = vec3( 0, 5, 5 );   /* the lab's code gives defaults */
+uniform vec4 La = vec4(0.1f, 0.1f, 0.1f, 1), Ld;
+flat out vec3 vs_out_light;
+float helper(in vec2 s);
+void f(in vec3 x) { }
+"""
+
+
+def test_declarations_with_initializers_layouts_and_lists():
+    found = {(d.storage, d.type, d.name, d.line) for d in declarations(SOURCE)}
+    assert found == {
+        ("in", "vec3", "vs_in_norm", 3),
+        ("uniform", "vec3", "light_pos", 4),
+        ("uniform", "vec4", "La", 5),
+        ("uniform", "vec4", "Ld", 5),
+        ("out", "vec3", "vs_out_light", 6),
+    }
+
+
+def test_compile_logs_name_the_file_and_line():
+    mesa = "GLSL Compiler failed\n\nfragment_shader\n=============\n0:12(5): error: `Kx' undeclared\n"
+    nvidia = "vertex_shader\n=====\n0(7) : error C1008: undefined variable \"Kx\"\n"
+    files = {"vertex_shader": "phong.vert", "fragment_shader": "phong.frag"}
+    assert compile_messages(mesa, files) == ["phong.frag:12:5: error: `Kx' undeclared"]
+    assert compile_messages(nvidia, files) == ['phong.vert:7: error C1008: undefined variable "Kx"']
