@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from conformance.backends.base import Backend, BackendError
+from conformance.backends.base import Backend, BackendError, BackendSkip
 from conformance.cases import Case
 from conformance.judge import SSIM_SETTINGS, judge
 from conformance.results import SCHEMA, base_environment, display_png, write_results
@@ -121,6 +121,9 @@ class Run:
         rec["seconds"]["expectation"] = exp_seconds
         try:
             render = backend.render(case, kind)
+        except BackendSkip as exc:
+            rec["reason"] = str(exc)
+            return
         except BackendError as exc:
             rec["status"], rec["reason"] = "error", str(exc)
             _write_images(self.out_dir, rec, None, exp)

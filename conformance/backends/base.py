@@ -38,6 +38,10 @@ class BackendError(Exception):
     """
 
 
+class BackendSkip(Exception):
+    """Only known once the code is compiled: this case does not apply (status ``skipped``, the message says why)."""
+
+
 class Backend(ABC):
     name: str = ""
     #: expectations this backend's renders are judged against

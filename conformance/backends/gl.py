@@ -13,7 +13,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from conformance.backends.base import Availability, Backend, BackendError, Render, register
+from conformance.backends.base import Availability, Backend, BackendError, BackendSkip, Render, register
 from conformance.backends.gl_worker import receive_message, send_message
 from conformance.cases import Case
 from conformance.grading.glsl import declarations
@@ -142,6 +142,8 @@ class GLBackend(Backend):
     def render(self, case: Case, expectation: str) -> Render:
         pair = self.submission.programs[case.scene.shading]
         status, *payload = self._ask(("render", case, pair, self.profile), self.timeout)
+        if status == "skip":
+            raise BackendSkip(payload[0])
         if status != "ok":
             raise BackendError(payload[0])
         image, seconds, warnings = payload

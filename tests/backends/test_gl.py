@@ -270,3 +270,16 @@ def test_skips_say_why(tmp_path):
     assert backend.supports(directional, "mesh").startswith("the shader declares no uniform for directional lights")
     assert backend.supports(CASE, "mesh") is None
     backend.close()
+
+
+def test_a_light_uniform_declared_but_unused_means_the_other_type(tmp_path):
+    """The lab's starting point declares every uniform; a point-light solution leaves light_dir unused."""
+    frag = REF_FRAG.replace("light_dir != vec3(0) ? -normalize(light_dir) : ", "")  # declared, never used
+    backend = _backend(_submission(tmp_path, frag=frag))
+    directional = next(c for c in CASES if c.scene.shading == "phong" and c.scene.light.kind == "directional")
+    assert backend.supports(directional, "mesh") is None  # declared: only the compiler knows it is unused
+    results = run_cases([directional, CASE], [backend], tmp_path / "out", quiet=True)
+    skipped, judged = results["records"]
+    assert skipped["status"] == "skipped"
+    assert skipped["reason"].startswith("the shader uses no uniform for directional lights (light_dir)")
+    assert judged["status"] == "passed"
