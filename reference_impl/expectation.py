@@ -44,7 +44,12 @@ class Expectation:
     tolerance: np.ndarray
     mask: np.ndarray
     coverage: np.ndarray  # (H, W) bool
-    triangle: np.ndarray | None = None  # (H, W) visible triangle id (mesh only), -1 background
+    raster: Raster | None = None  # mesh only: what the rasteriser decided (reused by grading)
+
+    @property
+    def triangle(self) -> np.ndarray | None:
+        """(H, W) visible triangle id (mesh only), -1 for background."""
+        return None if self.raster is None else self.raster.owner.reshape(self.coverage.shape)
 
 
 def has_analytic(scene: Scene) -> bool:
@@ -169,7 +174,7 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         _with_sample_position(tolerance.reshape(H, W, 3), image, coverage),
         mask.reshape(H, W),
         coverage,
-        r.owner.reshape(H, W),
+        r,
     )
 
 

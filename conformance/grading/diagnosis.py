@@ -38,7 +38,7 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation) -> list
     """The known mistakes that explain ``rendered``, best first, each with its evidence."""
     scene = case.scene
     judged = expected.mask == 0
-    raster = mesh_raster(scene)
+    raster = expected.raster or mesh_raster(scene)  # the grading expectation carries it
     broken = _nan_pixels(rendered)
     R = _clip(rendered)
     E = np.clip(expected.image, 0.0, 1.0)

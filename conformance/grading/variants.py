@@ -195,7 +195,7 @@ def grading_expectation(scene: Scene, exact: Expectation) -> Expectation:
     Each pixel's expectation becomes the midpoint of the lowest and highest
     admissible colour, and its tolerance grows by half their spread.
     """
-    raster = mesh_raster(scene)
+    raster = exact.raster or mesh_raster(scene)
     lo = hi = np.clip(exact.image.astype(np.float64), 0.0, 1.0)
     for v in ADMISSIBLE:
         if v.changes_image:
