@@ -159,19 +159,41 @@ def sample_position_tolerance(image: np.ndarray) -> np.ndarray:
     pixel next to a discontinuity takes the slope of its smooth side; border pixels
     take their one neighbour's.
     """
+    image = np.asarray(image, dtype=np.float64)
+    H = image.shape[0]
+    out = np.empty(image.shape)
+    # Blocks of rows, each with a row of halo above and below: the temporaries stay in
+    # cache and their memory is reused (fresh memory costs a page fault per 4 KiB).
+    step = max(1, _BLOCK_VALUES // max(image[0].size, 1))
+    for a in range(0, H, step):
+        b = min(a + step, H)
+        lo, hi = max(a - 1, 0), min(b + 1, H)
+        out[a:b] = _sample_position_rows(image[lo:hi])[a - lo : b - lo]
+    return out
 
-    def smooth_slope(axis):
-        slope = np.zeros_like(image, dtype=np.float64)
+
+_BLOCK_VALUES = 49152  # values per block of sample_position_tolerance
+
+
+def _sample_position_rows(image: np.ndarray) -> np.ndarray:
+    """:func:`sample_position_tolerance` of a whole (h, w, ...) array."""
+
+    def at(axis, sl):
+        return tuple(sl if a == axis else slice(None) for a in range(image.ndim))
+
+    def smooth_slope(axis, out):
         if image.shape[axis] < 2:
-            return slope
-        d = np.abs(np.diff(image, axis=axis))
-        at = lambda sl: tuple(sl if a == axis else slice(None) for a in range(image.ndim))  # noqa: E731
-        np.minimum(d[at(slice(None, -1))], d[at(slice(1, None))], out=slope[at(slice(1, -1))])
-        slope[at(slice(0, 1))], slope[at(slice(-1, None))] = d[at(slice(0, 1))], d[at(slice(-1, None))]
-        slope[~np.isfinite(slope)] = 0.0
-        return slope
+            out[...] = 0.0
+            return out
+        d = np.subtract(image[at(axis, slice(1, None))], image[at(axis, slice(None, -1))])
+        np.abs(d, out=d)
+        np.minimum(d[at(axis, slice(None, -1))], d[at(axis, slice(1, None))], out=out[at(axis, slice(1, -1))])
+        out[at(axis, slice(0, 1))], out[at(axis, slice(-1, None))] = d[at(axis, slice(0, 1))], d[at(axis, slice(-1, None))]
+        if not np.isfinite(out.sum()):  # one pass to rule out inf and nan, which are rare
+            out[~np.isfinite(out)] = 0.0
+        return out
 
-    out = smooth_slope(0)
-    out += smooth_slope(1)
+    out = smooth_slope(0, np.empty(image.shape))
+    out += smooth_slope(1, np.empty(image.shape))
     out *= SAMPLE_POSITION_ERR
     return out
