@@ -43,19 +43,33 @@ def _affine_grid(c, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return (c[0] * x + c[2])[None, :] + (c[1] * y)[:, None]
 
 
-def _outline_distance(f: np.ndarray, limit: float) -> np.ndarray:
-    """``|f| / |grad f|`` on the pixel grid (``np.gradient``): distance in pixels to the curve ``f = 0``.
+def _outline_distance(f: np.ndarray, ahead: np.ndarray, out: np.ndarray, limit: float) -> None:
+    """Write ``|f| / |grad f|``, the distance in pixels to the curve ``f = 0``, where it is at most ``limit``.
 
-    Evaluated only where it can be at most ``limit``; +inf elsewhere. The bound
-    ``hypot(gx, gy) <= |gx| + |gy|`` finds those pixels cheaply (``hypot`` is slow).
+    Parameters
+    ----------
+    f : (h + 2, w + 2) ndarray
+        The function on a block of pixels grown by one pixel on every side.
+    ahead : (h, w) bool ndarray
+        Pixels of the block where the estimate applies.
+    out : (h, w) ndarray
+        Receives the distances; left as it is elsewhere.
+
+    Notes
+    -----
+    The gradient is the central difference ``(f[+1] - f[-1]) / 2`` along each axis.
+    The bound ``hypot(gx, gy) <= |gx| + |gy|`` finds the pixels cheaply (``hypot`` is
+    slow), with room for rounding: ``|f| <= 2 limit (|gx| + |gy|)``.
     """
-    gy, gx = np.gradient(f)
-    out = np.full(f.shape, np.inf)
+    centre = f[1:-1, 1:-1]
+    dx = f[1:-1, 2:] - f[1:-1, :-2]  # 2 gx
+    dy = f[2:, 1:-1] - f[:-2, 1:-1]  # 2 gy
+    np.abs(dx, out=dx)
+    np.abs(dy, out=dy)
     with np.errstate(invalid="ignore"):
-        near = np.nonzero(np.abs(f) <= (2 * limit) * (np.abs(gx) + np.abs(gy)))  # 2x: room for rounding
+        near = np.nonzero(ahead & (np.abs(centre) <= limit * (dx + dy)))
     with np.errstate(invalid="ignore", divide="ignore"):
-        out[near] = np.abs(f[near]) / np.hypot(gx[near], gy[near])
-    return out
+        out[near] = np.abs(centre[near]) / np.hypot(0.5 * dx[near], 0.5 * dy[near])
 
 
 def _conic_extent(alpha: float, beta: float, gamma: float) -> tuple[float, float] | None:
@@ -102,18 +116,11 @@ def sphere_window(o, Md, radius: float, width: int, height: int, margin: int = 2
     return rows, cols
 
 
-def _grow(s: slice, size: int) -> slice:
-    """``s`` one pixel wider on each side, within ``[0, size)``."""
-    return slice(max(s.start - 1, 0), min(s.stop + 1, size))
-
-
-def _row_blocks(rows: slice, outer: slice, width: int):
-    """Consecutive blocks of ``rows`` of about :data:`BLOCK_PIXELS` pixels, each with its halo:
-    the block grown by one row within ``outer`` (the neighbours its central differences need)."""
+def _row_blocks(rows: slice, width: int):
+    """Consecutive blocks of ``rows`` of about :data:`BLOCK_PIXELS` pixels each."""
     step = max(1, BLOCK_PIXELS // max(width, 1))
     for start in range(rows.start, rows.stop, step):
-        block = slice(start, min(start + step, rows.stop))
-        yield block, slice(max(block.start - 1, outer.start), min(block.stop + 1, outer.stop))
+        yield slice(start, min(start + step, rows.stop))
 
 
 def intersect(scene: Scene, uv: bool = True, edge_limit: float = 2 * EDGE_BAND) -> SurfaceHits:
@@ -146,56 +153,59 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     """
     camera, surface, world = scene.camera, scene.surface, scene.world
     H, W = camera.height, camera.width
-    x, y = pixel_ndc(camera)
     inv = np.linalg.inv(world)
     o = inv[:3, :3] @ np.asarray(camera.eye, dtype=np.float64) + inv[:3, 3]
     Md = inv[:3, :3] @ ray_matrix(camera)  # object-space direction d = Md @ (x, y, 1), not unit
     world_it = normal_matrix(world)[:3, :3]
     if surface.kind == "plane":
-        rows, cols, halo_rows, halo_cols = slice(0, H), slice(0, W), slice(0, H), slice(0, W)
+        rows, cols = slice(0, H), slice(0, W)
     elif surface.kind == "sphere":
         rows, cols = sphere_window(o, Md, surface.radius, W, H)
-        halo_rows, halo_cols = _grow(rows, H), _grow(cols, W)  # one more pixel for the central differences
     else:
         raise ValueError(f"surface {surface.kind!r} has no closed form: the analytic expectation is for plane and sphere")
-    xs = x[halo_cols]
-    inner_cols = slice(cols.start - halo_cols.start, cols.stop - halo_cols.start)
-    for block, halo in _row_blocks(rows, halo_rows, halo_cols.stop - halo_cols.start):
-        ys = y[halo]
-        r = slice(block.start - halo.start, block.stop - halo.start), inner_cols  # the block within the halo
+    # Each block is cast on a grid one pixel wider on every side, beyond the image where
+    # need be (the rays are affine in the pixel's position): the neighbours the central
+    # differences of the outline distance take.
+    xs, _ = pixel_ndc(camera, cols=range(cols.start - 1, cols.stop + 1), rows=range(0))
+    w = cols.stop - cols.start
+    inner = slice(1, -1), slice(1, -1)
+    for block in _row_blocks(rows, w):
+        _, ys = pixel_ndc(camera, cols=range(0), rows=range(block.start - 1, block.stop + 1))
         d = [_affine_grid(Md[k], xs, ys) for k in range(3)]
         if surface.kind == "plane":
             with np.errstate(divide="ignore", invalid="ignore"):
                 t = -o[1] / d[1]
                 hit_x, hit_z = o[0] + t * d[0], o[2] + t * d[2]
                 inside = np.minimum(surface.size[0] / 2 - np.abs(hit_x), surface.size[1] / 2 - np.abs(hit_z))  # > 0 on it
-            ahead = np.isfinite(t) & (t > 0)
+            ahead = np.isfinite(t[inner]) & (t[inner] > 0)
             # Rays that never meet the plane are nowhere near its outline.
-            edge_distance[block, cols] = np.where(ahead, _outline_distance(np.where(ahead, inside, 0.0), edge_limit), np.inf)[r]
-            covered = np.zeros(t.shape, dtype=bool)
-            covered[r] = ahead[r] & (inside[r] > 0)
-            k = np.flatnonzero(covered)
+            _outline_distance(np.where(np.isfinite(t) & (t > 0), inside, 0.0), ahead, edge_distance[block, cols], edge_limit)
+            covered = ahead & (inside[inner] > 0)
+        else:
+            a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+            b = _affine_grid(Md.T @ o, xs, ys)  # o . d is affine in (x, y) too
+            disc = b * b - a * (o @ o - surface.radius**2)  # > 0 where the ray's line meets the sphere
+            ahead = b[inner] < 0  # t = -b / a at the outline: a sphere behind the eye has none in the image
+            _outline_distance(disc / a, ahead, edge_distance[block, cols], edge_limit)
+            covered = (disc[inner] > 0) & ahead
+        i, j = np.divmod(np.flatnonzero(covered), w)
+        k = (i + 1) * (w + 2) + (j + 1)  # flat indices into the grown grid
+        if surface.kind == "plane":
             t_k = t.ravel()[k]
             p_obj = np.stack([hit_x.ravel()[k], o[1] + t_k * d[1].ravel()[k], hit_z.ravel()[k]])  # (3, N)
             n_obj = np.zeros_like(p_obj)
             n_obj[1] = 1.0
             tex = np.stack([p_obj[0] / surface.size[0] + 0.5, p_obj[2] / surface.size[1] + 0.5], axis=1) if uv else None
         else:
-            a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-            b = _affine_grid(Md.T @ o, xs, ys)  # o . d is affine in (x, y) too
-            disc = b * b - a * (o @ o - surface.radius**2)  # > 0 where the ray's line meets the sphere
-            ahead = b < 0  # t = -b / a at the outline: a sphere behind the eye has none in the image
-            edge_distance[block, cols] = np.where(ahead, _outline_distance(disc / a, edge_limit), np.inf)[r]
-            covered = np.zeros(a.shape, dtype=bool)
-            covered[r] = (disc[r] > 0) & ahead[r]
-            k = np.flatnonzero(covered)
             a_k, b_k, disc_k = a.ravel()[k], b.ravel()[k], disc.ravel()[k]
             t = (-b_k - np.sqrt(disc_k)) / a_k  # the near root: the camera is outside
-            p_obj = np.stack([o[c] + t * d[c].ravel()[k] for c in range(3)])  # (3, N)
+            p_obj = np.empty((3, len(k)))
+            for c in range(3):
+                np.multiply(t, d[c].ravel()[k], out=p_obj[c])
+                p_obj[c] += o[c]
             n_obj = p_obj / surface.radius
             tex = sphere_uv(n_obj.T) if uv else None
-        i, j = np.divmod(k, len(xs))
-        pix = (i + halo.start) * W + (j + halo_cols.start)
+        pix = (i + block.start) * W + (j + cols.start)
         # (3, N) products transposed: (N, 3) arrays stored channel by channel, see reference_impl.lighting
         position = (world[:3, :3] @ p_obj + world[:3, 3:]).T
         normal = (world_it @ n_obj).T

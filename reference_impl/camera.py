@@ -51,14 +51,18 @@ def projection_matrix(camera: Camera) -> np.ndarray:
     return perspective(camera.fov_y, camera.width / camera.height, camera.near, camera.far)
 
 
-def pixel_ndc(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
-    """NDC coordinates of the pixel centres: ``x`` (W,) per column, ``y`` (H,) per row.
+def pixel_ndc(camera: Camera, cols: range | None = None, rows: range | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """NDC coordinates of the pixel centres: ``x`` per column, ``y`` per row.
 
     Pixel (row, col) has its centre at ``x = 2 (col + 0.5) / W - 1``,
-    ``y = 1 - 2 (row + 0.5) / H`` (row 0 is the top row of the image).
+    ``y = 1 - 2 (row + 0.5) / H`` (row 0 is the top row of the image). ``cols`` and
+    ``rows`` choose the pixels (default: the whole image); indices beyond the image
+    give the centres of the pixels that would continue it.
     """
     W, H = camera.width, camera.height
-    return 2.0 * (np.arange(W) + 0.5) / W - 1.0, 1.0 - 2.0 * (np.arange(H) + 0.5) / H
+    cols, rows = range(W) if cols is None else cols, range(H) if rows is None else rows
+    j, i = np.arange(cols.start, cols.stop), np.arange(rows.start, rows.stop)
+    return 2.0 * (j + 0.5) / W - 1.0, 1.0 - 2.0 * (i + 0.5) / H
 
 
 def ray_matrix(camera: Camera) -> np.ndarray:

@@ -60,6 +60,11 @@ def _dot(a, b):
     return np.sum(a * b, axis=-1)
 
 
+def _mul_rows(factor, v):
+    """``factor[..., None] * v`` for a factor per row, in ``v``'s layout."""
+    return factor[..., None] * v
+
+
 def rgb_scaled(factor, rgb) -> np.ndarray:
     """``factor[..., None] * rgb``, stored channel by channel (see the module notes on layout)."""
     return np.moveaxis(np.multiply.outer(rgb, factor), 0, -1)
@@ -126,15 +131,23 @@ def reflect(incident, normal) -> np.ndarray:
     return incident - 2.0 * _dot(normal, incident)[..., None] * normal
 
 
-def specular_factor(toLight, normal, toEye, specular_power) -> tuple[np.ndarray, np.ndarray]:
+def specular_factor(toLight, normal, toEye, specular_power, ndl=None) -> tuple[np.ndarray, np.ndarray]:
     """``e_dot_r = dot(e, r)`` with ``r = reflect(-l, n)``, and ``si = pow(clamp(e_dot_r, 0, 1), s)``.
 
     Lab code: ``float si = pow( clamp( dot(e, r), 0.0f, 1.0f ), specular_power );``.
     The clamp comes first, so ``pow`` never sees a negative base. Callers evaluate it
     only where ``ndl > 0`` (the lab's warning: with an even exponent a light behind the
     surface would otherwise make a highlight).
+
+    ``ndl = dot(l, n)``, when the caller has it, saves computing it again:
+    ``r = 2 ndl n - l`` is then bit for bit ``reflect(-l, n) = -l - 2 dot(n, -l) n``,
+    because negation is exact and rounding is symmetric in IEEE arithmetic.
     """
-    r = reflect(-toLight, normal)
+    if ndl is None:
+        r = reflect(-toLight, normal)
+    else:
+        r = _mul_rows(2.0 * ndl, normal)
+        r -= toLight
     e_dot_r = _dot(toEye, r)
     return e_dot_r, np.power(np.clip(e_dot_r, 0.0, 1.0), specular_power)
 
@@ -159,6 +172,7 @@ class LightingTerms:
     specular: np.ndarray  # (N, 3)
     ndl: np.ndarray  # (N,) dot(l, n); zeros when neither diffuse nor specular is planned
     e_dot_r: np.ndarray  # (N,) dot(e, r) where ndl > -guard_band, else 0
+    si: np.ndarray  # (N,) the specular factor pow(clamp(e_dot_r, 0, 1), s) where ndl > 0, else 0
 
     @cached_property
     def total(self) -> np.ndarray:
@@ -199,25 +213,27 @@ def evaluate_lighting(
     Ka, Kd, Ks = (np.asarray(k, dtype=dtype) for k in (material.Ka, material.Kd, material.Ks))
     La, Ld, Ls = (np.asarray(k, dtype=dtype) for k in (light.La, light.Ld, light.Ls))
     ambient = ambient_term(La, Ka) if plan.ambient else np.zeros(3, dtype)
-    diffuse, specular = zeros_rgb(N, dtype), zeros_rgb(N, dtype)
-    ndl = np.zeros(N, dtype)
-    e_dot_r = np.zeros(N, dtype)
+    ndl = e_dot_r = si = np.zeros(N, dtype)
+    diffuse = specular = zeros_rgb(N, dtype)
     if plan.diffuse or plan.specular:
         toLight = light_vector(light, position, dtype)
         ndl, di = diffuse_factor(toLight, normal)
-        ndl = np.broadcast_to(ndl, (N,)).astype(dtype, copy=False)
         if plan.diffuse:
-            diffuse = diffuse_term(np.broadcast_to(di, (N,)), Ld, Kd)
+            diffuse = diffuse_term(di, Ld, Kd)
         if plan.specular:
-            near_lit = np.flatnonzero(ndl > -guard_band)
-            if len(near_lit) == N:  # nothing to leave out: skip the copies
-                near_lit = slice(None)
-            toEye = _normalize(np.asarray(eye, dtype=dtype) - take_rows(position, near_lit))
+            near = ndl > -guard_band
             s = np.asarray(material.specular_power, dtype=dtype)
-            x, si_near = specular_factor(take_rows(toLight, near_lit), take_rows(normal, near_lit), toEye, s)
-            e_dot_r[near_lit] = x
-            si_near[~(ndl[near_lit] > 0)] = 0.0  # the lab's guard: no highlight from behind the surface
-            si = np.zeros(N, dtype)
-            si[near_lit] = si_near
+            # Gathering the fragments that need dot(e, r) pays only when they are few:
+            # copying a fragment costs about as much as the specular arithmetic itself.
+            near_lit = np.flatnonzero(near) if np.count_nonzero(near) < N // 2 else slice(None)
+            toEye = _normalize(np.asarray(eye, dtype=dtype) - take_rows(position, near_lit))
+            ndl_near = ndl[near_lit]
+            x, si_near = specular_factor(take_rows(toLight, near_lit), take_rows(normal, near_lit), toEye, s, ndl_near)
+            si_near = np.where(ndl_near > 0, si_near, 0.0).astype(dtype, copy=False)  # the lab's guard: no highlight from behind the surface
+            if isinstance(near_lit, slice):
+                e_dot_r, si = np.where(near, x, 0.0).astype(dtype, copy=False), si_near
+            else:
+                e_dot_r, si = np.zeros(N, dtype), np.zeros(N, dtype)
+                e_dot_r[near_lit], si[near_lit] = x, si_near
             specular = specular_term(si, Ls, Ks)
-    return LightingTerms(ambient, diffuse, specular, ndl, e_dot_r)
+    return LightingTerms(ambient, diffuse, specular, ndl, e_dot_r, si)

@@ -66,7 +66,10 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
     texel_ambiguous = np.zeros(n, dtype=bool)
     if not plan.texture:
         colour = lighting
-        tol = lighting_tol + np.abs(colour) * 2 * U + ABS_FLOOR
+        tol = np.abs(colour)
+        tol *= 2 * U
+        tol += lighting_tol
+        tol += ABS_FLOOR
         return colour, tol, texel_ambiguous
     texture = scene.texture
     if texture.is_white:  # a plan that samples anyway (FULL_PLAN): one white texel

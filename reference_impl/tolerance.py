@@ -106,10 +106,14 @@ def pow_relative_error(x: np.ndarray, s: float) -> np.ndarray:
     return np.log(2.0) * (s * eps_log + t * U) + (3 + 2 * t) * 2.0**-23
 
 
-def specular_factor_error(e_dot_r: np.ndarray, s: float) -> np.ndarray:
-    """Bound of ``|δ si|`` for ``si = pow(clamp(x, 0, 1), s)`` (items 3-4 of the model)."""
+def specular_factor_error(e_dot_r: np.ndarray, s: float, si: np.ndarray | None = None) -> np.ndarray:
+    """Bound of ``|δ si|`` for ``si = pow(clamp(x, 0, 1), s)`` (items 3-4 of the model).
+
+    ``si``, when the caller has it (in float64), is ``pow(clamp(e_dot_r, 0, 1), s)``.
+    """
     f = lambda x: np.power(np.clip(x, 0.0, 1.0), s)  # noqa: E731
-    si = f(e_dot_r)
+    if si is None:
+        si = f(e_dot_r)
     propagated = np.maximum(f(e_dot_r + EPS_EDOTR) - si, si - f(e_dot_r - EPS_EDOTR))
     return propagated + si * pow_relative_error(e_dot_r, s)
 
@@ -133,42 +137,46 @@ def lighting_tolerance(terms, material, light) -> tuple[np.ndarray, np.ndarray, 
     Ld_Kd = np.asarray(light.Ld) * np.asarray(material.Kd)
     Ls_Ks = np.asarray(light.Ls) * np.asarray(material.Ks)
     s = float(material.specular_power)
-    ndl = terms.ndl.astype(np.float64)
-    tol = np.abs(terms.total) * 4 * U
-    tol += _rgb((ndl > -EPS_NDL).astype(np.float64), EPS_NDL * Ld_Kd)  # 0 where every implementation clamps to 0
-    x = terms.e_dot_r.astype(np.float64)
+    ndl = terms.ndl.astype(np.float64, copy=False)
+    tol = np.abs(terms.total)
+    tol *= 4 * U
+    if np.any(Ld_Kd):  # EPS_NDL Ld Kd, except where every implementation clamps ndl to 0
+        np.add(tol, EPS_NDL * Ld_Kd, out=tol, where=(ndl > -EPS_NDL)[:, None])
+    x = terms.e_dot_r.astype(np.float64, copy=False)
     has_spec = bool(np.any(Ls_Ks))
     if has_spec:
         # exactly 0 where ndl <= 0 (no highlight) and where x <= -EPS_EDOTR (clamped to 0 either way)
         lit = np.flatnonzero((ndl > 0) & (x > -EPS_EDOTR))
         err = np.zeros(len(x))
-        err[lit] = specular_factor_error(x[lit], s)
+        si = terms.si[lit] if terms.si.dtype == np.float64 else None
+        err[lit] = specular_factor_error(x[lit], s, si)
         tol += _rgb(err, Ls_Ks)
-    guard_ambiguous = (np.abs(ndl) <= EPS_NDL) & has_spec
-    guard_specular = np.zeros_like(tol)
+    guard_ambiguous = np.abs(ndl) <= EPS_NDL if has_spec else np.zeros(len(ndl), dtype=bool)
+    guard_specular = np.zeros((tol.shape[1], len(tol)), tol.dtype).T  # the layout of tol
     if np.any(guard_ambiguous):
         si = np.power(np.clip(x[guard_ambiguous], 0.0, 1.0), s) + specular_factor_error(x[guard_ambiguous], s)
         guard_specular[guard_ambiguous] = si[:, None] * Ls_Ks
     return tol, guard_ambiguous, guard_specular
 
 
-def sample_position_tolerance(image: np.ndarray) -> np.ndarray:
+def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """``SAMPLE_POSITION_ERR * (|dC/dx| + |dC/dy|)`` per channel (item 7b of the model).
 
     Each derivative is the smaller of the forward and backward differences, so a
     pixel next to a discontinuity takes the slope of its smooth side; border pixels
-    take their one neighbour's.
+    take their one neighbour's. With ``out`` (the shape of ``image``), the term is
+    added to it and ``out`` returned.
     """
     image = np.asarray(image, dtype=np.float64)
-    H = image.shape[0]
-    out = np.empty(image.shape)
+    out = np.zeros(image.shape) if out is None else out
     # Blocks of rows, each with a row of halo above and below: the temporaries stay in
     # cache and their memory is reused (fresh memory costs a page fault per 4 KiB).
+    H = image.shape[0]
     step = max(1, _BLOCK_VALUES // max(image[0].size, 1))
     for a in range(0, H, step):
         b = min(a + step, H)
         lo, hi = max(a - 1, 0), min(b + 1, H)
-        out[a:b] = _sample_position_rows(image[lo:hi])[a - lo : b - lo]
+        out[a:b] += _sample_position_rows(image[lo:hi])[a - lo : b - lo]
     return out
 
 
@@ -189,11 +197,13 @@ def _sample_position_rows(image: np.ndarray) -> np.ndarray:
         np.abs(d, out=d)
         np.minimum(d[at(axis, slice(None, -1))], d[at(axis, slice(1, None))], out=out[at(axis, slice(1, -1))])
         out[at(axis, slice(0, 1))], out[at(axis, slice(-1, None))] = d[at(axis, slice(0, 1))], d[at(axis, slice(-1, None))]
-        if not np.isfinite(out.sum()):  # one pass to rule out inf and nan, which are rare
-            out[~np.isfinite(out)] = 0.0
         return out
 
     out = smooth_slope(0, np.empty(image.shape))
     out += smooth_slope(1, np.empty(image.shape))
+    if not np.isfinite(out.sum()):  # one pass to rule out inf and nan, which are rare
+        # a slope that is not finite counts as 0, on each axis apart
+        out = np.nan_to_num(smooth_slope(0, np.empty(image.shape)), nan=0.0, posinf=0.0)
+        out += np.nan_to_num(smooth_slope(1, np.empty(image.shape)), nan=0.0, posinf=0.0)
     out *= SAMPLE_POSITION_ERR
     return out
