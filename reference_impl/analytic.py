@@ -188,7 +188,7 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
             ahead = b[inner] < 0  # t = -b / a at the outline: a sphere behind the eye has none in the image
             _outline_distance(disc / a, ahead, edge_distance[block, cols], edge_limit)
             covered = (disc[inner] > 0) & ahead
-        i, j = np.divmod(np.flatnonzero(covered), w)
+        i, j = np.nonzero(covered)
         k = (i + 1) * (w + 2) + (j + 1)  # flat indices into the grown grid
         if surface.kind == "plane":
             t_k = t.ravel()[k]

@@ -12,7 +12,10 @@ from .scene import Camera
 
 
 def normalize(v: np.ndarray) -> np.ndarray:
-    """``v / |v|`` along the last axis (GLSL ``normalize``)."""
+    """``v / |v|`` along the last axis (GLSL ``normalize``), for setting up camera and geometry.
+
+    The fragment pipeline has its own, for its layout: :func:`reference_impl.lighting.normalize`.
+    """
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from . import texture as tex
 from .geometry import Mesh, normal_matrix
-from .lighting import LightingTerms, TermPlan, evaluate_lighting, take_rows
+from .lighting import LightingTerms, TermPlan, evaluate_lighting, normalize, take_rows
 from .scene import Scene, Texture
 from .tolerance import ABS_FLOOR, EPS_DIR, EPS_NDL, TEX_WEIGHT_ERR, TEXEL_BAND, U, lighting_tolerance
 
@@ -56,10 +56,6 @@ class Shaded:
     texel_ambiguous: np.ndarray  # (N,) bool: nearest texel undecidable and it matters
 
 
-def _normalize(v):
-    return v / np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
-
-
 def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtype) -> tuple:
     """``colour = L * texture(uv).rgb`` and its tolerance (items 6 of the error model)."""
     n = len(lighting)
@@ -90,7 +86,7 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
 def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np.float64) -> Shaded:
     """The Phong fragment shader at N points: ``normal`` is the interpolated, *unnormalised* normal."""
     terms = evaluate_lighting(
-        position, _normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, EPS_NDL
+        position, normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, EPS_NDL
     )
     tol, guard, guard_spec = lighting_tolerance(terms, scene.material, scene.light)
     colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype)
@@ -111,7 +107,7 @@ class VertexLighting:
 
 def vertex_lighting(scene: Scene, vo: VertexOutputs, plan: TermPlan, dtype=np.float64) -> VertexLighting:
     terms = evaluate_lighting(
-        vo.vs_out_pos, _normalize(vo.vs_out_norm), scene.camera.eye, scene.light, scene.material, plan, dtype, EPS_NDL
+        vo.vs_out_pos, normalize(vo.vs_out_norm), scene.camera.eye, scene.light, scene.material, plan, dtype, EPS_NDL
     )
     tol, _, guard_spec = lighting_tolerance(terms, scene.material, scene.light)
     return VertexLighting(terms, terms.total, tol + guard_spec)
