@@ -23,7 +23,7 @@ from .lighting import TermPlan, plan_for
 from .raster import Raster, rasterize
 from .scene import Scene
 from .shading import fragment_shader, shade_fragments, vertex_lighting, vertex_shader
-from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES, sample_position_tolerance
+from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES, interpolation_error, sample_position_tolerance
 
 EXPECTATION_KINDS = ("mesh", "analytic")
 # Fragments shaded at a time: the temporaries stay in cache, and their memory is reused
@@ -150,11 +150,12 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     r = mesh_raster(scene)
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
     image, tolerance, mask = _new_images(scene)
+    interp_err = interpolation_error(r.inv_w_slope, W, H)
     _paint(image, tolerance, mask, r.pix,
-           lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl))  # fmt: skip
+           lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl, interp_err[lo:hi]))  # fmt: skip
     # Pixels that a legal rasteriser could give to another triangle or to the background.
     if len(r.alt_pix):
-        alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl)
+        alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl, interpolation_error(r.alt_inv_w_slope, W, H))
         bound = np.maximum(tolerance[r.alt_pix], alt.tolerance)
         differs = np.any(np.abs(_display(alt.colour) - _display(image[r.alt_pix])) > bound, axis=1)
         on_background = r.owner[r.alt_pix] < 0

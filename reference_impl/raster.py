@@ -54,6 +54,8 @@ class Raster:
     alt_tri: np.ndarray  # (M,) ... that triangle
     alt_bary: np.ndarray  # (M, 3) its barycentrics at the pixel centre
     bg_alt_pix: np.ndarray  # covered pixels that could legally be background (silhouette)
+    inv_w_slope: np.ndarray  # (N,) |grad(1/w)|_1 / (1/w) at each covered pixel centre, per pixel
+    alt_inv_w_slope: np.ndarray  # (M,) the same for the alternatives
 
     @property
     def covered(self) -> np.ndarray:
@@ -230,11 +232,11 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
 
     setup = _InterpolationSetup(xw[live], yw[live], w[live], source[live], None if weights is None else weights[live])
     pix = np.flatnonzero(owner_rt >= 0)
-    tri, bary = setup.barycentrics(owner_rt[pix], pix, width, height)
-    alt_tri, alt_bary = setup.barycentrics(t_local[alt], pix_all[alt], width, height)
+    tri, bary, slope = setup.barycentrics(owner_rt[pix], pix, width, height)
+    alt_tri, alt_bary, alt_slope = setup.barycentrics(t_local[alt], pix_all[alt], width, height)
     owner = np.full(width * height, -1, dtype=np.int64)
     owner[pix] = tri
-    return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt)
+    return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt, slope, alt_slope)
 
 
 @dataclass
@@ -309,19 +311,26 @@ class _InterpolationSetup:
             b = xw[:, k] - xw[:, j]
             c = -b * yw[:, j] - a * xw[:, j]
             self.planes.append((a / w[:, i], b / w[:, i], c / w[:, i]))
+        # Their sum is the plane of 1/w (times twice the signed area): its gradient, |.|_1.
+        self.inv_w_gradient = np.abs(sum(p[0] for p in self.planes)) + np.abs(sum(p[1] for p in self.planes))
 
     def barycentrics(self, rt: np.ndarray, pix: np.ndarray, width: int, height: int):
         """Perspective-correct barycentrics of the original triangle at pixel centres.
 
         Screen-space weights ``lambda_i`` come from the unsnapped window positions;
         ``b_i = (lambda_i / w_i) / sum_j (lambda_j / w_j)`` (GL 4.5 §14.6.1, eq. 14.9).
+        Also returns ``|grad(1/w)|_1 / (1/w)`` at each centre, per pixel: how fast the
+        perspective divisor changes, which conditions the interpolation (error model 7c).
         """
         row, col = np.divmod(pix, width)
         px, py = col + 0.5, (height - 1 - row) + 0.5
         bary = np.empty((3, len(rt))).T  # stored channel by channel, see reference_impl.lighting
         for i, (a, b, c) in enumerate(self.planes):
             bary[:, i] = a[rt] * px + b[rt] * py + c[rt]
-        bary /= bary.sum(axis=1, keepdims=True)
+        inv_w = bary.sum(axis=1)  # 1/w times twice the signed area, like the gradient
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slope = np.abs(self.inv_w_gradient[rt] / inv_w)
+        bary /= inv_w[:, None]
         if self.weights is not None:
             bary = np.einsum("ni,nij->nj", bary, self.weights[rt])
-        return self.source[rt], bary
+        return self.source[rt], bary, slope

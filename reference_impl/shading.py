@@ -20,7 +20,7 @@ import numpy as np
 
 from . import texture as tex
 from .geometry import Mesh, normal_matrix
-from .lighting import LightingTerms, TermPlan, evaluate_lighting, normalize, take_rows
+from .lighting import LightingTerms, TermPlan, dot, evaluate_lighting, normalize, take_rows
 from .scene import Scene, Texture
 from .tolerance import ABS_FLOOR, EPS_DIR, EPS_NDL, TEX_WEIGHT_ERR, TEXEL_BAND, U, lighting_tolerance
 
@@ -56,8 +56,11 @@ class Shaded:
     texel_ambiguous: np.ndarray  # (N,) bool: nearest texel undecidable and it matters
 
 
-def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtype) -> tuple:
-    """``colour = L * texture(uv).rgb`` and its tolerance (items 6 of the error model)."""
+def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtype, interp_err=None) -> tuple:
+    """``colour = L * texture(uv).rgb`` and its tolerance (items 6 of the error model).
+
+    ``interp_err`` (N,): the relative error of interpolated ``uv`` beyond ``EPS_DIR`` (item 7c).
+    """
     n = len(lighting)
     texel_ambiguous = np.zeros(n, dtype=bool)
     if not plan.texture:
@@ -74,22 +77,44 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
     texel = tex.sample(texture, uv64).astype(dtype)
     colour = lighting * texel
     tol = lighting_tol * np.abs(texel) + np.abs(colour) * 2 * U + ABS_FLOOR
+    size = max(texture.texels.shape[:2])
+    # uv off by interp_err relative: that many texels (uv within [0, 1] but for repeats)
+    uv_texels = 0.0 if interp_err is None else interp_err * size * np.maximum(np.abs(uv64).max(axis=1), 1.0)
     if texture.filter == "linear":
-        size = max(texture.texels.shape[:2])
-        weight_err = TEX_WEIGHT_ERR + EPS_DIR * size  # filter weights + uv interpolation
-        tol = tol + np.abs(lighting) * tex.linear_footprint_range(texture, uv64) * weight_err
+        weight_err = TEX_WEIGHT_ERR + EPS_DIR * size + uv_texels  # filter weights + uv interpolation
+        tol = tol + np.abs(lighting) * (tex.linear_footprint_range(texture, uv64) * np.asarray(weight_err)[..., None])
     else:
-        texel_ambiguous = tex.nearest_boundary_ambiguous(texture, uv64, TEXEL_BAND)
+        texel_ambiguous = tex.nearest_boundary_ambiguous(texture, uv64, TEXEL_BAND + uv_texels)
     return colour, tol, texel_ambiguous
 
 
-def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np.float64) -> Shaded:
-    """The Phong fragment shader at N points: ``normal`` is the interpolated, *unnormalised* normal."""
+def interpolated_direction_error(scene: Scene, position, interp_err) -> np.ndarray:
+    """Error bound of the unit vectors ``l``, ``e`` and ``n`` where position and normal are interpolated.
+
+    Each interpolated component is off by ``interp_err`` relative beyond ``EPS_DIR``
+    (item 7c): the normal's direction by ``interp_err``, and ``l = normalize(q - p)``,
+    ``e = normalize(eye - p)`` by ``interp_err |p| / |q - p|`` and ``interp_err |p| / |eye - p|``.
+    """
+    p = np.asarray(position, dtype=np.float64)
+    length = lambda v: np.sqrt(dot(v, v))  # noqa: E731
+    reach = np.maximum(length(p) / length(np.asarray(scene.camera.eye) - p), 1.0)
+    if scene.light.kind == "point":
+        np.maximum(reach, length(p) / length(np.asarray(scene.light.position) - p), out=reach)
+    return EPS_DIR + interp_err * reach
+
+
+def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np.float64, interp_err=None) -> Shaded:
+    """The Phong fragment shader at N points: ``normal`` is the interpolated, *unnormalised* normal.
+
+    ``interp_err`` (N,), for interpolated inputs: their relative error beyond ``EPS_DIR`` (item 7c).
+    """
+    eps_dir = None if interp_err is None else interpolated_direction_error(scene, position, interp_err)
+    guard_band = EPS_NDL if eps_dir is None else 2 * float(np.max(eps_dir, initial=EPS_DIR)) + 3 * U
     terms = evaluate_lighting(
-        position, normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, EPS_NDL
+        position, normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, guard_band
     )
-    tol, guard, guard_spec = lighting_tolerance(terms, scene.material, scene.light)
-    colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype)
+    tol, guard, guard_spec = lighting_tolerance(terms, scene.material, scene.light, eps_dir)
+    colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype, interp_err)
     # An ambiguous guard only matters where the possible highlight exceeds the tolerance.
     g = np.flatnonzero(guard)
     guard[g] = np.any(guard_spec[g] > tol[g], axis=-1)
@@ -137,18 +162,22 @@ def interpolate(attr: np.ndarray, corners: np.ndarray, bary: np.ndarray) -> np.n
 
 
 def shade_fragments(
-    scene: Scene, vo: VertexOutputs, tri, bary, plan: TermPlan, dtype=np.float64, vl: VertexLighting | None = None
+    scene: Scene, vo: VertexOutputs, tri, bary, plan: TermPlan, dtype=np.float64, vl: VertexLighting | None = None,
+    interp_err=None,
 ) -> Shaded:
     """Shade fragments given by triangle id and perspective-correct barycentrics.
 
     ``vl`` may carry the per-vertex lighting already computed for this mesh.
+    ``interp_err`` (N,) is the relative error of interpolation beyond ``EPS_DIR``
+    (:func:`reference_impl.tolerance.interpolation_error`); default 0.
     """
+    interp_err = np.zeros(len(tri)) if interp_err is None else interp_err
     bary = np.asarray(bary, dtype=dtype)
     corners = np.take(vo.triangles.T, tri, axis=1)  # (3, N)
     uv = interpolate(vo.vs_out_tex, corners, bary) if plan.texture else None
     if scene.shading == "phong":
         position = interpolate(vo.vs_out_pos, corners, bary)
-        return fragment_shader(scene, position, interpolate(vo.vs_out_norm, corners, bary), uv, plan, dtype)
+        return fragment_shader(scene, position, interpolate(vo.vs_out_norm, corners, bary), uv, plan, dtype, interp_err)
     vl = vl or vertex_lighting(scene, vo, plan, dtype)
     n = len(tri)
     if scene.shading == "gouraud":
@@ -156,10 +185,10 @@ def shade_fragments(
         v_tol = interpolate(vl.tolerance, corners, bary.astype(np.float64))
         v_max = np.maximum(np.maximum(np.abs(take_rows(vl.total, corners[0])), np.abs(take_rows(vl.total, corners[1]))),
                            np.abs(take_rows(vl.total, corners[2])))  # fmt: skip
-        lighting_tol = v_tol + EPS_DIR * v_max  # interpolation weights' error
+        lighting_tol = v_tol + (EPS_DIR + interp_err)[:, None] * v_max  # interpolation weights' error
     else:  # flat: the provoking vertex decides the whole triangle
         prov = corners[2]
         lighting = take_rows(vl.total, prov)
         lighting_tol = take_rows(vl.tolerance, prov)
-    colour, tol, texel_amb = apply_texture(scene, plan, uv, lighting, lighting_tol, dtype)
+    colour, tol, texel_amb = apply_texture(scene, plan, uv, lighting, lighting_tol, dtype, interp_err)
     return Shaded(colour, tol, np.zeros(n, dtype=bool), texel_amb)

@@ -73,8 +73,8 @@ def linear_footprint_range(texture: Texture, uv: np.ndarray) -> np.ndarray:
     return np.maximum(np.maximum(t00, t01), np.maximum(t10, t11)) - np.minimum(np.minimum(t00, t01), np.minimum(t10, t11))
 
 
-def nearest_boundary_ambiguous(texture: Texture, uv: np.ndarray, texel_fraction: float) -> np.ndarray:
-    """True where moving ``uv`` by ``texel_fraction`` of a texel picks another colour.
+def nearest_boundary_ambiguous(texture: Texture, uv: np.ndarray, texel_fraction) -> np.ndarray:
+    """True where moving ``uv`` by ``texel_fraction`` of a texel (a constant, or one per lookup) picks another colour.
 
     Under GL_NEAREST a lookup within rounding of a texel boundary may legally land on
     either side; such pixels are don't-care when the two texels differ.
@@ -83,6 +83,6 @@ def nearest_boundary_ambiguous(texture: Texture, uv: np.ndarray, texel_fraction:
     centre = sample_nearest(texture, uv)
     ambiguous = np.zeros(len(uv), dtype=bool)
     for du, dv in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-        shifted = uv + np.array([du * texel_fraction / W, dv * texel_fraction / H])
+        shifted = uv + np.asarray(texel_fraction)[..., None] * np.array([du / W, dv / H])
         ambiguous |= np.any(sample_nearest(texture, shifted) != centre, axis=-1)
     return ambiguous

@@ -11,13 +11,11 @@ correctly rounded in GLSL (relative error ``u``).
 
 1. **Directions.** A GPU forms ``l``, ``e`` and ``n`` from float32 positions and
    normals that went through float32 4x4 transforms (``~4u |M| |v|`` each) and were
-   interpolated with float32 barycentrics: ``llvmpipe`` evaluates attribute planes
-   ``a0 + x dadx + y dady`` at window coordinates up to ~2^10, so the weights carry
-   a relative error of order ``2^10 u``; a real GPU interpolates with similar
-   precision. ``normalize`` adds ``inversesqrt`` (2 ULP) and a product. We bound the
-   error of each unit vector by :data:`EPS_DIR` ``= 2^{-18}`` (64 times ``2^{-24}``
-   ``x 2^{10}`` would be looser; measured llvmpipe errors are 10-50 times smaller:
-   see ``docs/error-model.md``).
+   interpolated with float32 plane equations (their error on triangles seen edge-on
+   is item 7c). ``normalize`` adds ``inversesqrt`` (2 ULP) and a product. We bound
+   the error of each unit vector by :data:`EPS_DIR` ``= 2^{-18}`` (64 ULP; measured
+   llvmpipe errors away from outlines are 10-50 times smaller: see
+   ``docs/error-model.md``), plus item 7c where the inputs are interpolated.
 2. **Diffuse.** ``ndl = dot(l, n)``: ``|δndl| <= |δl| + |δn| + 3u`` ``= 2 EPS_DIR + 3u``
    (:data:`EPS_NDL`). ``clamp`` is 1-Lipschitz, so ``|δdi| <= EPS_NDL`` (and 0 where
    ``ndl <= -EPS_NDL``: every implementation clamps to exactly 0 there).
@@ -46,7 +44,7 @@ correctly rounded in GLSL (relative error ``u``).
    :data:`TEXEL_BAND` ``= 2^{-8}`` texel of a texel boundary may land on either side:
    don't-care (reason ``texel-boundary``) where the texels differ.
 7. **Interpolated colours** (Gouraud): the weights' relative error :data:`EPS_DIR`
-   times the largest vertex colour, plus the weighted vertex tolerances.
+   (plus item 7c) times the largest vertex colour, plus the weighted vertex tolerances.
 7b. **Sample position.** A GPU interpolates every varying from float32 plane
    equations set up from float32 window positions; on thin triangles seen edge-on
    (near a silhouette) a small error in those becomes a large error in the weights.
@@ -55,6 +53,17 @@ correctly rounded in GLSL (relative error ``u``).
    gradient is estimated on the expected image with one-sided differences, the
    smaller side, so a discontinuity (an outline, a texel edge) does not count.
    Measured on llvmpipe: errors up to 6e-5 px equivalent (``docs/error-model.md``).
+7c. **Interpolation on triangles seen edge-on.** The planes of ``a/w`` and ``1/w``
+   are evaluated from a reference point anywhere in the viewport (llvmpipe: the
+   window origin), so even a constant ``a`` comes out off by
+   :func:`interpolation_error` ``= 4u max(W, H) rho`` relative, with
+   ``rho = |grad(1/w)|_1 / (1/w)`` per pixel from the rasteriser: ~0.003 on a sphere
+   seen face-on, up to 4 next to its outline. It widens the direction bound of
+   interpolated inputs (``n`` by it, ``l`` and ``e`` by it times ``|p| / |q - p|``),
+   the weights' error of Gouraud colours, and the texel position of interpolated
+   ``uv``. Found by a stress run of random cases where llvmpipe interpolated a
+   constant Gouraud colour 2.4 ``EPS_DIR`` off; an emulation of llvmpipe's float32
+   planes on the shipped tessellations from random views stays within 0.4 of it.
 8. **Coverage.** Vertices are snapped to 1/256 pixel; float32 vertex transforms move
    window positions by ~1e-4 px, which can move a snapped vertex by one step. Pixel
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
@@ -106,16 +115,36 @@ def pow_relative_error(x: np.ndarray, s: float) -> np.ndarray:
     return np.log(2.0) * (s * eps_log + t * U) + (3 + 2 * t) * 2.0**-23
 
 
-def specular_factor_error(e_dot_r: np.ndarray, s: float, si: np.ndarray | None = None) -> np.ndarray:
+def specular_factor_error(e_dot_r: np.ndarray, s: float, si: np.ndarray | None = None, eps_edotr=EPS_EDOTR) -> np.ndarray:
     """Bound of ``|δ si|`` for ``si = pow(clamp(x, 0, 1), s)`` (items 3-4 of the model).
 
-    ``si``, when the caller has it (in float64), is ``pow(clamp(e_dot_r, 0, 1), s)``.
+    ``si``, when the caller has it (in float64), is ``pow(clamp(e_dot_r, 0, 1), s)``;
+    ``eps_edotr`` bounds the error of ``e_dot_r`` (a constant, or one per value).
     """
     f = lambda x: np.power(np.clip(x, 0.0, 1.0), s)  # noqa: E731
     if si is None:
         si = f(e_dot_r)
-    propagated = np.maximum(f(e_dot_r + EPS_EDOTR) - si, si - f(e_dot_r - EPS_EDOTR))
+    propagated = np.maximum(f(e_dot_r + eps_edotr) - si, si - f(e_dot_r - eps_edotr))
     return propagated + si * pow_relative_error(e_dot_r, s)
+
+
+def interpolation_error(inv_w_slope: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Relative error of a perspective-correct interpolated value, beyond :data:`EPS_DIR` (item 7c).
+
+    .. math:: \\epsilon_{interp} = 4 u \\max(W, H) \\frac{|\\nabla (1/w)|_1}{1/w}
+
+    A GPU evaluates the planes of ``a/w`` and ``1/w`` as ``f0 + fx x + fy y`` in float32
+    from a reference point that may lie anywhere in the viewport (llvmpipe: the window
+    origin), so ``|x|, |y| <= D = max(W, H)``. ``f0`` is the plane extrapolated there,
+    ``|f0| <= |f| + D (|fx| + |fy|)``, so each plane's value carries
+    ``u (|f| + 2 D |grad f|_1)``. For the part of ``a`` that is constant over the
+    triangle, ``a/w`` has the slope of ``1/w``: ``a = (a/w) / (1/w)`` is off by
+    ``2 u (1 + 2 D rho)`` relative, with ``rho = |grad(1/w)|_1 / (1/w)``; the constant
+    part is within :data:`EPS_DIR`, the rest is this function. (The part of ``a`` that
+    varies is the sample-position term, item 7b.) ``rho`` is small on a triangle seen
+    face-on and large on one seen edge-on: up to 4 per pixel next to a sphere's outline.
+    """
+    return 4 * U * max(width, height) * np.asarray(inv_w_slope, dtype=np.float64)
 
 
 def _rgb(factor, rgb):
@@ -123,8 +152,17 @@ def _rgb(factor, rgb):
     return np.moveaxis(np.multiply.outer(rgb, factor), 0, -1)
 
 
-def lighting_tolerance(terms, material, light) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _at(v, index):
+    """``v[index]`` for a bound given per fragment; a constant bound as it is."""
+    return v if np.ndim(v) == 0 else v[index]
+
+
+def lighting_tolerance(terms, material, light, eps_dir=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per channel bound of the error in ``L = ambient + diffuse + specular``.
+
+    ``eps_dir`` (N,), where the unit vectors may be off by more than :data:`EPS_DIR`
+    (interpolated ones, item 7c), bounds their error per fragment; ``EPS_NDL`` and
+    ``EPS_EDOTR`` then follow from it as in items 2 and 3.
 
     Returns
     -------
@@ -138,24 +176,29 @@ def lighting_tolerance(terms, material, light) -> tuple[np.ndarray, np.ndarray, 
     Ls_Ks = np.asarray(light.Ls) * np.asarray(material.Ks)
     s = float(material.specular_power)
     ndl = terms.ndl.astype(np.float64, copy=False)
+    eps_ndl, eps_edotr = (EPS_NDL, EPS_EDOTR) if eps_dir is None else (2 * eps_dir + 3 * U, 8 * eps_dir + 8 * U)
     tol = np.abs(terms.total)
     tol *= 4 * U
     if np.any(Ld_Kd):  # EPS_NDL Ld Kd, except where every implementation clamps ndl to 0
-        np.add(tol, EPS_NDL * Ld_Kd, out=tol, where=(ndl > -EPS_NDL)[:, None])
+        if eps_dir is None:
+            np.add(tol, EPS_NDL * Ld_Kd, out=tol, where=(ndl > -EPS_NDL)[:, None])
+        else:
+            tol += _rgb(np.where(ndl > -eps_ndl, eps_ndl, 0.0), Ld_Kd)
     x = terms.e_dot_r.astype(np.float64, copy=False)
     has_spec = bool(np.any(Ls_Ks))
     if has_spec:
         # exactly 0 where ndl <= 0 (no highlight) and where x <= -EPS_EDOTR (clamped to 0 either way)
-        lit = np.flatnonzero((ndl > 0) & (x > -EPS_EDOTR))
+        lit = np.flatnonzero((ndl > 0) & (x > -eps_edotr))
         err = np.zeros(len(x))
         si = terms.si[lit] if terms.si.dtype == np.float64 else None
-        err[lit] = specular_factor_error(x[lit], s, si)
+        err[lit] = specular_factor_error(x[lit], s, si, _at(eps_edotr, lit))
         tol += _rgb(err, Ls_Ks)
-    guard_ambiguous = np.abs(ndl) <= EPS_NDL if has_spec else np.zeros(len(ndl), dtype=bool)
+    guard_ambiguous = np.abs(ndl) <= eps_ndl if has_spec else np.zeros(len(ndl), dtype=bool)
     guard_specular = np.zeros((tol.shape[1], len(tol)), tol.dtype).T  # the layout of tol
     if np.any(guard_ambiguous):
-        si = np.power(np.clip(x[guard_ambiguous], 0.0, 1.0), s) + specular_factor_error(x[guard_ambiguous], s)
-        guard_specular[guard_ambiguous] = si[:, None] * Ls_Ks
+        g = np.flatnonzero(guard_ambiguous)
+        si = np.power(np.clip(x[g], 0.0, 1.0), s) + specular_factor_error(x[g], s, eps_edotr=_at(eps_edotr, g))
+        guard_specular[g] = si[:, None] * Ls_Ks
     return tol, guard_ambiguous, guard_specular
 
 

@@ -17,9 +17,10 @@ import pytest
 
 from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
-from conformance.cases import load_cases
+from conformance.cases import load_case, load_cases
 from conformance.harness import run_cases
 from conformance.judge import judge
+from reference_impl import expectation as expectation_module
 from reference_impl.expectation import mesh_expectation, mesh_raster, mvp_matrix
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -66,6 +67,17 @@ def test_reference_shaders_conform(reference_gl, expectations, case):
     verdict = judge(render.image, expectations[case.name], case.masked_share_cap)
     assert verdict.status == "passed", verdict.summary()
     assert set(render.seconds) == {"context", "compile", "render", "readback"}
+
+
+def test_gouraud_on_triangles_seen_edge_on_conforms(reference_gl, monkeypatch):
+    """A case from a stress run that failed before error model item 7c (interpolation on edge-on triangles)."""
+    case = load_case(Path(__file__).parent / "data" / "gouraud_edge_on.toml")
+    image = reference_gl.render(case, "mesh").image
+    verdict = judge(image, mesh_expectation(case.scene), case.masked_share_cap)
+    assert verdict.status == "passed", verdict.summary()
+    if "llvmpipe" in reference_gl.environment()["GL_RENDERER"]:  # measured there; a GPU may interpolate better
+        monkeypatch.setattr(expectation_module, "interpolation_error", lambda slope, width, height: np.zeros(len(slope)))
+        assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
 
 
 def test_renderer_is_recorded(reference_gl):

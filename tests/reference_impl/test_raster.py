@@ -153,6 +153,18 @@ def test_perspective_correct_barycentrics_by_hand():
     np.testing.assert_allclose(r.bary[k], [8 / 9, 2 / 27, 1 / 27], rtol=1e-14)
 
 
+def test_slope_of_one_over_w_by_hand():
+    W = H = 4
+    # the triangle above: 1/w is the plane through (0, 0, 1), (4, 0, 1/2), (0, 4, 1/4), q = 1 - x/8 - 3y/16,
+    # |grad q|_1 = 5/16; at the centre (0.5, 0.5) q = 27/32 (the sum above), so the slope is 10/27 per pixel
+    clip = window_to_clip([[0, 0], [4, 0], [0, 4]], W, H, w=[1.0, 2.0, 4.0])
+    r = rasterize(clip, np.array([[0, 1, 2]]), W, H)
+    k = np.flatnonzero(r.pix == 3 * W + 0)[0]
+    assert r.inv_w_slope[k] == pytest.approx(10 / 27, rel=1e-13)
+    row, col = np.divmod(r.pix, W)
+    np.testing.assert_allclose(r.inv_w_slope, (5 / 16) / (1 - (col + 0.5) / 8 - 3 * (H - 1 - row + 0.5) / 16), rtol=1e-13)
+
+
 @settings(max_examples=20, deadline=None)
 @given(st.lists(st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-6, -1.5)), min_size=3, max_size=3))
 def test_perspective_correct_barycentrics_solve_the_ray_triangle_problem(eye_points):

@@ -1,11 +1,22 @@
 """The error model (reference_impl.tolerance) at hand-computed points, and its basic properties."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
+from refimpl_scenes import shipped_cases
 
-from reference_impl.tolerance import EPS_EDOTR, U, pow_relative_error, specular_factor_error
+from reference_impl import geometry
+from reference_impl.expectation import drawn_mesh, mesh_raster, mvp_matrix
+from reference_impl.tolerance import (
+    EPS_DIR,
+    EPS_EDOTR,
+    U,
+    interpolation_error,
+    pow_relative_error,
+    specular_factor_error,
+)
 
 
 def test_pow_relative_error_at_one_with_a_high_exponent():
@@ -40,3 +51,56 @@ def test_specular_factor_error_covers_its_input_error_and_is_zero_far_below_zero
 
 def test_unit_roundoff_is_float32s():
     assert U == np.finfo(np.float32).eps / 2
+
+
+def interpolate_constant_from_the_window_origin(scene, value: float = 0.7):
+    """Emulate llvmpipe interpolating a constant varying in float32 at every covered pixel.
+
+    Per triangle, from float32 window positions and ``w``: the planes ``f0 + fx x + fy y``
+    of ``value / w`` and ``1 / w``, with ``f0`` extrapolated to the window origin; at the
+    pixel, their quotient. Returns the relative error of each pixel and the raster.
+    """
+    f32 = np.float32
+    r = mesh_raster(scene)
+    mesh = drawn_mesh(scene)
+    clip = (np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T).astype(f32)
+    W, H = scene.camera.width, scene.camera.height
+    w = clip[:, 3]
+    xw, yw = (clip[:, 0] / w + f32(1)) * f32(W / 2), (clip[:, 1] / w + f32(1)) * f32(H / 2)
+    corners = mesh.triangles[r.tri]
+    (x0, x1, x2), (y0, y1, y2) = ([c[corners[:, i]] for i in range(3)] for c in (xw, yw))
+    row, col = np.divmod(r.pix, W)
+    X, Y = (col + 0.5).astype(f32), (H - 1 - row + 0.5).astype(f32)
+    det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+
+    def plane(v):
+        d1, d2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+        fx = (d1 * (y2 - y0) - d2 * (y1 - y0)) / det
+        fy = (d2 * (x1 - x0) - d1 * (x2 - x0)) / det
+        return (v[:, 0] - fx * x0 - fy * y0) + fx * X + fy * Y
+
+    got = plane(f32(value) / w[corners]) / plane(f32(1) / w[corners])
+    return np.abs(got.astype(np.float64) - float(f32(value))) / value, r
+
+
+def test_interpolation_error_covers_float32_planes_from_the_window_origin():
+    """Item 7c against an emulation of how llvmpipe interpolates, on the shipped tessellations seen from many sides.
+
+    EPS_DIR alone is exceeded (up to 16x) on triangles seen edge-on next to the outline; with
+    the term, the emulated error stays within the bound. (Arbitrary slivers thinner than
+    0.1 px, whose float32 setup cancels, can exceed it; tessellations do not make them.)
+    """
+    rng = np.random.default_rng(7)
+    meshes = [c.scene for c in shipped_cases() if c.scene.surface.kind in ("sphere", "mesh")]
+    worst_plain, worst = 0.0, 0.0
+    for k in range(12):
+        scene = meshes[k % len(meshes)]
+        eye = rng.normal(size=3)
+        world = geometry.model_matrix(rotate_axis=tuple(rng.normal(size=3)), rotate_deg=float(rng.uniform(-180, 180)),
+                                      scale=tuple(rng.uniform(0.6, 1.6, 3)))  # fmt: skip
+        scene = replace(scene, camera=replace(scene.camera, eye=rng.uniform(2.2, 6) * eye / np.linalg.norm(eye)), world=world)
+        rel, r = interpolate_constant_from_the_window_origin(scene)
+        worst_plain = max(worst_plain, rel.max() / EPS_DIR)
+        worst = max(worst, np.max(rel / (EPS_DIR + interpolation_error(r.inv_w_slope, scene.camera.width, scene.camera.height))))
+    assert worst_plain > 2, "no view made the term matter: the test would not see it missing"
+    assert worst <= 1, f"the emulated interpolation exceeds the bound by {worst:.2f}x"
