@@ -174,15 +174,7 @@ def load_case(path: str | Path) -> Case:
     description = top.get("description").strip()
     if not description:
         raise CaseError(path, "description", "is empty", "say which mistake this case is there to catch")
-    shading = top.choice("shading", SHADING_MODES)
-    camera = _camera(path, data)
-    surface, world, referenced = _surface(path, data)
-    material = _material(path, data)
-    light = _light(path, data)
-    texture, tex_file = _texture(path, data)
-    referenced += tex_file
-    scene = Scene(camera, surface, world, material, light, texture, shading)
-    _check_camera_outside(path, scene)
+    scene, referenced = read_scene(path, data)
     tags = _tags(path, top.get("tags"), scene)
     tol = _Reader(path, data, "tolerance")
     cap = tol.get("masked_share_cap", DEFAULT_MASKED_SHARE_CAP)
@@ -195,6 +187,19 @@ def load_case(path: str | Path) -> Case:
         raise CaseError(path, "[tolerance]", "masked_share_cap must be in [0, 1] and extra_abs >= 0",
                         "correct the override")  # fmt: skip
     return Case(path.stem, path, description, tags, scene, _hash(path, referenced), cap, extra, reason, data)
+
+
+def read_scene(path: Path, data: dict) -> tuple[Scene, list]:
+    """The validated scene of a case file's ``data`` (read from ``path``), and the files it refers to."""
+    shading = _Reader(path, data, "").choice("shading", SHADING_MODES)
+    camera = _camera(path, data)
+    surface, world, referenced = _surface(path, data)
+    material = _material(path, data)
+    light = _light(path, data)
+    texture, tex_file = _texture(path, data)
+    scene = Scene(camera, surface, world, material, light, texture, shading)
+    _check_camera_outside(path, scene)
+    return scene, referenced + tex_file
 
 
 def _camera(path, data) -> Camera:

@@ -117,6 +117,17 @@ def _grade(args) -> int:
     return grade_batch(folders, Path(args.out), args.cases, args.case, args.jobs, args.timeout, args.profile, args.quiet)
 
 
+def _random_cases(args) -> int:
+    from conformance.random_cases import write_random_cases
+
+    if args.count < 1:
+        print("conformance: --count must be at least 1", file=sys.stderr)
+        return 2
+    paths = write_random_cases(Path(args.out), args.count, args.seed)
+    print(f"{len(paths)} random cases in {args.out}; judge them with: conformance run --cases {args.out}")
+    return 0
+
+
 def _print_summary(results: dict, out: Path) -> None:
     counts: dict[str, int] = {}
     for r in results["records"]:
@@ -179,6 +190,16 @@ def build_parser() -> argparse.ArgumentParser:
     grade.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
     grade.add_argument("--quiet", action="store_true", help="no progress bar")
     grade.set_defaults(func=_grade)
+    rand = sub.add_parser(
+        "random-cases", help="write random valid case files (a stress run of the error model or a backend)",
+        description="Write COUNT random valid cases to OUT (and the mesh they may use): any camera, transform, "
+        "material, exponent, light, texture and shading mode, at 64-160 pixels. The same seed writes the same "
+        "files. Then: conformance run --cases OUT.",
+    )  # fmt: skip
+    rand.add_argument("out", metavar="OUT", help="folder to write the cases to")
+    rand.add_argument("--count", type=int, default=40, metavar="N", help="how many (default: %(default)s)")
+    rand.add_argument("--seed", type=int, default=1, metavar="S", help="random seed (default: %(default)s)")
+    rand.set_defaults(func=_random_cases)
     return parser
 
 

@@ -82,7 +82,8 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
     uv_texels = 0.0 if interp_err is None else interp_err * size * np.maximum(np.abs(uv64).max(axis=1), 1.0)
     if texture.filter == "linear":
         weight_err = TEX_WEIGHT_ERR + EPS_DIR * size + uv_texels  # filter weights + uv interpolation
-        tol = tol + np.abs(lighting) * (tex.linear_footprint_range(texture, uv64) * np.asarray(weight_err)[..., None])
+        footprint = tex.linear_footprint_range(texture, uv64, TEXEL_BAND + uv_texels)  # uv off by up to that
+        tol = tol + np.abs(lighting) * (footprint * np.asarray(weight_err)[..., None])
     else:
         texel_ambiguous = tex.nearest_boundary_ambiguous(texture, uv64, TEXEL_BAND + uv_texels)
     return colour, tol, texel_ambiguous

@@ -64,13 +64,25 @@ def sample(texture: Texture, uv: np.ndarray) -> np.ndarray:
     return (sample_linear if texture.filter == "linear" else sample_nearest)(texture, uv)
 
 
-def linear_footprint_range(texture: Texture, uv: np.ndarray) -> np.ndarray:
-    """Per channel, ``max - min`` of the 2 x 2 texels a linear lookup blends.
+def linear_footprint_range(texture: Texture, uv: np.ndarray, texel_fraction=0.0) -> np.ndarray:
+    """Per channel, ``max - min`` of the texels a linear lookup blends, at ``uv`` or within ``texel_fraction``.
 
-    A filter whose weights are off by ``w`` is off by at most ``w`` times this.
+    A filter whose weights are off by ``w`` is off by at most ``w`` times this. With
+    ``texel_fraction`` (a constant, or one per lookup), every lookup within that many
+    texels of ``uv`` along each axis counts: a lookup just across a texel-centre line
+    blends the next texel in. The 2 x 2 footprint only changes at those lines, so the
+    four corners of the box hold every footprint inside it.
     """
-    t00, t01, t10, t11 = _linear_corners(texture, uv)[:4]
-    return np.maximum(np.maximum(t00, t01), np.maximum(t10, t11)) - np.minimum(np.minimum(t00, t01), np.minimum(t10, t11))
+    H, W = texture.texels.shape[:2]
+    step = np.asarray(texel_fraction, dtype=np.float64)[..., None] * np.array([1 / W, 1 / H])
+    shifts = ((0, 0),) if not np.any(texel_fraction) else ((-1, -1), (-1, 1), (1, -1), (1, 1))
+    hi = lo = None
+    for sx, sy in shifts:
+        t00, t01, t10, t11 = _linear_corners(texture, uv + step * np.array([sx, sy]))[:4]
+        top = np.maximum(np.maximum(t00, t01), np.maximum(t10, t11))
+        bottom = np.minimum(np.minimum(t00, t01), np.minimum(t10, t11))
+        hi, lo = (top, bottom) if hi is None else (np.maximum(hi, top), np.minimum(lo, bottom))
+    return hi - lo
 
 
 def nearest_boundary_ambiguous(texture: Texture, uv: np.ndarray, texel_fraction) -> np.ndarray:

@@ -40,7 +40,9 @@ correctly rounded in GLSL (relative error ``u``).
    Linear filtering may use reduced-precision weights: the GL spec leaves sub-texel
    precision to the implementation and common GPUs use 8 bits, so a lookup may be
    off by :data:`TEX_WEIGHT_ERR` ``= 2^{-8}`` times the 2x2 footprint's range
-   (llvmpipe on RGBA32F measures 4e-6, far inside). Under ``nearest``, a lookup within
+   (llvmpipe on RGBA32F measures 4e-6, far inside), taken over the lookups within
+   :data:`TEXEL_BAND` of ``uv``: one just across a texel-centre line blends the
+   next texel in (a stress run found it, at a clamped edge of a 2-texel checker). Under ``nearest``, a lookup within
    :data:`TEXEL_BAND` ``= 2^{-8}`` texel of a texel boundary may land on either side:
    don't-care (reason ``texel-boundary``) where the texels differ.
 7. **Interpolated colours** (Gouraud): the weights' relative error :data:`EPS_DIR`

@@ -53,3 +53,18 @@ def test_bad_case_file_is_a_clear_error(tmp_path):
 def test_no_matching_case(tmp_path):
     proc = _cli("run", "--backend", "reference", "--case", "nothing*", "--out", str(tmp_path))
     assert proc.returncode == 2 and "no case" in proc.stderr
+
+
+def test_random_cases_are_valid_reproducible_and_varied(tmp_path):
+    from conformance.cases import load_cases
+
+    for folder in ("a", "b"):
+        proc = _cli("random-cases", str(tmp_path / folder), "--count", "30", "--seed", "5")
+        assert proc.returncode == 0, proc.stderr
+        assert "conformance run --cases" in proc.stdout
+    texts = [sorted(p.read_text() for p in (tmp_path / f).glob("*.toml")) for f in ("a", "b")]
+    assert len(texts[0]) == 30 and texts[0] == texts[1]  # the same seed, the same files
+    cases = load_cases(tmp_path / "a")  # every file validates, tags included
+    tags = set().union(*(c.tags for c in cases))
+    assert {"plane", "sphere", "mesh", "flat", "gouraud", "phong", "point", "directional", "texture"} <= tags
+    assert _cli("random-cases", str(tmp_path / "c"), "--count", "0").returncode == 2

@@ -417,7 +417,9 @@ def texture_dict(texture) -> dict:
     texels = np.ascontiguousarray(texture.texels[..., :3], dtype=np.float32)
     return {
         "type": "bitmap",
-        "data": mi.TensorXf(texels),
+        # a Bitmap, not a TensorXf: a tensor of 3 rows makes nanobind try (and print that it failed)
+        # to read it as a colour first
+        "bitmap": mi.Bitmap(texels),
         "raw": True,
         "filter_type": "bilinear" if texture.filter == "linear" else "nearest",
         "wrap_mode": texture.wrap,  # "repeat" | "clamp": the same words in Mitsuba

@@ -80,6 +80,20 @@ def test_gouraud_on_triangles_seen_edge_on_conforms(reference_gl, monkeypatch):
         assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
 
 
+def test_reference_shaders_conform_on_random_cases(reference_gl, tmp_path):
+    """A small stress run (conformance random-cases); seed 9 held, when written, a case (r9_004) that needed item 7c."""
+    from conformance.random_cases import write_random_cases
+
+    write_random_cases(tmp_path, 24, seed=9)
+    cases = load_cases(tmp_path)
+    failed = []
+    for case in cases:
+        verdict = judge(reference_gl.render(case, "mesh").image, mesh_expectation(case.scene), case.masked_share_cap)
+        if verdict.status != "passed":
+            failed.append(f"{case.name}: {verdict.summary()}")
+    assert not failed, "\n".join(failed)
+
+
 def test_renderer_is_recorded(reference_gl):
     env = reference_gl.environment()
     assert env["GL_RENDERER"] and env["GL_VERSION"]

@@ -104,3 +104,18 @@ def test_interpolation_error_covers_float32_planes_from_the_window_origin():
         worst = max(worst, np.max(rel / (EPS_DIR + interpolation_error(r.inv_w_slope, scene.camera.width, scene.camera.height))))
     assert worst_plain > 2, "no view made the term matter: the test would not see it missing"
     assert worst <= 1, f"the emulated interpolation exceeds the bound by {worst:.2f}x"
+
+
+def test_linear_footprint_counts_the_texel_across_a_centre_line():
+    """Found by a stress run: a 2-texel column, clamped, looked up just below the centre line of the first texel.
+
+    At v = 0.25 - 1e-5 (texel coordinate 0.49998) a linear lookup blends texel 0 with itself (the clamp), range 0;
+    a lookup 2^-8 texel higher blends texels 0 and 1: the range is their difference.
+    """
+    from reference_impl import texture as tex
+    from reference_impl.scene import Texture
+
+    texture = Texture(np.array([[[0.9, 0.1, 0.4]], [[0.8, 0.5, 0.2]]]), "linear", "clamp")
+    uv = np.array([[0.5, 0.25 - 1e-5]])
+    np.testing.assert_array_equal(tex.linear_footprint_range(texture, uv), [[0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(tex.linear_footprint_range(texture, uv, 2.0**-8), [[0.1, 0.4, 0.2]], rtol=1e-12)

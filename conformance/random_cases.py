@@ -1,0 +1,102 @@
+"""Random valid case files, for stress runs of the error model and of a backend.
+
+``conformance random-cases OUT --count N --seed S`` writes ``OUT/r<S>_<k>.toml`` (and the
+torus mesh they may use) with cameras, transforms (non-uniform scale included),
+materials (zero terms included), exponents from 1 to 1000, point and directional
+lights from any side, checker textures with either filter and wrap, and every shading
+mode, at 64-160 pixels. ``conformance run --cases OUT`` then judges any backend on
+them. They are not canonical cases: each stresses the model where the canonical ones
+do not look (grazing views, thin triangles at outlines, lights behind, odd exponents).
+The same seed writes the same files.
+"""
+
+from __future__ import annotations
+
+import random
+import shutil
+import tomllib
+from pathlib import Path
+
+from conformance.cases import TAGS, derived_tags, load_case, read_scene
+
+MESH = Path(__file__).resolve().parent.parent / "cases" / "meshes" / "torus.obj"
+EXPONENTS = (1.0, 2.0, 3.0, 4.0, 5.5, 10.0, 25.0, 31.0, 64.0, 128.0, 200.0, 1000.0)
+
+
+def _vec(v) -> str:
+    return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
+
+
+def _unit(r: random.Random) -> list[float]:
+    v = [r.gauss(0, 1) for _ in range(3)]
+    n = sum(x * x for x in v) ** 0.5
+    return [x / n for x in v]
+
+
+def _rgb(r: random.Random, p_zero: float) -> list[float]:
+    return [0.0, 0.0, 0.0] if r.random() < p_zero else [r.uniform(0, 1) for _ in range(3)]
+
+
+def case_body(r: random.Random) -> str:
+    """Everything of a case file but its description and tags."""
+    kind = r.choice(["plane", "sphere", "sphere", "mesh"])
+    width = r.choice([64, 96, 128, 160])
+    height = r.choice([width, width, 64, 96, 128])
+    eye = _unit(r)
+    eye[1] = abs(eye[1]) + (0.3 if kind == "plane" else 0.0)  # a plane is seen from its lit side
+    n = sum(x * x for x in eye) ** 0.5
+    eye = [r.uniform(3.0, 6.0) * x / n for x in eye]  # outside the largest sphere: 1.3 x 1.8 + 0.3 sqrt(3) < 3
+    obj = [f'kind = "{kind}"']
+    if kind == "plane":
+        obj += [f"size = {_vec([r.uniform(1, 5), r.uniform(1, 5)])}", f"subdivisions = {r.randint(1, 8)}"]
+    elif kind == "sphere":
+        obj += [f"radius = {r.uniform(0.5, 1.3):.4g}", f"slices = {r.choice([8, 16, 32, 64])}",
+                f"stacks = {r.choice([4, 8, 16, 32])}"]  # fmt: skip
+    else:
+        obj += ['file = "meshes/torus.obj"']
+    obj += [f"translate = {_vec([r.uniform(-0.3, 0.3) for _ in range(3)])}", f"rotate_axis = {_vec(_unit(r))}",
+            f"rotate_deg = {r.uniform(-180, 180):.4g}"]  # fmt: skip
+    if r.random() < 0.35:
+        obj.append(f"scale = {_vec([r.uniform(0.5, 1.8) for _ in range(3)])}")
+    material = [f"Ka = {_vec(_rgb(r, 0.1))}", f"Kd = {_vec(_rgb(r, 0.1))}", f"Ks = {_vec(_rgb(r, 0.2))}",
+                f"specular_power = {r.choice(EXPONENTS)}"]  # fmt: skip
+    if r.random() < 0.5:
+        light = ['kind = "point"', f"position = {_vec([x * r.uniform(1.2, 5) for x in _unit(r)])}"]
+    else:
+        light = ['kind = "directional"', f"direction = {_vec(_unit(r))}"]
+    light += [f"La = {_vec(_rgb(r, 0.1))}", f"Ld = {_vec(_rgb(r, 0.1))}", f"Ls = {_vec(_rgb(r, 0.1))}"]
+    sections = [
+        f'shading = "{r.choice(["phong", "gouraud", "flat"])}"',
+        "[camera]\n" + "\n".join([f"eye = {_vec(eye)}", f"target = {_vec([r.uniform(-0.2, 0.2) for _ in range(3)])}",
+                                  f"fov_y = {r.uniform(30, 70):.4g}", f"width = {width}", f"height = {height}"]),
+        "[object]\n" + "\n".join(obj),
+        "[material]\n" + "\n".join(material),
+        "[light]\n" + "\n".join(light),
+    ]  # fmt: skip
+    if r.random() < 0.35:
+        colors = [_vec([r.uniform(0, 1) for _ in range(3)]) for _ in range(2)]
+        sections.append("[texture]\n" + "\n".join([
+            'kind = "checker"', f"cells = [{r.randint(1, 12)}, {r.randint(1, 12)}]", f"colors = [{colors[0]}, {colors[1]}]",
+            f"texels_per_cell = {r.choice([1, 1, 2, 4])}", f'filter = "{r.choice(["nearest", "linear"])}"',
+            f'wrap = "{r.choice(["repeat", "clamp"])}"',
+        ]))  # fmt: skip
+    return "\n\n".join(sections) + "\n"
+
+
+def write_random_cases(out: Path, count: int, seed: int) -> list[Path]:
+    """Write ``count`` valid random cases to ``out``; the same seed writes the same files."""
+    out = Path(out)
+    (out / "meshes").mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(MESH, out / "meshes" / MESH.name)
+    r = random.Random(seed)
+    paths = []
+    for k in range(count):
+        path = out / f"r{seed}_{k:03d}.toml"
+        description = f'description = """Random case {k} of seed {seed} (conformance random-cases): a stress."""'
+        body = case_body(r)
+        scene, _ = read_scene(path, tomllib.loads(f"{description}\ntags = []\n{body}"))
+        tags = ", ".join(f'"{t}"' for t in TAGS if t in derived_tags(scene))
+        path.write_text(f"{description}\ntags = [{tags}]\n{body}", encoding="utf-8")
+        load_case(path)  # validates the file as written
+        paths.append(path)
+    return paths
