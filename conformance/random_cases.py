@@ -4,8 +4,8 @@
 torus mesh they may use) with cameras, transforms (non-uniform scale included),
 materials (zero terms included), exponents from 1 to 1000, point and directional
 lights from any side, checker textures with either filter and wrap, and every shading
-mode, at 64-160 pixels. ``conformance run --cases OUT`` then judges any backend on
-them. They are not canonical cases: each stresses the model where the canonical ones
+mode, at 64-160 pixels, each with at least 100 covered pixels and few masked ones.
+``conformance run --cases OUT`` then judges any backend on them. They are not canonical cases: each stresses the model where the canonical ones
 do not look (grazing views, thin triangles at outlines, lights behind, odd exponents).
 The same seed writes the same files.
 """
@@ -17,7 +17,10 @@ import shutil
 import tomllib
 from pathlib import Path
 
-from conformance.cases import TAGS, derived_tags, load_case, read_scene
+import numpy as np
+
+from conformance.cases import DEFAULT_MASKED_SHARE_CAP, TAGS, derived_tags, load_case, read_scene
+from reference_impl.expectation import mesh_expectation
 
 MESH = Path(__file__).resolve().parent.parent / "cases" / "meshes" / "torus.obj"
 EXPONENTS = (1.0, 2.0, 3.0, 4.0, 5.5, 10.0, 25.0, 31.0, 64.0, 128.0, 200.0, 1000.0)
@@ -93,10 +96,22 @@ def write_random_cases(out: Path, count: int, seed: int) -> list[Path]:
     for k in range(count):
         path = out / f"r{seed}_{k:03d}.toml"
         description = f'description = """Random case {k} of seed {seed} (conformance random-cases): a stress."""'
-        body = case_body(r)
-        scene, _ = read_scene(path, tomllib.loads(f"{description}\ntags = []\n{body}"))
+        for _ in range(100):  # a draw that shows too little of the object is drawn again
+            body = case_body(r)
+            scene, _ = read_scene(path, tomllib.loads(f"{description}\ntags = []\n{body}"))
+            if judges_enough(scene):
+                break
+        else:
+            raise RuntimeError(f"100 random draws in a row judged too few pixels (seed {seed}, case {k})")
         tags = ", ".join(f'"{t}"' for t in TAGS if t in derived_tags(scene))
         path.write_text(f"{description}\ntags = [{tags}]\n{body}", encoding="utf-8")
         load_case(path)  # validates the file as written
         paths.append(path)
     return paths
+
+
+def judges_enough(scene) -> bool:
+    """At least 100 covered pixels, at most half the masked share a case may have: a verdict on the shading."""
+    exp = mesh_expectation(scene)
+    covered = int(np.count_nonzero(exp.coverage))
+    return covered >= 100 and np.count_nonzero(exp.mask[exp.coverage]) <= covered * DEFAULT_MASKED_SHARE_CAP / 2

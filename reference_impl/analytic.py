@@ -22,7 +22,7 @@ import numpy as np
 from .camera import pixel_ndc, ray_matrix
 from .geometry import normal_matrix, sphere_uv
 from .scene import Scene
-from .tolerance import EDGE_BAND
+from .tolerance import EDGE_BAND, ray_cast_normal_error
 
 BLOCK_PIXELS = 16384  # pixels cast at a time (see cast_blocks)
 
@@ -36,6 +36,9 @@ class SurfaceHits:
     normal: np.ndarray  # (N, 3) world space, through worldIT, unnormalised
     uv: np.ndarray | None  # (N, 2); None when not asked for
     edge_distance: np.ndarray  # (H, W) estimated distance to the outline, pixels, where <= edge_limit; else +inf
+    # What a float32 ray caster may get wrong beyond EPS_DIR (error model item 7d); None for the plane:
+    normal_error: np.ndarray | None = None  # (N,) direction error of the unit normal
+    position_error: np.ndarray | None = None  # (N,) of the hit point, world units
 
 
 def _affine_grid(c, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -141,7 +144,10 @@ def intersect(scene: Scene, uv: bool = True, edge_limit: float = 2 * EDGE_BAND) 
         return np.concatenate([p.T for p in parts], axis=1).T if parts else np.zeros((0, columns))
 
     pix = np.concatenate([b.pix for b in blocks]) if blocks else np.zeros(0, np.int64)
-    return SurfaceHits(pix, joined("position", 3), joined("normal", 3), joined("uv", 2) if uv else None, edge_distance)
+    errors = [np.concatenate([getattr(b, name) for b in blocks]) if blocks and scene.surface.kind == "sphere" else None
+              for name in ("normal_error", "position_error")]  # fmt: skip
+    return SurfaceHits(pix, joined("position", 3), joined("normal", 3), joined("uv", 2) if uv else None, edge_distance,
+                       *errors)  # fmt: skip
 
 
 def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_limit: float = 2 * EDGE_BAND):
@@ -157,6 +163,8 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     o = inv[:3, :3] @ np.asarray(camera.eye, dtype=np.float64) + inv[:3, 3]
     Md = inv[:3, :3] @ ray_matrix(camera)  # object-space direction d = Md @ (x, y, 1), not unit
     world_it = normal_matrix(world)[:3, :3]
+    sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
+    cond, eye_distance = sigma[0] / sigma[-1], float(np.linalg.norm(o))
     if surface.kind == "plane":
         rows, cols = slice(0, H), slice(0, W)
     elif surface.kind == "sphere":
@@ -205,8 +213,13 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
                 p_obj[c] += o[c]
             n_obj = p_obj / surface.radius
             tex = sphere_uv(n_obj.T) if uv else None
+            normal_obj_error = ray_cast_normal_error(np.sqrt(disc_k / a_k), eye_distance, surface.radius)
         pix = (i + block.start) * W + (j + cols.start)
         # (3, N) products transposed: (N, 3) arrays stored channel by channel, see reference_impl.lighting
         position = (world[:3, :3] @ p_obj + world[:3, 3:]).T
         normal = (world_it @ n_obj).T
-        yield SurfaceHits(pix, position, normal, tex, edge_distance)
+        if surface.kind == "plane":
+            yield SurfaceHits(pix, position, normal, tex, edge_distance)
+        else:  # through world: normals turn by up to its condition number, positions scale by up to sigma_max
+            yield SurfaceHits(pix, position, normal, tex, edge_distance, np.minimum(cond * normal_obj_error, 2.0),
+                              sigma[0] * surface.radius * normal_obj_error)  # fmt: skip

@@ -22,7 +22,7 @@ from .camera import projection_matrix, view_matrix
 from .lighting import TermPlan, plan_for
 from .raster import Raster, rasterize
 from .scene import Scene
-from .shading import fragment_shader, shade_fragments, vertex_lighting, vertex_shader
+from .shading import direction_error, fragment_shader, shade_fragments, vertex_lighting, vertex_shader
 from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES, interpolation_error, sample_position_tolerance
 
 EXPECTATION_KINDS = ("mesh", "analytic")
@@ -187,7 +187,11 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
 
         def shade(lo, hi, hits=hits):
             uv = None if hits.uv is None else hits.uv[lo:hi]
-            return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype)
+            if hits.normal_error is None:
+                return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype)
+            normal_err = hits.normal_error[lo:hi]
+            eps_dir = direction_error(scene, hits.position[lo:hi], normal_err, hits.position_error[lo:hi])
+            return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype, eps_dir, normal_err)
 
         _paint(image, tolerance, mask, hits.pix, shade)
         coverage[hits.pix] = True

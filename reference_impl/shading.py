@@ -56,10 +56,10 @@ class Shaded:
     texel_ambiguous: np.ndarray  # (N,) bool: nearest texel undecidable and it matters
 
 
-def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtype, interp_err=None) -> tuple:
+def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtype, uv_err=None) -> tuple:
     """``colour = L * texture(uv).rgb`` and its tolerance (items 6 of the error model).
 
-    ``interp_err`` (N,): the relative error of interpolated ``uv`` beyond ``EPS_DIR`` (item 7c).
+    ``uv_err`` (N,): the relative error of ``uv`` beyond ``EPS_DIR`` (items 7c, 7d).
     """
     n = len(lighting)
     texel_ambiguous = np.zeros(n, dtype=bool)
@@ -78,8 +78,8 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
     colour = lighting * texel
     tol = lighting_tol * np.abs(texel) + np.abs(colour) * 2 * U + ABS_FLOOR
     size = max(texture.texels.shape[:2])
-    # uv off by interp_err relative: that many texels (uv within [0, 1] but for repeats)
-    uv_texels = 0.0 if interp_err is None else interp_err * size * np.maximum(np.abs(uv64).max(axis=1), 1.0)
+    # uv off by uv_err relative: that many texels (uv within [0, 1] but for repeats)
+    uv_texels = 0.0 if uv_err is None else uv_err * size * np.maximum(np.abs(uv64).max(axis=1), 1.0)
     if texture.filter == "linear":
         weight_err = TEX_WEIGHT_ERR + EPS_DIR * size + uv_texels  # filter weights + uv interpolation
         footprint = tex.linear_footprint_range(texture, uv64, TEXEL_BAND + uv_texels)  # uv off by up to that
@@ -89,33 +89,36 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
     return colour, tol, texel_ambiguous
 
 
-def interpolated_direction_error(scene: Scene, position, interp_err) -> np.ndarray:
-    """Error bound of the unit vectors ``l``, ``e`` and ``n`` where position and normal are interpolated.
+def direction_error(scene: Scene, position, normal_err, position_err) -> np.ndarray:
+    """Error bound of the unit vectors ``l``, ``e`` and ``n`` when ``n`` and ``p`` carry errors of their own.
 
-    Each interpolated component is off by ``interp_err`` relative beyond ``EPS_DIR``
-    (item 7c): the normal's direction by ``interp_err``, and ``l = normalize(q - p)``,
-    ``e = normalize(eye - p)`` by ``interp_err |p| / |q - p|`` and ``interp_err |p| / |eye - p|``.
+    ``normal_err`` (N,) bounds the direction error of ``n`` and ``position_err`` (N,)
+    that of ``p`` in world units, beyond what :data:`EPS_DIR` covers (items 7c, 7d):
+    ``l = normalize(q - p)`` and ``e = normalize(eye - p)`` then turn by
+    ``position_err / |q - p|`` and ``position_err / |eye - p|``. One bound for the three.
     """
     p = np.asarray(position, dtype=np.float64)
     length = lambda v: np.sqrt(dot(v, v))  # noqa: E731
-    reach = np.maximum(length(p) / length(np.asarray(scene.camera.eye) - p), 1.0)
+    worst = np.maximum(normal_err, position_err / length(np.asarray(scene.camera.eye) - p))
     if scene.light.kind == "point":
-        np.maximum(reach, length(p) / length(np.asarray(scene.light.position) - p), out=reach)
-    return EPS_DIR + interp_err * reach
+        np.maximum(worst, position_err / length(np.asarray(scene.light.position) - p), out=worst)
+    return EPS_DIR + worst
 
 
-def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np.float64, interp_err=None) -> Shaded:
+def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np.float64, eps_dir=None,
+                    uv_err=None) -> Shaded:  # fmt: skip
     """The Phong fragment shader at N points: ``normal`` is the interpolated, *unnormalised* normal.
 
-    ``interp_err`` (N,), for interpolated inputs: their relative error beyond ``EPS_DIR`` (item 7c).
+    ``eps_dir`` (N,), where the inputs carry errors of their own (:func:`direction_error`),
+    bounds the error of the unit vectors (default :data:`EPS_DIR`); ``uv_err`` (N,) is
+    the relative error of ``uv`` beyond ``EPS_DIR`` (default 0).
     """
-    eps_dir = None if interp_err is None else interpolated_direction_error(scene, position, interp_err)
     guard_band = EPS_NDL if eps_dir is None else 2 * float(np.max(eps_dir, initial=EPS_DIR)) + 3 * U
     terms = evaluate_lighting(
         position, normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, guard_band
     )
     tol, guard, guard_spec = lighting_tolerance(terms, scene.material, scene.light, eps_dir)
-    colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype, interp_err)
+    colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype, uv_err)
     # An ambiguous guard only matters where the possible highlight exceeds the tolerance.
     g = np.flatnonzero(guard)
     guard[g] = np.any(guard_spec[g] > tol[g], axis=-1)
@@ -178,7 +181,9 @@ def shade_fragments(
     uv = interpolate(vo.vs_out_tex, corners, bary) if plan.texture else None
     if scene.shading == "phong":
         position = interpolate(vo.vs_out_pos, corners, bary)
-        return fragment_shader(scene, position, interpolate(vo.vs_out_norm, corners, bary), uv, plan, dtype, interp_err)
+        eps_dir = direction_error(scene, position, interp_err, interp_err * np.sqrt(dot(position, position)))
+        return fragment_shader(scene, position, interpolate(vo.vs_out_norm, corners, bary), uv, plan, dtype, eps_dir,
+                               interp_err)  # fmt: skip
     vl = vl or vertex_lighting(scene, vo, plan, dtype)
     n = len(tri)
     if scene.shading == "gouraud":

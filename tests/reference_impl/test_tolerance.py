@@ -15,6 +15,7 @@ from reference_impl.tolerance import (
     U,
     interpolation_error,
     pow_relative_error,
+    ray_cast_normal_error,
     specular_factor_error,
 )
 
@@ -119,3 +120,58 @@ def test_linear_footprint_counts_the_texel_across_a_centre_line():
     uv = np.array([[0.5, 0.25 - 1e-5]])
     np.testing.assert_array_equal(tex.linear_footprint_range(texture, uv), [[0.0, 0.0, 0.0]])
     np.testing.assert_allclose(tex.linear_footprint_range(texture, uv, 2.0**-8), [[0.1, 0.4, 0.2]], rtol=1e-12)
+
+
+def cast_sphere_in_float32(o: np.ndarray, d: np.ndarray, radius: float) -> np.ndarray:
+    """Emulate Mitsuba 3's float32 ray-sphere intersection (``sphere.cpp``, diff variants): the unit normals.
+
+    The origin moves to the plane through the centre across the ray, the quadratic is
+    solved there in the stable form ``q = -(B + sign(B) sqrt(B^2 - 4AC)) / 2``, and the
+    normal is ``normalize(o + t d)`` (centre at 0).
+    """
+    f32 = np.float32
+    d = d / np.linalg.norm(d, axis=1)[:, None]  # Mitsuba's rays have unit directions
+    o, d, r = o.astype(f32), d.astype(f32), f32(radius)
+    plane_t = -np.sum(o * d, axis=1) / np.sqrt(np.sum(d * d, axis=1))
+    o2 = o + plane_t[:, None] * d
+    A, B, C = np.sum(d * d, axis=1), f32(2) * np.sum(o2 * d, axis=1), np.sum(o2 * o2, axis=1) - r * r
+    root = np.sqrt(np.maximum(B * B - f32(4) * A * C, f32(0)))
+    q = f32(-0.5) * (B + np.copysign(root, B))
+    t = np.minimum(q / A, C / q) + plane_t
+    p = o + t[:, None] * d
+    return (p / np.sqrt(np.sum(p * p, axis=1))[:, None]).astype(np.float64)
+
+
+def test_ray_cast_normal_error_covers_a_float32_sphere_intersection():
+    """Item 7d against an emulation of Mitsuba's float32 sphere, from the centre to grazing rays, 2 to 20 radii away.
+
+    EPS_DIR alone is exceeded (44x) next to the outline; with the term the emulated error stays within 0.3 of it.
+    """
+    rng = np.random.default_rng(3)
+    worst_plain, worst = 0.0, 0.0
+    for distance in (2.0, 3.5, 8.0, 20.0):
+        o = np.array([0.0, 0.0, distance]) + rng.normal(scale=0.1, size=3)
+        r = 1.0
+        # directions towards points on the sphere's silhouette disc, the last ones nearly grazing
+        s = np.concatenate([rng.uniform(0, 1, 2000), 1 - 10.0 ** rng.uniform(-9, -2, 2000)])
+        phi = rng.uniform(0, 2 * np.pi, len(s))
+        axis = -o / np.linalg.norm(o)
+        u = np.cross(axis, [1.0, 0.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(axis, u)
+        tan_max = r / np.sqrt(o @ o - r * r)  # the silhouette cone
+        d = axis + tan_max * s[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+        b = d @ o
+        a = np.sum(d * d, axis=1)
+        disc = b * b - a * (o @ o - r * r)
+        t = (-b - np.sqrt(disc)) / a
+        exact = (o + t[:, None] * d) / r
+        with np.errstate(invalid="ignore", divide="ignore"):  # float32 misses a few of the grazing rays
+            err = np.linalg.norm(cast_sphere_in_float32(np.broadcast_to(o, d.shape), d, r) - exact, axis=1)
+        bound = EPS_DIR + ray_cast_normal_error(np.sqrt(disc / a), float(np.linalg.norm(o)), r)
+        # Rays whose bound passes 1e-3 meet the sphere within 1e-4 r of tangency: at up to 512 px and 20 radii
+        # away, inside the silhouette band (2^-7 px), where the mask, not the tolerance, decides.
+        kept = bound < 1e-3
+        worst_plain, worst = max(worst_plain, err[kept].max() / EPS_DIR), max(worst, np.max((err / bound)[kept]))
+    assert worst_plain > 2, "no ray made the term matter: the test would not see it missing"
+    assert worst <= 1, f"the emulated intersection exceeds the bound by {worst:.2f}x"
