@@ -99,10 +99,11 @@ def direction_error(scene: Scene, position, normal_err, position_err) -> np.ndar
     """
     p = np.asarray(position, dtype=np.float64)
     length = lambda v: np.sqrt(dot(v, v))  # noqa: E731
-    worst = np.maximum(normal_err, position_err / length(np.asarray(scene.camera.eye) - p))
-    if scene.light.kind == "point":
-        np.maximum(worst, position_err / length(np.asarray(scene.light.position) - p), out=worst)
-    return EPS_DIR + worst
+    with np.errstate(divide="ignore", invalid="ignore"):  # a point at the eye or the light: bounded below
+        worst = np.fmax(normal_err, position_err / length(np.asarray(scene.camera.eye) - p))
+        if scene.light.kind == "point":
+            np.fmax(worst, position_err / length(np.asarray(scene.light.position) - p), out=worst)
+    return EPS_DIR + np.fmin(worst, 2.0)  # unit vectors are never further apart than 2 (fmin, fmax: nan ignored)
 
 
 def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np.float64, eps_dir=None,

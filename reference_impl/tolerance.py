@@ -151,7 +151,8 @@ def interpolation_error(inv_w_slope: np.ndarray, width: int, height: int) -> np.
     varies is the sample-position term, item 7b.) ``rho`` is small on a triangle seen
     face-on and large on one seen edge-on: up to 4 per pixel next to a sphere's outline.
     """
-    return 4 * U * max(width, height) * np.asarray(inv_w_slope, dtype=np.float64)
+    # at most 1: a degenerate triangle must not make the tolerance infinite (and the pixel unjudged)
+    return np.fmin(4 * U * max(width, height) * np.asarray(inv_w_slope, dtype=np.float64), 1.0)  # fmin: nan -> 1
 
 
 def _rgb(factor, rgb):
@@ -176,7 +177,7 @@ def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: f
     ``b^2 - ac`` in float32 loses ``(|o| / r)^2`` more and does not conform.
     """
     with np.errstate(divide="ignore"):
-        return np.minimum(4 * U * (eye_distance + radius) / np.asarray(half_chord, dtype=np.float64), 2.0)
+        return np.fmin(4 * U * (eye_distance + radius) / np.asarray(half_chord, dtype=np.float64), 2.0)  # nan -> 2
 
 
 def _at(v, index):

@@ -175,3 +175,9 @@ def test_ray_cast_normal_error_covers_a_float32_sphere_intersection():
         worst_plain, worst = max(worst_plain, err[kept].max() / EPS_DIR), max(worst, np.max((err / bound)[kept]))
     assert worst_plain > 2, "no ray made the term matter: the test would not see it missing"
     assert worst <= 1, f"the emulated intersection exceeds the bound by {worst:.2f}x"
+
+
+def test_degenerate_inputs_give_capped_bounds_not_infinite_or_nan_tolerances():
+    # an infinite or nan tolerance would leave the pixel unjudged without saying so
+    np.testing.assert_array_equal(interpolation_error(np.array([np.nan, np.inf, 1.0]), 256, 128), [1.0, 1.0, 4 * U * 256])
+    np.testing.assert_array_equal(ray_cast_normal_error(np.array([0.0, np.nan]), 3.0, 1.0), [2.0, 2.0])
