@@ -115,9 +115,13 @@ def judge(
     broken = non_finite_error(rendered)
     if broken:
         return broken
+    tol = expected.tolerance + extra_tolerance
+    if not np.all(np.isfinite(tol[expected.mask == 0])):  # such a pixel would pass whatever it shows
+        n = int(np.count_nonzero(~np.all(np.isfinite(tol), axis=-1) & (expected.mask == 0)))
+        return Verdict("error", f"the reference's tolerance is not finite at {n} judged pixels: "
+                       "a bug of the error model, not of the render; please report it with the case")  # fmt: skip
     r = np.clip(rendered.astype(np.float64), 0.0, 1.0)
     e = np.clip(expected.image.astype(np.float64), 0.0, 1.0)
-    tol = expected.tolerance + extra_tolerance
     abs_err = np.abs(r - e)
     judged = expected.mask == 0
     failing = np.any(abs_err > tol, axis=-1) & judged

@@ -72,3 +72,13 @@ def test_small_images_have_no_ssim():
 def test_wrong_shape_is_an_error():
     v = judge(np.zeros((2, 2, 3)), _expectation())
     assert v.status == "error" and "render at the case's width and height" in v.reason
+
+
+def test_a_tolerance_that_is_not_finite_is_an_error_of_the_reference():
+    exp = _expectation()
+    exp.tolerance[2, 3, 1] = np.nan  # would pass anything: err > nan is False
+    exp.tolerance[4, 4] = np.inf
+    v = judge(exp.image.copy(), exp)
+    assert v.status == "error" and "not finite at 2 judged pixels" in v.reason and "error model" in v.reason
+    exp.mask[2, 3] = exp.mask[4, 4] = 1  # don't-care pixels are not judged: no error
+    assert judge(exp.image.copy(), exp).status == "passed"
