@@ -18,6 +18,7 @@ from conformance.cases import Case
 from conformance.judge import SSIM_SETTINGS, judge
 from conformance.results import SCHEMA, base_environment, display_png, write_results
 from reference_impl.expectation import expectation as compute_expectation
+from reference_impl.expectation import with_cracks
 from reference_impl.tolerance import MASK_REASONS
 
 
@@ -118,6 +119,10 @@ class Run:
             t0 = time.perf_counter()
             cache[kind] = (self.expectation(case, kind), time.perf_counter() - t0)
         exp, exp_seconds = cache[kind]
+        if kind == "mesh" and not backend.watertight:  # a ray caster may see through at shared edges
+            if "mesh, cracks allowed" not in cache:
+                cache["mesh, cracks allowed"] = (with_cracks(exp, case.scene.background), 0.0)
+            exp = cache["mesh, cracks allowed"][0]
         rec["seconds"]["expectation"] = exp_seconds
         try:
             render = backend.render(case, kind)

@@ -176,6 +176,24 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     )
 
 
+def with_cracks(exp: Expectation, background) -> Expectation:
+    """The ``mesh`` expectation for a ray caster that is not watertight.
+
+    Pixel centres within :data:`~reference_impl.tolerance.EDGE_BAND` of an edge
+    between two triangles (the rasteriser's alternatives) may show the background
+    there: don't-care (reason ``crack``) where that differs from the expected colour.
+    A rasteriser's fill rule rules this out, a float32 ray-triangle test need not.
+    """
+    pix = np.unique(exp.raster.alt_pix)
+    image, tolerance = exp.image.reshape(-1, 3), exp.tolerance.reshape(-1, 3)
+    bg = np.asarray(background, dtype=np.float64)
+    differs = np.any(np.abs(_display(image[pix]) - _display(bg)) > tolerance[pix], axis=1)
+    mask = exp.mask.copy().reshape(-1)
+    crack = pix[differs & (mask[pix] == 0)]
+    _mark(mask, crack, "crack")
+    return Expectation(exp.kind, exp.image, exp.tolerance, mask.reshape(exp.mask.shape), exp.coverage, exp.raster)
+
+
 def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:
     """Cast the ideal surface at pixel centres and evaluate the model per pixel."""
     plan = plan or scene_plan(scene)

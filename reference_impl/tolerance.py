@@ -102,6 +102,8 @@ MASK_REASONS = {
     2: ("edge", "pixel centre within rounding of an edge between triangles whose colours differ"),
     3: ("ndl-guard", "dot(l, n) within rounding of 0 where the ndl > 0 guard decides a visible highlight"),
     4: ("texel-boundary", "nearest-filter lookup within rounding of a boundary between different texels"),
+    5: ("crack", "pixel centre within rounding of an edge between two triangles, where a ray caster that is "
+                 "not watertight may see the background through (ray-casting backends only)"),
 }
 MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
 

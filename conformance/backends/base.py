@@ -48,6 +48,9 @@ class Backend(ABC):
     expectations: tuple[str, ...] = ("mesh",)
     #: expectations whose verdict informs but does not count towards the exit status
     informational: tuple[str, ...] = ()
+    #: False for a ray caster whose ray-triangle test is not watertight: next to an edge between two
+    #: triangles a ray may slip through to the background, which the ``mesh`` judgement then allows
+    watertight: bool = True
 
     @abstractmethod
     def availability(self) -> Availability: ...

@@ -263,6 +263,7 @@ def _init_variant(requested: str | None, source: str) -> dict:
 class MitsubaBackend(Backend):
     name = "mitsuba"
     expectations = ("mesh", "analytic")
+    watertight = False  # measured: a ray can slip between two triangles within ~1e-3 px of their edge
 
     def __init__(self, variant: str | None = None, **_options):
         if variant:

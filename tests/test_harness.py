@@ -1,0 +1,64 @@
+"""The harness's judgement of backends by what they are: a ray caster that is not watertight may see cracks."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from conformance.backends.base import Availability, Backend, Render
+from conformance.cases import load_cases
+from conformance.harness import run_cases
+from conformance.judge import judge
+from reference_impl.expectation import mesh_expectation, with_cracks
+from reference_impl.tolerance import MASK_CODES
+
+CASE = next(c for c in load_cases(Path(__file__).resolve().parents[1] / "cases") if c.name == "05_sphere_phong")
+CASE = replace(CASE, scene=replace(CASE.scene, camera=replace(CASE.scene.camera, width=96, height=96)))
+
+
+def _crack_pixel(exp) -> int:
+    """A covered pixel next to an edge between two triangles, not masked for another reason."""
+    alt = np.unique(exp.raster.alt_pix)
+    return int(alt[exp.mask.reshape(-1)[alt] == 0][0])
+
+
+def _image_with_a_crack(exp):
+    image = exp.image.copy().reshape(-1, 3)
+    image[_crack_pixel(exp)] = CASE.scene.background  # the ray slipped through
+    return image.reshape(exp.image.shape)
+
+
+def test_cracks_are_dont_care_only_next_to_edges_between_triangles():
+    exp = mesh_expectation(CASE.scene)
+    cracked = with_cracks(exp, CASE.scene.background)
+    crack = np.flatnonzero(cracked.mask.reshape(-1) == MASK_CODES["crack"])
+    assert len(crack) and set(crack) <= set(exp.raster.alt_pix.tolist())
+    unchanged = cracked.mask.reshape(-1) != MASK_CODES["crack"]
+    np.testing.assert_array_equal(cracked.mask.reshape(-1)[unchanged], exp.mask.reshape(-1)[unchanged])
+    image = _image_with_a_crack(exp)
+    assert judge(image, exp).status == "failed" and judge(image, cracked).status == "passed"
+
+
+class _RayCaster(Backend):
+    """Renders the reference's own image with one pixel seen through a crack."""
+
+    name = "test-ray-caster"
+
+    def availability(self):
+        return Availability(True)
+
+    def render(self, case, expectation):
+        return Render(_image_with_a_crack(mesh_expectation(case.scene)))
+
+
+class _Rasteriser(_RayCaster):
+    name = "test-rasteriser"
+
+
+def test_the_harness_allows_cracks_only_to_backends_that_are_not_watertight(tmp_path):
+    caster, rasteriser = _RayCaster(), _Rasteriser()
+    caster.watertight = False
+    results = run_cases([CASE], [caster, rasteriser], tmp_path, quiet=True)
+    status = {r["backend"]: r["status"] for r in results["records"]}
+    assert status == {"test-ray-caster": "passed", "test-rasteriser": "failed"}
+    assert "crack" in results["mask_reasons"]
