@@ -19,7 +19,7 @@ import numpy as np
 from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
 from reference_impl.expectation import Expectation
-from reference_impl.tolerance import MASK_REASONS
+from reference_impl.tolerance import MASK_CODES, MASK_REASONS
 
 # Fixed and recorded in every results.json, so SSIM values are comparable across runs.
 SSIM_SETTINGS = {"data_range": 1.0, "channel_axis": 2, "win_size": 7, "gaussian_weights": False}
@@ -44,7 +44,7 @@ class Verdict:
             f"{self.reason}",
             f"Mismatched pixels: {m['failing_pixels']} / {total} ({100 * m['failing_pixels'] / total:.2f}%)",
             f"Masked pixels: {m['masked_pixels']} / {total} ({100 * m['masked_share']:.2f}% of the object, "
-            f"cap {100 * m['masked_share_cap']:.0f}%)"
+            f"cap {100 * m['masked_share_cap']:.0f}%{', cracks not counted' if 'crack' in m['masked_by_reason'] else ''})"
             + (": " + ", ".join(f"{k} {v}" for k, v in m["masked_by_reason"].items()) if m["masked_by_reason"] else ""),
             f"Max abs error: {m['max_abs_error']:.3g}, mean {m['mean_abs_error']:.3g}, RMSE {m['rmse']:.3g}, "
             f"SSIM {'n/a' if m['ssim'] is None else format(m['ssim'], '.5f')}, PSNR {'inf' if m['psnr'] is None else format(m['psnr'], '.2f')} dB",
@@ -129,7 +129,9 @@ def judge(
     H, W = expected.mask.shape
     masked = ~judged
     footprint = int(np.count_nonzero(expected.coverage | masked))
-    masked_share = float(masked.sum()) / max(footprint, 1)
+    # The cap is on the case's ambiguities; cracks are what one kind of backend is allowed.
+    capped = masked & (expected.mask != MASK_CODES["crack"])
+    masked_share = float(capped.sum()) / max(footprint, 1)
     by_reason = {
         MASK_REASONS[code][0]: int(n)
         for code, n in zip(*np.unique(expected.mask[masked], return_counts=True))

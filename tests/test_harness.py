@@ -4,6 +4,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from conformance.backends.base import Availability, Backend, Render
 from conformance.cases import load_cases
@@ -62,3 +63,14 @@ def test_the_harness_allows_cracks_only_to_backends_that_are_not_watertight(tmp_
     status = {r["backend"]: r["status"] for r in results["records"]}
     assert status == {"test-ray-caster": "passed", "test-rasteriser": "failed"}
     assert "crack" in results["mask_reasons"]
+
+
+def test_cracks_do_not_count_against_the_masked_share_cap():
+    cracked = with_cracks(mesh_expectation(CASE.scene), CASE.scene.background)
+    n_crack = int(np.count_nonzero(cracked.mask == MASK_CODES["crack"]))
+    strict = judge(cracked.image.copy(), replace(cracked, mask=np.where(cracked.mask == MASK_CODES["crack"], 2, cracked.mask)))
+    verdict = judge(cracked.image.copy(), cracked)
+    footprint = np.count_nonzero(cracked.coverage | (cracked.mask != 0))  # the object, masked pixels included
+    assert n_crack > 0
+    assert verdict.metrics["masked_share"] == pytest.approx(strict.metrics["masked_share"] - n_crack / footprint, rel=1e-12)
+    assert "cracks not counted" in verdict.summary() and "cracks not counted" not in strict.summary()
