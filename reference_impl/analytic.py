@@ -161,7 +161,8 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     H, W = camera.height, camera.width
     inv = np.linalg.inv(world)
     o = inv[:3, :3] @ np.asarray(camera.eye, dtype=np.float64) + inv[:3, 3]
-    Md = inv[:3, :3] @ ray_matrix(camera)  # object-space direction d = Md @ (x, y, 1), not unit
+    ray = ray_matrix(camera)  # world-space direction ray @ (x, y, 1), not unit
+    Md = inv[:3, :3] @ ray  # object-space direction d = Md @ (x, y, 1)
     world_it = normal_matrix(world)[:3, :3]
     sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
     cond, eye_distance = sigma[0] / sigma[-1], float(np.linalg.norm(o))
@@ -213,7 +214,10 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
                 p_obj[c] += o[c]
             n_obj = p_obj / surface.radius
             tex = sphere_uv(n_obj.T) if uv else None
-            normal_obj_error = ray_cast_normal_error(np.sqrt(disc_k / a_k), eye_distance, surface.radius)
+            # the unit world-space direction's length in object space: what a scale does to the caster
+            world_d = [ray[c, 0] * xs[j + 1] + ray[c, 1] * ys[i + 1] + ray[c, 2] for c in range(3)]
+            scale_k = np.sqrt(a_k / (world_d[0] ** 2 + world_d[1] ** 2 + world_d[2] ** 2))
+            normal_obj_error = ray_cast_normal_error(np.sqrt(disc_k / a_k), eye_distance, surface.radius, scale_k)
         pix = (i + block.start) * W + (j + cols.start)
         # (3, N) products transposed: (N, 3) arrays stored channel by channel, see reference_impl.lighting
         position = (world[:3, :3] @ p_obj + world[:3, 3:]).T

@@ -69,8 +69,9 @@ correctly rounded in GLSL (relative error ``u``).
 7d. **Ray casting a sphere** (the ``analytic`` expectation, for backends that render
    the ideal surface in float32): the hit point is ill-conditioned next to the
    outline. :func:`ray_cast_normal_error` bounds the normal's extra direction error
-   from the half chord the ray cuts; through a non-uniform scale it grows by the
-   condition number of ``world``, and the hit's position error turns ``l`` and ``e``.
+   from the half chord the ray cuts and from what a scale does to the ray's direction
+   in object space; through a non-uniform scale it grows by the condition number of
+   ``world``, and the hit's position error turns ``l`` and ``e``.
 8. **Coverage.** Vertices are snapped to 1/256 pixel; float32 vertex transforms move
    window positions by ~1e-4 px, which can move a snapped vertex by one step. Pixel
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
@@ -162,24 +163,31 @@ def _rgb(factor, rgb):
     return np.moveaxis(np.multiply.outer(rgb, factor), 0, -1)
 
 
-def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: float) -> np.ndarray:
+def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: float, direction_scale=1.0) -> np.ndarray:
     """Direction error of the normal a float32 ray caster finds on a sphere, beyond :data:`EPS_DIR` (item 7d).
 
-    .. math:: \\delta n \\le \\frac{4 u (|o| + r)}{h}
+    .. math:: \\delta n \\le \\frac{4 u (|o| + r)}{h} + \\frac{3 u ((1 - s)^2 |o|^2 + r^2)}{r h}
 
     in object space, ``|o|`` the eye's distance from the centre, ``h`` the half chord
-    the ray cuts (0 on the outline). A robust caster (Mitsuba 3's ``sphere``) moves the
-    ray origin to the plane through the centre across the ray, which costs
-    ``~2u |o|`` in position, and solves ``h^2 = r^2 - |o'|^2`` there: ``δ(h^2)
-    <= 2r · 2u|o| + 4u r^2``, so ``δh <= 2u r (|o| + r) / h``; the hit moves along
-    the ray by ``δh``, tangentially near the outline, and turns the normal
+    the ray cuts (0 on the outline), ``s`` the length the unit world-space ray
+    direction has in object space (1 without scale). A robust caster (Mitsuba 3's
+    ``sphere``) moves the ray origin to the plane through the centre across the ray,
+    which costs ``~2u |o|`` in position, and solves ``h^2 = r^2 - |o'|^2`` there:
+    ``δ(h^2) <= 2r · 2u|o| + 4u r^2``, so ``δh <= 2u r (|o| + r) / h``; the hit moves
+    along the ray by ``δh``, tangentially near the outline, and turns the normal
     ``p - centre`` by ``δh / r``. Twice that covers the ray's transform into object
-    space. Away from the outline this is a few ULP (within ``EPS_DIR``); it grows as
-    ``1 / sqrt(distance to the outline)``. A caster that solves the textbook quadratic
-    ``b^2 - ac`` in float32 loses ``(|o| / r)^2`` more and does not conform.
+    space. Inside an instance with a scale the direction is not unit there, the moved
+    origin misses the foot of the perpendicular by ``(1 - s)|o|`` along the ray, and
+    the discriminant ``B^2 - 4AC`` is formed from terms of ``4s^2 ((1 - s)^2 |o|^2 +
+    r^2)``: the second term. Away from the outline this is a few ULP (within
+    ``EPS_DIR``); it grows as ``1 / sqrt(distance to the outline)``. A caster that solves
+    the textbook quadratic in float32 loses ``(|o| / r)^2`` more and does not conform.
     """
-    with np.errstate(divide="ignore"):
-        return np.fmin(4 * U * (eye_distance + radius) / np.asarray(half_chord, dtype=np.float64), 2.0)  # nan -> 2
+    h = np.asarray(half_chord, dtype=np.float64)
+    along = (1.0 - np.asarray(direction_scale, dtype=np.float64)) ** 2 * eye_distance**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = 4 * U * (eye_distance + radius) / h + 3 * U * (along + radius**2) / (radius * h)
+    return np.fmin(bound, 2.0)  # fmin: nan -> 2
 
 
 def _at(v, index):

@@ -127,10 +127,10 @@ def cast_sphere_in_float32(o: np.ndarray, d: np.ndarray, radius: float) -> np.nd
 
     The origin moves to the plane through the centre across the ray, the quadratic is
     solved there in the stable form ``q = -(B + sign(B) sqrt(B^2 - 4AC)) / 2``, and the
-    normal is ``normalize(o + t d)`` (centre at 0).
+    normal is ``normalize(o + t d)`` (centre at 0). ``d`` is unit in world space; inside
+    an instance with a scale its object-space length is not 1.
     """
     f32 = np.float32
-    d = d / np.linalg.norm(d, axis=1)[:, None]  # Mitsuba's rays have unit directions
     o, d, r = o.astype(f32), d.astype(f32), f32(radius)
     plane_t = -np.sum(o * d, axis=1) / np.sqrt(np.sum(d * d, axis=1))
     o2 = o + plane_t[:, None] * d
@@ -143,9 +143,10 @@ def cast_sphere_in_float32(o: np.ndarray, d: np.ndarray, radius: float) -> np.nd
 
 
 def test_ray_cast_normal_error_covers_a_float32_sphere_intersection():
-    """Item 7d against an emulation of Mitsuba's float32 sphere, from the centre to grazing rays, 2 to 20 radii away.
+    """Item 7d against an emulation of Mitsuba's float32 sphere, centre to grazing rays, 2 to 20 radii away, scaled.
 
-    EPS_DIR alone is exceeded (44x) next to the outline; with the term the emulated error stays within 0.3 of it.
+    EPS_DIR alone is exceeded (over 100x) next to the outline; with the term the emulated error stays within 0.7 of it,
+    and without its part for scaled directions it would be 4x over.
     """
     rng = np.random.default_rng(3)
     worst_plain, worst = 0.0, 0.0
@@ -161,6 +162,8 @@ def test_ray_cast_normal_error_covers_a_float32_sphere_intersection():
         v = np.cross(axis, u)
         tan_max = r / np.sqrt(o @ o - r * r)  # the silhouette cone
         d = axis + tan_max * s[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+        scale = rng.choice([1.0, 1.0, 0.6, 1.6], len(d))  # the direction's length in an instance's object space
+        d *= (scale / np.linalg.norm(d, axis=1))[:, None]
         b = d @ o
         a = np.sum(d * d, axis=1)
         disc = b * b - a * (o @ o - r * r)
@@ -168,7 +171,7 @@ def test_ray_cast_normal_error_covers_a_float32_sphere_intersection():
         exact = (o + t[:, None] * d) / r
         with np.errstate(invalid="ignore", divide="ignore"):  # float32 misses a few of the grazing rays
             err = np.linalg.norm(cast_sphere_in_float32(np.broadcast_to(o, d.shape), d, r) - exact, axis=1)
-        bound = EPS_DIR + ray_cast_normal_error(np.sqrt(disc / a), float(np.linalg.norm(o)), r)
+        bound = EPS_DIR + ray_cast_normal_error(np.sqrt(disc / a), float(np.linalg.norm(o)), r, scale)
         # Rays whose bound passes 1e-3 meet the sphere within 1e-4 r of tangency: at up to 512 px and 20 radii
         # away, inside the silhouette band (2^-7 px), where the mask, not the tolerance, decides.
         kept = bound < 1e-3
