@@ -177,6 +177,9 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     # differences of the outline distance take.
     xs, _ = pixel_ndc(camera, cols=range(cols.start - 1, cols.stop + 1), rows=range(0))
     w = cols.stop - cols.start
+    # |ray @ (x, y, 1)|^2 = q_x + (r_x + G11 y) y, with q_x and r_x per column: the world rays' lengths
+    G = ray.T @ ray
+    q_x, r_x = (G[0, 0] * xs + 2 * G[0, 2]) * xs + G[2, 2], 2 * (G[0, 1] * xs + G[1, 2])
     inner = slice(1, -1), slice(1, -1)
     for block in _row_blocks(rows, w):
         _, ys = pixel_ndc(camera, cols=range(0), rows=range(block.start - 1, block.stop + 1))
@@ -214,10 +217,11 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
                 p_obj[c] += o[c]
             n_obj = p_obj / surface.radius
             tex = sphere_uv(n_obj.T) if uv else None
-            # the unit world-space direction's length in object space: what a scale does to the caster
-            world_d = [ray[c, 0] * xs[j + 1] + ray[c, 1] * ys[i + 1] + ray[c, 2] for c in range(3)]
-            scale_k = np.sqrt(a_k / (world_d[0] ** 2 + world_d[1] ** 2 + world_d[2] ** 2))
-            normal_obj_error = ray_cast_normal_error(np.sqrt(disc_k / a_k), eye_distance, surface.radius, scale_k)
+            y_k = ys[i + 1]
+            world_length2 = q_x[j + 1] + (r_x[j + 1] + G[1, 1] * y_k) * y_k
+            # a unit world direction's length in object space: what a scale does to the caster (item 7d)
+            direction_scale = np.sqrt(a_k / world_length2)
+            normal_obj_error = ray_cast_normal_error(np.sqrt(disc_k / a_k), eye_distance, surface.radius, direction_scale)
         pix = (i + block.start) * W + (j + cols.start)
         # (3, N) products transposed: (N, 3) arrays stored channel by channel, see reference_impl.lighting
         position = (world[:3, :3] @ p_obj + world[:3, 3:]).T

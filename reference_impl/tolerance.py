@@ -183,11 +183,10 @@ def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: f
     ``EPS_DIR``); it grows as ``1 / sqrt(distance to the outline)``. A caster that solves
     the textbook quadratic in float32 loses ``(|o| / r)^2`` more and does not conform.
     """
-    h = np.asarray(half_chord, dtype=np.float64)
     along = (1.0 - np.asarray(direction_scale, dtype=np.float64)) ** 2 * eye_distance**2
+    numerator = 4 * U * (eye_distance + radius) + 3 * U * (along + radius**2) / radius  # one number for a scalar s
     with np.errstate(divide="ignore", invalid="ignore"):
-        bound = 4 * U * (eye_distance + radius) / h + 3 * U * (along + radius**2) / (radius * h)
-    return np.fmin(bound, 2.0)  # fmin: nan -> 2
+        return np.fmin(numerator / np.asarray(half_chord, dtype=np.float64), 2.0)  # fmin: nan -> 2
 
 
 def _at(v, index):
