@@ -5,9 +5,10 @@ torus mesh they may use) with cameras, transforms (non-uniform scale included),
 materials (zero terms included), exponents from 1 to 1000, point and directional
 lights from any side, checker textures with either filter and wrap, and every shading
 mode, at 64-160 pixels, each with at least 100 covered pixels and few masked ones.
-``conformance run --cases OUT`` then judges any backend on them. They are not canonical cases: each stresses the model where the canonical ones
-do not look (grazing views, thin triangles at outlines, lights behind, odd exponents).
-The same seed writes the same files.
+``conformance run --cases OUT`` then judges any backend on them. They are not
+canonical cases: each stresses the model where the canonical ones do not look
+(grazing views, thin triangles at outlines, lights behind, odd exponents). The same
+seed writes the same files.
 """
 
 from __future__ import annotations

@@ -144,7 +144,7 @@ def intersect(scene: Scene, uv: bool = True, edge_limit: float = 2 * EDGE_BAND) 
         return np.concatenate([p.T for p in parts], axis=1).T if parts else np.zeros((0, columns))
 
     pix = np.concatenate([b.pix for b in blocks]) if blocks else np.zeros(0, np.int64)
-    errors = [np.concatenate([getattr(b, name) for b in blocks]) if blocks and scene.surface.kind == "sphere" else None
+    errors = [np.concatenate([getattr(b, name) for b in blocks]) if blocks and blocks[0].normal_error is not None else None
               for name in ("normal_error", "position_error")]  # fmt: skip
     return SurfaceHits(pix, joined("position", 3), joined("normal", 3), joined("uv", 2) if uv else None, edge_distance,
                        *errors)  # fmt: skip
@@ -164,8 +164,6 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     ray = ray_matrix(camera)  # world-space direction ray @ (x, y, 1), not unit
     Md = inv[:3, :3] @ ray  # object-space direction d = Md @ (x, y, 1)
     world_it = normal_matrix(world)[:3, :3]
-    sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
-    cond, eye_distance = sigma[0] / sigma[-1], float(np.linalg.norm(o))
     if surface.kind == "plane":
         rows, cols = slice(0, H), slice(0, W)
     elif surface.kind == "sphere":
@@ -177,9 +175,12 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     # differences of the outline distance take.
     xs, _ = pixel_ndc(camera, cols=range(cols.start - 1, cols.stop + 1), rows=range(0))
     w = cols.stop - cols.start
-    # |ray @ (x, y, 1)|^2 = q_x + (r_x + G11 y) y, with q_x and r_x per column: the world rays' lengths
-    G = ray.T @ ray
-    q_x, r_x = (G[0, 0] * xs + 2 * G[0, 2]) * xs + G[2, 2], 2 * (G[0, 1] * xs + G[1, 2])
+    if surface.kind == "sphere":  # what a float32 ray caster may get wrong (error model item 7d)
+        sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
+        cond, eye_distance = sigma[0] / sigma[-1], float(np.linalg.norm(o))
+        # |ray @ (x, y, 1)|^2 = q_x + (r_x + G11 y) y, with q_x and r_x per column: the world rays' lengths
+        G = ray.T @ ray
+        q_x, r_x = (G[0, 0] * xs + 2 * G[0, 2]) * xs + G[2, 2], 2 * (G[0, 1] * xs + G[1, 2])
     inner = slice(1, -1), slice(1, -1)
     for block in _row_blocks(rows, w):
         _, ys = pixel_ndc(camera, cols=range(0), rows=range(block.start - 1, block.stop + 1))

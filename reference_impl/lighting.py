@@ -69,11 +69,6 @@ def dot(a, b):
     return out
 
 
-def _mul_rows(factor, v):
-    """``factor[..., None] * v`` for a factor per row, in ``v``'s layout."""
-    return factor[..., None] * v
-
-
 def rgb_scaled(factor, rgb) -> np.ndarray:
     """``factor[..., None] * rgb``, stored channel by channel (see the module notes on layout)."""
     return np.moveaxis(np.multiply.outer(rgb, factor), 0, -1)
@@ -155,7 +150,7 @@ def specular_factor(toLight, normal, toEye, specular_power, ndl=None) -> tuple[n
     if ndl is None:
         r = reflect(-toLight, normal)
     else:
-        r = _mul_rows(2.0 * ndl, normal)
+        r = (2.0 * ndl)[..., None] * normal
         r -= toLight
     e_dot_r = dot(toEye, r)
     return e_dot_r, np.power(np.clip(e_dot_r, 0.0, 1.0), specular_power)
