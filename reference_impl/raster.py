@@ -165,9 +165,10 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     z_slack = (np.abs((A * zc).sum(1)) + np.abs((B * zc).sum(1))) * 2 * band_fx + 2.0**-23
 
     # The (triangle, row) spans, then their pixels in chunks that keep the temporaries in
-    # cache, keeping only pairs inside or within the band of the triangle. A pair is *sure*
-    # when its pixel is covered by this triangle or its neighbours across interior
-    # edges whatever the rounding: farther than the band from every outline edge.
+    # cache, keeping only pairs inside or within the band of the triangle. A pair is *clear*
+    # when its pixel is farther than the band from every outline edge of the triangle:
+    # whatever the rounding, the pixel is covered by the triangle or by its neighbours
+    # across interior edges, if those are clear too (see the depth test below).
     sp = _row_spans(c0, c1, ylo, yhi, A, B, C, inv_len, band_fx)
     counts = np.maximum(sp.last - sp.first + 1, 0)
     span_start = np.cumsum(counts) - counts  # index of each span's first pair
@@ -175,12 +176,12 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     pix0 = (height - 1 - sp.row) * width + sp.first  # its flat pixel index (rows counted from the top)
     # Per span and edge: E_i at the first pixel centre (exact), its step from one pixel to the
     # next, the tie rule as a threshold (E_i > -1 owns a centre on the edge, E_i > 0 does not),
-    # 1 / |edge|, and the distance a pixel must keep from the edge to be sure (outline edges only).
+    # 1 / |edge|, and the distance a pixel must keep from the edge to be clear (outline edges only).
     E_first = [A[sp.tri, i] * Px0 + B[sp.tri, i] * Py + C[sp.tri, i] for i in range(3)]
     E_step = [A[sp.tri, i] * SUBPIXEL for i in range(3)]
     E_floor = [-tie_inside[sp.tri, i].astype(np.int64) for i in range(3)]
     inv_s = [inv_len[sp.tri, i] for i in range(3)]
-    sure_reach = [np.where(outline[sp.tri, i], band_fx, -np.inf) for i in range(3)]
+    clear_reach = [np.where(outline[sp.tri, i], band_fx, -np.inf) for i in range(3)]
     zc_s = [zc[sp.tri, i] for i in range(3)]
     chunk_ends = np.searchsorted(np.cumsum(counts), np.arange(1, counts.sum() // _CHUNK_PAIRS + 1) * _CHUNK_PAIRS)
     bounds = np.unique(np.concatenate([[0], chunk_ends, [len(counts)]]))
@@ -189,7 +190,7 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
         s = np.repeat(np.arange(lo, hi), counts[lo:hi])  # the span of each pair
         k = np.arange(span_start[lo], span_start[lo] + len(s)) - span_start[s]  # its column within the span
         inside = np.ones(len(s), dtype=bool)
-        sure = np.ones(len(s), dtype=bool)
+        clear = np.ones(len(s), dtype=bool)
         d_all = np.full(len(s), np.inf)  # distance to the nearest edge, negative outside
         E = []
         for i in range(3):
@@ -197,15 +198,15 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
             inside &= Ei > E_floor[i][s]
             di = Ei * inv_s[i][s]  # signed distance, 1/256 px
             np.minimum(d_all, di, out=d_all)
-            sure &= di > sure_reach[i][s]
+            clear &= di > clear_reach[i][s]
             E.append(Ei)
         keep = np.flatnonzero(d_all >= -band_fx)
         span = s[keep]
         z = E[0][keep] * zc_s[0][span] + E[1][keep] * zc_s[1][span] + E[2][keep] * zc_s[2][span]
-        parts.append((sp.tri[span], pix0[span] + k[keep], z, inside[keep], sure[keep]))
+        parts.append((sp.tri[span], pix0[span] + k[keep], z, inside[keep], clear[keep]))
     if not parts:  # nothing in view
         parts = [(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, bool), np.zeros(0, bool))]
-    t_local, pix_all, z, inside, sure = (np.concatenate(a) for a in zip(*parts))
+    t_local, pix_all, z, inside, clear = (np.concatenate(a) for a in zip(*parts))
 
     # Depth test: nearest wins, the first drawn on a tie (live is in draw order).
     cand = np.flatnonzero(inside)
@@ -219,11 +220,17 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
 
     # Alternatives: fragments a legal rasteriser could make visible instead of the owner,
     # i.e. not behind the nearest surely-covering surface; and the background where
-    # no surface covers for sure.
+    # no surface covers for sure. A pixel is surely covered at depth zsure when a clear
+    # pair covers it and no triangle at that depth or nearer passes an outline edge
+    # within the band of it: such an edge (a fold, a border, a sliver next to the
+    # covering triangle) is where the surface may end, whatever covers the pixel here.
+    sure = clear & inside
     zsure = np.full(width * height, np.inf)
     np.minimum.at(zsure, pix_all[sure], z[sure])
+    ends_near = ~clear & (z <= zsure[pix_all] + z_slack[t_local])
+    zsure[pix_all[ends_near]] = np.inf
     is_touched = np.zeros(width * height, dtype=bool)  # pixels some edge band passes through
-    is_touched[pix_all[~sure | ~inside]] = True
+    is_touched[pix_all[~clear | ~inside]] = True
     touched = np.flatnonzero(is_touched)
     at_touched = np.flatnonzero(is_touched[pix_all])
     possible = at_touched[z[at_touched] <= zsure[pix_all[at_touched]] + z_slack[t_local[at_touched]]]

@@ -80,6 +80,14 @@ def test_gouraud_on_triangles_seen_edge_on_conforms(reference_gl, monkeypatch):
         assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
 
 
+def test_a_crease_at_the_outline_conforms(reference_gl):
+    """A cube from a stress run: llvmpipe shows a back face just beyond a fold that the rasteriser took as surely
+    covered (tests/reference_impl/test_raster.py holds the rule that lists it now)."""
+    case = load_case(Path(__file__).parent / "data" / "cube_fold.toml")
+    verdict = judge(reference_gl.render(case, "mesh").image, mesh_expectation(case.scene), case.masked_share_cap)
+    assert verdict.status == "passed", verdict.summary()
+
+
 def test_reference_shaders_conform_on_random_cases(reference_gl, tmp_path):
     """A small stress run (conformance random-cases); seed 9 held, when written, a case (r9_004) that needed item 7c."""
     from conformance.random_cases import write_random_cases

@@ -1,16 +1,20 @@
 """The GL-like rasteriser (reference_impl.raster): fill rule, ties, interpolation, clipping, silhouettes."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from refimpl_scenes import directional, make_scene, v
 
+from conformance.cases import load_case, load_cases
 from reference_impl.analytic import intersect
 from reference_impl.camera import perspective
-from reference_impl.expectation import analytic_expectation, mesh_expectation, mesh_raster
+from reference_impl.expectation import analytic_expectation, drawn_mesh, mesh_expectation, mesh_raster, mvp_matrix
 from reference_impl.raster import SUBPIXEL, rasterize
 from reference_impl.scene import Material
+from reference_impl.tolerance import EDGE_BAND
 
 
 def window_to_clip(xy, width, height, w=None, z=0.0):
@@ -257,3 +261,34 @@ def test_vertices_at_infinity_or_far_outside_are_not_drawn():
     with np.errstate(all="raise"):
         r = rasterize(clip, np.arange(9).reshape(3, 3), 32, 32)
     assert set(np.unique(r.tri)) == {2}  # only the healthy triangle is drawn
+
+
+ROOT = Path(__file__).resolve().parents[2]
+ROUNDING_CASES = [*load_cases(ROOT / "cases"), load_case(ROOT / "tests" / "backends" / "data" / "cube_fold.toml")]
+
+
+@pytest.mark.parametrize("case", ROUNDING_CASES, ids=[c.name for c in ROUNDING_CASES])
+def test_alternatives_hold_every_pixel_that_rounding_decides_otherwise(case):
+    """A rasteriser that places the vertices up to band / 2 pixels elsewhere on each axis (less than the band
+    from where they are) is a legal one: every pixel where its visible triangle differs from ours must be an
+    alternative with that triangle, or a silhouette pixel where it shows the background.
+
+    Each position moves as one, as in a GPU that snaps a vertex the same way in every triangle; positions
+    that differ by rounding only (a seam of the torus) move together. cube_fold is a crease at the outline
+    that the rule before it missed (as it missed two pixels of case 10).
+    """
+    mesh, W, H = drawn_mesh(case.scene), case.scene.camera.width, case.scene.camera.height
+    clip = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(case.scene).T
+    ours = rasterize(clip, mesh.triangles, W, H, EDGE_BAND)
+    listed = set(zip(ours.alt_pix.tolist(), ours.alt_tri.tolist()))
+    _, position = np.unique(np.round(mesh.positions, 9), axis=0, return_inverse=True)
+    for seed in range(4):
+        shift = np.random.default_rng(seed).uniform(-0.5, 0.5, (position.max() + 1, 2))[position.ravel()] * EDGE_BAND
+        moved = clip.copy()
+        moved[:, 0] += shift[:, 0] * (2 / W) * clip[:, 3]
+        moved[:, 1] += shift[:, 1] * (2 / H) * clip[:, 3]
+        theirs = rasterize(moved, mesh.triangles, W, H, EDGE_BAND).owner
+        changed = np.flatnonzero(theirs != ours.owner)
+        unlisted = [(int(p), int(theirs[p])) for p in changed
+                    if not (np.isin(p, ours.bg_alt_pix) if theirs[p] < 0 else (p, theirs[p]) in listed)]  # fmt: skip
+        assert not unlisted, f"seed {seed}: (pixel, triangle) decided otherwise and not an alternative: {unlisted}"
