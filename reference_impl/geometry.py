@@ -6,6 +6,7 @@ unchanged and the `mesh` expectation rasterises them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -113,18 +114,15 @@ def load_obj(path: str | Path) -> Mesh:
             continue
         tag, args = parts[0], parts[1:]
         try:
-            if tag == "v":
-                pos.append([float(a) for a in args[:3]])
-            elif tag == "vt":
-                tex.append([float(a) for a in args[:2]])
-            elif tag == "vn":
-                nrm.append([float(a) for a in args[:3]])
+            if tag in _OBJ_RECORDS:
+                _read_record(tag, args, {"v": pos, "vt": tex, "vn": nrm}[tag])
             elif tag == "f":
                 ids = []
                 for corner in args:
                     fields = corner.split("/")
                     if len(fields) != 3 or not fields[1] or not fields[2]:
-                        raise ValueError(f"face corner {corner!r} needs the form v/vt/vn")
+                        raise ValueError(f"face corner {corner!r} needs the form v/vt/vn (a position, a texture "
+                                         "coordinate and a normal)")
                     key = tuple(_obj_index(int(f), n) for f, n in zip(fields, (len(pos), len(tex), len(nrm))))
                     ids.append(corners.setdefault(key, len(corners)))
                 faces.extend([ids[0], ids[k], ids[k + 1]] for k in range(1, len(ids) - 1))
@@ -135,6 +133,21 @@ def load_obj(path: str | Path) -> Mesh:
     keys = np.array(list(corners), dtype=np.int64)
     positions, uvs, normals = np.array(pos)[keys[:, 0]], np.array(tex)[keys[:, 1]], np.array(nrm)[keys[:, 2]]
     return Mesh(positions, normalize(normals), uvs, np.array(faces, dtype=np.int64))
+
+
+_OBJ_RECORDS = {"v": 3, "vt": 2, "vn": 3}  # numbers each record holds (more are ignored: w, a 3rd uv)
+
+
+def _read_record(tag: str, args: list[str], into: list) -> None:
+    n = _OBJ_RECORDS[tag]
+    if len(args) < n and not (tag == "vt" and args):  # "vt u" means v = 0 (the OBJ format's default)
+        raise ValueError(f"{tag} needs {n} numbers")
+    values = [float(a) for a in (args + ["0"])[:n]]
+    if not all(map(math.isfinite, values)):
+        raise ValueError(f"{tag} has a value that is not finite")
+    if tag == "vn" and not any(values):
+        raise ValueError("a normal of length zero has no direction")
+    into.append(values)
 
 
 def _obj_index(i: int, count: int) -> int:

@@ -64,12 +64,27 @@ def test_obj_polygons_become_fans_with_the_last_vertex_provoking(tmp_path):
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\n", 5, "needs the form v/vt/vn"),
     ("v 0 0 0\nvt 0 0\nvn 0 0 1\n# a comment\nf 1/1/1 2/1/1 3/1/1\n", 5, "refers to no record"),
     ("v 0 0 zero\n", 1, "cannot read"),
+    ("v 0 0\n", 1, "v needs 3 numbers"),
+    ("v 0 0 0\nvn 0 0\n", 2, "vn needs 3 numbers"),
+    ("v 0 0 0\nvt\n", 2, "vt needs 2 numbers"),
+    ("v 0 nan 0\n", 1, "not finite"),
+    ("v 0 0 0\nvn 0 0 inf\n", 2, "not finite"),
+    ("v 0 0 0\nvn 0 0 0\n", 2, "length zero"),
 ])  # fmt: skip
 def test_load_obj_errors_name_the_file_and_the_line(tmp_path, text, line, message):
     path = tmp_path / "bad.obj"
     path.write_text(text)
     with pytest.raises(ValueError, match=re.escape(f"{path}:{line}:") + ".*" + message):
         geometry.load_obj(path)
+
+
+def test_obj_texture_coordinate_with_u_only_has_v_zero(tmp_path):
+    """``vt u`` is legal OBJ (v defaults to 0); a ``w`` on ``v`` and ``vt`` is ignored."""
+    path = tmp_path / "u.obj"
+    path.write_text("v 0 0 0 1\nv 1 0 0 1\nv 0 1 0 1\nvt 0.25\nvt 0.5 0.75 0\nvn 0 0 2\nf 1/1/1 2/2/1 3/2/1\n")
+    mesh = geometry.load_obj(path)
+    np.testing.assert_array_equal(mesh.uvs, [[0.25, 0.0], [0.5, 0.75], [0.5, 0.75]])
+    np.testing.assert_array_equal(mesh.normals, [[0, 0, 1]] * 3)  # normalised on reading
 
 
 def test_load_obj_without_faces_is_an_error(tmp_path):
