@@ -123,7 +123,11 @@ def _random_cases(args) -> int:
     if args.count < 1:
         print("conformance: --count must be at least 1", file=sys.stderr)
         return 2
-    paths = write_random_cases(Path(args.out), args.count, args.seed)
+    try:
+        paths = write_random_cases(Path(args.out), args.count, args.seed, args.mesh or ())
+    except (OSError, ValueError, RuntimeError) as exc:  # a mesh that cannot be read, or never shows enough
+        print(f"conformance: {exc}", file=sys.stderr)
+        return 2
     print(f"{len(paths)} random cases in {args.out}; judge them with: conformance run --cases {args.out}")
     return 0
 
@@ -199,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     rand.add_argument("out", metavar="OUT", help="folder to write the cases to")
     rand.add_argument("--count", type=int, default=40, metavar="N", help="how many (default: %(default)s)")
     rand.add_argument("--seed", type=int, default=1, metavar="S", help="random seed (default: %(default)s)")
+    rand.add_argument("--mesh", action="append", type=Path, metavar="FILE",
+                      help="an OBJ mesh (v/vt/vn) that every case shows instead of the shipped objects, with the "
+                      "camera and light scaled to its size (repeatable)")  # fmt: skip
     rand.set_defaults(func=_random_cases)
     return parser
 

@@ -9,6 +9,10 @@ mode, at 64-160 pixels, each with at least 100 covered pixels and few masked one
 canonical cases: each stresses the model where the canonical ones do not look
 (grazing views, thin triangles at outlines, lights behind, odd exponents). The same
 seed writes the same files.
+
+``--mesh FILE`` (repeatable) stresses one's own OBJ meshes instead: every case then
+shows one of them, with the camera, the light and the clip planes scaled to the mesh's
+size.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 
 from conformance.cases import DEFAULT_MASKED_SHARE_CAP, TAGS, derived_tags, load_case, read_scene
 from reference_impl.expectation import mesh_expectation
+from reference_impl.geometry import load_obj
 
 MESH = Path(__file__).resolve().parent.parent / "cases" / "meshes" / "torus.obj"
 EXPONENTS = (1.0, 2.0, 3.0, 4.0, 5.5, 10.0, 25.0, 31.0, 64.0, 128.0, 200.0, 1000.0)
@@ -41,15 +46,22 @@ def _rgb(r: random.Random, p_zero: float) -> list[float]:
     return [0.0, 0.0, 0.0] if r.random() < p_zero else [r.uniform(0, 1) for _ in range(3)]
 
 
-def case_body(r: random.Random) -> str:
-    """Everything of a case file but its description and tags."""
-    kind = r.choice(["plane", "sphere", "sphere", "mesh"])
+def case_body(r: random.Random, mesh: tuple[str, float] | None = None) -> str:
+    """Everything of a case file but its description and tags.
+
+    ``mesh``: (file name in ``meshes/``, largest distance of a vertex from the origin);
+    the case then shows that mesh, with lengths scaled to it. Otherwise a plane, a
+    sphere or the shipped torus (whose vertices lie within 1 of the origin).
+    """
+    kind = r.choice(["plane", "sphere", "sphere", "mesh"]) if mesh is None else "mesh"
+    file, size = mesh or (MESH.name, 1.0)
     width = r.choice([64, 96, 128, 160])
     height = r.choice([width, width, 64, 96, 128])
     eye = _unit(r)
     eye[1] = abs(eye[1]) + (0.3 if kind == "plane" else 0.0)  # a plane is seen from its lit side
     n = sum(x * x for x in eye) ** 0.5
-    eye = [r.uniform(3.0, 6.0) * x / n for x in eye]  # outside the largest sphere: 1.3 x 1.8 + 0.3 sqrt(3) < 3
+    # outside the largest object: 1.3 x 1.8 + 0.3 sqrt(3) < 3 (times the mesh's size)
+    eye = [size * r.uniform(3.0, 6.0) * x / n for x in eye]
     obj = [f'kind = "{kind}"']
     if kind == "plane":
         obj += [f"size = {_vec([r.uniform(1, 5), r.uniform(1, 5)])}", f"subdivisions = {r.randint(1, 8)}"]
@@ -57,22 +69,25 @@ def case_body(r: random.Random) -> str:
         obj += [f"radius = {r.uniform(0.5, 1.3):.4g}", f"slices = {r.choice([8, 16, 32, 64])}",
                 f"stacks = {r.choice([4, 8, 16, 32])}"]  # fmt: skip
     else:
-        obj += ['file = "meshes/torus.obj"']
-    obj += [f"translate = {_vec([r.uniform(-0.3, 0.3) for _ in range(3)])}", f"rotate_axis = {_vec(_unit(r))}",
+        obj += [f'file = "meshes/{file}"']
+    obj += [f"translate = {_vec([size * r.uniform(-0.3, 0.3) for _ in range(3)])}", f"rotate_axis = {_vec(_unit(r))}",
             f"rotate_deg = {r.uniform(-180, 180):.4g}"]  # fmt: skip
     if r.random() < 0.35:
         obj.append(f"scale = {_vec([r.uniform(0.5, 1.8) for _ in range(3)])}")
     material = [f"Ka = {_vec(_rgb(r, 0.1))}", f"Kd = {_vec(_rgb(r, 0.1))}", f"Ks = {_vec(_rgb(r, 0.2))}",
                 f"specular_power = {r.choice(EXPONENTS)}"]  # fmt: skip
     if r.random() < 0.5:
-        light = ['kind = "point"', f"position = {_vec([x * r.uniform(1.2, 5) for x in _unit(r)])}"]
+        light = ['kind = "point"', f"position = {_vec([size * x * r.uniform(1.2, 5) for x in _unit(r)])}"]
     else:
         light = ['kind = "directional"', f"direction = {_vec(_unit(r))}"]
     light += [f"La = {_vec(_rgb(r, 0.1))}", f"Ld = {_vec(_rgb(r, 0.1))}", f"Ls = {_vec(_rgb(r, 0.1))}"]
+    camera = [f"eye = {_vec(eye)}", f"target = {_vec([size * r.uniform(-0.2, 0.2) for _ in range(3)])}",
+              f"fov_y = {r.uniform(30, 70):.4g}", f"width = {width}", f"height = {height}"]  # fmt: skip
+    if mesh is not None:  # the default clip planes (0.1, 100) are for objects of size 1
+        camera += [f"near = {0.1 * size:.6g}", f"far = {100 * size:.6g}"]
     sections = [
         f'shading = "{r.choice(["phong", "gouraud", "flat"])}"',
-        "[camera]\n" + "\n".join([f"eye = {_vec(eye)}", f"target = {_vec([r.uniform(-0.2, 0.2) for _ in range(3)])}",
-                                  f"fov_y = {r.uniform(30, 70):.4g}", f"width = {width}", f"height = {height}"]),
+        "[camera]\n" + "\n".join(camera),
         "[object]\n" + "\n".join(obj),
         "[material]\n" + "\n".join(material),
         "[light]\n" + "\n".join(light),
@@ -87,18 +102,31 @@ def case_body(r: random.Random) -> str:
     return "\n\n".join(sections) + "\n"
 
 
-def write_random_cases(out: Path, count: int, seed: int) -> list[Path]:
-    """Write ``count`` valid random cases to ``out``; the same seed writes the same files."""
+def write_random_cases(out: Path, count: int, seed: int, meshes: list[Path] = ()) -> list[Path]:
+    """Write ``count`` valid random cases to ``out``; the same seed writes the same files.
+
+    ``meshes``: OBJ files to show instead of the shipped objects (copied to ``out/meshes``).
+    A file that cannot be read raises ``ValueError`` with the line and what is wrong.
+    """
     out = Path(out)
     (out / "meshes").mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(MESH, out / "meshes" / MESH.name)
+    own = []
+    for k, src in enumerate(map(Path, meshes)):
+        size = float(np.sqrt((load_obj(src).positions ** 2).sum(axis=1).max()))
+        if not size > 0:
+            raise ValueError(f"{src}: every vertex is at the origin")
+        name = f"m{k}_{src.name}"  # two files of the same name from different folders stay apart
+        shutil.copyfile(src, out / "meshes" / name)
+        own.append((name, size))
+    if not own:
+        shutil.copyfile(MESH, out / "meshes" / MESH.name)
     r = random.Random(seed)
     paths = []
     for k in range(count):
         path = out / f"r{seed}_{k:03d}.toml"
         description = f'description = """Random case {k} of seed {seed} (conformance random-cases): a stress."""'
         for _ in range(100):  # a draw that shows too little of the object is drawn again
-            body = case_body(r)
+            body = case_body(r, r.choice(own) if own else None)
             scene, _ = read_scene(path, tomllib.loads(f"{description}\ntags = []\n{body}"))
             if judges_enough(scene):
                 break

@@ -68,3 +68,23 @@ def test_random_cases_are_valid_reproducible_and_varied(tmp_path):
     tags = set().union(*(c.tags for c in cases))
     assert {"plane", "sphere", "mesh", "flat", "gouraud", "phong", "point", "directional", "texture"} <= tags
     assert _cli("random-cases", str(tmp_path / "c"), "--count", "0").returncode == 2
+
+
+def test_random_cases_of_ones_own_mesh(tmp_path):
+    """``--mesh``: every case shows the given mesh, scaled to its size; a mesh that cannot be read is bad input."""
+    from conformance.cases import load_cases
+
+    big = tmp_path / "big.obj"  # the cube made 100 times larger: the camera, light and clip planes follow
+    lines = (ROOT / "tests" / "backends" / "data" / "meshes" / "cube.obj").read_text().splitlines()
+    big.write_text("\n".join(f"v {' '.join(str(100 * float(x)) for x in ln.split()[1:])}" if ln.startswith("v ") else ln
+                             for ln in lines))  # fmt: skip
+    proc = _cli("random-cases", str(tmp_path / "a"), "--count", "6", "--seed", "3", "--mesh", str(big))
+    assert proc.returncode == 0, proc.stderr
+    cases = load_cases(tmp_path / "a")
+    assert len(cases) == 6 and all(c.scene.surface.kind == "mesh" for c in cases)
+    assert {Path(c.scene.surface.mesh_path).name for c in cases} == {"m0_big.obj"}
+    assert all(c.scene.camera.far >= 1e4 for c in cases)
+    (tmp_path / "bad.obj").write_text("v 0 0 0\nvn 0 0 0\n")
+    proc = _cli("random-cases", str(tmp_path / "b"), "--mesh", str(tmp_path / "bad.obj"))
+    assert proc.returncode == 2 and "bad.obj:2" in proc.stderr and "length zero" in proc.stderr
+    assert "Traceback" not in proc.stderr
