@@ -23,8 +23,9 @@ Shading modes (``shading``):
   normal ``si.sh_frame.n``, the hit point ``si.p`` and ``si.uv``;
 - ``gouraud``: the model at every mesh vertex (vertex positions and normals as
   stored in the mesh, normalised), stored as the vertex attribute
-  ``vertex_lab_lighting`` and interpolated at the hit by Mitsuba
-  (``Mesh.eval_attribute_3``, barycentric weights);
+  ``vertex_lab_lighting`` and interpolated at the hit with the barycentric weights
+  of the ray-triangle intersection, as Mitsuba interpolates ``si.p``, ``si.uv`` and
+  the shading normal (not with ``Mesh.eval_attribute_3``, see :meth:`gouraud`);
 - ``flat``: the model at each triangle's provoking vertex (the last of its three,
   OpenGL's convention), stored as the face attribute ``face_lab_lighting``.
 
@@ -245,18 +246,45 @@ def _make_class() -> type:
         def sample(self, scene, sampler, ray, medium=None, active=True):
             if not hasattr(self, "_scene_eye"):
                 self._scene_eye = self.eye_for(scene)
-            si = scene.ray_intersect(ray, active=active)
+            pi = scene.ray_intersect_preliminary(ray, coherent=True, active=active)
+            si = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
             valid = active & si.is_valid()
             if not jit and not valid:
                 return mi.Color3f(self.colours["background"]), False, []  # scalar: no shape to query on a miss
             if self.shading == "phong":
                 colour = self.lighting(si.p, dr.normalize(si.sh_frame.n), self._scene_eye)
+            elif self.shading == "gouraud":
+                colour = self.gouraud(scene, si, pi.prim_uv, valid)
             else:
-                name = VERTEX_ATTRIBUTE if self.shading == "gouraud" else FACE_ATTRIBUTE
-                colour = si.shape.eval_attribute_3(name, si, valid)
+                colour = si.shape.eval_attribute_3(FACE_ATTRIBUTE, si, valid)
             if self.texture is not None:
                 colour = colour * self.texture.eval_3(si, valid)
             return dr.select(valid, colour, self.colours["background"]), valid, []
+
+        def gouraud(self, scene, si, prim_uv, valid):
+            """The vertex lighting at the hit, weighted by the intersection's barycentrics ``prim_uv``.
+
+            ``Mesh.eval_attribute_3`` would solve for the weights again from ``si.p`` by
+            normal equations, whose determinant ``|du|^2 |dv|^2 - (du.dv)^2`` loses
+            ``1 / sin^2`` of the angle at the triangle's first vertex to cancellation in
+            float32: 2e-5 off, twice the tolerance, on slivers of aspect 100 (docs/mitsuba.md).
+            """
+            b1, b2 = prim_uv.x, prim_uv.y
+            b0 = 1.0 - b1 - b2
+
+            def weighted(c0, c1, c2):
+                return dr.fma(c0, b0, dr.fma(c1, b1, c2 * b2))  # as Mitsuba interpolates
+
+            if not jit:  # one hit, on a known mesh
+                buf, fi = si.shape.attribute_buffer(VERTEX_ATTRIBUTE), si.shape.face_indices(si.prim_index)
+                return weighted(*(mi.Color3f(*(buf[3 * int(fi[k]) + j] for j in range(3))) for k in range(3)))
+            fi = mi.MeshPtr(si.shape).face_indices(si.prim_index, valid)
+            colour = mi.Color3f(0.0)
+            for shape in scene.shapes():  # prepare() made sure every one is a mesh
+                on = valid & (si.shape == mi.ShapePtr(shape))
+                buf = shape.attribute_buffer(VERTEX_ATTRIBUTE)
+                colour = dr.select(on, weighted(*(dr.gather(mi.Color3f, buf, fi[k], on) for k in range(3))), colour)
+            return colour
 
         def to_string(self):
             return f"LabPhongIntegrator[shading={self.shading}, light={self.light_kind}]"

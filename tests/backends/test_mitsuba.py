@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 
 from conformance.backends import mitsuba as mb
-from conformance.cases import load_cases
+from conformance.cases import load_case, load_cases
 from conformance.judge import judge
+from reference_impl import geometry
 from reference_impl import texture as tex
 from reference_impl.expectation import analytic_expectation, has_analytic, mesh_expectation
 from reference_impl.scene import Texture
@@ -250,6 +251,39 @@ def _variant_case(
         surface=dataclasses.replace(s.surface, **(surface or {})),
     )
     return dataclasses.replace(case, name=f"{case.name}-{tag}", scene=scene, hash=f"{case.hash}-{tag}")
+
+
+@needs_mitsuba
+def test_gouraud_on_slivers_conforms(auto):
+    """Slivers of aspect 100 (a stress run): the vertex lighting is weighted by the intersection's barycentrics."""
+    case = load_case(ROOT / "tests" / "backends" / "data" / "gouraud_slivers.toml")
+    _, verdict = _verdict(auto, case, "mesh")
+    assert verdict.status == "passed", verdict.summary()
+
+
+@needs_mitsuba
+@pytest.mark.parametrize("backend_name", ["auto", "scalar"])
+def test_gouraud_in_a_scene_of_two_meshes(request, backend_name):
+    """Each hit takes the vertex lighting of the mesh it hit: the two meshes drawn together show what each
+    shows alone."""
+    backend = request.getfixturevalue(backend_name)
+    mi, _ = backend._activate()
+    case = CASES["06_sphere_gouraud"]
+    small = dataclasses.replace(case.scene.camera, width=48, height=48)
+    left, right = (dataclasses.replace(case.scene, camera=small, world=geometry.translation((dx, 0, 0)) @ case.scene.world)
+                   for dx in (-1.1, 1.1))  # fmt: skip
+    base = mb.scene_dict(dataclasses.replace(case, scene=left), "mesh")
+    base.pop("lab_mesh")
+
+    def render(*scenes):
+        shapes = {f"mesh_{k}": mb.mesh_shape(s) for k, s in enumerate(scenes)}
+        return np.array(mi.render(mi.load_dict({**base, **shapes})))
+
+    both, alone = render(left, right), [render(s) for s in (left, right)]
+    for image in alone:
+        covered = image[..., 3] > 0
+        assert covered.sum() > 100
+        np.testing.assert_array_equal(both[covered], image[covered])
 
 
 # --------------------------------------------------------------------------------------
