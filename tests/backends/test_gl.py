@@ -80,10 +80,13 @@ def test_gouraud_on_triangles_seen_edge_on_conforms(reference_gl, monkeypatch):
         assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
 
 
-def test_a_crease_at_the_outline_conforms(reference_gl):
-    """A cube from a stress run: llvmpipe shows a back face just beyond a fold that the rasteriser took as surely
-    covered (tests/reference_impl/test_raster.py holds the rule that lists it now)."""
-    case = load_case(Path(__file__).parent / "data" / "cube_fold.toml")
+STRESS_CASES = sorted((Path(__file__).parent / "data").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", STRESS_CASES, ids=[p.stem for p in STRESS_CASES])
+def test_cases_found_by_stress_runs_conform(reference_gl, path):
+    """tests/backends/data: cases from stress runs that once failed somewhere (each description says why)."""
+    case = load_case(path)
     verdict = judge(reference_gl.render(case, "mesh").image, mesh_expectation(case.scene), case.masked_share_cap)
     assert verdict.status == "passed", verdict.summary()
 

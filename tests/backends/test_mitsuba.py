@@ -253,11 +253,15 @@ def _variant_case(
     return dataclasses.replace(case, name=f"{case.name}-{tag}", scene=scene, hash=f"{case.hash}-{tag}")
 
 
+STRESS_CASES = sorted((ROOT / "tests" / "backends" / "data").glob("*.toml"))
+
+
 @needs_mitsuba
-def test_gouraud_on_slivers_conforms(auto):
-    """Slivers of aspect 100 (a stress run): the vertex lighting is weighted by the intersection's barycentrics."""
-    case = load_case(ROOT / "tests" / "backends" / "data" / "gouraud_slivers.toml")
-    _, verdict = _verdict(auto, case, "mesh")
+@pytest.mark.parametrize("path", STRESS_CASES, ids=[p.stem for p in STRESS_CASES])
+def test_cases_found_by_stress_runs_conform(auto, path):
+    """tests/backends/data: cases from stress runs that once failed somewhere (gouraud_slivers here: the vertex
+    lighting weighted by Mesh.eval_attribute_3's barycentrics)."""
+    _, verdict = _verdict(auto, load_case(path), "mesh")
     assert verdict.status == "passed", verdict.summary()
 
 
