@@ -17,7 +17,7 @@ from conformance.backends.base import Backend, BackendError, BackendSkip
 from conformance.cases import Case
 from conformance.judge import SSIM_SETTINGS, judge
 from conformance.results import SCHEMA, base_environment, display_png, write_results
-from reference_impl.expectation import expectation as compute_expectation, with_cracks
+from reference_impl.expectation import AnalyticUnavailable, expectation as compute_expectation, with_cracks
 from reference_impl.tolerance import MASK_REASONS
 
 
@@ -116,8 +116,14 @@ class Run:
             return
         if kind not in cache:
             t0 = time.perf_counter()
-            cache[kind] = (self.expectation(case, kind), time.perf_counter() - t0)
+            try:
+                cache[kind] = (self.expectation(case, kind), time.perf_counter() - t0)
+            except AnalyticUnavailable as exc:  # every backend skips it, for the same reason
+                cache[kind] = (exc, 0.0)
         exp, exp_seconds = cache[kind]
+        if isinstance(exp, AnalyticUnavailable):
+            rec["reason"] = str(exp)
+            return
         if kind == "mesh" and not backend.watertight:  # a ray caster may see through at shared edges
             if "mesh, cracks allowed" not in cache:
                 cache["mesh, cracks allowed"] = (with_cracks(exp, case.scene.background), 0.0)

@@ -56,6 +56,10 @@ def has_analytic(scene: Scene) -> bool:
     return scene.surface.kind in ("plane", "sphere")
 
 
+class AnalyticUnavailable(Exception):
+    """The case has no ``analytic`` expectation after all: the near or far plane cuts what the camera sees."""
+
+
 @lru_cache(maxsize=16)
 def _tessellate(surface) -> geometry.Mesh:
     return geometry.tessellate(surface)
@@ -195,13 +199,28 @@ def with_cracks(exp: Expectation, background) -> Expectation:
 
 
 def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:
-    """Cast the ideal surface at pixel centres and evaluate the model per pixel."""
+    """Cast the ideal surface at pixel centres and evaluate the model per pixel.
+
+    Raises
+    ------
+    AnalyticUnavailable
+        Where a hit lies nearer than the near plane or farther than the far plane (with
+        a margin of 2^-10 relative for the rounding of a GPU's clipping): the surface is
+        cast whole, and a clipped one has an outline of its own that is not modelled.
+    """
     plan = plan or scene_plan(scene)
     H, W = scene.camera.height, scene.camera.width
     image, tolerance, mask = _new_images(scene)
     coverage = np.zeros(H * W, dtype=bool)
     edge_distance = np.full((H, W), np.inf)
+    cam = scene.camera
+    forward = (np.asarray(cam.target, dtype=np.float64) - cam.eye) / np.linalg.norm(np.subtract(cam.target, cam.eye))
     for hits in cast_blocks(scene, edge_distance, uv=plan.texture):  # blocks of rows, cast and shaded in turn
+        depth = hits.position @ forward - forward @ cam.eye
+        if len(depth) and not (depth.min() >= cam.near * (1 + 2.0**-10) and depth.max() <= cam.far * (1 - 2.0**-10)):
+            plane = "near" if depth.min() < cam.near * (1 + 2.0**-10) else "far"
+            raise AnalyticUnavailable(f"the {plane} plane cuts the visible {scene.surface.kind}: the analytic "
+                                      "expectation is the whole surface, unclipped")  # fmt: skip
 
         def shade(lo, hi, hits=hits):
             uv = None if hits.uv is None else hits.uv[lo:hi]

@@ -74,3 +74,14 @@ def test_cracks_do_not_count_against_the_masked_share_cap():
     assert n_crack > 0
     assert verdict.metrics["masked_share"] == pytest.approx(strict.metrics["masked_share"] - n_crack / footprint, rel=1e-12)
     assert "cracks not counted" in verdict.summary() and "cracks not counted" not in strict.summary()
+
+
+def test_a_case_without_an_analytic_expectation_after_all_is_skipped_with_the_reason(tmp_path):
+    """A near plane that cuts the sphere: every backend's analytic record is skipped, the mesh ones are judged."""
+    from conformance.backends.reference import ReferenceBackend
+
+    clipped = replace(CASE, scene=replace(CASE.scene, camera=replace(CASE.scene.camera, near=2.5)))
+    records = run_cases([clipped], [ReferenceBackend()], tmp_path, quiet=True)["records"]
+    by_kind = {r["expectation"]: r for r in records}
+    assert by_kind["mesh"]["status"] == "passed"
+    assert by_kind["analytic"]["status"] == "skipped" and "near plane cuts the visible sphere" in by_kind["analytic"]["reason"]

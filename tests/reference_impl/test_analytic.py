@@ -1,17 +1,22 @@
 """Closed-form ray casting (reference_impl.analytic, reference_impl.camera): rays, hits, invariances."""
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from refimpl_scenes import directional, make_scene, point, rotation_matrix, v
 
+from conformance.cases import load_cases
 from reference_impl import geometry
 from reference_impl.analytic import intersect, sphere_window
 from reference_impl.camera import pixel_centre_rays, projection_matrix, ray_matrix, view_matrix
-from reference_impl.expectation import analytic_expectation, mesh_expectation
+from reference_impl.expectation import AnalyticUnavailable, analytic_expectation, mesh_expectation
 from reference_impl.scene import Camera
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_rays_go_through_pixel_centres():
@@ -74,6 +79,23 @@ def test_a_sphere_behind_the_camera_is_not_seen():
     behind = replace(scene, camera=replace(scene.camera, target=v(0.0, 0.0, 6.0)))  # looking away from it
     for exp in (analytic_expectation(behind), mesh_expectation(behind)):
         assert not exp.coverage.any() and not exp.mask.any()
+
+
+@pytest.mark.parametrize("plane, near, far", [("near", 2.5, 100.0), ("far", 0.1, 2.5)])
+def test_a_clip_plane_that_cuts_the_visible_surface_leaves_no_analytic_expectation(plane, near, far):
+    """The eye is 3.2 from a unit sphere, whose visible half lies 2.2 to 2.9 deep: a near or a far plane at
+    2.5 cuts it (a GPU draws the clipped sphere, the cast draws it whole)."""
+    scene = make_scene("sphere", pixels=32, eye=(0.0, 0.0, 3.2))
+    clipped = replace(scene, camera=replace(scene.camera, near=near, far=far))
+    with pytest.raises(AnalyticUnavailable, match=f"the {plane} plane cuts the visible sphere"):
+        analytic_expectation(clipped)
+    assert analytic_expectation(replace(scene, camera=replace(scene.camera, near=2.1, far=4.3))).coverage.any()
+
+
+def test_a_plane_reaching_behind_the_camera_has_an_analytic_expectation():
+    """Case 08's plane reaches behind the eye, but no visible part of it is nearer than the near plane."""
+    case = next(c for c in load_cases(ROOT / "cases") if c.name == "08_grazing_light")
+    assert analytic_expectation(case.scene).coverage.any()
 
 
 def rotate_scene(scene, R):
