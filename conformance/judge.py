@@ -140,11 +140,12 @@ def judge(
     # Headroom on the object's judged pixels: the background would always show the floor.
     on_object = judged & expected.coverage if np.any(judged & expected.coverage) else judged
     headroom = (tol - abs_err)[on_object]
-    psnr = peak_signal_noise_ratio(e, r, data_range=1.0) if np.any(r != e) else None
+    # Differences below ~1e-154 (pow(x, 1000) of a dim highlight) square to a mean of 0: no finite PSNR either.
+    psnr = peak_signal_noise_ratio(e, r, data_range=1.0) if np.mean(np.square(e - r)) > 0 else None
     metrics = {
         # SSIM needs the 7 x 7 window inside the image; null for smaller images.
         "ssim": float(structural_similarity(e, r, **SSIM_SETTINGS)) if min(H, W) >= SSIM_SETTINGS["win_size"] else None,
-        "psnr": None if psnr is None else float(psnr),  # null: the images are identical
+        "psnr": None if psnr is None else float(psnr),  # null: identical (to float64 squares)
         "max_abs_error": float(err_judged.max()) if err_judged.size else 0.0,
         "mean_abs_error": float(err_judged.mean()) if err_judged.size else 0.0,
         "rmse": float(np.sqrt(np.mean(err_judged**2))) if err_judged.size else 0.0,

@@ -18,6 +18,15 @@ def test_identical_images_pass_with_null_psnr():
     assert v.metrics["failing_pixels"] == 0 and v.metrics["max_abs_error"] == 0.0
 
 
+def test_differences_too_small_to_square_give_a_null_psnr_not_infinity():
+    """pow(x, 1000) of a dim highlight leaves values near 1e-200 that float32 renders as 0: their squares underflow,
+    and a PSNR of inf would make results.json invalid JSON."""
+    exp = _expectation(value=0.0)
+    exp.image[3, 3] = 1e-200
+    v = judge(np.zeros_like(exp.image), exp)
+    assert v.status == "passed" and v.metrics["psnr"] is None and v.metrics["max_abs_error"] == 1e-200
+
+
 def test_one_bad_pixel_fails_and_is_named():
     exp = _expectation()
     rendered = exp.image.copy()
