@@ -11,8 +11,8 @@ canonical cases: each stresses the model where the canonical ones do not look
 seed writes the same files.
 
 ``--mesh FILE`` (repeatable) stresses one's own OBJ meshes instead: every case then
-shows one of them, with the camera, the light and the clip planes scaled to the mesh's
-size.
+shows one of them, with the camera and the light placed around the mesh's centre and
+lengths (clip planes included) scaled to its size.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 
 from conformance.cases import DEFAULT_MASKED_SHARE_CAP, TAGS, derived_tags, load_case, read_scene
 from reference_impl.expectation import mesh_expectation
-from reference_impl.geometry import load_obj
+from reference_impl.geometry import load_obj, model_matrix
 
 MESH = Path(__file__).resolve().parent.parent / "cases" / "meshes" / "torus.obj"
 EXPONENTS = (1.0, 2.0, 3.0, 4.0, 5.5, 10.0, 25.0, 31.0, 64.0, 128.0, 200.0, 1000.0)
@@ -46,15 +46,16 @@ def _rgb(r: random.Random, p_zero: float) -> list[float]:
     return [0.0, 0.0, 0.0] if r.random() < p_zero else [r.uniform(0, 1) for _ in range(3)]
 
 
-def case_body(r: random.Random, mesh: tuple[str, float] | None = None) -> str:
+def case_body(r: random.Random, mesh: tuple[str, np.ndarray, float] | None = None) -> str:
     """Everything of a case file but its description and tags.
 
-    ``mesh``: (file name in ``meshes/``, largest distance of a vertex from the origin);
-    the case then shows that mesh, with lengths scaled to it. Otherwise a plane, a
-    sphere or the shipped torus (whose vertices lie within 1 of the origin).
+    ``mesh``: (file name in ``meshes/``, centre of its bounding box, largest distance of a
+    vertex from that centre); the case then shows that mesh, with the camera and the
+    light placed around its centre and lengths scaled to its size. Otherwise a plane, a
+    sphere or the shipped torus (centred on the origin, within 1 of it).
     """
     kind = r.choice(["plane", "sphere", "sphere", "mesh"]) if mesh is None else "mesh"
-    file, size = mesh or (MESH.name, 1.0)
+    file, centre, size = mesh or (MESH.name, np.zeros(3), 1.0)
     width = r.choice([64, 96, 128, 160])
     height = r.choice([width, width, 64, 96, 128])
     eye = _unit(r)
@@ -70,18 +71,22 @@ def case_body(r: random.Random, mesh: tuple[str, float] | None = None) -> str:
                 f"stacks = {r.choice([4, 8, 16, 32])}"]  # fmt: skip
     else:
         obj += [f'file = "meshes/{file}"']
-    obj += [f"translate = {_vec([size * r.uniform(-0.3, 0.3) for _ in range(3)])}", f"rotate_axis = {_vec(_unit(r))}",
-            f"rotate_deg = {r.uniform(-180, 180):.4g}"]  # fmt: skip
-    if r.random() < 0.35:
-        obj.append(f"scale = {_vec([r.uniform(0.5, 1.8) for _ in range(3)])}")
+    translate, axis, degrees = [size * r.uniform(-0.3, 0.3) for _ in range(3)], _unit(r), f"{r.uniform(-180, 180):.4g}"
+    obj += [f"translate = {_vec(translate)}", f"rotate_axis = {_vec(axis)}", f"rotate_deg = {degrees}"]
+    scale = [r.uniform(0.5, 1.8) for _ in range(3)] if r.random() < 0.35 else None
+    if scale:
+        obj.append(f"scale = {_vec(scale)}")
+    # the object's centre in the world: what the camera looks at and the light is placed around
+    around = (model_matrix(translate, axis, float(degrees), scale or (1, 1, 1)) @ np.append(centre, 1.0))[:3]
+    around = around if mesh is not None else np.zeros(3)  # the shipped objects: exactly as before --mesh existed
     material = [f"Ka = {_vec(_rgb(r, 0.1))}", f"Kd = {_vec(_rgb(r, 0.1))}", f"Ks = {_vec(_rgb(r, 0.2))}",
                 f"specular_power = {r.choice(EXPONENTS)}"]  # fmt: skip
     if r.random() < 0.5:
-        light = ['kind = "point"', f"position = {_vec([size * x * r.uniform(1.2, 5) for x in _unit(r)])}"]
+        light = ['kind = "point"', f"position = {_vec(around + [size * x * r.uniform(1.2, 5) for x in _unit(r)])}"]
     else:
         light = ['kind = "directional"', f"direction = {_vec(_unit(r))}"]
     light += [f"La = {_vec(_rgb(r, 0.1))}", f"Ld = {_vec(_rgb(r, 0.1))}", f"Ls = {_vec(_rgb(r, 0.1))}"]
-    camera = [f"eye = {_vec(eye)}", f"target = {_vec([size * r.uniform(-0.2, 0.2) for _ in range(3)])}",
+    camera = [f"eye = {_vec(around + eye)}", f"target = {_vec(around + [size * r.uniform(-0.2, 0.2) for _ in range(3)])}",
               f"fov_y = {r.uniform(30, 70):.4g}", f"width = {width}", f"height = {height}"]  # fmt: skip
     if mesh is not None:  # the default clip planes (0.1, 100) are for objects of size 1
         camera += [f"near = {0.1 * size:.6g}", f"far = {100 * size:.6g}"]
@@ -112,12 +117,14 @@ def write_random_cases(out: Path, count: int, seed: int, meshes: list[Path] = ()
     (out / "meshes").mkdir(parents=True, exist_ok=True)
     own = []
     for k, src in enumerate(map(Path, meshes)):
-        size = float(np.sqrt((load_obj(src).positions ** 2).sum(axis=1).max()))
+        positions = load_obj(src).positions
+        centre = (positions.min(axis=0) + positions.max(axis=0)) / 2
+        size = float(np.sqrt(((positions - centre) ** 2).sum(axis=1).max()))
         if not size > 0:
-            raise ValueError(f"{src}: every vertex is at the origin")
+            raise ValueError(f"{src}: every vertex is at the same point")
         name = f"m{k}_{src.name}"  # two files of the same name from different folders stay apart
         shutil.copyfile(src, out / "meshes" / name)
-        own.append((name, size))
+        own.append((name, centre, size))
     if not own:
         shutil.copyfile(MESH, out / "meshes" / MESH.name)
     r = random.Random(seed)

@@ -74,16 +74,23 @@ def test_random_cases_of_ones_own_mesh(tmp_path):
     """``--mesh``: every case shows the given mesh, scaled to its size; a mesh that cannot be read is bad input."""
     from conformance.cases import load_cases
 
-    big = tmp_path / "big.obj"  # the cube made 100 times larger: the camera, light and clip planes follow
     lines = (ROOT / "tests" / "backends" / "data" / "meshes" / "cube.obj").read_text().splitlines()
-    big.write_text("\n".join(f"v {' '.join(str(100 * float(x)) for x in ln.split()[1:])}" if ln.startswith("v ") else ln
-                             for ln in lines))  # fmt: skip
-    proc = _cli("random-cases", str(tmp_path / "a"), "--count", "6", "--seed", "3", "--mesh", str(big))
+
+    def moved(name, scale, offset):
+        path = tmp_path / name
+        path.write_text("\n".join(f"v {' '.join(str(scale * float(x) + o) for x, o in zip(ln.split()[1:], offset))}"
+                                 if ln.startswith("v ") else ln for ln in lines))  # fmt: skip
+        return str(path)
+
+    # 100 times larger, and 20 times smaller far from the origin: the camera, light and clip planes follow
+    meshes = [moved("big.obj", 100.0, (0, 0, 0)), moved("far.obj", 0.05, (5, 0, 0))]
+    proc = _cli("random-cases", str(tmp_path / "a"), "--count", "8", "--seed", "3", "--mesh", meshes[0], "--mesh", meshes[1])
     assert proc.returncode == 0, proc.stderr
     cases = load_cases(tmp_path / "a")
-    assert len(cases) == 6 and all(c.scene.surface.kind == "mesh" for c in cases)
-    assert {Path(c.scene.surface.mesh_path).name for c in cases} == {"m0_big.obj"}
-    assert all(c.scene.camera.far >= 1e4 for c in cases)
+    assert len(cases) == 8 and all(c.scene.surface.kind == "mesh" for c in cases)
+    names = {c.name: Path(c.scene.surface.mesh_path).name for c in cases}
+    assert set(names.values()) == {"m0_big.obj", "m1_far.obj"}
+    assert all(c.scene.camera.far >= 1e4 for c in cases if names[c.name] == "m0_big.obj")
     (tmp_path / "bad.obj").write_text("v 0 0 0\nvn 0 0 0\n")
     proc = _cli("random-cases", str(tmp_path / "b"), "--mesh", str(tmp_path / "bad.obj"))
     assert proc.returncode == 2 and "bad.obj:2" in proc.stderr and "length zero" in proc.stderr
