@@ -198,6 +198,25 @@ def with_cracks(exp: Expectation, background) -> Expectation:
     return Expectation(exp.kind, exp.image, exp.tolerance, mask.reshape(exp.mask.shape), exp.coverage, exp.raster)
 
 
+def _object_depths(scene: Scene):
+    """The camera's unit forward vector and the range of view depths ``forward . (x - eye)`` of the object.
+
+    For the sphere ``|p| = r`` under ``x = M p + t``: ``forward . (t - eye) +- r |M^T forward|``;
+    for the plane, the depths of its four corners.
+    """
+    cam = scene.camera
+    forward = np.subtract(cam.target, cam.eye, dtype=np.float64)
+    forward /= np.linalg.norm(forward)
+    M, t = scene.world[:3, :3], scene.world[:3, 3]
+    centre = forward @ (t - cam.eye)
+    if scene.surface.kind == "sphere":
+        reach = scene.surface.radius * np.linalg.norm(M.T @ forward)
+        return forward, (centre - reach, centre + reach)
+    hx, hz = scene.surface.size[0] / 2, scene.surface.size[1] / 2
+    depths = [centre + forward @ (M @ (x, 0.0, z)) for x in (-hx, hx) for z in (-hz, hz)]
+    return forward, (min(depths), max(depths))
+
+
 def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:
     """Cast the ideal surface at pixel centres and evaluate the model per pixel.
 
@@ -213,14 +232,15 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     image, tolerance, mask = _new_images(scene)
     coverage = np.zeros(H * W, dtype=bool)
     edge_distance = np.full((H, W), np.inf)
-    cam = scene.camera
-    forward = (np.asarray(cam.target, dtype=np.float64) - cam.eye) / np.linalg.norm(np.subtract(cam.target, cam.eye))
+    near, far = scene.camera.near * (1 + 2.0**-10), scene.camera.far * (1 - 2.0**-10)
+    forward, (nearest, farthest) = _object_depths(scene)
     for hits in cast_blocks(scene, edge_distance, uv=plan.texture):  # blocks of rows, cast and shaded in turn
-        depth = hits.position @ forward - forward @ cam.eye
-        if len(depth) and not (depth.min() >= cam.near * (1 + 2.0**-10) and depth.max() <= cam.far * (1 - 2.0**-10)):
-            plane = "near" if depth.min() < cam.near * (1 + 2.0**-10) else "far"
-            raise AnalyticUnavailable(f"the {plane} plane cuts the visible {scene.surface.kind}: the analytic "
-                                      "expectation is the whole surface, unclipped")  # fmt: skip
+        if not near <= nearest <= farthest <= far:  # the clip planes reach the object: look at the hits
+            depth = hits.position @ forward - forward @ scene.camera.eye
+            if len(depth) and not near <= depth.min() <= depth.max() <= far:
+                plane = "near" if depth.min() < near else "far"
+                raise AnalyticUnavailable(f"the {plane} plane cuts the visible {scene.surface.kind}: the analytic "
+                                          "expectation is the whole surface, unclipped")  # fmt: skip
 
         def shade(lo, hi, hits=hits):
             uv = None if hits.uv is None else hits.uv[lo:hi]
