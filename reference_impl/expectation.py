@@ -23,7 +23,7 @@ from .lighting import TermPlan, plan_for
 from .raster import Raster, rasterize
 from .scene import Scene
 from .shading import direction_error, fragment_shader, shade_fragments, vertex_lighting, vertex_shader
-from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES, interpolation_error, sample_position_tolerance
+from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES, interpolation_error, sample_position_tolerance, setup_error
 
 EXPECTATION_KINDS = ("mesh", "analytic")
 # Fragments shaded at a time: the temporaries stay in cache, and their memory is reused
@@ -150,16 +150,20 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     """
     plan = plan or scene_plan(scene)
     H, W = scene.camera.height, scene.camera.width
-    vo = vertex_shader(drawn_mesh(scene), scene.world, dtype)
+    mesh = drawn_mesh(scene)
+    vo = vertex_shader(mesh, scene.world, dtype)
     r = mesh_raster(scene)
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
+    vertex_w = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene)[3]  # clip w
     image, tolerance, mask = _new_images(scene)
-    interp_err = interpolation_error(r.inv_w_slope, W, H)
+    interp_err, setup_err = interpolation_error(r.inv_w_slope, W, H), setup_error(r.aspect)
     _paint(image, tolerance, mask, r.pix,
-           lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl, interp_err[lo:hi]))  # fmt: skip
+           lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl, interp_err[lo:hi],
+                                          setup_err[lo:hi], vertex_w))  # fmt: skip
     # Pixels that a legal rasteriser could give to another triangle or to the background.
     if len(r.alt_pix):
-        alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl, interpolation_error(r.alt_inv_w_slope, W, H))
+        alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl, interpolation_error(r.alt_inv_w_slope, W, H),
+                              setup_error(r.alt_aspect), vertex_w)  # fmt: skip
         bound = np.maximum(tolerance[r.alt_pix], alt.tolerance)
         differs = np.any(np.abs(_display(alt.colour) - _display(image[r.alt_pix])) > bound, axis=1)
         on_background = r.owner[r.alt_pix] < 0

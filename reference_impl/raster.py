@@ -56,6 +56,8 @@ class Raster:
     bg_alt_pix: np.ndarray  # covered pixels that could legally be background (silhouette)
     inv_w_slope: np.ndarray  # (N,) |grad(1/w)|_1 / (1/w) at each covered pixel centre, per pixel
     alt_inv_w_slope: np.ndarray  # (M,) the same for the alternatives
+    aspect: np.ndarray  # (N,) L_max / h_min of the triangle drawn at each covered pixel, in window coordinates
+    alt_aspect: np.ndarray  # (M,) the same for the alternatives
 
     @property
     def covered(self) -> np.ndarray:
@@ -243,7 +245,8 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     alt_tri, alt_bary, alt_slope = setup.barycentrics(t_local[alt], pix_all[alt], width, height)
     owner = np.full(width * height, -1, dtype=np.int64)
     owner[pix] = tri
-    return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt, slope, alt_slope)
+    return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt, slope, alt_slope,
+                  setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]])  # fmt: skip
 
 
 @dataclass
@@ -320,6 +323,11 @@ class _InterpolationSetup:
             self.planes.append((a / w[:, i], b / w[:, i], c / w[:, i]))
         # Their sum is the plane of 1/w (times twice the signed area): its gradient, |.|_1.
         self.inv_w_gradient = np.abs(sum(p[0] for p in self.planes)) + np.abs(sum(p[1] for p in self.planes))
+        # How thin each triangle is: L_max / h_min = L_max^2 / |2 area| (error model item 7e).
+        dx, dy = xw[:, [1, 2, 0]] - xw, yw[:, [1, 2, 0]] - yw  # the three edges
+        twice_area = dx[:, 0] * dy[:, 1] - dx[:, 1] * dy[:, 0]
+        with np.errstate(divide="ignore"):
+            self.aspect = np.max(dx * dx + dy * dy, axis=1) / np.abs(twice_area)
 
     def barycentrics(self, rt: np.ndarray, pix: np.ndarray, width: int, height: int):
         """Perspective-correct barycentrics of the original triangle at pixel centres.

@@ -168,13 +168,16 @@ def interpolate(attr: np.ndarray, corners: np.ndarray, bary: np.ndarray) -> np.n
 
 def shade_fragments(
     scene: Scene, vo: VertexOutputs, tri, bary, plan: TermPlan, dtype=np.float64, vl: VertexLighting | None = None,
-    interp_err=None,
+    interp_err=None, setup_err=None, vertex_w=None,
 ) -> Shaded:
     """Shade fragments given by triangle id and perspective-correct barycentrics.
 
     ``vl`` may carry the per-vertex lighting already computed for this mesh.
     ``interp_err`` (N,) is the relative error of interpolation beyond ``EPS_DIR``
-    (:func:`reference_impl.tolerance.interpolation_error`); default 0.
+    (:func:`reference_impl.tolerance.interpolation_error`); default 0. ``setup_err``
+    (N,) is that of a thin triangle's plane set-up, relative to the range of ``a/w``
+    (:func:`reference_impl.tolerance.setup_error`), with ``vertex_w`` (V,) the clip
+    ``w`` of every vertex; default none.
     """
     interp_err = np.zeros(len(tri)) if interp_err is None else interp_err
     bary = np.asarray(bary, dtype=dtype)
@@ -193,6 +196,12 @@ def shade_fragments(
         v_max = np.maximum(np.maximum(np.abs(take_rows(vl.total, corners[0])), np.abs(take_rows(vl.total, corners[1]))),
                            np.abs(take_rows(vl.total, corners[2])))  # fmt: skip
         lighting_tol = v_tol + (EPS_DIR + interp_err)[:, None] * v_max  # interpolation weights' error
+        if setup_err is not None:  # item 7e: w * range_i(C_i / w_i) times the set-up error
+            w = [vertex_w[c] for c in corners]
+            per_w = [take_rows(vl.total, c) / wi[:, None] for c, wi in zip(corners, w)]
+            spread = np.maximum(np.maximum(per_w[0], per_w[1]), per_w[2]) - np.minimum(np.minimum(per_w[0], per_w[1]), per_w[2])
+            w_pixel = bary[:, 0] * w[0] + bary[:, 1] * w[1] + bary[:, 2] * w[2]  # w is affine: exact
+            lighting_tol = lighting_tol + (setup_err * w_pixel)[:, None] * spread
     else:  # flat: the provoking vertex decides the whole triangle
         prov = corners[2]
         lighting = take_rows(vl.total, prov)

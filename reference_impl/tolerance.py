@@ -72,6 +72,18 @@ correctly rounded in GLSL (relative error ``u``).
    from the half chord the ray cuts and from what a scale does to the ray's direction
    in object space; through a non-uniform scale it grows by the condition number of
    ``world``, and the hit's position error turns ``l`` and ``e``.
+7e. **Plane set-up on thin triangles.** A GPU sets up the plane of each interpolated
+   ``a/w`` from float32 differences, e.g. ``dadx = (da01 dy20 - dy01 da20) / (2 area)``:
+   on a sliver the two products are large and cancel, so the gradient is off by
+   ``u (|da01| |dy20| + |dy01| |da20|) / |2 area| <= 2u range(a/w) L_max / |2 area|``,
+   and the value at a pixel, at most ``L_max`` from the plane's vertex, by
+   :func:`setup_error` ``= 4u L_max / h_min`` times ``range(a/w)`` (the area's own
+   cancellation adds as much again). ``L_max / h_min = L_max^2 / |2 area|`` comes from the
+   rasteriser, in window coordinates: 1-3 on tessellations seen face-on, above 1000 on a
+   fan of slivers. It widens Gouraud colours by ``w * range_i(C_i / w_i)`` times it
+   (found by a stress run on a disc of 1024 slivers, 0.044 px thin, where llvmpipe was
+   1.5e-5 off). Not yet applied to the normals, positions and ``uv`` that Phong
+   interpolates: no stress run has shown it there.
 8. **Coverage.** Vertices are snapped to 1/256 pixel; float32 vertex transforms move
    window positions by ~1e-4 px, which can move a snapped vertex by one step. Pixel
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
@@ -156,6 +168,18 @@ def interpolation_error(inv_w_slope: np.ndarray, width: int, height: int) -> np.
     """
     # at most 1: a degenerate triangle must not make the tolerance infinite (and the pixel unjudged)
     return np.fmin(4 * U * max(width, height) * np.asarray(inv_w_slope, dtype=np.float64), 1.0)  # fmin: nan -> 1
+
+
+def setup_error(aspect: np.ndarray) -> np.ndarray:
+    """Error of an interpolated value, relative to the range of ``a/w`` over its triangle (item 7e).
+
+    .. math:: \\epsilon_{setup} = 4 u \\frac{L_{max}}{h_{min}}
+
+    ``aspect = L_max / h_min`` of the triangle in window coordinates
+    (:attr:`reference_impl.raster.Raster.aspect`). Capped at 1, like
+    :func:`interpolation_error`: a degenerate triangle must not make the tolerance infinite.
+    """
+    return np.fmin(4 * U * np.asarray(aspect, dtype=np.float64), 1.0)  # fmin: nan -> 1
 
 
 def _rgb(factor, rgb):

@@ -54,16 +54,19 @@ def test_unit_roundoff_is_float32s():
     assert U == np.finfo(np.float32).eps / 2
 
 
-def interpolate_constant_from_the_window_origin(scene, value: float = 0.7):
-    """Emulate llvmpipe interpolating a constant varying in float32 at every covered pixel.
+def interpolate_from_the_window_origin(scene, values=None):
+    """Emulate llvmpipe interpolating a varying in float32 at every covered pixel.
 
     Per triangle, from float32 window positions and ``w``: the planes ``f0 + fx x + fy y``
-    of ``value / w`` and ``1 / w``, with ``f0`` extrapolated to the window origin; at the
-    pixel, their quotient. Returns the relative error of each pixel and the raster.
+    of ``value / w`` and ``1 / w``, set up from float32 differences, with ``f0``
+    extrapolated to the window origin; at the pixel, their quotient. ``values`` (V,) are
+    the vertex values (default: the constant 0.7). Returns the emulated and the exact
+    value at each covered pixel, and the raster.
     """
     f32 = np.float32
     r = mesh_raster(scene)
     mesh = drawn_mesh(scene)
+    values = np.full(len(mesh.positions), 0.7) if values is None else np.asarray(values)
     clip = (np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T).astype(f32)
     W, H = scene.camera.width, scene.camera.height
     w = clip[:, 3]
@@ -80,8 +83,15 @@ def interpolate_constant_from_the_window_origin(scene, value: float = 0.7):
         fy = (d2 * (x1 - x0) - d1 * (x2 - x0)) / det
         return (v[:, 0] - fx * x0 - fy * y0) + fx * X + fy * Y
 
-    got = plane(f32(value) / w[corners]) / plane(f32(1) / w[corners])
-    return np.abs(got.astype(np.float64) - float(f32(value))) / value, r
+    got = plane(values.astype(f32)[corners] / w[corners]) / plane(f32(1) / w[corners])
+    exact = np.einsum("ni,ni->n", r.bary, values[corners])
+    return got.astype(np.float64), exact, r
+
+
+def interpolate_constant_from_the_window_origin(scene, value: float = 0.7):
+    """:func:`interpolate_from_the_window_origin` of a constant: the relative error at each pixel, and the raster."""
+    got, _, r = interpolate_from_the_window_origin(scene, np.full(len(drawn_mesh(scene).positions), value))
+    return np.abs(got - float(np.float32(value))) / value, r
 
 
 def test_interpolation_error_covers_float32_planes_from_the_window_origin():
@@ -104,6 +114,48 @@ def test_interpolation_error_covers_float32_planes_from_the_window_origin():
         worst_plain = max(worst_plain, rel.max() / EPS_DIR)
         worst = max(worst, np.max(rel / (EPS_DIR + interpolation_error(r.inv_w_slope, scene.camera.width, scene.camera.height))))
     assert worst_plain > 2, "no view made the term matter: the test would not see it missing"
+    assert worst <= 1, f"the emulated interpolation exceeds the bound by {worst:.2f}x"
+
+
+def fan_of_slivers(path, n=1024):
+    """A disc of radius 0.9 made of ``n`` triangles that meet at its centre (a stress run's mesh), as OBJ."""
+    angle = 2 * np.pi * np.arange(n) / n
+    ring = np.stack([0.9 * np.cos(angle), 0.1 * np.sin(3 * angle), 0.9 * np.sin(angle)], 1)
+    positions = np.concatenate([[[0.0, 0.0, 0.0]], ring])
+    triangles = np.array([[0, 1 + (k + 1) % n, 1 + k] for k in range(n)])
+    mesh = geometry.Mesh(positions, np.tile([0.0, 1.0, 0.0], (n + 1, 1)), 0.5 + 0.5 * positions[:, [0, 2]] / 0.9, triangles)
+    geometry.save_obj(mesh, path)
+    return path
+
+
+def test_setup_error_covers_float32_planes_on_slivers(tmp_path):
+    """Item 7e against the same emulation, on a disc of 1024 slivers (L_max / h_min up to ~2000) seen from many sides,
+    with vertex values that vary like Gouraud colours: within the bound, which is exceeded without the term."""
+    from reference_impl.scene import Surface
+    from reference_impl.tolerance import setup_error
+
+    base = next(c.scene for c in shipped_cases() if c.scene.surface.kind == "mesh")
+    surface = Surface("mesh", mesh_path=str(fan_of_slivers(tmp_path / "fan.obj")))
+    rng = np.random.default_rng(3)
+    worst_without, worst = 0.0, 0.0
+    for k in range(16):
+        eye = rng.normal(size=3)
+        world = geometry.model_matrix(rotate_axis=tuple(rng.normal(size=3)), rotate_deg=float(rng.uniform(-180, 180)),
+                                      scale=tuple(rng.uniform(0.6, 1.6, 3)))  # fmt: skip
+        camera = replace(base.camera, eye=rng.uniform(2.5, 6) * eye / np.linalg.norm(eye), width=96, height=96)
+        scene = replace(base, camera=camera, world=world, surface=surface)
+        mesh = drawn_mesh(scene)
+        values = 0.5 + 0.3 * mesh.positions[:, 0] - 0.2 * mesh.positions[:, 2]  # smooth, as vertex colours are
+        got, exact, r = interpolate_from_the_window_origin(scene, values)
+        corners = mesh.triangles[r.tri]
+        w = (np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene)[3])[corners]
+        per_w = values[corners] / w
+        spread = (per_w.max(axis=1) - per_w.min(axis=1)) * np.einsum("ni,ni->n", r.bary, w)
+        err = np.abs(got - exact)
+        others = (EPS_DIR + interpolation_error(r.inv_w_slope, 96, 96)) * np.abs(values[corners]).max(axis=1)
+        worst_without = max(worst_without, np.max(err / others))
+        worst = max(worst, np.max(err / (others + setup_error(r.aspect) * spread)))
+    assert worst_without > 1, "no view made the term matter: the test would not see it missing"
     assert worst <= 1, f"the emulated interpolation exceeds the bound by {worst:.2f}x"
 
 
