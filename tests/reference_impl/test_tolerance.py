@@ -98,8 +98,8 @@ def test_interpolation_error_covers_float32_planes_from_the_window_origin():
     """Item 7c against an emulation of how llvmpipe interpolates, on the shipped tessellations seen from many sides.
 
     EPS_DIR alone is exceeded (up to 16x) on triangles seen edge-on next to the outline; with
-    the term, the emulated error stays within the bound. (Arbitrary slivers thinner than
-    0.1 px, whose float32 setup cancels, can exceed it; tessellations do not make them.)
+    the term, the emulated error stays within the bound. (Slivers thinner than 0.1 px, whose
+    float32 set-up cancels, need item 7e as well: the next test.)
     """
     rng = np.random.default_rng(7)
     meshes = [c.scene for c in shipped_cases() if c.scene.surface.kind in ("sphere", "mesh")]
