@@ -83,8 +83,8 @@ correctly rounded in GLSL (relative error ``u``).
    fan of slivers. It widens Gouraud colours by ``w * range_i(C_i / w_i)`` times it
    (found by a stress run on a disc of 1024 slivers, 0.044 px thin, where llvmpipe was
    1.5e-5 off). Not applied to the normals, positions and ``uv`` that Phong
-   interpolates: there this worst case would widen a grazing plane's tolerance 57
-   times (case 08) where llvmpipe shows nothing of it (``docs/error-model.md``).
+   interpolates: as it stands it would widen case 08's tolerance 57 times through the
+   ``ndl`` guard band, where an emulation shows nothing of it (``docs/error-model.md``).
 8. **Coverage.** Vertices are snapped to 1/256 pixel; float32 vertex transforms move
    window positions by ~1e-4 px, which can move a snapped vertex by one step. Pixel
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
