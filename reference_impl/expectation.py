@@ -154,16 +154,19 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     vo = vertex_shader(mesh, scene.world, dtype)
     r = mesh_raster(scene)
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
-    vertex_w = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene)[3]  # clip w
     image, tolerance, mask = _new_images(scene)
-    interp_err, setup_err = interpolation_error(r.inv_w_slope, W, H), setup_error(r.aspect)
+    interp_err = interpolation_error(r.inv_w_slope, W, H)
+    # Item 7e (thin triangles' plane set-up) is modelled for Gouraud colours only: nothing to compute otherwise.
+    gouraud = scene.shading == "gouraud"
+    setup_err = setup_error(r.aspect) if gouraud else None
+    vertex_w = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene)[3] if gouraud else None  # clip w
     _paint(image, tolerance, mask, r.pix,
            lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl, interp_err[lo:hi],
-                                          setup_err[lo:hi], vertex_w))  # fmt: skip
+                                          None if setup_err is None else setup_err[lo:hi], vertex_w))  # fmt: skip
     # Pixels that a legal rasteriser could give to another triangle or to the background.
     if len(r.alt_pix):
         alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl, interpolation_error(r.alt_inv_w_slope, W, H),
-                              setup_error(r.alt_aspect), vertex_w)  # fmt: skip
+                              setup_error(r.alt_aspect) if gouraud else None, vertex_w)  # fmt: skip
         bound = np.maximum(tolerance[r.alt_pix], alt.tolerance)
         differs = np.any(np.abs(_display(alt.colour) - _display(image[r.alt_pix])) > bound, axis=1)
         on_background = r.owner[r.alt_pix] < 0

@@ -3,7 +3,7 @@
 from dataclasses import replace
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from refimpl_scenes import directional, make_scene, point, v
 
@@ -52,7 +52,7 @@ def test_gouraud_equals_phong_on_a_plane_under_a_directional_light_without_specu
     phong = mesh_expectation(scene)
     gouraud = mesh_expectation(replace(scene, shading="gouraud"))
     np.testing.assert_array_equal(phong.coverage, gouraud.coverage)
-    assert phong.coverage.sum() > 100
+    assume(phong.coverage.sum() > 100)  # a plane tilted 40 degrees away can show less: too little to compare
     np.testing.assert_allclose(gouraud.image, phong.image, atol=1e-14)
 
 
