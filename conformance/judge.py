@@ -140,8 +140,10 @@ def judge(
     # Headroom on the object's judged pixels: the background would always show the floor.
     on_object = judged & expected.coverage if np.any(judged & expected.coverage) else judged
     headroom = (tol - abs_err)[on_object]
-    # Differences below ~1e-154 (pow(x, 1000) of a dim highlight) square to a mean of 0: no finite PSNR either.
-    psnr = peak_signal_noise_ratio(e, r, data_range=1.0) if np.mean(np.square(e - r)) > 0 else None
+    # Identical images, or differences below ~1e-154 (pow(x, 1000) of a dim highlight) that square to 0: no PSNR.
+    with np.errstate(divide="ignore"):
+        psnr = peak_signal_noise_ratio(e, r, data_range=1.0)
+    psnr = psnr if np.isfinite(psnr) else None
     metrics = {
         # SSIM needs the 7 x 7 window inside the image; null for smaller images.
         "ssim": float(structural_similarity(e, r, **SSIM_SETTINGS)) if min(H, W) >= SSIM_SETTINGS["win_size"] else None,

@@ -77,8 +77,8 @@ def case_body(r: random.Random, mesh: tuple[str, np.ndarray, float] | None = Non
     if scale:
         obj.append(f"scale = {_vec(scale)}")
     # the object's centre in the world: what the camera looks at and the light is placed around
-    around = (model_matrix(translate, axis, float(degrees), scale or (1, 1, 1)) @ np.append(centre, 1.0))[:3]
-    around = around if mesh is not None else np.zeros(3)  # the shipped objects: exactly as before --mesh existed
+    around = np.zeros(3) if mesh is None else (  # the shipped objects: exactly as before --mesh existed
+        model_matrix(translate, axis, float(degrees), scale or (1, 1, 1)) @ np.append(centre, 1.0))[:3]
     material = [f"Ka = {_vec(_rgb(r, 0.1))}", f"Kd = {_vec(_rgb(r, 0.1))}", f"Ks = {_vec(_rgb(r, 0.2))}",
                 f"specular_power = {r.choice(EXPONENTS)}"]  # fmt: skip
     if r.random() < 0.5:

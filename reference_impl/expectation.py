@@ -241,8 +241,9 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     edge_distance = np.full((H, W), np.inf)
     near, far = scene.camera.near * (1 + 2.0**-10), scene.camera.far * (1 - 2.0**-10)
     forward, (nearest, farthest) = _object_depths(scene)
+    clip_reaches = not near <= nearest <= farthest <= far  # then the hits themselves are looked at
     for hits in cast_blocks(scene, edge_distance, uv=plan.texture):  # blocks of rows, cast and shaded in turn
-        if not near <= nearest <= farthest <= far:  # the clip planes reach the object: look at the hits
+        if clip_reaches:
             depth = hits.position @ forward - forward @ scene.camera.eye
             if len(depth) and not near <= depth.min() <= depth.max() <= far:
                 plane = "near" if depth.min() < near else "far"

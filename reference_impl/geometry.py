@@ -108,14 +108,15 @@ def load_obj(path: str | Path) -> Mesh:
     """
     path = Path(path)
     pos, tex, nrm, corners, faces = [], [], [], {}, []
+    records = {"v": pos, "vt": tex, "vn": nrm}
     for line_no, raw in enumerate(path.read_text().splitlines(), 1):
         parts = raw.split("#", 1)[0].split()
         if not parts:
             continue
         tag, args = parts[0], parts[1:]
         try:
-            if tag in _OBJ_RECORDS:
-                _read_record(tag, args, {"v": pos, "vt": tex, "vn": nrm}[tag])
+            if tag in records:
+                _read_record(tag, args, records[tag])
             elif tag == "f":
                 ids = []
                 for corner in args:

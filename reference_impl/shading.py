@@ -197,10 +197,9 @@ def shade_fragments(
                            np.abs(take_rows(vl.total, corners[2])))  # fmt: skip
         lighting_tol = v_tol + (EPS_DIR + interp_err)[:, None] * v_max  # interpolation weights' error
         if setup_err is not None:  # item 7e: w * range_i(C_i / w_i) times the set-up error
-            w = [vertex_w[c] for c in corners]
-            per_w = [take_rows(vl.total, c) / wi[:, None] for c, wi in zip(corners, w)]
-            spread = np.maximum(np.maximum(per_w[0], per_w[1]), per_w[2]) - np.minimum(np.minimum(per_w[0], per_w[1]), per_w[2])
-            w_pixel = bary[:, 0] * w[0] + bary[:, 1] * w[1] + bary[:, 2] * w[2]  # w is affine: exact
+            w = vertex_w[corners]  # (3, N)
+            spread = np.ptp([take_rows(vl.total, c) / wc[:, None] for c, wc in zip(corners, w)], axis=0)
+            w_pixel = np.einsum("ni,in->n", bary, w)  # w is affine in the position: exact
             lighting_tol = lighting_tol + (setup_err * w_pixel)[:, None] * spread
     else:  # flat: the provoking vertex decides the whole triangle
         prov = corners[2]
