@@ -112,7 +112,7 @@ class _Reader:
         if key not in self.data:
             return default
         value, kind = self.data[key], _SCHEMA[self.section][key]
-        fail = lambda what: CaseError(self.path, self.where(key), f"{what}, got {value!r}", f"write {key} = {_example(kind)}")  # noqa: E731
+        fail = lambda what: CaseError(self.path, self.where(key), f"{what}, got {value!r}", f"write {key} = {_example(kind)}")
         if kind in ("vec3", "vec2"):
             n = int(kind[-1])
             if not (isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)):

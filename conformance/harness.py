@@ -17,7 +17,8 @@ from conformance.backends.base import Backend, BackendError, BackendSkip
 from conformance.cases import Case
 from conformance.judge import SSIM_SETTINGS, judge
 from conformance.results import SCHEMA, base_environment, display_png, write_results
-from reference_impl.expectation import AnalyticUnavailable, expectation as compute_expectation, with_cracks
+from reference_impl.expectation import AnalyticUnavailable, with_cracks
+from reference_impl.expectation import expectation as compute_expectation
 from reference_impl.tolerance import MASK_REASONS
 
 

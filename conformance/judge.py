@@ -40,14 +40,14 @@ class Verdict:
             return f"Error: {self.reason}"
         total = m["pixels"]
         lines = [
-            f"{'Conforms' if self.status == 'passed' else 'Does not conform'}: "
-            f"{self.reason}",
+            f"{'Conforms' if self.status == 'passed' else 'Does not conform'}: {self.reason}",
             f"Mismatched pixels: {m['failing_pixels']} / {total} ({100 * m['failing_pixels'] / total:.2f}%)",
-            f"Masked pixels: {m['masked_pixels']} / {total} ({100 * m['masked_share']:.2f}% of the object, "
-            f"cap {100 * m['masked_share_cap']:.0f}%{', cracks not counted' if 'crack' in m['masked_by_reason'] else ''})"
+            (f"Masked pixels: {m['masked_pixels']} / {total} ({100 * m['masked_share']:.2f}% of the object, "
+             f"cap {100 * m['masked_share_cap']:.0f}%{', cracks not counted' if 'crack' in m['masked_by_reason'] else ''})")
             + (": " + ", ".join(f"{k} {v}" for k, v in m["masked_by_reason"].items()) if m["masked_by_reason"] else ""),
-            f"Max abs error: {m['max_abs_error']:.3g}, mean {m['mean_abs_error']:.3g}, RMSE {m['rmse']:.3g}, "
-            f"SSIM {'n/a' if m['ssim'] is None else format(m['ssim'], '.5f')}, PSNR {'inf' if m['psnr'] is None else format(m['psnr'], '.2f')} dB",
+            (f"Max abs error: {m['max_abs_error']:.3g}, mean {m['mean_abs_error']:.3g}, RMSE {m['rmse']:.3g}, "
+             f"SSIM {'n/a' if m['ssim'] is None else format(m['ssim'], '.5f')}, "
+             f"PSNR {'inf' if m['psnr'] is None else format(m['psnr'], '.2f')} dB"),
         ]
         w = m.get("worst_pixel")
         if w:

@@ -98,7 +98,7 @@ def direction_error(scene: Scene, position, normal_err, position_err) -> np.ndar
     ``position_err / |q - p|`` and ``position_err / |eye - p|``. One bound for the three.
     """
     p = np.asarray(position, dtype=np.float64)
-    length = lambda v: np.sqrt(dot(v, v))  # noqa: E731
+    length = lambda v: np.sqrt(dot(v, v))
     with np.errstate(divide="ignore", invalid="ignore"):  # a point at the eye or the light: bounded below
         worst = np.fmax(normal_err, position_err / length(np.asarray(scene.camera.eye) - p))
         if scene.light.kind == "point":

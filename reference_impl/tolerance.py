@@ -116,8 +116,8 @@ MASK_REASONS = {
     2: ("edge", "pixel centre within rounding of an edge between triangles whose colours differ"),
     3: ("ndl-guard", "dot(l, n) within rounding of 0 where the ndl > 0 guard decides a visible highlight"),
     4: ("texel-boundary", "nearest-filter lookup within rounding of a boundary between different texels"),
-    5: ("crack", "pixel centre within rounding of an edge between two triangles, where a ray caster that is "
-                 "not watertight may see the background through (ray-casting backends only)"),
+    5: ("crack", ("pixel centre within rounding of an edge between two triangles, where a ray caster that is "
+                  "not watertight may see the background through (ray-casting backends only)")),
 }
 MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
 
@@ -144,7 +144,7 @@ def specular_factor_error(e_dot_r: np.ndarray, s: float, si: np.ndarray | None =
     ``si``, when the caller has it (in float64), is ``pow(clamp(e_dot_r, 0, 1), s)``;
     ``eps_edotr`` bounds the error of ``e_dot_r`` (a constant, or one per value).
     """
-    f = lambda x: np.power(np.clip(x, 0.0, 1.0), s)  # noqa: E731
+    f = lambda x: np.power(np.clip(x, 0.0, 1.0), s)
     if si is None:
         si = f(e_dot_r)
     propagated = np.maximum(f(e_dot_r + eps_edotr) - si, si - f(e_dot_r - eps_edotr))

@@ -11,8 +11,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _cli(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "conformance.cli", *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=ROOT)  # fmt: skip
+    return subprocess.run([sys.executable, "-m", "conformance.cli", *args], check=False, capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT)  # fmt: skip
 
 
 def test_help_explains_the_backends():

@@ -49,7 +49,7 @@ class GLBackend(Backend):
     def _start(self):
         # A fresh interpreter (exec, not fork: forking after EGL hangs, moderngl
         # issue 414), which also works from scripts without a __main__ guard.
-        self._log = tempfile.TemporaryFile()
+        self._log = tempfile.TemporaryFile()  # noqa: SIM115  lives as long as the worker; closed in _stop
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "conformance.backends.gl_worker"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log,

@@ -308,7 +308,7 @@ def worker_main() -> None:
             send_message(reply, ("shader-error", str(exc)))
         except ShaderSkip as exc:
             send_message(reply, ("skip", str(exc)))
-        except Exception as exc:  # the GL stack failed: report it, keep serving
+        except Exception as exc:  # noqa: BLE001  the GL stack failed: report it, keep serving
             send_message(reply, ("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
 
 

@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import csv
 import html
-from collections import Counter
 import json
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 from jinja2 import Environment, PackageLoader, select_autoescape

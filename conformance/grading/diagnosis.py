@@ -99,7 +99,7 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender) 
             continue
         try:
             submission_term = R - np.nan_to_num(rerender(modified).astype(np.float64))
-        except Exception as exc:  # the re-render broke: say so, do not guess
+        except Exception as exc:  # noqa: BLE001  the re-render broke: say so, do not guess
             out[term] = f"unknown ({exc})"
             continue
         err = np.abs(submission_term - reference_term)

@@ -30,7 +30,7 @@ def strip_comments(source: str) -> str:
     def blank(m):
         return re.sub(r"[^\n]", " ", m.group(0))
 
-    return re.sub(r"/\*.*?\*/|//[^\n]*", blank, source, flags=re.S)
+    return re.sub(r"/\*.*?\*/|//[^\n]*", blank, source, flags=re.DOTALL)
 
 
 def declarations(source: str) -> list[Declaration]:

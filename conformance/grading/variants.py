@@ -170,7 +170,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     pos, norm = _vertex_stage(scene, mesh, v)
     corners = mesh.triangles[raster.tri]
     bary = raster.bary
-    interp = lambda a: np.einsum("nj,njk->nk", bary, a[corners])  # noqa: E731
+    interp = lambda a: np.einsum("nj,njk->nk", bary, a[corners])
     mode = "gouraud" if v.per_vertex and scene.shading == "phong" else scene.shading
     if mode == "phong":
         n = interp(norm)

@@ -289,7 +289,7 @@ def test_wrong_renderer_stops_the_run(tmp_path):
     probe.close()
     cmd = [sys.executable, "-m", "conformance.cli", "run", "--backend", "gl", "--gl-renderer", "NoSuchGPU",
            "--case", "01_*", "--out", str(tmp_path), "--quiet"]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "does not contain 'NoSuchGPU'" in proc.stderr and "Refusing to run" in proc.stderr
     assert not (tmp_path / "results.json").exists()

@@ -162,7 +162,7 @@ def test_a_batch_completes_around_a_hang_and_a_compile_error(tmp_path):
 
 
 def _pytest(args, cwd, timeout=600):
-    return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *args], check=False, cwd=cwd,
                           capture_output=True, text=True, timeout=timeout)  # fmt: skip
 
 
