@@ -132,10 +132,15 @@ def _with_sample_position(tolerance: np.ndarray, image: np.ndarray, coverage: np
     return tolerance
 
 
-def mesh_raster(scene: Scene) -> Raster:
+def clip_positions(scene: Scene) -> np.ndarray:
+    """``gl_Position = MVP * vec4(vs_in_pos, 1)`` of every vertex of the drawn mesh, (V, 4)."""
     mesh = drawn_mesh(scene)
-    clip = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T
-    return rasterize(clip, mesh.triangles, scene.camera.width, scene.camera.height, EDGE_BAND)
+    return np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T
+
+
+def mesh_raster(scene: Scene, clip: np.ndarray | None = None) -> Raster:
+    clip = clip_positions(scene) if clip is None else clip
+    return rasterize(clip, drawn_mesh(scene).triangles, scene.camera.width, scene.camera.height, EDGE_BAND)
 
 
 def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:
@@ -152,14 +157,15 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     H, W = scene.camera.height, scene.camera.width
     mesh = drawn_mesh(scene)
     vo = vertex_shader(mesh, scene.world, dtype)
-    r = mesh_raster(scene)
+    clip = clip_positions(scene)
+    r = mesh_raster(scene, clip)
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
     image, tolerance, mask = _new_images(scene)
     interp_err = interpolation_error(r.inv_w_slope, W, H)
     # Item 7e (thin triangles' plane set-up) is modelled for Gouraud colours only: nothing to compute otherwise.
     gouraud = scene.shading == "gouraud"
     setup_err = setup_error(r.aspect) if gouraud else None
-    vertex_w = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene)[3] if gouraud else None  # clip w
+    vertex_w = clip[:, 3] if gouraud else None
     _paint(image, tolerance, mask, r.pix,
            lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl, interp_err[lo:hi],
                                           None if setup_err is None else setup_err[lo:hi], vertex_w))  # fmt: skip
