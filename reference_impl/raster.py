@@ -138,7 +138,12 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     Y = np.rint(yw * SUBPIXEL).astype(np.int64)
 
     area = (X[:, 1] - X[:, 0]) * (Y[:, 2] - Y[:, 0]) - (X[:, 2] - X[:, 0]) * (Y[:, 1] - Y[:, 0])
-    live = np.flatnonzero(area != 0)  # zero area after snapping: nothing drawn
+    # A triangle of zero area after snapping covers no pixel here, but one that rounds
+    # its corners otherwise (another GPU, a ray tracer) may draw it: such a *ghost*
+    # takes part as an alternative only. One of zero area before snapping is dropped.
+    float_area = (xw[:, 1] - xw[:, 0]) * (yw[:, 2] - yw[:, 0]) - (xw[:, 2] - xw[:, 0]) * (yw[:, 1] - yw[:, 0])
+    live = np.flatnonzero((area != 0) | (float_area != 0))
+    ghost = area[live] == 0
     # Orient every triangle counter-clockwise for the coverage test (swap corners 1 and 2).
     order = np.where((area[live] > 0)[:, None], [0, 1, 2], [0, 2, 1])
     Xc = np.take_along_axis(X[live], order, 1)
@@ -148,8 +153,14 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     x1, y1 = Xc[:, [1, 2, 0]], Yc[:, [1, 2, 0]]
     dx, dy = Xc[:, [2, 0, 1]] - x1, Yc[:, [2, 0, 1]] - y1
     tie_inside = (dy < 0) | ((dy == 0) & (dx > 0))  # interior towards +x, or +y when horizontal
-    inv_len = 1.0 / np.hypot(dx, dy)
-    outline = _outline_edges(Xc, Yc)
+    with np.errstate(divide="ignore"):
+        inv_len = 1.0 / np.hypot(dx, dy)
+    inv_len[np.isinf(inv_len)] = 0.0  # a ghost's edge of length 0: no distance to keep from it
+    # A ghost's edges bound nothing (and a pixel near one need not be background); the
+    # edges its neighbours share with it count as outline, so pixels near them are not
+    # surely covered.
+    outline = np.zeros(Xc.shape, dtype=bool)
+    outline[~ghost] = _outline_edges(Xc[~ghost], Yc[~ghost])
 
     # Pixel-centre boxes, widened by the band; row index counts from the top.
     band_fx = band * SUBPIXEL
@@ -162,7 +173,8 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     # Edge i as E_i(P) = A_i Px + B_i Py + C_i, exact in int64.
     A, B = -dy, dx
     C = dy * x1 - dx * y1
-    zc = np.take_along_axis(zw[live], order, 1) / area_c[:, None]
+    zc = np.take_along_axis(zw[live], order, 1) / np.where(ghost, 1, area_c)[:, None]
+    zc[ghost] = 0.0  # a ghost's pairs take its nearest corner's depth instead (below)
     # Depth slack of a fragment moved by the band, plus a 24-bit depth buffer's step.
     z_slack = (np.abs((A * zc).sum(1)) + np.abs((B * zc).sum(1))) * 2 * band_fx + 2.0**-23
 
@@ -209,6 +221,9 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     if not parts:  # nothing in view
         parts = [(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, bool), np.zeros(0, bool))]
     t_local, pix_all, z, inside, clear = (np.concatenate(a) for a in zip(*parts))
+    if ghost.any():  # edge functions of collinear corners: never inside (opposite edges, opposite tie rules)
+        at_ghost = np.flatnonzero(ghost[t_local])
+        z[at_ghost] = zw[live][t_local[at_ghost]].min(axis=1)
 
     # Depth test: nearest wins, the first drawn on a tie (live is in draw order).
     cand = np.flatnonzero(inside)
@@ -275,8 +290,8 @@ def _row_spans(c0, c1, ylo, yhi, A, B, C, inv_len, reach) -> _Spans:
     margin = SUBPIXEL / 16
     for i in range(3):
         a = A[tri, i]
-        rhs = -(reach + margin) / inv_len[tri, i] - (B[tri, i] * Py + C[tri, i])  # need a * Px >= rhs
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):  # inv_len 0: a ghost's edge of length 0, no bound
+            rhs = -(reach + margin) / inv_len[tri, i] - (B[tri, i] * Py + C[tri, i])  # need a * Px >= rhs
             col = (rhs / a - SUBPIXEL // 2) / SUBPIXEL  # where a * Px = rhs, in columns
         first = np.where(a > 0, np.maximum(first, np.ceil(col)), first)
         last = np.where(a < 0, np.minimum(last, np.floor(col)), last)

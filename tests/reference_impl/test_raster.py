@@ -292,3 +292,28 @@ def test_alternatives_hold_every_pixel_that_rounding_decides_otherwise(case):
         unlisted = [(int(p), int(theirs[p])) for p in changed
                     if not (np.isin(p, ours.bg_alt_pix) if theirs[p] < 0 else (p, theirs[p]) in listed)]  # fmt: skip
         assert not unlisted, f"seed {seed}: (pixel, triangle) decided otherwise and not an alternative: {unlisted}"
+
+
+def test_a_sliver_that_snaps_to_zero_area_is_an_alternative_where_another_rounding_draws_it():
+    """A sliver 0.001 px thin snaps to a line (zero area) and covers nothing here; with its apex snapped one
+    step higher it covers the pixel centres on its base. Those pixels must already be alternatives with it
+    (it is a "ghost"), and it never owns a pixel. A triangle of zero area before snapping is not drawn at all.
+    """
+    W = H = 16
+    quad = window_to_clip([[0, 0], [16, 0], [16, 16], [0, 16]], W, H, z=0.5)
+    sliver = window_to_clip([[0.3, 8.5], [15.7, 8.5], [8.0, 8.5 + 0.001]], W, H, z=-0.5)
+    flat = window_to_clip([[0.3, 4.5], [15.7, 4.5], [8.0, 4.5]], W, H, z=-0.5)  # zero area in floats too
+    tris = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [7, 8, 9]])
+    clip = np.r_[quad, sliver, flat]
+    with np.errstate(all="raise"):
+        ours = rasterize(clip, tris, W, H, EDGE_BAND)
+    assert set(np.unique(ours.tri)) == {0, 1}
+    ghost_pixels = set(ours.alt_pix[ours.alt_tri == 2].tolist())
+    assert 3 not in set(ours.alt_tri.tolist())
+    moved = clip.copy()
+    moved[6, 1] += 1.2 / SUBPIXEL * (2 / H)  # the apex one snapping step higher
+    theirs = rasterize(moved, tris, W, H, EDGE_BAND)
+    drawn = set(theirs.pix[theirs.tri == 2].tolist())
+    assert len(drawn) == 16  # the centres x = 0.5 ... 15.5 on y = 8.5, given to the sliver by the tie rule
+    assert drawn <= ghost_pixels
+    assert np.all(np.isfinite(ours.alt_bary))
