@@ -7,6 +7,8 @@ unchanged and the `mesh` expectation rasterises them.
 from __future__ import annotations
 
 import math
+import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -107,9 +109,92 @@ def load_obj(path: str | Path) -> Mesh:
     and a texture coordinate: the lighting model needs both.
     """
     path = Path(path)
+    text = path.read_text()
+    mesh = _read_obj_plain(text)
+    return mesh if mesh is not None else _read_obj_strict(path, text)
+
+
+def _read_obj_plain(text: str) -> Mesh | None:
+    """:func:`load_obj` of a file in the plain form, in bulk: ``v x y z``, ``vt u v``, ``vn x y z`` and
+    ``f a/b/c ...`` with positive indices, one space after the tag, comments on lines of their own;
+    None for anything else.
+
+    Such a file (what exporters write) gives the same arrays as :func:`_read_obj_strict`, which
+    reads every other form and names the line of an error; this path is there for speed (a
+    40 000-triangle mesh: several times faster).
+    """
+    rows = {"v ": [], "vt": [], "vn": [], "f ": []}
+    for line in text.replace("\r\n", "\n").split("\n"):
+        records = rows.get(line[:2])
+        if records is not None:
+            records.append(line)
+        elif line[:1] in (" ", "\t", "\r", "v", "f"):  # white space first, a tab after a tag, a tag alone, ...
+            return None
+    if any(r[2:3] != " " for tag in ("vt", "vn") for r in rows[tag]):  # "vt\t", "vtx", ...: for the strict reader
+        return None
+    rows = {tag.strip(): [r[len(tag.strip()) + 1 :] for r in records] for tag, records in rows.items()}
+    if not rows["f"] or ("#" in text and any("#" in r for records in rows.values() for r in records)):
+        return None
+    pos, tex, nrm = (_plain_numbers(rows[tag], n) for tag, n in _OBJ_RECORDS.items())
+    if pos is None or tex is None or nrm is None or not np.all(np.any(nrm != 0, axis=1)):
+        return None
+    faces = [f.split() for f in rows["f"]]
+    corners = " ".join(" ".join(f) for f in faces)
+    # every corner a/b/c with three fields (none empty): two slashes, none doubled, none at either end
+    if "//" in corners or " /" in corners or "/ " in corners or corners[:1] == "/" or corners[-1:] == "/":
+        return None
+    if not all(c.count("/") == 2 for f in faces for c in f):
+        return None
+    n = np.array([len(f) for f in faces])
+    triples = _parse(corners.replace("/", " "), np.int64, 3 * int(n.sum()))
+    if triples is None:
+        return None
+    triples = triples.reshape(-1, 3) - 1
+    counts = np.array([len(pos), len(tex), len(nrm)])
+    if not np.all((triples >= 0) & (triples < counts)):
+        return None
+    # Each distinct triple becomes a vertex, numbered in order of first appearance (as the strict reader does).
+    key = (triples[:, 0] * counts[1] + triples[:, 1]) * counts[2] + triples[:, 2] if counts.prod() < 2**62 else triples
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
+    ids, keys = rank[inverse.ravel()], triples[np.sort(first)]
+    # Polygons as fans: corners (0, k, k + 1) of each face, k = 1 .. n - 2.
+    fans = np.maximum(n - 2, 0)
+    start = np.repeat(np.cumsum(n) - n, fans)
+    k = np.arange(fans.sum()) - np.repeat(np.cumsum(fans) - fans, fans) + 1
+    triangles = np.stack([ids[start], ids[start + k], ids[start + k + 1]], axis=1)
+    if not len(triangles):
+        return None
+    return Mesh(pos[keys[:, 0]], normalize(nrm[keys[:, 2]]), tex[keys[:, 1]], triangles)
+
+
+def _plain_numbers(rows: list[str], n: int) -> np.ndarray | None:
+    """The records' numbers as an (R, n) array when every record has exactly n, all finite; else None."""
+    if not all(len(r.split()) == n for r in rows):
+        return None
+    values = _parse(" ".join(rows), np.float64, n * len(rows))
+    return None if values is None or not np.all(np.isfinite(values)) else values.reshape(len(rows), n)
+
+
+def _parse(numbers: str, dtype, count: int) -> np.ndarray | None:
+    """``count`` numbers separated by white space, parsed in C; None unless the string is exactly that."""
+    if not count:
+        return np.zeros(0, dtype)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # NumPy warns (and stops) at a token it cannot read
+        try:
+            values = np.fromstring(numbers, dtype=dtype, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+    return values if len(values) == count else None
+
+
+def _read_obj_strict(path: Path, text: str) -> Mesh:
+    """:func:`load_obj` record by record: any form the format allows, and an error that names the line."""
     pos, tex, nrm, corners, faces = [], [], [], {}, []
     records = {"v": pos, "vt": tex, "vn": nrm}
-    for line_no, raw in enumerate(path.read_text().splitlines(), 1):
+    for line_no, raw in enumerate(text.splitlines(), 1):
         parts = raw.split("#", 1)[0].split()
         if not parts:
             continue

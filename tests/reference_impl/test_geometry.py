@@ -1,6 +1,7 @@
 """Meshes and transforms (reference_impl.geometry): the triangles every backend draws."""
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -85,6 +86,40 @@ def test_obj_texture_coordinate_with_u_only_has_v_zero(tmp_path):
     mesh = geometry.load_obj(path)
     np.testing.assert_array_equal(mesh.uvs, [[0.25, 0.0], [0.5, 0.75], [0.5, 0.75]])
     np.testing.assert_array_equal(mesh.normals, [[0, 0, 1]] * 3)  # normalised on reading
+
+
+_QUAD_AND_PENTAGON = ("# two faces\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 2 0.25\nvt 0 0\nvt 1 1\nvn 0 0 1\n"
+                      "vn 0 0.5 3\no name\ns 1\nf 1/1/1 2/2/1 3/1/1 4/2/1\nf 3/1/2 5/2/2 4/1/2 2/1/2 1/2/1\n")
+
+
+@pytest.mark.parametrize("text, plain", [
+    (_QUAD_AND_PENTAGON, True),
+    (_QUAD_AND_PENTAGON.replace("v 1 1 0", "v  1   1 0"), True),  # more spaces between numbers
+    (_QUAD_AND_PENTAGON.replace("\n", "\r\n"), True),
+    (_QUAD_AND_PENTAGON.replace("f 3/1/2 5/2/2", "f -3/-2/-1 5/2/2"), False),  # relative indices
+    (_QUAD_AND_PENTAGON.replace("v 0 0 0", "v 0 0 0 1"), False),  # a w
+    (_QUAD_AND_PENTAGON.replace("vt 0 0", "vt 0"), False),  # u only
+    (_QUAD_AND_PENTAGON.replace("v 1 0 0", "v\t1 0 0"), False),  # a tab after the tag
+    (_QUAD_AND_PENTAGON.replace("v 1 0 0", "  v 1 0 0"), False),  # white space first
+    (_QUAD_AND_PENTAGON.replace("vn 0 0 1", "vn 0 0 1 # up"), False),  # a comment after a record
+    (_QUAD_AND_PENTAGON + "vp 0.5\nl 1 2\n", False),  # records the model has no use for
+])  # fmt: skip
+def test_obj_read_in_bulk_equals_the_record_by_record_reader(tmp_path, text, plain):
+    """The bulk reader takes the plain form (and gives up on anything else): the same arrays either way."""
+    path = tmp_path / "m.obj"
+    path.write_bytes(text.encode())
+    strict = geometry._read_obj_strict(path, path.read_text())
+    assert (geometry._read_obj_plain(path.read_text()) is not None) == plain
+    mesh = geometry.load_obj(path)
+    for name in ("positions", "normals", "uvs", "triangles"):
+        np.testing.assert_array_equal(getattr(mesh, name), getattr(strict, name), err_msg=name)
+
+
+def test_the_shipped_torus_is_read_in_bulk_as_record_by_record():
+    path = Path(__file__).resolve().parents[2] / "cases" / "meshes" / "torus.obj"
+    bulk, strict = geometry._read_obj_plain(path.read_text()), geometry._read_obj_strict(path, path.read_text())
+    for name in ("positions", "normals", "uvs", "triangles"):
+        np.testing.assert_array_equal(getattr(bulk, name), getattr(strict, name), err_msg=name)
 
 
 def test_load_obj_without_faces_is_an_error(tmp_path):
