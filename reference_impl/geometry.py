@@ -7,7 +7,6 @@ unchanged and the `mesh` expectation rasterises them.
 from __future__ import annotations
 
 import math
-import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
