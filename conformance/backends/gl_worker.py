@@ -108,7 +108,7 @@ class BoundProgram:
         except moderngl.Error as exc:
             lines = compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname})
             kind = "link" if "Linker" in str(exc) else "compile"
-            raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given") from None
+            raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given (or the line before: a missing ; is reported where the next statement starts)") from None
         declared = {}
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))

@@ -13,6 +13,7 @@ import sys
 import time
 from collections import Counter
 from pathlib import Path
+from urllib.parse import quote
 
 from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
@@ -32,7 +33,7 @@ def _unique_names(submissions: list[Path]) -> list[str]:
 
 
 def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
-    row = {"submission": name, "path": str(sub), "report": f"{name}/index.html", "status": "graded", "problem": ""}
+    row = {"submission": name, "path": str(sub), "report": f"{quote(name)}/index.html", "status": "graded", "problem": ""}
     results_file = folder / "results.json"
     if problem or not results_file.is_file():
         row.update(status="error", problem=problem or "no results were written")
@@ -43,10 +44,12 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
     records = [r for r in results["records"] if r["status"] in ("passed", "failed", "error")]
     row["cases_passed"] = sum(r["status"] == "passed" for r in records)
     row["cases_judged"] = len(records)
+    row["cases_skipped"] = sum(r["status"] == "skipped" for r in results["records"])
     row["score"] = row["cases_passed"] / len(records) if records else None
     if results.get("submission", {}).get("error"):
         row.update(status="error", problem=results["submission"]["error"])
     row["rubric"] = results.get("rubric", {})
+    row["warnings"] = sorted({w for r in results["records"] for w in r.get("info", {}).get("warnings", [])})
     row["mistakes"] = likely_mistakes(results["records"])
     sentences = Counter(r["diagnosis"]["sentence"] for r in results["records"] if r.get("diagnosis", {}).get("mistakes"))
     row["headline"] = sentences.most_common(1)[0][0] if sentences else ""
@@ -63,20 +66,28 @@ def likely_mistakes(records: list[dict]) -> list[str]:
     return sorted(i for i, n in counts.items() if n == top)
 
 
+def _csv_text(value: str) -> str:
+    """A cell a spreadsheet shows as text: one starting like a formula (=, +, -, @) gets a leading quote."""
+    return "'" + value if value[:1] in ("=", "+", "-", "@", "\t", "\r") else value
+
+
 def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
     items = [item for item, _ in RUBRIC]
     csv_path = out_dir / "summary.csv"
     with csv_path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["submission", "status", "score", *items, "mistakes", "feedback", "problem"])
+        w.writerow(["submission", "status", "score", "cases_judged", "cases_skipped", *items, "mistakes", "feedback",
+                    "problem", "binding_warnings"])  # fmt: skip
         for row in rows:
             rub = row.get("rubric", {})
             feedback = " | ".join(f"{i}: {rub[i]['feedback']}" for i in items if rub.get(i, {}).get("feedback") and rub[i]["score"] is not None)
             w.writerow([
-                row["submission"], row["status"],
+                _csv_text(row["submission"]), row["status"],
                 "" if row.get("score") is None else f"{row['score']:.3f}",
+                row.get("cases_judged", ""), row.get("cases_skipped", ""),
                 *["" if rub.get(i, {}).get("score") is None else f"{rub[i]['passed']}/{rub[i]['judged']}" for i in items],
-                " ".join(row.get("mistakes", [])), feedback, row["problem"],
+                " ".join(row.get("mistakes", [])), _csv_text(feedback), _csv_text(row["problem"]),
+                _csv_text(" | ".join(row.get("warnings", []))),
             ])  # fmt: skip
     env = Environment(loader=PackageLoader("conformance.grading", "templates"), autoescape=select_autoescape(["html", "j2"]))
     page = env.get_template("summary.html.j2").render(rows=rows, items=items, created=time.strftime("%Y-%m-%d %H:%M"))

@@ -82,7 +82,7 @@ def _feedback(item: str, failed: list[dict], judged: int) -> str:
     mistakes = Counter(m["id"] for r in failed for m in r.get("diagnosis", {}).get("mistakes", [])[:1])
     if mistakes:
         top = mistakes.most_common(1)[0][0]
-        sentence = next(r["diagnosis"]["sentence"] for r in failed if r.get("diagnosis", {}).get("mistakes", [{}])[0].get("id") == top)
+        sentence = next(r["diagnosis"]["sentence"] for r in failed if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") == top)
         return f"{prefix}. {sentence}"
     term = {"ambient": "ambient", "diffuse": "diffuse", "specular": "specular"}.get(item)
     if term:
@@ -92,9 +92,15 @@ def _feedback(item: str, failed: list[dict], judged: int) -> str:
                 return f"{prefix}: the {term} term is {status}."
     errors = [r for r in failed if r["status"] == "error"]
     if len(errors) == len(failed):
-        return f"{prefix}: {errors[0]['reason'].splitlines()[0]}"
+        return f"{prefix}: {_headline(errors[0]['reason'])}"
     first = failed[0]
     return f"{prefix}; e.g. {first['case']}: {first.get('diagnosis', {}).get('sentence') or first['reason']}"
+
+
+def _headline(reason: str) -> str:
+    """The first line of a reason, with the line after it when the first only announces it ("compile error:")."""
+    lines = [line for line in reason.splitlines() if line.strip()] or [reason]
+    return f"{lines[0]} {lines[1]}" if lines[0].endswith(":") and len(lines) > 1 else lines[0]
 
 
 def grade_submission(folder: Path, cases: list[Case], out_dir: Path, profile="elte", timeout=20.0, command=None) -> dict:

@@ -61,9 +61,9 @@ def load_submission(folder: str | Path) -> Submission:
             raise SubmissionError(f"{toml_path}: [{unknown[0]}] is not a shading mode; use {', '.join(SHADING_MODES)}")
     programs = {}
     for mode in SHADING_MODES:
-        entry = mapping.get(mode, {})
-        vert = root / entry.get("vertex", f"{mode}.vert")
-        frag = root / entry.get("fragment", f"{mode}.frag")
+        entry = _mapping_entry(toml_path, mode, mapping.get(mode, {}))
+        vert = _inside(root, entry.get("vertex", f"{mode}.vert"))
+        frag = _inside(root, entry.get("fragment", f"{mode}.frag"))
         if vert.is_file() and frag.is_file():
             programs[mode] = ShaderPair(vert, frag, _read(vert), _read(frag))
         elif vert.is_file() != frag.is_file() or entry:
@@ -72,3 +72,25 @@ def load_submission(folder: str | Path) -> Submission:
     if not programs:
         raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)")
     return Submission(root, programs)
+
+
+def _mapping_entry(toml_path: Path, mode: str, entry) -> dict:
+    """A ``[mode]`` table of ``shaders.toml``: ``vertex`` and ``fragment``, each a file name."""
+    example = f'[{mode}]\nvertex = "my_{mode}.vert"\nfragment = "my_{mode}.frag"'
+    if not isinstance(entry, dict):
+        raise SubmissionError(f"{toml_path}: {mode} must be a table of file names, e.g.\n{example}")
+    for key, value in entry.items():
+        if key not in ("vertex", "fragment"):
+            raise SubmissionError(f"{toml_path}: [{mode}] {key} is not known; use vertex and fragment, e.g.\n{example}")
+        if not isinstance(value, str):
+            raise SubmissionError(f"{toml_path}: [{mode}] {key} must be a file name in quotes, e.g.\n{example}")
+    return entry
+
+
+def _inside(root: Path, name: str) -> Path:
+    """``root / name``, refused when it leads out of the submission folder (the grader would show that file)."""
+    path = root / name
+    if not path.resolve().is_relative_to(root.resolve()):
+        raise SubmissionError(f"{path}: outside the submission folder (a link, or a name in shaders.toml that "
+                              "leads out); put the shader in the folder")  # fmt: skip
+    return path

@@ -1,0 +1,102 @@
+"""Reading a submission folder and summarising a batch: what needs no GL (conformance.grading)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from conformance.grading.batch import _row, write_summary
+from conformance.grading.grade import rubric
+from conformance.grading.submission import SubmissionError, load_submission
+
+ROOT = Path(__file__).resolve().parents[2]
+REFERENCE = ROOT / "shaders" / "reference"
+
+
+def _submission(tmp_path: Path, mapping: str | None = None) -> Path:
+    folder = tmp_path / "sub"
+    folder.mkdir()
+    for name in ("phong.vert", "phong.frag"):
+        (folder / name).write_text((REFERENCE / name).read_text())
+    if mapping is not None:
+        (folder / "shaders.toml").write_text(mapping)
+    return folder
+
+
+def test_a_shaders_toml_maps_other_file_names(tmp_path):
+    folder = _submission(tmp_path, '[phong]\nvertex = "v.glsl"\nfragment = "f.glsl"\n')
+    (folder / "phong.vert").rename(folder / "v.glsl")
+    (folder / "phong.frag").rename(folder / "f.glsl")
+    sub = load_submission(folder)
+    assert sub.programs["phong"].vertex.name == "v.glsl" and "void main" in sub.programs["phong"].fragment_source
+
+
+@pytest.mark.parametrize("mapping, message", [
+    ('phong = "phong.frag"\n', "phong must be a table of file names"),
+    ("[phong]\nvertex = 3\n", "[phong] vertex must be a file name in quotes"),
+    ('[phong]\nvert = "phong.vert"\n', "[phong] vert is not known; use vertex and fragment"),
+    ("[sparkle]\n", "[sparkle] is not a shading mode"),
+])  # fmt: skip
+def test_a_bad_shaders_toml_is_a_clear_error(tmp_path, mapping, message):
+    """Never a traceback, and never a file from outside the folder (the report would show its text)."""
+    folder = _submission(tmp_path, mapping)
+    with pytest.raises(SubmissionError, match=re.escape(str(folder / "shaders.toml")) + ".*" + re.escape(message)):
+        load_submission(folder)
+
+
+@pytest.mark.parametrize("name", ["../../etc/hostname", "/etc/hostname"])
+def test_a_shaders_toml_cannot_name_a_file_outside_the_folder(tmp_path, name):
+    folder = _submission(tmp_path, f'[phong]\nfragment = "{name}"\n')
+    with pytest.raises(SubmissionError, match="outside the submission folder"):
+        load_submission(folder)
+
+
+def _record(case, status, tags, reason="", mistakes=None, warnings=()):
+    diagnosis = {"mistakes": mistakes, "terms": {}, "sentence": "It looks like x."} if mistakes is not None else {}
+    return {"case": case, "status": status, "reason": reason, "tags": tags, "shading": "phong",
+            "diagnosis": diagnosis, "info": {"warnings": list(warnings)} if warnings else {}}  # fmt: skip
+
+
+def test_rubric_feedback_with_a_failure_that_names_no_mistake_before_one_that_does():
+    """A stress of the grader found this order crashed the feedback (an empty list of mistakes)."""
+    records = [_record("a", "failed", ["point"], mistakes=[]),
+               _record("b", "failed", ["point"], mistakes=[{"id": "reflect-sign"}])]  # fmt: skip
+    assert rubric(records)["point light"]["feedback"] == "2 of 2 point light cases fail. It looks like x."
+
+
+def test_rubric_feedback_of_a_compile_error_keeps_the_message():
+    reason = "compile error:\nphong.frag:35:2: error: syntax error\nFix: correct the GLSL at the line given"
+    records = [_record("a", "error", ["point"], reason=reason)]
+    assert rubric(records)["point light"]["feedback"] == "1 of 1 point light cases fail: compile error: " \
+                                                         "phong.frag:35:2: error: syntax error"  # fmt: skip
+
+
+def test_summary_links_escape_the_folder_name_and_csv_cells_are_never_formulas(tmp_path):
+    records = [_record("a", "passed", ["point"]), _record("b", "skipped", ["directional"], reason="no light_dir"),
+               _record("c", "passed", ["point"], warnings=["no uniform for eye (eye_pos): the harness cannot set it"])]
+    rows = []
+    for name in ("bob smith #2", "=SUM(1+1)<b>"):
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
+        rows.append(_row(name, folder, folder, None))
+    html_path, csv_path = write_summary(rows, tmp_path)
+    page = html_path.read_text()
+    assert 'href="bob%20smith%20%232/index.html"' in page and "=SUM(1+1)&lt;b&gt;" in page
+    assert "2 judged, 1 skipped" in page and "Binding: no uniform for eye" in page
+    table = {r["submission"]: r for r in csv.DictReader(csv_path.open())}
+    assert set(table) == {"bob smith #2", "'=SUM(1+1)<b>"}
+    assert table["bob smith #2"]["cases_judged"] == "2" and table["bob smith #2"]["cases_skipped"] == "1"
+    assert table["bob smith #2"]["score"] == "1.000" and "no uniform for eye" in table["bob smith #2"]["binding_warnings"]
+
+
+def test_a_shader_that_is_a_link_out_of_the_folder_is_refused(tmp_path):
+    folder = _submission(tmp_path)
+    (folder / "phong.frag").unlink()
+    (folder / "phong.frag").symlink_to("/etc/hostname")
+    with pytest.raises(SubmissionError, match=re.escape(str(folder / "phong.frag")) + ": outside the submission folder"):
+        load_submission(folder)
