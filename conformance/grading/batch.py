@@ -18,7 +18,7 @@ from urllib.parse import quote
 from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
 
-from conformance.grading.grade import RUBRIC
+from conformance.grading.grade import RUBRIC, reason_headline
 
 RENDERS_PER_CASE = 4  # the render, and three re-renders for the term diagnosis of a failure
 
@@ -52,6 +52,8 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
     row["warnings"] = sorted({w for r in results["records"] for w in r.get("info", {}).get("warnings", [])})
     row["mistakes"] = likely_mistakes(results["records"])
     sentences = Counter(r["diagnosis"]["sentence"] for r in results["records"] if r.get("diagnosis", {}).get("mistakes"))
+    if not sentences:  # then what broke most often: a compile error, a timeout
+        sentences = Counter(reason_headline(r["reason"]) for r in records if r["status"] == "error")
     row["headline"] = sentences.most_common(1)[0][0] if sentences else ""
     return row
 

@@ -92,12 +92,12 @@ def _feedback(item: str, failed: list[dict], judged: int) -> str:
                 return f"{prefix}: the {term} term is {status}."
     errors = [r for r in failed if r["status"] == "error"]
     if len(errors) == len(failed):
-        return f"{prefix}: {_headline(errors[0]['reason'])}"
+        return f"{prefix}: {reason_headline(errors[0]['reason'])}"
     first = failed[0]
     return f"{prefix}; e.g. {first['case']}: {first.get('diagnosis', {}).get('sentence') or first['reason']}"
 
 
-def _headline(reason: str) -> str:
+def reason_headline(reason: str) -> str:
     """The first line of a reason, with the line after it when the first only announces it ("compile error:")."""
     lines = [line for line in reason.splitlines() if line.strip()] or [reason]
     return f"{lines[0]} {lines[1]}" if lines[0].endswith(":") and len(lines) > 1 else lines[0]

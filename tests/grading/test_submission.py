@@ -100,3 +100,15 @@ def test_a_shader_that_is_a_link_out_of_the_folder_is_refused(tmp_path):
     (folder / "phong.frag").symlink_to("/etc/hostname")
     with pytest.raises(SubmissionError, match=re.escape(str(folder / "phong.frag")) + ": outside the submission folder"):
         load_submission(folder)
+
+
+def test_summary_of_a_submission_that_does_not_compile_heads_with_the_message(tmp_path):
+    reason = "compile error:\nphong.frag:35:2: error: syntax error\nFix: correct the GLSL at the line given"
+    records = [_record(c, "error", ["point", "ambient"], reason=reason) for c in "abc"]
+    folder = tmp_path / "broken"
+    folder.mkdir()
+    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
+    row = _row("broken", folder, folder, None)
+    assert row["headline"] == "compile error: phong.frag:35:2: error: syntax error" and row["score"] == 0
+    page = write_summary([row], tmp_path)[0].read_text()
+    assert page.count("phong.frag:35:2") == 1  # the headline, not once per rubric item
