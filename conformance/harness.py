@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from conformance.backends.base import Backend, BackendError, BackendSkip
 from conformance.cases import Case
-from conformance.judge import SSIM_SETTINGS, judge
+from conformance.judge import SSIM_SETTINGS, cannot_judge, judge
 from conformance.results import SCHEMA, base_environment, display_png, write_results
 from reference_impl.expectation import AnalyticUnavailable, with_cracks
 from reference_impl.expectation import expectation as compute_expectation
@@ -118,12 +118,14 @@ class Run:
         if kind not in cache:
             t0 = time.perf_counter()
             try:
-                cache[kind] = (self.expectation(case, kind), time.perf_counter() - t0)
+                exp = self.expectation(case, kind)
+                unjudgeable = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
+                cache[kind] = (exp if unjudgeable is None else unjudgeable, time.perf_counter() - t0)
             except AnalyticUnavailable as exc:  # every backend skips it, for the same reason
-                cache[kind] = (exc, 0.0)
+                cache[kind] = (str(exc), 0.0)
         exp, exp_seconds = cache[kind]
-        if isinstance(exp, AnalyticUnavailable):
-            rec["reason"] = str(exp)
+        if isinstance(exp, str):  # the case has no such expectation, or one that cannot tell renders apart
+            rec["reason"] = exp
             return
         if kind == "mesh" and not backend.watertight:  # a ray caster may see through at shared edges
             if "mesh, cracks allowed" not in cache:

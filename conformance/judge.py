@@ -87,6 +87,41 @@ def non_finite_error(rendered: np.ndarray) -> Verdict | None:
     return Verdict("error", f"NaN or infinite output at {int(bad.sum())} pixels, first at (row {r}, col {c})")
 
 
+def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_tolerance: float = 0.0) -> str | None:
+    """Why no render can be told right or wrong against ``expected``, or None when one can.
+
+    Three things make a case unjudgeable whatever is rendered: don't-care pixels of the
+    expectation itself above the cap (every render then fails, the reference's own
+    included); no judged pixel on the object (nothing of it is in view); and tolerances so
+    wide that an all-black and an all-white image both pass on every judged pixel of the
+    object (a backend could show anything there). A dark object on a dark background is
+    not among them: it tests that nothing lights it. Cracks are left out, as in
+    :func:`judge`: they depend on the backend.
+    """
+    mask, coverage = expected.mask, expected.coverage
+    capped = (mask != 0) & (mask != MASK_CODES["crack"])
+    footprint = int(np.count_nonzero(coverage | (mask != 0)))
+    share = float(capped.sum()) / max(footprint, 1)
+    if share > masked_share_cap:
+        reasons = ", ".join(f"{MASK_REASONS[c][0]} {n}" for c, n in zip(*np.unique(mask[capped], return_counts=True)))
+        return (f"the case cannot be judged: its expectation alone leaves {100 * share:.1f}% of the object's "
+                f"{footprint} pixels don't-care ({reasons}), above the cap of {100 * masked_share_cap:.0f}%, so "
+                "every render would fail. Fix the case: show the object larger, or move the light off the "
+                "surface's plane; or, if that is what the case is for, raise [tolerance] masked_share_cap and "
+                "write down why")  # fmt: skip
+    on_object = coverage & (mask == 0)
+    if not on_object.any():
+        return ("the case tests nothing: no pixel of the object is judged (nothing of it is in view). Fix the case: "
+                "bring the object into view, between the near and far planes")  # fmt: skip
+    e = np.clip(expected.image[on_object].astype(np.float64), 0.0, 1.0)
+    tol = expected.tolerance[on_object] + extra_tolerance
+    if np.all(tol >= np.maximum(e, 1.0 - e)):
+        return (f"the case tests nothing: its tolerance (median {np.median(tol):.3g} on the object) lets an all-black "
+                "and an all-white image pass. Fix the case: avoid a transform whose error bounds swamp the colours "
+                "(a scale far from uniform, in the analytic expectation)")  # fmt: skip
+    return None
+
+
 def judge(
     rendered: np.ndarray,
     expected: Expectation,

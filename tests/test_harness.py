@@ -85,3 +85,15 @@ def test_a_case_without_an_analytic_expectation_after_all_is_skipped_with_the_re
     by_kind = {r["expectation"]: r for r in records}
     assert by_kind["mesh"]["status"] == "passed"
     assert by_kind["analytic"]["status"] == "skipped" and "near plane cuts the visible sphere" in by_kind["analytic"]["reason"]
+
+
+def test_a_case_that_cannot_tell_renders_apart_is_skipped_with_the_reason(tmp_path):
+    """Nothing in view (the sphere beyond the far plane): no backend is judged on the mesh expectation (the analytic one is not available: the far plane cuts the sphere)."""
+    from conformance.backends.reference import ReferenceBackend
+
+    far = replace(CASE, name="far", scene=replace(CASE.scene, camera=replace(CASE.scene.camera, far=1.0)))
+    records = {r["expectation"]: r for r in run_cases([far], [ReferenceBackend()], tmp_path, quiet=True)["records"]}
+    assert records["mesh"]["status"] == records["analytic"]["status"] == "skipped"
+    assert records["mesh"]["reason"] == ("the case tests nothing: no pixel of the object is judged (nothing of it is "
+                                         "in view). Fix the case: bring the object into view, between the near and "
+                                         "far planes")  # fmt: skip

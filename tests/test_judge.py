@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from conformance.judge import judge
+from conformance.judge import cannot_judge, judge
 from reference_impl.expectation import Expectation
 
 
@@ -91,3 +91,26 @@ def test_a_tolerance_that_is_not_finite_is_an_error_of_the_reference():
     assert v.status == "error" and "not finite at 2 judged pixels" in v.reason and "error model" in v.reason
     exp.mask[2, 3] = exp.mask[4, 4] = 1  # don't-care pixels are not judged: no error
     assert judge(exp.image.copy(), exp).status == "passed"
+
+
+def test_a_case_whose_expectation_masks_more_than_the_cap_cannot_be_judged():
+    exp = _expectation()
+    exp.mask[:2] = 2  # 16 of 64 pixels: 25 %
+    assert cannot_judge(exp, masked_share_cap=0.3) is None
+    reason = cannot_judge(exp, masked_share_cap=0.2)
+    assert reason.startswith("the case cannot be judged: its expectation alone leaves 25.0% of the object's 64 pixels "
+                             "don't-care (edge 16), above the cap of 20%")  # fmt: skip
+    exp.mask[:2] = 5  # cracks depend on the backend: not counted
+    assert cannot_judge(exp, masked_share_cap=0.2) is None
+
+
+def test_a_case_that_any_image_passes_tests_nothing():
+    assert cannot_judge(_expectation(value=0.5, tol=1e-3)) is None
+    assert cannot_judge(_expectation(value=0.0, tol=1e-6)) is None  # a dark object: it tests that nothing lights it
+    wide = _expectation(value=0.3, tol=0.7)  # black and white both within tolerance
+    assert "its tolerance (median 0.7 on the object) lets an all-black and an all-white image pass" in cannot_judge(wide)
+    assert cannot_judge(_expectation(value=0.3, tol=0.6)) is None  # white fails
+    assert cannot_judge(_expectation(value=0.3, tol=0.0), extra_tolerance=0.7) == cannot_judge(wide)
+    hidden = Expectation("mesh", np.zeros((8, 8, 3)), np.full((8, 8, 3), 1e-6), np.zeros((8, 8), np.uint8),
+                         np.zeros((8, 8), bool))  # fmt: skip
+    assert "no pixel of the object is judged (nothing of it is in view)" in cannot_judge(hidden)
