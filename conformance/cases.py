@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
+from PIL import Image, UnidentifiedImageError
 
 from reference_impl import geometry
 from reference_impl import texture as tex
@@ -98,12 +98,21 @@ class _Reader:
             if section == "" and key in _SCHEMA:
                 continue
             if key not in allowed:
-                close = difflib.get_close_matches(key, allowed, n=1)
-                hint = f"did you mean {close[0]!r}?" if close else f"allowed: {', '.join(allowed)}"
+                names = [*allowed, *(f"[{s}]" for s in _SCHEMA if s)] if section == "" else list(allowed)
+                close = difflib.get_close_matches(key, [n.strip("[]") for n in names], n=1)
+                hint = f"did you mean {close[0]!r}?" if close else f"allowed: {', '.join(names)}"
                 raise CaseError(path, self.where(key), "unknown field", hint)
         for key in _REQUIRED.get(section, ()):
             if key not in self.data:
                 raise CaseError(path, self.where(key), "missing", f"add {key} = {_example(allowed[key])}")
+
+    def only_for(self, kind: str, fields: dict[str, tuple[str, ...]]) -> None:
+        """Refuse a field that belongs to another ``kind`` than this one (``fields``: kind -> its own fields)."""
+        for owner, names in fields.items():
+            for key in names:
+                if owner != kind and key in self.data and key not in fields.get(kind, ()):
+                    raise CaseError(self.path, self.where(key), f"does not apply to kind = {kind!r}",
+                                    f"remove it, or set kind = {owner!r}")  # fmt: skip
 
     def where(self, key: str) -> str:
         return f"[{self.section}] {key}" if self.section else key
@@ -116,11 +125,11 @@ class _Reader:
         if kind in ("vec3", "vec2"):
             n = int(kind[-1])
             if not (isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)):
-                raise fail(f"must be a list of {n} numbers")
+                raise fail(f"must be a list of {n} finite numbers")
             return np.array(value, dtype=np.float64)
         if kind is float:
             if not _is_number(value):
-                raise fail("must be a number")
+                raise fail("must be a finite number")
             return float(value)
         if kind is int:
             if not (isinstance(value, int) and not isinstance(value, bool)):
@@ -225,6 +234,7 @@ def _camera(path, data) -> Camera:
 def _surface(path, data):
     r = _Reader(path, data, "object")
     kind = r.choice("kind", SURFACE_KINDS)
+    r.only_for(kind, {"plane": ("size", "subdivisions"), "sphere": ("radius", "slices", "stacks"), "mesh": ("file",)})
     referenced = []
     if kind == "plane":
         size = r.get("size", np.array([2.0, 2.0]))
@@ -287,6 +297,7 @@ def _texture(path, data):
     kind = r.choice("kind", ("white", "checker", "image"), "white")
     filt = r.choice("filter", TEXTURE_FILTERS, "nearest")
     wrap = r.choice("wrap", TEXTURE_WRAPS, "repeat")
+    r.only_for(kind, {"checker": ("cells", "colors", "texels_per_cell"), "image": ("file",)})
     if kind == "white":
         return Texture(None, filt, wrap), []
     if kind == "checker":
@@ -302,10 +313,32 @@ def _texture(path, data):
     file = r.get("file")
     image_path = (path.parent / file).resolve() if file else None
     if image_path is None or not image_path.is_file():
-        raise CaseError(path, "[texture] file", f"{file!r} does not exist", "give an image path relative to the case file")
-    # Values are used as stored (raw, linear): no sRGB decoding, as the GL backend uploads them.
-    texels = np.asarray(Image.open(image_path).convert("RGB"), dtype=np.float64) / 255.0
-    return Texture(texels, filt, wrap), [image_path]
+        what = "is a folder" if image_path is not None and image_path.is_dir() else "does not exist"
+        raise CaseError(path, "[texture] file", f"{file!r} {what}", "give an image file's path relative to the case file")
+    return Texture(_read_texels(path, image_path), filt, wrap), [image_path]
+
+
+_SIXTEEN_BIT_GREY = ("I;16", "I;16L", "I;16B", "I;16N")
+
+
+def _read_texels(path: Path, image_path: Path) -> np.ndarray:
+    """(H, W, 3) texels in [0, 1] as stored (raw, linear: no sRGB decoding, as the GL backend uploads them).
+
+    8-bit channels are divided by 255, a 16-bit grey PNG by 65535; alpha is ignored (the lab uses ``.rgb``).
+    """
+    try:
+        image = Image.open(image_path)
+        image.load()
+    except (UnidentifiedImageError, OSError) as exc:
+        raise CaseError(path, "[texture] file", f"{image_path.name} is not an image that can be read ({exc})",
+                        "give a PNG or JPEG file") from None  # fmt: skip
+    if image.mode in _SIXTEEN_BIT_GREY or (image.mode == "I" and image.format == "PNG"):  # Pillow's 16-bit grey PNG
+        grey = np.asarray(image, dtype=np.float64) / 65535.0
+        return np.repeat(grey[..., None], 3, axis=-1)
+    if image.mode in ("I", "F"):
+        raise CaseError(path, "[texture] file", f"{image_path.name} has 32-bit {'integer' if image.mode == 'I' else 'float'}"
+                        " pixels, whose range is not defined", "save it as an 8-bit or 16-bit PNG")  # fmt: skip
+    return np.asarray(image.convert("RGB"), dtype=np.float64) / 255.0
 
 
 def _check_camera_outside(path, scene: Scene) -> None:

@@ -64,7 +64,7 @@ def test_the_good_file_loads(tmp_path):
     (edited("specular_power", "specular_pow"), r"\[material\] specular_pow", r"unknown field.*did you mean 'specular_power'\?"),
     (edited("Kd = [0.6, 0.5, 0.4]\n", ""), r"\[material\] Kd", r"missing.*Fix: add Kd = "),
     (edited("width = 32", 'width = "32"'), r"\[camera\] width", r"must be a whole number.*Fix: write width = 256"),
-    (edited("fov_y = 45.0", "fov_y = [45.0]"), r"\[camera\] fov_y", "must be a number"),
+    (edited("fov_y = 45.0", "fov_y = [45.0]"), r"\[camera\] fov_y", "must be a finite number"),
     (edited('"phong"]', '"phong", "cube"]'), "tags", r"unknown tag 'cube'.*Fix: use tags from"),
     (edited('"specular", ', ""), "tags", r"missing specular \(they follow from the parameters\).*Fix: add 'specular'"),
     (edited('"point", ', '"point", "texture", '), "tags", r"texture do not apply.*Fix: remove 'texture'"),
@@ -78,6 +78,12 @@ def test_the_good_file_loads(tmp_path):
     (edited('kind = "point"', 'kind = "spot"'), r"\[light\] kind", r"'spot' is not one of point, directional"),
     (edited('description = "A test sphere: catches nothing, it only has to load."', 'description = "  "'),
      "description", "is empty"),
+    (edited("[light]", "[lights]"), "lights", r"unknown field.*did you mean 'light'\?"),
+    (edited("radius = 1.0", "radius = 1.0\nsize = [9.0, 9.0]"), r"\[object\] size",
+     r"does not apply to kind = 'sphere'.*Fix: remove it, or set kind = 'plane'"),
+    (GOOD + '\n[texture]\nkind = "checker"\nfile = "wood.png"\n', r"\[texture\] file",
+     r"does not apply to kind = 'checker'.*Fix: remove it, or set kind = 'image'"),
+    (GOOD + '\n[texture]\nkind = "image"\nfile = "."\n', r"\[texture\] file", r"'\.' is a folder"),
 ])  # fmt: skip
 def test_bad_files_name_the_file_the_field_and_the_fix(tmp_path, text, where, problem):
     path = write(tmp_path, text)
@@ -92,6 +98,32 @@ def test_a_mesh_file_that_cannot_be_read_is_named(tmp_path):
     path = write(tmp_path, text)
     with pytest.raises(CaseError, match=r"\[object\] file: .*broken.obj:2: .*v/vt/vn"):
         load_case(path)
+
+
+def _image_case(tmp_path, save) -> Path:
+    save(tmp_path / "tex.img")
+    return write(tmp_path, edited('tags = ["sphere"', 'tags = ["texture", "sphere"') +
+                 '\n[texture]\nkind = "image"\nfile = "tex.img"\n')  # fmt: skip
+
+
+def test_a_16_bit_grey_png_texture_is_read_to_its_full_range(tmp_path):
+    """Pillow's convert("RGB") would clip 16-bit values to 255 (a stress by a reviewer: a plane lit uniformly white)."""
+    import numpy as np
+    from PIL import Image
+
+    ramp = np.arange(8 * 16, dtype=np.uint16).reshape(8, 16) * 480
+    case = load_case(_image_case(tmp_path, lambda p: Image.fromarray(ramp).save(p, format="PNG")))
+    np.testing.assert_array_equal(case.scene.texture.texels, np.repeat(ramp[..., None] / 65535.0, 3, axis=-1))
+
+
+@pytest.mark.parametrize("save, problem", [
+    (lambda p: p.write_text("hello"), r"tex.img is not an image that can be read .*Fix: give a PNG or JPEG file"),
+    (lambda p: __import__("PIL.Image").Image.fromarray(__import__("numpy").ones((4, 4), "f4")).save(p, format="TIFF"),
+     r"tex.img has 32-bit float pixels, whose range is not defined.*Fix: save it as an 8-bit or 16-bit PNG"),
+])  # fmt: skip
+def test_a_texture_file_that_is_no_usable_image_is_a_case_error(tmp_path, save, problem):
+    with pytest.raises(CaseError, match=r"\[texture\] file: " + problem):
+        load_case(_image_case(tmp_path, save))
 
 
 SHIPPED = load_cases(CASES_DIR)
