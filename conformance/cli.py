@@ -57,14 +57,12 @@ def _run(args) -> int:
     from conformance.harness import run_cases
     from conformance.results import exit_status
 
+    if _no_cases(args):
+        return 2
     try:
         cases = load_cases(args.cases, args.case)
     except CaseError as exc:
         print(f"conformance: bad case file: {exc}", file=sys.stderr)
-        return 2
-    if not cases:
-        pattern = " or ".join(args.case) if args.case else "*"
-        print(f"conformance: no case in {args.cases} matches {pattern}", file=sys.stderr)
         return 2
     names = args.backend or backend_names()
     unknown = [n for n in names if n not in backend_names()]
@@ -103,6 +101,20 @@ def _report(args) -> int:
     return 0
 
 
+def _no_cases(args) -> bool:
+    """Say so (and return True) when ``--cases`` is no folder or no case in it matches ``--case``."""
+    from conformance.cases import discover
+
+    if not Path(args.cases).is_dir():
+        print(f"conformance: {args.cases}: no such folder; --cases takes a folder of case files (*.toml)", file=sys.stderr)
+        return True
+    if not discover(args.cases, args.case):
+        pattern = " or ".join(args.case) if args.case else "*"
+        print(f"conformance: no case in {args.cases} matches {pattern}", file=sys.stderr)
+        return True
+    return False
+
+
 def _grade(args) -> int:
     from conformance.grading.batch import grade_batch
 
@@ -113,6 +125,8 @@ def _grade(args) -> int:
                   file=sys.stderr)  # fmt: skip
     if not folders:
         print("conformance: no submission folder given", file=sys.stderr)
+        return 2
+    if _no_cases(args):
         return 2
     return grade_batch(folders, Path(args.out), args.cases, args.case, args.jobs, args.timeout, args.profile, args.quiet)
 

@@ -281,9 +281,15 @@ def tessellate(surface: Surface, base_dir: Path | None = None) -> Mesh:
 
 
 def face_normals(mesh: Mesh) -> np.ndarray:
-    """Unit face normals in object space, oriented like the mesh's vertex normals."""
+    """Unit face normals in object space, oriented like the mesh's vertex normals.
+
+    A triangle of zero area (which draws nothing) takes the direction of its vertex normals' sum instead.
+    """
     p = mesh.positions[mesh.triangles]
     n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    flat = ~np.any(n, axis=1)
+    n[flat] = mesh.normals[mesh.triangles[flat]].sum(axis=1)
+    n[~np.any(n, axis=1)] = (0.0, 0.0, 1.0)  # vertex normals that cancel too: any direction will do
     n = normalize(n)
     flip = np.einsum("ij,ij->i", n, mesh.normals[mesh.triangles].sum(axis=1)) < 0
     n[flip] *= -1.0

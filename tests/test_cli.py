@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from conformance.cases import TAGS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,6 +55,13 @@ def test_bad_case_file_is_a_clear_error(tmp_path):
 def test_no_matching_case(tmp_path):
     proc = _cli("run", "--backend", "reference", "--case", "nothing*", "--out", str(tmp_path))
     assert proc.returncode == 2 and "no case" in proc.stderr
+
+
+@pytest.mark.parametrize("command", ["run", "grade"])
+def test_a_cases_folder_that_does_not_exist_is_named(tmp_path, command):
+    args = [str(ROOT / "shaders" / "reference")] if command == "grade" else []
+    proc = _cli(command, *args, "--cases", str(tmp_path / "nowhere"), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2 and f"{tmp_path / 'nowhere'}: no such folder; --cases takes a folder" in proc.stderr
 
 
 def test_random_cases_are_valid_reproducible_and_varied(tmp_path):

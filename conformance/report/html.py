@@ -20,7 +20,6 @@ from __future__ import annotations
 import base64
 import hashlib
 import json
-import os
 import re
 import shlex
 import shutil
@@ -542,11 +541,7 @@ def render_report(results: dict, results_dir: Path, out_dir: Path) -> Path:
             created=str(results.get("created") or ""),
             schema=str(results.get("schema") or ""),
             command=shlex.join(str(a) for a in command) if isinstance(command, list) else str(command),
-            rebuild=shlex.join(
-                ["conformance", "report", os.path.relpath(results_file, Path.cwd())]
-                if results_file.is_relative_to(Path.cwd())
-                else ["conformance", "report", str(results_file)]
-            ),
+            rebuild=shlex.join(["conformance", "report", str(results_file.resolve())]),  # right from any folder
             counts=_counts(views),
             rows=rows,
             cases=ordered,

@@ -169,3 +169,12 @@ def test_model_matrix_order_is_translate_rotate_scale():
 def test_mesh_rejects_bad_indices():
     with pytest.raises(ValueError, match="out of range"):
         geometry.Mesh(np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 2)), np.array([[0, 1, 3]]))
+
+
+def test_a_triangle_of_zero_area_gets_a_finite_face_normal():
+    """It draws nothing, but a NaN normal would reach every backend's vertex buffer (and warn)."""
+    mesh = geometry.Mesh(np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0]]), np.tile([0.0, 0.0, 1.0], (4, 1)),
+                         np.zeros((4, 2)), np.array([[0, 1, 2], [0, 1, 3]]))  # fmt: skip
+    with np.errstate(all="raise"):
+        n = geometry.face_normals(mesh)
+    np.testing.assert_allclose(n, [[0, 0, 1], [0, 0, 1]])
