@@ -222,7 +222,8 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
             world_length2 = q_x[j + 1] + (r_x[j + 1] + G[1, 1] * y_k) * y_k
             # a unit world direction's length in object space: what a scale does to the caster (item 7d)
             direction_scale = np.sqrt(a_k / world_length2)
-            normal_obj_error = ray_cast_normal_error(np.sqrt(disc_k / a_k), eye_distance, surface.radius, direction_scale)
+            normal_obj_error = ray_cast_normal_error(np.sqrt(disc_k / a_k), eye_distance, surface.radius, direction_scale,
+                                                     cond)  # fmt: skip
         pix = (i + block.start) * W + (j + cols.start)
         # (3, N) products transposed: (N, 3) arrays stored channel by channel, see reference_impl.lighting
         position = (world[:3, :3] @ p_obj + world[:3, 3:]).T

@@ -69,9 +69,11 @@ correctly rounded in GLSL (relative error ``u``).
 7d. **Ray casting a sphere** (the ``analytic`` expectation, for backends that render
    the ideal surface in float32): the hit point is ill-conditioned next to the
    outline. :func:`ray_cast_normal_error` bounds the normal's extra direction error
-   from the half chord the ray cuts and from what a scale does to the ray's direction
-   in object space; through a non-uniform scale it grows by the condition number of
-   ``world``, and the hit's position error turns ``l`` and ``e``.
+   from the half chord the ray cuts, the ray's own rounding (eye, camera, transform
+   into the instance) and what a scale does to the ray's direction in object space;
+   through a non-uniform scale it grows by the condition number of ``world``, and the
+   hit's position error turns ``l`` and ``e``. Checked against Mitsuba's own normals
+   at pixel centres (an ``aov`` render), not only through colours.
 7e. **Plane set-up on thin triangles.** A GPU sets up the plane of each interpolated
    ``a/w`` from float32 differences, e.g. ``dadx = (da01 dy20 - dy01 da20) / (2 area)``:
    on a sliver the two products are large and cancel, so the gradient is off by
@@ -188,30 +190,55 @@ def _rgb(factor, rgb):
     return np.moveaxis(np.multiply.outer(rgb, factor), 0, -1)
 
 
-def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: float, direction_scale=1.0) -> np.ndarray:
+def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: float, direction_scale=1.0,
+                          cond: float = 1.0) -> np.ndarray:  # fmt: skip
     """Direction error of the normal a float32 ray caster finds on a sphere, beyond :data:`EPS_DIR` (item 7d).
 
-    .. math:: \\delta n \\le \\frac{4 u (|o| + r)}{h} + \\frac{3 u ((1 - s)^2 |o|^2 + r^2)}{r h}
+    .. math:: \\delta n \\le \\frac{u}{h} \\Big((7 + 6\\kappa)(|o| + r) + \\frac{6a^2 + 2a|o| + 2r^2}{r}\\Big)
+       + \\frac{u\\,(|o| + a + r)}{r}, \\qquad a = |1 - s|\\,|o|
 
-    in object space, ``|o|`` the eye's distance from the centre, ``h`` the half chord
-    the ray cuts (0 on the outline), ``s`` the length the unit world-space ray
-    direction has in object space (1 without scale). A robust caster (Mitsuba 3's
-    ``sphere``) moves the ray origin to the plane through the centre across the ray,
-    which costs ``~2u |o|`` in position, and solves ``h^2 = r^2 - |o'|^2`` there:
-    ``δ(h^2) <= 2r · 2u|o| + 4u r^2``, so ``δh <= 2u r (|o| + r) / h``; the hit moves
-    along the ray by ``δh``, tangentially near the outline, and turns the normal
-    ``p - centre`` by ``δh / r``. Twice that covers the ray's transform into object
-    space. Inside an instance with a scale the direction is not unit there, the moved
-    origin misses the foot of the perpendicular by ``(1 - s)|o|`` along the ray, and
-    the discriminant ``B^2 - 4AC`` is formed from terms of ``4s^2 ((1 - s)^2 |o|^2 +
-    r^2)``: the second term. Away from the outline this is a few ULP (within
-    ``EPS_DIR``); it grows as ``1 / sqrt(distance to the outline)``. A caster that solves
-    the textbook quadratic in float32 loses ``(|o| / r)^2`` more and does not conform.
+    in object space: ``|o|`` the eye's distance from the centre, ``h`` the half chord the
+    ray cuts (0 on the outline), ``s`` the length a unit world-space direction has in
+    object space (1 without scale), ``kappa`` the condition number of ``world``. It follows
+    Mitsuba 3's ``sphere`` (``ray_intersect_preliminary``), a robust caster: the ray origin
+    is moved to the plane through the centre across the ray, the quadratic is solved
+    from there, and (in its differentiable variants) the hit ``p = o + t d`` is not
+    projected back onto the sphere.
+
+    - **The ray line** lies off its exact place by ``delta_perp <= (7 + 6 kappa) u (|o| + r)``:
+      the eye's rounding (1), the camera's direction (4; measured within 2), the moved
+      origin (2), and the transform of origin and direction into object space (3 kappa
+      each). That changes ``h^2 = r^2 - dist^2`` by up to ``2 r delta_perp``, so the hit
+      moves along the ray by ``r delta_perp / h``, tangentially next to the outline, and
+      turns the normal by ``delta_perp / h``.
+    - **A scale**: with ``|d| = s`` the moved origin misses the foot of the perpendicular
+      by ``a`` along the ray, so ``B = 2 o.d`` and ``C = |o|^2 - r^2`` are large and
+      ``B^2 - 4AC = 4 s^2 h^2`` cancels. Rounding ``B^2`` and ``4AC``, the subtraction, and
+      the errors ``B`` and ``C`` carry in (``4u s (|o| + a)`` and ``2u (a^2 + r^2)``) add up
+      to ``u s^2 (48 a^2 + 16 a |o| + 16 r^2)``; the root moves by that over ``8 s^2 h``,
+      which turns the normal by ``(6 a^2 + 2 a |o| + 2 r^2) u / (r h)``.
+    - **Everywhere**: rounding ``p = o + t d`` moves the hit by ``u (|o| + a + r)`` in any
+      direction, which turns the normal by that over ``r`` (``t``'s own error moves it
+      along the ray, which is tangential only next to the outline: the terms above).
+      Measured 0.6 of it on a sphere 60 radii away; within ``EPS_DIR`` unless the
+      sphere is small and far.
+
+    Measured against Mitsuba 3.9 (``llvm_ad_rgb``, its ``sh_normal`` at pixel centres
+    against the float64 cast) on 104 sphere cases, scaled or not, 2 to 60 radii away:
+    the bound before this one (``4u (|o| + r)`` and ``3u (a^2 + r^2) / r`` over ``h``) was
+    exceeded up to 3.6 times in 9 of them; this one is not, the largest ratio is 0.84
+    (``docs/error-model.md``).
+    Away from the outline it is a few ULP (within ``EPS_DIR``) unless the sphere is small
+    and far; it grows as ``1 / sqrt(distance to the outline)``. A caster that solves the
+    textbook quadratic in float32 loses ``(|o| / r)^2`` more and does not conform.
     """
-    along = (1.0 - np.asarray(direction_scale, dtype=np.float64)) ** 2 * eye_distance**2
-    numerator = 4 * U * (eye_distance + radius) + 3 * U * (along + radius**2) / radius  # one number for a scalar s
+    s = np.asarray(direction_scale, dtype=np.float64)
+    o, r = eye_distance, radius
+    a = np.abs(1.0 - s) * o
+    near_outline = U * ((7 + 6 * cond) * (o + r) + (6 * a * a + 2 * a * o + 2 * r * r) / r)
+    everywhere = U * (o + a + r) / r
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.fmin(numerator / np.asarray(half_chord, dtype=np.float64), 2.0)  # fmin: nan -> 2
+        return np.fmin(near_outline / np.asarray(half_chord, dtype=np.float64) + everywhere, 2.0)  # fmin: nan -> 2
 
 
 def _at(v, index):

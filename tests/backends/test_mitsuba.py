@@ -426,3 +426,24 @@ def test_cli_run_records_variant_and_llvm(auto, tmp_path):
         ("13", "analytic", "passed"),
     }
     assert all({"scene_build", "first_render", "render"} <= set(r["seconds"]) for r in records)
+
+
+@needs_mitsuba
+@pytest.mark.parametrize("path", [ROOT / "tests" / "backends" / "data" / "ellipsoid_near_outline.toml",
+                                  ROOT / "cases" / "05_sphere_phong.toml", ROOT / "cases" / "12_nonuniform_scale.toml"],
+                         ids=lambda p: p.stem)  # fmt: skip
+def test_mitsubas_sphere_normals_stay_within_item_7d(auto, path):
+    """Mitsuba's own shading normal at every pixel centre (an `aov` integrator) against the float64 cast: within
+    EPS_DIR plus item 7d's bound. The bound before 7d's rewrite was exceeded 3x on the ellipsoid."""
+    from reference_impl.analytic import intersect
+    from reference_impl.tolerance import EPS_DIR
+
+    case = load_case(path)
+    mi, _ = auto._activate()
+    scene = mb.scene_dict(case, "analytic")
+    scene["integrator"] = {"type": "aov", "aovs": "nn:sh_normal"}
+    normals = np.array(mi.render(mb._load_quietly(mi, scene), spp=1), dtype=np.float64).reshape(-1, 3)
+    hits = intersect(case.scene)
+    exact = hits.normal / np.linalg.norm(hits.normal, axis=1, keepdims=True)
+    ratio = np.linalg.norm(normals[hits.pix] - exact, axis=1) / (EPS_DIR + hits.normal_error)
+    assert ratio.max() <= 1, f"{np.count_nonzero(ratio > 1)} pixels beyond the bound, up to {ratio.max():.2f}x"
