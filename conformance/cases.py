@@ -408,5 +408,24 @@ def discover(case_dir: str | Path, patterns=None) -> list[Path]:
     return files
 
 
+class BadCaseFiles(CaseError):
+    """Several case files that cannot be used: every one is named, so they can be fixed in one go."""
+
+    def __init__(self, errors: list[CaseError]):
+        first = errors[0]
+        self.errors = errors
+        super().__init__(first.path, first.where, first.problem, first.fix)
+        self.args = (f"{len(errors)} case files cannot be used:\n" + "\n".join(f"  {e}" for e in errors),)
+
+
 def load_cases(case_dir: str | Path, patterns=None) -> list[Case]:
-    return [load_case(p) for p in discover(case_dir, patterns)]
+    """Every case in ``case_dir`` (see :func:`discover`); raises :class:`CaseError` naming every bad file."""
+    cases, errors = [], []
+    for path in discover(case_dir, patterns):
+        try:
+            cases.append(load_case(path))
+        except CaseError as exc:
+            errors.append(exc)
+    if errors:
+        raise errors[0] if len(errors) == 1 else BadCaseFiles(errors)
+    return cases

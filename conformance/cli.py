@@ -53,7 +53,7 @@ Example:
 
 def _run(args) -> int:
     from conformance.backends.base import backend_names, create_backend
-    from conformance.cases import CaseError, load_cases
+    from conformance.cases import BadCaseFiles, CaseError, load_cases
     from conformance.harness import run_cases
     from conformance.results import exit_status
 
@@ -62,7 +62,7 @@ def _run(args) -> int:
     try:
         cases = load_cases(args.cases, args.case)
     except CaseError as exc:
-        print(f"conformance: bad case file: {exc}", file=sys.stderr)
+        print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
         return 2
     names = args.backend or backend_names()
     unknown = [n for n in names if n not in backend_names()]

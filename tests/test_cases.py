@@ -152,3 +152,14 @@ def test_the_hash_changes_with_the_file_and_with_the_mesh_it_refers_to(tmp_path)
     with open(tmp_path / "meshes" / "torus.obj", "a") as obj:
         obj.write("# edited\n")
     assert load_case(path).hash != second
+
+
+def test_every_bad_file_in_a_folder_is_named_at_once(tmp_path):
+    write(tmp_path, GOOD, "a_good.toml")
+    write(tmp_path, edited("width = 32", "width = 0"), "b_bad.toml")
+    write(tmp_path, edited("[light]", "[lights]"), "c_bad.toml")
+    with pytest.raises(CaseError) as info:
+        load_cases(tmp_path)
+    message = str(info.value)
+    assert message.startswith("2 case files cannot be used:\n")
+    assert "b_bad.toml: [camera] width" in message and "c_bad.toml: lights: unknown field" in message
