@@ -176,7 +176,8 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         bound = np.maximum(tolerance[r.alt_pix], alt.tolerance)
         differs = np.any(np.abs(_display(alt.colour) - _display(image[r.alt_pix])) > bound, axis=1)
         on_background = r.owner[r.alt_pix] < 0
-        _mark(mask, r.alt_pix[differs & ~on_background], "edge")
+        _mark(mask, r.alt_pix[differs & r.alt_tie], "depth-tie")
+        _mark(mask, r.alt_pix[differs & ~on_background & ~r.alt_tie], "edge")
         _mark(mask, r.alt_pix[differs & on_background], "silhouette")
     if len(r.bg_alt_pix):
         bg = np.asarray(scene.background, dtype=np.float64)
@@ -201,7 +202,7 @@ def with_cracks(exp: Expectation, background) -> Expectation:
     there: don't-care (reason ``crack``) where that differs from the expected colour.
     A rasteriser's fill rule rules this out, a float32 ray-triangle test need not.
     """
-    pix = np.unique(exp.raster.alt_pix)
+    pix = np.unique(exp.raster.alt_pix[~exp.raster.alt_tie])  # near an edge, not only a depth tie
     image, tolerance = exp.image.reshape(-1, 3), exp.tolerance.reshape(-1, 3)
     bg = np.asarray(background, dtype=np.float64)
     differs = np.any(np.abs(_display(image[pix]) - _display(bg)) > tolerance[pix], axis=1)

@@ -34,6 +34,9 @@ import numpy as np
 
 SUBPIXEL = 256  # 1 / 2**GL_SUBPIXEL_BITS pixel
 _GUARD_BAND_PX = 2.0**21  # window coordinates beyond +-2^21 px are not drawn (fixed point < 2^29)
+# GL's window depth: z_c / w_c from float32 clip coordinates (~8u of |z_ndc| + 1), interpolated in
+# float32 and stored in 24 bits: within this of ours. Two surfaces nearer than that tie.
+DEPTH_TIE = 2.0**-20
 _CHUNK_PAIRS = 1 << 14  # pairs per chunk: the temporaries stay in cache and their memory is reused
 
 
@@ -58,6 +61,7 @@ class Raster:
     alt_inv_w_slope: np.ndarray  # (M,) the same for the alternatives
     aspect: np.ndarray  # (N,) L_max / h_min of the triangle drawn at each covered pixel, in window coordinates
     alt_aspect: np.ndarray  # (M,) the same for the alternatives
+    alt_tie: np.ndarray  # (M,) bool: an alternative only because its depth ties with the owner's, away from edges
 
     @property
     def covered(self) -> np.ndarray:
@@ -253,6 +257,12 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     possible = at_touched[z[at_touched] <= zsure[pix_all[at_touched]] + z_slack[t_local[at_touched]]]
     alt = possible[t_local[possible] != owner_rt[pix_all[possible]]]
     bg_alt = touched[np.isinf(zsure[touched]) & (owner_rt[touched] >= 0)]
+    # Coincident or intersecting surfaces: a covering fragment within DEPTH_TIE of the front one
+    # may win on a GPU that rounds depth otherwise, edges or not.
+    tie = cand[(z_c <= zmin[pix_c] + z_slack[t_local[cand]] + DEPTH_TIE) & (t_local[cand] != owner_rt[pix_c])]
+    only_tie = np.setdiff1d(tie, alt, assume_unique=True)
+    alt = np.concatenate([alt, only_tie])
+    alt_tie = np.r_[np.zeros(len(alt) - len(only_tie), bool), np.ones(len(only_tie), bool)]
 
     setup = _InterpolationSetup(xw[live], yw[live], w[live], source[live], None if weights is None else weights[live])
     pix = np.flatnonzero(owner_rt >= 0)
@@ -261,7 +271,7 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     owner = np.full(width * height, -1, dtype=np.int64)
     owner[pix] = tri
     return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt, slope, alt_slope,
-                  setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]])  # fmt: skip
+                  setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]], alt_tie)  # fmt: skip
 
 
 @dataclass

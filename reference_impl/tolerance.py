@@ -120,6 +120,8 @@ MASK_REASONS = {
     4: ("texel-boundary", "nearest-filter lookup within rounding of a boundary between different texels"),
     5: ("crack", ("pixel centre within rounding of an edge between two triangles, where a ray caster that is "
                   "not watertight may see the background through (ray-casting backends only)")),
+    6: ("depth-tie", ("two surfaces within rounding of the same depth (coincident, intersecting, or front and back "
+                      "next to an outline): either may be visible, and their colours differ")),
 }
 MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
 

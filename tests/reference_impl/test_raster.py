@@ -317,3 +317,17 @@ def test_a_sliver_that_snaps_to_zero_area_is_an_alternative_where_another_roundi
     assert len(drawn) == 16  # the centres x = 0.5 ... 15.5 on y = 8.5, given to the sliver by the tie rule
     assert drawn <= ghost_pixels
     assert np.all(np.isfinite(ours.alt_bary))
+
+
+@pytest.mark.parametrize("gap, tied", [(1e-9, True), (2.0**-21, True), (1e-4, False)])
+def test_surfaces_within_rounding_of_the_same_depth_are_alternatives_everywhere(gap, tied):
+    """Two quads, the far one drawn first, ``gap`` apart in window depth: within DEPTH_TIE a GPU may show either at
+    every pixel, not only next to edges; farther apart, the near one only."""
+    W = H = 8
+    quad = [[0, 0], [8, 0], [8, 8], [0, 8]]
+    far, near = window_to_clip(quad, W, H, z=2 * gap), window_to_clip(quad, W, H, z=0.0)
+    r = rasterize(np.r_[far, near], np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]), W, H, EDGE_BAND)
+    assert set(r.tri) == {2, 3}
+    far_alternatives = set(r.alt_pix[r.alt_tri < 2].tolist())
+    assert far_alternatives == (set(range(W * H)) if tied else set())
+    assert r.alt_tie.any() == tied  # pixels that no edge passes near are alternatives by their depth alone
