@@ -42,7 +42,12 @@ class Submission:
 def _read(path: Path) -> str:
     if path.stat().st_size > MAX_SOURCE_BYTES:
         raise SubmissionError(f"{path}: larger than {MAX_SOURCE_BYTES // 1024} KiB; is this really a shader?")
-    return path.read_text(encoding="utf-8", errors="replace")
+    data = path.read_bytes()
+    if not data.strip():
+        raise SubmissionError(f"{path}: empty; a shader needs at least a main()")
+    if b"\0" in data:
+        raise SubmissionError(f"{path}: not text (it holds NUL bytes); is this really a GLSL file?")
+    return data.decode("utf-8", errors="replace")
 
 
 def load_submission(folder: str | Path) -> Submission:

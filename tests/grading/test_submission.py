@@ -112,3 +112,12 @@ def test_summary_of_a_submission_that_does_not_compile_heads_with_the_message(tm
     assert row["headline"] == "compile error: phong.frag:35:2: error: syntax error" and row["score"] == 0
     page = write_summary([row], tmp_path)[0].read_text()
     assert page.count("phong.frag:35:2") == 1  # the headline, not once per rubric item
+
+
+@pytest.mark.parametrize("content, message", [(b"  \n", "empty; a shader needs at least a main()"),
+                                              (b"\x7fELF\x00\x01", "not text (it holds NUL bytes)")])
+def test_an_empty_or_binary_shader_file_is_named(tmp_path, content, message):
+    folder = _submission(tmp_path)
+    (folder / "phong.frag").write_bytes(content)
+    with pytest.raises(SubmissionError, match=re.escape(f"{folder / 'phong.frag'}: {message}")):
+        load_submission(folder)
