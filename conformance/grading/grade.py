@@ -63,6 +63,11 @@ def rubric(records: list[dict]) -> dict:
         if failed:
             entry["feedback"] = _feedback(item, failed, len(judged))
         out[item] = entry
+    point, directional = out["point light"], out["directional light"]
+    if point["score"] is not None and point["score"] < 1 and directional["score"] == 1:
+        # Only the per-fragment light vector differs between the two: say where to look.
+        point["feedback"] += (" Every directional-light case passes, so look at the light vector "
+                              "normalize(light_pos - position) (a NaN there may come out as no light at all).")  # fmt: skip
     return out
 
 

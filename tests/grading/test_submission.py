@@ -121,3 +121,10 @@ def test_an_empty_or_binary_shader_file_is_named(tmp_path, content, message):
     (folder / "phong.frag").write_bytes(content)
     with pytest.raises(SubmissionError, match=re.escape(f"{folder / 'phong.frag'}: {message}")):
         load_submission(folder)
+
+
+def test_feedback_points_at_the_light_vector_when_only_point_lights_fail():
+    records = [_record("a", "failed", ["point", "diffuse"], mistakes=[]), _record("b", "passed", ["directional", "diffuse"])]
+    assert "look at the light vector normalize(light_pos - position)" in rubric(records)["point light"]["feedback"]
+    records[1]["status"] = "failed"
+    assert "light vector" not in rubric(records)["point light"]["feedback"]
