@@ -149,22 +149,29 @@ def _read_obj_plain(text: str) -> Mesh | None:
     if triples is None:
         return None
     triples = triples.reshape(-1, 3) - 1
-    counts = np.array([len(pos), len(tex), len(nrm)])
-    if not np.all((triples >= 0) & (triples < counts)):
+    if not np.all((triples >= 0) & (triples < [len(pos), len(tex), len(nrm)])) or not np.any(n >= 3):
         return None
-    # Each distinct triple becomes a vertex, numbered in order of first appearance (as the strict reader does).
+    return _mesh_from_records(pos, tex, nrm, triples, n)
+
+
+def _mesh_from_records(pos, tex, nrm, triples: np.ndarray, n: np.ndarray) -> Mesh:
+    """The mesh of OBJ records: ``triples`` (C, 3) the 0-based ``v/vt/vn`` of every face corner, in file
+    order, ``n`` the number of corners of each face.
+
+    Each distinct triple becomes a vertex, numbered in order of first appearance; each polygon
+    becomes a fan, corners ``(0, k, k + 1)`` for ``k = 1 .. n - 2``.
+    """
+    pos, tex, nrm = (np.asarray(a, dtype=np.float64) for a in (pos, tex, nrm))
+    counts = np.array([len(pos), len(tex), len(nrm)])
     key = (triples[:, 0] * counts[1] + triples[:, 1]) * counts[2] + triples[:, 2] if counts.prod() < 2**62 else triples
     _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
     rank = np.empty(len(first), dtype=np.int64)
     rank[np.argsort(first)] = np.arange(len(first))
     ids, keys = rank[inverse.ravel()], triples[np.sort(first)]
-    # Polygons as fans: corners (0, k, k + 1) of each face, k = 1 .. n - 2.
     fans = np.maximum(n - 2, 0)
     start = np.repeat(np.cumsum(n) - n, fans)
     k = np.arange(fans.sum()) - np.repeat(np.cumsum(fans) - fans, fans) + 1
     triangles = np.stack([ids[start], ids[start + k], ids[start + k + 1]], axis=1)
-    if not len(triangles):
-        return None
     return Mesh(pos[keys[:, 0]], normalize(nrm[keys[:, 2]]), tex[keys[:, 1]], triangles)
 
 
@@ -191,7 +198,7 @@ def _parse(numbers: str, dtype, count: int) -> np.ndarray | None:
 
 def _read_obj_strict(path: Path, text: str) -> Mesh:
     """:func:`load_obj` record by record: any form the format allows, and an error that names the line."""
-    pos, tex, nrm, corners, faces = [], [], [], {}, []
+    pos, tex, nrm, triples, corners_per_face = [], [], [], [], []
     records = {"v": pos, "vt": tex, "vn": nrm}
     for line_no, raw in enumerate(text.splitlines(), 1):
         parts = raw.split("#", 1)[0].split()
@@ -202,22 +209,20 @@ def _read_obj_strict(path: Path, text: str) -> Mesh:
             if tag in records:
                 _read_record(tag, args, records[tag])
             elif tag == "f":
-                ids = []
+                face = []
                 for corner in args:
                     fields = corner.split("/")
                     if len(fields) != 3 or not fields[1] or not fields[2]:
                         raise ValueError(f"face corner {corner!r} needs the form v/vt/vn (a position, a texture "
                                          "coordinate and a normal)")
-                    key = tuple(_obj_index(int(f), n) for f, n in zip(fields, (len(pos), len(tex), len(nrm))))
-                    ids.append(corners.setdefault(key, len(corners)))
-                faces.extend([ids[0], ids[k], ids[k + 1]] for k in range(1, len(ids) - 1))
+                    face.append([_obj_index(int(f), n) for f, n in zip(fields, (len(pos), len(tex), len(nrm)))])
+                triples += face
+                corners_per_face.append(len(face))
         except (ValueError, IndexError) as exc:
             raise ValueError(f"{path}:{line_no}: cannot read {raw.strip()!r}: {exc}") from None
-    if not faces:
+    if not any(n >= 3 for n in corners_per_face):
         raise ValueError(f"{path}: no faces found")
-    keys = np.array(list(corners), dtype=np.int64)
-    positions, uvs, normals = np.array(pos)[keys[:, 0]], np.array(tex)[keys[:, 1]], np.array(nrm)[keys[:, 2]]
-    return Mesh(positions, normalize(normals), uvs, np.array(faces, dtype=np.int64))
+    return _mesh_from_records(pos, tex, nrm, np.array(triples, dtype=np.int64), np.array(corners_per_face))
 
 
 _OBJ_RECORDS = {"v": 3, "vt": 2, "vn": 3}  # numbers each record holds (more are ignored: w, a 3rd uv)
