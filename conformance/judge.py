@@ -87,6 +87,17 @@ def non_finite_error(rendered: np.ndarray) -> Verdict | None:
     return Verdict("error", f"NaN or infinite output at {int(bad.sum())} pixels, first at (row {r}, col {c})")
 
 
+def masked_share(expected: Expectation) -> tuple[float, np.ndarray, int]:
+    """The share of the object's pixels (covered or masked) that the cap is on, the pixels counted, and the object's.
+
+    The cap is on the case's ambiguities; cracks are what one kind of backend is allowed, so they are not counted.
+    """
+    masked = expected.mask != 0
+    footprint = int(np.count_nonzero(expected.coverage | masked))
+    capped = masked & (expected.mask != MASK_CODES["crack"])
+    return float(capped.sum()) / max(footprint, 1), capped, footprint
+
+
 def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_tolerance: float = 0.0) -> str | None:
     """Why no render can be told right or wrong against ``expected``, or None when one can.
 
@@ -99,9 +110,7 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
     :func:`judge`: they depend on the backend.
     """
     mask, coverage = expected.mask, expected.coverage
-    capped = (mask != 0) & (mask != MASK_CODES["crack"])
-    footprint = int(np.count_nonzero(coverage | (mask != 0)))
-    share = float(capped.sum()) / max(footprint, 1)
+    share, capped, footprint = masked_share(expected)
     if share > masked_share_cap:
         reasons = ", ".join(f"{MASK_REASONS[c][0]} {n}" for c, n in zip(*np.unique(mask[capped], return_counts=True)))
         return (f"the case cannot be judged: its expectation alone leaves {100 * share:.1f}% of the object's "
@@ -163,10 +172,7 @@ def judge(
 
     H, W = expected.mask.shape
     masked = ~judged
-    footprint = int(np.count_nonzero(expected.coverage | masked))
-    # The cap is on the case's ambiguities; cracks are what one kind of backend is allowed.
-    capped = masked & (expected.mask != MASK_CODES["crack"])
-    masked_share = float(capped.sum()) / max(footprint, 1)
+    share = masked_share(expected)[0]
     by_reason = {
         MASK_REASONS[code][0]: int(n)
         for code, n in zip(*np.unique(expected.mask[masked], return_counts=True))
@@ -190,7 +196,7 @@ def judge(
         "max_error_over_tolerance": float((abs_err / tol)[judged].max()) if err_judged.size else 0.0,
         "failing_pixels": int(failing.sum()),
         "masked_pixels": int(masked.sum()),
-        "masked_share": masked_share,
+        "masked_share": share,
         "masked_share_cap": masked_share_cap,
         "masked_by_reason": by_reason,
         "covered_pixels": int(expected.coverage.sum()),
@@ -204,9 +210,9 @@ def judge(
     mismatches = [_pixel(row, col, r, e, tol) for row, col in np.argwhere(failing)[:FIRST_MISMATCHES]]
     if failing.any():
         status, reason = "failed", f"{int(failing.sum())} pixels outside tolerance"
-    elif masked_share > masked_share_cap:
+    elif share > masked_share_cap:
         status = "failed"
-        reason = f"masked share {100 * masked_share:.1f}% is above the cap of {100 * masked_share_cap:.0f}%"
+        reason = f"masked share {100 * share:.1f}% is above the cap of {100 * masked_share_cap:.0f}%"
     else:
         status, reason = "passed", "every judged pixel is within tolerance"
     return Verdict(status, reason, metrics, mismatches)
