@@ -21,6 +21,9 @@ back to the system, so a NumPy pipeline pays for its temporaries again on every 
 (and the second half of ``both``, the default) sets ``mallopt`` so that freed memory is kept and
 reused, which shows how much of each figure is page faults rather than arithmetic.
 
+It also prints and records the CPU model and what a few NumPy operations cost per element on this
+machine in the same run (:func:`element_costs`): figures from two machines compare only through those.
+
 The tessellation is cached across calls (as in a real run, where each case is tessellated once),
 so the mesh figures are vertex shader + rasteriser + shading + masks.
 """
@@ -64,6 +67,39 @@ def pin_to_one_core() -> str:
         os.sched_setaffinity(0, {cpu})
         return f"pinned to CPU {cpu}"
     return "not pinned (no sched_setaffinity); BLAS/OpenMP limited to 1 thread"
+
+
+def cpu_model() -> str:
+    """The CPU's model name (Linux), else what ``platform`` says."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def element_costs(n: int = 16384, repeats: int = 51) -> dict[str, float]:
+    """Nanoseconds per element of a few NumPy operations on arrays that stay in cache (medians).
+
+    The expectations are sums of such passes, so these explain most of the difference
+    between two machines: ``pow`` in particular costs 2.5 ns where NumPy has AVX-512 code
+    for it and about 17 ns where it falls back to the C library's.
+    """
+    rng = np.random.default_rng(0)
+    x, y, out = rng.random(n), rng.random(n), np.empty(n)
+    ops = {"multiply": lambda: np.multiply(x, y, out=out), "sqrt": lambda: np.sqrt(x, out=out),
+           "pow (s = 25)": lambda: np.power(x, 25.0, out=out), "log2": lambda: np.log2(x, out=out)}  # fmt: skip
+    costs = {}
+    for name, op in ops.items():
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            op()
+            times.append(time.perf_counter() - t0)
+        costs[name] = 1e9 * statistics.median(times) / n
+    return costs
 
 
 def _v(*xs) -> np.ndarray:
@@ -173,12 +209,15 @@ def main(argv=None) -> None:
     parser.add_argument("--out", type=Path, default=RESULTS, help=f"JSON file to write (default {RESULTS})")
     args = parser.parse_args(argv)
     pinning = pin_to_one_core()
+    costs = element_costs()
     result = {"environment": {
-        "cpu": pinning, "python": platform.python_version(), "numpy": np.__version__, "machine": platform.machine(),
-        "cpus_online": os.cpu_count(), "load_average_before": os.getloadavg(), "repeats": args.repeats,
+        "cpu": pinning, "cpu_model": cpu_model(), "python": platform.python_version(), "numpy": np.__version__,
+        "machine": platform.machine(), "cpus_online": os.cpu_count(), "load_average_before": os.getloadavg(),
+        "ns_per_element": costs, "repeats": args.repeats,
         "statistic": "medians after 2 warm-up runs, figures taking turns: wall ms, process CPU ms, minor page faults per call",
     }, "runs": {}}  # fmt: skip
-    print(f"one core ({pinning}), median of {args.repeats} runs, load average {os.getloadavg()[0]:.2f}")
+    print(f"{cpu_model()}, one core ({pinning}), median of {args.repeats} runs, load average {os.getloadavg()[0]:.2f}")
+    print("ns per element (in cache): " + ", ".join(f"{name} {ns:.2f}" for name, ns in costs.items()))
     for mode in ("default", "keep") if args.malloc == "both" else (args.malloc,):
         if mode == "keep" and not keep_freed_memory():
             print("\n(mallopt is not available here: no 'keep' run)")
