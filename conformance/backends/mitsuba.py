@@ -487,9 +487,12 @@ def analytic_shapes(scene) -> dict:
     if surface.kind == "sphere":
         # The sphere plugin keeps only centre and radius (a non-uniform to_world gives a
         # round sphere and a warning): an instance applies any affine map, normals included.
-        m = world @ np.diag([surface.radius] * 3 + [1.0]) @ _SPHERE_FRAME
+        # The radius stays the sphere's own: folded into the instance as a scale, it would
+        # give the rays a length 1/r in the sphere's frame, and Mitsuba's quadratic cancels
+        # as under any scale (error model item 7d), so that a sphere of radius 1e-3 was noise.
+        m = world @ _SPHERE_FRAME
         return {
-            "lab_sphere_group": {"type": "shapegroup", "unit_sphere": {"type": "sphere"}},
+            "lab_sphere_group": {"type": "shapegroup", "sphere": {"type": "sphere", "radius": float(surface.radius)}},
             "lab_sphere": {"type": "instance", "to_world": mi.ScalarTransform4f(m.tolist()),
                            "shapegroup": {"type": "ref", "id": "lab_sphere_group"}},
         }  # fmt: skip

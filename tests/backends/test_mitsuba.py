@@ -266,6 +266,13 @@ def test_cases_found_by_stress_runs_conform(auto, path):
 
 
 @needs_mitsuba
+def test_a_small_sphere_conforms_to_the_analytic_expectation(auto):
+    """The radius is the sphere plugin's own, not a scale of the instance (data/small_sphere.toml says why)."""
+    _, verdict = _verdict(auto, load_case(ROOT / "tests" / "backends" / "data" / "small_sphere.toml"), "analytic")
+    assert verdict.status == "passed", verdict.summary()
+
+
+@needs_mitsuba
 @pytest.mark.parametrize("backend_name", ["auto", "scalar"])
 def test_gouraud_in_a_scene_of_two_meshes(request, backend_name):
     """Each hit takes the vertex lighting of the mesh it hit: the two meshes drawn together show what each
@@ -430,6 +437,7 @@ def test_cli_run_records_variant_and_llvm(auto, tmp_path):
 
 @needs_mitsuba
 @pytest.mark.parametrize("path", [ROOT / "tests" / "backends" / "data" / "ellipsoid_near_outline.toml",
+                                  ROOT / "tests" / "backends" / "data" / "small_sphere.toml",
                                   ROOT / "cases" / "05_sphere_phong.toml", ROOT / "cases" / "12_nonuniform_scale.toml"],
                          ids=lambda p: p.stem)  # fmt: skip
 def test_mitsubas_sphere_normals_stay_within_item_7d(auto, path):
