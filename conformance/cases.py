@@ -40,6 +40,9 @@ TAGS = (
 DECLARED_ONLY_TAGS = ("grazing", "light-behind")  # about the scene's intent; all others are derived and checked
 HIGH_EXPONENT = 1000.0
 DEFAULT_MASKED_SHARE_CAP = 0.10
+# Below this the projection's 1/tan(fov/2) nears float32's range and a pixel spans less
+# than the rounding of the positions it shows: no backend can be judged.
+MIN_FOV_Y = 0.01  # degrees
 
 
 class CaseError(ValueError):
@@ -102,9 +105,13 @@ class _Reader:
                 close = difflib.get_close_matches(key, [n.strip("[]") for n in names], n=1)
                 hint = f"did you mean {close[0]!r}?" if close else f"allowed: {', '.join(names)}"
                 raise CaseError(path, self.where(key), "unknown field", hint)
-        for key in _REQUIRED.get(section, ()):
+        required = _REQUIRED.get(section, ())
+        if section and required and section not in data:
+            raise CaseError(path, f"[{section}]", "missing",
+                            f"add a [{section}] section with {', '.join(required)}")  # fmt: skip
+        for key in required:
             if key not in self.data:
-                raise CaseError(path, self.where(key), "missing", f"add {key} = {_example(allowed[key])}")
+                raise CaseError(path, self.where(key), "missing", f"add {key} = {_example(allowed[key], key)}")
 
     def only_for(self, kind: str, fields: dict[str, tuple[str, ...]]) -> None:
         """Refuse a field that belongs to another ``kind`` than this one (``fields``: kind -> its own fields)."""
@@ -121,7 +128,8 @@ class _Reader:
         if key not in self.data:
             return default
         value, kind = self.data[key], _SCHEMA[self.section][key]
-        fail = lambda what: CaseError(self.path, self.where(key), f"{what}, got {value!r}", f"write {key} = {_example(kind)}")
+        fail = lambda what: CaseError(self.path, self.where(key), f"{what}, got {value!r}",
+                                      f"write {key} = {_example(kind, key)}")  # fmt: skip
         if kind in ("vec3", "vec2"):
             n = int(kind[-1])
             if not (isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)):
@@ -156,7 +164,7 @@ class _Reader:
     def colour(self, key: str) -> np.ndarray:
         value = self.get(key)
         if np.any(value < 0):
-            raise CaseError(self.path, self.where(key), f"colours must be >= 0, got {list(value)}",
+            raise CaseError(self.path, self.where(key), f"colours must be >= 0, got {[float(v) for v in value]}",
                             "use linear RGB values in [0, 1] (a little above 1 is allowed)")  # fmt: skip
         return value
 
@@ -165,7 +173,16 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
 
 
-def _example(kind) -> str:
+_FIELD_EXAMPLES = {"eye": "[0.0, 1.0, 3.0]", "target": "[0.0, 0.0, 0.0]", "fov_y": "45.0", "specular_power": "32.0",
+                   "Ka": "[0.1, 0.1, 0.1]", "Kd": "[0.7, 0.7, 0.7]", "Ks": "[0.5, 0.5, 0.5]", "La": "[0.2, 0.2, 0.2]",
+                   "Ld": "[0.8, 0.8, 0.8]", "Ls": "[0.8, 0.8, 0.8]", "description": '"what mistake this case catches"',
+                   "tags": '["sphere", "diffuse"]', "shading": '"phong"', "kind": '"..."'}  # fmt: skip
+
+
+def _example(kind, key: str = "") -> str:
+    """A value to suggest for a field: the field's own example, else one of its type."""
+    if key in _FIELD_EXAMPLES:
+        return _FIELD_EXAMPLES[key]
     return {"vec3": "[0.0, 1.0, 0.0]", "vec2": "[8, 8]", float: "1.0", int: "256", str: '"..."', list: "[...]"}[kind]
 
 
@@ -217,11 +234,14 @@ def _camera(path, data) -> Camera:
     forward = target - eye
     if np.linalg.norm(forward) == 0:
         raise CaseError(path, "[camera] target", "equals eye", "move the target away from the eye")
+    if not np.any(up):
+        raise CaseError(path, "[camera] up", "is the zero vector", "write up = [0.0, 1.0, 0.0]")
     if np.linalg.norm(np.cross(forward, up)) < 1e-9 * np.linalg.norm(forward) * np.linalg.norm(up):
         raise CaseError(path, "[camera] up", "is parallel to the view direction", "choose an up vector across it")
     fov = r.positive("fov_y")
-    if fov >= 180:
-        raise CaseError(path, "[camera] fov_y", f"must be below 180 degrees, got {fov}", "use e.g. fov_y = 45.0")
+    if not MIN_FOV_Y <= fov < 180:
+        raise CaseError(path, "[camera] fov_y", f"must be at least {MIN_FOV_Y} and below 180 degrees, got {fov}",
+                        "use e.g. fov_y = 45.0")  # fmt: skip
     width, height = r.positive("width"), r.positive("height")
     if width > 4096 or height > 4096:
         raise CaseError(path, "[camera] width/height", "at most 4096 pixels", "use a smaller image")
@@ -252,11 +272,13 @@ def _surface(path, data):
             raise CaseError(path, "[object] file", "a mesh needs an OBJ file", 'add file = "meshes/torus.obj"')
         mesh_path = (path.parent / file).resolve()
         if not mesh_path.is_file():
-            raise CaseError(path, "[object] file", f"{file} does not exist", "give a path relative to the case file")
+            what = "is a folder" if mesh_path.is_dir() else "does not exist"
+            raise CaseError(path, "[object] file", f"{file!r} {what}", "give an OBJ file's path relative to the case file")
         try:
             geometry.load_obj(mesh_path)
         except ValueError as exc:
-            raise CaseError(path, "[object] file", str(exc), "export the mesh with normals and uvs (v/vt/vn)") from None
+            fix = "export the mesh with normals and uvs (v/vt/vn)" if "v/vt/vn" in str(exc) else "correct the OBJ file"
+            raise CaseError(path, "[object] file", str(exc), fix) from None
         surface = Surface("mesh", mesh_path=str(mesh_path))
         referenced.append(mesh_path)
     scale = r.get("scale", np.ones(3))
@@ -311,9 +333,11 @@ def _texture(path, data):
         texels = tex.checker((int(cells[0]), int(cells[1])), colors, r.positive("texels_per_cell", 1))
         return Texture(texels, filt, wrap), []
     file = r.get("file")
-    image_path = (path.parent / file).resolve() if file else None
-    if image_path is None or not image_path.is_file():
-        what = "is a folder" if image_path is not None and image_path.is_dir() else "does not exist"
+    if not file:
+        raise CaseError(path, "[texture] file", "an image texture needs a file", 'add file = "textures/bricks.png"')
+    image_path = (path.parent / file).resolve()
+    if not image_path.is_file():
+        what = "is a folder" if image_path.is_dir() else "does not exist"
         raise CaseError(path, "[texture] file", f"{file!r} {what}", "give an image file's path relative to the case file")
     return Texture(_read_texels(path, image_path), filt, wrap), [image_path]
 

@@ -108,7 +108,9 @@ def load_obj(path: str | Path) -> Mesh:
     and a texture coordinate: the lighting model needs both.
     """
     path = Path(path)
-    text = path.read_text()
+    # Only comments and names may hold other than ASCII: undecodable bytes there do not matter,
+    # and in a number they make the record unreadable, which names the line.
+    text = path.read_bytes().decode("utf-8", errors="replace")
     mesh = _read_obj_plain(text)
     return mesh if mesh is not None else _read_obj_strict(path, text)
 

@@ -74,7 +74,15 @@ def test_the_good_file_loads(tmp_path):
     (edited("eye = [0.0, 0.5, 3.0]", "eye = [0.0, 0.2, 0.5]"), r"\[camera\] eye", r"is inside the sphere.*Fix: move the camera"),
     (edited("[camera]", "[camera"), "TOML", r"Fix: fix the TOML syntax"),
     (edited('kind = "sphere"', 'kind = "mesh"\nfile = "meshes/nothing.obj"').replace("radius = 1.0\nslices = 16\nstacks = 8\n", "")
-     .replace('"sphere"', '"mesh"'), r"\[object\] file", r"meshes/nothing.obj does not exist"),
+     .replace('"sphere"', '"mesh"'), r"\[object\] file", r"'meshes/nothing.obj' does not exist"),
+    (edited('kind = "sphere"', 'kind = "mesh"\nfile = "."').replace("radius = 1.0\nslices = 16\nstacks = 8\n", "")
+     .replace('"sphere"', '"mesh"'), r"\[object\] file", r"'\.' is a folder.*Fix: give an OBJ file's path"),
+    (edited("fov_y = 45.0\n", ""), r"\[camera\] fov_y", r"missing.*Fix: add fov_y = 45.0"),
+    (edited("fov_y = 45.0", "fov_y = 1e-30"), r"\[camera\] fov_y", r"must be at least 0.01 and below 180 degrees"),
+    (edited("fov_y = 45.0", "fov_y = 45.0\nup = [0.0, 0.0, 0.0]"), r"\[camera\] up", r"is the zero vector"),
+    (edited("Kd = [0.6, 0.5, 0.4]", "Kd = [-0.6, 0.5, 0.4]"), r"\[material\] Kd", r"got \[-0.6, 0.5, 0.4\]\. Fix"),
+    (GOOD[: GOOD.index("[light]")], r"\[light\]", r"missing.*Fix: add a \[light\] section with kind, La, Ld, Ls"),
+    (GOOD + '\n[texture]\nkind = "image"\n', r"\[texture\] file", r"an image texture needs a file"),
     (edited('kind = "point"', 'kind = "spot"'), r"\[light\] kind", r"'spot' is not one of point, directional"),
     (edited('description = "A test sphere: catches nothing, it only has to load."', 'description = "  "'),
      "description", "is empty"),
@@ -98,6 +106,17 @@ def test_a_mesh_file_that_cannot_be_read_is_named(tmp_path):
     path = write(tmp_path, text)
     with pytest.raises(CaseError, match=r"\[object\] file: .*broken.obj:2: .*v/vt/vn"):
         load_case(path)
+
+
+def test_an_obj_comment_in_another_encoding_does_not_matter(tmp_path):
+    """A Latin-1 comment (a reviewer's exporter) is no reason to refuse a mesh; the records decide."""
+    from reference_impl.geometry import load_obj
+
+    records = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/1 2/1/1 3/1/1\n"
+    (tmp_path / "plain.obj").write_bytes(records)
+    (tmp_path / "latin1.obj").write_bytes(b"# r\xe9sum\xe9 of the caf\xe9 mesh\n" + records)
+    plain, latin1 = load_obj(tmp_path / "plain.obj"), load_obj(tmp_path / "latin1.obj")
+    assert latin1.triangles.tolist() == plain.triangles.tolist() == [[0, 1, 2]]
 
 
 def _image_case(tmp_path, save) -> Path:
