@@ -85,6 +85,7 @@ class Run:
             "schema": SCHEMA,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "command": command or [],
+            "working_dir": str(Path.cwd()),  # where the command's relative paths start
             "environment": environment,
             "ssim_settings": SSIM_SETTINGS,
             "mask_reasons": {name: text for name, text in MASK_REASONS.values()},

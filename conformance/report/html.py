@@ -162,11 +162,16 @@ def _write_png(array: np.ndarray, path: Path) -> None:
 # ---------------------------------------------------------------------------------- per record
 
 
-def _case_parameters(case_file, results_dir: Path) -> tuple[list, str]:
-    """The case file's sections as ``[(section, [(key, text)])]`` and a note when it cannot be read."""
+def _case_parameters(case_file, results_dir: Path, working_dir=None) -> tuple[list, str]:
+    """The case file's sections as ``[(section, [(key, text)])]`` and a note when it cannot be read.
+
+    A relative ``case_file`` is looked for from the run's working folder first, then here.
+    """
     if not isinstance(case_file, str) or not case_file:
         return [], ""
     candidates = [Path(case_file), results_dir / case_file, results_dir / Path(case_file).name]
+    if isinstance(working_dir, str) and working_dir:
+        candidates.insert(0, Path(working_dir) / case_file)
     path = next((p for p in candidates if p.is_file()), None)
     if path is None:
         return [], "the case file is not available here"
@@ -522,7 +527,7 @@ def render_report(results: dict, results_dir: Path, out_dir: Path) -> Path:
     for c in cases.values():
         c["records"].sort(key=lambda v: (v["rank"], v["idx"]))
         c["bad"] = any(v["bad"] for v in c["records"])
-        c["parameters"], c["parameters_note"] = _case_parameters(c["file"], results_dir)
+        c["parameters"], c["parameters_note"] = _case_parameters(c["file"], results_dir, results.get("working_dir"))
         c["statuses"] = [
             (v["css"], v["label"], f"{v['backend']}/{v['expectation']}", v["anchor"]) for v in c["records"]
         ]
@@ -533,6 +538,9 @@ def render_report(results: dict, results_dir: Path, out_dir: Path) -> Path:
     style = (TEMPLATES / "report.css").read_text(encoding="utf-8")
     script_hash = base64.b64encode(hashlib.sha256(script.encode()).digest()).decode()
     command = results.get("command") or []
+    command = shlex.join(str(a) for a in command) if isinstance(command, list) else str(command)
+    if command and isinstance(results.get("working_dir"), str):  # relative paths in it are from there
+        command = f"cd {shlex.quote(results['working_dir'])} && {command}"
     results_file = results_dir / "results.json"
     page = (
         _environment_jinja()
@@ -541,7 +549,7 @@ def render_report(results: dict, results_dir: Path, out_dir: Path) -> Path:
             title="Shading conformance report",
             created=str(results.get("created") or ""),
             schema=str(results.get("schema") or ""),
-            command=shlex.join(str(a) for a in command) if isinstance(command, list) else str(command),
+            command=command,
             rebuild=shlex.join(["conformance", "report", str(results_file.resolve())]),  # right from any folder
             counts=_counts(views),
             rows=rows,

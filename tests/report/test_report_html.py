@@ -204,3 +204,20 @@ def test_diagnosis_submission_and_rubric_are_shown(fabricated):
     assert "likely: srgb-output" in text and "diffuse: wrong" in text and "Fix: write linear colour" in text
     assert "Rubric" in text and "25%" in text and "3 of 4 specular cases fail" in text
     assert results["submission"]["path"] in text
+
+
+def test_a_relative_case_file_is_found_from_the_runs_working_folder(fabricated, tmp_path, monkeypatch):
+    """A reviewer rebuilt a report from another folder: every case said "the case file is not available here",
+    because case files and the command are relative to the folder the run started in."""
+    out, results, _ = fabricated
+    moved = copy.deepcopy(results)
+    rec = next(r for r in moved["records"] if r["case"] == "09_light_behind_grazing_even")
+    case_file = Path(rec["case_file"]).resolve()
+    moved["working_dir"] = str(case_file.parent.parent)
+    for r in moved["records"]:
+        r["case_file"] = str(Path(r["case_file"]).resolve().relative_to(case_file.parent.parent))
+    monkeypatch.chdir(tmp_path)  # rebuilt from another folder
+    text = _page(render_report(moved, out, tmp_path / "out")).text
+    assert "the case file is not available here" not in text and "specular_power" in text
+    assert f"cd {case_file.parent.parent} &amp;&amp; conformance run" in text or \
+        f"cd {case_file.parent.parent} && conformance run" in text
