@@ -98,6 +98,17 @@ def masked_share(expected: Expectation) -> tuple[float, np.ndarray, int]:
     return float(capped.sum()) / max(footprint, 1), capped, footprint
 
 
+# What to change in a case that its own don't-care pixels leave unjudgeable, by the commonest reason.
+_UNJUDGEABLE_FIXES = {
+    "silhouette": "show the object larger (more pixels inside its outline)",
+    "edge": "show the object larger, or tessellate it more coarsely",
+    "ndl-guard": "move the light off the surface's plane",
+    "texel-boundary": "use larger texels, or the linear filter",
+    "depth-tie": "move coincident or intersecting surfaces apart, or the near plane farther",
+    "light-at-surface": "move the point light off the surface",
+}
+
+
 def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_tolerance: float = 0.0) -> str | None:
     """Why no render can be told right or wrong against ``expected``, or None when one can.
 
@@ -112,12 +123,13 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
     mask, coverage = expected.mask, expected.coverage
     share, capped, footprint = masked_share(expected)
     if share > masked_share_cap:
-        reasons = ", ".join(f"{MASK_REASONS[c][0]} {n}" for c, n in zip(*np.unique(mask[capped], return_counts=True)))
+        codes, counts = np.unique(mask[capped], return_counts=True)
+        reasons = ", ".join(f"{MASK_REASONS[c][0]} {n}" for c, n in zip(codes, counts))
+        fix = _UNJUDGEABLE_FIXES.get(MASK_REASONS[codes[np.argmax(counts)]][0], "show the object larger")
         return (f"the case cannot be judged: its expectation alone leaves {100 * share:.1f}% of the object's "
                 f"{footprint} pixels don't-care ({reasons}), above the cap of {100 * masked_share_cap:.0f}%, so "
-                "every render would fail. Fix the case: show the object larger, or move the light off the "
-                "surface's plane; or, if that is what the case is for, raise [tolerance] masked_share_cap and "
-                "write down why")  # fmt: skip
+                f"every render would fail. Fix the case: {fix}; or, if that is what the case is for, raise "
+                "[tolerance] masked_share_cap and write down why")  # fmt: skip
     on_object = coverage & (mask == 0)
     if not on_object.any():
         return ("the case tests nothing: no pixel of the object is judged (nothing of it is in view). Fix the case: "

@@ -109,6 +109,7 @@ def _paint(image, tolerance, mask, pix, shade) -> None:
         # Reasons are written lowest priority first, so the most telling one stays.
         _mark(mask, p[sh.texel_ambiguous], "texel-boundary")
         _mark(mask, p[sh.guard_ambiguous], "ndl-guard")
+        _mark(mask, p[sh.light_undefined], "light-at-surface")
 
 
 def _with_sample_position(tolerance: np.ndarray, image: np.ndarray, coverage: np.ndarray) -> np.ndarray:
@@ -259,11 +260,13 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
 
         def shade(lo, hi, hits=hits):
             uv = None if hits.uv is None else hits.uv[lo:hi]
-            if hits.normal_error is None:
-                return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype)
-            normal_err = hits.normal_error[lo:hi]
-            eps_dir = direction_error(scene, hits.position[lo:hi], normal_err, hits.position_error[lo:hi])
-            return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype, eps_dir, normal_err)
+            if hits.normal_error is None:  # the plane: a ray caster's hit is as good as a GPU's position
+                normal_err = position_err = np.zeros(hi - lo)
+            else:
+                normal_err, position_err = hits.normal_error[lo:hi], hits.position_error[lo:hi]
+            eps_dir, undefined = direction_error(scene, hits.position[lo:hi], normal_err, position_err)
+            return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype, eps_dir,
+                                   None if hits.normal_error is None else normal_err, undefined)  # fmt: skip
 
         _paint(image, tolerance, mask, hits.pix, shade)
         coverage[hits.pix] = True

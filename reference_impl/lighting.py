@@ -93,11 +93,17 @@ def light_vector(light: Light, position: np.ndarray, dtype=np.float64) -> np.nda
 
     ``l = normalize(q - p)`` for a point light at ``q``; ``l = -normalize(d)`` for a
     directional light travelling along ``d``, which is one constant (3,) vector: no
-    per-fragment work at all.
+    per-fragment work at all. At ``p = q`` GLSL leaves ``normalize(0)`` undefined; the
+    reference takes ``l = 0`` there (no diffuse or specular light), and the error model
+    makes the pixels it colours don't-care.
     """
     if light.kind == "directional":
         return -normalize(np.asarray(light.direction, dtype=dtype))
-    return normalize(np.asarray(light.position, dtype=dtype) - position)
+    v = np.asarray(light.position, dtype=dtype) - position
+    length = np.sqrt(dot(v, v))
+    if np.all(length > 0):
+        return v / length[..., None]
+    return v / np.where(length > 0, length, 1.0)[..., None]  # v is 0 where its length is
 
 
 def ambient_term(La, Ka) -> np.ndarray:

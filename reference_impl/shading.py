@@ -54,6 +54,7 @@ class Shaded:
     tolerance: np.ndarray  # (N, 3)
     guard_ambiguous: np.ndarray  # (N,) bool: ndl > 0 undecidable and it matters
     texel_ambiguous: np.ndarray  # (N,) bool: nearest texel undecidable and it matters
+    light_undefined: np.ndarray  # (N,) bool: the light vector has no direction (a point light at the surface)
 
 
 def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtype, uv_err=None) -> tuple:
@@ -89,32 +90,63 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
     return colour, tol, texel_ambiguous
 
 
-def direction_error(scene: Scene, position, normal_err, position_err) -> np.ndarray:
-    """Error bound of the unit vectors ``l``, ``e`` and ``n`` when ``n`` and ``p`` carry errors of their own.
+def position_rounding(scene: Scene, position) -> np.ndarray:
+    """Absolute error, in world units, of a world-space position a GPU computes in float32 (error model item 1).
+
+    .. math:: \\delta p \\le 7u\\,(|p| + 2|t|)
+
+    ``p = M v + t`` is a sum of four products per component, each rounded: ``4u`` times
+    ``sum_j |M_ij v_j| + |t_i|``, which is at most ``sqrt(3) (|p| + 2|t|)`` (``|M v| <= |p| + |t|``).
+    It grows with the position's magnitude, not with the distances the unit vectors are
+    formed over, so it is not part of :data:`EPS_DIR`: a scene far from the origin turns
+    ``l`` and ``e`` by it over ``|q - p|`` and ``|eye - p|`` (a reviewer's sphere at x = 2000).
+    """
+    p = np.asarray(position, dtype=np.float64)
+    return 7 * U * (np.sqrt(dot(p, p)) + 2 * np.linalg.norm(scene.world[:3, 3]))
+
+
+def direction_error(scene: Scene, position, normal_err, position_err) -> tuple[np.ndarray, np.ndarray]:
+    """Error bound of the unit vectors ``l``, ``e`` and ``n`` at N points, and where ``l`` has no direction.
 
     ``normal_err`` (N,) bounds the direction error of ``n`` and ``position_err`` (N,)
-    that of ``p`` in world units, beyond what :data:`EPS_DIR` covers (items 7c, 7d):
-    ``l = normalize(q - p)`` and ``e = normalize(eye - p)`` then turn by
-    ``position_err / |q - p|`` and ``position_err / |eye - p|``. One bound for the three.
+    that of ``p`` in world units, beyond what :data:`EPS_DIR` covers (items 7c, 7d); the
+    rounding of ``p`` itself (:func:`position_rounding`) and of the eye's and the light's
+    float32 coordinates add to it. ``l = normalize(q - p)`` and ``e = normalize(eye - p)``
+    then turn by that over ``|q - p|`` and ``|eye - p|``. One bound for the three.
+
+    Returns
+    -------
+    eps_dir : (N,) ndarray
+        ``EPS_DIR`` plus the largest of the three, at most 2.
+    light_undefined : (N,) bool ndarray
+        A point light within rounding of ``p`` (its term reaches 2): ``normalize(q - p)``
+        may point anywhere, or be NaN (GLSL leaves ``normalize(0)`` undefined).
     """
     p = np.asarray(position, dtype=np.float64)
     length = lambda v: np.sqrt(dot(v, v))
+    off = position_err + position_rounding(scene, p)
+    eye = np.asarray(scene.camera.eye, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):  # a point at the eye or the light: bounded below
-        worst = np.fmax(normal_err, position_err / length(np.asarray(scene.camera.eye) - p))
+        worst = np.fmax(normal_err, (off + U * np.linalg.norm(eye)) / length(eye - p))
+        light_undefined = np.zeros(len(p), dtype=bool)
         if scene.light.kind == "point":
-            np.fmax(worst, position_err / length(np.asarray(scene.light.position) - p), out=worst)
-    return EPS_DIR + np.fmin(worst, 2.0)  # unit vectors are never further apart than 2 (fmin, fmax: nan ignored)
+            q = np.asarray(scene.light.position, dtype=np.float64)
+            light_err = (off + U * np.linalg.norm(q)) / length(q - p)
+            light_undefined = ~(light_err < 2.0)  # nan (0 / 0) too
+            np.fmax(worst, light_err, out=worst)
+    # unit vectors are never further apart than 2 (fmin, fmax: nan ignored)
+    return EPS_DIR + np.fmin(worst, 2.0), light_undefined
 
 
 def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np.float64, eps_dir=None,
-                    uv_err=None) -> Shaded:  # fmt: skip
+                    uv_err=None, light_undefined=None) -> Shaded:  # fmt: skip
     """The Phong fragment shader at N points: ``normal`` is the interpolated, *unnormalised* normal.
 
-    ``eps_dir`` (N,), where the inputs carry errors of their own (:func:`direction_error`),
-    bounds the error of the unit vectors (default :data:`EPS_DIR`); ``uv_err`` (N,) is
-    the relative error of ``uv`` beyond ``EPS_DIR`` (default 0).
+    ``eps_dir`` (N,) bounds the error of the unit vectors and ``light_undefined`` (N,)
+    says where ``l`` has none (:func:`direction_error`; default :data:`EPS_DIR`, nowhere);
+    ``uv_err`` (N,) is the relative error of ``uv`` beyond ``EPS_DIR`` (default 0).
     """
-    guard_band = EPS_NDL if eps_dir is None else 2 * float(np.max(eps_dir, initial=EPS_DIR)) + 3 * U
+    guard_band = EPS_NDL if eps_dir is None else _guard_band(eps_dir)
     terms = evaluate_lighting(
         position, normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, guard_band
     )
@@ -123,7 +155,8 @@ def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np
     # An ambiguous guard only matters where the possible highlight exceeds the tolerance.
     g = np.flatnonzero(guard)
     guard[g] = np.any(guard_spec[g] > tol[g], axis=-1)
-    return Shaded(colour, tol, guard, texel_amb)
+    undefined = np.zeros(len(colour), dtype=bool) if light_undefined is None else light_undefined
+    return Shaded(colour, tol, guard, texel_amb, undefined)
 
 
 @dataclass
@@ -133,14 +166,21 @@ class VertexLighting:
     terms: LightingTerms
     total: np.ndarray  # (V, 3)
     tolerance: np.ndarray  # (V, 3), the legal range of an undecided guard included
+    light_undefined: np.ndarray  # (V,) bool: a point light within rounding of the vertex
 
 
 def vertex_lighting(scene: Scene, vo: VertexOutputs, plan: TermPlan, dtype=np.float64) -> VertexLighting:
-    terms = evaluate_lighting(
-        vo.vs_out_pos, normalize(vo.vs_out_norm), scene.camera.eye, scene.light, scene.material, plan, dtype, EPS_NDL
-    )
-    tol, _, guard_spec = lighting_tolerance(terms, scene.material, scene.light)
-    return VertexLighting(terms, terms.total, tol + guard_spec)
+    zero = np.zeros(len(vo.vs_out_pos))
+    eps_dir, undefined = direction_error(scene, vo.vs_out_pos, zero, zero)
+    terms = evaluate_lighting(vo.vs_out_pos, normalize(vo.vs_out_norm), scene.camera.eye, scene.light, scene.material,
+                              plan, dtype, _guard_band(eps_dir))  # fmt: skip
+    tol, _, guard_spec = lighting_tolerance(terms, scene.material, scene.light, eps_dir)
+    return VertexLighting(terms, terms.total, tol + guard_spec, undefined)
+
+
+def _guard_band(eps_dir) -> float:
+    """``EPS_NDL`` of the largest direction bound: where ``dot(e, r)`` is needed although ``ndl <= 0``."""
+    return 2 * float(np.max(eps_dir, initial=EPS_DIR)) + 3 * U
 
 
 def interpolate(attr: np.ndarray, corners: np.ndarray, bary: np.ndarray) -> np.ndarray:
@@ -185,9 +225,9 @@ def shade_fragments(
     uv = interpolate(vo.vs_out_tex, corners, bary) if plan.texture else None
     if scene.shading == "phong":
         position = interpolate(vo.vs_out_pos, corners, bary)
-        eps_dir = direction_error(scene, position, interp_err, interp_err * np.sqrt(dot(position, position)))
+        eps_dir, undefined = direction_error(scene, position, interp_err, interp_err * np.sqrt(dot(position, position)))
         return fragment_shader(scene, position, interpolate(vo.vs_out_norm, corners, bary), uv, plan, dtype, eps_dir,
-                               interp_err)  # fmt: skip
+                               interp_err, undefined)  # fmt: skip
     vl = vl or vertex_lighting(scene, vo, plan, dtype)
     n = len(tri)
     if scene.shading == "gouraud":
@@ -201,9 +241,12 @@ def shade_fragments(
             spread = np.ptp([take_rows(vl.total, c) / wc[:, None] for c, wc in zip(corners, w)], axis=0)
             w_pixel = np.einsum("ni,in->n", bary, w)  # w is affine in the position: exact
             lighting_tol = lighting_tol + (setup_err * w_pixel)[:, None] * spread
+        # a corner without a light direction colours every fragment it weighs in
+        undefined = np.any(vl.light_undefined[corners] & (bary.T != 0), axis=0)
     else:  # flat: the provoking vertex decides the whole triangle
         prov = corners[2]
         lighting = take_rows(vl.total, prov)
         lighting_tol = take_rows(vl.tolerance, prov)
+        undefined = vl.light_undefined[prov]
     colour, tol, texel_amb = apply_texture(scene, plan, uv, lighting, lighting_tol, dtype, interp_err)
-    return Shaded(colour, tol, np.zeros(n, dtype=bool), texel_amb)
+    return Shaded(colour, tol, np.zeros(n, dtype=bool), texel_amb, undefined)

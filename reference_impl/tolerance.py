@@ -15,7 +15,12 @@ correctly rounded in GLSL (relative error ``u``).
    is item 7c). ``normalize`` adds ``inversesqrt`` (2 ULP) and a product. We bound
    the error of each unit vector by :data:`EPS_DIR` ``= 2^{-18}`` (64 ULP; measured
    llvmpipe errors away from outlines are 10-50 times smaller: see
-   ``docs/error-model.md``), plus item 7c where the inputs are interpolated.
+   ``docs/error-model.md``), plus item 7c where the inputs are interpolated, plus the
+   rounding of the positions themselves, which is absolute, not relative to the
+   vectors formed from them: ``7u (|p| + 2|t|) + u |q|`` over ``|q - p|`` for ``l``
+   (:func:`reference_impl.shading.position_rounding`), the same with the eye for ``e``.
+   Where that reaches 2 the light lies on the surface and ``l`` has no direction
+   (``normalize(0)`` is undefined): don't-care, reason ``light-at-surface``.
 2. **Diffuse.** ``ndl = dot(l, n)``: ``|δndl| <= |δl| + |δn| + 3u`` ``= 2 EPS_DIR + 3u``
    (:data:`EPS_NDL`). ``clamp`` is 1-Lipschitz, so ``|δdi| <= EPS_NDL`` (and 0 where
    ``ndl <= -EPS_NDL``: every implementation clamps to exactly 0 there).
@@ -122,6 +127,8 @@ MASK_REASONS = {
                   "not watertight may see the background through (ray-casting backends only)")),
     6: ("depth-tie", ("two surfaces within rounding of the same depth (coincident, intersecting, or front and back "
                       "next to an outline): either may be visible, and their colours differ")),
+    7: ("light-at-surface", ("a point light within rounding of the surface point that lights the pixel: the light "
+                             "vector normalize(q - p) has no direction (GLSL leaves normalize(0) undefined)")),
 }
 MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
 

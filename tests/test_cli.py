@@ -48,7 +48,7 @@ def test_bad_case_file_is_a_clear_error(tmp_path):
     (tmp_path / "bad.toml").write_text('description = "x"\ntags = []\nshading = "phong"\n[camera]\neye = [0, 0]\n')
     proc = _cli("run", "--backend", "reference", "--cases", str(tmp_path), "--out", str(tmp_path / "out"))
     assert proc.returncode == 2
-    assert "bad.toml: [camera] target: missing. Fix: add target = [0.0, 1.0, 0.0]" in proc.stderr
+    assert "bad.toml: [camera] target: missing. Fix: add target = [0.0, 0.0, 0.0]" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 

@@ -260,15 +260,23 @@ STRESS_CASES = sorted((ROOT / "tests" / "backends" / "data").glob("*.toml"))
 @pytest.mark.parametrize("path", STRESS_CASES, ids=[p.stem for p in STRESS_CASES])
 def test_cases_found_by_stress_runs_conform(auto, path):
     """tests/backends/data: cases from stress runs that once failed somewhere (gouraud_slivers here: the vertex
-    lighting weighted by Mesh.eval_attribute_3's barycentrics)."""
-    _, verdict = _verdict(auto, load_case(path), "mesh")
+    lighting weighted by Mesh.eval_attribute_3's barycentrics). Judged as the harness judges Mitsuba: a ray may
+    slip through at a shared edge (light_at_vertex's 128 triangles show one such crack)."""
+    from reference_impl.expectation import with_cracks
+
+    case = load_case(path)
+    render = auto.render(case, "mesh")
+    verdict = judge(render.image, with_cracks(expected(case, "mesh"), case.scene.background), case.masked_share_cap,
+                    case.extra_tolerance)  # fmt: skip
     assert verdict.status == "passed", verdict.summary()
 
 
 @needs_mitsuba
-def test_a_small_sphere_conforms_to_the_analytic_expectation(auto):
-    """The radius is the sphere plugin's own, not a scale of the instance (data/small_sphere.toml says why)."""
-    _, verdict = _verdict(auto, load_case(ROOT / "tests" / "backends" / "data" / "small_sphere.toml"), "analytic")
+@pytest.mark.parametrize("name", ["small_sphere", "far_from_origin"])
+def test_spheres_found_by_a_reviewer_conform_to_the_analytic_expectation(auto, name):
+    """small_sphere: the radius is the sphere plugin's own, not a scale of the instance; far_from_origin: the
+    direction bound takes the rounding of the positions themselves (each file's description says more)."""
+    _, verdict = _verdict(auto, load_case(ROOT / "tests" / "backends" / "data" / f"{name}.toml"), "analytic")
     assert verdict.status == "passed", verdict.summary()
 
 

@@ -2,7 +2,9 @@
 results pinned against the implementation before its performance work, and plan and block invariance."""
 
 import json
+from dataclasses import replace
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -88,3 +90,28 @@ def test_mask_reasons_are_known_codes():
     for case in CASES[:4]:
         exp = exp64(case.name, "mesh")
         assert set(np.unique(exp.mask)) <= {0, 1, 2, 3, 4}
+
+
+@pytest.mark.parametrize("shading", ["gouraud", "flat", "phong"])
+def test_a_point_light_at_a_vertex_makes_only_what_it_lights_dont_care(shading):
+    """``normalize(q - p)`` at ``p = q`` is undefined in GLSL: the fragments the vertex colours (Gouraud: every
+    triangle around it; flat: those it provokes) are don't-care, the rest is judged, and nothing is NaN
+    (a reviewer's cone with the light at its apex made the tolerance NaN and every backend error)."""
+    from conformance.cases import load_case
+    from reference_impl.tolerance import MASK_CODES
+
+    case = load_case(Path(__file__).resolve().parents[1] / "backends" / "data" / "light_at_vertex.toml")
+    scene = replace(case.scene, shading=shading)
+    exp = E.mesh_expectation(scene)
+    assert np.all(np.isfinite(exp.image)) and np.all(np.isfinite(exp.tolerance))
+    undefined = exp.mask == MASK_CODES["light-at-surface"]
+    mesh = E.drawn_mesh(scene)
+    at_light = np.flatnonzero(np.all(mesh.positions == 0.0, axis=1))  # the light is at the origin
+    lit_by_it = np.isin(mesh.triangles[:, 2] if shading == "flat" else mesh.triangles, at_light)
+    lit_by_it = lit_by_it if lit_by_it.ndim == 1 else lit_by_it.any(axis=1)
+    around = np.isin(exp.triangle, np.flatnonzero(lit_by_it))
+    if shading == "phong":  # only a pixel centre exactly at the light would be: none is
+        assert not undefined.any()
+    else:
+        assert undefined.any() and not (undefined & ~around).any()
+        assert not (around & (exp.mask == 0)).any()  # every fragment the vertex weighs in
