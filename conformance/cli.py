@@ -146,21 +146,31 @@ def _random_cases(args) -> int:
     return 0
 
 
+# An informational record (the reference's mesh against the analytic surface) never counts:
+# it is said to differ or agree, not to fail or pass.
+_INFO_STATUS = {"failed": "differs", "passed": "agrees"}
+
+
+def _shown_status(record: dict) -> str:
+    return _INFO_STATUS.get(record["status"], record["status"]) if record.get("informational") else record["status"]
+
+
 def _print_summary(results: dict, out: Path) -> None:
     counts: dict[str, int] = {}
     for r in results["records"]:
-        key = r["status"] + (" (info)" if r.get("informational") else "")
+        key = {"failed": "differing (info)", "passed": "agreeing (info)"}.get(r["status"], r["status"] + " (info)") \
+            if r.get("informational") else r["status"]
         counts[key] = counts.get(key, 0) + 1
     width = max(len(r["case"]) for r in results["records"])
     for r in results["records"]:
         m = r["metrics"] or {}
-        line = f"{r['case']:<{width}}  {r['backend'] + '/' + r['expectation']:<20} {r['status']:<8}"
+        line = f"{r['case']:<{width}}  {r['backend'] + '/' + r['expectation']:<20} {_shown_status(r):<8}"
         if m:
             line += f" max err {m['max_abs_error']:.2e}  failing {m['failing_pixels']:>6}  masked {m['masked_pixels']:>5}"
         elif r["reason"]:
             line += f" {r['reason'].splitlines()[0][:90]}"
         if r.get("informational"):
-            line += "  (information)"
+            line += "  (information, not counted)"
         print(line)
     print(", ".join(f"{n} {k}" for k, n in sorted(counts.items())) + f"; results in {out / 'results.json'}")
 
