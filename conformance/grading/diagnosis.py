@@ -123,9 +123,9 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
         specific = [m for m in named if m.terms is not None]
         return set().union(*(m.terms for m in specific)) if specific else None
     terms = diagnosis.get("terms", {})
-    bad = {t for t, status in terms.items() if status in ("missing", "wrong")}
-    if bad and not any(str(status).startswith("unknown") for status in terms.values()):
-        return bad
+    if terms and not any(str(status).startswith("unknown") for status in terms.values()):
+        # possibly none: every term matches on its own, so the difference is not one of theirs
+        return {t for t, status in terms.items() if status in ("missing", "wrong")}
     return None
 
 

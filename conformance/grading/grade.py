@@ -63,12 +63,25 @@ def rubric(records: list[dict]) -> dict:
         if failed:
             entry["feedback"] = _feedback(item, failed, len(judged))
         out[item] = entry
-    point, directional = out["point light"], out["directional light"]
-    if point["score"] is not None and point["score"] < 1 and directional["score"] == 1:
-        # Only the per-fragment light vector differs between the two: say where to look.
-        point["feedback"] += (" Every directional-light case passes, so look at the light vector "
-                              "normalize(light_pos - position) (a NaN there may come out as no light at all).")  # fmt: skip
+    if _only_the_light_vector_explains(records):
+        out["point light"]["feedback"] += (" Every directional-light case passes, so look at the light vector "
+                                           "normalize(light_pos - position) (a NaN there may come out as no light "
+                                           "at all).")  # fmt: skip
     return out
+
+
+def _only_the_light_vector_explains(records: list[dict]) -> bool:
+    """Point-light cases fail, no known mistake explains them, and each has a passing directional twin (same
+    shading mode, textured or not): then only the per-fragment light vector differs between the two."""
+
+    def kind(r):
+        return r.get("shading"), "texture" in r["tags"]
+
+    failing = [r for r in records if "point" in r["tags"] and _fails_item(r, "point")]
+    passing = {kind(r) for r in records if "directional" in r["tags"] and r["status"] == "passed"}
+    directional_fails = any("directional" in r["tags"] and _fails_item(r, "directional") for r in records)
+    return (bool(failing) and not directional_fails and not any(r.get("diagnosis", {}).get("mistakes") for r in failing)
+            and all(kind(r) in passing for r in failing))  # fmt: skip
 
 
 def _fails_item(record: dict, tag: str) -> bool:

@@ -128,3 +128,28 @@ def test_feedback_points_at_the_light_vector_when_only_point_lights_fail():
     assert "look at the light vector normalize(light_pos - position)" in rubric(records)["point light"]["feedback"]
     records[1]["status"] = "failed"
     assert "light vector" not in rubric(records)["point light"]["feedback"]
+    # a reviewer's submissions: a named mistake explains it (blinn-phong in Gouraud only), or only point-light
+    # cases are textured, so nothing says the light vector is to blame
+    named = [_record("a", "failed", ["point", "diffuse"], mistakes=[{"id": "blinn-phong"}]),
+             _record("b", "passed", ["directional", "diffuse"])]  # fmt: skip
+    assert "light vector" not in rubric(named)["point light"]["feedback"]
+    textured = [_record("a", "failed", ["point", "diffuse", "texture"], mistakes=[]),
+                _record("b", "passed", ["directional", "diffuse"])]  # fmt: skip
+    assert "light vector" not in rubric(textured)["point light"]["feedback"]
+
+
+def test_a_failure_that_no_term_explains_counts_against_no_term():
+    """docs/grading.md: a failed case counts against ambient, diffuse or specular only when the diagnosis blames
+    that term. A reviewer's correct-in-maths shader (cos(acos(x))) failed one case with every term matching, and
+    lost a point on all three."""
+    records = [_record("a", "failed", ["ambient", "diffuse", "specular", "point"], mistakes=[]),
+               _record("b", "passed", ["ambient", "diffuse", "specular", "point"])]  # fmt: skip
+    records[0]["diagnosis"]["terms"] = {"ambient": "ok", "diffuse": "ok", "specular": "ok"}
+    scores = rubric(records)
+    assert scores["ambient"]["score"] == scores["diffuse"]["score"] == scores["specular"]["score"] == 1.0
+    assert scores["point light"]["score"] == 0.5
+    records[0]["diagnosis"]["terms"]["specular"] = "wrong"
+    scores = rubric(records)
+    assert scores["ambient"]["score"] == 1.0 and scores["specular"]["score"] == 0.5
+    records[0]["diagnosis"]["terms"] = {}  # not diagnosed (a broken render): it spoils every term
+    assert rubric(records)["ambient"]["score"] == 0.5
