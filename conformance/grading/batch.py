@@ -78,17 +78,24 @@ def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
     csv_path = out_dir / "summary.csv"
     with csv_path.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["submission", "status", "score", "cases_judged", "cases_skipped", *items, "mistakes", "feedback",
-                    "problem", "binding_warnings"])  # fmt: skip
+        w.writerow(["submission", "status", "score", "cases_judged", "cases_skipped", *items, "mistakes", "headline",
+                    "feedback", "problem", "binding_warnings"])  # fmt: skip
         for row in rows:
             rub = row.get("rubric", {})
-            feedback = " | ".join(f"{i}: {rub[i]['feedback']}" for i in items if rub.get(i, {}).get("feedback") and rub[i]["score"] is not None)
+            # Items with the same sentence (a compile error) named together; their counts are in the item columns.
+            by_text: dict[str, list[str]] = {}
+            for i in items:
+                if rub.get(i, {}).get("feedback") and rub[i]["score"] is not None:
+                    text = rub[i]["feedback"]
+                    by_text.setdefault(text.split(" cases fail", 1)[-1].lstrip(":. "), []).append(i)
+            feedback = " | ".join(f"{', '.join(names)}: {text}" for text, names in by_text.items())
             w.writerow([
                 _csv_text(row["submission"]), row["status"],
                 "" if row.get("score") is None else f"{row['score']:.3f}",
                 row.get("cases_judged", ""), row.get("cases_skipped", ""),
                 *["" if rub.get(i, {}).get("score") is None else f"{rub[i]['passed']}/{rub[i]['judged']}" for i in items],
-                " ".join(row.get("mistakes", [])), _csv_text(feedback), _csv_text(row["problem"]),
+                " ".join(row.get("mistakes", [])), _csv_text(row.get("headline", "")), _csv_text(feedback),
+                _csv_text(row["problem"]),
                 _csv_text(" | ".join(row.get("warnings", []))),
             ])  # fmt: skip
     env = Environment(loader=PackageLoader("conformance.grading", "templates"), autoescape=select_autoescape(["html", "j2"]))

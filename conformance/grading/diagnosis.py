@@ -129,8 +129,19 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     return None
 
 
-def sentence(mistakes: list[dict], terms: dict) -> str:
-    """One sentence of feedback for a student."""
+DISPLAY_STEP = 1 / 255  # one step of an 8-bit display
+
+
+def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max_error: float | None = None) -> str:
+    """One sentence of feedback for a student.
+
+    ``nothing_drawn``: every pixel of the object shows the background; ``max_error``: the
+    largest difference on judged pixels, which when no mistake or term explains the image
+    says whether anyone could see it.
+    """
+    if nothing_drawn:
+        return ("Nothing of the object was drawn (every pixel shows the background): check that the fragment "
+                "shader writes its colour output and does not discard, and that the vertex shader sets gl_Position.")
     if mistakes:
         if len(mistakes) == 1:
             m = mistakes[0]
@@ -140,10 +151,21 @@ def sentence(mistakes: list[dict], terms: dict) -> str:
     bad = [t for t, status in terms.items() if status in ("missing", "wrong")]
     if bad:
         return "The " + " and ".join(f"{t} term is {terms[t]}" for t in bad) + "; the other terms match."
+    if max_error is not None and max_error < DISPLAY_STEP / 2:
+        return (f"The image differs from the expected one by at most {max_error:.1e}, less than half a step of an "
+                "8-bit display, and no known mistake or term explains it: a formula that is equal in exact "
+                "arithmetic but loses precision in float32 does this (GLSL lets trigonometric functions such as "
+                "acos and cos be off by 2^-11); write it as the lab does.")  # fmt: skip
     return "The image differs from the expected one, but no single known mistake or term explains it."
 
 
 def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
-    mistakes = diagnose_mistakes(case, rendered, expected)
+    judged = expected.coverage & (expected.mask == 0)
+    shown = _clip(np.asarray(rendered, dtype=np.float64))
+    background = np.clip(np.asarray(case.scene.background, dtype=np.float64), 0.0, 1.0)
+    nothing_drawn = bool(judged.any()) and bool(np.all(shown[expected.coverage] == background))
+    max_error = float(np.abs(shown - np.clip(expected.image, 0.0, 1.0))[judged].max(initial=0.0))
+    # A mistake never explains an empty image better than "nothing was drawn" does.
+    mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected)
     terms = diagnose_terms(case, rendered, expected, rerender) if rerender is not None else {}
-    return {"mistakes": mistakes, "terms": terms, "sentence": sentence(mistakes, terms)}
+    return {"mistakes": mistakes, "terms": terms, "sentence": sentence(mistakes, terms, nothing_drawn, max_error)}

@@ -149,7 +149,9 @@ def main(argv=None) -> int:
     parser.add_argument("--timeout", type=float, default=20.0)
     args = parser.parse_args(argv)
     cases = load_cases(args.cases, args.case)
-    grade_submission(Path(args.submission), cases, Path(args.out), args.profile, args.timeout, sys.argv)
+    # what regrades this one submission into this folder, runnable as it stands (the summary is left alone)
+    command = [sys.executable, "-m", "conformance.grading.grade", *(sys.argv[1:] if argv is None else argv)]
+    grade_submission(Path(args.submission), cases, Path(args.out), args.profile, args.timeout, command)
     return 0
 
 

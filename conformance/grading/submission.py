@@ -73,7 +73,8 @@ def load_submission(folder: str | Path) -> Submission:
             programs[mode] = ShaderPair(vert, frag, _read(vert), _read(frag))
         elif vert.is_file() != frag.is_file() or entry:
             missing = frag if vert.is_file() else vert
-            raise SubmissionError(f"{missing}: missing; the {mode} shaders come as a pair ({vert.name} + {frag.name})")
+            what = "a folder, not a shader file" if missing.is_dir() else "missing"
+            raise SubmissionError(f"{missing}: {what}; the {mode} shaders come as a pair ({vert.name} + {frag.name})")
     if not programs:
         raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)")
     return Submission(root, programs)

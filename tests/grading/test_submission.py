@@ -35,6 +35,13 @@ def test_a_shaders_toml_maps_other_file_names(tmp_path):
     assert sub.programs["phong"].vertex.name == "v.glsl" and "void main" in sub.programs["phong"].fragment_source
 
 
+def test_a_shaders_toml_naming_a_folder_says_so(tmp_path):
+    folder = _submission(tmp_path, '[phong]\nvertex = "glsl"\n')
+    (folder / "glsl").mkdir()
+    with pytest.raises(SubmissionError, match=re.escape(f"{folder / 'glsl'}: a folder, not a shader file")):
+        load_submission(folder)
+
+
 @pytest.mark.parametrize("mapping, message", [
     ('phong = "phong.frag"\n', "phong must be a table of file names"),
     ("[phong]\nvertex = 3\n", "[phong] vertex must be a file name in quotes"),
@@ -110,8 +117,11 @@ def test_summary_of_a_submission_that_does_not_compile_heads_with_the_message(tm
     (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
     row = _row("broken", folder, folder, None)
     assert row["headline"] == "compile error: phong.frag:35:2: error: syntax error" and row["score"] == 0
-    page = write_summary([row], tmp_path)[0].read_text()
-    assert page.count("phong.frag:35:2") == 1  # the headline, not once per rubric item
+    page_path, csv_path = write_summary([row], tmp_path)
+    assert page_path.read_text().count("phong.frag:35:2") == 1  # the headline, not once per rubric item
+    (csv_row,) = csv.DictReader(csv_path.open())
+    assert csv_row["headline"] == row["headline"]
+    assert csv_row["feedback"] == "ambient, point light: compile error: phong.frag:35:2: error: syntax error"
 
 
 @pytest.mark.parametrize("content, message", [(b"  \n", "empty; a shader needs at least a main()"),
@@ -153,3 +163,26 @@ def test_a_failure_that_no_term_explains_counts_against_no_term():
     assert scores["ambient"]["score"] == 1.0 and scores["specular"]["score"] == 0.5
     records[0]["diagnosis"]["terms"] = {}  # not diagnosed (a broken render): it spoils every term
     assert rubric(records)["ambient"]["score"] == 0.5
+
+
+def test_an_image_with_nothing_drawn_is_said_so_not_blamed_on_a_mistake():
+    """A reviewer's shader that discards every fragment was diagnosed missing-ambient or matrix-transposed."""
+    import numpy as np
+
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import diagnose
+    from reference_impl.expectation import mesh_expectation
+
+    case = load_case(Path(__file__).resolve().parents[2] / "cases" / "05_sphere_phong.toml")
+    expected = mesh_expectation(case.scene)
+    empty = np.broadcast_to(np.asarray(case.scene.background, np.float32), expected.image.shape)
+    found = diagnose(case, empty, expected)
+    assert found["mistakes"] == [] and found["sentence"].startswith("Nothing of the object was drawn")
+
+
+def test_a_difference_no_display_shows_is_said_to_be_one():
+    from conformance.grading.diagnosis import sentence
+
+    ok = {"ambient": "ok", "diffuse": "ok", "specular": "ok"}
+    assert "less than half a step of an 8-bit display" in sentence([], ok, max_error=5.7e-5)
+    assert sentence([], ok, max_error=0.05).startswith("The image differs from the expected one, but no single")
