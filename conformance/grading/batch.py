@@ -54,6 +54,9 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
     sentences = Counter(r["diagnosis"]["sentence"] for r in results["records"] if r.get("diagnosis", {}).get("mistakes"))
     if not sentences:  # then what broke most often: a compile error, a timeout
         sentences = Counter(reason_headline(r["reason"]) for r in records if r["status"] == "error")
+    if not sentences:  # then what the diagnosis said most often ("nothing was drawn", a term that is off)
+        sentences = Counter(r["diagnosis"]["sentence"] for r in records
+                            if r["status"] == "failed" and r.get("diagnosis", {}).get("sentence"))  # fmt: skip
     row["headline"] = sentences.most_common(1)[0][0] if sentences else ""
     return row
 
@@ -87,7 +90,7 @@ def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
             for i in items:
                 if rub.get(i, {}).get("feedback") and rub[i]["score"] is not None:
                     text = rub[i]["feedback"]
-                    by_text.setdefault(text.split(" cases fail", 1)[-1].lstrip(":. "), []).append(i)
+                    by_text.setdefault(text.split(" cases fail", 1)[-1].lstrip(":;. "), []).append(i)
             feedback = " | ".join(f"{', '.join(names)}: {text}" for text, names in by_text.items())
             w.writerow([
                 _csv_text(row["submission"]), row["status"],

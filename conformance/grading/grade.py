@@ -71,8 +71,8 @@ def rubric(records: list[dict]) -> dict:
 
 
 def _only_the_light_vector_explains(records: list[dict]) -> bool:
-    """Point-light cases fail, no known mistake explains them, and each has a passing directional twin (same
-    shading mode, textured or not): then only the per-fragment light vector differs between the two."""
+    """Point-light cases fail, no known mistake explains them, no directional case fails, and some failing one has
+    a passing directional twin (same shading mode, textured or not): only the light vector differs between them."""
 
     def kind(r):
         return r.get("shading"), "texture" in r["tags"]
@@ -81,7 +81,7 @@ def _only_the_light_vector_explains(records: list[dict]) -> bool:
     passing = {kind(r) for r in records if "directional" in r["tags"] and r["status"] == "passed"}
     directional_fails = any("directional" in r["tags"] and _fails_item(r, "directional") for r in records)
     return (bool(failing) and not directional_fails and not any(r.get("diagnosis", {}).get("mistakes") for r in failing)
-            and all(kind(r) in passing for r in failing))  # fmt: skip
+            and any(kind(r) in passing for r in failing))  # fmt: skip
 
 
 def _fails_item(record: dict, tag: str) -> bool:
