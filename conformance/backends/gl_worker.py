@@ -121,8 +121,10 @@ class BoundProgram:
             )
         for role in ("La", "Ld", "Ls", "Ka", "Kd", "Ks", "specular_power", "eye"):
             if role not in self.uniforms and not any(("uniform", n) in declared for n in profile.uniforms[role]):
+                # shaders that light in view space need no eye position: say so rather than alarm
+                aside = " (fine if the shaders light in view space)" if role == "eye" else ""
                 self.warnings.append(
-                    f"no uniform for {role} ({' or '.join(profile.uniforms[role])}): the harness cannot set it"
+                    f"no uniform for {role} ({' or '.join(profile.uniforms[role])}): the harness cannot set it{aside}"
                 )
         if "MVP" not in self.uniforms and not {"proj", "view", "world"} <= set(self.uniforms):
             raise ShaderError(

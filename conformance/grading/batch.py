@@ -50,6 +50,8 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
         row.update(status="error", problem=results["submission"]["error"])
     row["rubric"] = results.get("rubric", {})
     row["warnings"] = sorted({w for r in results["records"] for w in r.get("info", {}).get("warnings", [])})
+    # a role the profile names that the shaders do not declare: their names may differ (then --profile helps)
+    row["names_differ"] = any(w.startswith("no uniform for") and "view space" not in w for w in row["warnings"])
     row["mistakes"] = likely_mistakes(results["records"])
     sentences = Counter(r["diagnosis"]["sentence"] for r in results["records"] if r.get("diagnosis", {}).get("mistakes"))
     if not sentences:  # then what broke most often: a compile error, a timeout

@@ -168,4 +168,6 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     # A mistake never explains an empty image better than "nothing was drawn" does.
     mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected)
     terms = diagnose_terms(case, rendered, expected, rerender) if rerender is not None else {}
+    # A term that is there but off is not missing, whatever image the "missing" mistake comes closest to.
+    mistakes = [m for m in mistakes if not (m["id"].startswith("missing-") and terms.get(m["id"][8:]) == "wrong")]
     return {"mistakes": mistakes, "terms": terms, "sentence": sentence(mistakes, terms, nothing_drawn, max_error)}

@@ -9,6 +9,7 @@ its own process; ``conformance grade`` runs many of those side by side
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections import Counter
 from pathlib import Path
@@ -63,25 +64,51 @@ def rubric(records: list[dict]) -> dict:
         if failed:
             entry["feedback"] = _feedback(item, failed, len(judged))
         out[item] = entry
-    if _only_the_light_vector_explains(records):
-        out["point light"]["feedback"] += (" Every directional-light case passes, so look at the light vector "
-                                           "normalize(light_pos - position) (a NaN there may come out as no light "
-                                           "at all).")  # fmt: skip
+    for dimension, has, twin, hint in _CONFINEMENTS:
+        if _confined_to(records, has, twin):  # said on the dimension's own item, else on the first that fails
+            failing = [i for i, _ in RUBRIC if out[i]["score"] is not None and out[i]["score"] < 1]
+            for item in ([dimension] if dimension in out else failing[:1]):
+                out[item]["feedback"] += " " + hint
     return out
 
 
-def _only_the_light_vector_explains(records: list[dict]) -> bool:
-    """Point-light cases fail, no known mistake explains them, no directional case fails, and some failing one has
-    a passing directional twin (same shading mode, textured or not): only the light vector differs between them."""
+def _light(r):
+    return "point" if "point" in r["tags"] else "directional"
 
-    def kind(r):
-        return r.get("shading"), "texture" in r["tags"]
 
-    failing = [r for r in records if "point" in r["tags"] and _fails_item(r, "point")]
-    passing = {kind(r) for r in records if "directional" in r["tags"] and r["status"] == "passed"}
-    directional_fails = any("directional" in r["tags"] and _fails_item(r, "directional") for r in records)
-    return (bool(failing) and not directional_fails and not any(r.get("diagnosis", {}).get("mistakes") for r in failing)
-            and any(kind(r) in passing for r in failing))  # fmt: skip
+def _textured(r):
+    return "texture" in r["tags"]
+
+
+# Failures confined to the cases with one property, while a case alike but for it passes: where to look.
+# (dimension: a rubric item, or "texture"; whether a record has it; what a twin shares; the hint)
+_CONFINEMENTS = [
+    ("point light", lambda r: _light(r) == "point", lambda r: (r.get("shading"), _textured(r)),
+     "Every directional-light case passes, so look at the light vector normalize(light_pos - position) "
+     "(a NaN there may come out as no light at all)."),
+    ("texture", _textured, lambda r: (r.get("shading"), _light(r)),
+     "Every untextured case passes, so look at the texture: the lighting is multiplied by texture(tex, uv).rgb "
+     "once, as the texel is stored (no gamma)."),
+    ("Gouraud", lambda r: r.get("shading") == "gouraud", lambda r: (_light(r), _textured(r)),
+     "Every case in the other shading modes passes, so look at the Gouraud shaders: the model is evaluated per "
+     "vertex, with the normal normalised there, and the lighting interpolated."),
+    ("flat", lambda r: r.get("shading") == "flat", lambda r: (_light(r), _textured(r)),
+     "Every case in the other shading modes passes, so look at the flat shaders: one colour per triangle, that "
+     "of its last (provoking) vertex, passed with the flat qualifier."),
+    ("Phong", lambda r: r.get("shading") == "phong", lambda r: (_light(r), _textured(r)),
+     "Every Gouraud and flat case passes, so look at the Phong shaders: position and normal interpolated in "
+     "world space, the normal normalised again per fragment."),
+]
+
+
+def _confined_to(records: list[dict], has, twin) -> bool:
+    """Every failed case has the property, no known mistake explains any, and some failed case has a passing
+    twin without it (the same in ``twin``): then the property is what differs."""
+    failing = [r for r in records if r["status"] == "failed"]
+    passing = {twin(r) for r in records if r["status"] == "passed" and not has(r)}
+    return (bool(failing) and all(has(r) for r in failing)
+            and not any(r.get("diagnosis", {}).get("mistakes") for r in failing)
+            and any(twin(r) in passing for r in failing))  # fmt: skip
 
 
 def _fails_item(record: dict, tag: str) -> bool:
@@ -95,8 +122,35 @@ def _fails_item(record: dict, tag: str) -> bool:
     return blamed is None or tag in blamed
 
 
+_COEFFICIENT = {"ambient": "Ka", "diffuse": "Kd", "specular": "Ks"}
+
+
+def _never_used(coefficient: str, records: list[dict]) -> bool:
+    """Whether the shaders leave a material coefficient out (declared and optimised away, or not declared)."""
+    return any(re.search(rf"\buniform {coefficient} is declared but unused\b", w) or
+               w.startswith(f"no uniform for {coefficient} (")
+               for r in records for w in r.get("info", {}).get("warnings", []))  # fmt: skip
+
+
+def _unused_eye(records: list[dict]) -> str | None:
+    """The name of an eye-position uniform the shaders declare but never use, if any."""
+    for r in records:
+        for w in r.get("info", {}).get("warnings", []):
+            found = re.search(r"\buniform (\w*(?:eye|cam)\w*) is declared but unused\b", w, re.IGNORECASE)
+            if found:
+                return found.group(1)
+    return None
+
+
 def _feedback(item: str, failed: list[dict], judged: int) -> str:
     prefix = f"{len(failed)} of {judged} {item} cases fail"
+    coefficient = _COEFFICIENT.get(item)
+    if coefficient and _never_used(coefficient, failed):
+        # zeroing the coefficient then changes nothing, and the term would look missing
+        return f"{prefix}: the shaders never use {coefficient}: multiply the {item} term by {coefficient}."
+    eye = _unused_eye(failed)
+    if item == "specular" and eye:
+        return f"{prefix}: the shaders never use the eye position {eye}: the view vector is normalize({eye} - position)."
     mistakes = Counter(m["id"] for r in failed for m in r.get("diagnosis", {}).get("mistakes", [])[:1])
     if mistakes:
         top = mistakes.most_common(1)[0][0]

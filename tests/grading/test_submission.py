@@ -186,3 +186,56 @@ def test_a_difference_no_display_shows_is_said_to_be_one():
     ok = {"ambient": "ok", "diffuse": "ok", "specular": "ok"}
     assert "less than half a step of an 8-bit display" in sentence([], ok, max_error=5.7e-5)
     assert sentence([], ok, max_error=0.05).startswith("The image differs from the expected one, but no single")
+
+
+def test_a_coefficient_the_shaders_never_use_is_named():
+    """A reviewer's `Ls * pow(...)` without Ks was told the specular term is missing: zeroing Ks changes nothing
+    when the shaders never read it. The binding warning says why."""
+    unused = ["phong.frag:9: uniform Ks is declared but unused (the compiler removed it)"]
+    records = [_record("a", "failed", ["specular", "point"], mistakes=[], warnings=unused),
+               _record("b", "passed", ["specular", "point"], warnings=unused)]  # fmt: skip
+    records[0]["diagnosis"]["terms"] = {"ambient": "ok", "diffuse": "ok", "specular": "missing"}
+    assert rubric(records)["specular"]["feedback"] == ("1 of 2 specular cases fail: the shaders never use Ks: "
+                                                       "multiply the specular term by Ks.")  # fmt: skip
+
+
+def test_a_term_that_is_there_but_off_is_not_called_missing(monkeypatch):
+    """A reviewer's eye-at-origin shader was told to 'add the specular term' while the term check found it present."""
+    import numpy as np
+
+    from conformance.grading import diagnosis
+
+    monkeypatch.setattr(diagnosis, "diagnose_mistakes", lambda *a: [{"id": "missing-specular", "description": "d",
+                                                                     "fix": "f"}])  # fmt: skip
+    monkeypatch.setattr(diagnosis, "diagnose_terms", lambda *a: {"ambient": "ok", "diffuse": "ok", "specular": "wrong"})
+    expected = type("E", (), {"coverage": np.ones((2, 2), bool), "mask": np.zeros((2, 2), np.uint8),
+                              "image": np.full((2, 2, 3), 0.5)})()  # fmt: skip
+    case = type("C", (), {"scene": type("S", (), {"background": (0.0, 0.0, 0.0)})()})()
+    found = diagnosis.diagnose(case, np.full((2, 2, 3), 0.4), expected, rerender=lambda *a: None)
+    assert found["mistakes"] == [] and found["sentence"] == "The specular term is wrong; the other terms match."
+
+
+def test_failures_confined_to_textured_or_one_mode_point_there():
+    """A reviewer's pow(texture, 2.2) was blamed on all three lighting terms, a missing flat qualifier on diffuse
+    and specular: when every failing case has the texture (or the mode) and a case alike but for it passes,
+    the feedback says where to look."""
+    textured = [_record("a", "failed", ["point", "ambient", "texture"], mistakes=[]),
+                _record("b", "passed", ["point", "ambient"])]  # fmt: skip
+    assert "Every untextured case passes, so look at the texture" in rubric(textured)["ambient"]["feedback"]
+    flat = [_record("a", "failed", ["point", "diffuse", "flat"], mistakes=[]),
+            _record("b", "passed", ["point", "diffuse", "phong"])]  # fmt: skip
+    flat[0]["shading"] = "flat"
+    scores = rubric(flat)
+    assert "look at the flat shaders" in scores["flat"]["feedback"]
+    assert "look at the flat shaders" not in scores["diffuse"]["feedback"]  # said once, on the mode's own item
+    flat[1]["status"] = "failed"  # then it is not confined to flat shading
+    assert "look at" not in rubric(flat)["flat"]["feedback"]
+
+
+def test_an_eye_position_the_shaders_never_use_is_named():
+    """A reviewer's e = normalize(-position) was told to add the specular term; the unused eye_pos says why."""
+    unused = ["phong.frag:13: uniform eye_pos is declared but unused (the compiler removed it)"]
+    records = [_record("a", "failed", ["specular", "point"], mistakes=[{"id": "missing-specular"}], warnings=unused)]
+    assert rubric(records)["specular"]["feedback"] == ("1 of 1 specular cases fail: the shaders never use the eye "
+                                                       "position eye_pos: the view vector is normalize(eye_pos - "
+                                                       "position).")  # fmt: skip
