@@ -84,20 +84,20 @@ def _textured(r):
 # (dimension: a rubric item, or "texture"; whether a record has it; what a twin shares; the hint)
 _CONFINEMENTS = [
     ("point light", lambda r: _light(r) == "point", lambda r: (r.get("shading"), _textured(r)),
-     "Every directional-light case passes, so look at the light vector normalize(light_pos - position) "
-     "(a NaN there may come out as no light at all)."),
+     ("Every directional-light case passes, so look at the light vector normalize(light_pos - position) "
+     "(a NaN there may come out as no light at all).")),
     ("texture", _textured, lambda r: (r.get("shading"), _light(r)),
-     "Every untextured case passes, so look at the texture: the lighting is multiplied by texture(tex, uv).rgb "
-     "once, as the texel is stored (no gamma)."),
+     ("Every untextured case passes, so look at the texture: the lighting is multiplied by texture(tex, uv).rgb "
+     "once, as the texel is stored (no gamma).")),
     ("Gouraud", lambda r: r.get("shading") == "gouraud", lambda r: (_light(r), _textured(r)),
-     "Every case in the other shading modes passes, so look at the Gouraud shaders: the model is evaluated per "
-     "vertex, with the normal normalised there, and the lighting interpolated."),
+     ("Every case in the other shading modes passes, so look at the Gouraud shaders: the model is evaluated per "
+     "vertex, with the normal normalised there, and the lighting interpolated.")),
     ("flat", lambda r: r.get("shading") == "flat", lambda r: (_light(r), _textured(r)),
-     "Every case in the other shading modes passes, so look at the flat shaders: one colour per triangle, that "
-     "of its last (provoking) vertex, passed with the flat qualifier."),
+     ("Every case in the other shading modes passes, so look at the flat shaders: one colour per triangle, that "
+     "of its last (provoking) vertex, passed with the flat qualifier.")),
     ("Phong", lambda r: r.get("shading") == "phong", lambda r: (_light(r), _textured(r)),
-     "Every Gouraud and flat case passes, so look at the Phong shaders: position and normal interpolated in "
-     "world space, the normal normalised again per fragment."),
+     ("Every Gouraud and flat case passes, so look at the Phong shaders: position and normal interpolated in "
+     "world space, the normal normalised again per fragment.")),
 ]
 
 
