@@ -54,6 +54,7 @@ class Variant:
     # vertex stage
     renormalize: bool = True  # normalise the interpolated normal
     vertex_normalize: bool = False  # normalise it in the vertex shader too
+    lit_normal_normalize: bool = True  # Gouraud and flat: normalise the transformed normal before lighting
     normal_through: str = "worldIT"  # worldIT | world | world_w1
     world_position: bool = True
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
@@ -72,6 +73,9 @@ MISTAKES = [
     Variant("no-ndl-guard", "a light behind the surface still makes a highlight", "add no specular light where dot(l, n) <= 0", ndl_guard=False, terms=('specular',)),
     Variant("no-specular-clamp", "dot(e, r) is not clamped before pow", "clamp before pow: pow(clamp(dot(e, r), 0, 1), specular_power)", specular_clamp=False, terms=('specular',)),
     Variant("normal-not-normalized", "the interpolated normal is not re-normalised", "normalize the normal in the fragment shader", renormalize=False, terms=('diffuse', 'specular')),
+    Variant("vertex-normal-not-normalized", "the vertex shader lights with the transformed normal unnormalised",
+            "normalize((worldIT * vec4(vs_in_norm, 0)).xyz) before lighting", lit_normal_normalize=False,
+            terms=('diffuse', 'specular')),
     Variant("normal-world-matrix", "normals go through world instead of inverse(transpose(world))", "transform normals with worldIT = inverse(transpose(world))", normal_through="world", terms=('diffuse', 'specular')),
     Variant("normal-translated", "the normal goes through world with w = 1 and picks up the translation", "transform the normal as a direction: (worldIT * vec4(n, 0)).xyz", normal_through="world_w1", terms=('diffuse', 'specular')),
     Variant("reflect-sign", "the reflection is reflect(l, n)", "reflect the incoming direction: r = reflect(-l, n)", reflect_incident_sign=1.0, terms=('specular',)),
@@ -176,7 +180,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         n = interp(norm)
         lighting = _lighting(scene, interp(pos), normalize(n) if v.renormalize else n, v)
     else:
-        vertex = _lighting(scene, pos, normalize(norm), v)
+        vertex = _lighting(scene, pos, normalize(norm) if v.lit_normal_normalize else norm, v)
         lighting = interp(vertex) if mode == "gouraud" else vertex[corners[:, 2]]
     colour = lighting
     if v.texture and not scene.texture.is_white:
