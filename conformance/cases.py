@@ -219,10 +219,13 @@ def read_scene(path: Path, data: dict) -> tuple[Scene, list]:
     """The validated scene of a case file's ``data`` (read from ``path``), and the files it refers to."""
     shading = _Reader(path, data, "").choice("shading", SHADING_MODES)
     camera = _camera(path, data)
-    surface, world, referenced = _surface(path, data)
+    surface, world, referenced, has_uvs = _surface(path, data)
     material = _material(path, data)
     light = _light(path, data)
     texture, tex_file = _texture(path, data)
+    if not has_uvs and not texture.is_white:
+        raise CaseError(path, "[texture]", f"the mesh {Path(surface.mesh_path).name} has no texture coordinates "
+                        "(its faces name no vt)", "export the mesh with uvs, or leave the texture out")  # fmt: skip
     scene = Scene(camera, surface, world, material, light, texture, shading)
     _check_camera_outside(path, scene)
     return scene, referenced + tex_file
@@ -255,7 +258,7 @@ def _surface(path, data):
     r = _Reader(path, data, "object")
     kind = r.choice("kind", SURFACE_KINDS)
     r.only_for(kind, {"plane": ("size", "subdivisions"), "sphere": ("radius", "slices", "stacks"), "mesh": ("file",)})
-    referenced = []
+    referenced, has_uvs = [], True
     if kind == "plane":
         size = r.get("size", np.array([2.0, 2.0]))
         if np.any(size <= 0):
@@ -275,9 +278,10 @@ def _surface(path, data):
             what = "is a folder" if mesh_path.is_dir() else "does not exist"
             raise CaseError(path, "[object] file", f"{file!r} {what}", "give an OBJ file's path relative to the case file")
         try:
-            geometry.load_obj(mesh_path)
+            has_uvs = geometry.load_obj(mesh_path).has_uvs
         except ValueError as exc:
-            fix = "export the mesh with normals and uvs (v/vt/vn)" if "v/vt/vn" in str(exc) else "correct the OBJ file"
+            fix = "write each face corner as v, v/vt, v//vn or v/vt/vn" if "face corner" in str(exc) else \
+                "correct the OBJ file"
             raise CaseError(path, "[object] file", str(exc), fix) from None
         surface = Surface("mesh", mesh_path=str(mesh_path))
         referenced.append(mesh_path)
@@ -288,7 +292,7 @@ def _surface(path, data):
     if not np.any(axis):
         raise CaseError(path, "[object] rotate_axis", "is the zero vector", "write rotate_axis = [0.0, 1.0, 0.0]")
     world = geometry.model_matrix(r.get("translate", np.zeros(3)), axis, r.get("rotate_deg", 0.0), scale)
-    return surface, world, referenced
+    return surface, world, referenced, has_uvs
 
 
 def _material(path, data) -> Material:

@@ -228,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     rand.add_argument("--count", type=int, default=40, metavar="N", help="how many (default: %(default)s)")
     rand.add_argument("--seed", type=int, default=1, metavar="S", help="random seed (default: %(default)s)")
     rand.add_argument("--mesh", action="append", type=Path, metavar="FILE",
-                      help="an OBJ mesh (v/vt/vn) that every case shows instead of the shipped objects, with the "
+                      help="an OBJ mesh that every case shows instead of the shipped objects, with the "
                       "camera and light around its centre, scaled to its size (repeatable)")  # fmt: skip
     rand.set_defaults(func=_random_cases)
     return parser

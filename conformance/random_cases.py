@@ -55,7 +55,7 @@ def case_body(r: random.Random, mesh: tuple[str, np.ndarray, float] | None = Non
     sphere or the shipped torus (centred on the origin, within 1 of it).
     """
     kind = r.choice(["plane", "sphere", "sphere", "mesh"]) if mesh is None else "mesh"
-    file, centre, size = mesh or (MESH.name, np.zeros(3), 1.0)
+    file, centre, size, has_uvs = mesh or (MESH.name, np.zeros(3), 1.0, True)
     width = r.choice([64, 96, 128, 160])
     height = r.choice([width, width, 64, 96, 128])
     eye = _unit(r)
@@ -97,7 +97,7 @@ def case_body(r: random.Random, mesh: tuple[str, np.ndarray, float] | None = Non
         "[material]\n" + "\n".join(material),
         "[light]\n" + "\n".join(light),
     ]  # fmt: skip
-    if r.random() < 0.35:
+    if r.random() < 0.35 and (kind != "mesh" or has_uvs):  # the draw first: the same seed, the same files
         colors = [_vec([r.uniform(0, 1) for _ in range(3)]) for _ in range(2)]
         sections.append("[texture]\n" + "\n".join([
             'kind = "checker"', f"cells = [{r.randint(1, 12)}, {r.randint(1, 12)}]", f"colors = [{colors[0]}, {colors[1]}]",
@@ -117,14 +117,15 @@ def write_random_cases(out: Path, count: int, seed: int, meshes: list[Path] = ()
     (out / "meshes").mkdir(parents=True, exist_ok=True)
     own = []
     for k, src in enumerate(map(Path, meshes)):
-        positions = load_obj(src).positions
+        obj = load_obj(src)
+        positions = obj.positions
         centre = (positions.min(axis=0) + positions.max(axis=0)) / 2
         size = float(np.sqrt(((positions - centre) ** 2).sum(axis=1).max()))
         if not size > 0:
             raise ValueError(f"{src}: every vertex is at the same point")
         name = f"m{k}_{src.name}"  # two files of the same name from different folders stay apart
         shutil.copyfile(src, out / "meshes" / name)
-        own.append((name, centre, size))
+        own.append((name, centre, size, obj.has_uvs))
     if not own:
         shutil.copyfile(MESH, out / "meshes" / MESH.name)
     r = random.Random(seed)

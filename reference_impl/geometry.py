@@ -29,6 +29,7 @@ class Mesh:
     normals: np.ndarray  # (V, 3) float64, unit
     uvs: np.ndarray  # (V, 2) float64
     triangles: np.ndarray  # (T, 3) int64
+    has_uvs: bool = True  # False: an OBJ file gave no texture coordinates (the uvs are 0), so no texture applies
 
     def __post_init__(self):
         V = len(self.positions)
@@ -101,11 +102,14 @@ def make_uv_sphere(radius: float = 1.0, slices: int = 64, stacks: int = 32) -> M
 
 
 def load_obj(path: str | Path) -> Mesh:
-    """Read a Wavefront OBJ file with ``v``, ``vt``, ``vn`` and ``f v/vt/vn`` records.
+    """Read a Wavefront OBJ file with ``v``, ``vt``, ``vn`` and ``f`` records.
 
     Polygons are split into fans (the provoking vertex of each triangle is its last);
-    each distinct ``v/vt/vn`` triple becomes one vertex. Every face must name a normal
-    and a texture coordinate: the lighting model needs both.
+    each distinct ``v/vt/vn`` triple becomes one vertex. A face corner may leave out its
+    texture coordinate or its normal (``v``, ``v/vt``, ``v//vn``): a missing normal is the
+    position's smooth normal, the area-weighted mean of the normals of the triangles
+    around it (after the split into fans; counter-clockwise faces face outward); missing texture coordinates are 0, and
+    the mesh says so (``has_uvs``) so that no texture is applied to it.
     """
     path = Path(path)
     # Only comments and names may hold other than ASCII: undecodable bytes there do not matter,
@@ -156,25 +160,48 @@ def _read_obj_plain(text: str) -> Mesh | None:
     return _mesh_from_records(pos, tex, nrm, triples, n)
 
 
+def _fans(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each polygon of ``n[f]`` corners as a fan ``(0, k, k + 1)``, ``k = 1 .. n - 2``: the index of every fan
+    triangle's first corner among all corners, and its ``k``."""
+    fans = np.maximum(n - 2, 0)
+    start = np.repeat(np.cumsum(n) - n, fans)
+    return start, np.arange(fans.sum()) - np.repeat(np.cumsum(fans) - fans, fans) + 1
+
+
 def _mesh_from_records(pos, tex, nrm, triples: np.ndarray, n: np.ndarray) -> Mesh:
     """The mesh of OBJ records: ``triples`` (C, 3) the 0-based ``v/vt/vn`` of every face corner, in file
-    order, ``n`` the number of corners of each face.
+    order (-1 where a corner leaves ``vt`` or ``vn`` out), ``n`` the number of corners of each face.
 
     Each distinct triple becomes a vertex, numbered in order of first appearance; each polygon
     becomes a fan, corners ``(0, k, k + 1)`` for ``k = 1 .. n - 2``.
     """
-    pos, tex, nrm = (np.asarray(a, dtype=np.float64) for a in (pos, tex, nrm))
+    pos, tex, nrm = (np.asarray(a, dtype=np.float64).reshape(-1, k) for a, k in ((pos, 3), (tex, 2), (nrm, 3)))
+    start, k = _fans(n)
+    has_uvs = bool(np.all(triples[:, 1] >= 0))
+    if not has_uvs:  # one more record, (0, 0), for the corners without one
+        triples = triples.copy()
+        triples[triples[:, 1] < 0, 1] = len(tex)
+        tex = np.vstack([tex, np.zeros((1, 2))])
+    if np.any(triples[:, 2] < 0):  # the smooth normal of each position, as records after the file's own
+        p = pos[triples[:, 0]]
+        face = np.cross(p[start + k] - p[start], p[start + k + 1] - p[start])  # twice the area, outward
+        smooth = np.zeros_like(pos)
+        for corner in (start, start + k, start + k + 1):
+            np.add.at(smooth, triples[corner, 0], face)
+        missing = np.unique(triples[triples[:, 2] < 0, 0])
+        if not np.all(np.any(smooth[missing] != 0, axis=1)):
+            raise ValueError("a vertex without a normal lies only on faces of zero area: no normal can be derived")
+        triples = triples.copy()
+        triples[triples[:, 2] < 0, 2] = len(nrm) + triples[triples[:, 2] < 0, 0]
+        nrm = np.vstack([nrm, smooth])
     counts = np.array([len(pos), len(tex), len(nrm)])
     key = (triples[:, 0] * counts[1] + triples[:, 1]) * counts[2] + triples[:, 2] if counts.prod() < 2**62 else triples
     _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
     rank = np.empty(len(first), dtype=np.int64)
     rank[np.argsort(first)] = np.arange(len(first))
     ids, keys = rank[inverse.ravel()], triples[np.sort(first)]
-    fans = np.maximum(n - 2, 0)
-    start = np.repeat(np.cumsum(n) - n, fans)
-    k = np.arange(fans.sum()) - np.repeat(np.cumsum(fans) - fans, fans) + 1
     triangles = np.stack([ids[start], ids[start + k], ids[start + k + 1]], axis=1)
-    return Mesh(pos[keys[:, 0]], normalize(nrm[keys[:, 2]]), tex[keys[:, 1]], triangles)
+    return Mesh(pos[keys[:, 0]], normalize(nrm[keys[:, 2]]), tex[keys[:, 1]], triangles, has_uvs)
 
 
 def _plain_numbers(rows: list[str], n: int) -> np.ndarray | None:
@@ -214,10 +241,11 @@ def _read_obj_strict(path: Path, text: str) -> Mesh:
                 face = []
                 for corner in args:
                     fields = corner.split("/")
-                    if len(fields) != 3 or not fields[1] or not fields[2]:
-                        raise ValueError(f"face corner {corner!r} needs the form v/vt/vn (a position, a texture "
-                                         "coordinate and a normal)")
-                    face.append([_obj_index(int(f), n) for f, n in zip(fields, (len(pos), len(tex), len(nrm)))])
+                    if len(fields) > 3 or not fields[0] or (len(fields) == 2 and not fields[1]):
+                        raise ValueError(f"face corner {corner!r} needs the form v, v/vt, v//vn or v/vt/vn")
+                    fields += [""] * (3 - len(fields))
+                    face.append([_obj_index(int(f), n) if f else -1
+                                 for f, n in zip(fields, (len(pos), len(tex), len(nrm)))])  # fmt: skip
                 triples += face
                 corners_per_face.append(len(face))
         except (ValueError, IndexError) as exc:
@@ -312,7 +340,7 @@ def unweld_flat(mesh: Mesh) -> Mesh:
     corners = mesh.triangles.ravel()
     n = np.repeat(face_normals(mesh), 3, axis=0)
     tris = np.arange(len(corners), dtype=np.int64).reshape(-1, 3)
-    return Mesh(mesh.positions[corners], n, mesh.uvs[corners], tris)
+    return Mesh(mesh.positions[corners], n, mesh.uvs[corners], tris, mesh.has_uvs)
 
 
 def translation(t) -> np.ndarray:

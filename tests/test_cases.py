@@ -100,12 +100,22 @@ def test_bad_files_name_the_file_the_field_and_the_fix(tmp_path, text, where, pr
 
 
 def test_a_mesh_file_that_cannot_be_read_is_named(tmp_path):
-    (tmp_path / "broken.obj").write_text("v 0 0 0\nf 1 1 1\n")
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nf 1/2 1 1\n")
     text = edited('kind = "sphere"\nradius = 1.0\nslices = 16\nstacks = 8', 'kind = "mesh"\nfile = "broken.obj"')
     text = text.replace('"sphere"', '"mesh"')
     path = write(tmp_path, text)
-    with pytest.raises(CaseError, match=r"\[object\] file: .*broken.obj:2: .*v/vt/vn"):
+    with pytest.raises(CaseError, match=r"\[object\] file: .*broken.obj:2: .*index 2 refers to no record"):
         load_case(path)
+
+
+def test_a_mesh_without_texture_coordinates_takes_no_texture(tmp_path):
+    (tmp_path / "bare.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    text = edited('kind = "sphere"\nradius = 1.0\nslices = 16\nstacks = 8', 'kind = "mesh"\nfile = "bare.obj"')
+    assert load_case(write(tmp_path, text.replace('"sphere"', '"mesh"'))).scene.surface.kind == "mesh"
+    textured = text.replace('"sphere"', '"mesh"').replace('tags = ["mesh"', 'tags = ["texture", "mesh"') + \
+        '\n[texture]\nkind = "checker"\n'
+    with pytest.raises(CaseError, match=r"\[texture\]: the mesh bare.obj has no texture coordinates"):
+        load_case(write(tmp_path, textured, "textured.toml"))
 
 
 def test_an_obj_comment_in_another_encoding_does_not_matter(tmp_path):

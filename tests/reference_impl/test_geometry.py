@@ -62,7 +62,8 @@ def test_obj_polygons_become_fans_with_the_last_vertex_provoking(tmp_path):
 
 
 @pytest.mark.parametrize("text, line, message", [
-    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\n", 5, "needs the form v/vt/vn"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1/ 2/ 3/\n", 5, "needs the form v, v/vt, v//vn or v/vt/vn"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1/1/1 2 3\n", 4, "needs the form v, v/vt, v//vn or v/vt/vn"),
     ("v 0 0 0\nvt 0 0\nvn 0 0 1\n# a comment\nf 1/1/1 2/1/1 3/1/1\n", 5, "refers to no record"),
     ("v 0 0 zero\n", 1, "cannot read"),
     ("v 0 0\n", 1, "v needs 3 numbers"),
@@ -178,3 +179,25 @@ def test_a_triangle_of_zero_area_gets_a_finite_face_normal():
     with np.errstate(all="raise"):
         n = geometry.face_normals(mesh)
     np.testing.assert_allclose(n, [[0, 0, 1], [0, 0, 1]])
+
+
+def test_obj_corners_without_normals_or_uvs_get_smooth_normals_and_no_texture(tmp_path):
+    """A reviewer's exports: `v` only, `v/vt`, `v//vn`. A missing normal is the area-weighted mean of the face
+    normals around the position (a tent of two faces here); missing uvs make the mesh untexturable."""
+    path = tmp_path / "tent.obj"
+    path.write_text("v -1 0 0\nv 0 1 0\nv 1 0 0\nv 0 1 -1\nv -1 0 -1\nv 1 0 -1\n"
+                    "f 1 3 2\nf 1 2 4 5\nf 3 6 4 2\n")  # fmt: skip
+    mesh = geometry.load_obj(path)
+    assert not mesh.has_uvs and np.all(mesh.uvs == 0)
+    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0)
+    ridge = np.flatnonzero(np.all(mesh.positions == [0, 1, 0], axis=1))
+    # the ridge vertex lies on the front triangle and on one fan triangle of each slope's quad; their cross
+    # products (twice the area times the unit normal), by hand: (0, 0, 2), (-1, 1, 0) and (1, 1, 0)
+    expected = np.array([0, 0, 2.0]) + np.array([-1.0, 1, 0]) + np.array([1.0, 1, 0])
+    np.testing.assert_allclose(mesh.normals[ridge], np.tile(expected / np.linalg.norm(expected), (len(ridge), 1)))
+    given = tmp_path / "given.obj"
+    given.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvn 0 0 1\n"
+                     "f 1/1 2/2 3/3\nf 2//1 4//1 3//1\n")  # fmt: skip
+    mixed = geometry.load_obj(given)
+    assert mixed.has_uvs is False and len(mixed.positions) == 6  # a vertex per distinct v/vt/vn triple
+    np.testing.assert_allclose(mixed.normals, np.tile([0.0, 0.0, 1.0], (6, 1)))
