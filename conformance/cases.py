@@ -68,7 +68,7 @@ class Case:
 
 
 _SCHEMA = {
-    "": {"description": str, "tags": list, "shading": str},
+    "": {"description": str, "tags": list, "shading": str, "background": "vec3"},
     "camera": {"eye": "vec3", "target": "vec3", "up": "vec3", "fov_y": float, "width": int, "height": int,
                "near": float, "far": float},
     "object": {"kind": str, "size": "vec2", "subdivisions": int, "radius": float, "slices": int, "stacks": int,
@@ -161,8 +161,8 @@ class _Reader:
                             f"give {key} a {'positive' if strict else 'non-negative'} value")  # fmt: skip
         return value
 
-    def colour(self, key: str) -> np.ndarray:
-        value = self.get(key)
+    def colour(self, key: str, default=None) -> np.ndarray:
+        value = self.get(key, default)
         if np.any(value < 0):
             raise CaseError(self.path, self.where(key), f"colours must be >= 0, got {[float(v) for v in value]}",
                             "use linear RGB values in [0, 1] (a little above 1 is allowed)")  # fmt: skip
@@ -217,7 +217,9 @@ def load_case(path: str | Path) -> Case:
 
 def read_scene(path: Path, data: dict) -> tuple[Scene, list]:
     """The validated scene of a case file's ``data`` (read from ``path``), and the files it refers to."""
-    shading = _Reader(path, data, "").choice("shading", SHADING_MODES)
+    top = _Reader(path, data, "")
+    shading = top.choice("shading", SHADING_MODES)
+    background = top.colour("background", np.zeros(3))  # the clear colour (glClearColor)
     camera = _camera(path, data)
     surface, world, referenced, has_uvs = _surface(path, data)
     material = _material(path, data)
@@ -226,7 +228,7 @@ def read_scene(path: Path, data: dict) -> tuple[Scene, list]:
     if not has_uvs and not texture.is_white:
         raise CaseError(path, "[texture]", f"the mesh {Path(surface.mesh_path).name} has no texture coordinates "
                         "(its faces name no vt)", "export the mesh with uvs, or leave the texture out")  # fmt: skip
-    scene = Scene(camera, surface, world, material, light, texture, shading)
+    scene = Scene(camera, surface, world, material, light, texture, shading, background)
     _check_camera_outside(path, scene)
     return scene, referenced + tex_file
 

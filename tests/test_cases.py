@@ -58,6 +58,9 @@ def edited(old: str, new: str) -> str:
 def test_the_good_file_loads(tmp_path):
     case = load_case(write(tmp_path, GOOD))
     assert case.name == "case" and case.scene.surface.kind == "sphere" and case.scene.light.kind == "point"
+    assert list(case.scene.background) == [0, 0, 0]
+    coloured = load_case(write(tmp_path, edited('shading = "phong"', 'shading = "phong"\nbackground = [0.2, 0.3, 0.4]')))
+    assert list(coloured.scene.background) == [0.2, 0.3, 0.4]
 
 
 @pytest.mark.parametrize("text, where, problem", [
@@ -80,6 +83,7 @@ def test_the_good_file_loads(tmp_path):
     (edited("fov_y = 45.0\n", ""), r"\[camera\] fov_y", r"missing.*Fix: add fov_y = 45.0"),
     (edited("fov_y = 45.0", "fov_y = 1e-30"), r"\[camera\] fov_y", r"must be at least 0.01 and below 180 degrees"),
     (edited("fov_y = 45.0", "fov_y = 45.0\nup = [0.0, 0.0, 0.0]"), r"\[camera\] up", r"is the zero vector"),
+    (edited('shading = "phong"', 'shading = "phong"\nbackground = [0.0, -1.0, 0.0]'), "background", "colours must be >= 0"),
     (edited("Kd = [0.6, 0.5, 0.4]", "Kd = [-0.6, 0.5, 0.4]"), r"\[material\] Kd", r"got \[-0.6, 0.5, 0.4\]\. Fix"),
     (GOOD[: GOOD.index("[light]")], r"\[light\]", r"missing.*Fix: add a \[light\] section with kind, La, Ld, Ls"),
     (GOOD + '\n[texture]\nkind = "image"\n', r"\[texture\] file", r"an image texture needs a file"),

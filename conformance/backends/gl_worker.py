@@ -254,7 +254,7 @@ class Renderer:
         ctx.viewport = (0, 0, W, H)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        fbo.clear(*(float(c) for c in scene.background), 0.0, depth=1.0)  # the case's clear colour
         vao.render(moderngl.TRIANGLES)
         ctx.finish()
         seconds["render"] = time.perf_counter() - t0
