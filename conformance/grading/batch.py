@@ -63,6 +63,18 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
     return row
 
 
+def _earlier_rows(out_dir: Path, graded: set[str]) -> list[dict]:
+    """Rows of submissions an earlier batch graded into ``out_dir``: regrading one keeps the others in the summary."""
+    rows = []
+    for folder in sorted(p for p in out_dir.iterdir() if p.is_dir() and p.name not in graded):
+        try:
+            path = json.loads((folder / "results.json").read_text())["submission"]["path"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # not a submission's folder
+        rows.append({**_row(folder.name, Path(str(path)), folder, None), "earlier": True})
+    return rows
+
+
 def likely_mistakes(records: list[dict]) -> list[str]:
     """The mistake ids named in the most failing cases (ties all named)."""
     counts = {}
@@ -149,7 +161,7 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
                 write_summary([rows[n] for n in names if n in rows], out_dir)
                 bar.update(1)
     ordered = [rows[n] for n in names]
-    html_path, csv_path = write_summary(ordered, out_dir)
+    html_path, csv_path = write_summary(ordered + _earlier_rows(out_dir, set(names)), out_dir)
     if not quiet:
         for row in ordered:
             score = "-" if row.get("score") is None else f"{100 * row['score']:.0f}%"

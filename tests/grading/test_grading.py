@@ -159,6 +159,11 @@ def test_a_batch_completes_around_a_hang_and_a_compile_error(tmp_path):
     assert all(r["reason"].startswith("timeout") for r in hang_results["records"] if r["status"] == "error")
     page = (out / "summary.html").read_text()
     assert page.count("<tr>") == len(subs) + 1 and "blinn-phong" in page
+    # regrading one submission into the same folder keeps the others in the summary (a reviewer lost them)
+    assert grade_batch([ROOT / "shaders" / "reference"], out, ROOT / "cases", globs, jobs=1, timeout=3, quiet=True) == 0
+    again = {r["submission"]: r for r in csv.DictReader((out / "summary.csv").open())}
+    assert again.keys() == rows.keys() and again["hangs"]["score"] == "0.000" and again["reference"]["score"] == "1.000"
+    assert (out / "summary.html").read_text().count("earlier batch</small>") == len(subs) - 1
 
 
 def _pytest(args, cwd, timeout=600):
