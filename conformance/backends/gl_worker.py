@@ -112,25 +112,34 @@ class BoundProgram:
         declared = {}
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))
-        self.attributes = self._bind("in", profile.attributes, ATTRIBUTE_TYPES, declared, only_file=vname)
-        self.uniforms = self._bind("uniform", profile.uniforms, UNIFORM_TYPES, declared)
+        # Every binding problem at once, not one per attempt: a student fixes them together.
+        errors: list[str] = []
+        self.attributes = self._bind("in", profile.attributes, ATTRIBUTE_TYPES, declared, errors, only_file=vname)
+        self.uniforms = self._bind("uniform", profile.uniforms, UNIFORM_TYPES, declared, errors)
         if "position" not in self.attributes:
-            raise ShaderError(
+            errors.append(
                 f"{vname}: no active vertex position attribute ({' or '.join(profile.attributes['position'])}). "
                 f"Fix: declare `in vec3 {profile.attributes['position'][0]};` and use it for gl_Position"
             )
+        unnamed = []
         for role in ("La", "Ld", "Ls", "Ka", "Kd", "Ks", "specular_power", "eye"):
             if role not in self.uniforms and not any(("uniform", n) in declared for n in profile.uniforms[role]):
+                unnamed.append(profile.uniforms[role][0])
                 # shaders that light in view space need no eye position: say so rather than alarm
                 aside = " (fine if the shaders light in view space)" if role == "eye" else ""
                 self.warnings.append(
                     f"no uniform for {role} ({' or '.join(profile.uniforms[role])}): the harness cannot set it{aside}"
                 )
         if "MVP" not in self.uniforms and not {"proj", "view", "world"} <= set(self.uniforms):
-            raise ShaderError(
+            errors.append(
                 f"{vname}: no active transform: declare `uniform mat4 {profile.uniforms['MVP'][0]};` "
                 "(or proj, view and world) and set gl_Position = MVP * vec4(position, 1)"
             )
+        if errors:
+            if unnamed:
+                errors.append(f"Not declared under the {profile.name} profile's names either: {', '.join(unnamed)} "
+                              "(if the course uses other names, grade with a --profile that maps them)")  # fmt: skip
+            raise ShaderError("\n".join(errors))
 
     def _check_interface(self, vdecl, fdecl, vname, fname):
         outs = {d.name: d for d in vdecl if d.storage == "out"}
@@ -149,8 +158,9 @@ class BoundProgram:
                     f"{vname}:{o.line}. Fix: give both the same type"
                 )
 
-    def _bind(self, storage, roles, types, declared, only_file=None) -> dict:
-        """role -> active GLSL name, checking types; unused declarations become warnings."""
+    def _bind(self, storage, roles, types, declared, errors: list, only_file=None) -> dict:
+        """role -> active GLSL name, checking types (a wrong one goes to ``errors``); unused declarations become
+        warnings."""
         bound = {}
         for role, names in roles.items():
             for name in names:
@@ -159,10 +169,11 @@ class BoundProgram:
                     continue
                 decl, file = found
                 if decl.type not in types[role]:
-                    raise ShaderError(
+                    errors.append(
                         f"{file}:{decl.line}: {storage} {name} is declared {decl.type}; the harness sets it as "
                         f"{' or '.join(types[role])}. Fix: declare `{storage} {types[role][0]} {name};`"
                     )
+                    break
                 if name not in self.prog:
                     self.warnings.append(
                         f"{file}:{decl.line}: {storage} {name} is declared but unused (the compiler removed it)"
@@ -171,9 +182,10 @@ class BoundProgram:
                 member = self.prog[name]
                 gl_type = GL_TYPE_NAMES.get(getattr(member, "gl_type", None), decl.type)
                 if gl_type not in types[role]:
-                    raise ShaderError(
+                    errors.append(
                         f"{file}:{decl.line}: {name} is {gl_type} to the driver; expected {' or '.join(types[role])}"
                     )
+                    break
                 bound[role] = name
                 break
         return bound

@@ -231,6 +231,17 @@ def test_wrong_uniform_type(tmp_path):
     assert "specular_power is declared int" in message and "Fix: declare `uniform float specular_power;`" in message
 
 
+def test_every_binding_problem_is_named_at_once(tmp_path):
+    """A reviewer's shaders with a float Ka, the position under another name and shininess for specular_power
+    learnt of one problem per attempt."""
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("vs_in_pos", "position")
+    frag = REF_FRAG.replace("uniform vec3 Ka;", "uniform float Ka;").replace("La * Ka", "La * vec3(Ka)")
+    frag = frag.replace("specular_power", "shininess")
+    message = _render_error(_submission(tmp_path, vert=vert, frag=frag))
+    assert "uniform Ka is declared float" in message and "no active vertex position attribute" in message
+    assert "Not declared under the elte profile's names either: specular_power" in message
+
+
 def test_missing_position_attribute(tmp_path):
     vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("vs_in_pos", "position")
     message = _render_error(_submission(tmp_path, vert=vert))
