@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import re
 import struct
 import sys
 import time
@@ -107,6 +108,7 @@ class BoundProgram:
             )
         except moderngl.Error as exc:
             lines = compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname})
+            lines += _non_ascii_hints(lines, {vname: pair.vertex_source, fname: pair.fragment_source})
             kind = "link" if "Linker" in str(exc) else "compile"
             raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given (or the line before: a missing ; is reported where the next statement starts)") from None
         declared = {}
@@ -203,6 +205,25 @@ class BoundProgram:
                 v = np.asarray(value, dtype="f4")
                 w = np.float32(0.0 if role == "light_direction" else 1.0)  # a direction has w = 0
                 member.write(np.append(v, w).tobytes() if member.dimension == 4 else v.tobytes())
+
+
+def _non_ascii_hints(messages: list[str], sources: dict[str, str]) -> list[str]:
+    """A note for each line a compiler message names that holds a character GLSL does not allow (not ASCII):
+    the compiler itself reports only a syntax error there (a reviewer's "unexpected end of file")."""
+    notes = []
+    for message in messages:
+        found = re.match(r"(\S+?):(\d+):", message)
+        if not found or found.group(1) not in sources:
+            continue
+        lines = sources[found.group(1)].splitlines()
+        n = int(found.group(2))
+        text = lines[n - 1] if 0 < n <= len(lines) else ""
+        odd = sorted({ch for ch in text if ord(ch) > 127})
+        shown = ", ".join("a byte that is not UTF-8" if ch == "\ufffd" else repr(ch) for ch in odd)
+        note = f"{found.group(1)}:{n}: holds {shown}: GLSL allows only ASCII outside comments"
+        if odd and note not in notes:
+            notes.append(note)
+    return notes
 
 
 class Renderer:

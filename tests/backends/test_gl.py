@@ -223,6 +223,13 @@ def test_input_never_written_by_the_vertex_shader(tmp_path):
     assert "reads `in vec3 vs_out_colour` but phong.vert never declares it" in message
 
 
+def test_a_character_glsl_does_not_allow_is_pointed_at(tmp_path):
+    """The compiler says only "syntax error" at a non-ASCII character (a reviewer's Latin-2 byte in code)."""
+    frag = REF_FRAG.replace("vec3 ambient = La * Ka;", "vec3 ambiént = La * Ka;")
+    message = _render_error(_submission(tmp_path, frag=frag))
+    assert "compile error" in message and "holds 'é': GLSL allows only ASCII outside comments" in message
+
+
 def test_wrong_uniform_type(tmp_path):
     frag = REF_FRAG.replace("uniform float specular_power;", "uniform int specular_power;").replace(
         "specular_power);", "float(specular_power));"
