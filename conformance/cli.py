@@ -30,7 +30,10 @@ Backends:
 
 Writes OUT/results.json (schema conformance-results/1), the images it names, the
 HTML report OUT/index.html and OUT/junit.xml.
-Exit status: 0 when no counted result failed or broke, 1 otherwise, 2 for bad input.
+A port of the model to another renderer is judged by the same engine: write a
+Backend subclass and pass --backend FILE.py:CLASS (docs/backends.md).
+Exit status: 0 when no counted result failed or broke, 1 otherwise (or when a
+backend asked for with --backend is unavailable), 2 for bad input.
 
 Examples:
   conformance run --backend reference --out reports/ref
@@ -65,12 +68,12 @@ def _run(args) -> int:
         print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
         return 2
     names = args.backend or backend_names()
-    unknown = [n for n in names if n not in backend_names()]
-    if unknown:
-        print(f"conformance: unknown backend {unknown[0]!r}; known: {', '.join(backend_names())}", file=sys.stderr)
-        return 2
     options = {"shaders": args.shaders, "gl_renderer": args.gl_renderer, "timeout": args.timeout, "profile": args.profile}
-    backends = [create_backend(n, **options) for n in names]
+    try:
+        backends = [create_backend(n, **options) for n in names]
+    except KeyError as exc:
+        print(f"conformance: {exc.args[0]}", file=sys.stderr)
+        return 2
     for b in backends:
         if b.availability().fatal:  # the user asked for something that cannot be: never fall back silently
             print(f"conformance: backend {b.name}: {b.availability().reason}", file=sys.stderr)
@@ -83,7 +86,12 @@ def _run(args) -> int:
 
     html, _ = write_reports(results, Path(args.out))
     print(f"report: {html}")
-    return exit_status(results)
+    # A backend asked for by name that cannot run here tested nothing: never a green run.
+    missing = [b for b in backends if not b.availability().ok]
+    for b in missing:
+        print(f"conformance: backend {b.name} was asked for but is unavailable: {b.availability().reason}",
+              file=sys.stderr)  # fmt: skip
+    return 1 if missing else exit_status(results)
 
 
 def _report(args) -> int:
@@ -182,7 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="render and judge the cases", description=DESCRIPTION, epilog=RUN_EPILOG,
                          formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     run.add_argument("--backend", action="append", metavar="NAME",
-                     help="backend to run (repeatable); default: every available backend")  # fmt: skip
+                     help="backend to run (repeatable): a name below, or FILE.py:CLASS / MODULE:CLASS for one of "
+                          "your own (docs/backends.md); default: every available backend; one asked for by name "
+                          "that cannot run here makes the exit status 1")  # fmt: skip
     run.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
     run.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR", help="folder of case files (default: %(default)s)")
     run.add_argument("--shaders", default=str(DEFAULT_SHADERS), metavar="DIR",

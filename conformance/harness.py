@@ -8,6 +8,7 @@ judged against it.
 from __future__ import annotations
 
 import time
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -142,16 +143,29 @@ class Run:
             rec["status"], rec["reason"] = "error", str(exc)
             _write_images(self.out_dir, rec, None, exp)
             return
+        except Exception as exc:  # a backend's own bug: this record breaks, the run goes on
+            where = traceback.extract_tb(exc.__traceback__)[-1]
+            rec["status"] = "error"
+            rec["reason"] = (f"the {backend.name} backend raised {type(exc).__name__}: {exc} "
+                             f"(at {Path(where.filename).name}:{where.lineno}); a backend reports a render that "
+                             "cannot be made with BackendError")  # fmt: skip
+            _write_images(self.out_dir, rec, None, exp)
+            return
         rec["seconds"].update(render.seconds)
         rec["info"] = render.info
+        image = render.image
+        if isinstance(image, np.ndarray) and image.ndim == 3 and image.shape[-1] == 4:
+            image = image[..., :3]  # alpha is never judged (SPEC §5)
         t0 = time.perf_counter()
-        verdict = judge(render.image, exp, case.masked_share_cap, case.extra_tolerance)
+        verdict = judge(image, exp, case.masked_share_cap, case.extra_tolerance)
         rec["seconds"]["judge"] = time.perf_counter() - t0
         rec["status"], rec["reason"], rec["metrics"] = verdict.status, verdict.reason, verdict.metrics or None
         rec["mismatches"] = verdict.mismatches
         rec["summary"] = verdict.summary()
-        _write_images(self.out_dir, rec, render.image, exp, case.extra_tolerance)
-        if self.on_failure and verdict.status != "passed":
+        usable = isinstance(image, np.ndarray) and np.issubdtype(image.dtype, np.floating)
+        shown = image if usable and image.shape == exp.image.shape else None  # else the verdict says what is wrong
+        _write_images(self.out_dir, rec, shown, exp, case.extra_tolerance)
+        if self.on_failure and verdict.status != "passed" and shown is not None:
             t0 = time.perf_counter()
             rec.update(self.on_failure(case, backend, render, exp, verdict))
             rec["seconds"]["diagnosis"] = time.perf_counter() - t0

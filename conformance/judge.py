@@ -154,7 +154,7 @@ def judge(
     Parameters
     ----------
     rendered : ndarray
-        Linear RGB, row 0 at the top; any float dtype.
+        Linear RGB (an alpha channel is ignored), row 0 at the top; any float dtype.
     expected : Expectation
         Colour, per-pixel tolerance and don't-care mask.
     masked_share_cap : float
@@ -162,6 +162,12 @@ def judge(
     extra_tolerance : float
         A case's written-down widening of every pixel's tolerance (default none).
     """
+    if not isinstance(rendered, np.ndarray) or not np.issubdtype(rendered.dtype, np.floating):
+        what = type(rendered).__name__ if not isinstance(rendered, np.ndarray) else f"an array of {rendered.dtype}"
+        return Verdict("error", f"the image is {what}; a backend returns a float array (H, W, 3) of linear values "
+                                "in [0, 1] (divide 8-bit values by 255)")  # fmt: skip
+    if rendered.ndim == 3 and rendered.shape[-1] == 4:
+        rendered = rendered[..., :3]  # alpha: never judged (SPEC §5)
     if rendered.shape != expected.image.shape:
         return Verdict(
             "error",

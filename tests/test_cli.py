@@ -104,3 +104,56 @@ def test_random_cases_of_ones_own_mesh(tmp_path):
     proc = _cli("random-cases", str(tmp_path / "b"), "--mesh", str(tmp_path / "bad.obj"))
     assert proc.returncode == 2 and "bad.obj:2" in proc.stderr and "length zero" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+PORT = '''
+import numpy as np
+from conformance.backends.base import Availability, Backend, Render
+from reference_impl.expectation import mesh_expectation
+
+
+class Port(Backend):
+    """A port that renders the reference's own image; it takes no options at all."""
+
+    name = "port"
+
+    def availability(self):
+        return Availability(True)
+
+    def render(self, case, expectation):
+        return Render(mesh_expectation(case.scene).image.astype(np.float32))
+
+
+class Missing(Port):
+    name = "missing"
+
+    def availability(self):
+        return Availability(False, "libmyrenderer.so not found")
+'''
+
+
+def test_a_port_outside_the_suite_is_run_by_file_and_class(tmp_path):
+    """docs/backends.md: --backend FILE.py:CLASS. A reviewer had to write a wrapper script, and a backend without
+    **options crashed on the command line's options."""
+    (tmp_path / "myport.py").write_text(PORT)
+    proc = _cli("run", "--backend", f"{tmp_path / 'myport.py'}:Port", "--case", "05_*", "--out", str(tmp_path / "o"),
+                "--quiet")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "05_sphere_phong  port/mesh" in proc.stdout and "passed" in proc.stdout
+
+
+def test_a_backend_asked_for_but_unavailable_is_never_a_green_run(tmp_path):
+    (tmp_path / "myport.py").write_text(PORT)
+    proc = _cli("run", "--backend", f"{tmp_path / 'myport.py'}:Missing", "--case", "05_*", "--out", str(tmp_path / "o"),
+                "--quiet")  # fmt: skip
+    assert proc.returncode == 1 and "backend missing was asked for but is unavailable: libmyrenderer.so" in proc.stderr
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("nosuch", "unknown backend 'nosuch'; known: "),
+    ("nowhere.py:Port", "backend 'nowhere.py:Port' cannot be loaded: FileNotFoundError: nowhere.py does not exist"),
+    ("json:dumps", "backend 'json:dumps': dumps is not a subclass of conformance.backends.base.Backend"),
+])  # fmt: skip
+def test_a_backend_that_cannot_be_found_is_bad_input(tmp_path, spec, message):
+    proc = _cli("run", "--backend", spec, "--case", "05_*", "--out", str(tmp_path / "o"), "--quiet")
+    assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr

@@ -97,3 +97,46 @@ def test_a_case_that_cannot_tell_renders_apart_is_skipped_with_the_reason(tmp_pa
     assert records["mesh"]["reason"] == ("the case tests nothing: no pixel of the object is judged (nothing of it is "
                                          "in view). Fix the case: bring the object into view, between the near and "
                                          "far planes")  # fmt: skip
+
+
+class _Port(Backend):
+    """A port whose render returns what ``make(exact image)`` gives, or raises what it raises."""
+
+    name = "test-port"
+    expectations = ("mesh",)
+
+    def __init__(self, make):
+        self.make = make
+
+    def availability(self):
+        return Availability(True)
+
+    def render(self, case, expectation):
+        return Render(self.make(mesh_expectation(case.scene).image.astype(np.float32)))
+
+
+def _broken(kind):
+    def make(image):
+        if kind == "raises":
+            raise ZeroDivisionError("division by zero")
+        return {"list": image.tolist(), "uint8": (image * 255).astype(np.uint8)}[kind]
+    return make
+
+
+@pytest.mark.parametrize("kind, reason", [
+    ("raises", "the test-port backend raised ZeroDivisionError: division by zero (at test_harness.py:"),
+    ("list", "the image is list; a backend returns a float array (H, W, 3)"),
+    ("uint8", "the image is an array of uint8; a backend returns a float array (H, W, 3) of linear values in [0, 1] "
+              "(divide 8-bit values by 255)"),
+])  # fmt: skip
+def test_a_port_that_breaks_makes_an_error_record_and_the_run_goes_on(tmp_path, kind, reason):
+    """A reviewer's port: any exception, or an image of the wrong type, crashed the whole run (no report)."""
+    results = run_cases([CASE, CASE], [_Port(_broken(kind))], tmp_path, quiet=True)
+    assert [r["status"] for r in results["records"]] == ["error", "error"]
+    assert results["records"][0]["reason"].startswith(reason)
+
+
+def test_an_rgba_image_is_judged_on_its_rgb(tmp_path):
+    rgba = lambda image: np.concatenate([image, np.zeros(image.shape[:2] + (1,), np.float32)], axis=-1)
+    results = run_cases([CASE], [_Port(rgba)], tmp_path, quiet=True)
+    assert results["records"][0]["status"] == "passed"

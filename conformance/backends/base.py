@@ -5,12 +5,21 @@ here, and if not, why), :meth:`Backend.environment` (what exactly renders: versi
 device), :meth:`Backend.supports` (``None`` or the reason to skip a case) and
 :meth:`Backend.render` (the image, timings and whatever else the report should
 know). It never judges: the harness judges every backend with the same engine.
+
+A backend outside the suite (a port) is found by ``conformance run --backend`` as
+``FILE.py:CLASS`` or ``MODULE:CLASS``, or by name once an installed package declares it
+as an entry point in the group ``conformance.backends`` (``docs/backends.md``).
 """
 
 from __future__ import annotations
 
+import importlib
+import importlib.metadata
+import importlib.util
+import inspect
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -83,12 +92,48 @@ def backend_names() -> list[str]:
 
 
 def create_backend(name: str, **options) -> Backend:
+    """The backend called ``name`` (or given as ``FILE.py:CLASS`` / ``MODULE:CLASS``), made with the options its
+    constructor takes: the command line's ``shaders``, ``timeout``, ... are for the backends that use them."""
+    cls = backend_class(name)
+    params = inspect.signature(cls).parameters
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        options = {k: v for k, v in options.items() if k in params}
+    return cls(**options)
+
+
+def backend_class(name: str) -> type[Backend]:
+    """The class of a registered backend, or of ``FILE.py:CLASS`` / ``MODULE:CLASS``; ``KeyError`` says why not."""
     _load_builtin()
-    if name not in _REGISTRY:
-        raise KeyError(f"unknown backend {name!r}; known: {', '.join(_REGISTRY)}")
-    return _REGISTRY[name](**options)
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    if ":" not in name:
+        raise KeyError(f"unknown backend {name!r}; known: {', '.join(_REGISTRY)} (or give FILE.py:CLASS or "
+                       "MODULE:CLASS for one of your own)")  # fmt: skip
+    where, _, attr = name.rpartition(":")
+    try:
+        if where.endswith(".py"):
+            spec = importlib.util.spec_from_file_location(Path(where).stem, where)
+            if spec is None or not Path(where).is_file():
+                raise FileNotFoundError(f"{where} does not exist")
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+        else:
+            module = importlib.import_module(where)
+        cls = getattr(module, attr)
+    except Exception as exc:  # the user's module: whatever it raises, say which backend and why
+        raise KeyError(f"backend {name!r} cannot be loaded: {type(exc).__name__}: {exc}") from None
+    if not (isinstance(cls, type) and issubclass(cls, Backend)):
+        raise KeyError(f"backend {name!r}: {attr} is not a subclass of conformance.backends.base.Backend")
+    return cls
 
 
 def _load_builtin() -> None:
     # Imported lazily: a backend's heavy dependencies load only when it is asked for.
     from conformance.backends import gl, mitsuba, reference  # noqa: F401
+
+    for entry in importlib.metadata.entry_points(group="conformance.backends"):  # installed ports
+        if entry.name not in _REGISTRY:
+            try:
+                register(entry.load())
+            except Exception:  # a broken plugin must not stop the built-in backends; asking for it says why
+                _REGISTRY.pop(entry.name, None)
