@@ -143,7 +143,7 @@ class Run:
             rec["status"], rec["reason"] = "error", str(exc)
             _write_images(self.out_dir, rec, None, exp)
             return
-        except Exception as exc:  # a backend's own bug: this record breaks, the run goes on
+        except Exception as exc:  # noqa: BLE001 - a backend's own bug: this record breaks, the run goes on
             where = traceback.extract_tb(exc.__traceback__)[-1]
             rec["status"] = "error"
             rec["reason"] = (f"the {backend.name} backend raised {type(exc).__name__}: {exc} "

@@ -120,7 +120,7 @@ def backend_class(name: str) -> type[Backend]:
         else:
             module = importlib.import_module(where)
         cls = getattr(module, attr)
-    except Exception as exc:  # the user's module: whatever it raises, say which backend and why
+    except Exception as exc:  # noqa: BLE001 (the user's module: whatever it raises, say which backend and why)
         raise KeyError(f"backend {name!r} cannot be loaded: {type(exc).__name__}: {exc}") from None
     if not (isinstance(cls, type) and issubclass(cls, Backend)):
         raise KeyError(f"backend {name!r}: {attr} is not a subclass of conformance.backends.base.Backend")
@@ -135,5 +135,5 @@ def _load_builtin() -> None:
         if entry.name not in _REGISTRY:
             try:
                 register(entry.load())
-            except Exception:  # a broken plugin must not stop the built-in backends; asking for it says why
+            except Exception:  # noqa: BLE001 - a broken plugin must not stop the built-in backends; asking for it says why
                 _REGISTRY.pop(entry.name, None)
