@@ -79,6 +79,7 @@ class Backend(ABC):
 
 
 _REGISTRY: dict[str, type[Backend]] = {}
+_BROKEN: dict[str, str] = {}  # installed backends (entry points) that failed to load: name -> why
 
 
 def register(cls: type[Backend]) -> type[Backend]:
@@ -106,6 +107,8 @@ def backend_class(name: str) -> type[Backend]:
     _load_builtin()
     if name in _REGISTRY:
         return _REGISTRY[name]
+    if name in _BROKEN:
+        raise KeyError(_BROKEN[name])
     if ":" not in name:
         raise KeyError(f"unknown backend {name!r}; known: {', '.join(_REGISTRY)} (or give FILE.py:CLASS or "
                        "MODULE:CLASS for one of your own)")  # fmt: skip
@@ -135,5 +138,5 @@ def _load_builtin() -> None:
         if entry.name not in _REGISTRY:
             try:
                 register(entry.load())
-            except Exception:  # noqa: BLE001 - a broken plugin must not stop the built-in backends; asking for it says why
-                _REGISTRY.pop(entry.name, None)
+            except Exception as exc:  # noqa: BLE001 - a broken plugin must not stop the built-in backends
+                _BROKEN[entry.name] = f"backend {entry.name!r} ({entry.value}) cannot be loaded: {type(exc).__name__}: {exc}"
