@@ -136,6 +136,13 @@ def _grade(args) -> int:
         return 2
     if _no_cases(args):
         return 2
+    from conformance.grading.profiles import load_profile
+
+    try:  # once, before any submission: a bad profile would fail each of them alike
+        load_profile(args.profile)
+    except ValueError as exc:
+        print(f"conformance: {exc}", file=sys.stderr)
+        return 2
     return grade_batch(folders, Path(args.out), args.cases, args.case, args.jobs, args.timeout, args.profile, args.quiet)
 
 

@@ -28,8 +28,22 @@ def pytest_addoption(parser):
         parser.addini(f"conformance_{name}", text)
 
 
+_PATHS = ("shaders", "report", "cases", "profile")  # options that name files or folders
+
+
 def _option(config, name: str):
-    return config.getoption(f"conformance_{name}") or config.getini(f"conformance_{name}") or None
+    """A command-line option as given, else the ini file's, whose relative paths start at the ini file's folder
+    (as a student's repository reads, from wherever pytest starts in it)."""
+    given = config.getoption(f"conformance_{name}")
+    if given:
+        return given
+    value = config.getini(f"conformance_{name}") or None
+    if value and name in _PATHS and config.inipath is not None and not Path(value).is_absolute():
+        beside = config.inipath.parent / value
+        # a profile may be a shipped one's name ("elte"), which is no path
+        if name != "profile" or beside.suffix or beside.exists():
+            return str(beside)
+    return value
 
 
 class ConformanceFailure(Exception):
@@ -143,10 +157,18 @@ def pytest_collection_modifyitems(session, config, items):
     from conformance.cases import CaseError, load_cases
     from conformance.cli import DEFAULT_CASES
 
+    from conformance.grading.profiles import load_profile
+    from conformance.grading.submission import SubmissionError, load_submission
+
+    # What the whole session needs is checked once, here: inside a test it would be a traceback per case.
     try:
         cases = load_cases(_option(config, "cases") or DEFAULT_CASES)
+        load_profile(_option(config, "profile") or "elte")
+        load_submission(Path(shaders))
     except CaseError as exc:
         raise pytest.UsageError(f"conformance: bad case file: {exc}") from None
+    except (ValueError, SubmissionError) as exc:
+        raise pytest.UsageError(f"conformance: {exc}") from None
     if items:  # grading a submission: the folder's own tests are not what was asked for
         config.hook.pytest_deselected(items=list(items))
     grader = _Grader(config)

@@ -167,6 +167,15 @@ class BoundProgram:
         for role, names in roles.items():
             for name in names:
                 found = declared.get((storage, name))
+                if found is None and storage == "uniform" and "." in name and name in self.prog:
+                    # a struct member (material.ambient): the program knows it by that name, the parser does not
+                    gl_type = GL_TYPE_NAMES.get(getattr(self.prog[name], "gl_type", None))
+                    if gl_type in types[role]:
+                        bound[role] = name
+                    else:
+                        errors.append(f"uniform {name} is {gl_type} to the driver; the harness sets it as "
+                                      f"{' or '.join(types[role])}")  # fmt: skip
+                    break
                 if found is None or (only_file and found[1] != only_file):
                     continue
                 decl, file = found
@@ -201,6 +210,8 @@ class BoundProgram:
                 member.value = float(value)
             elif member.dimension == 16:
                 member.write(np.asarray(value, dtype="f4").T.tobytes())  # moderngl is column-major
+            elif member.dimension == 9:  # a mat3 normal matrix: the 4x4 one's upper left
+                member.write(np.asarray(value, dtype="f4")[:3, :3].T.copy().tobytes())
             else:
                 v = np.asarray(value, dtype="f4")
                 w = np.float32(0.0 if role == "light_direction" else 1.0)  # a direction has w = 0

@@ -6,6 +6,7 @@ only says which names a course uses for them.
 
 from __future__ import annotations
 
+import difflib
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +17,7 @@ PROFILE_DIR = Path(__file__).resolve().parent.parent.parent / "shaders" / "profi
 ATTRIBUTE_TYPES = {"position": ("vec3",), "normal": ("vec3",), "texcoord": ("vec2",)}
 OUTPUT_TYPES = {"colour": ("vec4",)}
 UNIFORM_TYPES = {
-    "MVP": ("mat4",), "world": ("mat4",), "worldIT": ("mat4",), "view": ("mat4",), "proj": ("mat4",),
+    "MVP": ("mat4",), "world": ("mat4",), "worldIT": ("mat4", "mat3"), "view": ("mat4",), "proj": ("mat4",),
     "eye": ("vec3", "vec4"), "light_position": ("vec3", "vec4"), "light_direction": ("vec3", "vec4"),
     "La": ("vec3", "vec4"), "Ld": ("vec3", "vec4"), "Ls": ("vec3", "vec4"),
     "Ka": ("vec3", "vec4"), "Kd": ("vec3", "vec4"), "Ks": ("vec3", "vec4"),
@@ -33,8 +34,15 @@ class Profile:
     path: str = ""
 
 
+_SECTIONS = {"attributes": ATTRIBUTE_TYPES, "outputs": OUTPUT_TYPES, "uniforms": UNIFORM_TYPES}
+
+
 def load_profile(name_or_file: str | Path = "elte") -> Profile:
-    """A shipped profile by name (``shaders/profiles/NAME.toml``) or any profile file."""
+    """A shipped profile by name (``shaders/profiles/NAME.toml``) or any profile file.
+
+    A role the file leaves out keeps the names of the shipped ``elte`` profile, so a
+    course writes only what differs. A GLSL name may play one uniform role only.
+    """
     path = Path(name_or_file)
     if not path.suffix:
         path = PROFILE_DIR / f"{name_or_file}.toml"
@@ -45,15 +53,32 @@ def load_profile(name_or_file: str | Path = "elte") -> Profile:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: {exc}") from None
-    sections = {"attributes": ATTRIBUTE_TYPES, "outputs": OUTPUT_TYPES, "uniforms": UNIFORM_TYPES}
+    for key in data:
+        if key != "name" and key not in _SECTIONS:
+            close = difflib.get_close_matches(key, list(_SECTIONS), n=1)
+            hint = f"did you mean [{close[0]}]?" if close else f"sections are {', '.join(f'[{s}]' for s in _SECTIONS)}"
+            raise ValueError(f"{path}: [{key}] is not a section of a profile; {hint}")
+    base = None if path.resolve() == (PROFILE_DIR / "elte.toml").resolve() else load_profile("elte")
     parsed = {}
-    for section, roles in sections.items():
+    for section, roles in _SECTIONS.items():
         table = data.get(section, {})
-        unknown = sorted(set(table) - set(roles))
-        if unknown:
-            raise ValueError(f"{path}: [{section}] {unknown[0]}: unknown role; roles are {', '.join(roles)}")
+        if not isinstance(table, dict):
+            raise ValueError(f"{path}: {section} must be a [{section}] table of role = [names]")
         for role, names in table.items():
-            if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+            if role not in roles:
+                lower = {r.lower(): r for r in roles}  # worldit for world_it, not world
+                close = difflib.get_close_matches(role.lower().replace("_", ""), list(lower), n=1, cutoff=0.6)
+                hint = f"did you mean {lower[close[0]]}? " if close else ""
+                raise ValueError(f"{path}: [{section}] {role}: unknown role; {hint}roles are {', '.join(roles)}")
+            if not (isinstance(names, list) and names and all(isinstance(n, str) and n for n in names)):
                 raise ValueError(f"{path}: [{section}] {role}: give a list of GLSL names, e.g. {role} = [\"name\"]")
-        parsed[section] = {role: tuple(table.get(role, ())) for role in roles}
+        default = {} if base is None else getattr(base, section)
+        parsed[section] = {role: tuple(table.get(role, default.get(role, ()))) for role in roles}
+    owner: dict[str, str] = {}
+    for role, names in parsed["uniforms"].items():
+        for name in names:
+            if owner.setdefault(name, role) != role:
+                raise ValueError(f"{path}: [uniforms] {name} is named for both {owner[name]} and {role}; a uniform "
+                                 "plays one role (a light given as one vec4 with w = 0 or 1 cannot be set: the "
+                                 "harness sets position and direction apart)")  # fmt: skip
     return Profile(data.get("name", path.stem), parsed["attributes"], parsed["outputs"], parsed["uniforms"], str(path))

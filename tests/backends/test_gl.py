@@ -238,6 +238,22 @@ def test_wrong_uniform_type(tmp_path):
     assert "specular_power is declared int" in message and "Fix: declare `uniform float specular_power;`" in message
 
 
+@pytest.mark.parametrize("name", ["05_sphere_phong", "02_diffuse_directional_plane", "13_texture_modulation"])
+def test_struct_members_and_a_mat3_normal_matrix_bind_through_a_profile(name):
+    """A reviewer's course keeps material and light in structs (material.ambient) and passes a mat3 normalMatrix:
+    the colours stayed 0 and the matrix was refused."""
+    folder = ROOT / "tests" / "backends" / "data" / "struct_course"
+    backend = _backend(folder, profile=str(folder / "profile.toml"))
+    case = next(c for c in CASES if c.name == name)
+    try:
+        render = backend.render(case, "mesh")
+    finally:
+        backend.close()
+    verdict = judge(render.image, mesh_expectation(case.scene))
+    assert verdict.status == "passed", verdict.summary()
+    assert not render.info.get("warnings"), render.info
+
+
 def test_every_binding_problem_is_named_at_once(tmp_path):
     """A reviewer's shaders with a float Ka, the position under another name and shininess for specular_power
     learnt of one problem per attempt."""

@@ -196,6 +196,37 @@ def test_pytest_plugin_names_the_mistake_from_the_ini_file(tmp_path):
     assert "Traceback" not in out and "def runtest" not in out  # the verdict, not our stack
 
 
+def test_pytest_plugin_reads_the_ini_files_paths_from_its_folder(tmp_path):
+    """A student's repository: pytest started in a subfolder finds pytest.ini above, and its relative paths
+    start there (a reviewer's resolved them from where pytest started: not found, one failure per case)."""
+    import shutil
+
+    _gl(ROOT / "shaders" / "reference").close()
+    repo = tmp_path / "repo"
+    shutil.copytree(ROOT / "shaders" / "reference", repo / "shaders")
+    (repo / "cases").mkdir()
+    shutil.copy(ROOT / "cases" / "05_sphere_phong.toml", repo / "cases")
+    (repo / "pytest.ini").write_text("[pytest]\nconformance_shaders = shaders\nconformance_cases = cases\n"
+                                     "conformance_report = report\n")  # fmt: skip
+    proc = _pytest(["-q"], repo / "shaders")
+    assert proc.returncode == 0 and "1 passed" in proc.stdout, proc.stdout[-2000:]
+    assert (repo / "report" / "results.json").is_file()
+
+
+def test_pytest_plugin_says_once_what_the_whole_session_lacks(tmp_path):
+    """A bad profile or shader folder is one usage error, not a traceback in every test (13 831 lines)."""
+    (tmp_path / "repo").mkdir()
+    (tmp_path / "repo" / "pytest.ini").write_text(f"[pytest]\nconformance_shaders = {ROOT / 'shaders' / 'reference'}\n"
+                                                  "conformance_profile = course.toml\n")  # fmt: skip
+    proc = _pytest(["-q"], tmp_path / "repo")
+    assert proc.returncode == 4, proc.stdout[-2000:]  # pytest's usage error
+    assert proc.stderr.count("binding profile") == 1 and "course.toml" in proc.stderr and "Traceback" not in proc.stderr
+    empty = tmp_path / "elsewhere" / "empty"
+    empty.mkdir(parents=True)
+    proc = _pytest(["-q", "--conformance-shaders", str(empty)], empty.parent)  # no ini file there
+    assert proc.returncode == 4 and proc.stderr.count("no shaders found") == 1
+
+
 def test_pytest_plugin_stays_out_of_the_way(tmp_path):
     (tmp_path / "test_x.py").write_text("def test_x():\n    assert True\n")
     proc = _pytest(["-q"], tmp_path)
