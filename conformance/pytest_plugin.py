@@ -156,7 +156,6 @@ def pytest_collection_modifyitems(session, config, items):
         return
     from conformance.cases import CaseError, load_cases
     from conformance.cli import DEFAULT_CASES
-
     from conformance.grading.profiles import load_profile
     from conformance.grading.submission import SubmissionError, load_submission
 

@@ -63,7 +63,7 @@ def load_profile(name_or_file: str | Path = "elte") -> Profile:
     for section, roles in _SECTIONS.items():
         table = data.get(section, {})
         if not isinstance(table, dict):
-            raise ValueError(f"{path}: {section} must be a [{section}] table of role = [names]")
+            raise ValueError(f"{path}: {section} must be a [{section}] table of role = [names]")  # noqa: TRY004 - bad input, as the rest
         for role, names in table.items():
             if role not in roles:
                 lower = {r.lower(): r for r in roles}  # worldit for world_it, not world

@@ -45,5 +45,5 @@ def test_a_bad_profile_stops_grading_before_any_submission(tmp_path):
     path = _profile(tmp_path, '[uniform]\nKa = ["u_Ka"]\n')
     proc = subprocess.run([sys.executable, "-m", "conformance.cli", "grade", str(root / "shaders" / "reference"),
                            "--profile", str(path), "--out", str(tmp_path / "g"), "--quiet"],
-                          capture_output=True, text=True, cwd=root)  # fmt: skip
+                          check=False, capture_output=True, text=True, cwd=root)  # fmt: skip
     assert proc.returncode == 2 and "did you mean [uniforms]?" in proc.stderr and not (tmp_path / "g").exists()
