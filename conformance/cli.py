@@ -80,7 +80,7 @@ def _run(args) -> int:
             return 2
     if not args.backend:  # "every available backend"
         backends = [b for b in backends if b.availability().ok]
-    results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=sys.argv)
+    results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=sys.argv, on_failure=_likely_mistake)
     _print_summary(results, Path(args.out))
     from conformance.report import write_reports
 
@@ -92,6 +92,17 @@ def _run(args) -> int:
         print(f"conformance: backend {b.name} was asked for but is unavailable: {b.availability().reason}",
               file=sys.stderr)  # fmt: skip
     return 1 if missing else exit_status(results)
+
+
+def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
+    """The known mistakes that explain a failed ``mesh`` render (the reference renders each and compares), for the
+    report; the term check, which re-renders with Ka, Kd or Ks zeroed, is for the gl backend's grading only."""
+    if expectation.kind != "mesh" or verdict.status == "error" or backend.name == "reference":
+        return {}
+    from conformance.grading.diagnosis import diagnose_mistakes, sentence
+
+    mistakes = diagnose_mistakes(case, render.image, expectation)
+    return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": sentence(mistakes, {})}} if mistakes else {}
 
 
 def _report(args) -> int:

@@ -157,3 +157,35 @@ def test_a_backend_asked_for_but_unavailable_is_never_a_green_run(tmp_path):
 def test_a_backend_that_cannot_be_found_is_bad_input(tmp_path, spec, message):
     proc = _cli("run", "--backend", spec, "--case", "05_*", "--out", str(tmp_path / "o"), "--quiet")
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
+
+
+BLINN_PORT = '''
+import numpy as np
+from conformance.backends.base import Availability, Backend, Render
+from conformance.grading.variants import MISTAKES, render_variant
+
+
+class BlinnPort(Backend):
+    """A port with Blinn-Phong's half vector in place of the reflection vector."""
+
+    name = "blinn-port"
+
+    def availability(self):
+        return Availability(True)
+
+    def render(self, case, expectation):
+        blinn = next(m for m in MISTAKES if m.id == "blinn-phong")
+        return Render(render_variant(case.scene, blinn).astype(np.float32))
+'''
+
+
+def test_run_names_the_likely_mistake_of_a_failed_render(tmp_path):
+    """README: the report shows the likely mistake. A reviewer's port got only numbers from `conformance run`."""
+    import json
+
+    (tmp_path / "port.py").write_text(BLINN_PORT)
+    proc = _cli("run", "--backend", f"{tmp_path / 'port.py'}:BlinnPort", "--case", "05_*", "--out", str(tmp_path / "o"),
+                "--quiet")  # fmt: skip
+    assert proc.returncode == 1
+    (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
+    assert [m["id"] for m in record["diagnosis"]["mistakes"]] == ["blinn-phong"]

@@ -147,7 +147,8 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
             m = mistakes[0]
             return f"It looks like {m['description']} ({m['id']}): {m['fix']}."
         ids = " or ".join(f"{m['description']} ({m['id']})" for m in mistakes)
-        return f"It looks like {ids}: {mistakes[0]['fix']}."
+        fixes = list(dict.fromkeys(m["fix"] for m in mistakes))  # each alternative's own, once
+        return f"It looks like {ids}: {'; or '.join(fixes)}."
     bad = [t for t, status in terms.items() if status in ("missing", "wrong")]
     if bad:
         return "The " + " and ".join(f"{t} term is {terms[t]}" for t in bad) + "; the other terms match."

@@ -239,3 +239,15 @@ def test_an_eye_position_the_shaders_never_use_is_named():
     assert rubric(records)["specular"]["feedback"] == ("1 of 1 specular cases fail: the shaders never use the eye "
                                                        "position eye_pos: the view vector is normalize(eye_pos - "
                                                        "position).")  # fmt: skip
+
+
+def test_mistakes_named_together_give_each_its_fix():
+    """A reviewer's view vector from the eye was named with reflect-sign, and given only reflect-sign's fix."""
+    from conformance.grading.diagnosis import sentence
+    from conformance.grading.variants import MISTAKES
+
+    by_id = {m.id: m for m in MISTAKES}
+    named = [{"id": i, "description": by_id[i].description, "fix": by_id[i].fix} for i in ("reflect-sign",
+                                                                                            "view-vector-sign")]  # fmt: skip
+    text = sentence(named, {})
+    assert by_id["reflect-sign"].fix in text and by_id["view-vector-sign"].fix in text
