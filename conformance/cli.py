@@ -27,6 +27,8 @@ Backends:
   mitsuba    Mitsuba 3 with the lab's model as the `lab_phong` integrator
              (llvm_ad_rgb when a libLLVM >= 17 is found, else scalar_rgb;
              CONFORMANCE_MITSUBA_VARIANT=scalar_rgb forces the fallback)
+  images     float images a port outside Python rendered from `conformance
+             export` (--images DIR; runs only when asked for)
 
 Writes OUT/results.json (schema conformance-results/1), the images it names, the
 HTML report OUT/index.html and OUT/junit.xml.
@@ -68,7 +70,8 @@ def _run(args) -> int:
         print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
         return 2
     names = args.backend or backend_names()
-    options = {"shaders": args.shaders, "gl_renderer": args.gl_renderer, "timeout": args.timeout, "profile": args.profile}
+    options = {"shaders": args.shaders, "gl_renderer": args.gl_renderer, "timeout": args.timeout, "profile": args.profile,
+               "images": args.images, "images_expectation": args.images_expectation}  # fmt: skip
     try:
         backends = [create_backend(n, **options) for n in names]
     except KeyError as exc:
@@ -103,6 +106,23 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
 
     mistakes = diagnose_mistakes(case, render.image, expectation)
     return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": sentence(mistakes, {})}} if mistakes else {}
+
+
+def _export(args) -> int:
+    from conformance.cases import BadCaseFiles, CaseError, load_cases
+    from conformance.export import export_cases
+
+    if _no_cases(args):
+        return 2
+    try:
+        cases = load_cases(args.cases, args.case)
+    except CaseError as exc:
+        print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
+        return 2
+    manifest = export_cases(cases, Path(args.out))
+    print(f"{len(cases)} cases exported: {manifest}; render each into {Path(args.out) / 'renders'}/CASE.pfm, then: "
+          f"conformance run --backend images --images {args.out}")
+    return 0
 
 
 def _report(args) -> int:
@@ -221,9 +241,26 @@ def build_parser() -> argparse.ArgumentParser:
                      help="binding profile: GLSL names for each role (default: %(default)s; see shaders/profiles/)")  # fmt: skip
     run.add_argument("--timeout", type=float, default=20.0, metavar="S",
                      help="wall-clock limit per render in seconds (gl backend; default: %(default)s)")  # fmt: skip
+    run.add_argument("--images", metavar="DIR",
+                     help="images backend: the folder `conformance export` wrote, with the port's renders in "
+                          "DIR/renders/CASE.pfm (or .npy)")  # fmt: skip
+    run.add_argument("--images-expectation", default="mesh", choices=("mesh", "analytic"),
+                     help="images backend: what the images are judged against (default: %(default)s; analytic "
+                          "for a port that ray casts the ideal surfaces)")  # fmt: skip
     run.add_argument("--out", default="reports/latest", metavar="DIR", help="output folder (default: %(default)s)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)
+    export = sub.add_parser(
+        "export", help="write the cases for a port outside Python (JSON, OBJ, PFM), to judge its images with "
+        "--backend images", description="Write OUT/manifest.json and, per case, OUT/CASE/case.json (camera, "
+        "matrices, material, light, texture, shading, background), OUT/CASE/mesh.obj (the triangles to draw) and "
+        "OUT/CASE/texture.pfm. The port writes OUT/renders/CASE.pfm (float RGB, linear, bottom row first as "
+        "glReadPixels gives it) or CASE.npy (row 0 at the top); then: conformance run --backend images --images OUT.",
+    )  # fmt: skip
+    export.add_argument("--out", required=True, metavar="DIR", help="folder to write to")
+    export.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR", help="folder of case files")
+    export.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
+    export.set_defaults(func=_export)
     report = sub.add_parser("report", help="rebuild the HTML report and junit.xml from a results.json",
                             description="Rebuild OUT/index.html and OUT/junit.xml from RESULTS_JSON and the image "
                             "and data files it names (nothing is rendered again).")  # fmt: skip

@@ -277,12 +277,14 @@ def _obj_index(i: int, count: int) -> int:
     return index
 
 
-def save_obj(mesh: Mesh, path: str | Path, comment: str = "") -> None:
-    """Write ``mesh`` as OBJ with one ``v/vt/vn`` index per corner."""
+def save_obj(mesh: Mesh, path: str | Path, comment: str = "", digits: int = 9) -> None:
+    """Write ``mesh`` as OBJ with one ``v/vt/vn`` index per corner, numbers to ``digits`` significant digits
+    (9: every float32 exactly; 17: every float64)."""
+    f = f".{digits}g"
     lines = [f"# {c}" for c in comment.splitlines()]
-    lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.positions]
-    lines += [f"vt {u:.9g} {v:.9g}" for u, v in mesh.uvs]
-    lines += [f"vn {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.normals]
+    lines += [f"v {x:{f}} {y:{f}} {z:{f}}" for x, y, z in mesh.positions]
+    lines += [f"vt {u:{f}} {v:{f}}" for u, v in mesh.uvs]
+    lines += [f"vn {x:{f}} {y:{f}} {z:{f}}" for x, y, z in mesh.normals]
     lines += ["f " + " ".join(f"{i + 1}/{i + 1}/{i + 1}" for i in tri) for tri in mesh.triangles]
     Path(path).write_text("\n".join(lines) + "\n")
 

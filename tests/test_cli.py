@@ -189,3 +189,37 @@ def test_run_names_the_likely_mistake_of_a_failed_render(tmp_path):
     assert proc.returncode == 1
     (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
     assert [m["id"] for m in record["diagnosis"]["mistakes"]] == ["blinn-phong"]
+
+
+def test_a_port_outside_python_is_judged_on_the_images_it_renders_from_an_export(tmp_path):
+    """SPEC §1's images backend: export, render (here: the float32 reference, written bottom row first as a GL
+    read-back), judge. A missing image and a case changed since the export are errors, not passes."""
+    import json
+
+    import numpy as np
+
+    from conformance.cases import load_cases
+    from conformance.export import read_pfm, write_pfm
+    from reference_impl.expectation import mesh_expectation
+
+    export = tmp_path / "export"
+    assert _cli("export", "--out", str(export), "--case", "05_*", "--case", "13_*").returncode == 0
+    described = json.loads((export / "13_texture_modulation" / "case.json").read_text())
+    assert described["texture"]["file"] == "texture.pfm" and (export / "13_texture_modulation" / "mesh.obj").is_file()
+    texels = next(c for c in load_cases(ROOT / "cases", ["13_*"])).scene.texture.texels
+    np.testing.assert_array_equal(read_pfm(export / "13_texture_modulation" / "texture.pfm")[::-1],
+                                  texels.astype(np.float32))  # texel row 0 (v = 0) first in the file
+    (case,) = load_cases(ROOT / "cases", ["05_*"])
+    write_pfm(export / "renders" / f"{case.name}.pfm", mesh_expectation(case.scene, dtype=np.float32).image)
+    proc = _cli("run", "--backend", "images", "--images", str(export), "--case", "05_*", "--case", "13_*",
+                "--out", str(tmp_path / "o"), "--quiet")  # fmt: skip
+    records = {r["case"]: r for r in json.loads((tmp_path / "o" / "results.json").read_text())["records"]}
+    assert records["05_sphere_phong"]["status"] == "passed"
+    assert records["13_texture_modulation"]["status"] == "error" and "rendered nothing" in records["13_texture_modulation"]["reason"]
+    assert proc.returncode == 1
+    manifest = json.loads((export / "manifest.json").read_text())
+    manifest["cases"]["05_sphere_phong"]["hash"] = "0123456789abcdef"  # exported from another version
+    (export / "manifest.json").write_text(json.dumps(manifest))
+    _cli("run", "--backend", "images", "--images", str(export), "--case", "05_*", "--out", str(tmp_path / "p"), "--quiet")
+    (stale,) = json.loads((tmp_path / "p" / "results.json").read_text())["records"]
+    assert stale["status"] == "error" and "export again" in stale["reason"]

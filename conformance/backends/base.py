@@ -132,7 +132,7 @@ def backend_class(name: str) -> type[Backend]:
 
 def _load_builtin() -> None:
     # Imported lazily: a backend's heavy dependencies load only when it is asked for.
-    from conformance.backends import gl, mitsuba, reference  # noqa: F401
+    from conformance.backends import gl, images, mitsuba, reference  # noqa: F401
 
     for entry in importlib.metadata.entry_points(group="conformance.backends"):  # installed ports
         if entry.name not in _REGISTRY:

@@ -1,0 +1,74 @@
+"""Images a port outside Python rendered from exported cases (SPEC §1; :mod:`conformance.export`).
+
+``conformance export --out DIR`` writes the cases; the port writes ``DIR/renders/CASE.pfm``
+(or ``.npy``); ``conformance run --backend images --images DIR`` judges them against the
+``mesh`` expectation (``--images-expectation analytic`` for a port that ray casts the
+ideal surfaces). A case that was not exported is skipped; one without an image, or
+exported from another version of the case, is an error (the render would be judged
+against what it did not show).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from conformance.backends.base import Availability, Backend, BackendError, BackendSkip, Render, register
+from conformance.cases import Case
+from conformance.export import RENDERS, SCHEMA, read_pfm
+from reference_impl.expectation import EXPECTATION_KINDS, has_analytic
+
+
+@register
+class ImagesBackend(Backend):
+    name = "images"
+
+    def __init__(self, images=None, images_expectation: str = "mesh"):
+        self.folder = Path(images) if images else None
+        self.expectations = (images_expectation,)
+        self._manifest = None
+
+    def availability(self) -> Availability:
+        if self.folder is None:
+            return Availability(False, "no --images folder given (the folder `conformance export` wrote)")
+        if self.expectations[0] not in EXPECTATION_KINDS:
+            return Availability(False, f"--images-expectation must be one of {', '.join(EXPECTATION_KINDS)}", fatal=True)
+        manifest = self.folder / "manifest.json"
+        try:
+            self._manifest = json.loads(manifest.read_text())
+        except (OSError, ValueError) as exc:
+            return Availability(False, f"{manifest}: cannot be read ({exc}); give the folder `conformance export` "
+                                       "wrote", fatal=True)  # fmt: skip
+        if self._manifest.get("schema") != SCHEMA:
+            return Availability(False, f"{manifest}: schema {self._manifest.get('schema')!r}, expected {SCHEMA}", fatal=True)
+        return Availability(True)
+
+    def environment(self) -> dict:
+        return {"images": str(self.folder), "expectation": self.expectations[0]}
+
+    def supports(self, case: Case, expectation: str) -> str | None:
+        if expectation == "analytic" and not has_analytic(case.scene):
+            return "a mesh from a file has no analytic surface"
+        return None
+
+    def render(self, case: Case, expectation: str) -> Render:
+        t0 = time.perf_counter()
+        exported = (self._manifest or {}).get("cases", {}).get(case.name)
+        if exported is None:
+            raise BackendSkip(f"{self.folder} has no export of {case.name}: export the cases again")
+        if exported.get("hash") != case.hash:
+            raise BackendError(f"{case.name} was exported as version {exported.get('hash')}, the case is now "
+                               f"{case.hash}: export again and render the new version")  # fmt: skip
+        renders = self.folder / RENDERS
+        found = [p for p in (renders / f"{case.name}.pfm", renders / f"{case.name}.npy") if p.is_file()]
+        if not found:  # an error, not a skip: a port that renders nothing must not pass (--case limits a run)
+            raise BackendError(f"no image {renders / case.name}.pfm (or .npy): the port rendered nothing for it")
+        path = found[0]
+        try:
+            image = read_pfm(path) if path.suffix == ".pfm" else np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise BackendError(f"{path}: {exc}") from None
+        return Render(image, {"read": time.perf_counter() - t0}, {"file": str(path)})

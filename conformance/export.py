@@ -1,0 +1,110 @@
+"""Cases exported for a port outside Python, and the float images it renders back (SPEC §1, ``images``).
+
+``conformance export --out DIR`` writes, per case, everything a renderer needs in plain
+formats, and ``conformance run --backend images --images DIR`` judges the images the
+port wrote to ``DIR/renders/``::
+
+    DIR/manifest.json            schema, and each case's content hash and folder
+    DIR/CASE/case.json           camera, matrices, material, light, texture, shading, background
+    DIR/CASE/mesh.obj            the very triangles to draw (object space; v/vt/vn per corner)
+    DIR/CASE/texture.pfm         the texels (float RGB), when the case has a texture
+    DIR/renders/CASE.pfm         what the port writes: (H, W) float RGB, linear (or CASE.npy)
+
+PFM (``PF``, little-endian float32) stores the bottom row first, as ``glReadPixels``
+returns it and as GL's texture coordinate ``v = 0`` lies: a GL port writes its
+read-back as is. A ``.npy`` render has row 0 at the top. 8-bit images cannot hold the
+precision that is judged (tolerances of about 1e-5), so only float images are read.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from conformance.cases import Case
+from reference_impl.camera import projection_matrix, view_matrix
+from reference_impl.expectation import drawn_mesh, mvp_matrix
+from reference_impl.geometry import normal_matrix, save_obj
+
+SCHEMA = "conformance-export/1"
+RENDERS = "renders"
+
+
+def write_pfm(path: Path, image: np.ndarray) -> None:
+    """``image`` (H, W, 3), row 0 at the top, as a colour PFM (bottom row first, little-endian float32)."""
+    image = np.asarray(image, dtype="<f4")
+    h, w = image.shape[:2]
+    path.write_bytes(f"PF\n{w} {h}\n-1.0\n".encode() + np.ascontiguousarray(image[::-1]).tobytes())
+
+
+def read_pfm(path: Path) -> np.ndarray:
+    """A colour or grey PFM as (H, W, 3) float32, row 0 at the top; ``ValueError`` says what is wrong."""
+    data = path.read_bytes()
+    tokens, i = [], 0  # PF|Pf, width, height, scale; one white-space character ends the header
+    while len(tokens) < 4:
+        while data[i : i + 1].isspace():
+            i += 1
+        j = i
+        while j < len(data) and not data[j : j + 1].isspace():
+            j += 1
+        if j == i:
+            raise ValueError(f"{path}: not a PFM file (its header ends early)")
+        tokens.append(data[i:j])
+        i = j
+    kind, width, height, scale = tokens
+    offset = i + 1
+    if kind not in (b"PF", b"Pf"):
+        raise ValueError(f"{path}: not a PFM file (it starts with {kind[:8]!r}, not PF or Pf)")
+    try:
+        w, h, s = int(width), int(height), float(scale)
+    except ValueError:
+        raise ValueError(f"{path}: a PFM header of width, height and scale cannot be read") from None
+    channels = 3 if kind == b"PF" else 1
+    values = np.frombuffer(data, dtype="<f4" if s < 0 else ">f4", offset=offset)
+    if values.size != w * h * channels:
+        raise ValueError(f"{path}: holds {values.size} values, its header says {w} x {h} x {channels}")
+    image = values.reshape(h, w, channels)[::-1].astype(np.float32)
+    return np.repeat(image, 3, axis=2) if channels == 1 else image
+
+
+def export_cases(cases: list[Case], out: Path) -> Path:
+    """Write every case for a port (see the module notes); returns the manifest's path."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / RENDERS).mkdir(exist_ok=True)
+    manifest = {"schema": SCHEMA, "renders": f"{RENDERS}/CASE.pfm (or CASE.npy)", "cases": {}}
+    for case in cases:
+        folder = out / case.name
+        folder.mkdir(exist_ok=True)
+        scene = case.scene
+        save_obj(drawn_mesh(scene), folder / "mesh.obj", f"case {case.name} (hash {case.hash}): the triangles to draw",
+                 digits=17)  # fmt: skip
+        texture = None
+        if not scene.texture.is_white:
+            write_pfm(folder / "texture.pfm", scene.texture.texels[::-1])  # texel row 0 first in the file: v = 0
+            texture = {"file": "texture.pfm", "filter": scene.texture.filter, "wrap": scene.texture.wrap}
+        cam, light, m = scene.camera, scene.light, scene.material
+        described = {
+            "schema": SCHEMA, "case": case.name, "hash": case.hash, "description": case.description,
+            "shading": scene.shading, "width": cam.width, "height": cam.height,
+            "background": [float(c) for c in scene.background],
+            "camera": {"eye": list(map(float, cam.eye)), "target": list(map(float, cam.target)),
+                       "up": list(map(float, cam.up)), "fov_y_degrees": float(cam.fov_y), "near": float(cam.near),
+                       "far": float(cam.far)},
+            # 4x4, row-major, for column vectors (p' = M p), as GLSL's M * v
+            "matrices": {"world": scene.world.tolist(), "worldIT": normal_matrix(scene.world).tolist(),
+                         "view": view_matrix(cam).tolist(), "proj": projection_matrix(cam).tolist(),
+                         "MVP": mvp_matrix(scene).tolist()},
+            "light": {"kind": light.kind, **({"position": list(map(float, light.position))} if light.kind == "point"
+                      else {"direction_travelled": list(map(float, light.direction))}),
+                      "La": list(map(float, light.La)), "Ld": list(map(float, light.Ld)), "Ls": list(map(float, light.Ls))},
+            "material": {"Ka": list(map(float, m.Ka)), "Kd": list(map(float, m.Kd)), "Ks": list(map(float, m.Ks)),
+                         "specular_power": float(m.specular_power)},
+            "mesh": "mesh.obj", "texture": texture, "render_to": f"../{RENDERS}/{case.name}.pfm",
+        }  # fmt: skip
+        (folder / "case.json").write_text(json.dumps(described, indent=1) + "\n")
+        manifest["cases"][case.name] = {"hash": case.hash, "folder": case.name}
+    path = out / "manifest.json"
+    path.write_text(json.dumps(manifest, indent=1) + "\n")
+    return path
