@@ -178,6 +178,8 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     if surface.kind == "sphere":  # what a float32 ray caster may get wrong (error model item 7d)
         sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
         cond, eye_distance = sigma[0] / sigma[-1], float(np.linalg.norm(o))
+        # the world coordinates the caster's ray origin is rounded in, in object units (item 7d)
+        origin_magnitude = float(np.linalg.norm(camera.eye) + np.linalg.norm(world[:3, 3])) / sigma[-1]
         # |ray @ (x, y, 1)|^2 = q_x + (r_x + G11 y) y, with q_x and r_x per column: the world rays' lengths
         G = ray.T @ ray
         q_x, r_x = (G[0, 0] * xs + 2 * G[0, 2]) * xs + G[2, 2], 2 * (G[0, 1] * xs + G[1, 2])
@@ -223,7 +225,7 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
             # a unit world direction's length in object space: what a scale does to the caster (item 7d)
             direction_scale = np.sqrt(a_k / world_length2)
             normal_obj_error = ray_cast_normal_error(np.sqrt(disc_k / a_k), eye_distance, surface.radius, direction_scale,
-                                                     cond)  # fmt: skip
+                                                     cond, origin_magnitude)  # fmt: skip
         pix = (i + block.start) * W + (j + cols.start)
         # (3, N) products transposed: (N, 3) arrays stored channel by channel, see reference_impl.lighting
         position = (world[:3, :3] @ p_obj + world[:3, 3:]).T

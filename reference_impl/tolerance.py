@@ -200,15 +200,19 @@ def _rgb(factor, rgb):
 
 
 def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: float, direction_scale=1.0,
-                          cond: float = 1.0) -> np.ndarray:  # fmt: skip
+                          cond: float = 1.0, origin_magnitude: float = 0.0) -> np.ndarray:  # fmt: skip
     """Direction error of the normal a float32 ray caster finds on a sphere, beyond :data:`EPS_DIR` (item 7d).
 
-    .. math:: \\delta n \\le \\frac{u}{h} \\Big((7 + 6\\kappa)(|o| + r) + \\frac{6a^2 + 2a|o| + 2r^2}{r}\\Big)
-       + \\frac{u\\,(|o| + a + r)}{r}, \\qquad a = |1 - s|\\,|o|
+    .. math:: \\delta n \\le \\frac{u}{h} \\Big((7 + 6\\kappa)(|o| + r) + 2w + \\frac{6a^2 + 2a|o| + 2r^2}{r}\\Big)
+       + \\frac{u\\,(|o| + a + r + 2w)}{r}, \\qquad a = |1 - s|\\,|o|
 
     in object space: ``|o|`` the eye's distance from the centre, ``h`` the half chord the
     ray cuts (0 on the outline), ``s`` the length a unit world-space direction has in
-    object space (1 without scale), ``kappa`` the condition number of ``world``. It follows
+    object space (1 without scale), ``kappa`` the condition number of ``world``, and
+    ``w = (|eye| + |t|) / sigma_min`` (``origin_magnitude``) the size in object units of the
+    world coordinates the ray's origin is rounded in and moved by (``t`` the translation of
+    ``world``): far from the origin, the eye's float32 coordinates and their difference from
+    the centre are off by ``u w`` whatever ``|o|``. It follows
     Mitsuba 3's ``sphere`` (``ray_intersect_preliminary``), a robust caster: the ray origin
     is moved to the plane through the centre across the ray, the quadratic is solved
     from there, and (in its differentiable variants) the hit ``p = o + t d`` is not
@@ -242,10 +246,10 @@ def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: f
     textbook quadratic in float32 loses ``(|o| / r)^2`` more and does not conform.
     """
     s = np.asarray(direction_scale, dtype=np.float64)
-    o, r = eye_distance, radius
+    o, r, w = eye_distance, radius, origin_magnitude
     a = np.abs(1.0 - s) * o
-    near_outline = U * ((7 + 6 * cond) * (o + r) + (6 * a * a + 2 * a * o + 2 * r * r) / r)
-    everywhere = U * (o + a + r) / r
+    near_outline = U * ((7 + 6 * cond) * (o + r) + 2 * w + (6 * a * a + 2 * a * o + 2 * r * r) / r)
+    everywhere = U * (o + a + r + 2 * w) / r
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.fmin(near_outline / np.asarray(half_chord, dtype=np.float64) + everywhere, 2.0)  # fmin: nan -> 2
 
