@@ -81,7 +81,7 @@ class _Grader:
         from conformance.report import write_reports
 
         results = self.run.close()
-        results["rubric"] = rubric(results["records"])
+        results["rubric"] = rubric(results["records"], _option(self.config, "profile") or "elte")
         html, _ = write_reports(results, self.out_dir)
         return html
 

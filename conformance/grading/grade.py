@@ -48,8 +48,14 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
     return Run([backend], out_dir, command, expectation=expectation, on_failure=on_failure)
 
 
-def rubric(records: list[dict]) -> dict:
-    """Per rubric item: cases judged, passed, score, and one sentence per failed item."""
+def rubric(records: list[dict], profile: str = "elte") -> dict:
+    """Per rubric item: cases judged, passed, score, and one sentence per failed item.
+
+    ``profile`` (a name or file): the GLSL names the feedback looks for in the binding warnings.
+    """
+    from conformance.grading.profiles import load_profile
+
+    names = load_profile(profile).uniforms
     out = {}
     for item, tag in RUBRIC:
         judged = [r for r in records if tag in r["tags"] and r["status"] in ("passed", "failed", "error")]
@@ -62,7 +68,7 @@ def rubric(records: list[dict]) -> dict:
         passed = len(judged) - len(failed)
         entry = {"judged": len(judged), "passed": passed, "score": passed / len(judged), "feedback": ""}
         if failed:
-            entry["feedback"] = _feedback(item, failed, len(judged))
+            entry["feedback"] = _feedback(item, failed, len(judged), names)
         out[item] = entry
     for dimension, has, twin, hint in _CONFINEMENTS:
         if _confined_to(records, has, twin):  # said on the dimension's own item, else on the first that fails
@@ -125,31 +131,26 @@ def _fails_item(record: dict, tag: str) -> bool:
 _COEFFICIENT = {"ambient": "Ka", "diffuse": "Kd", "specular": "Ks"}
 
 
-def _never_used(coefficient: str, records: list[dict]) -> bool:
-    """Whether the shaders leave a material coefficient out (declared and optimised away, or not declared)."""
-    return any(re.search(rf"\buniform {coefficient} is declared but unused\b", w) or
-               w.startswith(f"no uniform for {coefficient} (")
-               for r in records for w in r.get("info", {}).get("warnings", []))  # fmt: skip
-
-
-def _unused_eye(records: list[dict]) -> str | None:
-    """The name of an eye-position uniform the shaders declare but never use, if any."""
+def _unused(role: str, names: dict, records: list[dict]) -> str | None:
+    """The GLSL name of a role the shaders leave out (declared and optimised away, or not declared), if any."""
     for r in records:
         for w in r.get("info", {}).get("warnings", []):
-            found = re.search(r"\buniform (\w*(?:eye|cam)\w*) is declared but unused\b", w, re.IGNORECASE)
-            if found:
-                return found.group(1)
+            if w.startswith(f"no uniform for {role} ("):
+                return names[role][0]
+            for name in names[role]:
+                if re.search(rf"\buniform {re.escape(name)} is declared but unused\b", w):
+                    return name
     return None
 
 
-def _feedback(item: str, failed: list[dict], judged: int) -> str:
+def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     prefix = f"{len(failed)} of {judged} {item} cases fail"
-    coefficient = _COEFFICIENT.get(item)
-    if coefficient and _never_used(coefficient, failed):
-        # zeroing the coefficient then changes nothing, and the term would look missing
+    role = _COEFFICIENT.get(item)
+    coefficient = role and _unused(role, names, failed)
+    if coefficient:  # zeroing the coefficient then changes nothing, and the term would look missing
         return f"{prefix}: the shaders never use {coefficient}: multiply the {item} term by {coefficient}."
-    eye = _unused_eye(failed)
-    if item == "specular" and eye:
+    eye = _unused("eye", names, failed) if item == "specular" else None
+    if eye and not any(w.startswith("no uniform for eye") for r in failed for w in r.get("info", {}).get("warnings", [])):
         return f"{prefix}: the shaders never use the eye position {eye}: the view vector is normalize({eye} - position)."
     mistakes = Counter(m["id"] for r in failed for m in r.get("diagnosis", {}).get("mistakes", [])[:1])
     if mistakes:
@@ -187,7 +188,7 @@ def grade_submission(folder: Path, cases: list[Case], out_dir: Path, profile="el
         run.case(case)
     results = run.close()
     results["submission"] = {"path": str(folder), **results.get("submission", {})}
-    results["rubric"] = rubric(results["records"])
+    results["rubric"] = rubric(results["records"], profile)
     write_results(results, out_dir)
     write_reports(results, out_dir)
     return results

@@ -251,3 +251,15 @@ def test_mistakes_named_together_give_each_its_fix():
                                                                                             "view-vector-sign")]  # fmt: skip
     text = sentence(named, {})
     assert by_id["reflect-sign"].fix in text and by_id["view-vector-sign"].fix in text
+
+
+def test_the_feedback_reads_the_warnings_in_the_courses_own_names(tmp_path):
+    """A reviewer's course calls Ks u_Ks and the eye viewPos: the hints looked for the elte names and never fired."""
+    profile = tmp_path / "course.toml"
+    profile.write_text('[uniforms]\nKs = ["u_Ks"]\neye = ["viewPos"]\n')
+    unused = ["phong.frag:9: uniform u_Ks is declared but unused (the compiler removed it)"]
+    records = [_record("a", "failed", ["specular", "point"], mistakes=[], warnings=unused)]
+    records[0]["diagnosis"]["terms"] = {"specular": "missing"}
+    assert "the shaders never use u_Ks: multiply the specular term by u_Ks" in rubric(records, profile)["specular"]["feedback"]
+    records[0]["info"]["warnings"] = ["phong.frag:4: uniform viewPos is declared but unused (the compiler removed it)"]
+    assert "normalize(viewPos - position)" in rubric(records, profile)["specular"]["feedback"]
