@@ -23,7 +23,7 @@ from reference_impl.tolerance import MASK_CODES, MASK_REASONS
 
 # Fixed and recorded in every results.json, so SSIM values are comparable across runs.
 SSIM_SETTINGS = {"data_range": 1.0, "channel_axis": 2, "win_size": 7, "gaussian_weights": False}
-FIRST_MISMATCHES = 5
+LISTED_MISMATCHES = 5
 
 
 @dataclass
@@ -31,7 +31,7 @@ class Verdict:
     status: str  # "passed" | "failed" | "error"
     reason: str
     metrics: dict = field(default_factory=dict)
-    mismatches: list = field(default_factory=list)  # first failing pixels, row-major order
+    mismatches: list = field(default_factory=list)  # the failing pixels furthest out of tolerance, furthest first
 
     def summary(self) -> str:
         """A numpy-style mismatch summary; its wording is pinned by a test."""
@@ -56,7 +56,7 @@ class Verdict:
                 f"EXPECTED {_rgb(w['expected'])} +- {_rgb(w['tolerance'])}"
             )
         if self.mismatches:
-            lines.append("First mismatches (row, col): RENDERED vs EXPECTED +- TOLERANCE")
+            lines.append("Largest mismatches (row, col), by error over tolerance: RENDERED vs EXPECTED +- TOLERANCE")
             for x in self.mismatches:
                 lines.append(
                     f"  ({x['row']}, {x['col']}): {_rgb(x['rendered'])} vs {_rgb(x['expected'])} +- {_rgb(x['tolerance'])}"
@@ -225,7 +225,13 @@ def judge(
         ratio = np.where(judged, (abs_err / tol).max(axis=-1), -1.0)
         row, col = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
         metrics["worst_pixel"] = _pixel(row, col, r, e, tol)
-    mismatches = [_pixel(row, col, r, e, tol) for row, col in np.argwhere(failing)[:FIRST_MISMATCHES]]
+    # The failing pixels furthest out of tolerance first: the first ones in row order are often
+    # barely out, and say less (two reviewers).
+    worst_first = np.argwhere(failing)
+    if len(worst_first):
+        order = np.argsort(-ratio[failing], kind="stable")[:LISTED_MISMATCHES]
+        worst_first = worst_first[order]
+    mismatches = [_pixel(row, col, r, e, tol) for row, col in worst_first]
     if failing.any():
         status, reason = "failed", f"{int(failing.sum())} pixels outside tolerance"
     elif share > masked_share_cap:

@@ -41,7 +41,7 @@ def test_one_bad_pixel_fails_and_is_named():
         "Masked pixels: 0 / 64 (0.00% of the object, cap 10%)\n"
         "Max abs error: 0.1, mean 0.000521, RMSE 0.00722, SSIM 0.93838, PSNR 42.83 dB\n"
         "Worst pixel (row 1, col 2): RENDERED [0.6, 0.5, 0.5], EXPECTED [0.5, 0.5, 0.5] +- [0.001, 0.001, 0.001]\n"
-        "First mismatches (row, col): RENDERED vs EXPECTED +- TOLERANCE\n"
+        "Largest mismatches (row, col), by error over tolerance: RENDERED vs EXPECTED +- TOLERANCE\n"
         "  (1, 2): [0.6, 0.5, 0.5] vs [0.5, 0.5, 0.5] +- [0.001, 0.001, 0.001]"
     )
 
@@ -114,3 +114,12 @@ def test_a_case_that_any_image_passes_tests_nothing():
     hidden = Expectation("mesh", np.zeros((8, 8, 3)), np.full((8, 8, 3), 1e-6), np.zeros((8, 8), np.uint8),
                          np.zeros((8, 8), bool))  # fmt: skip
     assert "no pixel of the object is judged (nothing of it is in view)" in cannot_judge(hidden)
+
+
+def test_the_mismatches_listed_are_the_largest_first():
+    exp = _expectation()
+    rendered = exp.image.copy()
+    rendered[0, 0] += 0.002  # just out
+    rendered[3, 3] += 0.3  # far out
+    v = judge(rendered, exp)
+    assert [(m["row"], m["col"]) for m in v.mismatches] == [(3, 3), (0, 0)]

@@ -118,7 +118,7 @@ def test_failing_record_shows_diagnostics(fabricated):
     for name in rec["metrics"]["masked_by_reason"]:
         assert f"<b>{name}</b>" in article
     assert 'class="cbar"' in article and "linear scale" in article
-    assert rec["images"]["data"] in article and "First mismatches" in article
+    assert rec["images"]["data"] in article and "Largest mismatches" in article
     assert 'class="flip pix"' in article  # rendered and expected flip in place
     assert any(a.get("id") == f"r{idx}" for a in page.find("article"))
 
