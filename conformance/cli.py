@@ -202,6 +202,8 @@ def _shown_status(record: dict) -> str:
 
 
 def _print_summary(results: dict, out: Path) -> None:
+    from conformance.results import reason_headline
+
     counts: dict[str, int] = {}
     for r in results["records"]:
         key = {"failed": "differing (info)", "passed": "agreeing (info)"}.get(r["status"], r["status"] + " (info)") \
@@ -214,7 +216,7 @@ def _print_summary(results: dict, out: Path) -> None:
         if m:
             line += f" max err {m['max_abs_error']:.2e}  failing {m['failing_pixels']:>6}  masked {m['masked_pixels']:>5}"
         elif r["reason"]:
-            line += f" {r['reason'].splitlines()[0][:90]}"
+            line += f" {reason_headline(r['reason'])[:90]}"
         if r.get("informational"):
             line += "  (information, not counted)"
         print(line)

@@ -119,11 +119,13 @@ class ConformanceItem(pytest.Item):
 
 def format_failure(record: dict, out_dir: Path) -> str:
     """The verdict in labelled lines: what the case catches, the numbers, the likely mistake, the images."""
+    from conformance.results import reason_headline
+
     m = record.get("metrics") or {}
     lines = [
         f"case:      {record['case']} ({record['case_file']}, hash {record['case_hash']})",
         f"catches:   {' '.join(record['description'].split())}",
-        f"verdict:   {record['status']}: {record['reason'].splitlines()[0] if record['reason'] else ''}",
+        f"verdict:   {record['status']}: {reason_headline(record['reason']) if record['reason'] else ''}",
     ]
     if m:
         lines.append(

@@ -73,6 +73,12 @@ def counted(record: dict) -> bool:
     return not record.get("informational", False)
 
 
+def reason_headline(reason: str) -> str:
+    """The first line of a reason, with the line after it when the first only announces it ("compile error:")."""
+    lines = [line for line in reason.splitlines() if line.strip()] or [reason]
+    return f"{lines[0]} {lines[1]}" if lines[0].endswith(":") and len(lines) > 1 else lines[0]
+
+
 def exit_status(results: dict) -> int:
     """0 when no counted record failed or broke."""
     bad = [r for r in results["records"] if counted(r) and r["status"] in ("failed", "error")]

@@ -18,7 +18,8 @@ from urllib.parse import quote
 from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
 
-from conformance.grading.grade import RUBRIC, reason_headline
+from conformance.grading.grade import RUBRIC
+from conformance.results import reason_headline
 
 RENDERS_PER_CASE = 4  # the render, and three re-renders for the term diagnosis of a failure
 

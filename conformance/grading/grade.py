@@ -20,7 +20,7 @@ from conformance.cases import Case, load_cases
 from conformance.grading.diagnosis import blamed_terms, diagnose
 from conformance.grading.variants import grading_expectation
 from conformance.harness import Run
-from conformance.results import write_results
+from conformance.results import reason_headline, write_results
 from reference_impl.expectation import expectation as strict_expectation
 
 RUBRIC = (  # item, case tag
@@ -168,12 +168,6 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
         return f"{prefix}: {reason_headline(errors[0]['reason'])}"
     first = failed[0]
     return f"{prefix}; e.g. {first['case']}: {first.get('diagnosis', {}).get('sentence') or first['reason']}"
-
-
-def reason_headline(reason: str) -> str:
-    """The first line of a reason, with the line after it when the first only announces it ("compile error:")."""
-    lines = [line for line in reason.splitlines() if line.strip()] or [reason]
-    return f"{lines[0]} {lines[1]}" if lines[0].endswith(":") and len(lines) > 1 else lines[0]
 
 
 def grade_submission(folder: Path, cases: list[Case], out_dir: Path, profile="elte", timeout=20.0, command=None) -> dict:

@@ -33,6 +33,7 @@ from jinja2 import Environment, FileSystemLoader, StrictUndefined
 from markupsafe import Markup
 from PIL import Image
 
+from conformance.results import reason_headline
 from reference_impl.tolerance import MASK_REASONS
 
 TEMPLATES = Path(__file__).with_name("templates")
@@ -337,6 +338,7 @@ def _record_view(i: int, rec: dict, files: _Files, assets: Path, lut: np.ndarray
         "informational": bool(rec.get("informational")),
         "bad": not rec.get("informational") and rec.get("status") in ("failed", "error"),
         "reason": str(rec.get("reason") or ""),
+        "headline": reason_headline(str(rec.get("reason") or "")),
         "summary": str(rec.get("summary") or ""),
         "has_metrics": bool(m),
         "ssim": _metric_text("ssim", m["ssim"]) if "ssim" in m else "–",

@@ -20,6 +20,8 @@ import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from conformance.results import reason_headline
+
 _NOT_XML = re.compile("[^\t\n\r\u0020-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
 
 
@@ -74,7 +76,7 @@ def junit_tree(results: dict) -> ET.ElementTree:
             ET.SubElement(case, "failure", message=_x(reason), type="nonconforming").text = _x(body)
             kind = "failures"
         elif status == "error":
-            ET.SubElement(case, "error", message=_x(reason.splitlines()[0] if reason else "error"),
+            ET.SubElement(case, "error", message=_x(reason_headline(reason) if reason else "error"),
                           type="error").text = _x(reason + ("\n" + _images(rec) if _images(rec) else ""))  # fmt: skip
             kind = "errors"
         elif body:
