@@ -8,6 +8,7 @@ render judged against the reference.
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -188,6 +189,12 @@ def pytest_sessionfinish(session):
 
 
 def pytest_terminal_summary(terminalreporter, config):
+    grader = getattr(config, "_conformance_grader", None)
+    if grader is not None and grader.run is not None:
+        # Skips are easy to miss without -rs: a submission without a mode passes where its cases are skipped.
+        reasons = Counter(r["reason"].splitlines()[0] for r in grader.run.results["records"] if r["status"] == "skipped")
+        for reason, n in sorted(reasons.items(), key=lambda item: -item[1]):
+            terminalreporter.write_line(f"conformance: {n} case{'s' if n > 1 else ''} skipped: {reason}")
     html = getattr(config, "_conformance_report", None)
     if html:
         terminalreporter.write_line(f"conformance report: {html}")

@@ -210,6 +210,11 @@ def test_pytest_plugin_reads_the_ini_files_paths_from_its_folder(tmp_path):
                                      "conformance_report = report\n")  # fmt: skip
     proc = _pytest(["-q"], repo / "shaders")
     assert proc.returncode == 0 and "1 passed" in proc.stdout, proc.stdout[-2000:]
+    for name in ("phong.vert", "phong.frag"):  # a repository without Phong shaders
+        (repo / "shaders" / name).unlink()
+    shutil.copy(ROOT / "cases" / "06_sphere_gouraud.toml", repo / "cases")
+    proc = _pytest(["-q"], repo)
+    assert "conformance: 1 case skipped: " in proc.stdout and "1 passed, 1 skipped" in proc.stdout, proc.stdout[-2000:]
     assert (repo / "report" / "results.json").is_file()
 
 
