@@ -59,7 +59,7 @@ class Variant:
     world_position: bool = True
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     # output
-    srgb: bool = False
+    srgb: str = ""  # "gamma": pow(c, 1/2.2); "curve": the sRGB transfer function (IEC 61966-2-1)
     flipped: bool = False
     transposed_mvp: bool = False
 
@@ -83,7 +83,9 @@ MISTAKES = [
     Variant("blinn-phong", "Blinn-Phong's half vector instead of the reflection vector", "use the reflection vector r = reflect(-l, n) and dot(e, r), not the half vector", blinn=True, terms=('specular',)),
     Variant("vertex-lighting", "lighting is computed per vertex (Gouraud) where per-pixel lighting is asked", "compute the lighting in the fragment shader from interpolated position and normal", per_vertex=True),
     Variant("no-texture", "the texture is not multiplied in", "multiply the lighting by texture(texImage, uv)", texture=False),
-    Variant("srgb-output", "the output is gamma-encoded", "write linear values: no pow(colour, 1/2.2)", srgb=True),
+    Variant("srgb-output", "the output is gamma-encoded", "write linear values: no pow(colour, 1/2.2)", srgb="gamma"),
+    Variant("srgb-curve-output", "the output is encoded with the sRGB curve (an sRGB framebuffer, or a port's "
+            "display transform)", "write linear values: no sRGB encoding of the output", srgb="curve"),
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
     Variant("light-direction-sign", "the directional light is taken to point at the light", "light_dir is the direction the light travels: toLight = -normalize(light_dir)", light_direction_sign=1.0, terms=('diffuse', 'specular')),
     Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection", flipped=True),
@@ -185,8 +187,11 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     colour = lighting
     if v.texture and not scene.texture.is_white:
         colour = lighting * tex.sample(scene.texture, interp(mesh.uvs))
-    if v.srgb:
+    if v.srgb == "gamma":
         colour = np.power(np.clip(colour, 0.0, None), 1 / 2.2)
+    elif v.srgb == "curve":
+        c = np.clip(colour, 0.0, None)
+        colour = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
     image = np.tile(np.asarray(scene.background, float), (H * W, 1))
     image[raster.pix] = colour
     image = image.reshape(H, W, 3)
