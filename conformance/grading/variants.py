@@ -62,6 +62,14 @@ class Variant:
     srgb: str = ""  # "gamma": pow(c, 1/2.2); "curve": the sRGB transfer function (IEC 61966-2-1)
     flipped: bool = False
     transposed_mvp: bool = False
+    # a port's rasteriser (no GLSL shader can make these: shaders/mistakes/ has no folder for them)
+    provoking_first: bool = False  # flat shading from the first vertex (Direct3D's, Vulkan's default)
+    half_pixel_shift: bool = False  # pixels sampled at integer window coordinates (x, y), not (x + 0.5, y + 0.5)
+
+    @property
+    def in_glsl(self) -> bool:
+        """Whether a GLSL shader can make this mistake (then shaders/mistakes/ID holds one)."""
+        return not (self.provoking_first or self.half_pixel_shift)
 
 
 MISTAKES = [
@@ -89,6 +97,11 @@ MISTAKES = [
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
     Variant("light-direction-sign", "the directional light is taken to point at the light", "light_dir is the direction the light travels: toLight = -normalize(light_dir)", light_direction_sign=1.0, terms=('diffuse', 'specular')),
     Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection", flipped=True),
+    Variant("provoking-first", "flat shading takes the first vertex of each triangle, not the last",
+            "flat shading uses the last (provoking) vertex, as OpenGL does: pass its lighting, or set the provoking "
+            "vertex to the last", provoking_first=True, terms=('diffuse', 'specular')),
+    Variant("half-pixel-shift", "pixels are sampled at integer window coordinates, half a pixel off their centres",
+            "sample at pixel centres (x + 0.5, y + 0.5), as OpenGL does", half_pixel_shift=True),
     Variant("matrix-transposed", "the transpose of MVP is applied (vector * matrix)", "multiply matrix * vector: MVP * vec4(vs_in_pos, 1)", transposed_mvp=True),
 ]  # fmt: skip
 MISTAKE_IDS = [m.id for m in MISTAKES]
@@ -157,9 +170,16 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
     return pos, norm
 
 
-def _transposed_raster(scene: Scene):
+def _variant_raster(scene: Scene, v: Variant):
+    """The rasterisation of a variant whose vertex positions differ from the reference's, else None."""
+    if not (v.transposed_mvp or v.half_pixel_shift):
+        return None
     mesh = drawn_mesh(scene)
-    clip = np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene)  # (MVP^T v)^T = v^T MVP
+    homogeneous = np.c_[mesh.positions, np.ones(len(mesh.positions))]
+    clip = homogeneous @ mvp_matrix(scene) if v.transposed_mvp else homogeneous @ mvp_matrix(scene).T  # v^T MVP
+    if v.half_pixel_shift:  # sampling at (x, y) sees what (x + 0.5, y + 0.5) would: the image moves by half a pixel
+        W, H = scene.camera.width, scene.camera.height
+        clip = clip + np.outer(clip[:, 3], [1.0 / W, 1.0 / H, 0.0, 0.0])  # window y runs up, as in GL
     return rasterize(clip, mesh.triangles, scene.camera.width, scene.camera.height, EDGE_BAND)
 
 
@@ -170,9 +190,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     """
     H, W = scene.camera.height, scene.camera.width
     mesh = drawn_mesh(scene)
-    if v.transposed_mvp:
-        raster = _transposed_raster(scene)
-    raster = raster or mesh_raster(scene)
+    raster = _variant_raster(scene, v) or raster or mesh_raster(scene)
     pos, norm = _vertex_stage(scene, mesh, v)
     corners = mesh.triangles[raster.tri]
     bary = raster.bary
@@ -183,7 +201,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         lighting = _lighting(scene, interp(pos), normalize(n) if v.renormalize else n, v)
     else:
         vertex = _lighting(scene, pos, normalize(norm) if v.lit_normal_normalize else norm, v)
-        lighting = interp(vertex) if mode == "gouraud" else vertex[corners[:, 2]]
+        lighting = interp(vertex) if mode == "gouraud" else vertex[corners[:, 0 if v.provoking_first else 2]]
     colour = lighting
     if v.texture and not scene.texture.is_white:
         colour = lighting * tex.sample(scene.texture, interp(mesh.uvs))

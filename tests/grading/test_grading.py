@@ -56,7 +56,7 @@ def test_default_variant_is_the_reference():
 
 
 def test_every_mistake_id_has_a_folder_and_a_fix():
-    assert {p.name for p in MISTAKE_DIRS} == set(MISTAKE_IDS)
+    assert {p.name for p in MISTAKE_DIRS} == {m.id for m in MISTAKES if m.in_glsl}
     assert all(m.fix and m.description for m in MISTAKES)
     assert all(v.why for v in ADMISSIBLE)
 
@@ -236,3 +236,17 @@ def test_pytest_plugin_stays_out_of_the_way(tmp_path):
     (tmp_path / "test_x.py").write_text("def test_x():\n    assert True\n")
     proc = _pytest(["-q"], tmp_path)
     assert proc.returncode == 0 and "1 passed" in proc.stdout
+
+
+@pytest.mark.parametrize("mistake, case_name", [("provoking-first", "07_sphere_flat"),
+                                                ("half-pixel-shift", "05_sphere_phong")])  # fmt: skip
+def test_a_ports_own_mistakes_are_diagnosed(mistake, case_name):
+    """Mistakes of a port's rasteriser that no GLSL shader can make (a reviewer's port: flat shading from the first
+    vertex, Direct3D 9's pixel centres) are named from the image alone."""
+    case = next(c for c in CASES if c.name == case_name)
+    variant = next(m for m in MISTAKES if m.id == mistake)
+    assert not variant.in_glsl
+    image = render_variant(case.scene, variant).astype(np.float32)
+    exp = mesh_expectation(case.scene)
+    assert judge(image, exp).status == "failed"
+    assert mistake in [m["id"] for m in diagnose_mistakes(case, image, exp)]
