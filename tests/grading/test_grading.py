@@ -16,7 +16,7 @@ from conformance.cases import load_cases
 from conformance.grading.batch import grade_batch, likely_mistakes
 from conformance.grading.diagnosis import diagnose_mistakes
 from conformance.grading.grade import grading_run, rubric
-from conformance.grading.variants import ADMISSIBLE, MISTAKE_IDS, MISTAKES, Variant, render_variant
+from conformance.grading.variants import ADMISSIBLE, MISTAKES, Variant, render_variant
 from conformance.judge import judge
 from reference_impl.expectation import mesh_expectation
 
