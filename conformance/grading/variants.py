@@ -104,7 +104,6 @@ MISTAKES = [
             "sample at pixel centres (x + 0.5, y + 0.5), as OpenGL does", half_pixel_shift=True),
     Variant("matrix-transposed", "the transpose of MVP is applied (vector * matrix)", "multiply matrix * vector: MVP * vec4(vs_in_pos, 1)", transposed_mvp=True),
 ]  # fmt: skip
-MISTAKE_IDS = [m.id for m in MISTAKES]
 
 ADMISSIBLE = [
     Variant("vertex-normalized", "the normal is normalised in the vertex shader as well",
