@@ -50,6 +50,7 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
     if results.get("submission", {}).get("error"):
         row.update(status="error", problem=results["submission"]["error"])
     row["rubric"] = results.get("rubric", {})
+    row["names"] = results.get("submission", {}).get("names in the feedback", "")
     row["warnings"] = sorted({w for r in results["records"] for w in r.get("info", {}).get("warnings", [])})
     # a role the profile names that the shaders do not declare: their names may differ (then --profile helps)
     row["names_differ"] = any(w.startswith("no uniform for") and "view space" not in w for w in row["warnings"])

@@ -170,6 +170,19 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     return f"{prefix}; e.g. {first['case']}: {first.get('diagnosis', {}).get('sentence') or first['reason']}"
 
 
+def course_names(profile: str) -> str:
+    """Where a profile's names differ from the lab's, which the feedback's fixes use: "Ka is u_Ka, ..."; else ""."""
+    from conformance.grading.profiles import load_profile
+
+    course, lab = load_profile(profile), load_profile("elte")
+    pairs = [(lab_names[0], names[0]) for section in ("attributes", "outputs", "uniforms")
+             for role, names in getattr(course, section).items()
+             if names and (lab_names := getattr(lab, section).get(role)) and names[0] not in lab_names]  # fmt: skip
+    if not pairs:
+        return ""
+    return "the fixes use the lab's names: " + ", ".join(f"{a} is {b}" for a, b in pairs)
+
+
 def grade_submission(folder: Path, cases: list[Case], out_dir: Path, profile="elte", timeout=20.0, command=None) -> dict:
     """Grade one submission folder; writes ``out_dir/results.json`` (as it goes) and the report."""
     from conformance.report import write_reports
@@ -182,6 +195,9 @@ def grade_submission(folder: Path, cases: list[Case], out_dir: Path, profile="el
         run.case(case)
     results = run.close()
     results["submission"] = {"path": str(folder), **results.get("submission", {})}
+    glossary = course_names(profile)
+    if glossary:
+        results["submission"]["names in the feedback"] = glossary
     results["rubric"] = rubric(results["records"], profile)
     write_results(results, out_dir)
     write_reports(results, out_dir)

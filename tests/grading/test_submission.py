@@ -263,3 +263,12 @@ def test_the_feedback_reads_the_warnings_in_the_courses_own_names(tmp_path):
     assert "the shaders never use u_Ks: multiply the specular term by u_Ks" in rubric(records, profile)["specular"]["feedback"]
     records[0]["info"]["warnings"] = ["phong.frag:4: uniform viewPos is declared but unused (the compiler removed it)"]
     assert "normalize(viewPos - position)" in rubric(records, profile)["specular"]["feedback"]
+
+
+def test_a_courses_own_names_are_told_next_to_the_labs():
+    from conformance.grading.grade import course_names
+
+    assert course_names("elte") == ""
+    names = course_names(Path(__file__).resolve().parents[1] / "backends" / "data" / "struct_course" / "profile.toml")
+    assert names.startswith("the fixes use the lab's names: ") and "worldIT is normalMatrix" in names
+    assert "Ks is material.specular" in names
