@@ -119,6 +119,9 @@ def _export(args) -> int:
     except CaseError as exc:
         print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
         return 2
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        print(f"conformance: {args.out} is a file; --out takes a folder to export to", file=sys.stderr)
+        return 2
     manifest = export_cases(cases, Path(args.out))
     print(f"{len(cases)} cases exported: {manifest}; render each into {Path(args.out) / 'renders'}/CASE.pfm, then: "
           f"conformance run --backend images --images {args.out}")

@@ -19,6 +19,7 @@ precision that is judged (tolerances of about 1e-5), so only float images are re
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +41,7 @@ def write_pfm(path: Path, image: np.ndarray) -> None:
 
 
 def read_pfm(path: Path) -> np.ndarray:
-    """A colour or grey PFM as (H, W, 3) float32, row 0 at the top; ``ValueError`` says what is wrong."""
+    """A colour PFM as (H, W, 3) float32, row 0 at the top; ``ValueError`` says what is wrong (not naming the file)."""
     data = path.read_bytes()
     tokens, i = [], 0  # PF|Pf, width, height, scale; one white-space character ends the header
     while len(tokens) < 4:
@@ -50,29 +51,40 @@ def read_pfm(path: Path) -> np.ndarray:
         while j < len(data) and not data[j : j + 1].isspace():
             j += 1
         if j == i:
-            raise ValueError(f"{path}: not a PFM file (its header ends early)")
+            raise ValueError("not a PFM file (its header ends early)")
         tokens.append(data[i:j])
         i = j
     kind, width, height, scale = tokens
     offset = i + 1
+    if kind == b"Pf":
+        raise ValueError("a grey PFM (Pf); write colour, PF")
     if kind not in (b"PF", b"Pf"):
-        raise ValueError(f"{path}: not a PFM file (it starts with {kind[:8]!r}, not PF or Pf)")
+        raise ValueError(f"not a PFM file (it starts with {kind[:8]!r}, not PF)")
     try:
         w, h, s = int(width), int(height), float(scale)
     except ValueError:
-        raise ValueError(f"{path}: a PFM header of width, height and scale cannot be read") from None
-    channels = 3 if kind == b"PF" else 1
+        raise ValueError("a PFM header of width, height and scale cannot be read") from None
+    if not (w > 0 and h > 0 and s != 0 and np.isfinite(s)):
+        raise ValueError(f"a PFM header says {w} x {h} with scale {s}: a size and a non-zero scale are needed")
+    channels = 3
     values = np.frombuffer(data, dtype="<f4" if s < 0 else ">f4", offset=offset)
     if values.size != w * h * channels:
-        raise ValueError(f"{path}: holds {values.size} values, its header says {w} x {h} x {channels}")
-    image = values.reshape(h, w, channels)[::-1].astype(np.float32)
-    return np.repeat(image, 3, axis=2) if channels == 1 else image
+        raise ValueError(f"holds {values.size} values, its header says {w} x {h} x {channels}")
+    return values.reshape(h, w, channels)[::-1].astype(np.float32)
 
 
 def export_cases(cases: list[Case], out: Path) -> Path:
-    """Write every case for a port (see the module notes); returns the manifest's path."""
+    """Write every case for a port (see the module notes); returns the manifest's path.
+
+    Exporting into a folder again keeps each unchanged case's export time, and gives a
+    changed case a new one: a render older than its case's export is of another version.
+    """
     out.mkdir(parents=True, exist_ok=True)
     (out / RENDERS).mkdir(exist_ok=True)
+    try:
+        before = json.loads((out / "manifest.json").read_text()).get("cases", {})
+    except (OSError, ValueError):
+        before = {}
     manifest = {"schema": SCHEMA, "renders": f"{RENDERS}/CASE.pfm (or CASE.npy)", "cases": {}}
     for case in cases:
         folder = out / case.name
@@ -104,7 +116,10 @@ def export_cases(cases: list[Case], out: Path) -> Path:
             "mesh": "mesh.obj", "texture": texture, "render_to": f"../{RENDERS}/{case.name}.pfm",
         }  # fmt: skip
         (folder / "case.json").write_text(json.dumps(described, indent=1) + "\n")
-        manifest["cases"][case.name] = {"hash": case.hash, "folder": case.name}
+        old = before.get(case.name) if isinstance(before, dict) else None
+        same = isinstance(old, dict) and old.get("hash") == case.hash and isinstance(old.get("exported"), (int, float))
+        manifest["cases"][case.name] = {"hash": case.hash, "folder": case.name,
+                                        "exported": old["exported"] if same else time.time()}  # fmt: skip
     path = out / "manifest.json"
     path.write_text(json.dumps(manifest, indent=1) + "\n")
     return path

@@ -165,7 +165,7 @@ def judge(
     if not isinstance(rendered, np.ndarray) or not np.issubdtype(rendered.dtype, np.floating):
         what = type(rendered).__name__ if not isinstance(rendered, np.ndarray) else f"an array of {rendered.dtype}"
         return Verdict("error", f"the image is {what}; a backend returns a float array (H, W, 3) of linear values "
-                                "in [0, 1] (divide 8-bit values by 255)")  # fmt: skip
+                                "in [0, 1], rendered in float (8-bit values cannot hold the precision judged)")  # fmt: skip
     if rendered.ndim == 3 and rendered.shape[-1] == 4:
         rendered = rendered[..., :3]  # alpha: never judged (SPEC §5)
     if rendered.shape != expected.image.shape:

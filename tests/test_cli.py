@@ -223,3 +223,49 @@ def test_a_port_outside_python_is_judged_on_the_images_it_renders_from_an_export
     _cli("run", "--backend", "images", "--images", str(export), "--case", "05_*", "--out", str(tmp_path / "p"), "--quiet")
     (stale,) = json.loads((tmp_path / "p" / "results.json").read_text())["records"]
     assert stale["status"] == "error" and "export again" in stale["reason"]
+
+
+def test_the_images_backend_refuses_what_it_cannot_judge_truly(tmp_path):
+    """A reviewer's export route: a render left from before a re-export of a changed case was judged as current;
+    a PNG, a grey or scale-0 PFM, and two renders of one case need saying so."""
+    import json
+    import os
+    from dataclasses import replace
+
+    import numpy as np
+
+    from conformance.backends.base import BackendError
+    from conformance.backends.images import ImagesBackend
+    from conformance.cases import load_cases
+    from conformance.export import export_cases, write_pfm
+
+    (case,) = load_cases(ROOT / "cases", ["05_*"])
+    renders = tmp_path / "renders"
+    export_cases([case], tmp_path)
+    write_pfm(renders / f"{case.name}.pfm", np.zeros((256, 256, 3), np.float32))
+    exported = json.loads((tmp_path / "manifest.json").read_text())["cases"][case.name]["exported"]
+    os.utime(renders / f"{case.name}.pfm", (exported, exported))  # rendered right after the export
+    export_cases([case], tmp_path)  # the same version again: the render stays current
+    backend = ImagesBackend(images=tmp_path)
+    assert backend.availability().ok and backend.render(case, "mesh").image.shape == (256, 256, 3)
+    changed = replace(case, hash="0123456789abcdef")
+    export_cases([changed], tmp_path)
+    backend = ImagesBackend(images=tmp_path)
+    assert backend.availability().ok
+
+    def error(c=changed) -> str:
+        with pytest.raises(BackendError) as info:
+            backend.render(c, "mesh")
+        return str(info.value)
+
+    assert "is older than the export of this version" in error()
+    np.save(renders / f"{case.name}.npy", np.zeros((256, 256, 3), np.float32))
+    assert "both 05_sphere_phong.pfm and 05_sphere_phong.npy" in error()
+    for suffix in (".pfm", ".npy"):
+        (renders / f"{case.name}{suffix}").unlink()
+    (renders / f"{case.name}.png").write_bytes(b"not looked at")
+    assert "05_sphere_phong.png is there, but 8-bit images cannot hold the precision judged" in error()
+    for header, message in ((b"Pf\n256 256\n-1.0\n", "a grey PFM (Pf); write colour, PF"),
+                            (b"PF\n256 256\n0\n", "a size and a non-zero scale are needed")):  # fmt: skip
+        (renders / f"{case.name}.pfm").write_bytes(header + bytes(4 * 256 * 256 * 3))
+        assert message in error()

@@ -126,8 +126,8 @@ def _broken(kind):
 @pytest.mark.parametrize("kind, reason", [
     ("raises", "the test-port backend raised ZeroDivisionError: division by zero (at test_harness.py:"),
     ("list", "the image is list; a backend returns a float array (H, W, 3)"),
-    ("uint8", ("the image is an array of uint8; a backend returns a float array (H, W, 3) of linear values in [0, 1] "
-              "(divide 8-bit values by 255)")),
+    ("uint8", ("the image is an array of uint8; a backend returns a float array (H, W, 3) of linear values in [0, 1], "
+              "rendered in float (8-bit values cannot hold the precision judged)")),
 ])  # fmt: skip
 def test_a_port_that_breaks_makes_an_error_record_and_the_run_goes_on(tmp_path, kind, reason):
     """A reviewer's port: any exception, or an image of the wrong type, crashed the whole run (no report)."""

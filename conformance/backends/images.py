@@ -65,10 +65,19 @@ class ImagesBackend(Backend):
         renders = self.folder / RENDERS
         found = [p for p in (renders / f"{case.name}.pfm", renders / f"{case.name}.npy") if p.is_file()]
         if not found:  # an error, not a skip: a port that renders nothing must not pass (--case limits a run)
-            raise BackendError(f"no image {renders / case.name}.pfm (or .npy): the port rendered nothing for it")
+            eight_bit = [p.name for p in renders.glob(f"{case.name}.*") if p.suffix.lower() in (".png", ".jpg", ".bmp")]
+            hint = (f" ({', '.join(eight_bit)} is there, but 8-bit images cannot hold the precision judged: write "
+                    "float PFM)") if eight_bit else ": the port rendered nothing for it"
+            raise BackendError(f"no image {renders / case.name}.pfm (or .npy){hint}")
+        if len(found) > 1:
+            raise BackendError(f"both {found[0].name} and {found[1].name} in {renders}: keep the one to judge")
         path = found[0]
+        exported = float(exported.get("exported", 0.0))
+        if path.stat().st_mtime < exported:
+            raise BackendError(f"{path} is older than the export of this version of {case.name} (the case changed "
+                               "since it was rendered): render it again")  # fmt: skip
         try:
             image = read_pfm(path) if path.suffix == ".pfm" else np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:
-            raise BackendError(f"{path}: {exc}") from None
+            raise BackendError(f"{path}: {exc}") from None  # read_pfm's message does not name the file
         return Render(image, {"read": time.perf_counter() - t0}, {"file": str(path)})
