@@ -28,7 +28,7 @@ Backends:
              (llvm_ad_rgb when a libLLVM >= 17 is found, else scalar_rgb;
              CONFORMANCE_MITSUBA_VARIANT=scalar_rgb forces the fallback)
   images     float images a port outside Python rendered from `conformance
-             export` (--images DIR; runs only when asked for)
+             export` (runs when --images DIR is given)
 
 Writes OUT/results.json (schema conformance-results/1), the images it names, the
 HTML report OUT/index.html and OUT/junit.xml.
