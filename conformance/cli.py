@@ -59,7 +59,7 @@ Example:
 def _run(args) -> int:
     from conformance.backends.base import backend_names, create_backend
     from conformance.cases import BadCaseFiles, CaseError, load_cases
-    from conformance.harness import run_cases
+    from conformance.harness import availability_of, run_cases
     from conformance.results import exit_status
 
     if _no_cases(args):
@@ -70,6 +70,10 @@ def _run(args) -> int:
         print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
         return 2
     names = args.backend or backend_names()
+    if "images" in (args.backend or ()) and not args.images:
+        print("conformance: --backend images needs --images DIR, the folder `conformance export` wrote",
+              file=sys.stderr)  # fmt: skip
+        return 2
     options = {"shaders": args.shaders, "gl_renderer": args.gl_renderer, "timeout": args.timeout, "profile": args.profile,
                "images": args.images, "images_expectation": args.images_expectation}  # fmt: skip
     try:
@@ -77,12 +81,20 @@ def _run(args) -> int:
     except KeyError as exc:
         print(f"conformance: {exc.args[0]}", file=sys.stderr)
         return 2
+    except Exception as exc:  # noqa: BLE001 - a port's constructor: whatever it raises, say which and why
+        print(f"conformance: a backend cannot be made: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    seen = [b.name for b in backends]
+    if len(set(seen)) < len(seen) or not all(seen):  # records, images and the report are keyed by name
+        print(f"conformance: every backend needs a name of its own; got {seen}", file=sys.stderr)
+        return 2
+    availability = {b.name: availability_of(b) for b in backends}
     for b in backends:
-        if b.availability().fatal:  # the user asked for something that cannot be: never fall back silently
-            print(f"conformance: backend {b.name}: {b.availability().reason}", file=sys.stderr)
+        if availability[b.name].fatal:  # the user asked for something that cannot be: never fall back silently
+            print(f"conformance: backend {b.name}: {availability[b.name].reason}", file=sys.stderr)
             return 2
     if not args.backend:  # "every available backend"
-        backends = [b for b in backends if b.availability().ok]
+        backends = [b for b in backends if availability[b.name].ok]
     results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=sys.argv, on_failure=_likely_mistake)
     _print_summary(results, Path(args.out))
     from conformance.report import write_reports
@@ -90,9 +102,9 @@ def _run(args) -> int:
     html, _ = write_reports(results, Path(args.out))
     print(f"report: {html}")
     # A backend asked for by name that cannot run here tested nothing: never a green run.
-    missing = [b for b in backends if not b.availability().ok]
+    missing = [b for b in backends if not availability[b.name].ok]
     for b in missing:
-        print(f"conformance: backend {b.name} was asked for but is unavailable: {b.availability().reason}",
+        print(f"conformance: backend {b.name} was asked for but is unavailable: {availability[b.name].reason}",
               file=sys.stderr)  # fmt: skip
     return 1 if missing else exit_status(results)
 
@@ -197,11 +209,11 @@ def _random_cases(args) -> int:
 
 # An informational record (the reference's mesh against the analytic surface) never counts:
 # it is said to differ or agree, not to fail or pass.
-_INFO_STATUS = {"failed": "differs", "passed": "agrees"}
+_INFO_STATUS = {"failed": ("differs", "differing"), "passed": ("agrees", "agreeing")}  # a record's, the count's
 
 
 def _shown_status(record: dict) -> str:
-    return _INFO_STATUS.get(record["status"], record["status"]) if record.get("informational") else record["status"]
+    return _INFO_STATUS.get(record["status"], (record["status"],))[0] if record.get("informational") else record["status"]
 
 
 def _print_summary(results: dict, out: Path) -> None:
@@ -209,8 +221,7 @@ def _print_summary(results: dict, out: Path) -> None:
 
     counts: dict[str, int] = {}
     for r in results["records"]:
-        key = {"failed": "differing (info)", "passed": "agreeing (info)"}.get(r["status"], r["status"] + " (info)") \
-            if r.get("informational") else r["status"]
+        key = f"{_INFO_STATUS.get(r['status'], (r['status'],))[-1]} (info)" if r.get("informational") else r["status"]
         counts[key] = counts.get(key, 0) + 1
     width = max(len(r["case"]) for r in results["records"])
     for r in results["records"]:

@@ -55,10 +55,10 @@ def read_pfm(path: Path) -> np.ndarray:
         tokens.append(data[i:j])
         i = j
     kind, width, height, scale = tokens
-    offset = i + 1
+    offset = i + 2 if data[i : i + 2] == b"\r\n" else i + 1  # a header written in text mode on Windows
     if kind == b"Pf":
         raise ValueError("a grey PFM (Pf); write colour, PF")
-    if kind not in (b"PF", b"Pf"):
+    if kind != b"PF":
         raise ValueError(f"not a PFM file (it starts with {kind[:8]!r}, not PF)")
     try:
         w, h, s = int(width), int(height), float(scale)
@@ -66,11 +66,11 @@ def read_pfm(path: Path) -> np.ndarray:
         raise ValueError("a PFM header of width, height and scale cannot be read") from None
     if not (w > 0 and h > 0 and s != 0 and np.isfinite(s)):
         raise ValueError(f"a PFM header says {w} x {h} with scale {s}: a size and a non-zero scale are needed")
-    channels = 3
+    if len(data) - offset != 4 * w * h * 3:
+        raise ValueError(f"holds {len(data) - offset} bytes of pixels, its header says {w} x {h} x 3 float32 "
+                         f"({4 * w * h * 3} bytes)")  # fmt: skip
     values = np.frombuffer(data, dtype="<f4" if s < 0 else ">f4", offset=offset)
-    if values.size != w * h * channels:
-        raise ValueError(f"holds {values.size} values, its header says {w} x {h} x {channels}")
-    return values.reshape(h, w, channels)[::-1].astype(np.float32)
+    return values.reshape(h, w, 3)[::-1].astype(np.float32)
 
 
 def export_cases(cases: list[Case], out: Path) -> Path:

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import time
 import traceback
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from conformance.backends.base import Backend, BackendError, BackendSkip
+from conformance.backends.base import Availability, Backend, BackendError, BackendSkip
 from conformance.cases import Case
 from conformance.judge import SSIM_SETTINGS, cannot_judge, judge
 from conformance.results import SCHEMA, base_environment, display_png, write_results
@@ -65,6 +66,21 @@ def _write_images(out_dir: Path, rec: dict, rendered, exp, extra_tolerance: floa
     rec["images"]["data"] = str(data)
 
 
+def availability_of(backend: Backend) -> Availability:
+    """``backend.availability()``; a backend that raises there is unavailable, with the reason."""
+    try:
+        return backend.availability()
+    except Exception as exc:  # noqa: BLE001 - a backend's own bug: it cannot run, and says why
+        return Availability(False, _backend_bug(backend, "availability", exc))
+
+
+def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
+    where = traceback.extract_tb(exc.__traceback__)[-1]
+    return (f"the {backend.name} backend raised {type(exc).__name__}: {exc} (in {call}, at "
+            f"{Path(where.filename).name}:{where.lineno}); a backend reports a render that cannot be made with "
+            "BackendError")  # fmt: skip
+
+
 class Run:
     """One run: backends, the results it accumulates, and where it writes them.
 
@@ -77,11 +93,14 @@ class Run:
         self.backends, self.out_dir = backends, Path(out_dir)
         self.expectation = expectation or (lambda case, kind: compute_expectation(case.scene, kind))
         self.on_failure = on_failure
-        self.availability = {b.name: b.availability() for b in backends}
+        self.availability = {b.name: availability_of(b) for b in backends}
         environment = base_environment()
         for b in backends:
             ok = self.availability[b.name].ok
-            environment[b.name] = b.environment() if ok else {"unavailable": self.availability[b.name].reason}
+            try:
+                environment[b.name] = b.environment() if ok else {"unavailable": self.availability[b.name].reason}
+            except Exception as exc:  # noqa: BLE001 - a backend's own bug: its environment is unknown, the run goes on
+                environment[b.name] = {"error": _backend_bug(b, "environment", exc)}
         self.results = {
             "schema": SCHEMA,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -113,7 +132,11 @@ class Run:
         if not availability.ok:
             rec["reason"] = f"backend unavailable: {availability.reason}"
             return
-        skip = backend.supports(case, kind)
+        try:
+            skip = backend.supports(case, kind)
+        except Exception as exc:  # noqa: BLE001 - a backend's own bug: this record breaks, the run goes on
+            rec["status"], rec["reason"] = "error", _backend_bug(backend, "supports", exc)
+            return
         if skip:
             rec["reason"] = skip
             return
@@ -144,11 +167,7 @@ class Run:
             _write_images(self.out_dir, rec, None, exp)
             return
         except Exception as exc:  # noqa: BLE001 - a backend's own bug: this record breaks, the run goes on
-            where = traceback.extract_tb(exc.__traceback__)[-1]
-            rec["status"] = "error"
-            rec["reason"] = (f"the {backend.name} backend raised {type(exc).__name__}: {exc} "
-                             f"(at {Path(where.filename).name}:{where.lineno}); a backend reports a render that "
-                             "cannot be made with BackendError")  # fmt: skip
+            rec["status"], rec["reason"] = "error", _backend_bug(backend, "render", exc)
             _write_images(self.out_dir, rec, None, exp)
             return
         rec["seconds"].update(render.seconds)
@@ -167,7 +186,7 @@ class Run:
         _write_images(self.out_dir, rec, shown, exp, case.extra_tolerance)
         if self.on_failure and verdict.status != "passed" and shown is not None:
             t0 = time.perf_counter()
-            rec.update(self.on_failure(case, backend, render, exp, verdict))
+            rec.update(self.on_failure(case, backend, replace(render, image=image), exp, verdict))
             rec["seconds"]["diagnosis"] = time.perf_counter() - t0
 
     def close(self) -> dict:

@@ -192,7 +192,10 @@ def pytest_terminal_summary(terminalreporter, config):
     grader = getattr(config, "_conformance_grader", None)
     if grader is not None and grader.run is not None:
         # Skips are easy to miss without -rs: a submission without a mode passes where its cases are skipped.
-        reasons = Counter(r["reason"].splitlines()[0] for r in grader.run.results["records"] if r["status"] == "skipped")
+        from conformance.results import reason_headline
+
+        reasons = Counter(reason_headline(r["reason"] or "no reason given") for r in grader.run.results["records"]
+                          if r["status"] == "skipped")  # fmt: skip
         for reason, n in sorted(reasons.items(), key=lambda item: -item[1]):
             terminalreporter.write_line(f"conformance: {n} case{'s' if n > 1 else ''} skipped: {reason}")
     html = getattr(config, "_conformance_report", None)

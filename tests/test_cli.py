@@ -250,6 +250,9 @@ def test_the_images_backend_refuses_what_it_cannot_judge_truly(tmp_path):
     assert backend.availability().ok and backend.render(case, "mesh").image.shape == (256, 256, 3)
     changed = replace(case, hash="0123456789abcdef")
     export_cases([changed], tmp_path)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    manifest["cases"][case.name]["exported"] = exported + 60  # a minute after the render (beyond the 2 s of slack)
+    (tmp_path / "manifest.json").write_text(json.dumps(manifest))
     backend = ImagesBackend(images=tmp_path)
     assert backend.availability().ok
 
@@ -265,7 +268,81 @@ def test_the_images_backend_refuses_what_it_cannot_judge_truly(tmp_path):
         (renders / f"{case.name}{suffix}").unlink()
     (renders / f"{case.name}.png").write_bytes(b"not looked at")
     assert "05_sphere_phong.png is there, but 8-bit images cannot hold the precision judged" in error()
+    backend._manifest["cases"][case.name]["exported"] = exported  # renders written from here on are current
     for header, message in ((b"Pf\n256 256\n-1.0\n", "a grey PFM (Pf); write colour, PF"),
                             (b"PF\n256 256\n0\n", "a size and a non-zero scale are needed")):  # fmt: skip
         (renders / f"{case.name}.pfm").write_bytes(header + bytes(4 * 256 * 256 * 3))
         assert message in error()
+
+
+ODD_PORTS = '''
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from conformance.backends.base import Availability, Backend, Render
+
+
+@dataclass
+class Settings:  # dataclasses look the module up in sys.modules while it loads
+    alpha: float = 0.0
+
+
+class Rgba(Backend):
+    """Fails every case, with an alpha channel."""
+
+    name = "rgba"
+
+    def availability(self):
+        return Availability(True)
+
+    def render(self, case, expectation):
+        cam = case.scene.camera
+        return Render(np.full((cam.height, cam.width, 4), Settings().alpha, np.float32))
+
+
+class NeedsArg(Rgba):
+    name = "needs-arg"
+
+    def __init__(self, device):
+        self.device = device
+
+
+class Flaky(Rgba):
+    name = "flaky"
+
+    def availability(self):
+        raise OSError("no such device")
+'''
+
+
+def test_a_ports_odd_behaviour_never_costs_the_run(tmp_path):
+    """A reviewer of the change: an RGBA image that fails crashed the diagnosis; a port module with a dataclass could
+    not be loaded; a constructor or an availability() that raises gave a traceback."""
+    import json
+
+    (tmp_path / "ports.py").write_text(ODD_PORTS)
+    port = f"{tmp_path / 'ports.py'}"
+    proc = _cli("run", "--backend", f"{port}:Rgba", "--case", "05_*", "--out", str(tmp_path / "o"), "--quiet")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
+    (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
+    assert record["status"] == "failed"
+    proc = _cli("run", "--backend", f"{port}:NeedsArg", "--case", "05_*", "--out", str(tmp_path / "p"), "--quiet")
+    assert proc.returncode == 2 and "a backend cannot be made: TypeError" in proc.stderr
+    proc = _cli("run", "--backend", f"{port}:Flaky", "--case", "05_*", "--out", str(tmp_path / "q"), "--quiet")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert "the flaky backend raised OSError: no such device (in availability" in proc.stderr
+
+
+def test_pfm_files_from_other_writers(tmp_path):
+    import numpy as np
+
+    from conformance.export import read_pfm
+
+    pixels = np.arange(2 * 3 * 3, dtype="<f4").reshape(2, 3, 3)
+    (tmp_path / "crlf.pfm").write_bytes(b"PF\r\n3 2\r\n-1.0\r\n" + pixels.tobytes())  # a header in text mode
+    np.testing.assert_array_equal(read_pfm(tmp_path / "crlf.pfm"), pixels[::-1])
+    (tmp_path / "long.pfm").write_bytes(b"PF\n3 2\n-1.0\n" + pixels.tobytes() + b"\0")
+    with pytest.raises(ValueError, match="holds 73 bytes of pixels, its header says 3 x 2 x 3 float32"):
+        read_pfm(tmp_path / "long.pfm")

@@ -124,7 +124,7 @@ def _broken(kind):
 
 
 @pytest.mark.parametrize("kind, reason", [
-    ("raises", "the test-port backend raised ZeroDivisionError: division by zero (at test_harness.py:"),
+    ("raises", "the test-port backend raised ZeroDivisionError: division by zero (in render, at test_harness.py:"),
     ("list", "the image is list; a backend returns a float array (H, W, 3)"),
     ("uint8", ("the image is an array of uint8; a backend returns a float array (H, W, 3) of linear values in [0, 1], "
               "rendered in float (8-bit values cannot hold the precision judged)")),

@@ -17,6 +17,7 @@ import importlib
 import importlib.metadata
 import importlib.util
 import inspect
+import sys
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -115,10 +116,13 @@ def backend_class(name: str) -> type[Backend]:
     where, _, attr = name.rpartition(":")
     try:
         if where.endswith(".py"):
-            spec = importlib.util.spec_from_file_location(Path(where).stem, where)
-            if spec is None or not Path(where).is_file():
+            if not Path(where).is_file():
                 raise FileNotFoundError(f"{where} does not exist")
+            # known by a name of its own while it runs (dataclasses, pickle look modules up); never a real module's
+            unique = f"conformance_port_{abs(hash(str(Path(where).resolve())))}_{Path(where).stem}"
+            spec = importlib.util.spec_from_file_location(unique, where)
             module = importlib.util.module_from_spec(spec)
+            sys.modules[unique] = module
             spec.loader.exec_module(module)
         else:
             module = importlib.import_module(where)
@@ -130,13 +134,24 @@ def backend_class(name: str) -> type[Backend]:
     return cls
 
 
+BUILTIN = ("reference", "gl", "mitsuba", "images")
+
+
 def _load_builtin() -> None:
     # Imported lazily: a backend's heavy dependencies load only when it is asked for.
     from conformance.backends import gl, images, mitsuba, reference  # noqa: F401
 
-    for entry in importlib.metadata.entry_points(group="conformance.backends"):  # installed ports
-        if entry.name not in _REGISTRY:
-            try:
-                register(entry.load())
-            except Exception as exc:  # noqa: BLE001 - a broken plugin must not stop the built-in backends
-                _BROKEN[entry.name] = f"backend {entry.name!r} ({entry.value}) cannot be loaded: {type(exc).__name__}: {exc}"
+    for entry in importlib.metadata.entry_points(group="conformance.backends"):  # installed ports, by their entry's name
+        if entry.name in _REGISTRY or entry.name in _BROKEN:
+            continue
+        try:
+            cls = entry.load()
+        except Exception as exc:  # noqa: BLE001 - a broken plugin must not stop the built-in backends
+            _BROKEN[entry.name] = f"backend {entry.name!r} ({entry.value}) cannot be loaded: {type(exc).__name__}: {exc}"
+            continue
+        if not (isinstance(cls, type) and issubclass(cls, Backend)):
+            _BROKEN[entry.name] = f"backend {entry.name!r} ({entry.value}) is not a subclass of Backend"
+        elif cls.name in BUILTIN and cls.name != entry.name:
+            _BROKEN[entry.name] = f"backend {entry.name!r} ({entry.value}) calls itself {cls.name!r}, a built-in's name"
+        else:
+            _REGISTRY[entry.name] = cls

@@ -229,6 +229,7 @@ def _non_ascii_hints(messages: list[str], sources: dict[str, str]) -> list[str]:
         lines = sources[found.group(1)].splitlines()
         n = int(found.group(2))
         text = lines[n - 1] if 0 < n <= len(lines) else ""
+        text = re.sub(r"/\*.*?(\*/|$)", "", text).split("//", 1)[0]  # a comment may hold anything
         odd = sorted({ch for ch in text if ord(ch) > 127})
         shown = ", ".join("a byte that is not UTF-8" if ch == "\ufffd" else repr(ch) for ch in odd)
         note = f"{found.group(1)}:{n}: holds {shown}: GLSL allows only ASCII outside comments"

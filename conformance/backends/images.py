@@ -21,6 +21,10 @@ from conformance.cases import Case
 from conformance.export import RENDERS, SCHEMA, read_pfm
 from reference_impl.expectation import EXPECTATION_KINDS, has_analytic
 
+# Seconds a render may seem older than its case's export and still count as newer: file systems
+# that keep times to 2 s (FAT), a port's machine whose clock is a little behind.
+STALE_SLACK = 2.0
+
 
 @register
 class ImagesBackend(Backend):
@@ -32,7 +36,7 @@ class ImagesBackend(Backend):
         self._manifest = None
 
     def availability(self) -> Availability:
-        if self.folder is None:
+        if self.folder is None:  # not asked for: a run of every available backend leaves it out
             return Availability(False, "no --images folder given (the folder `conformance export` wrote)")
         if self.expectations[0] not in EXPECTATION_KINDS:
             return Availability(False, f"--images-expectation must be one of {', '.join(EXPECTATION_KINDS)}", fatal=True)
@@ -73,7 +77,7 @@ class ImagesBackend(Backend):
             raise BackendError(f"both {found[0].name} and {found[1].name} in {renders}: keep the one to judge")
         path = found[0]
         exported = float(exported.get("exported", 0.0))
-        if path.stat().st_mtime < exported:
+        if path.stat().st_mtime + STALE_SLACK < exported:
             raise BackendError(f"{path} is older than the export of this version of {case.name} (the case changed "
                                "since it was rendered): render it again")  # fmt: skip
         try:

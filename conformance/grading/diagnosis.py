@@ -164,7 +164,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     judged = expected.coverage & (expected.mask == 0)
     shown = _clip(np.asarray(rendered, dtype=np.float64))
     background = np.clip(np.asarray(case.scene.background, dtype=np.float64), 0.0, 1.0)
-    nothing_drawn = bool(judged.any()) and bool(np.all(shown[expected.coverage] == background))
+    # the background as a float32 framebuffer holds it (0.2 reads back as 0.2000000030)
+    nothing_drawn = bool(judged.any()) and bool(np.allclose(shown[expected.coverage], background, rtol=0, atol=1e-6))
     max_error = float(np.abs(shown - np.clip(expected.image, 0.0, 1.0))[judged].max(initial=0.0))
     # A mistake never explains an empty image better than "nothing was drawn" does.
     mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected)

@@ -228,6 +228,9 @@ def test_a_character_glsl_does_not_allow_is_pointed_at(tmp_path):
     frag = REF_FRAG.replace("vec3 ambient = La * Ka;", "vec3 ambiént = La * Ka;")
     message = _render_error(_submission(tmp_path, frag=frag))
     assert "compile error" in message and "holds 'é': GLSL allows only ASCII outside comments" in message
+    commented = REF_FRAG.replace("vec3 ambient = La * Ka;", "vec3 ambient = La * Ka oops; // ambiens fény")
+    message = _render_error(_submission(tmp_path, frag=commented, name="commented"))
+    assert "compile error" in message and "holds" not in message  # a Hungarian comment is not the cause
 
 
 def test_wrong_uniform_type(tmp_path):

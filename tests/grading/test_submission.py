@@ -272,3 +272,17 @@ def test_a_courses_own_names_are_told_next_to_the_labs():
     names = course_names(Path(__file__).resolve().parents[1] / "backends" / "data" / "struct_course" / "profile.toml")
     assert names.startswith("the fixes use the lab's names: ") and "worldIT is normalMatrix" in names
     assert "Ks is material.specular" in names
+
+
+def test_nothing_drawn_on_a_coloured_background_read_back_in_float32():
+    """A float32 framebuffer holds 0.2 as 0.2000000030: the exact comparison never saw nothing drawn."""
+    import numpy as np
+
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import diagnose
+    from reference_impl.expectation import mesh_expectation
+
+    case = load_case(Path(__file__).resolve().parents[1] / "backends" / "data" / "coloured_background.toml")
+    expected = mesh_expectation(case.scene)
+    empty = np.broadcast_to(np.asarray(case.scene.background, np.float32), expected.image.shape)
+    assert diagnose(case, empty, expected)["sentence"].startswith("Nothing of the object was drawn")
