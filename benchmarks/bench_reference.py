@@ -50,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from conformance.results import cpu_name
 from reference_impl import geometry
 from reference_impl.expectation import analytic_expectation, mesh_expectation, scene_plan
 from reference_impl.lighting import FULL_PLAN
@@ -67,17 +68,6 @@ def pin_to_one_core() -> str:
         os.sched_setaffinity(0, {cpu})
         return f"pinned to CPU {cpu}"
     return "not pinned (no sched_setaffinity); BLAS/OpenMP limited to 1 thread"
-
-
-def cpu_model() -> str:
-    """The CPU's model name (Linux), else what ``platform`` says."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def element_costs(n: int = 16384, repeats: int = 51) -> dict[str, float]:
@@ -211,12 +201,12 @@ def main(argv=None) -> None:
     pinning = pin_to_one_core()
     costs = element_costs()
     result = {"environment": {
-        "cpu": pinning, "cpu_model": cpu_model(), "python": platform.python_version(), "numpy": np.__version__,
+        "cpu": pinning, "cpu_model": cpu_name(), "python": platform.python_version(), "numpy": np.__version__,
         "machine": platform.machine(), "cpus_online": os.cpu_count(), "load_average_before": os.getloadavg(),
         "ns_per_element": costs, "repeats": args.repeats,
         "statistic": "medians after 2 warm-up runs, figures taking turns: wall ms, process CPU ms, minor page faults per call",
     }, "runs": {}}  # fmt: skip
-    print(f"{cpu_model()}, one core ({pinning}), median of {args.repeats} runs, load average {os.getloadavg()[0]:.2f}")
+    print(f"{cpu_name()}, one core ({pinning}), median of {args.repeats} runs, load average {os.getloadavg()[0]:.2f}")
     print("ns per element (in cache): " + ", ".join(f"{name} {ns:.2f}" for name, ns in costs.items()))
     for mode in ("default", "keep") if args.malloc == "both" else (args.malloc,):
         if mode == "keep" and not keep_freed_memory():

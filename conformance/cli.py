@@ -58,16 +58,11 @@ Example:
 
 def _run(args) -> int:
     from conformance.backends.base import backend_names, create_backend
-    from conformance.cases import BadCaseFiles, CaseError, load_cases
     from conformance.harness import availability_of, run_cases
     from conformance.results import exit_status
 
-    if _no_cases(args):
-        return 2
-    try:
-        cases = load_cases(args.cases, args.case)
-    except CaseError as exc:
-        print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
+    cases = _cases(args)
+    if cases is None:
         return 2
     names = args.backend or backend_names()
     if "images" in (args.backend or ()) and not args.images:
@@ -121,15 +116,10 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
 
 
 def _export(args) -> int:
-    from conformance.cases import BadCaseFiles, CaseError, load_cases
     from conformance.export import export_cases
 
-    if _no_cases(args):
-        return 2
-    try:
-        cases = load_cases(args.cases, args.case)
-    except CaseError as exc:
-        print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
+    cases = _cases(args)
+    if cases is None:
         return 2
     if Path(args.out).exists() and not Path(args.out).is_dir():
         print(f"conformance: {args.out} is a file; --out takes a folder to export to", file=sys.stderr)
@@ -153,6 +143,19 @@ def _report(args) -> int:
     html, junit = write_reports(results, results_dir, Path(args.out) if args.out else results_dir)
     print(f"report: {html}\njunit: {junit}")
     return 0
+
+
+def _cases(args):
+    """The cases ``--cases`` and ``--case`` select, or None when that is bad input (said on stderr)."""
+    from conformance.cases import BadCaseFiles, CaseError, load_cases
+
+    if _no_cases(args):
+        return None
+    try:
+        return load_cases(args.cases, args.case)
+    except CaseError as exc:
+        print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
+        return None
 
 
 def _no_cases(args) -> bool:

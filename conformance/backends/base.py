@@ -69,7 +69,14 @@ class Backend(ABC):
         return {}
 
     def supports(self, case: Case, expectation: str) -> str | None:
-        """``None`` when ``case`` can be rendered for ``expectation``, else the reason to skip."""
+        """``None`` when ``case`` can be rendered for ``expectation``, else the reason to skip.
+
+        By default every case but the ``analytic`` expectation of a mesh from a file, which has no ideal surface.
+        """
+        from reference_impl.expectation import has_analytic
+
+        if expectation == "analytic" and not has_analytic(case.scene):
+            return "a mesh from a file has no analytic surface"
         return None
 
     @abstractmethod

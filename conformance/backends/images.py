@@ -19,7 +19,7 @@ import numpy as np
 from conformance.backends.base import Availability, Backend, BackendError, BackendSkip, Render, register
 from conformance.cases import Case
 from conformance.export import RENDERS, SCHEMA, read_pfm
-from reference_impl.expectation import EXPECTATION_KINDS, has_analytic
+from reference_impl.expectation import EXPECTATION_KINDS
 
 # Seconds a render may seem older than its case's export and still count as newer: file systems
 # that keep times to 2 s (FAT), a port's machine whose clock is a little behind.
@@ -52,11 +52,6 @@ class ImagesBackend(Backend):
 
     def environment(self) -> dict:
         return {"images": str(self.folder), "expectation": self.expectations[0]}
-
-    def supports(self, case: Case, expectation: str) -> str | None:
-        if expectation == "analytic" and not has_analytic(case.scene):
-            return "a mesh from a file has no analytic surface"
-        return None
 
     def render(self, case: Case, expectation: str) -> Render:
         t0 = time.perf_counter()

@@ -335,11 +335,6 @@ class MitsubaBackend(Backend):
             env["llvm_library"] = info["llvm_library"]
         return env
 
-    def supports(self, case: Case, expectation: str) -> str | None:
-        if expectation == "analytic" and case.scene.surface.kind not in ("plane", "sphere"):
-            return "a mesh from a file has no analytic surface"
-        return None
-
     def render(self, case: Case, expectation: str) -> Render:
         mi, _ = self._activate()
         try:

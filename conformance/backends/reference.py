@@ -16,7 +16,7 @@ import numpy as np
 
 from conformance.backends.base import Availability, Backend, Render, register
 from conformance.cases import Case
-from reference_impl.expectation import has_analytic, mesh_expectation
+from reference_impl.expectation import mesh_expectation
 
 
 @register
@@ -33,11 +33,6 @@ class ReferenceBackend(Backend):
 
     def environment(self) -> dict:
         return {"numpy": np.__version__}
-
-    def supports(self, case: Case, expectation: str) -> str | None:
-        if expectation == "analytic" and not has_analytic(case.scene):
-            return "a mesh from a file has no analytic surface"
-        return None
 
     def render(self, case: Case, expectation: str) -> Render:
         t0 = time.perf_counter()
