@@ -175,9 +175,13 @@ def pytest_collection_modifyitems(session, config, items):
         config.hook.pytest_deselected(items=list(items))
     grader = _Grader(config)
     config._conformance_grader = grader
-    collector = ConformanceCollector.from_parent(session, name=f"conformance[{Path(shaders).name}]", cases=cases,
-                                                 grader=grader)  # fmt: skip
-    items[:] = list(collector.collect())
+    name = f"conformance[{Path(shaders).name}]"
+    # nodeid given: under the session it would start with "::"
+    collector = ConformanceCollector.from_parent(session, name=name, nodeid=name, cases=cases, grader=grader)
+    # Collected through the public hooks, so that the terminal counts these items ("collected 18 items").
+    report = config.hook.pytest_make_collect_report(collector=collector)
+    config.hook.pytest_collectreport(report=report)
+    items[:] = report.result
 
 
 def pytest_sessionfinish(session):

@@ -178,6 +178,14 @@ def test_pytest_plugin_passes_the_reference(tmp_path):
     assert proc.returncode == 0, proc.stdout[-3000:]
     assert f"{len(CASES)} passed" in proc.stdout
     assert (tmp_path / "report" / "results.json").is_file() and (tmp_path / "report" / "index.html").is_file()
+    # The terminal counts the cases as collected, and node ids name the folder (they began with "::").
+    proc = _pytest(["--collect-only", "-q", f"--conformance-shaders={ROOT / 'shaders' / 'reference'}"], tmp_path)
+    assert f"{len(CASES)} tests collected" in proc.stdout, proc.stdout[-2000:]
+    assert "\nconformance[reference]::05_sphere_phong\n" in proc.stdout
+    proc = _pytest(["-v", "-k", "05_sphere", f"--conformance-shaders={ROOT / 'shaders' / 'reference'}",
+                    "--conformance-report", str(tmp_path / "report")], tmp_path)  # fmt: skip
+    assert f"collected {len(CASES)} items / {len(CASES) - 1} deselected / 1 selected" in proc.stdout
+    assert "\nconformance[reference]::05_sphere_phong PASSED" in proc.stdout, proc.stdout[-2000:]
 
 
 def test_pytest_plugin_names_the_mistake_from_the_ini_file(tmp_path):
