@@ -169,6 +169,22 @@ class _Reader:
         return value
 
 
+FLOAT32_SQUARABLE = 1e18  # |v|^2 of a longer vector overflows float32 (3.4e38); of a shorter direction, it underflows
+
+
+def _check_magnitude(path, where: str, v: np.ndarray, direction: bool = False) -> np.ndarray:
+    """Refuse a vector a GPU cannot ``dot`` with itself in float32 (``normalize`` then gives 0 or NaN on every
+    backend, the reference's float32 included: a reviewer's light at 1e20 failed them all)."""
+    length = float(np.linalg.norm(v))
+    if length > FLOAT32_SQUARABLE:
+        raise CaseError(path, where, f"has length {length:.3g}, beyond what float32 can square (1e18)",
+                        "scale the scene down")  # fmt: skip
+    if direction and 0 < length < 1 / FLOAT32_SQUARABLE:
+        raise CaseError(path, where, f"has length {length:.3g}, too short for float32 to normalise (below 1e-18)",
+                        "give a direction of about unit length")  # fmt: skip
+    return v
+
+
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
 
@@ -189,8 +205,18 @@ def _example(kind, key: str = "") -> str:
 def load_case(path: str | Path) -> Case:
     """Read, validate and hash one case file."""
     path = Path(path)
+    if path.is_dir():
+        raise CaseError(path, "file", "is a folder", "a case is a TOML file; rename the folder so it does not end in .toml")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CaseError(path, "file", f"is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start})",
+                        "save the file as UTF-8") from None  # fmt: skip
+    if text.startswith("\ufeff"):
+        raise CaseError(path, "file", "starts with a byte order mark (as Windows Notepad saves UTF-8)",
+                        "save the file as UTF-8 without BOM") from None  # fmt: skip
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(path, "TOML", str(exc), "fix the TOML syntax at the position given") from None
     top = _Reader(path, data, "")
@@ -236,6 +262,8 @@ def read_scene(path: Path, data: dict) -> tuple[Scene, list]:
 def _camera(path, data) -> Camera:
     r = _Reader(path, data, "camera")
     eye, target, up = r.get("eye"), r.get("target"), r.get("up", np.array([0.0, 1.0, 0.0]))
+    for key, v in (("eye", eye), ("target", target), ("up", up)):
+        _check_magnitude(path, f"[camera] {key}", v, direction=key == "up")
     forward = target - eye
     if np.linalg.norm(forward) == 0:
         raise CaseError(path, "[camera] target", "equals eye", "move the target away from the eye")
@@ -293,14 +321,23 @@ def _surface(path, data):
     axis = r.get("rotate_axis", np.array([0.0, 1.0, 0.0]))
     if not np.any(axis):
         raise CaseError(path, "[object] rotate_axis", "is the zero vector", "write rotate_axis = [0.0, 1.0, 0.0]")
-    world = geometry.model_matrix(r.get("translate", np.zeros(3)), axis, r.get("rotate_deg", 0.0), scale)
+    translate = _check_magnitude(path, "[object] translate", r.get("translate", np.zeros(3)))
+    world = geometry.model_matrix(translate, axis, r.get("rotate_deg", 0.0), scale)
     return surface, world, referenced, has_uvs
 
 
 def _material(path, data) -> Material:
     r = _Reader(path, data, "material")
     s = r.positive("specular_power")
-    return Material(r.colour("Ka"), r.colour("Kd"), r.colour("Ks"), s)
+    coefficients = {key: r.colour(key) for key in ("Ka", "Kd", "Ks")}
+    for key, k in coefficients.items():
+        if np.any(k > MAX_COEFFICIENT):  # 0-255 values, not a material that reflects more than it receives
+            raise CaseError(path, f"[material] {key}", f"{[float(v) for v in k]} reflects over {MAX_COEFFICIENT:g} "
+                            "times the light it receives", "write linear RGB in [0, 1]: divide 0-255 values by 255")  # fmt: skip
+    return Material(coefficients["Ka"], coefficients["Kd"], coefficients["Ks"], s)
+
+
+MAX_COEFFICIENT = 10.0  # a material coefficient above this is a 0-255 colour (a little above 1 is allowed)
 
 
 def _light(path, data) -> Light:
@@ -315,6 +352,7 @@ def _light(path, data) -> Light:
         raise CaseError(path, f"[light] {need}", "missing", f"add {need} = [x, y, z]")
     if need == "direction" and not np.any(value):
         raise CaseError(path, "[light] direction", "is the zero vector", "give the direction the light travels")
+    _check_magnitude(path, f"[light] {need}", value, direction=need == "direction")
     return Light(kind, r.colour("La"), r.colour("Ld"), r.colour("Ls"), **{need: value})
 
 
@@ -426,6 +464,19 @@ def _hash(path: Path, referenced) -> str:
     for ref in referenced:
         h.update(Path(ref).read_bytes())
     return h.hexdigest()[:16]
+
+
+def case_folder_problem(case_dir: str | Path, patterns=None) -> str | None:
+    """Why ``case_dir`` with the globs ``patterns`` names no case (no such folder, a file, no match); else None."""
+    folder = Path(case_dir)
+    if folder.is_file():
+        return (f"{case_dir}: a file, not a folder; --cases takes a folder of case files (*.toml); for this one: "
+                f"--cases {folder.parent} --case '{folder.stem}'")  # fmt: skip
+    if not folder.is_dir():
+        return f"{case_dir}: no such folder; --cases takes a folder of case files (*.toml)"
+    if not discover(case_dir, patterns):
+        return f"no case in {case_dir} matches {' or '.join(patterns) if patterns else '*'}"
+    return None
 
 
 def discover(case_dir: str | Path, patterns=None) -> list[Path]:

@@ -106,8 +106,9 @@ def _run(args) -> int:
 
 def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     """The known mistakes that explain a failed ``mesh`` render (the reference renders each and compares), for the
-    report; the term check, which re-renders with Ka, Kd or Ks zeroed, is for the gl backend's grading only."""
-    if expectation.kind != "mesh" or verdict.status == "error" or backend.name == "reference":
+    report; the term check, which re-renders with Ka, Kd or Ks zeroed, is for the gl backend's grading only.
+    A render that is an error for its NaN output is diagnosed too: the mistakes that make NaN where it does."""
+    if expectation.kind != "mesh" or backend.name == "reference":
         return {}
     from conformance.grading.diagnosis import diagnose_mistakes, sentence
 
@@ -160,16 +161,12 @@ def _cases(args):
 
 def _no_cases(args) -> bool:
     """Say so (and return True) when ``--cases`` is no folder or no case in it matches ``--case``."""
-    from conformance.cases import discover
+    from conformance.cases import case_folder_problem
 
-    if not Path(args.cases).is_dir():
-        print(f"conformance: {args.cases}: no such folder; --cases takes a folder of case files (*.toml)", file=sys.stderr)
-        return True
-    if not discover(args.cases, args.case):
-        pattern = " or ".join(args.case) if args.case else "*"
-        print(f"conformance: no case in {args.cases} matches {pattern}", file=sys.stderr)
-        return True
-    return False
+    problem = case_folder_problem(args.cases, args.case)
+    if problem:
+        print(f"conformance: {problem}", file=sys.stderr)
+    return problem is not None
 
 
 def _grade(args) -> int:

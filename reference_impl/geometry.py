@@ -244,14 +244,15 @@ def _read_obj_strict(path: Path, text: str) -> Mesh:
                     if len(fields) > 3 or not fields[0] or (len(fields) == 2 and not fields[1]):
                         raise ValueError(f"face corner {corner!r} needs the form v, v/vt, v//vn or v/vt/vn")
                     fields += [""] * (3 - len(fields))
-                    face.append([_obj_index(int(f), n) if f else -1
-                                 for f, n in zip(fields, (len(pos), len(tex), len(nrm)))])  # fmt: skip
+                    face.append([_obj_index(int(f), n, tag) if f else -1
+                                 for f, n, tag in zip(fields, (len(pos), len(tex), len(nrm)), ("v", "vt", "vn"))])  # fmt: skip
                 triples += face
                 corners_per_face.append(len(face))
         except (ValueError, IndexError) as exc:
             raise ValueError(f"{path}:{line_no}: cannot read {raw.strip()!r}: {exc}") from None
     if not any(n >= 3 for n in corners_per_face):
-        raise ValueError(f"{path}: no faces found")
+        short = f" ({len(corners_per_face)} f records, each with fewer than 3 corners)" if corners_per_face else ""
+        raise ValueError(f"{path}: no faces found{short}")
     return _mesh_from_records(pos, tex, nrm, np.array(triples, dtype=np.int64), np.array(corners_per_face))
 
 
@@ -270,10 +271,10 @@ def _read_record(tag: str, args: list[str], into: list) -> None:
     into.append(values)
 
 
-def _obj_index(i: int, count: int) -> int:
+def _obj_index(i: int, count: int, tag: str = "v") -> int:
     index = i - 1 if i > 0 else count + i
     if not 0 <= index < count:
-        raise ValueError(f"index {i} refers to no record")
+        raise ValueError(f"{tag} index {i} refers to no {tag} record ({count} before this line)")
     return index
 
 

@@ -79,10 +79,11 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
     colour = lighting * texel
     tol = lighting_tol * np.abs(texel) + np.abs(colour) * 2 * U + ABS_FLOOR
     size = max(texture.texels.shape[:2])
-    # uv off by uv_err relative: that many texels (uv within [0, 1] but for repeats)
-    uv_texels = 0.0 if uv_err is None else uv_err * size * np.maximum(np.abs(uv64).max(axis=1), 1.0)
+    # uv off by EPS_DIR (+ uv_err) relative to its size: that many texels. Relative, so a repeated texture
+    # at uv = 1e4 is 1e4 times less sure of its texel than one at uv <= 1 (a reviewer's tiled floor failed).
+    uv_texels = (EPS_DIR + (0.0 if uv_err is None else uv_err)) * size * np.maximum(np.abs(uv64).max(axis=1), 1.0)
     if texture.filter == "linear":
-        weight_err = TEX_WEIGHT_ERR + EPS_DIR * size + uv_texels  # filter weights + uv interpolation
+        weight_err = TEX_WEIGHT_ERR + uv_texels  # filter weights + uv interpolation
         footprint = tex.linear_footprint_range(texture, uv64, TEXEL_BAND + uv_texels)  # uv off by up to that
         tol = tol + np.abs(lighting) * (footprint * np.asarray(weight_err)[..., None])
     else:

@@ -49,7 +49,10 @@ correctly rounded in GLSL (relative error ``u``).
    :data:`TEXEL_BAND` of ``uv``: one just across a texel-centre line blends the
    next texel in (a stress run found it, at a clamped edge of a 2-texel checker). Under ``nearest``, a lookup within
    :data:`TEXEL_BAND` ``= 2^{-8}`` texel of a texel boundary may land on either side:
-   don't-care (reason ``texel-boundary``) where the texels differ.
+   don't-care (reason ``texel-boundary``) where the texels differ. Both bands and the
+   weights' error grow by the error of ``uv`` itself in texels,
+   ``EPS_DIR * size * max(|uv|, 1)``: relative to ``uv``, so a texture repeated ten
+   thousand times (uv up to 1e4) is that much less sure of its texel.
 7. **Interpolated colours** (Gouraud): the weights' relative error :data:`EPS_DIR`
    (plus item 7c) times the largest vertex colour, plus the weighted vertex tolerances.
 7b. **Sample position.** A GPU interpolates every varying from float32 plane

@@ -96,6 +96,14 @@ def test_the_good_file_loads(tmp_path):
     (GOOD + '\n[texture]\nkind = "checker"\nfile = "wood.png"\n', r"\[texture\] file",
      r"does not apply to kind = 'checker'.*Fix: remove it, or set kind = 'image'"),
     (GOOD + '\n[texture]\nkind = "image"\nfile = "."\n', r"\[texture\] file", r"'\.' is a folder"),
+    # a reviewer's: float32 cannot square these, and every backend failed them, the reference's float32 too
+    (edited("position = [2.0, 2.0, 3.0]", "position = [1e20, 1e20, 1e20]"), r"\[light\] position",
+     r"has length 1.73e\+20, beyond what float32 can square.*Fix: scale the scene down"),
+    (edited('kind = "point"\nposition = [2.0, 2.0, 3.0]', 'kind = "directional"\ndirection = [0.0, -1e-22, -1e-22]')
+     .replace('"point"]', '"directional"]'), r"\[light\] direction", r"too short for float32 to normalise"),
+    (edited("Kd = [0.6, 0.5, 0.4]", "Kd = [178, 89, 64]"), r"\[material\] Kd",
+     r"reflects over 10 times.*Fix: write linear RGB in \[0, 1\]: divide 0-255 values by 255"),
+    ("\ufeff" + GOOD, "file", r"starts with a byte order mark.*Fix: save the file as UTF-8 without BOM"),
 ])  # fmt: skip
 def test_bad_files_name_the_file_the_field_and_the_fix(tmp_path, text, where, problem):
     path = write(tmp_path, text)
@@ -108,7 +116,7 @@ def test_a_mesh_file_that_cannot_be_read_is_named(tmp_path):
     text = edited('kind = "sphere"\nradius = 1.0\nslices = 16\nstacks = 8', 'kind = "mesh"\nfile = "broken.obj"')
     text = text.replace('"sphere"', '"mesh"')
     path = write(tmp_path, text)
-    with pytest.raises(CaseError, match=r"\[object\] file: .*broken.obj:2: .*index 2 refers to no record"):
+    with pytest.raises(CaseError, match=r"\[object\] file: .*broken.obj:2: .*vt index 2 refers to no vt record"):
         load_case(path)
 
 
@@ -196,3 +204,14 @@ def test_every_bad_file_in_a_folder_is_named_at_once(tmp_path):
     message = str(info.value)
     assert message.startswith("2 case files cannot be used:\n")
     assert "b_bad.toml: [camera] width" in message and "c_bad.toml: lights: unknown field" in message
+
+
+def test_a_case_file_that_is_no_utf8_text_or_a_folder_is_a_case_error(tmp_path):
+    """A reviewer's byte 0xff and a folder named x.toml gave tracebacks, and lost the whole run."""
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(GOOD.replace("A test sphere", "A t\xe9st sphere").encode("latin-1"))
+    with pytest.raises(CaseError, match=r"latin1.toml: file: is not UTF-8 text \(byte 0xe9 at offset \d+\)"):
+        load_case(path)
+    (tmp_path / "folder.toml").mkdir()
+    with pytest.raises(CaseError, match=r"folder.toml: file: is a folder"):
+        load_case(tmp_path / "folder.toml")

@@ -64,7 +64,8 @@ def test_obj_polygons_become_fans_with_the_last_vertex_provoking(tmp_path):
 @pytest.mark.parametrize("text, line, message", [
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1/ 2/ 3/\n", 5, "needs the form v, v/vt, v//vn or v/vt/vn"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1/1/1 2 3\n", 4, "needs the form v, v/vt, v//vn or v/vt/vn"),
-    ("v 0 0 0\nvt 0 0\nvn 0 0 1\n# a comment\nf 1/1/1 2/1/1 3/1/1\n", 5, "refers to no record"),
+    ("v 0 0 0\nvt 0 0\nvn 0 0 1\n# a comment\nf 1/1/1 2/1/1 3/1/1\n", 5, re.escape("v index 2 refers to no v record (1 before this line)")),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/2 3/3\n", 4, re.escape("vt index 1 refers to no vt record (0 before this line)")),
     ("v 0 0 zero\n", 1, "cannot read"),
     ("v 0 0\n", 1, "v needs 3 numbers"),
     ("v 0 0 0\nvn 0 0\n", 2, "vn needs 3 numbers"),
