@@ -9,7 +9,8 @@
    reflect sign and a wrong view-vector sign do) are named together.
 2. **Terms.** The submission is rendered again with ``Ka``, ``Kd`` and ``Ks`` zeroed
    in turn; the difference is its ambient, diffuse or specular contribution, checked
-   against the reference's own contribution.
+   against the reference's own contribution (within twice the tolerance on all but
+   :data:`TERM_OUTLIERS` of the pixels the term lights).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from reference_impl.expectation import Expectation, mesh_expectation, mesh_raste
 CLEARLY_BETTER = 0.5  # a mistake's error must be at most this share of the correct model's
 EXPLAINED_SHARE = 0.5  # ... and explain at least this share of the failing pixels
 TERMS = {"ambient": "Ka", "diffuse": "Kd", "specular": "Ks"}
+TERM_OUTLIERS = 1e-3  # share of the pixels a term lights that may lie outside the bound, for the term to be ok
 
 
 def _clip(image):
@@ -103,7 +105,12 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender) 
             out[term] = f"unknown ({exc})"
             continue
         err = np.abs(submission_term - reference_term)
-        if np.all(err[judged] <= 2 * expected.tolerance[judged] + 1e-5):
+        off = np.any(err > 2 * expected.tolerance + 1e-5, axis=-1) & judged
+        # The difference of two renders carries the rounding of the submission's own values, which the
+        # reference's tolerance does not bound where those are far off (a highlight 40 times too bright
+        # made the ambient term off by 1.03x the bound on 1 pixel of 28 902): a term is off on many pixels.
+        lit = judged & np.any((np.abs(reference_term) > 1e-4) | (np.abs(submission_term) > 1e-4), axis=-1)
+        if off.sum() <= TERM_OUTLIERS * max(int(lit.sum()), 1):
             out[term] = "ok"
         elif np.abs(submission_term[judged]).max(initial=0.0) <= 1e-4:
             out[term] = "missing"

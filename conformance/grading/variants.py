@@ -45,12 +45,17 @@ class Variant:
     texture: bool = True
     lighting: bool = True  # False: texture only
     diffuse_clamp: bool = True
+    diffuse_abs: bool = False  # abs(dot(l, n)): light from behind lights the surface
+    swap_kd_ks: bool = False  # Kd in the specular product, Ks in the diffuse one
+    texture_ambient: bool = True  # False: the texture multiplies diffuse + specular only
     ndl_guard: bool = True
     specular_clamp: bool = True
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
     view_sign: float = 1.0  # e = normalize(c - p); -1: normalize(p - c)
     blinn: bool = False
     light_direction_sign: float = -1.0  # l = -normalize(d); +1: normalize(d)
+    light_direction_normalize: bool = True  # False: l = -d, as long as d is
+    light_world: bool = False  # the light position goes through world as if it were the object's
     # vertex stage
     renormalize: bool = True  # normalise the interpolated normal
     vertex_normalize: bool = False  # normalise it in the vertex shader too
@@ -58,6 +63,7 @@ class Variant:
     normal_through: str = "worldIT"  # worldIT | world | world_w1
     world_position: bool = True
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
+    per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
     # output
     srgb: str = ""  # "gamma": pow(c, 1/2.2); "curve": the sRGB transfer function (IEC 61966-2-1)
     flipped: bool = False
@@ -96,6 +102,21 @@ MISTAKES = [
             "display transform)", "write linear values: no sRGB encoding of the output", srgb="curve"),
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
     Variant("light-direction-sign", "the directional light is taken to point at the light", "light_dir is the direction the light travels: toLight = -normalize(light_dir)", light_direction_sign=1.0, terms=('diffuse', 'specular')),
+    Variant("light-direction-not-normalized", "the directional light's direction is used without normalising it",
+            "normalise the direction: toLight = -normalize(light_dir)", light_direction_normalize=False,
+            terms=('diffuse', 'specular')),
+    Variant("light-position-world", "the light position goes through world, like the object's vertices",
+            "light_pos is already in world space: use it as it is", light_world=True, terms=('diffuse', 'specular')),
+    Variant("diffuse-abs", "the diffuse factor is abs(dot(l, n)): light from behind lights the surface",
+            "clamp the diffuse factor: clamp(dot(l, n), 0, 1), not abs", diffuse_abs=True, terms=('diffuse',)),
+    Variant("kd-ks-swapped", "Kd and Ks are swapped: Ks in the diffuse term, Kd in the specular one",
+            "diffuse = Ld * Kd * di and specular = Ls * Ks * si", swap_kd_ks=True, terms=('diffuse', 'specular')),
+    Variant("ambient-not-textured", "the texture multiplies the diffuse and specular light but not the ambient",
+            "multiply the whole lighting by the texel: (ambient + diffuse + specular) * texture(texImage, uv)",
+            texture_ambient=False, terms=('ambient',)),
+    Variant("gouraud-per-pixel", "the Gouraud program lights per pixel (it is the Phong program)",
+            "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
+            per_pixel=True, terms=('diffuse', 'specular')),
     Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection", flipped=True),
     Variant("provoking-first", "flat shading takes the first vertex of each triangle, not the last",
             "flat shading uses the last (provoking) vertex, as OpenGL does: pass its lighting, or set the provoking "
@@ -129,17 +150,20 @@ def _lighting(scene: Scene, p, n, v: Variant):
     N = len(p)
     if not v.lighting:
         return np.ones((N, 3))
+    Kd, Ks = (m.Ks, m.Kd) if v.swap_kd_ks else (m.Kd, m.Ks)
     if light.kind == "directional":
-        toLight = np.broadcast_to(v.light_direction_sign * normalize(np.asarray(light.direction, float)), (N, 3))
+        d = np.asarray(light.direction, float)
+        toLight = np.broadcast_to(v.light_direction_sign * (normalize(d) if v.light_direction_normalize else d), (N, 3))
     else:
-        toLight = normalize(np.asarray(light.position) - p)
+        q = np.asarray(light.position, float)
+        toLight = normalize((scene.world[:3, :3] @ q + scene.world[:3, 3] if v.light_world else q) - p)
     ndl = np.sum(toLight * n, axis=-1)
-    di = np.clip(ndl, 0.0, 1.0) if v.diffuse_clamp else ndl
+    di = np.clip(np.abs(ndl) if v.diffuse_abs else ndl, 0.0, 1.0) if v.diffuse_clamp else ndl
     total = np.zeros((N, 3))
     if v.ambient:
         total = total + ambient_term(light.La, m.Ka)
     if v.diffuse:
-        total = total + diffuse_term(di, light.Ld, m.Kd)
+        total = total + diffuse_term(di, light.Ld, Kd)
     if v.specular:  # computed even with Ks = 0: NaN * 0 is still NaN, as on a GPU
         toEye = v.view_sign * normalize(np.asarray(scene.camera.eye) - p)
         if v.blinn:
@@ -151,7 +175,7 @@ def _lighting(scene: Scene, p, n, v: Variant):
         si = np.where(base < 0, np.nan, np.power(np.abs(base), m.specular_power))
         if v.ndl_guard:
             si = np.where(ndl > 0, si, 0.0)
-        total = total + specular_term(si, light.Ls, m.Ks)
+        total = total + specular_term(si, light.Ls, Ks)
     return total
 
 
@@ -195,6 +219,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     bary = raster.bary
     interp = lambda a: np.einsum("nj,njk->nk", bary, a[corners])
     mode = "gouraud" if v.per_vertex and scene.shading == "phong" else scene.shading
+    mode = "phong" if v.per_pixel and mode == "gouraud" else mode
     if mode == "phong":
         n = interp(norm)
         lighting = _lighting(scene, interp(pos), normalize(n) if v.renormalize else n, v)
@@ -203,7 +228,9 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         lighting = interp(vertex) if mode == "gouraud" else vertex[corners[:, 0 if v.provoking_first else 2]]
     colour = lighting
     if v.texture and not scene.texture.is_white:
-        colour = lighting * tex.sample(scene.texture, interp(mesh.uvs))
+        texel = tex.sample(scene.texture, interp(mesh.uvs))
+        ambient = ambient_term(scene.light.La, scene.material.Ka) if v.ambient and v.lighting else 0.0
+        colour = lighting * texel if v.texture_ambient else (lighting - ambient) * texel + ambient
     if v.srgb == "gamma":
         colour = np.power(np.clip(colour, 0.0, None), 1 / 2.2)
     elif v.srgb == "curve":
