@@ -153,16 +153,26 @@ def format_failure(record: dict, out_dir: Path) -> str:
     return "\n".join(lines)
 
 
+def pytest_ignore_collect(collection_path, config):
+    """Grading collects nothing from the folders: their test files and conftest.py files are never imported (a
+    reviewer's conftest.py in another student's folder swapped the shaders being graded). Only the conftest.py
+    files pytest reads before collecting, those of the folder it starts in and above, still run."""
+    return True if _option(config, "shaders") else None
+
+
 def pytest_collection_modifyitems(session, config, items):
     shaders = _option(config, "shaders")
     if not shaders:
         return
-    from conformance.cases import CaseError, load_cases
+    from conformance.cases import CaseError, case_folder_problem, load_cases
     from conformance.cli import DEFAULT_CASES
     from conformance.grading.profiles import load_profile
     from conformance.grading.submission import SubmissionError, load_submission
 
     # What the whole session needs is checked once, here: inside a test it would be a traceback per case.
+    problem = case_folder_problem(_option(config, "cases") or DEFAULT_CASES)
+    if problem:
+        raise pytest.UsageError(f"conformance: {problem}")
     try:
         cases = load_cases(_option(config, "cases") or DEFAULT_CASES)
         load_profile(_option(config, "profile") or "elte")

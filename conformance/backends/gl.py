@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 
 from conformance.backends.base import Availability, Backend, BackendError, BackendSkip, Render, register
-from conformance.backends.gl_worker import receive_message, send_message
+from conformance.backends.gl_worker import WORKER_MEMORY, receive_message, send_message
 from conformance.cases import Case
 from conformance.grading.glsl import declarations
 from conformance.grading.profiles import load_profile
@@ -51,7 +51,7 @@ class GLBackend(Backend):
         # issue 414), which also works from scripts without a __main__ guard.
         self._log = tempfile.TemporaryFile()  # noqa: SIM115  lives as long as the worker; closed in _stop
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "conformance.backends.gl_worker"],
+            [sys.executable, "-P", "-m", "conformance.backends.gl_worker"],  # -P: nothing imported from the cwd
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._log,
         )  # fmt: skip
 
@@ -82,7 +82,9 @@ class GLBackend(Backend):
             code = self._proc.wait(5)
             detail = self._worker_log()
             self._stop()
-            raise BackendError(f"crash: the GL worker died (exit code {code}) while rendering{detail}") from None
+            raise BackendError(f"crash: the GL worker died (exit code {code}) while rendering (a shader that makes "
+                               f"the compiler exceed the worker's {WORKER_MEMORY >> 30} GiB of memory does this)"
+                               f"{detail}") from None  # fmt: skip
 
     # -- the contract -------------------------------------------------------------
     def availability(self) -> Availability:
@@ -126,6 +128,8 @@ class GLBackend(Backend):
             return "the gl backend draws triangles: it is judged against the mesh expectation"
         mode = case.scene.shading
         pair = self.submission.programs.get(mode)
+        if mode in self.submission.broken:
+            return None  # judged: its render is an error that says why
         if pair is None:
             return f"the submission has no {mode} shader ({mode}.vert + {mode}.frag)"
         names = {d.name for d in declarations(pair.vertex_source) + declarations(pair.fragment_source) if d.storage == "uniform"}
@@ -140,6 +144,8 @@ class GLBackend(Backend):
         return None
 
     def render(self, case: Case, expectation: str) -> Render:
+        if case.scene.shading in self.submission.broken:
+            raise BackendError(self.submission.broken[case.scene.shading])
         pair = self.submission.programs[case.scene.shading]
         status, *payload = self._ask(("render", case, pair, self.profile), self.timeout)
         if status == "skip":

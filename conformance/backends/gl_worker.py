@@ -138,7 +138,11 @@ class BoundProgram:
                 "(or proj, view and world) and set gl_Position = MVP * vec4(position, 1)"
             )
         if errors:
-            if unnamed:
+            if len(unnamed) > 4:  # most of them: first, so that it heads the report
+                errors.insert(0, f"The shaders declare hardly any of the {profile.name} profile's names (none of "
+                                 f"{', '.join(unnamed)}): they look written for another course's names. Fix: grade "
+                                 "with a --profile that maps them (docs/grading.md)")  # fmt: skip
+            elif unnamed:
                 errors.append(f"Not declared under the {profile.name} profile's names either: {', '.join(unnamed)} "
                               "(if the course uses other names, grade with a --profile that maps them)")  # fmt: skip
             raise ShaderError("\n".join(errors))
@@ -330,6 +334,22 @@ def receive_message(stream):
     return pickle.loads(data)
 
 
+WORKER_MEMORY = 4 << 30  # bytes of data a worker may allocate (the 18 cases need about 0.2 GiB)
+
+
+def limit_memory(limit: int = WORKER_MEMORY) -> None:
+    """Bound the worker's heap (``RLIMIT_DATA``): a shader that makes the compiler allocate without end (a
+    reviewer's 2 KB of nested macros reached 2.9 GB in 20 s) then fails this render, not the machine."""
+    try:
+        import resource
+
+        _, hard = resource.getrlimit(resource.RLIMIT_DATA)
+        cap = limit if hard == resource.RLIM_INFINITY else min(limit, hard)
+        resource.setrlimit(resource.RLIMIT_DATA, (cap, hard))
+    except (ImportError, ValueError, OSError):  # not on this OS: the time limit still holds
+        pass
+
+
 def worker_main() -> None:
     """Serve jobs from the parent until stdin closes: ``("info",)`` or ``("render", case, pair, profile)``.
 
@@ -338,6 +358,7 @@ def worker_main() -> None:
     """
     reply = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
+    limit_memory()
     jobs = sys.stdin.buffer
     renderer = None
     while True:

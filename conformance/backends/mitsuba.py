@@ -142,7 +142,7 @@ def probe_llvm(path: str, cache: Path | None = None) -> dict:
         return known[key]
     env = dict(os.environ, DRJIT_LIBLLVM_PATH=path, DRJIT_CACHE_DIR=str(cache or kernel_cache_dir()))
     try:
-        proc = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True,
+        proc = subprocess.run([sys.executable, "-P", "-c", _PROBE], env=env, capture_output=True, text=True,
                               timeout=PROBE_TIMEOUT, check=False)  # fmt: skip
     except subprocess.TimeoutExpired:
         return {

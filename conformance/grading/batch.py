@@ -6,7 +6,7 @@ wall-clock limit, a few at a time, with a summary table rewritten as each finish
 from __future__ import annotations
 
 import csv
-import html
+import hashlib
 import json
 import subprocess
 import sys
@@ -24,17 +24,37 @@ from conformance.results import reason_headline
 RENDERS_PER_CASE = 4  # the render, and three re-renders for the term diagnosis of a failure
 
 
+RESERVED = {"summary.html", "summary.csv"}  # the batch's own files in OUT
+MAX_NAME = 96  # characters of a folder name kept in OUT (a file system allows 255 bytes, and .NAME.log adds 5)
+
+
 def _unique_names(submissions: list[Path]) -> list[str]:
-    names, seen = [], {}
+    """The folder name in OUT of each submission: its own, made unique (``alice``, ``alice-2``; never one another
+    submission is called), never one of the batch's files, and short enough for any file system."""
+    names, used = [], set()
     for sub in submissions:
         base = sub.resolve().name or "submission"
-        seen[base] = seen.get(base, 0) + 1
-        names.append(base if seen[base] == 1 else f"{base}-{seen[base]}")
+        if len(base.encode()) > MAX_NAME or base in RESERVED or base.startswith("."):
+            digest = hashlib.sha1(base.encode("utf-8", "surrogateescape")).hexdigest()[:8]
+            base = f"{base.lstrip('.').encode()[:MAX_NAME - 9].decode('utf-8', 'ignore')}-{digest}"
+        name, n = base, 1
+        while name in used or name in RESERVED:
+            n += 1
+            name = f"{base}-{n}"
+        used.add(name)
+        names.append(name)
     return names
 
 
+def _printable(text: str) -> str:
+    """``text`` for a terminal: control characters (a folder named with escape sequences) shown as escapes."""
+    return "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
+
+
 def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
-    row = {"submission": name, "path": str(sub), "report": f"{quote(name)}/index.html", "status": "graded", "problem": ""}
+    row = {"submission": name, "path": str(sub), "report": f"{quote(name)}/index.html", "status": "graded", "problem": "",
+           "score": None, "cases_judged": 0, "cases_skipped": 0, "rubric": {}, "mistakes": [], "warnings": [],
+           "names": "", "names_differ": False, "headline": "", "skipped_because": ""}  # what the summary reads, whatever went wrong
     results_file = folder / "results.json"
     if problem or not results_file.is_file():
         row.update(status="error", problem=problem or "no results were written")
@@ -46,6 +66,10 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
     row["cases_passed"] = sum(r["status"] == "passed" for r in records)
     row["cases_judged"] = len(records)
     row["cases_skipped"] = sum(r["status"] == "skipped" for r in results["records"])
+    # Why cases were left out of the score: a submission that leaves out a light type or a mode is told apart
+    # from one that tries it and fails (a reviewer's scored 100 % with the directional light deleted).
+    skips = Counter(reason_headline(r["reason"] or "no reason given") for r in results["records"] if r["status"] == "skipped")
+    row["skipped_because"] = "; ".join(f"{n} case{'s' if n > 1 else ''}: {why}" for why, n in skips.most_common())
     row["score"] = row["cases_passed"] / len(records) if records else None
     if results.get("submission", {}).get("error"):
         row.update(status="error", problem=results["submission"]["error"])
@@ -98,7 +122,7 @@ def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
     with csv_path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["submission", "status", "score", "cases_judged", "cases_skipped", *items, "mistakes", "headline",
-                    "feedback", "problem", "binding_warnings"])  # fmt: skip
+                    "feedback", "problem", "binding_warnings", "skipped_because"])  # fmt: skip
         for row in rows:
             rub = row.get("rubric", {})
             # Items with the same sentence (a compile error) named together; their counts are in the item columns.
@@ -115,7 +139,7 @@ def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
                 *["" if rub.get(i, {}).get("score") is None else f"{rub[i]['passed']}/{rub[i]['judged']}" for i in items],
                 " ".join(row.get("mistakes", [])), _csv_text(row.get("headline", "")), _csv_text(feedback),
                 _csv_text(row["problem"]),
-                _csv_text(" | ".join(row.get("warnings", []))),
+                _csv_text(" | ".join(row.get("warnings", []))), _csv_text(row.get("skipped_because", "")),
             ])  # fmt: skip
     env = Environment(loader=PackageLoader("conformance.grading", "templates"), autoescape=select_autoescape(["html", "j2"]))
     page = env.get_template("summary.html.j2").render(rows=rows, items=items, created=time.strftime("%Y-%m-%d %H:%M"))
@@ -138,7 +162,7 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
             while pending and len(running) < max(1, jobs):
                 name, sub = pending.pop(0)
                 folder = out_dir / name
-                cmd = [sys.executable, "-m", "conformance.grading.grade", str(sub), "--out", str(folder),
+                cmd = [sys.executable, "-P", "-m", "conformance.grading.grade", str(sub), "--out", str(folder),
                        "--cases", str(cases_dir), "--profile", str(profile), "--timeout", str(timeout)]  # fmt: skip
                 for g in case_globs or ():
                     cmd += ["--case", g]
@@ -167,6 +191,7 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
     if not quiet:
         for row in ordered:
             score = "-" if row.get("score") is None else f"{100 * row['score']:.0f}%"
-            print(f"{row['submission']:28s} {row['status']:7s} {score:>5s}  {' '.join(row.get('mistakes', [])) or html.unescape(row['problem'])}")
+            said = " ".join(row.get("mistakes", [])) or row["problem"] or row.get("headline", "")
+            print(f"{_printable(row['submission']):28s} {row['status']:7s} {score:>5s}  {_printable(said)}")
     print(f"summary: {html_path} and {csv_path}")
     return 1 if any(r["status"] == "error" and not r.get("cases_judged") for r in ordered) else 0

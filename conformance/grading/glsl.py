@@ -11,9 +11,12 @@ import re
 from dataclasses import dataclass
 
 _QUALIFIERS = r"(?:(?:highp|mediump|lowp|flat|smooth|noperspective|centroid|invariant)\s+)*"
+# One statement (the text between two of ; { }), matched whole: anchored, so that a long run of qualifiers
+# without a ; costs linear time (searched for anywhere, a student's 200 KB of "flat flat ..." took a minute).
 _DECL = re.compile(
-    r"(?:layout\s*\([^)]*\)\s*)?" + _QUALIFIERS + r"\b(uniform|in|out)\s+" + _QUALIFIERS + r"(\w+)\s+([^;{}]+);"
+    r"\s*(?:layout\s*\([^)]*\)\s*)?" + _QUALIFIERS + r"(uniform|in|out)\s+" + _QUALIFIERS + r"(\w+)\s+(.+)", re.DOTALL
 )
+_DELIMITER = re.compile(r"[;{}]")
 _NAME = re.compile(r"^\s*(\w+)\s*(\[[^\]]*\])?\s*$")
 
 
@@ -26,20 +29,47 @@ class Declaration:
 
 
 def strip_comments(source: str) -> str:
-    """Blank out comments, keeping every newline so line numbers stay right."""
-    def blank(m):
-        return re.sub(r"[^\n]", " ", m.group(0))
+    """Blank out comments, keeping every newline so line numbers stay right.
 
-    return re.sub(r"/\*.*?\*/|//[^\n]*", blank, source, flags=re.DOTALL)
+    A scan from comment to comment (linear time: a regular expression for ``/* ... */``
+    is quadratic on a file of unterminated ``/*``). An unterminated one runs to the end.
+    """
+    out, i = [], 0
+    while (found := _COMMENT_START.search(source, i)) is not None:
+        start = found.start()
+        if found.group(0) == "/*":
+            end = source.find("*/", start + 2)
+            end = len(source) if end < 0 else end + 2
+        else:
+            end = source.find("\n", start)
+            end = len(source) if end < 0 else end
+        out.append(source[i:start])
+        out.append(re.sub(r"[^\n]", " ", source[start:end]))
+        i = end
+    out.append(source[i:])
+    return "".join(out)
+
+
+_COMMENT_START = re.compile(r"/[*/]")
+
+
+def _without_directives(code: str) -> str:
+    """Blank out preprocessor lines (``#version 330 core``), which end in no ``;``."""
+    return re.sub(r"(?m)^[ \t]*#[^\n]*", lambda m: " " * len(m.group(0)), code)
 
 
 def declarations(source: str) -> list[Declaration]:
     """Global ``uniform``/``in``/``out`` declarations (interface blocks are not read)."""
-    code = strip_comments(source)
+    code = _without_directives(strip_comments(source))
     found = []
-    for m in _DECL.finditer(code):
+    start, line, counted = 0, 1, 0  # line: that of offset counted
+    for delimiter in _DELIMITER.finditer(code):
+        statement, start = (start, delimiter.start()), delimiter.end()
+        m = _DECL.fullmatch(code, *statement) if delimiter.group(0) == ";" else None
+        if not m:
+            continue
         storage, gtype, names = m.groups()
-        line = code.count("\n", 0, m.start(1)) + 1
+        line, counted = line + code.count("\n", counted, m.start(1)), m.start(1)
         for part in _top_level_split(names):
             n = _NAME.match(part.split("=")[0])  # a uniform may have an initializer: = vec3(0, 5, 5)
             if n:

@@ -58,11 +58,16 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
     names = load_profile(profile).uniforms
     out = {}
     for item, tag in RUBRIC:
-        judged = [r for r in records if tag in r["tags"] and r["status"] in ("passed", "failed", "error")]
+        # A render that broke (a compile error, NaN) says nothing of the lighting terms: it counts against the
+        # shading mode, the light and the score, not against ambient, diffuse or specular.
+        counted = ("passed", "failed") if tag in _TERM_TAGS else ("passed", "failed", "error")
+        judged = [r for r in records if tag in r["tags"] and r["status"] in counted]
         if not judged:
+            broke = [r for r in records if tag in r["tags"] and r["status"] == "error"]
             skipped = [r for r in records if tag in r["tags"]]
-            out[item] = {"judged": 0, "passed": 0, "score": None,
-                         "feedback": skipped[0]["reason"] if skipped else "no case tests it"}  # fmt: skip
+            feedback = ("not graded: every case with it broke" if broke
+                        else skipped[0]["reason"] if skipped else "no case tests it")  # fmt: skip
+            out[item] = {"judged": 0, "passed": 0, "score": None, "feedback": feedback}
             continue
         failed = [r for r in judged if _fails_item(r, tag)]
         passed = len(judged) - len(failed)
@@ -70,12 +75,18 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
         if failed:
             entry["feedback"] = _feedback(item, failed, len(judged), names)
         out[item] = entry
-    for dimension, has, twin, hint in _CONFINEMENTS:
-        if _confined_to(records, has, twin):  # said on the dimension's own item, else on the first that fails
+    # Where the failures share more than one property (every one Gouraud and lit by a point light), the hint
+    # goes to the property with the most passing twins: the failures' own evidence of what differs.
+    evidence = [_confined_to(records, has, twin) for _, has, twin, _ in _CONFINEMENTS]
+    for (dimension, _, _, hint), n in zip(_CONFINEMENTS, evidence):
+        if n and n == max(evidence):  # said on the dimension's own item, else on the first that fails
             failing = [i for i, _ in RUBRIC if out[i]["score"] is not None and out[i]["score"] < 1]
             for item in ([dimension] if dimension in out else failing[:1]):
                 out[item]["feedback"] += " " + hint
     return out
+
+
+_TERM_TAGS = ("ambient", "diffuse", "specular")
 
 
 def _light(r):
@@ -90,8 +101,9 @@ def _textured(r):
 # (dimension: a rubric item, or "texture"; whether a record has it; what a twin shares; the hint)
 _CONFINEMENTS = [
     ("point light", lambda r: _light(r) == "point", lambda r: (r.get("shading"), _textured(r)),
-     ("Every directional-light case passes, so look at the light vector normalize(light_pos - position) "
-     "(a NaN there may come out as no light at all).")),
+     ("Every directional-light case passes, so look at what only the point light does: the light vector "
+     "normalize(light_pos - position) (a NaN there may come out as no light at all), and no fall-off with "
+     "distance (the lab's point light has no attenuation).")),
     ("texture", _textured, lambda r: (r.get("shading"), _light(r)),
      ("Every untextured case passes, so look at the texture: the lighting is multiplied by texture(tex, uv).rgb "
      "once, as the texel is stored (no gamma).")),
@@ -107,14 +119,14 @@ _CONFINEMENTS = [
 ]
 
 
-def _confined_to(records: list[dict], has, twin) -> bool:
-    """Every failed case has the property, no known mistake explains any, and some failed case has a passing
-    twin without it (the same in ``twin``): then the property is what differs."""
+def _confined_to(records: list[dict], has, twin) -> int:
+    """How many failed cases have a passing twin without the property (the same in ``twin``), when every failed
+    case has it and no known mistake explains any (then the property is what differs); else 0."""
     failing = [r for r in records if r["status"] == "failed"]
     passing = {twin(r) for r in records if r["status"] == "passed" and not has(r)}
-    return (bool(failing) and all(has(r) for r in failing)
-            and not any(r.get("diagnosis", {}).get("mistakes") for r in failing)
-            and any(twin(r) in passing for r in failing))  # fmt: skip
+    if not failing or not all(has(r) for r in failing) or any(r.get("diagnosis", {}).get("mistakes") for r in failing):
+        return 0
+    return sum(twin(r) in passing for r in failing)
 
 
 def _fails_item(record: dict, tag: str) -> bool:
@@ -122,13 +134,13 @@ def _fails_item(record: dict, tag: str) -> bool:
     ambient, diffuse or specular item only when the diagnosis blames that term."""
     if record["status"] == "passed":
         return False
-    if tag not in ("ambient", "diffuse", "specular"):
+    if tag not in _TERM_TAGS:
         return True
     blamed = blamed_terms(record.get("diagnosis", {}))
     return blamed is None or tag in blamed
 
 
-_COEFFICIENT = {"ambient": "Ka", "diffuse": "Kd", "specular": "Ks"}
+_FACTORS = {"ambient": ("Ka", "La"), "diffuse": ("Kd", "Ld"), "specular": ("Ks", "Ls")}  # the term's product
 
 
 def _unused(role: str, names: dict, records: list[dict]) -> str | None:
@@ -143,26 +155,33 @@ def _unused(role: str, names: dict, records: list[dict]) -> str | None:
     return None
 
 
+def _sentence_naming(mistake_id: str, failed: list[dict]) -> str:
+    """The diagnosis sentence of the first record whose best mistake is ``mistake_id``."""
+    return next(r["diagnosis"]["sentence"] for r in failed
+                if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") == mistake_id)  # fmt: skip
+
+
 def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     prefix = f"{len(failed)} of {judged} {item} cases fail"
-    role = _COEFFICIENT.get(item)
-    coefficient = role and _unused(role, names, failed)
-    if coefficient:  # zeroing the coefficient then changes nothing, and the term would look missing
-        return f"{prefix}: the shaders never use {coefficient}: multiply the {item} term by {coefficient}."
+    for role in _FACTORS.get(item, ()):
+        factor = _unused(role, names, failed)
+        if factor:  # zeroing the coefficient then changes nothing, and the term would look missing
+            return f"{prefix}: the shaders never use {factor}: multiply the {item} term by {factor}."
     eye = _unused("eye", names, failed) if item == "specular" else None
     if eye and not any(w.startswith("no uniform for eye") for r in failed for w in r.get("info", {}).get("warnings", [])):
         return f"{prefix}: the shaders never use the eye position {eye}: the view vector is normalize({eye} - position)."
     mistakes = Counter(m["id"] for r in failed for m in r.get("diagnosis", {}).get("mistakes", [])[:1])
-    if mistakes:
-        top = mistakes.most_common(1)[0][0]
-        sentence = next(r["diagnosis"]["sentence"] for r in failed if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") == top)
-        return f"{prefix}. {sentence}"
-    term = {"ambient": "ambient", "diffuse": "diffuse", "specular": "specular"}.get(item)
-    if term:
-        statuses = Counter(r.get("diagnosis", {}).get("terms", {}).get(term) for r in failed)
-        for status in ("missing", "wrong"):
-            if statuses.get(status):
-                return f"{prefix}: the {term} term is {status}."
+    top, named = mistakes.most_common(1)[0] if mistakes else (None, 0)
+    # A mistake one case names is the item's explanation only where it explains at least half of its failures
+    # (a reviewer's swapped Kd and Ks: one case of 16 looked like a wrong light direction).
+    if 2 * named >= len(failed):
+        return f"{prefix}. {_sentence_naming(top, failed)}"
+    if item in _TERM_TAGS:
+        statuses = Counter(s for r in failed if (s := r.get("diagnosis", {}).get("terms", {}).get(item)) in ("missing", "wrong"))
+        if statuses:
+            return f"{prefix}: the {item} term is {statuses.most_common(1)[0][0]}."
+    if top:
+        return f"{prefix}; in {named} of them: {_sentence_naming(top, failed)}"
     errors = [r for r in failed if r["status"] == "error"]
     if len(errors) == len(failed):
         return f"{prefix}: {reason_headline(errors[0]['reason'])}"
@@ -215,7 +234,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     cases = load_cases(args.cases, args.case)
     # what regrades this one submission into this folder, runnable as it stands (the summary is left alone)
-    command = [sys.executable, "-m", "conformance.grading.grade", *(sys.argv[1:] if argv is None else argv)]
+    command = [sys.executable, "-P", "-m", "conformance.grading.grade", *(sys.argv[1:] if argv is None else argv)]
     grade_submission(Path(args.submission), cases, Path(args.out), args.profile, args.timeout, command)
     return 0
 

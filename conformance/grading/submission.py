@@ -33,6 +33,9 @@ class ShaderPair:
 class Submission:
     root: Path
     programs: dict[str, ShaderPair] = field(default_factory=dict)  # shading mode -> shaders
+    # shading mode -> why its shaders cannot be used (half a pair, an empty file): its cases are errors, the
+    # other modes are graded
+    broken: dict[str, str] = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -43,10 +46,16 @@ def _read(path: Path) -> str:
     if path.stat().st_size > MAX_SOURCE_BYTES:
         raise SubmissionError(f"{path}: larger than {MAX_SOURCE_BYTES // 1024} KiB; is this really a shader?")
     data = path.read_bytes()
-    if not data.strip():
+    if not data.strip() and path.suffix != ".toml":
         raise SubmissionError(f"{path}: empty; a shader needs at least a main()")
     if b"\0" in data:
         raise SubmissionError(f"{path}: not text (it holds NUL bytes); is this really a GLSL file?")
+    if path.suffix == ".toml":  # TOML must be UTF-8; a shader's stray bytes are for the compiler to name
+        try:
+            return data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise SubmissionError(f"{path}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
+                                  "save it as UTF-8") from None  # fmt: skip
     return data.decode("utf-8", errors="replace")
 
 
@@ -55,29 +64,45 @@ def load_submission(folder: str | Path) -> Submission:
     if not root.is_dir():
         raise SubmissionError(f"{root}: not a folder; a submission is a folder with phong.vert and phong.frag")
     mapping = {}
-    toml_path = root / "shaders.toml"
+    toml_path = _inside(root, "shaders.toml")  # a link out would put another file's text in the report
     if toml_path.is_file():
         try:
-            mapping = tomllib.loads(toml_path.read_text())
+            mapping = tomllib.loads(_read(toml_path))
         except tomllib.TOMLDecodeError as exc:
             raise SubmissionError(f"{toml_path}: {exc}") from None
         unknown = sorted(set(mapping) - set(SHADING_MODES))
         if unknown:
             raise SubmissionError(f"{toml_path}: [{unknown[0]}] is not a shading mode; use {', '.join(SHADING_MODES)}")
-    programs = {}
+    programs, broken = {}, {}
     for mode in SHADING_MODES:
         entry = _mapping_entry(toml_path, mode, mapping.get(mode, {}))
         vert = _inside(root, entry.get("vertex", f"{mode}.vert"))
         frag = _inside(root, entry.get("fragment", f"{mode}.frag"))
-        if vert.is_file() and frag.is_file():
-            programs[mode] = ShaderPair(vert, frag, _read(vert), _read(frag))
-        elif vert.is_file() != frag.is_file() or entry:
-            missing = frag if vert.is_file() else vert
-            what = "a folder, not a shader file" if missing.is_dir() else "missing"
-            raise SubmissionError(f"{missing}: {what}; the {mode} shaders come as a pair ({vert.name} + {frag.name})")
+        try:
+            if vert.is_file() and frag.is_file():
+                programs[mode] = ShaderPair(vert, frag, _read(vert), _read(frag))
+            elif vert.is_file() != frag.is_file() or entry:
+                missing = frag if vert.is_file() else vert
+                raise SubmissionError(_missing_half(root, toml_path, mode, entry, missing, vert, frag))
+        except SubmissionError as exc:
+            broken[mode] = str(exc)
     if not programs:
+        if broken:
+            raise SubmissionError(next(iter(broken.values())))
         raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)")
-    return Submission(root, programs)
+    return Submission(root, programs, broken)
+
+
+def _missing_half(root: Path, toml_path: Path, mode: str, entry: dict, missing: Path, vert: Path, frag: Path) -> str:
+    """Why half of a shader pair cannot be found, with the files the folder does hold when a name was given."""
+    if missing.is_dir():
+        return f"{missing}: a folder, not a shader file; the {mode} shaders come as a pair ({vert.name} + {frag.name})"
+    key = "vertex" if missing == vert else "fragment"
+    if key in entry:
+        others = sorted(p.name for p in root.iterdir() if p.is_file() and p.name != toml_path.name)
+        return (f"{toml_path}: [{mode}] {key} = {entry[key]!r}, but the folder has no such file (its files: "
+                f"{', '.join(others) or 'none'}); name the file as it is")  # fmt: skip
+    return f"{missing}: missing; the {mode} shaders come as a pair ({vert.name} + {frag.name})"
 
 
 def _mapping_entry(toml_path: Path, mode: str, entry) -> dict:

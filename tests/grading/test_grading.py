@@ -131,7 +131,7 @@ HANG_FRAG = (ROOT / "shaders" / "reference" / "phong.frag").read_text().replace(
 ).replace("fs_out_col = vec4(", "fs_out_col = vec4(vec3(burn(vs_out_tex0) * 1e-30) + ")
 
 
-def test_a_batch_completes_around_a_hang_and_a_compile_error(tmp_path):
+def test_a_batch_completes_around_a_hang_and_a_compile_error(tmp_path, monkeypatch):
     _gl(ROOT / "shaders" / "reference").close()  # skip early where there is no GL
     hang = tmp_path / "subs" / "hangs"
     broken = tmp_path / "subs" / "does-not-compile"
@@ -159,7 +159,11 @@ def test_a_batch_completes_around_a_hang_and_a_compile_error(tmp_path):
     assert all(r["reason"].startswith("timeout") for r in hang_results["records"] if r["status"] == "error")
     page = (out / "summary.html").read_text()
     assert page.count("<tr>") == len(subs) + 1 and "blinn-phong" in page
-    # regrading one submission into the same folder keeps the others in the summary (a reviewer lost them)
+    # regrading one submission into the same folder keeps the others in the summary (a reviewer lost them);
+    # started beside a student's folder called numpy, its processes import nothing from there (a reviewer's ran)
+    (tmp_path / "subs" / "numpy").mkdir()
+    (tmp_path / "subs" / "numpy" / "__init__.py").write_text("raise SystemExit('imported from the cwd')\n")
+    monkeypatch.chdir(tmp_path / "subs")
     assert grade_batch([ROOT / "shaders" / "reference"], out, ROOT / "cases", globs, jobs=1, timeout=3, quiet=True) == 0
     again = {r["submission"]: r for r in csv.DictReader((out / "summary.csv").open())}
     assert again.keys() == rows.keys() and again["hangs"]["score"] == "0.000" and again["reference"]["score"] == "1.000"
@@ -173,11 +177,17 @@ def _pytest(args, cwd, timeout=600):
 
 def test_pytest_plugin_passes_the_reference(tmp_path):
     _gl(ROOT / "shaders" / "reference").close()
+    # Grading collects nothing from the folders: a reviewer's conftest.py in another student's folder swapped
+    # the shaders being graded.
+    (tmp_path / "mallory").mkdir()
+    (tmp_path / "mallory" / "conftest.py").write_text(f"open({str(tmp_path / 'imported')!r}, 'w').close()\n")
+    (tmp_path / "mallory" / "test_x.py").write_text("def test_x():\n    pass\n")
     proc = _pytest(["--conformance-shaders", str(ROOT / "shaders" / "reference"), "--conformance-report",
                     str(tmp_path / "report"), "-q"], tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:]
     assert f"{len(CASES)} passed" in proc.stdout
     assert (tmp_path / "report" / "results.json").is_file() and (tmp_path / "report" / "index.html").is_file()
+    assert not (tmp_path / "imported").exists()
     # The terminal counts the cases as collected, and node ids name the folder (they began with "::").
     proc = _pytest(["--collect-only", "-q", f"--conformance-shaders={ROOT / 'shaders' / 'reference'}"], tmp_path)
     assert f"{len(CASES)} tests collected" in proc.stdout, proc.stdout[-2000:]

@@ -121,7 +121,8 @@ def test_summary_of_a_submission_that_does_not_compile_heads_with_the_message(tm
     assert page_path.read_text().count("phong.frag:35:2") == 1  # the headline, not once per rubric item
     (csv_row,) = csv.DictReader(csv_path.open())
     assert csv_row["headline"] == row["headline"]
-    assert csv_row["feedback"] == "ambient, point light: compile error: phong.frag:35:2: error: syntax error"
+    assert csv_row["feedback"] == "point light: compile error: phong.frag:35:2: error: syntax error"
+    assert csv_row["ambient"] == ""  # not graded: a compile error shows nothing of the terms
 
 
 @pytest.mark.parametrize("content, message", [(b"  \n", "empty; a shader needs at least a main()"),
@@ -135,7 +136,7 @@ def test_an_empty_or_binary_shader_file_is_named(tmp_path, content, message):
 
 def test_feedback_points_at_the_light_vector_when_only_point_lights_fail():
     records = [_record("a", "failed", ["point", "diffuse"], mistakes=[]), _record("b", "passed", ["directional", "diffuse"])]
-    assert "look at the light vector normalize(light_pos - position)" in rubric(records)["point light"]["feedback"]
+    assert "the light vector normalize(light_pos - position)" in rubric(records)["point light"]["feedback"]
     records[1]["status"] = "failed"
     assert "light vector" not in rubric(records)["point light"]["feedback"]
     # a reviewer's submissions: a named mistake explains it (blinn-phong in Gouraud only), or only point-light
@@ -286,3 +287,162 @@ def test_nothing_drawn_on_a_coloured_background_read_back_in_float32():
     expected = mesh_expectation(case.scene)
     empty = np.broadcast_to(np.asarray(case.scene.background, np.float32), expected.image.shape)
     assert diagnose(case, empty, expected)["sentence"].startswith("Nothing of the object was drawn")
+
+
+def test_half_a_pair_breaks_its_own_mode_only(tmp_path):
+    """A reviewer's submission without phong.frag lost the credit of its correct Gouraud and flat shaders."""
+    folder = _submission(tmp_path)
+    for name in ("gouraud.vert", "flat.vert", "flat.frag"):
+        (folder / name).write_text((REFERENCE / name).read_text())
+    sub = load_submission(folder)
+    assert set(sub.programs) == {"phong", "flat"}
+    assert sub.broken["gouraud"] == f"{folder / 'gouraud.frag'}: missing; the gouraud shaders come as a pair " \
+                                    "(gouraud.vert + gouraud.frag)"  # fmt: skip
+    for name in ("phong.vert", "phong.frag", "flat.vert", "flat.frag"):
+        (folder / name).unlink()
+    with pytest.raises(SubmissionError, match="gouraud.frag: missing"):  # nothing gradable: the whole submission
+        load_submission(folder)
+
+
+def test_a_shaders_toml_naming_a_missing_file_lists_the_files_there(tmp_path):
+    folder = _submission(tmp_path, '[phong]\nvertex = "phong.vs"\nfragment = "phong.frag"\n')
+    (folder / "phong.vert").rename(folder / "phong.vs")
+    (folder / "phong.frag").rename(folder / "phong.fs")
+    message = (f"{folder / 'shaders.toml'}: [phong] fragment = 'phong.frag', but the folder has no such file "
+               "(its files: phong.fs, phong.vs); name the file as it is")  # fmt: skip
+    with pytest.raises(SubmissionError, match=re.escape(message)):
+        load_submission(folder)
+
+
+def test_a_render_that_broke_counts_against_its_mode_not_the_terms():
+    """docs/grading.md: a compile error shows nothing of the terms (a reviewer's got ambient 6/18)."""
+    reason = "compile error:\nphong.frag:30:2: error: syntax error"
+    tags = ["ambient", "diffuse", "point", "phong"]
+    records = [_record("a", "error", tags, reason=reason), _record("b", "passed", [*tags[:3], "gouraud"])]
+    scores = rubric(records)
+    assert scores["ambient"]["score"] == scores["diffuse"]["score"] == 1.0
+    assert scores["Phong"]["score"] == 0.0 and scores["point light"]["score"] == 0.5
+    records[1]["status"] = "error"
+    assert rubric(records)["ambient"] == {"judged": 0, "passed": 0, "score": None,
+                                          "feedback": "not graded: every case with it broke"}  # fmt: skip
+
+
+def test_an_items_feedback_names_a_mistake_only_where_it_explains_half_its_failures():
+    """A reviewer's swapped Kd and Ks: one case of 16 named light-direction-sign, and the diffuse item said so."""
+    records = [_record("a", "failed", ["diffuse"], mistakes=[{"id": "light-direction-sign"}])]
+    records += [_record(f"b{i}", "failed", ["diffuse"], mistakes=[]) for i in range(3)]
+    for r in records:
+        r["diagnosis"]["terms"] = {"diffuse": "wrong"}
+    records[1]["diagnosis"]["terms"] = {"diffuse": "missing"}
+    assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail: the diffuse term is wrong."
+    records[1]["diagnosis"]["mistakes"] = [{"id": "light-direction-sign"}]
+    assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail. It looks like x."
+    for r in records:
+        r["diagnosis"]["terms"] = {}
+    records[1]["diagnosis"]["mistakes"] = []
+    assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail; in 1 of them: It looks like x."
+
+
+def test_failures_sharing_two_properties_point_at_the_one_more_passing_twins_show():
+    """A reviewer's Gouraud shaders that light per pixel fail only Gouraud point-light cases; one directional
+    Gouraud case passes, and every Phong case: the Gouraud shaders are where to look, not the light vector."""
+    def rec(case, status, light, shading, textured=False):
+        r = _record(case, status, [light, "diffuse", shading, *(["texture"] if textured else [])], mistakes=[])
+        r["shading"] = shading
+        return r
+
+    records = [rec("g1", "failed", "point", "gouraud"), rec("g2", "failed", "point", "gouraud", True),
+               rec("g3", "passed", "directional", "gouraud"), rec("p1", "passed", "point", "phong"),
+               rec("p2", "passed", "point", "phong", True)]  # fmt: skip
+    scores = rubric(records)
+    assert "look at the Gouraud shaders" in scores["Gouraud"]["feedback"]
+    assert "light vector" not in scores["point light"]["feedback"]
+
+
+def test_reading_a_hostile_source_takes_linear_time():
+    """A reviewer's 201 KB of "uniform flat flat ..." took 47 s per file (a regular expression that backtracked),
+    outside every time limit; an unterminated comment per line did the same to the comment stripper. The bound
+    is 50 times what this takes, a robustness check rather than a benchmark."""
+    import time
+
+    from conformance.grading.glsl import declarations, strip_comments
+
+    source = (REFERENCE / "phong.frag").read_text()
+    for payload in ("\nuniform " + "flat " * 40000, "/*" * 100000, "// x\n" * 40000, "/* a */\n" * 30000):
+        start = time.perf_counter()
+        found = declarations(source + payload)
+        assert time.perf_counter() - start < 10.0, payload[:20]
+        assert {d.name for d in found} >= {"light_pos", "Ka", "fs_out_col"}
+    assert strip_comments("a /* b\nc */ d // e\nf /* g") == "a     \n     d     \nf     "
+    assert [d.name for d in declarations("#version 330\nflat out vec3 c; /* uniform vec3 z; */\nuniform L l;")] == ["c", "l"]
+
+
+def test_folder_names_in_out_are_unique_and_never_the_batchs_own_files():
+    """A reviewer's alice, alice and alice-2 became alice, alice-2 and alice-2 (one grade replaced another); a
+    submission called summary.csv or with a 252-character name crashed the batch."""
+    from conformance.grading.batch import MAX_NAME, _unique_names
+
+    names = _unique_names([Path("a/alice"), Path("b/alice"), Path("c/alice-2"), Path("d/summary.csv"),
+                           Path("e/" + "x" * 252), Path("f/.hidden")])  # fmt: skip
+    assert names[:3] == ["alice", "alice-2", "alice-2-2"] and len(set(names)) == len(names)
+    assert names[3].startswith("summary.csv-") and not names[5].startswith(".")
+    assert len(names[4].encode()) <= MAX_NAME
+
+
+def test_a_summary_row_without_results_is_shown(tmp_path):
+    """A submission whose grading was killed has no results.json: its row crashed the summary (a reviewer's
+    batch lost every later submission)."""
+    row = _row("stalled", tmp_path / "stalled", tmp_path / "stalled", "timeout: grading took longer than 200 s")
+    page_path, csv_path = write_summary([row], tmp_path)
+    assert "timeout: grading took longer than 200 s" in page_path.read_text()
+    (csv_row,) = csv.DictReader(csv_path.open())
+    assert csv_row["status"] == "error" and csv_row["score"] == ""
+
+
+def test_the_summary_says_why_cases_were_left_out_of_the_score(tmp_path):
+    """A reviewer's submission that deleted its directional light scored 100 %, one that tried it 67 %."""
+    records = [_record("a", "passed", ["point"]), _record("b", "skipped", ["directional"],
+               reason="the shader declares no uniform for directional lights (light_dir)")]  # fmt: skip
+    folder = tmp_path / "sub"
+    folder.mkdir()
+    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
+    row = _row("sub", folder, folder, None)
+    assert row["score"] == 1.0
+    page_path, csv_path = write_summary([row], tmp_path)
+    said = "1 case: the shader declares no uniform for directional lights (light_dir)"
+    assert f"Not in the score: {said}." in page_path.read_text()
+    assert next(csv.DictReader(csv_path.open()))["skipped_because"] == said
+
+
+def test_a_shaders_toml_that_links_out_of_the_folder_is_refused(tmp_path):
+    """It was read: a link to pyproject.toml put "[build-system] is not a shading mode" in the report."""
+    folder = _submission(tmp_path)
+    (folder / "shaders.toml").symlink_to(ROOT / "pyproject.toml")
+    with pytest.raises(SubmissionError, match="shaders.toml: outside the submission folder"):
+        load_submission(folder)
+    (folder / "shaders.toml").unlink()
+    (folder / "shaders.toml").write_bytes(b"[phong]\nvertex = \"\xff.vert\"\n")
+    with pytest.raises(SubmissionError, match=r"shaders.toml: not UTF-8 text \(byte 0xff at offset 18\)"):
+        load_submission(folder)
+
+
+def test_the_grading_processes_import_nothing_from_the_folder_they_start_in(tmp_path):
+    """A reviewer's submission named numpy, with an __init__.py, ran when the batch started beside it."""
+    import subprocess
+    import sys
+
+    (tmp_path / "numpy").mkdir()
+    (tmp_path / "numpy" / "__init__.py").write_text("raise SystemExit('imported from the cwd')\n")
+    proc = subprocess.run([sys.executable, "-P", "-m", "conformance.grading.grade", "--help"], cwd=tmp_path,
+                          capture_output=True, text=True, check=False)  # fmt: skip
+    assert proc.returncode == 0 and "imported from the cwd" not in proc.stderr
+
+
+def test_the_gl_worker_bounds_its_memory():
+    import subprocess
+    import sys
+
+    code = ("from conformance.backends.gl_worker import limit_memory\nlimit_memory(256 << 20)\n"
+            "try:\n    x = bytearray(512 << 20)\nexcept MemoryError:\n    print('refused')\n")  # fmt: skip
+    proc = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True, check=False)
+    assert proc.stdout.strip() == "refused", proc.stderr[-2000:]
