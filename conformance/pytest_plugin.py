@@ -153,10 +153,18 @@ def format_failure(record: dict, out_dir: Path) -> str:
     return "\n".join(lines)
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_load_initial_conftests(early_config, parser, args):
+    """Grading runs no conftest.py: pytest imports those of the folder it starts in, of the folders above and of
+    its test* subfolders before collecting, and a reviewer's in another student's folder swapped the shaders
+    being graded (``--noconftest``, set here before pytest reads them)."""
+    namespace = early_config.known_args_namespace
+    if getattr(namespace, "conformance_shaders", None) or early_config.getini("conformance_shaders"):
+        namespace.noconftest = True
+
+
 def pytest_ignore_collect(collection_path, config):
-    """Grading collects nothing from the folders: their test files and conftest.py files are never imported (a
-    reviewer's conftest.py in another student's folder swapped the shaders being graded). Only the conftest.py
-    files pytest reads before collecting, those of the folder it starts in and above, still run."""
+    """Grading collects nothing from the folders: their test files are never imported."""
     return True if _option(config, "shaders") else None
 
 

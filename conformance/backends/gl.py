@@ -83,7 +83,7 @@ class GLBackend(Backend):
             detail = self._worker_log()
             self._stop()
             raise BackendError(f"crash: the GL worker died (exit code {code}) while rendering (a shader that makes "
-                               f"the compiler exceed the worker's {WORKER_MEMORY >> 30} GiB of memory does this)"
+                               f"the compiler exceed the worker's {WORKER_MEMORY >> 30} GiB of memory may do this)"
                                f"{detail}") from None  # fmt: skip
 
     # -- the contract -------------------------------------------------------------

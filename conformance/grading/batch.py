@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import os
 import subprocess
 import sys
 import time
@@ -34,14 +35,21 @@ def _unique_names(submissions: list[Path]) -> list[str]:
     names, used = [], set()
     for sub in submissions:
         base = sub.resolve().name or "submission"
-        if len(base.encode()) > MAX_NAME or base in RESERVED or base.startswith("."):
-            digest = hashlib.sha1(base.encode("utf-8", "surrogateescape")).hexdigest()[:8]
-            base = f"{base.lstrip('.').encode()[:MAX_NAME - 9].decode('utf-8', 'ignore')}-{digest}"
+        raw = os.fsencode(base)  # a name unzipped from another encoding need not be UTF-8
+        try:
+            raw.decode("utf-8")
+            odd = False
+        except UnicodeDecodeError:
+            odd = True
+        if odd or len(raw) > MAX_NAME or base in RESERVED or base.startswith("."):
+            kept = raw.lstrip(b".")[: MAX_NAME - 9].decode("utf-8", "ignore")
+            base = f"{kept}-{hashlib.sha1(raw).hexdigest()[:8]}"
         name, n = base, 1
-        while name in used or name in RESERVED:
+        # casefold: Alice and alice are one folder on macOS and Windows
+        while name.casefold() in used or name in RESERVED:
             n += 1
             name = f"{base}-{n}"
-        used.add(name)
+        used.add(name.casefold())
         names.append(name)
     return names
 
@@ -102,13 +110,18 @@ def _earlier_rows(out_dir: Path, graded: set[str]) -> list[dict]:
 
 
 def likely_mistakes(records: list[dict]) -> list[str]:
-    """The mistake ids named in the most failing cases (ties all named)."""
+    """The mistake ids named in the most failing cases (ties all named), where that is at least half of the cases
+    that fail or break: a mistake one case of thirteen names is not the submission's (a reviewer's half vector
+    left unnormalised was summed up as missing-specular). A render that broke without a diagnosis (a compile error)
+    is not counted."""
     counts = {}
     for r in records:
         for m in r.get("diagnosis", {}).get("mistakes", []):
             counts[m["id"]] = counts.get(m["id"], 0) + 1
     top = max(counts.values(), default=0)
-    return sorted(i for i, n in counts.items() if n == top)
+    # failures a mistake could explain: a compile error or a timeout is diagnosed as nothing
+    failing = sum(r["status"] == "failed" or (r["status"] == "error" and bool(r.get("diagnosis"))) for r in records)
+    return sorted(i for i, n in counts.items() if n == top) if 2 * top >= failing else []
 
 
 def _csv_text(value: str) -> str:

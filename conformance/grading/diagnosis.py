@@ -10,7 +10,8 @@
 2. **Terms.** The submission is rendered again with ``Ka``, ``Kd`` and ``Ks`` zeroed
    in turn; the difference is its ambient, diffuse or specular contribution, checked
    against the reference's own contribution (within twice the tolerance on all but
-   :data:`TERM_OUTLIERS` of the pixels the term lights).
+   :data:`TERM_OUTLIERS` of the pixels the term lights, and those within
+   :data:`TERM_OUTLIER_FACTOR` times it).
 """
 
 from __future__ import annotations
@@ -25,7 +26,10 @@ from reference_impl.expectation import Expectation, mesh_expectation, mesh_raste
 CLEARLY_BETTER = 0.5  # a mistake's error must be at most this share of the correct model's
 EXPLAINED_SHARE = 0.5  # ... and explain at least this share of the failing pixels
 TERMS = {"ambient": "Ka", "diffuse": "Kd", "specular": "Ks"}
-TERM_OUTLIERS = 1e-3  # share of the pixels a term lights that may lie outside the bound, for the term to be ok
+# A term is ok within twice the tolerance (+ 1e-5) on all but this share of the pixels it lights, those within
+# TERM_OUTLIER_FACTOR times that bound.
+TERM_OUTLIERS = 1e-3
+TERM_OUTLIER_FACTOR = 4.0
 
 
 def _clip(image):
@@ -105,12 +109,15 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender) 
             out[term] = f"unknown ({exc})"
             continue
         err = np.abs(submission_term - reference_term)
-        off = np.any(err > 2 * expected.tolerance + 1e-5, axis=-1) & judged
+        bound = 2 * expected.tolerance + 1e-5
+        off = np.any(err > bound, axis=-1) & judged
         # The difference of two renders carries the rounding of the submission's own values, which the
         # reference's tolerance does not bound where those are far off (a highlight 40 times too bright
-        # made the ambient term off by 1.03x the bound on 1 pixel of 28 902): a term is off on many pixels.
+        # made the ambient term off by 1.03x the bound on 1 pixel of 28 902): a few pixels a little over
+        # are forgiven, none far over (an unclamped diffuse term is off on 22 pixels of case 11, by 0.03).
         lit = judged & np.any((np.abs(reference_term) > 1e-4) | (np.abs(submission_term) > 1e-4), axis=-1)
-        if off.sum() <= TERM_OUTLIERS * max(int(lit.sum()), 1):
+        far = np.any(err > TERM_OUTLIER_FACTOR * bound, axis=-1) & judged
+        if not far.any() and off.sum() <= TERM_OUTLIERS * max(int(lit.sum()), 1):
             out[term] = "ok"
         elif np.abs(submission_term[judged]).max(initial=0.0) <= 1e-4:
             out[term] = "missing"

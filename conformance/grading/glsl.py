@@ -10,14 +10,16 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-_QUALIFIERS = r"(?:(?:highp|mediump|lowp|flat|smooth|noperspective|centroid|invariant)\s+)*"
-# One statement (the text between two of ; { }), matched whole: anchored, so that a long run of qualifiers
-# without a ; costs linear time (searched for anywhere, a student's 200 KB of "flat flat ..." took a minute).
-_DECL = re.compile(
-    r"\s*(?:layout\s*\([^)]*\)\s*)?" + _QUALIFIERS + r"(uniform|in|out)\s+" + _QUALIFIERS + r"(\w+)\s+(.+)", re.DOTALL
-)
+_QUALIFIERS = (r"(?:(?:highp|mediump|lowp|flat|smooth|noperspective|centroid|invariant|precise|sample|patch)"
+               r"\s+)*")
+# Each statement (the text between two of ; { }) is read from its last storage keyword on: matched there, not
+# searched for, so that no input makes the reading worse than linear (a regular expression searched over the
+# whole source took a minute on a student's 200 KB of "uniform flat flat ...").
+_KEYWORD = re.compile(r"\b(?:uniform|in|out)\b")
+_DECL = re.compile(r"(uniform|in|out)\s+" + _QUALIFIERS + r"(\w+)\s+(.+)", re.DOTALL)
 _DELIMITER = re.compile(r"[;{}]")
-_NAME = re.compile(r"^\s*(\w+)\s*(\[[^\]]*\])?\s*$")
+_NAME = re.compile(r"\s*(\w+)(?:\s*(\[[^\]]*\]))?\s*")  # fullmatch; no two \s* side by side (quadratic)
+_LAYOUT = re.compile(r"\blayout\s*\(")
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,24 @@ _COMMENT_START = re.compile(r"/[*/]")
 
 
 def _without_directives(code: str) -> str:
-    """Blank out preprocessor lines (``#version 330 core``), which end in no ``;``."""
-    return re.sub(r"(?m)^[ \t]*#[^\n]*", lambda m: " " * len(m.group(0)), code)
+    """Blank out preprocessor lines (``#version 330 core``, a ``#define`` continued with ``\\``), which end in no ``;``."""
+    return re.sub(r"(?m)^[ \t]*#(?:[^\n]*\\\r?\n)*[^\n]*", lambda m: re.sub(r"[^\n]", " ", m.group(0)), code)
+
+
+def _qualifier_prefix(text: str) -> bool:
+    """Whether ``text``, what precedes a storage keyword in its statement, can be qualifiers: words and
+    ``layout(...)`` groups, nothing else with parentheses (``void f(in vec3 a);`` declares no input)."""
+    i = 0
+    while (m := _LAYOUT.search(text, i)) is not None:
+        if "(" in text[i : m.start()] or ")" in text[i : m.start()]:
+            return False
+        depth, j = 1, m.end()
+        while j < len(text) and depth:
+            depth += {"(": 1, ")": -1}.get(text[j], 0)
+            j += 1
+        i = j
+    rest = text[i:]
+    return not any(c in rest for c in "()=")
 
 
 def declarations(source: str) -> list[Declaration]:
@@ -65,13 +83,20 @@ def declarations(source: str) -> list[Declaration]:
     start, line, counted = 0, 1, 0  # line: that of offset counted
     for delimiter in _DELIMITER.finditer(code):
         statement, start = (start, delimiter.start()), delimiter.end()
-        m = _DECL.fullmatch(code, *statement) if delimiter.group(0) == ";" else None
+        if delimiter.group(0) != ";":
+            continue
+        keyword = None
+        for keyword in _KEYWORD.finditer(code, *statement):
+            pass
+        if keyword is None or not _qualifier_prefix(code[statement[0] : keyword.start()]):
+            continue
+        m = _DECL.fullmatch(code, keyword.start(), statement[1])
         if not m:
             continue
         storage, gtype, names = m.groups()
         line, counted = line + code.count("\n", counted, m.start(1)), m.start(1)
         for part in _top_level_split(names):
-            n = _NAME.match(part.split("=")[0])  # a uniform may have an initializer: = vec3(0, 5, 5)
+            n = _NAME.fullmatch(part.split("=")[0])  # a uniform may have an initializer: = vec3(0, 5, 5)
             if n:
                 found.append(Declaration(storage, gtype, n.group(1), line))
     return found

@@ -58,10 +58,11 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
     names = load_profile(profile).uniforms
     out = {}
     for item, tag in RUBRIC:
-        # A render that broke (a compile error, NaN) says nothing of the lighting terms: it counts against the
-        # shading mode, the light and the score, not against ambient, diffuse or specular.
-        counted = ("passed", "failed") if tag in _TERM_TAGS else ("passed", "failed", "error")
-        judged = [r for r in records if tag in r["tags"] and r["status"] in counted]
+        # A render that broke undiagnosed (a compile error, a timeout) says nothing of the lighting terms: it counts
+        # against the shading mode, the light and the score, not against ambient, diffuse or specular. One whose
+        # NaN output a mistake explains counts where that mistake's terms are.
+        judged = [r for r in records if tag in r["tags"] and r["status"] in ("passed", "failed", "error")
+                  and not (tag in _TERM_TAGS and r["status"] == "error" and not _diagnosed(r))]  # fmt: skip
         if not judged:
             broke = [r for r in records if tag in r["tags"] and r["status"] == "error"]
             skipped = [r for r in records if tag in r["tags"]]
@@ -87,6 +88,11 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
 
 
 _TERM_TAGS = ("ambient", "diffuse", "specular")
+
+
+def _diagnosed(record: dict) -> bool:
+    """Whether a known mistake explains the record (a broken render's NaN output may be one's)."""
+    return bool(record.get("diagnosis", {}).get("mistakes"))
 
 
 def _light(r):
@@ -156,9 +162,10 @@ def _unused(role: str, names: dict, records: list[dict]) -> str | None:
 
 
 def _sentence_naming(mistake_id: str, failed: list[dict]) -> str:
-    """The diagnosis sentence of the first record whose best mistake is ``mistake_id``."""
-    return next(r["diagnosis"]["sentence"] for r in failed
-                if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") == mistake_id)  # fmt: skip
+    """The diagnosis sentence of a record whose best mistake is ``mistake_id``, of those that name the fewest
+    beside it (a case where Ks = 0 cannot tell swapped Kd and Ks from a missing diffuse term)."""
+    naming = [r for r in failed if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") == mistake_id]
+    return min(naming, key=lambda r: len(r["diagnosis"]["mistakes"]))["diagnosis"]["sentence"]
 
 
 def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
@@ -176,15 +183,16 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     # (a reviewer's swapped Kd and Ks: one case of 16 looked like a wrong light direction).
     if 2 * named >= len(failed):
         return f"{prefix}. {_sentence_naming(top, failed)}"
+    minority = f"; in {named} of them: {_sentence_naming(top, failed)}" if top else ""
     if item in _TERM_TAGS:
         statuses = Counter(s for r in failed if (s := r.get("diagnosis", {}).get("terms", {}).get(item)) in ("missing", "wrong"))
         if statuses:
-            return f"{prefix}: the {item} term is {statuses.most_common(1)[0][0]}."
+            return f"{prefix}: the {item} term is {statuses.most_common(1)[0][0]}{minority or '.'}"
+    errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
+    if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first
+        return f"{prefix}: {reason_headline(errors[0]['reason'])}" + minority
     if top:
-        return f"{prefix}; in {named} of them: {_sentence_naming(top, failed)}"
-    errors = [r for r in failed if r["status"] == "error"]
-    if len(errors) == len(failed):
-        return f"{prefix}: {reason_headline(errors[0]['reason'])}"
+        return prefix + minority
     first = failed[0]
     return f"{prefix}; e.g. {first['case']}: {first.get('diagnosis', {}).get('sentence') or first['reason']}"
 

@@ -100,8 +100,9 @@ def _missing_half(root: Path, toml_path: Path, mode: str, entry: dict, missing: 
     key = "vertex" if missing == vert else "fragment"
     if key in entry:
         others = sorted(p.name for p in root.iterdir() if p.is_file() and p.name != toml_path.name)
+        listed = ", ".join(others[:10]) + (f" and {len(others) - 10} more" if len(others) > 10 else "")
         return (f"{toml_path}: [{mode}] {key} = {entry[key]!r}, but the folder has no such file (its files: "
-                f"{', '.join(others) or 'none'}); name the file as it is")  # fmt: skip
+                f"{listed or 'none'}); name the file as it is")  # fmt: skip
     return f"{missing}: missing; the {mode} shaders come as a pair ({vert.name} + {frag.name})"
 
 

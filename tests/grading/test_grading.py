@@ -177,10 +177,11 @@ def _pytest(args, cwd, timeout=600):
 
 def test_pytest_plugin_passes_the_reference(tmp_path):
     _gl(ROOT / "shaders" / "reference").close()
-    # Grading collects nothing from the folders: a reviewer's conftest.py in another student's folder swapped
-    # the shaders being graded.
-    (tmp_path / "mallory").mkdir()
-    (tmp_path / "mallory" / "conftest.py").write_text(f"open({str(tmp_path / 'imported')!r}, 'w').close()\n")
+    # Grading runs no conftest.py and collects nothing from the folders: a reviewer's conftest.py in another
+    # student's folder swapped the shaders being graded (pytest reads those of test* folders before collecting).
+    for folder in ("mallory", "testmallory", "."):
+        (tmp_path / folder).mkdir(exist_ok=True)
+        (tmp_path / folder / "conftest.py").write_text(f"open({str(tmp_path / 'imported')!r}, 'w').close()\n")
     (tmp_path / "mallory" / "test_x.py").write_text("def test_x():\n    pass\n")
     proc = _pytest(["--conformance-shaders", str(ROOT / "shaders" / "reference"), "--conformance-report",
                     str(tmp_path / "report"), "-q"], tmp_path)  # fmt: skip

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -334,7 +336,8 @@ def test_an_items_feedback_names_a_mistake_only_where_it_explains_half_its_failu
     for r in records:
         r["diagnosis"]["terms"] = {"diffuse": "wrong"}
     records[1]["diagnosis"]["terms"] = {"diffuse": "missing"}
-    assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail: the diffuse term is wrong."
+    assert rubric(records)["diffuse"]["feedback"] == ("4 of 4 diffuse cases fail: the diffuse term is wrong; in 1 of "
+                                                      "them: It looks like x.")  # fmt: skip
     records[1]["diagnosis"]["mistakes"] = [{"id": "light-direction-sign"}]
     assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail. It looks like x."
     for r in records:
@@ -368,7 +371,9 @@ def test_reading_a_hostile_source_takes_linear_time():
     from conformance.grading.glsl import declarations, strip_comments
 
     source = (REFERENCE / "phong.frag").read_text()
-    for payload in ("\nuniform " + "flat " * 40000, "/*" * 100000, "// x\n" * 40000, "/* a */\n" * 30000):
+    for payload in ("\nuniform " + "flat " * 40000, "/*" * 100000, "// x\n" * 40000, "/* a */\n" * 30000,
+                    "\nuniform vec3 a" + " " * 200000 + "b;", "\nuniform vec3 a/*" + "x" * 200000 + "*/b;",
+                    "\n" + "layout(location=0) " * 10000 + "in vec3 q;", "\n(" + "in " * 60000 + ";"):
         start = time.perf_counter()
         found = declarations(source + payload)
         assert time.perf_counter() - start < 10.0, payload[:20]
@@ -377,16 +382,37 @@ def test_reading_a_hostile_source_takes_linear_time():
     assert [d.name for d in declarations("#version 330\nflat out vec3 c; /* uniform vec3 z; */\nuniform L l;")] == ["c", "l"]
 
 
+@pytest.mark.parametrize("source, names", [
+    ("#define SHADE(a) \\\n  (a + 1)\nout vec3 vs_out_pos;\nuniform vec3 light_pos;", ["vs_out_pos", "light_pos"]),
+    ("#define SHADE(a) \\\r\n  (a + 1)\r\nout vec3 vs_out_pos;\r\n", ["vs_out_pos"]),
+    (("sample in vec3 a;\nprecise out vec3 b;\nflat layout(location=2) in vec3 c;\nQ out vec3 n;\n"
+      "layout(location=(1)) in vec2 t;"), ["a", "b", "c", "n", "t"]),
+    ("void f(in vec3 a, out vec3 b);\nuniform float s;", ["s"]),
+    ("#if 0\nput it in the box\n#endif\nuniform vec3 a;", ["a"]),
+    ("uniform vec3 b = vec3(0, 5, 5), c[4];\nuniform mat4 M ;", ["b", "c", "M"]),
+    ("struct L { vec3 p; };\nuniform L light;\nuniform Blk { vec3 q; } blk;\nout vec4 fs_out_col;", ["light", "fs_out_col"]),
+])  # fmt: skip
+def test_declarations_are_found_in_the_forms_glsl_allows(source, names):
+    """A reviewer's comparison with the old parser: continued #define lines, qualifiers before layout, macros
+    as qualifiers; a function prototype declares no input, an interface block is not read."""
+    from conformance.grading.glsl import declarations
+
+    assert [d.name for d in declarations(source)] == names
+
+
 def test_folder_names_in_out_are_unique_and_never_the_batchs_own_files():
     """A reviewer's alice, alice and alice-2 became alice, alice-2 and alice-2 (one grade replaced another); a
     submission called summary.csv or with a 252-character name crashed the batch."""
     from conformance.grading.batch import MAX_NAME, _unique_names
 
+    latin1 = os.fsdecode("caf\xe9".encode("latin-1"))  # unzipped from another encoding: no UTF-8 name
     names = _unique_names([Path("a/alice"), Path("b/alice"), Path("c/alice-2"), Path("d/summary.csv"),
-                           Path("e/" + "x" * 252), Path("f/.hidden")])  # fmt: skip
+                           Path("e/" + "x" * 252), Path("f/.hidden"), Path("g/Alice"), Path("h") / latin1])  # fmt: skip
     assert names[:3] == ["alice", "alice-2", "alice-2-2"] and len(set(names)) == len(names)
     assert names[3].startswith("summary.csv-") and not names[5].startswith(".")
     assert len(names[4].encode()) <= MAX_NAME
+    assert names[6] == "Alice-3"  # alice and alice-2 are taken where names ignore case
+    assert names[7].startswith("caf-") and names[7].encode()  # a UTF-8 name
 
 
 def test_a_summary_row_without_results_is_shown(tmp_path):
@@ -429,7 +455,6 @@ def test_a_shaders_toml_that_links_out_of_the_folder_is_refused(tmp_path):
 def test_the_grading_processes_import_nothing_from_the_folder_they_start_in(tmp_path):
     """A reviewer's submission named numpy, with an __init__.py, ran when the batch started beside it."""
     import subprocess
-    import sys
 
     (tmp_path / "numpy").mkdir()
     (tmp_path / "numpy" / "__init__.py").write_text("raise SystemExit('imported from the cwd')\n")
@@ -438,11 +463,74 @@ def test_the_grading_processes_import_nothing_from_the_folder_they_start_in(tmp_
     assert proc.returncode == 0 and "imported from the cwd" not in proc.stderr
 
 
+@pytest.mark.skipif(sys.platform != "linux", reason="RLIMIT_DATA is enforced on Linux only")
 def test_the_gl_worker_bounds_its_memory():
     import subprocess
-    import sys
 
     code = ("from conformance.backends.gl_worker import limit_memory\nlimit_memory(256 << 20)\n"
             "try:\n    x = bytearray(512 << 20)\nexcept MemoryError:\n    print('refused')\n")  # fmt: skip
     proc = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True, check=False)
     assert proc.stdout.strip() == "refused", proc.stderr[-2000:]
+
+
+def test_an_items_feedback_quotes_the_case_that_names_its_mistake_alone():
+    """Case 02 (Ks = 0) cannot tell swapped Kd and Ks from a missing diffuse term; a reviewer's diffuse item quoted
+    all three alternatives although 15 other cases named kd-ks-swapped alone."""
+    both = _record("02", "failed", ["diffuse"], mistakes=[{"id": "kd-ks-swapped"}, {"id": "missing-diffuse"}])
+    alone = _record("05", "failed", ["diffuse"], mistakes=[{"id": "kd-ks-swapped"}])
+    both["diagnosis"]["sentence"], alone["diagnosis"]["sentence"] = "It looks like x or y.", "It looks like x."
+    assert rubric([both, alone])["diffuse"]["feedback"] == "2 of 2 diffuse cases fail. It looks like x."
+
+
+def test_likely_mistakes_are_those_of_at_least_half_the_failures():
+    """A reviewer's half vector left unnormalised failed 13 cases; one named missing-specular, and the summary
+    called that the submission's mistake."""
+    from conformance.grading.batch import likely_mistakes
+
+    records = [_record("a", "failed", ["specular"], mistakes=[{"id": "missing-specular"}])]
+    records += [_record(f"b{i}", "failed", ["specular"], mistakes=[]) for i in range(12)]
+    assert likely_mistakes(records) == []
+    for r in records[1:8]:  # 7 of 13
+        r["diagnosis"]["mistakes"] = [{"id": "blinn-phong"}]
+    assert likely_mistakes(records) == ["blinn-phong"]
+    # a compile error is diagnosed as nothing, so it does not dilute the mistakes of the modes that render
+    compiled = [_record("g", "failed", ["gouraud"], mistakes=[{"id": "gouraud-per-pixel"}])]
+    broken = [_record(f"p{i}", "error", ["phong"], reason="compile error:\nphong.frag:3:1: error") for i in range(5)]
+    assert likely_mistakes(compiled + broken) == ["gouraud-per-pixel"]
+
+
+def test_a_broken_render_a_mistake_explains_counts_against_that_mistakes_terms():
+    """NaN output is an error, but no-specular-clamp explains it: it costs the specular item (a reviewer's five
+    such records left every term item "not graded")."""
+    nan = [_record(c, "error", ["ambient", "specular"], reason="NaN or infinite output at 10 pixels",
+                   mistakes=[{"id": "no-specular-clamp"}]) for c in "abcde"]  # fmt: skip
+    scores = rubric(nan)
+    assert scores["specular"]["score"] == 0.0 and scores["ambient"]["score"] == 1.0
+
+
+def test_a_term_is_ok_with_a_few_pixels_a_little_over_never_far_over():
+    """The term check forgives a few pixels a little outside twice the tolerance (a highlight 40 times too bright
+    left the ambient term 1.03x over on 1 pixel of 28 902), never one far outside (an unclamped diffuse term is
+    off by 0.03 on 22 pixels of case 11)."""
+    import numpy as np
+
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import diagnose_terms
+    from reference_impl.expectation import mesh_expectation
+
+    case = load_case(ROOT / "cases" / "05_sphere_phong.toml")
+    exp = mesh_expectation(case.scene)
+    lit = np.argwhere(exp.coverage & (exp.mask == 0))
+    r, c = lit[len(lit) // 2]
+
+    def with_error(pixel_error):
+        def rerender(modified):  # the submission is the reference, but for its render without Ka
+            image = mesh_expectation(modified.scene).image.copy()
+            if not np.any(modified.scene.material.Ka):
+                image[r, c] -= pixel_error * (2 * exp.tolerance[r, c] + 1e-5)
+            return image
+
+        return diagnose_terms(case, exp.image, exp, rerender)["ambient"]
+
+    assert with_error(0.0) == "ok" and with_error(1.5) == "ok"
+    assert with_error(5.0) == "wrong"
