@@ -110,9 +110,11 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     A render that is an error for its NaN output is diagnosed too: the mistakes that make NaN where it does."""
     if expectation.kind != "mesh" or backend.name == "reference":
         return {}
-    from conformance.grading.diagnosis import diagnose_mistakes, sentence
+    from conformance.grading.diagnosis import diagnose_mistakes, diagnose_output_curve, sentence
 
     mistakes = diagnose_mistakes(case, render.image, expectation)
+    curve = None if mistakes else diagnose_output_curve(render.image, expectation)
+    mistakes = [curve] if curve else mistakes
     return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": sentence(mistakes, {})}} if mistakes else {}
 
 

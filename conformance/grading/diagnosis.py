@@ -84,6 +84,52 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation) -> list
     return named
 
 
+CURVE_SPREAD = 0.02  # the exponents of the middle 90 % of pixels within this share of their median
+
+
+def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict | None:
+    """The mistake "an output curve": ``rendered = expected ** k`` for one ``k`` on every judged pixel.
+
+    No fixed image names it (gamma applied twice is ``k = 1/4.84``, a decode instead of an encode
+    ``k = 2.2``), so ``k`` is fitted: ``ln R / ln E`` per pixel where both lie well inside (0, 1). It
+    is named when those agree (the middle 90 % within :data:`CURVE_SPREAD` of their median), the
+    median is not 1, the colours span a factor of 1.5 at least, and the curve explains at least half
+    of the failing pixels. A wrong factor (``0.5 E``) or offset gives exponents that vary with ``E``,
+    and is not taken for a curve.
+    """
+    judged = expected.coverage & (expected.mask == 0)
+    if _nan_pixels(rendered).any():
+        return None
+    R, E = _clip(rendered), np.clip(expected.image, 0.0, 1.0)
+    r, e = R[judged].ravel(), E[judged].ravel()
+    inside = (e > 0.05) & (e < 0.9) & (r > 1e-3) & (r < 0.999)
+    if inside.sum() < 100:
+        return None
+    log_e = np.log(e[inside])
+    # over a narrow range of colours any monotone change looks like a power: ask for a factor of 1.5 at least
+    if np.subtract(*np.percentile(log_e, [95, 5])) < np.log(1.5):
+        return None
+    k = np.log(r[inside]) / log_e
+    lo, median, hi = np.percentile(k, [5, 50, 95])
+    if hi - lo > CURVE_SPREAD * median or abs(median - 1) < 0.05:
+        return None
+    failing = np.any(np.abs(R - E) > expected.tolerance, axis=-1) & judged
+    curve = np.abs(R - np.power(E, median))
+    within = np.all(curve <= expected.tolerance + 2 * abs(hi - lo) * np.abs(np.log(np.maximum(E, 1e-3))) * E + 1e-6,
+                    axis=-1)  # fmt: skip  the fitted k is known to hi - lo: dE^k/dk = E^k ln E
+    if not failing.any() or within[failing].mean() < EXPLAINED_SHARE:
+        return None
+    hint = {k_: name for k_, name in ((1 / 4.84, "pow(colour, 1/2.2) twice"), (2.2, "pow(colour, 2.2)"))
+            if abs(median - k_) < 0.03 * k_}  # fmt: skip
+    return {"id": "output-curve",
+            "description": f"the output is the expected colour raised to the power {median:.3g}"
+                           + (f" ({next(iter(hint.values()))})" if hint else ""),
+            "fix": "write the linear colour: no pow, gamma or sRGB encoding of the output",
+            "evidence": {"error_correct_model": float(np.abs(R - E)[judged].mean()),
+                         "error_this_mistake": float(curve[judged].mean()), "failing_pixels": int(failing.sum()),
+                         "explained_pixels": int((within & failing).sum()), "exponent": float(median)}}  # fmt: skip
+
+
 def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender) -> dict:
     """``{"ambient": ..., "diffuse": ..., "specular": ...}``: each ``ok``, ``missing``, ``wrong`` or ``not in case``.
 
@@ -183,6 +229,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     max_error = float(np.abs(shown - np.clip(expected.image, 0.0, 1.0))[judged].max(initial=0.0))
     # A mistake never explains an empty image better than "nothing was drawn" does.
     mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected)
+    curve = None if mistakes or nothing_drawn else diagnose_output_curve(rendered, expected)
+    mistakes = [curve] if curve else mistakes
     terms = diagnose_terms(case, rendered, expected, rerender) if rerender is not None else {}
     # A term that is there but off is not missing, whatever image the "missing" mistake comes closest to.
     mistakes = [m for m in mistakes if not (m["id"].startswith("missing-") and terms.get(m["id"][8:]) == "wrong")]

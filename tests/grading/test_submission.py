@@ -534,3 +534,21 @@ def test_a_term_is_ok_with_a_few_pixels_a_little_over_never_far_over():
 
     assert with_error(0.0) == "ok" and with_error(1.5) == "ok"
     assert with_error(5.0) == "wrong"
+
+
+def test_an_output_curve_is_named_with_its_exponent_and_nothing_else_is_taken_for_one():
+    """A reviewer's gamma applied twice was "all three terms wrong"; no fixed image names it, so k is fitted."""
+    import numpy as np
+
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import diagnose_output_curve
+    from reference_impl.expectation import mesh_expectation
+
+    exp = mesh_expectation(load_case(ROOT / "cases" / "05_sphere_phong.toml").scene)
+    E = np.clip(exp.image, 0.0, 1.0)
+    twice = diagnose_output_curve(E ** (1 / 4.84), exp)
+    assert twice["id"] == "output-curve" and abs(twice["evidence"]["exponent"] - 1 / 4.84) < 1e-3
+    assert "pow(colour, 1/2.2) twice" in twice["description"]
+    assert abs(diagnose_output_curve(E**2.2, exp)["evidence"]["exponent"] - 2.2) < 1e-2
+    for not_a_curve in (0.5 * E, E + 0.05, E.astype(np.float32), np.full_like(E, np.nan)):
+        assert diagnose_output_curve(not_a_curve, exp) is None
