@@ -87,7 +87,9 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
     # a role the profile names that the shaders do not declare: their names may differ (then --profile helps)
     row["names_differ"] = any(w.startswith("no uniform for") and "view space" not in w for w in row["warnings"])
     row["mistakes"] = likely_mistakes(results["records"])
-    sentences = Counter(r["diagnosis"]["sentence"] for r in results["records"] if r.get("diagnosis", {}).get("mistakes"))
+    # the sentence of the likely mistakes (none where a mistake explains less than half the failures)
+    sentences = Counter(r["diagnosis"]["sentence"] for r in results["records"]
+                        if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") in row["mistakes"])  # fmt: skip
     if not sentences:  # then what broke most often: a compile error, a timeout
         sentences = Counter(reason_headline(r["reason"]) for r in records if r["status"] == "error")
     if not sentences:  # then what the diagnosis said most often ("nothing was drawn", a term that is off)

@@ -191,10 +191,12 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
     if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first
         return f"{prefix}: {reason_headline(errors[0]['reason'])}" + minority
-    if top:
-        return prefix + minority
+    said = Counter(r["diagnosis"]["sentence"] for r in failed if r.get("diagnosis", {}).get("sentence"))
+    if said:  # what the diagnosis says most often
+        common, n = said.most_common(1)[0]
+        return f"{prefix}; {'each' if n == len(failed) else f'in {n} of them'}: {common}"
     first = failed[0]
-    return f"{prefix}; e.g. {first['case']}: {first.get('diagnosis', {}).get('sentence') or first['reason']}"
+    return f"{prefix}; e.g. {first['case']}: {first['reason']}"
 
 
 def course_names(profile: str) -> str:

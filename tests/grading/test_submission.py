@@ -340,10 +340,12 @@ def test_an_items_feedback_names_a_mistake_only_where_it_explains_half_its_failu
                                                       "them: It looks like x.")  # fmt: skip
     records[1]["diagnosis"]["mistakes"] = [{"id": "light-direction-sign"}]
     assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail. It looks like x."
-    for r in records:
+    for r in records:  # no term verdicts: what the diagnoses say most often
         r["diagnosis"]["terms"] = {}
+        r["diagnosis"]["sentence"] = "The image differs."
     records[1]["diagnosis"]["mistakes"] = []
-    assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail; in 1 of them: It looks like x."
+    records[0]["diagnosis"]["sentence"] = "It looks like x."
+    assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail; in 3 of them: The image differs."
 
 
 def test_failures_sharing_two_properties_point_at_the_one_more_passing_twins_show():
