@@ -130,10 +130,11 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
                          "explained_pixels": int((within & failing).sum()), "exponent": float(median)}}  # fmt: skip
 
 
-def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender) -> dict:
+def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, contributions=None) -> dict:
     """``{"ambient": ..., "diffuse": ..., "specular": ...}``: each ``ok``, ``missing``, ``wrong`` or ``not in case``.
 
-    ``rerender(case)`` renders a modified case with the submission.
+    ``rerender(case)`` renders a modified case with the submission. ``contributions``, a dict, receives
+    ``term -> (submission's, reference's)`` contribution images of the terms compared.
     """
     if _nan_pixels(rendered).any():
         return {term: "unknown (NaN output)" for term in TERMS}
@@ -154,6 +155,8 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender) 
         except Exception as exc:  # noqa: BLE001  the re-render broke: say so, do not guess
             out[term] = f"unknown ({exc})"
             continue
+        if contributions is not None:
+            contributions[term] = (submission_term, reference_term)
         err = np.abs(submission_term - reference_term)
         bound = 2 * expected.tolerance + 1e-5
         off = np.any(err > bound, axis=-1) & judged
@@ -170,6 +173,32 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender) 
         else:
             out[term] = "wrong"
     return out
+
+
+def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.ndarray, judged) -> float | None:
+    """The exponent the submission's highlight has, where it is one power of the reference's and another exponent.
+
+    The specular term is ``Ls Ks x^s``; where the submission's is ``Ls Ks x^s'`` (an exponent off by one,
+    truncated to an integer, halved), ``ln(sub) / ln(ref) = s' / s`` on every pixel. Fitted like
+    :func:`diagnose_output_curve` (the middle 90 % within :data:`CURVE_SPREAD` of the median, over
+    values that span a factor of 3), on untextured Phong and flat cases: Gouraud interpolates the
+    powers, a texture multiplies them.
+    """
+    if not scene.texture.is_white or scene.shading == "gouraud":
+        return None
+    ls_ks = np.asarray(scene.light.Ls) * np.asarray(scene.material.Ks)
+    channels = ls_ks > 1e-3
+    if not channels.any():
+        return None
+    ref = reference_term[judged][:, channels] / ls_ks[channels]
+    sub = submission_term[judged][:, channels] / ls_ks[channels]
+    use = (ref > 1e-3) & (ref < 0.9) & (sub > 1e-4) & (sub < 0.999)
+    if use.sum() < 50 or np.subtract(*np.percentile(np.log(ref[use]), [95, 5])) < np.log(3.0):
+        return None
+    lo, median, hi = np.percentile(np.log(sub[use]) / np.log(ref[use]), [5, 50, 95])
+    if hi - lo > CURVE_SPREAD * median or abs(median - 1) < 0.005:
+        return None
+    return float(scene.material.specular_power * median)
 
 
 def blamed_terms(diagnosis: dict) -> set[str] | None:
@@ -192,12 +221,14 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
 DISPLAY_STEP = 1 / 255  # one step of an 8-bit display
 
 
-def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max_error: float | None = None) -> str:
+def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max_error: float | None = None,
+             specular_power: dict | None = None) -> str:
     """One sentence of feedback for a student.
 
     ``nothing_drawn``: every pixel of the object shows the background; ``max_error``: the
     largest difference on judged pixels, which when no mistake or term explains the image
-    says whether anyone could see it.
+    says whether anyone could see it; ``specular_power``: the exponent a highlight was
+    fitted (:func:`fit_specular_power`).
     """
     if nothing_drawn:
         return ("Nothing of the object was drawn (every pixel shows the background): check that the fragment "
@@ -211,7 +242,11 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
         return f"It looks like {ids}: {'; or '.join(fixes)}."
     bad = [t for t, status in terms.items() if status in ("missing", "wrong")]
     if bad:
-        return "The " + " and ".join(f"{t} term is {terms[t]}" for t in bad) + "; the other terms match."
+        said = "The " + " and ".join(f"{t} term is {terms[t]}" for t in bad) + "; the other terms match."
+        if specular_power:  # the fitted exponent of the highlight
+            said += (f" The highlight looks like pow(..., {specular_power['fitted']:.3g}) where specular_power is "
+                     f"{specular_power['case']:g}: use the exponent as it is given.")  # fmt: skip
+        return said
     if max_error is not None and max_error < DISPLAY_STEP / 2:
         return (f"The image differs from the expected one by at most {max_error:.1e}, less than half a step of an "
                 "8-bit display, and no known mistake or term explains it: a formula that is equal in exact "
@@ -231,7 +266,14 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected)
     curve = None if mistakes or nothing_drawn else diagnose_output_curve(rendered, expected)
     mistakes = [curve] if curve else mistakes
-    terms = diagnose_terms(case, rendered, expected, rerender) if rerender is not None else {}
+    contributions = {}
+    terms = diagnose_terms(case, rendered, expected, rerender, contributions) if rerender is not None else {}
     # A term that is there but off is not missing, whatever image the "missing" mistake comes closest to.
     mistakes = [m for m in mistakes if not (m["id"].startswith("missing-") and terms.get(m["id"][8:]) == "wrong")]
-    return {"mistakes": mistakes, "terms": terms, "sentence": sentence(mistakes, terms, nothing_drawn, max_error)}
+    found = {"mistakes": mistakes, "terms": terms}
+    if not mistakes and terms.get("specular") == "wrong" and "specular" in contributions:
+        power = fit_specular_power(case.scene, *contributions["specular"], judged)
+        if power is not None:
+            found["specular_power"] = {"case": float(case.scene.material.specular_power), "fitted": power}
+    found["sentence"] = sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))
+    return found

@@ -554,3 +554,27 @@ def test_an_output_curve_is_named_with_its_exponent_and_nothing_else_is_taken_fo
     assert abs(diagnose_output_curve(E**2.2, exp)["evidence"]["exponent"] - 2.2) < 1e-2
     for not_a_curve in (0.5 * E, E + 0.05, E.astype(np.float32), np.full_like(E, np.nan)):
         assert diagnose_output_curve(not_a_curve, exp) is None
+
+
+def test_a_highlight_with_another_exponent_is_told_its_exponent():
+    """A reviewer's exponent off by one and another's int(specular_power) got only "the specular term is wrong"."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import fit_specular_power
+    from reference_impl.expectation import mesh_expectation
+
+    scene = load_case(ROOT / "cases" / "05_sphere_phong.toml").scene
+    exp = mesh_expectation(scene)
+    reference = exp.image - mesh_expectation(replace(scene, material=replace(scene.material, Ks=np.zeros(3)))).image
+    ls_ks = np.asarray(scene.light.Ls) * np.asarray(scene.material.Ks)
+    s = scene.material.specular_power
+    with np.errstate(divide="ignore", invalid="ignore"):
+        other = ls_ks * np.nan_to_num((reference / ls_ks) ** ((s + 1) / s))
+    judged = exp.mask == 0
+    assert abs(fit_specular_power(scene, other, reference, judged) - (s + 1)) < 1e-3 * s
+    assert fit_specular_power(scene, 0.5 * reference, reference, judged) is None  # a factor, not an exponent
+    assert fit_specular_power(scene, reference, reference, judged) is None
+    assert fit_specular_power(replace(scene, shading="gouraud"), other, reference, judged) is None
