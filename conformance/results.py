@@ -6,9 +6,11 @@ The HTML report is a pure function of this file and the files it names.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
+import subprocess
 import sys
 from pathlib import Path
 
@@ -29,10 +31,30 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
+@functools.lru_cache(maxsize=1)
+def suite_version() -> str:
+    """The suite's version, with the git commit it runs from when it runs from a checkout (``0.1.0+7b22142``,
+    ``-dirty`` with uncommitted changes): results from two commits are told apart."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        release = version("shading-conformance")
+    except PackageNotFoundError:
+        release = "unknown"
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "describe", "--always", "--dirty", "--exclude", "*"],
+                                capture_output=True, text=True, timeout=5, check=True).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return release
+    return f"{release}+{commit}" if commit else release
+
+
 def base_environment() -> dict:
     import skimage
 
     return {
+        "suite": suite_version(),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "cpu": cpu_name(),

@@ -13,7 +13,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from conformance.backends.base import Availability, Backend, BackendError, BackendSkip, Render, register
+from conformance.backends.base import Availability, Backend, BackendError, Render, register
 from conformance.backends.gl_worker import WORKER_MEMORY, receive_message, send_message
 from conformance.cases import Case
 from conformance.grading.glsl import declarations
@@ -148,8 +148,6 @@ class GLBackend(Backend):
             raise BackendError(self.submission.broken[case.scene.shading])
         pair = self.submission.programs[case.scene.shading]
         status, *payload = self._ask(("render", case, pair, self.profile), self.timeout)
-        if status == "skip":
-            raise BackendSkip(payload[0])
         if status != "ok":
             raise BackendError(payload[0])
         image, seconds, warnings = payload

@@ -34,10 +34,6 @@ class ShaderError(Exception):
     """A problem with the submitted shaders; the message names the file, the line and the fix."""
 
 
-class ShaderSkip(Exception):
-    """The shaders are written for the other light type: the case does not apply."""
-
-
 def create_context():
     """The one place an OpenGL context is created: headless EGL, OpenGL 3.3 core or newer."""
     import moderngl
@@ -272,11 +268,8 @@ class Renderer:
         if isinstance(bound, ShaderError):
             raise bound
         scene = case.scene
-        wanted, other = ("light_position", "light_direction")[:: 1 if scene.light.kind == "point" else -1]
-        if wanted not in bound.uniforms and other in bound.uniforms:
-            # Declared but unused (removed by the compiler) while the other one is used.
-            names = " or ".join(profile.uniforms[wanted])
-            raise ShaderSkip(f"the shader uses no uniform for {scene.light.kind} lights ({names}); it is written for the other type")
+        # A light uniform declared but unused is judged, not skipped: the lab's starting point declares both, and
+        # a solution that leaves the directional light out scored 100 % against 67 % for one that tried it.
         W, H = scene.camera.width, scene.camera.height
         mesh = drawn_mesh(scene)
         t0 = time.perf_counter()
@@ -374,8 +367,6 @@ def worker_main() -> None:
                 send_message(reply, ("ok", *renderer.render(*job[1:])))
         except ShaderError as exc:
             send_message(reply, ("shader-error", str(exc)))
-        except ShaderSkip as exc:
-            send_message(reply, ("skip", str(exc)))
         except Exception as exc:  # noqa: BLE001  the GL stack failed: report it, keep serving
             send_message(reply, ("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"))
 

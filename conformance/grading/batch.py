@@ -131,8 +131,29 @@ def _csv_text(value: str) -> str:
     return "'" + value if value[:1] in ("=", "+", "-", "@", "\t", "\r") else value
 
 
+def _item_lines(row: dict, items: list[str]) -> list[tuple[str, str]]:
+    """(item, feedback) to show under the row's headline: a sentence that is the headline is not said again,
+    so "12 of 13 point light cases fail. It looks like ..." becomes "12 of 13 point light cases fail"."""
+    head, lines = row.get("headline", ""), []
+    for item in items:
+        r = row.get("rubric", {}).get(item)
+        if not r or not r.get("feedback"):
+            continue
+        if r["score"] is None and not r["feedback"].startswith("not graded"):
+            continue  # skipped: the score cell and "Not in the score" say so
+        text = r["feedback"]
+        for sep in (". ", ": "):
+            count, _, rest = text.partition(sep)
+            if head and rest == head and count.endswith("cases fail"):
+                text = count
+        lines.append((item, text))
+    return lines
+
+
 def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
     items = [item for item, _ in RUBRIC]
+    for row in rows:
+        row["item_lines"] = _item_lines(row, items)
     csv_path = out_dir / "summary.csv"
     with csv_path.open("w", newline="") as f:
         w = csv.writer(f)

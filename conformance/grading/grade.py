@@ -41,11 +41,58 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
             return backend.render(modified, "mesh").image
 
         try:
-            return {"diagnosis": diagnose(case, render.image, exp, rerender)}
+            return {"diagnosis": _what_the_shaders_use(case, diagnose(case, render.image, exp, rerender), render.info,
+                                                       backend.profile)}  # fmt: skip
         except BackendError as exc:
             return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": f"diagnosis impossible: {exc}"}}
 
     return Run([backend], out_dir, command, expectation=expectation, on_failure=on_failure)
+
+
+# A "missing" term whose coefficient the shaders do use is there but shows (almost) nowhere: where to look instead.
+_PRESENT_BUT_UNSEEN = {
+    "missing-specular": ("Ks", ("the shaders use Ks, but the highlight shows (almost) nowhere: check r = reflect(-l, "
+                                "n) (the incident direction first, then the normal), dot(e, r) and the guard ndl > 0")),
+    "missing-diffuse": ("Kd", ("the shaders use Kd, but the diffuse light shows (almost) nowhere: check "
+                               "l = normalize(light_pos - position) and clamp(dot(l, n), 0, 1)")),
+}  # fmt: skip
+
+
+def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile) -> dict:
+    """``diagnosis`` told in the light of the uniforms the shaders leave unused (their binding warnings).
+
+    - The case's light uniform unused (``light_dir`` declared, the directional light never written): that is
+      the diagnosis, whatever mistake the render resembles (a reviewer's was named light-direction-sign).
+    - A term "missing" whose coefficient is unused is there but unscaled: it is wrong, and the coefficient named.
+    - A "missing" mistake whose coefficient is used is a term that shows (almost) nowhere: where to look (a
+      reviewer's reflect(n, -l) and guard ndl > 0.1 were told to add the specular term they had written).
+    """
+    from conformance.grading.diagnosis import sentence
+
+    def unused(role):
+        return _unused_in(role, profile.uniforms, info.get("warnings", []))
+
+    light_role, to_light = (("light_position", "normalize({} - position)") if case.scene.light.kind == "point"
+                            else ("light_direction", "-normalize({})"))  # fmt: skip
+    if (name := unused(light_role)) is not None:
+        kind = case.scene.light.kind
+        return {**diagnosis, "mistakes": [],
+                "sentence": f"The shaders never use {name}: the {kind} light is not implemented (toLight = "
+                            f"{to_light.format(name)})."}  # fmt: skip
+    terms, notes = dict(diagnosis.get("terms", {})), []
+    for term, role in (("ambient", "Ka"), ("diffuse", "Kd"), ("specular", "Ks")):
+        if terms.get(term) == "missing" and (name := unused(role)):
+            terms[term] = "wrong"
+            notes.append(f"The shaders never use {name}: multiply the {term} term by {name}.")
+    mistakes = [dict(m) for m in diagnosis.get("mistakes", [])]
+    for m in mistakes:
+        role, fix = _PRESENT_BUT_UNSEEN.get(m["id"], (None, None))
+        if role and not unused(role):
+            m["fix"] = fix
+    if terms == diagnosis.get("terms", {}) and mistakes == diagnosis.get("mistakes", []):
+        return diagnosis
+    said = sentence(mistakes, terms) if mistakes or notes else diagnosis["sentence"]
+    return {**diagnosis, "mistakes": mistakes, "terms": terms, "sentence": " ".join([said, *notes])}
 
 
 def rubric(records: list[dict], profile: str = "elte") -> dict:
@@ -56,6 +103,10 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
     from conformance.grading.profiles import load_profile
 
     names = load_profile(profile).uniforms
+    # Where the failures share more than one property (every one Gouraud and lit by a point light), the hint
+    # goes to the property with the most passing twins: the failures' own evidence of what differs.
+    evidence = [_confined_to(records, has, twin) for _, has, twin, _ in _CONFINEMENTS]
+    confined = {dimension for (dimension, *_), n in zip(_CONFINEMENTS, evidence) if n and n == max(evidence)}
     out = {}
     for item, tag in RUBRIC:
         # A render that broke undiagnosed (a compile error, a timeout) says nothing of the lighting terms: it counts
@@ -70,17 +121,15 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
                         else skipped[0]["reason"] if skipped else "no case tests it")  # fmt: skip
             out[item] = {"judged": 0, "passed": 0, "score": None, "feedback": feedback}
             continue
-        failed = [r for r in judged if _fails_item(r, tag)]
+        # failures confined to textured cases are the texture's, not the lighting terms' (swapped uv cost all three)
+        failed = [r for r in judged if _fails_item(r, tag) and not (tag in _TERM_TAGS and "texture" in confined)]
         passed = len(judged) - len(failed)
         entry = {"judged": len(judged), "passed": passed, "score": passed / len(judged), "feedback": ""}
         if failed:
             entry["feedback"] = _feedback(item, failed, len(judged), names)
         out[item] = entry
-    # Where the failures share more than one property (every one Gouraud and lit by a point light), the hint
-    # goes to the property with the most passing twins: the failures' own evidence of what differs.
-    evidence = [_confined_to(records, has, twin) for _, has, twin, _ in _CONFINEMENTS]
-    for (dimension, _, _, hint), n in zip(_CONFINEMENTS, evidence):
-        if n and n == max(evidence):  # said on the dimension's own item, else on the first that fails
+    for dimension, _, _, hint in _CONFINEMENTS:
+        if dimension in confined:  # said on the dimension's own item, else on the first that fails
             failing = [i for i, _ in RUBRIC if out[i]["score"] is not None and out[i]["score"] < 1]
             for item in ([dimension] if dimension in out else failing[:1]):
                 out[item]["feedback"] += " " + hint
@@ -112,7 +161,8 @@ _CONFINEMENTS = [
      "distance (the lab's point light has no attenuation).")),
     ("texture", _textured, lambda r: (r.get("shading"), _light(r)),
      ("Every untextured case passes, so look at the texture: the lighting is multiplied by texture(tex, uv).rgb "
-     "once, as the texel is stored (no gamma).")),
+     "once, with uv as the vertex attribute gives it (not swapped or flipped), and the texel as it is stored (no "
+     "gamma).")),
     ("Gouraud", lambda r: r.get("shading") == "gouraud", lambda r: (_light(r), _textured(r)),
      ("Every case in the other shading modes passes, so look at the Gouraud shaders: the model is evaluated per "
      "vertex, with the normal normalised there, and the lighting interpolated.")),
@@ -127,10 +177,10 @@ _CONFINEMENTS = [
 
 def _confined_to(records: list[dict], has, twin) -> int:
     """How many failed cases have a passing twin without the property (the same in ``twin``), when every failed
-    case has it and no known mistake explains any (then the property is what differs); else 0."""
+    case has it and known mistakes explain fewer than half of them (then the property is what differs); else 0."""
     failing = [r for r in records if r["status"] == "failed"]
     passing = {twin(r) for r in records if r["status"] == "passed" and not has(r)}
-    if not failing or not all(has(r) for r in failing) or any(r.get("diagnosis", {}).get("mistakes") for r in failing):
+    if not failing or not all(has(r) for r in failing) or 2 * sum(map(_diagnosed, failing)) >= len(failing):
         return 0
     return sum(twin(r) in passing for r in failing)
 
@@ -151,13 +201,17 @@ _FACTORS = {"ambient": ("Ka", "La"), "diffuse": ("Kd", "Ld"), "specular": ("Ks",
 
 def _unused(role: str, names: dict, records: list[dict]) -> str | None:
     """The GLSL name of a role the shaders leave out (declared and optimised away, or not declared), if any."""
-    for r in records:
-        for w in r.get("info", {}).get("warnings", []):
-            if w.startswith(f"no uniform for {role} ("):
-                return names[role][0]
-            for name in names[role]:
-                if re.search(rf"\buniform {re.escape(name)} is declared but unused\b", w):
-                    return name
+    return _unused_in(role, names, [w for r in records for w in r.get("info", {}).get("warnings", [])])
+
+
+def _unused_in(role: str, names: dict, warnings: list[str]) -> str | None:
+    """:func:`_unused`, read from binding warnings."""
+    for w in warnings:
+        if w.startswith(f"no uniform for {role} ("):
+            return names[role][0]
+        for name in names[role]:
+            if re.search(rf"\buniform {re.escape(name)} is declared but unused\b", w):
+                return name
     return None
 
 
@@ -170,10 +224,17 @@ def _sentence_naming(mistake_id: str, failed: list[dict]) -> str:
 
 def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     prefix = f"{len(failed)} of {judged} {item} cases fail"
-    for role in _FACTORS.get(item, ()):
-        factor = _unused(role, names, failed)
-        if factor:  # zeroing the coefficient then changes nothing, and the term would look missing
-            return f"{prefix}: the shaders never use {factor}: multiply the {item} term by {factor}."
+    # zeroing a coefficient the shaders never use changes nothing, and the term would look missing
+    unused = [f for role in _FACTORS.get(item, ()) if (f := _unused(role, names, failed))]
+    if unused:
+        return f"{prefix}: the shaders never use {' and '.join(unused)}: multiply the {item} term by {' * '.join(unused[::-1])}."
+    if item == "specular" and (power := _unused("specular_power", names, failed)):
+        return f"{prefix}: the shaders never use {power}: the highlight is pow(clamp(dot(e, r), 0, 1), {power})."
+    light = {"point light": ("light_position", "normalize({} - position)"),
+             "directional light": ("light_direction", "-normalize({})")}.get(item)
+    if light and (name := _unused(light[0], names, failed)):
+        return (f"{prefix}: the shaders never use {name}: implement the {item} (toLight = "
+                f"{light[1].format(name)}).")  # fmt: skip
     eye = _unused("eye", names, failed) if item == "specular" else None
     if eye and not any(w.startswith("no uniform for eye") for r in failed for w in r.get("info", {}).get("warnings", [])):
         return f"{prefix}: the shaders never use the eye position {eye}: the view vector is normalize({eye} - position)."

@@ -50,6 +50,7 @@ def _read(path: Path) -> str:
         raise SubmissionError(f"{path}: empty; a shader needs at least a main()")
     if b"\0" in data:
         raise SubmissionError(f"{path}: not text (it holds NUL bytes); is this really a GLSL file?")
+    data = data.removeprefix(b"\xef\xbb\xbf")  # a byte order mark, as Windows editors save UTF-8: no GLSL compiles it
     if path.suffix == ".toml":  # TOML must be UTF-8; a shader's stray bytes are for the compiler to name
         try:
             return data.decode("utf-8")

@@ -346,14 +346,17 @@ def test_skips_say_why(tmp_path):
     backend.close()
 
 
-def test_a_light_uniform_declared_but_unused_means_the_other_type(tmp_path):
-    """The lab's starting point declares every uniform; a point-light solution leaves light_dir unused."""
+def test_a_light_uniform_declared_but_unused_is_judged_and_named(tmp_path):
+    """The lab's starting point declares every uniform; a point-light-only solution leaves light_dir unused. It
+    was skipped, and scored 100 % where a student who tried the directional light and slipped scored 67 %."""
+    from conformance.grading.grade import rubric
+
     frag = REF_FRAG.replace("light_dir != vec3(0) ? -normalize(light_dir) : ", "")  # declared, never used
     backend = _backend(_submission(tmp_path, frag=frag))
     directional = next(c for c in CASES if c.scene.shading == "phong" and c.scene.light.kind == "directional")
-    assert backend.supports(directional, "mesh") is None  # declared: only the compiler knows it is unused
+    assert backend.supports(directional, "mesh") is None
     results = run_cases([directional, CASE], [backend], tmp_path / "out", quiet=True)
-    skipped, judged = results["records"]
-    assert skipped["status"] == "skipped"
-    assert skipped["reason"].startswith("the shader uses no uniform for directional lights (light_dir)")
-    assert judged["status"] == "passed"
+    failed, passed = results["records"]
+    assert failed["status"] == "failed" and passed["status"] == "passed"
+    feedback = rubric(results["records"])["directional light"]["feedback"]
+    assert "the shaders never use light_dir: implement the directional light" in feedback, feedback

@@ -224,7 +224,9 @@ def test_failures_confined_to_textured_or_one_mode_point_there():
     the feedback says where to look."""
     textured = [_record("a", "failed", ["point", "ambient", "texture"], mistakes=[]),
                 _record("b", "passed", ["point", "ambient"])]  # fmt: skip
-    assert "Every untextured case passes, so look at the texture" in rubric(textured)["ambient"]["feedback"]
+    scores = rubric(textured)
+    assert "Every untextured case passes, so look at the texture" in scores["point light"]["feedback"]
+    assert scores["ambient"]["score"] == 1.0  # the texture's failure, not the ambient term's (swapped uv cost all three)
     flat = [_record("a", "failed", ["point", "diffuse", "flat"], mistakes=[]),
             _record("b", "passed", ["point", "diffuse", "phong"])]  # fmt: skip
     flat[0]["shading"] = "flat"
@@ -578,3 +580,72 @@ def test_a_highlight_with_another_exponent_is_told_its_exponent():
     assert fit_specular_power(scene, 0.5 * reference, reference, judged) is None  # a factor, not an exponent
     assert fit_specular_power(scene, reference, reference, judged) is None
     assert fit_specular_power(replace(scene, shading="gouraud"), other, reference, judged) is None
+
+
+def test_a_shader_saved_with_a_byte_order_mark_is_read_without_it(tmp_path):
+    """A reviewer's correct shaders, saved by a Windows editor, scored 0 %: no GLSL compiler takes the mark."""
+    folder = _submission(tmp_path)
+    (folder / "phong.frag").write_bytes(b"\xef\xbb\xbf" + (REFERENCE / "phong.frag").read_bytes())
+    assert load_submission(folder).programs["phong"].fragment_source.startswith("#version 330")
+
+
+def test_feedback_names_every_factor_the_exponent_and_the_light_the_shaders_leave_out():
+    def failing(tags, *warnings):
+        return [_record("a", "failed", tags, mistakes=[], warnings=warnings)]
+
+    unused = "phong.frag:12: uniform {} is declared but unused (the compiler removed it)"
+    scores = rubric(failing(["specular"], unused.format("Ks"), unused.format("Ls")))
+    assert scores["specular"]["feedback"] == ("1 of 1 specular cases fail: the shaders never use Ks and Ls: multiply "
+                                              "the specular term by Ls * Ks.")  # fmt: skip
+    scores = rubric(failing(["specular"], unused.format("specular_power")))
+    assert "never use specular_power: the highlight is pow(clamp(dot(e, r), 0, 1), specular_power)" in \
+        scores["specular"]["feedback"]  # fmt: skip
+    scores = rubric(failing(["directional"], unused.format("light_dir")))
+    assert "never use light_dir: implement the directional light (toLight = -normalize(light_dir))" in \
+        scores["directional light"]["feedback"]  # fmt: skip
+
+
+def test_a_missing_term_whose_coefficient_is_used_is_told_where_to_look():
+    """A reviewer's reflect(n, -l) and guard ndl > 0.1 were told to "add the specular term" they had written."""
+    from conformance.cases import load_case
+    from conformance.grading.grade import _what_the_shaders_use
+    from conformance.grading.profiles import load_profile
+
+    case, elte = load_case(ROOT / "cases" / "05_sphere_phong.toml"), load_profile("elte")
+
+    def diagnosis(terms=None):
+        return {"mistakes": [{"id": "missing-specular", "description": "the specular term is missing",
+                              "fix": "add the specular term"}], "terms": terms or {}, "sentence": "old"}  # fmt: skip
+
+    used = _what_the_shaders_use(case, diagnosis(), {"warnings": []}, elte)
+    assert "the shaders use Ks, but the highlight shows (almost) nowhere: check r = reflect(-l, n)" in used["sentence"]
+    ks_unused = {"warnings": ["phong.frag:20: uniform Ks is declared but unused (the compiler removed it)"]}
+    assert _what_the_shaders_use(case, diagnosis(), ks_unused, elte)["sentence"] == "old"
+    # a reviewer's vec3(si): the term is there, unscaled, so zeroing Ks changes nothing and it looked missing
+    unscaled = _what_the_shaders_use(case, {"mistakes": [], "terms": {"specular": "missing"}, "sentence": "old"},
+                                     ks_unused, elte)  # fmt: skip
+    assert unscaled["terms"]["specular"] == "wrong"
+    assert unscaled["sentence"] == ("The specular term is wrong; the other terms match. The shaders never use Ks: "
+                                    "multiply the specular term by Ks.")  # fmt: skip
+    # a reviewer's point-light-only solution, on a point case, is judged as it is; on a directional one it is told
+    directional = load_case(ROOT / "cases" / "02_diffuse_directional_plane.toml")
+    dir_unused = {"warnings": ["phong.frag:12: uniform light_dir is declared but unused (the compiler removed it)"]}
+    assert _what_the_shaders_use(case, diagnosis(), dir_unused, elte)["mistakes"][0]["id"] == "missing-specular"
+    told = _what_the_shaders_use(directional, diagnosis(), dir_unused, elte)
+    assert told["mistakes"] == [] and told["sentence"] == ("The shaders never use light_dir: the directional light is "
+                                                           "not implemented (toLight = -normalize(light_dir)).")  # fmt: skip
+
+
+def test_the_summary_does_not_say_the_headline_twice_nor_cut_a_sentence():
+    """A reviewer's page read "point light: 12 of 13 point light cases fail; in 10 of them" (the headline cut out
+    of the middle) and "in 1 of them The highlight" (a period lost)."""
+    from conformance.grading.batch import _item_lines
+
+    head = "The specular term is wrong; the other terms match."
+    row = {"headline": head, "rubric": {
+        "specular": {"score": 0.0, "feedback": f"3 of 3 specular cases fail. {head}"},
+        "point light": {"score": 0.5, "feedback": f"12 of 13 point light cases fail; in 10 of them: {head}"},
+        "flat": {"score": None, "feedback": "the submission has no flat shader"}}}  # fmt: skip
+    assert _item_lines(row, ["specular", "point light", "flat"]) == [
+        ("specular", "3 of 3 specular cases fail"),
+        ("point light", f"12 of 13 point light cases fail; in 10 of them: {head}")]  # fmt: skip
