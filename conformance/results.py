@@ -42,6 +42,8 @@ def suite_version() -> str:
     except PackageNotFoundError:
         release = "unknown"
     root = Path(__file__).resolve().parents[1]
+    if not (root / ".git").exists():  # installed, not a checkout: a repository around the install is not ours
+        return release
     try:
         commit = subprocess.run(["git", "-C", str(root), "describe", "--always", "--dirty", "--exclude", "*"],
                                 capture_output=True, text=True, timeout=5, check=True).stdout.strip()  # fmt: skip

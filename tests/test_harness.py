@@ -140,3 +140,14 @@ def test_an_rgba_image_is_judged_on_its_rgb(tmp_path):
     rgba = lambda image: np.concatenate([image, np.zeros(image.shape[:2] + (1,), np.float32)], axis=-1)
     results = run_cases([CASE], [_Port(rgba)], tmp_path, quiet=True)
     assert results["records"][0]["status"] == "passed"
+
+
+def test_results_name_the_suite_version_and_commit():
+    """A batch graded across commits could not be told apart (a reviewer's first run mixed three)."""
+    import tomllib
+
+    from conformance.results import base_environment
+
+    release = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]["version"]
+    suite = base_environment()["suite"]
+    assert suite == release or suite.startswith(f"{release}+"), suite

@@ -142,7 +142,7 @@ def _item_lines(row: dict, items: list[str]) -> list[tuple[str, str]]:
         if r["score"] is None and not r["feedback"].startswith("not graded"):
             continue  # skipped: the score cell and "Not in the score" say so
         text = r["feedback"]
-        for sep in (". ", ": "):
+        for sep in (". ", ": ", "; each: "):
             count, _, rest = text.partition(sep)
             if head and rest == head and count.endswith("cases fail"):
                 text = count
@@ -166,7 +166,8 @@ def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
             for i in items:
                 if rub.get(i, {}).get("feedback") and rub[i]["score"] is not None:
                     text = rub[i]["feedback"]
-                    by_text.setdefault(text.split(" cases fail", 1)[-1].lstrip(":;. "), []).append(i)
+                    said = text.split(" cases fail", 1)[-1].lstrip(":;. ")
+                    by_text.setdefault(said.removeprefix("each: "), []).append(i)
             feedback = " | ".join(f"{', '.join(names)}: {text}" for text, names in by_text.items())
             w.writerow([
                 _csv_text(row["submission"]), row["status"],

@@ -84,7 +84,10 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation) -> list
     return named
 
 
-CURVE_SPREAD = 0.02  # the exponents of the middle 90 % of pixels within this share of their median
+# The fitted exponents of the middle 90 % of pixels within this share of their median: an output curve's agree to
+# float32 rounding (0.00000 measured on gamma applied twice), a wrong factor or offset's to 0.005-0.017 at best.
+CURVE_SPREAD = 0.002
+EXPONENT_SPREAD = 0.02  # the same for a highlight's exponent (fit_specular_power)
 
 
 def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict | None:
@@ -93,8 +96,9 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
     No fixed image names it (gamma applied twice is ``k = 1/4.84``, a decode instead of an encode
     ``k = 2.2``), so ``k`` is fitted: ``ln R / ln E`` per pixel where both lie well inside (0, 1). It
     is named when those agree (the middle 90 % within :data:`CURVE_SPREAD` of their median), the
-    median is not 1, the colours span a factor of 1.5 at least, and the curve explains at least half
-    of the failing pixels. A wrong factor (``0.5 E``) or offset gives exponents that vary with ``E``,
+    median is not 1, the colours span a factor of 3 at least, and the curve explains at least half
+    of the failing pixels with half the correct model's error, and :func:`diagnose` drops it where a
+    term matches (a curve changes every term). A wrong factor (``0.5 E``) or offset gives exponents that vary with ``E``,
     and is not taken for a curve.
     """
     judged = expected.coverage & (expected.mask == 0)
@@ -106,8 +110,8 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
     if inside.sum() < 100:
         return None
     log_e = np.log(e[inside])
-    # over a narrow range of colours any monotone change looks like a power: ask for a factor of 1.5 at least
-    if np.subtract(*np.percentile(log_e, [95, 5])) < np.log(1.5):
+    # over a narrow range of colours any monotone change looks like a power: ask for a factor of 3 at least
+    if np.subtract(*np.percentile(log_e, [95, 5])) < np.log(3.0):
         return None
     k = np.log(r[inside]) / log_e
     lo, median, hi = np.percentile(k, [5, 50, 95])
@@ -117,7 +121,8 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
     curve = np.abs(R - np.power(E, median))
     within = np.all(curve <= expected.tolerance + 2 * abs(hi - lo) * np.abs(np.log(np.maximum(E, 1e-3))) * E + 1e-6,
                     axis=-1)  # fmt: skip  the fitted k is known to hi - lo: dE^k/dk = E^k ln E
-    if not failing.any() or within[failing].mean() < EXPLAINED_SHARE:
+    err_correct, err_curve = float(np.abs(R - E)[judged].mean()), float(curve[judged].mean())
+    if not failing.any() or within[failing].mean() < EXPLAINED_SHARE or err_curve > CLEARLY_BETTER * err_correct:
         return None
     hint = {k_: name for k_, name in ((1 / 4.84, "pow(colour, 1/2.2) twice"), (2.2, "pow(colour, 2.2)"))
             if abs(median - k_) < 0.03 * k_}  # fmt: skip
@@ -125,8 +130,8 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
             "description": f"the output is the expected colour raised to the power {median:.3g}"
                            + (f" ({next(iter(hint.values()))})" if hint else ""),
             "fix": "write the linear colour: no pow, gamma or sRGB encoding of the output",
-            "evidence": {"error_correct_model": float(np.abs(R - E)[judged].mean()),
-                         "error_this_mistake": float(curve[judged].mean()), "failing_pixels": int(failing.sum()),
+            "evidence": {"error_correct_model": err_correct,
+                         "error_this_mistake": err_curve, "failing_pixels": int(failing.sum()),
                          "explained_pixels": int((within & failing).sum()), "exponent": float(median)}}  # fmt: skip
 
 
@@ -180,7 +185,7 @@ def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.nd
 
     The specular term is ``Ls Ks x^s``; where the submission's is ``Ls Ks x^s'`` (an exponent off by one,
     truncated to an integer, halved), ``ln(sub) / ln(ref) = s' / s`` on every pixel. Fitted like
-    :func:`diagnose_output_curve` (the middle 90 % within :data:`CURVE_SPREAD` of the median, over
+    :func:`diagnose_output_curve` (the middle 90 % within :data:`EXPONENT_SPREAD` of the median, over
     values that span a factor of 3), on untextured Phong and flat cases: Gouraud interpolates the
     powers, a texture multiplies them.
     """
@@ -196,7 +201,7 @@ def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.nd
     if use.sum() < 50 or np.subtract(*np.percentile(np.log(ref[use]), [95, 5])) < np.log(3.0):
         return None
     lo, median, hi = np.percentile(np.log(sub[use]) / np.log(ref[use]), [5, 50, 95])
-    if hi - lo > CURVE_SPREAD * median or abs(median - 1) < 0.005:
+    if hi - lo > EXPONENT_SPREAD * median or abs(median - 1) < 0.005:
         return None
     return float(scene.material.specular_power * median)
 
@@ -206,6 +211,8 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     from conformance.grading.variants import MISTAKES
 
     by_id = {m.id: m for m in MISTAKES}
+    if any(m["id"] == "output-curve" for m in diagnosis.get("mistakes", [])):
+        return None  # a curve on the output spoils the whole image
     named = [by_id[m["id"]] for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
     if named:
         # Named together means the same image: the term-specific explanation is the one to act on.
@@ -244,7 +251,8 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
     if bad:
         said = "The " + " and ".join(f"{t} term is {terms[t]}" for t in bad) + "; the other terms match."
         if specular_power:  # the fitted exponent of the highlight
-            said += (f" The highlight looks like pow(..., {specular_power['fitted']:.3g}) where specular_power is "
+            fitted = f"{specular_power['fitted']:.1f}".removesuffix(".0")
+            said += (f" The highlight looks like pow(..., {fitted}) where specular_power is "
                      f"{specular_power['case']:g}: use the exponent as it is given.")  # fmt: skip
         return said
     if max_error is not None and max_error < DISPLAY_STEP / 2:
@@ -270,6 +278,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     terms = diagnose_terms(case, rendered, expected, rerender, contributions) if rerender is not None else {}
     # A term that is there but off is not missing, whatever image the "missing" mistake comes closest to.
     mistakes = [m for m in mistakes if not (m["id"].startswith("missing-") and terms.get(m["id"][8:]) == "wrong")]
+    if curve and "ok" in terms.values():  # an output curve changes every term: one that matches rules it out
+        mistakes = []
     found = {"mistakes": mistakes, "terms": terms}
     if not mistakes and terms.get("specular") == "wrong" and "specular" in contributions:
         power = fit_specular_power(case.scene, *contributions["specular"], judged)

@@ -69,12 +69,12 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile) -> dict:
     """
     from conformance.grading.diagnosis import sentence
 
-    def unused(role):
-        return _unused_in(role, profile.uniforms, info.get("warnings", []))
+    def unused(role, declared=False):
+        return _unused_in(role, profile.uniforms, info.get("warnings", []), declared)
 
     light_role, to_light = (("light_position", "normalize({} - position)") if case.scene.light.kind == "point"
                             else ("light_direction", "-normalize({})"))  # fmt: skip
-    if (name := unused(light_role)) is not None:
+    if (name := unused(light_role, declared=True)) is not None:
         kind = case.scene.light.kind
         return {**diagnosis, "mistakes": [],
                 "sentence": f"The shaders never use {name}: the {kind} light is not implemented (toLight = "
@@ -91,7 +91,7 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile) -> dict:
             m["fix"] = fix
     if terms == diagnosis.get("terms", {}) and mistakes == diagnosis.get("mistakes", []):
         return diagnosis
-    said = sentence(mistakes, terms) if mistakes or notes else diagnosis["sentence"]
+    said = sentence(mistakes, terms, specular_power=diagnosis.get("specular_power"))
     return {**diagnosis, "mistakes": mistakes, "terms": terms, "sentence": " ".join([said, *notes])}
 
 
@@ -121,8 +121,10 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
                         else skipped[0]["reason"] if skipped else "no case tests it")  # fmt: skip
             out[item] = {"judged": 0, "passed": 0, "score": None, "feedback": feedback}
             continue
-        # failures confined to textured cases are the texture's, not the lighting terms' (swapped uv cost all three)
-        failed = [r for r in judged if _fails_item(r, tag) and not (tag in _TERM_TAGS and "texture" in confined)]
+        # Failures confined to textured cases that spoil every lit term alike are the texture's, not the lighting
+        # terms' (swapped uv cost all three); one that spoils one term (specular added after the texture) is its.
+        failed = [r for r in judged if _fails_item(r, tag)
+                  and not (tag in _TERM_TAGS and "texture" in confined and _textured(r) and _every_term_off(r))]  # fmt: skip
         passed = len(judged) - len(failed)
         entry = {"judged": len(judged), "passed": passed, "score": passed / len(judged), "feedback": ""}
         if failed:
@@ -137,6 +139,12 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
 
 
 _TERM_TAGS = ("ambient", "diffuse", "specular")
+
+
+def _every_term_off(record: dict) -> bool:
+    """Whether the term check found every term the case lights off (as a wrong texture makes them)."""
+    statuses = [v for v in record.get("diagnosis", {}).get("terms", {}).values() if v != "not in case"]
+    return bool(statuses) and all(v in ("missing", "wrong") for v in statuses)
 
 
 def _diagnosed(record: dict) -> bool:
@@ -178,7 +186,7 @@ _CONFINEMENTS = [
 def _confined_to(records: list[dict], has, twin) -> int:
     """How many failed cases have a passing twin without the property (the same in ``twin``), when every failed
     case has it and known mistakes explain fewer than half of them (then the property is what differs); else 0."""
-    failing = [r for r in records if r["status"] == "failed"]
+    failing = [r for r in records if r["status"] == "failed" or (r["status"] == "error" and _diagnosed(r))]
     passing = {twin(r) for r in records if r["status"] == "passed" and not has(r)}
     if not failing or not all(has(r) for r in failing) or 2 * sum(map(_diagnosed, failing)) >= len(failing):
         return 0
@@ -204,10 +212,11 @@ def _unused(role: str, names: dict, records: list[dict]) -> str | None:
     return _unused_in(role, names, [w for r in records for w in r.get("info", {}).get("warnings", [])])
 
 
-def _unused_in(role: str, names: dict, warnings: list[str]) -> str | None:
-    """:func:`_unused`, read from binding warnings."""
+def _unused_in(role: str, names: dict, warnings: list[str], declared: bool = False) -> str | None:
+    """:func:`_unused`, read from binding warnings; ``declared``: only a name declared and optimised away (one not
+    declared may be a course's own name, which a --profile maps)."""
     for w in warnings:
-        if w.startswith(f"no uniform for {role} ("):
+        if not declared and w.startswith(f"no uniform for {role} ("):
             return names[role][0]
         for name in names[role]:
             if re.search(rf"\buniform {re.escape(name)} is declared but unused\b", w):
@@ -232,7 +241,8 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
         return f"{prefix}: the shaders never use {power}: the highlight is pow(clamp(dot(e, r), 0, 1), {power})."
     light = {"point light": ("light_position", "normalize({} - position)"),
              "directional light": ("light_direction", "-normalize({})")}.get(item)
-    if light and (name := _unused(light[0], names, failed)):
+    warnings = [w for r in failed for w in r.get("info", {}).get("warnings", [])]
+    if light and (name := _unused_in(light[0], names, warnings, declared=True)):
         return (f"{prefix}: the shaders never use {name}: implement the {item} (toLight = "
                 f"{light[1].format(name)}).")  # fmt: skip
     eye = _unused("eye", names, failed) if item == "specular" else None

@@ -224,9 +224,15 @@ def test_failures_confined_to_textured_or_one_mode_point_there():
     the feedback says where to look."""
     textured = [_record("a", "failed", ["point", "ambient", "texture"], mistakes=[]),
                 _record("b", "passed", ["point", "ambient"])]  # fmt: skip
+    textured[0]["diagnosis"]["terms"] = {"ambient": "wrong", "diffuse": "not in case", "specular": "not in case"}
     scores = rubric(textured)
     assert "Every untextured case passes, so look at the texture" in scores["point light"]["feedback"]
     assert scores["ambient"]["score"] == 1.0  # the texture's failure, not the ambient term's (swapped uv cost all three)
+    # one term off alone (specular added after the texture) is that term's, textured or not
+    one = [_record("a", "failed", ["point", "ambient", "specular", "texture"], mistakes=[]),
+           _record("b", "passed", ["point", "ambient", "specular"])]  # fmt: skip
+    one[0]["diagnosis"]["terms"] = {"ambient": "ok", "diffuse": "not in case", "specular": "wrong"}
+    assert rubric(one)["specular"]["score"] == 0.5 and rubric(one)["ambient"]["score"] == 1.0
     flat = [_record("a", "failed", ["point", "diffuse", "flat"], mistakes=[]),
             _record("b", "passed", ["point", "diffuse", "phong"])]  # fmt: skip
     flat[0]["shading"] = "flat"
@@ -631,6 +637,9 @@ def test_a_missing_term_whose_coefficient_is_used_is_told_where_to_look():
     directional = load_case(ROOT / "cases" / "02_diffuse_directional_plane.toml")
     dir_unused = {"warnings": ["phong.frag:12: uniform light_dir is declared but unused (the compiler removed it)"]}
     assert _what_the_shaders_use(case, diagnosis(), dir_unused, elte)["mistakes"][0]["id"] == "missing-specular"
+    # a name the profile does not find may be the course's own (lightDir): not "not implemented", --profile says
+    not_found = {"warnings": ["no uniform for light_direction (light_dir): the harness cannot set it"]}
+    assert _what_the_shaders_use(directional, diagnosis(), not_found, elte)["mistakes"][0]["id"] == "missing-specular"
     told = _what_the_shaders_use(directional, diagnosis(), dir_unused, elte)
     assert told["mistakes"] == [] and told["sentence"] == ("The shaders never use light_dir: the directional light is "
                                                            "not implemented (toLight = -normalize(light_dir)).")  # fmt: skip
@@ -645,7 +654,29 @@ def test_the_summary_does_not_say_the_headline_twice_nor_cut_a_sentence():
     row = {"headline": head, "rubric": {
         "specular": {"score": 0.0, "feedback": f"3 of 3 specular cases fail. {head}"},
         "point light": {"score": 0.5, "feedback": f"12 of 13 point light cases fail; in 10 of them: {head}"},
+        "Phong": {"score": 0.0, "feedback": f"2 of 2 Phong cases fail; each: {head}"},
         "flat": {"score": None, "feedback": "the submission has no flat shader"}}}  # fmt: skip
-    assert _item_lines(row, ["specular", "point light", "flat"]) == [
+    assert _item_lines(row, ["specular", "point light", "Phong", "flat"]) == [
         ("specular", "3 of 3 specular cases fail"),
-        ("point light", f"12 of 13 point light cases fail; in 10 of them: {head}")]  # fmt: skip
+        ("point light", f"12 of 13 point light cases fail; in 10 of them: {head}"),
+        ("Phong", "2 of 2 Phong cases fail")]  # fmt: skip
+
+
+def test_a_wrong_factor_or_offset_on_any_case_is_not_taken_for_an_output_curve():
+    """A reviewer's 0.8 * La * Ka was named "raised to the power 1.07" on case 02 (Ka x 0.5 and x 1.5, lights x 0.9
+    and offsets of 0.03 on other cases too): their fitted exponents agree to 0.005-0.017, a curve's to rounding."""
+    import numpy as np
+
+    from conformance.cases import load_cases
+    from conformance.grading.diagnosis import diagnose_output_curve
+    from reference_impl.expectation import mesh_expectation
+
+    named = []
+    for case in load_cases(ROOT / "cases"):
+        exp = mesh_expectation(case.scene)
+        E = np.clip(exp.image, 0.0, 1.0)
+        ambient = np.asarray(case.scene.light.La) * np.asarray(case.scene.material.Ka)
+        wrong = {"Ka x 0.8": E - 0.2 * ambient * exp.coverage[..., None], "Ka x 1.5": E + 0.5 * ambient * exp.coverage[..., None],
+                 "x 0.9": 0.9 * E, "+ 0.03": E + 0.03 * exp.coverage[..., None]}  # fmt: skip
+        named += [(case.name, what) for what, image in wrong.items() if diagnose_output_curve(image, exp)]
+    assert named == []
