@@ -80,10 +80,11 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile) -> dict:
                 "sentence": f"The shaders never use {name}: the {kind} light is not implemented (toLight = "
                             f"{to_light.format(name)})."}  # fmt: skip
     terms, notes = dict(diagnosis.get("terms", {})), []
-    for term, role in (("ambient", "Ka"), ("diffuse", "Kd"), ("specular", "Ks")):
-        if terms.get(term) == "missing" and (name := unused(role)):
+    for term, roles in _FACTORS.items():
+        if terms.get(term) == "missing" and (names := [n for role in roles if (n := unused(role))]):
             terms[term] = "wrong"
-            notes.append(f"The shaders never use {name}: multiply the {term} term by {name}.")
+            notes.append(f"The shaders never use {' and '.join(names)}: multiply the {term} term by "
+                         f"{' * '.join(names[::-1])}.")  # fmt: skip
     mistakes = [dict(m) for m in diagnosis.get("mistakes", [])]
     for m in mistakes:
         role, fix = _PRESENT_BUT_UNSEEN.get(m["id"], (None, None))

@@ -633,6 +633,10 @@ def test_a_missing_term_whose_coefficient_is_used_is_told_where_to_look():
     assert unscaled["terms"]["specular"] == "wrong"
     assert unscaled["sentence"] == ("The specular term is wrong; the other terms match. The shaders never use Ks: "
                                     "multiply the specular term by Ks.")  # fmt: skip
+    both = {"warnings": [*ks_unused["warnings"], "phong.frag:17: uniform Ls is declared but unused (the compiler removed it)"]}
+    unscaled = _what_the_shaders_use(case, {"mistakes": [], "terms": {"specular": "missing"}, "sentence": "old"},
+                                     both, elte)  # fmt: skip
+    assert unscaled["sentence"].endswith("The shaders never use Ks and Ls: multiply the specular term by Ls * Ks.")
     # a reviewer's point-light-only solution, on a point case, is judged as it is; on a directional one it is told
     directional = load_case(ROOT / "cases" / "02_diffuse_directional_plane.toml")
     dir_unused = {"warnings": ["phong.frag:12: uniform light_dir is declared but unused (the compiler removed it)"]}
