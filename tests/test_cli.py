@@ -109,6 +109,7 @@ def test_random_cases_of_ones_own_mesh(tmp_path):
 PORT = '''
 import numpy as np
 from conformance.backends.base import Availability, Backend, Render
+from conformance.grading.variants import MISTAKES, render_variant
 from reference_impl.expectation import mesh_expectation
 
 
@@ -129,6 +130,16 @@ class Missing(Port):
 
     def availability(self):
         return Availability(False, "libmyrenderer.so not found")
+
+
+class BlinnPort(Port):
+    """A port with Blinn-Phong's half vector in place of the reflection vector."""
+
+    name = "blinn-port"
+
+    def render(self, case, expectation):
+        blinn = next(m for m in MISTAKES if m.id == "blinn-phong")
+        return Render(render_variant(case.scene, blinn).astype(np.float32))
 '''
 
 
@@ -159,31 +170,14 @@ def test_a_backend_that_cannot_be_found_is_bad_input(tmp_path, spec, message):
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
 
 
-BLINN_PORT = '''
-import numpy as np
-from conformance.backends.base import Availability, Backend, Render
-from conformance.grading.variants import MISTAKES, render_variant
 
-
-class BlinnPort(Backend):
-    """A port with Blinn-Phong's half vector in place of the reflection vector."""
-
-    name = "blinn-port"
-
-    def availability(self):
-        return Availability(True)
-
-    def render(self, case, expectation):
-        blinn = next(m for m in MISTAKES if m.id == "blinn-phong")
-        return Render(render_variant(case.scene, blinn).astype(np.float32))
-'''
 
 
 def test_run_names_the_likely_mistake_of_a_failed_render(tmp_path):
     """README: the report shows the likely mistake. A reviewer's port got only numbers from `conformance run`."""
     import json
 
-    (tmp_path / "port.py").write_text(BLINN_PORT)
+    (tmp_path / "port.py").write_text(PORT)
     proc = _cli("run", "--backend", f"{tmp_path / 'port.py'}:BlinnPort", "--case", "05_*", "--out", str(tmp_path / "o"),
                 "--quiet")  # fmt: skip
     assert proc.returncode == 1

@@ -90,6 +90,17 @@ CURVE_SPREAD = 0.002
 EXPONENT_SPREAD = 0.02  # the same for a highlight's exponent (fit_specular_power)
 
 
+def _power_fit(value: np.ndarray, base: np.ndarray, spread: float) -> tuple[float, float, float] | None:
+    """``(lo, median, hi)`` of the middle 90 % of ``k = ln(value) / ln(base)``, the exponent of ``value = base ** k``
+    per element, where the bases span a factor of 3 at least (over a narrow range any monotone change looks like a
+    power) and those ``k`` agree within ``spread`` of their median; else None."""
+    log_base = np.log(base)
+    if np.subtract(*np.percentile(log_base, [95, 5])) < np.log(3.0):
+        return None
+    lo, median, hi = np.percentile(np.log(value) / log_base, [5, 50, 95])
+    return (lo, median, hi) if hi - lo <= spread * median else None
+
+
 def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict | None:
     """The mistake "an output curve": ``rendered = expected ** k`` for one ``k`` on every judged pixel.
 
@@ -97,9 +108,9 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
     ``k = 2.2``), so ``k`` is fitted: ``ln R / ln E`` per pixel where both lie well inside (0, 1). It
     is named when those agree (the middle 90 % within :data:`CURVE_SPREAD` of their median), the
     median is not 1, the colours span a factor of 3 at least, and the curve explains at least half
-    of the failing pixels with half the correct model's error, and :func:`diagnose` drops it where a
-    term matches (a curve changes every term). A wrong factor (``0.5 E``) or offset gives exponents that vary with ``E``,
-    and is not taken for a curve.
+    of the failing pixels with half the correct model's error; :func:`diagnose` drops it where a
+    term matches (a curve changes every term). A wrong factor (``0.5 E``) or offset gives exponents
+    that vary with ``E``, and is not taken for a curve.
     """
     judged = expected.coverage & (expected.mask == 0)
     if _nan_pixels(rendered).any():
@@ -109,14 +120,10 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
     inside = (e > 0.05) & (e < 0.9) & (r > 1e-3) & (r < 0.999)
     if inside.sum() < 100:
         return None
-    log_e = np.log(e[inside])
-    # over a narrow range of colours any monotone change looks like a power: ask for a factor of 3 at least
-    if np.subtract(*np.percentile(log_e, [95, 5])) < np.log(3.0):
+    fit = _power_fit(r[inside], e[inside], CURVE_SPREAD)
+    if fit is None or abs(fit[1] - 1) < 0.05:
         return None
-    k = np.log(r[inside]) / log_e
-    lo, median, hi = np.percentile(k, [5, 50, 95])
-    if hi - lo > CURVE_SPREAD * median or abs(median - 1) < 0.05:
-        return None
+    lo, median, hi = fit
     failing = np.any(np.abs(R - E) > expected.tolerance, axis=-1) & judged
     curve = np.abs(R - np.power(E, median))
     within = np.all(curve <= expected.tolerance + 2 * abs(hi - lo) * np.abs(np.log(np.maximum(E, 1e-3))) * E + 1e-6,
@@ -198,12 +205,10 @@ def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.nd
     ref = reference_term[judged][:, channels] / ls_ks[channels]
     sub = submission_term[judged][:, channels] / ls_ks[channels]
     use = (ref > 1e-3) & (ref < 0.9) & (sub > 1e-4) & (sub < 0.999)
-    if use.sum() < 50 or np.subtract(*np.percentile(np.log(ref[use]), [95, 5])) < np.log(3.0):
+    fit = _power_fit(sub[use], ref[use], EXPONENT_SPREAD) if use.sum() >= 50 else None
+    if fit is None or abs(fit[1] - 1) < 0.005:
         return None
-    lo, median, hi = np.percentile(np.log(sub[use]) / np.log(ref[use]), [5, 50, 95])
-    if hi - lo > EXPONENT_SPREAD * median or abs(median - 1) < 0.005:
-        return None
-    return float(scene.material.specular_power * median)
+    return float(scene.material.specular_power * fit[1])
 
 
 def blamed_terms(diagnosis: dict) -> set[str] | None:

@@ -72,10 +72,9 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile) -> dict:
     def unused(role, declared=False):
         return _unused_in(role, profile.uniforms, info.get("warnings", []), declared)
 
-    light_role, to_light = (("light_position", "normalize({} - position)") if case.scene.light.kind == "point"
-                            else ("light_direction", "-normalize({})"))  # fmt: skip
+    kind = case.scene.light.kind
+    light_role, to_light = _LIGHT_ROLES[kind]
     if (name := unused(light_role, declared=True)) is not None:
-        kind = case.scene.light.kind
         return {**diagnosis, "mistakes": [],
                 "sentence": f"The shaders never use {name}: the {kind} light is not implemented (toLight = "
                             f"{to_light.format(name)})."}  # fmt: skip
@@ -83,8 +82,7 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile) -> dict:
     for term, roles in _FACTORS.items():
         if terms.get(term) == "missing" and (names := [n for role in roles if (n := unused(role))]):
             terms[term] = "wrong"
-            notes.append(f"The shaders never use {' and '.join(names)}: multiply the {term} term by "
-                         f"{' * '.join(names[::-1])}.")  # fmt: skip
+            notes.append(f"The shaders never use {_multiply_by(term, names)}.")
     mistakes = [dict(m) for m in diagnosis.get("mistakes", [])]
     for m in mistakes:
         role, fix = _PRESENT_BUT_UNSEEN.get(m["id"], (None, None))
@@ -206,6 +204,13 @@ def _fails_item(record: dict, tag: str) -> bool:
 
 
 _FACTORS = {"ambient": ("Ka", "La"), "diffuse": ("Kd", "Ld"), "specular": ("Ks", "Ls")}  # the term's product
+_LIGHT_ROLES = {"point": ("light_position", "normalize({} - position)"),  # light kind -> its uniform, toLight
+                "directional": ("light_direction", "-normalize({})")}  # fmt: skip
+
+
+def _multiply_by(term: str, unused: list[str]) -> str:
+    """The factors of a term the shaders leave out, and the fix: ``Ks and Ls: multiply the specular term by Ls * Ks``."""
+    return f"{' and '.join(unused)}: multiply the {term} term by {' * '.join(unused[::-1])}"
 
 
 def _unused(role: str, names: dict, records: list[dict]) -> str | None:
@@ -237,11 +242,10 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     # zeroing a coefficient the shaders never use changes nothing, and the term would look missing
     unused = [f for role in _FACTORS.get(item, ()) if (f := _unused(role, names, failed))]
     if unused:
-        return f"{prefix}: the shaders never use {' and '.join(unused)}: multiply the {item} term by {' * '.join(unused[::-1])}."
+        return f"{prefix}: the shaders never use {_multiply_by(item, unused)}."
     if item == "specular" and (power := _unused("specular_power", names, failed)):
         return f"{prefix}: the shaders never use {power}: the highlight is pow(clamp(dot(e, r), 0, 1), {power})."
-    light = {"point light": ("light_position", "normalize({} - position)"),
-             "directional light": ("light_direction", "-normalize({})")}.get(item)
+    light = _LIGHT_ROLES.get(item.removesuffix(" light"))  # the point light and directional light items
     warnings = [w for r in failed for w in r.get("info", {}).get("warnings", [])]
     if light and (name := _unused_in(light[0], names, warnings, declared=True)):
         return (f"{prefix}: the shaders never use {name}: implement the {item} (toLight = "
