@@ -4,7 +4,10 @@ Pipeline, as the GL spec orders it (OpenGL 4.5 core, §13.6 and §14.6):
 
 1. ``gl_Position = MVP * vec4(vs_in_pos, 1)`` (done by the caller: clip coordinates);
 2. clipping against the near and far planes (``-w <= z <= w``); x and y need none,
-   pixels outside the viewport are simply never visited (a guard band);
+   pixels outside the viewport are simply never visited (a guard band), except for
+   a triangle that reaches beyond the guard band (a vertex near ``w = 0``, which only
+   a broken transform makes): it is clipped against the band's edges, as llvmpipe
+   clips what exceeds its fixed-point range, and its visible part is drawn;
 3. perspective divide and viewport transform to window coordinates (y up);
 4. coverage: window positions snapped to 1/256 pixel (``GL_SUBPIXEL_BITS = 8``),
    exact integer edge functions at pixel centres, and a tie rule for centres exactly
@@ -68,8 +71,16 @@ class Raster:
         return self.owner >= 0
 
 
-def clip_near_far(clip: np.ndarray, triangles: np.ndarray):
-    """Clip triangles against ``z >= -w`` and ``z <= w`` (Sutherland–Hodgman).
+def clip_to_volume(clip: np.ndarray, triangles: np.ndarray, guard_ndc: tuple[float, float]):
+    """Clip triangles against ``z >= -w`` and ``z <= w``, and against the guard band (Sutherland–Hodgman).
+
+    Parameters
+    ----------
+    guard_ndc : (float, float)
+        Half-widths of the guard band in x and y, in normalised device coordinates: a
+        triangle with a corner beyond ``|x| <= gx w`` or ``|y| <= gy w`` is clipped there
+        too. The band lies far outside the viewport, so this changes no visible pixel; it
+        only keeps window coordinates finite where a corner sits near ``w = 0``.
 
     Returns
     -------
@@ -82,7 +93,10 @@ def clip_near_far(clip: np.ndarray, triangles: np.ndarray):
         triangle (``None`` when nothing was clipped: all identity).
     """
     corners = clip[triangles]  # (T, 3, 4)
-    inside = np.stack([corners[..., 3] + corners[..., 2], corners[..., 3] - corners[..., 2]])  # (2, T, 3)
+    gx, gy = guard_ndc
+    # Each plane is n . (x, y, z, w) >= 0: near, far, then the guard band's four edges.
+    planes = np.array([[0, 0, 1, 1], [0, 0, -1, 1], [-1, 0, 0, gx], [1, 0, 0, gx], [0, -1, 0, gy], [0, 1, 0, gy]], float)
+    inside = np.einsum("pk,tck->ptc", planes, corners)  # (6, T, 3) signed distances
     all_in = np.all(inside >= 0, axis=(0, 2))
     any_plane_all_out = np.any(np.all(inside < 0, axis=2), axis=0)
     partial = np.flatnonzero(~all_in & ~any_plane_all_out)
@@ -90,10 +104,12 @@ def clip_near_far(clip: np.ndarray, triangles: np.ndarray):
     if len(partial) == 0:
         return corners[keep], keep, None
     out_corners, out_source, out_weights = [corners[keep]], [keep], [np.broadcast_to(np.eye(3), (len(keep), 3, 3))]
-    for t in partial:  # rare: only triangles that cross the near or far plane
+    for t in partial:  # rare: only triangles that cross the near or far plane, or the guard band
         poly = [(corners[t, k], np.eye(3)[k]) for k in range(3)]
-        for sign in (1.0, -1.0):  # near: w + z >= 0; far: w - z >= 0
-            dist = [p[3] + sign * p[2] for p, _ in poly]
+        for k_plane in range(len(planes)):
+            if np.all(inside[k_plane, t] >= 0):
+                continue  # this plane cuts nothing of the original triangle
+            dist = [float(planes[k_plane] @ p) for p, _ in poly]
             new = []
             for k in range(len(poly)):
                 (p0, b0), (p1, b1), d0, d1 = poly[k], poly[(k + 1) % len(poly)], dist[k], dist[(k + 1) % len(poly)]
@@ -124,16 +140,18 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
         Half-width, in pixels, of the strip along each edge whose pixels another
         legal rasteriser could decide differently (see module docstring).
     """
-    corners, source, weights = clip_near_far(np.asarray(clip, dtype=np.float64), triangles)
+    # The guard band: window coordinates within +-2^19 px of the viewport (item 2 of the module docstring).
+    guard_ndc = (2.0**20 / width, 2.0**20 / height)
+    corners, source, weights = clip_to_volume(np.asarray(clip, dtype=np.float64), triangles, guard_ndc)
     w = corners[..., 3]
     with np.errstate(divide="ignore", invalid="ignore"):
         ndc = corners[..., :3] / w[..., None]
         xw = (ndc[..., 0] + 1.0) * (0.5 * width)  # window coordinates, y up
         yw = (ndc[..., 1] + 1.0) * (0.5 * height)
         zw = (ndc[..., 2] + 1.0) * 0.5
-        # Only a broken transform puts a vertex at w <= 0 or outside this guard band
-        # (clipped geometry has w >= near); such triangles are not drawn, which also
-        # keeps the int64 edge products below 2^62.
+        # Clipped geometry lies within the guard band and has w > 0 but at the clip space
+        # origin (w = x = y = z = 0, a collapsed transform); such corners are not drawn,
+        # and the band keeps the int64 edge products below 2^62.
         drawable = np.all((w > 0) & (np.abs(xw) < _GUARD_BAND_PX) & (np.abs(yw) < _GUARD_BAND_PX), axis=1)
     if not drawable.all():
         corners, source, w, xw, yw, zw = (a[drawable] for a in (corners, source, w, xw, yw, zw))

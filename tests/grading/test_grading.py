@@ -86,6 +86,34 @@ def test_strict_run_keeps_exactness(tmp_path):
 
 
 @pytest.mark.parametrize("folder", MISTAKE_DIRS, ids=[p.name for p in MISTAKE_DIRS])
+def test_each_mistakes_model_renders_what_its_glsl_does(folder):
+    """The diagnosis names a mistake by rendering its model (:func:`render_variant`); that model must be the
+    image its GLSL folder draws, on every case the folder has shaders for, or the name would go to the
+    wrong submissions. Both evaluate the same formula, in float32 on the driver and float64 here: a
+    highlight's pow amplifies float32 rounding to a few 1e-5 at most (measured up to 3e-4 at single pixels
+    of steep highlights), while the smallest mistake moves thousands of pixels by more than 1e-3.
+    A NaN (no-specular-clamp) must be NaN in both."""
+    backend = _gl(folder)
+    mistake = next(m for m in MISTAKES if m.id == folder.name)
+    compared = []
+    try:
+        for case in CASES:
+            if backend.supports(case, "mesh"):
+                continue
+            drawn = np.clip(backend.render(case, "mesh").image.astype(np.float64), 0, 1)
+            model = np.clip(render_variant(case.scene, mistake), 0, 1)
+            assert np.array_equal(np.isnan(drawn), np.isnan(model)), f"{case.name}: NaN in one image only"
+            diff = np.nan_to_num(np.abs(drawn - model)).max(axis=-1)
+            far = int((diff > 1e-3).sum())
+            assert far <= 1e-3 * diff.size and np.quantile(diff, 0.999) <= 1e-4, (
+                f"{case.name}: {far} pixels differ by more than 1e-3 (at most {diff.max():.2g})")
+            compared.append(case.name)
+    finally:
+        backend.close()
+    assert compared, "the folder has shaders for no case"
+
+
+@pytest.mark.parametrize("folder", MISTAKE_DIRS, ids=[p.name for p in MISTAKE_DIRS])
 def test_each_mistake_is_failed_and_diagnosed(folder, tmp_path):
     results = _grade(folder, tmp_path)
     failed = [r for r in results["records"] if r["status"] in ("failed", "error")]

@@ -253,14 +253,29 @@ def test_depth_test_keeps_the_nearest_and_the_first_on_a_tie():
     assert set(same) == {0, 1}  # equal depth: the first drawn stays (GL_LESS)
 
 
-def test_vertices_at_infinity_or_far_outside_are_not_drawn():
-    """A broken transform (w = 0, or window coordinates beyond the guard band) draws nothing and warns nothing."""
+def test_a_vertex_at_w_zero_draws_nothing():
+    """A collapsed transform (a corner at the clip space origin) draws nothing and warns nothing."""
     clip = np.array([[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 1.0], [0.0, 1.0, 0.0, 1.0],  # w = 0
-                     [-0.5, -0.5, 0.0, 1.0], [1e9, -0.5, 0.0, 1.0], [-0.5, 0.5, 0.0, 1.0],  # far outside
                      [-0.5, -0.5, 0.0, 1.0], [0.5, -0.5, 0.0, 1.0], [-0.5, 0.5, 0.0, 1.0]])  # fmt: skip
     with np.errstate(all="raise"):
-        r = rasterize(clip, np.arange(9).reshape(3, 3), 32, 32)
-    assert set(np.unique(r.tri)) == {2}  # only the healthy triangle is drawn
+        r = rasterize(clip, np.arange(6).reshape(2, 3), 32, 32)
+    assert set(np.unique(r.tri)) == {1}  # only the healthy triangle is drawn
+
+
+def test_a_triangle_beyond_the_guard_band_draws_its_visible_part():
+    """A corner at x = 1e9 w (window x near 5e8 px, beyond the fixed-point range) is clipped to the guard band,
+    as GL draws it: by hand, the triangle (-0.5, -0.5), (1e9, -0.5), (-0.5, 0.5) covers x >= -0.5 and
+    -0.5 <= y <= 0.5 - 3e-5 of the viewport, which on 32 x 32 pixels is columns 8-31 of rows 8-23
+    (window y = 24 - 5e-4 px at the top edge, above the centres of row 23)."""
+    clip = np.array([[-0.5, -0.5, 0.0, 1.0], [1e9, -0.5, 0.0, 1.0], [-0.5, 0.5, 0.0, 1.0]])
+    with np.errstate(all="raise"):
+        r = rasterize(clip, np.arange(3).reshape(1, 3), 32, 32)
+    covered = (r.owner >= 0).reshape(32, 32)
+    expected = np.zeros((32, 32), bool)
+    expected[8:24, 8:32] = True
+    assert np.array_equal(covered, expected)
+    # the clipped corners keep the perspective-correct weights of the original triangle
+    assert np.all(r.bary >= -1e-12) and np.allclose(r.bary.sum(axis=1), 1.0)
 
 
 ROOT = Path(__file__).resolve().parents[2]
