@@ -254,7 +254,7 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
         return f"It looks like {ids}: {'; or '.join(fixes)}."
     bad = [t for t, status in terms.items() if status in ("missing", "wrong")]
     if bad:
-        said = "The " + " and ".join(f"{t} term is {terms[t]}" for t in bad) + "; the other terms match."
+        said = _terms_said(terms)
         if specular_power:  # the fitted exponent of the highlight
             fitted = f"{specular_power['fitted']:.1f}".removesuffix(".0")
             said += (f" The highlight looks like pow(..., {fitted}) where specular_power is "
@@ -266,6 +266,22 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
                 "arithmetic but loses precision in float32 does this (GLSL lets trigonometric functions such as "
                 "acos and cos be off by 2^-11); write it as the lab does.")  # fmt: skip
     return "The image differs from the expected one, but no single known mistake or term explains it."
+
+
+def _listed(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _terms_said(terms: dict) -> str:
+    """The terms' statuses in one sentence: 'The diffuse term is missing and the specular term is wrong; the
+    ambient term matches.'"""
+    def group(status):
+        names = [t for t, s in terms.items() if s == status]
+        return f"{_listed(names)} term{'s are' if len(names) > 1 else ' is'} {status}" if names else ""
+
+    said = "The " + " and the ".join(g for g in (group("missing"), group("wrong")) if g)
+    ok = [t for t, s in terms.items() if s == "ok"]
+    return said + (f"; the {_listed(ok)} term{'s match' if len(ok) > 1 else ' matches'}." if ok else ".")
 
 
 def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:

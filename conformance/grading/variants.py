@@ -48,13 +48,17 @@ class Variant:
     diffuse_abs: bool = False  # abs(dot(l, n)): light from behind lights the surface
     swap_kd_ks: bool = False  # Kd in the specular product, Ks in the diffuse one
     texture_ambient: bool = True  # False: the texture multiplies diffuse + specular only
+    texture_specular: bool = True  # False: the specular light is added after the texture
     ndl_guard: bool = True
     specular_clamp: bool = True
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
     view_sign: float = 1.0  # e = normalize(c - p); -1: normalize(p - c)
+    view_normalize: bool = True  # False: e = c - p
     blinn: bool = False
     light_direction_sign: float = -1.0  # l = -normalize(d); +1: normalize(d)
     light_direction_normalize: bool = True  # False: l = -d, as long as d is
+    light_vector_normalize: bool = True  # point light, False: l = q - p, as long as the distance
+    reflect_light_normalize: bool = True  # False: reflect(-L, n) with L = q - p or -d unnormalised, ndl from l
     light_world: bool = False  # the light position goes through world as if it were the object's
     # vertex stage
     renormalize: bool = True  # normalise the interpolated normal
@@ -105,6 +109,14 @@ MISTAKES = [
     Variant("light-direction-not-normalized", "the directional light's direction is used without normalising it",
             "normalise the direction: toLight = -normalize(light_dir)", light_direction_normalize=False,
             terms=('diffuse', 'specular')),
+    Variant("light-vector-not-normalized", "the point light's vector light_pos - position is used without normalising it",
+            "normalise the light vector: toLight = normalize(light_pos - position)", light_vector_normalize=False,
+            terms=('diffuse', 'specular')),
+    Variant("reflect-light-not-normalized", "the light vector reflected for the highlight is not normalised "
+            "(light_pos - position, or -light_dir)", "reflect the normalised light vector: r = reflect(-toLight, n) "
+            "with toLight = normalize(light_pos - position)", reflect_light_normalize=False, terms=('specular',)),
+    Variant("view-vector-not-normalized", "the view vector eye_pos - position is used without normalising it",
+            "normalise the view vector: e = normalize(eye_pos - position)", view_normalize=False, terms=('specular',)),
     Variant("light-position-world", "the light position goes through world, like the object's vertices",
             "light_pos is already in world space: use it as it is", light_world=True, terms=('diffuse', 'specular')),
     Variant("diffuse-abs", "the diffuse factor is abs(dot(l, n)): light from behind lights the surface",
@@ -114,6 +126,12 @@ MISTAKES = [
     Variant("ambient-not-textured", "the texture multiplies the diffuse and specular light but not the ambient",
             "multiply the whole lighting by the texel: (ambient + diffuse + specular) * texture(texImage, uv)",
             texture_ambient=False, terms=('ambient',)),
+    Variant("specular-not-textured", "the texture multiplies the ambient and diffuse light but not the specular",
+            "multiply the whole lighting by the texel: (ambient + diffuse + specular) * texture(texImage, uv)",
+            texture_specular=False, terms=('specular',)),
+    Variant("texture-diffuse-only", "the texture multiplies the diffuse light only, as a diffuse map would",
+            "multiply the whole lighting by the texel: (ambient + diffuse + specular) * texture(texImage, uv)",
+            texture_ambient=False, texture_specular=False, terms=('ambient', 'specular')),
     Variant("gouraud-per-pixel", "the Gouraud program lights per pixel (it is the Phong program)",
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
@@ -145,38 +163,50 @@ ADMISSIBLE = [
 
 
 def _lighting(scene: Scene, p, n, v: Variant):
-    """The model at points ``p`` with normals ``n`` (already normalised as the variant does)."""
+    """The model at points ``p`` with normals ``n`` (already normalised as the variant does).
+
+    Returns the lighting and, of it, the light the texture does not multiply (``v.texture_ambient``,
+    ``v.texture_specular``), both (N, 3).
+    """
     light, m = scene.light, scene.material
     N = len(p)
+    untextured = np.zeros((N, 3))
     if not v.lighting:
-        return np.ones((N, 3))
+        return np.ones((N, 3)), untextured
     Kd, Ks = (m.Ks, m.Kd) if v.swap_kd_ks else (m.Kd, m.Ks)
     if light.kind == "directional":
-        d = np.asarray(light.direction, float)
-        toLight = np.broadcast_to(v.light_direction_sign * (normalize(d) if v.light_direction_normalize else d), (N, 3))
+        unnormalized = np.broadcast_to(v.light_direction_sign * np.asarray(light.direction, float), (N, 3))
+        toLight = normalize(unnormalized) if v.light_direction_normalize else unnormalized
     else:
         q = np.asarray(light.position, float)
-        toLight = normalize((scene.world[:3, :3] @ q + scene.world[:3, 3] if v.light_world else q) - p)
+        unnormalized = (scene.world[:3, :3] @ q + scene.world[:3, 3] if v.light_world else q) - p
+        toLight = normalize(unnormalized) if v.light_vector_normalize else unnormalized
     ndl = np.sum(toLight * n, axis=-1)
     di = np.clip(np.abs(ndl) if v.diffuse_abs else ndl, 0.0, 1.0) if v.diffuse_clamp else ndl
     total = np.zeros((N, 3))
     if v.ambient:
         total = total + ambient_term(light.La, m.Ka)
+        if not v.texture_ambient:
+            untextured = untextured + ambient_term(light.La, m.Ka)
     if v.diffuse:
         total = total + diffuse_term(di, light.Ld, Kd)
     if v.specular:  # computed even with Ks = 0: NaN * 0 is still NaN, as on a GPU
-        toEye = v.view_sign * normalize(np.asarray(scene.camera.eye) - p)
+        toEye = v.view_sign * (np.asarray(scene.camera.eye) - p)
+        toEye = normalize(toEye) if v.view_normalize else toEye
         if v.blinn:
             x = np.sum(n * normalize(toLight + toEye), axis=-1)
         else:
-            x = np.sum(toEye * reflect(v.reflect_incident_sign * toLight, n), axis=-1)
+            reflected = toLight if v.reflect_light_normalize else unnormalized
+            x = np.sum(toEye * reflect(v.reflect_incident_sign * reflected, n), axis=-1)
         base = np.clip(x, 0.0, 1.0) if v.specular_clamp else x
         # GLSL's pow(x, y) = exp2(y log2 x) is undefined for x < 0: NaN on llvmpipe
         si = np.where(base < 0, np.nan, np.power(np.abs(base), m.specular_power))
         if v.ndl_guard:
             si = np.where(ndl > 0, si, 0.0)
         total = total + specular_term(si, light.Ls, Ks)
-    return total
+        if not v.texture_specular:
+            untextured = untextured + specular_term(si, light.Ls, Ks)
+    return total, untextured
 
 
 def _vertex_stage(scene: Scene, mesh, v: Variant):
@@ -222,15 +252,15 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     mode = "phong" if v.per_pixel and mode == "gouraud" else mode
     if mode == "phong":
         n = interp(norm)
-        lighting = _lighting(scene, interp(pos), normalize(n) if v.renormalize else n, v)
+        lighting, untextured = _lighting(scene, interp(pos), normalize(n) if v.renormalize else n, v)
     else:
         vertex = _lighting(scene, pos, normalize(norm) if v.lit_normal_normalize else norm, v)
-        lighting = interp(vertex) if mode == "gouraud" else vertex[corners[:, 0 if v.provoking_first else 2]]
+        provoking = corners[:, 0 if v.provoking_first else 2]
+        lighting, untextured = (interp(a) if mode == "gouraud" else a[provoking] for a in vertex)
     colour = lighting
     if v.texture and not scene.texture.is_white:
         texel = tex.sample(scene.texture, interp(mesh.uvs))
-        ambient = ambient_term(scene.light.La, scene.material.Ka) if v.ambient and v.lighting else 0.0
-        colour = lighting * texel if v.texture_ambient else (lighting - ambient) * texel + ambient
+        colour = (lighting - untextured) * texel + untextured
     if v.srgb == "gamma":
         colour = np.power(np.clip(colour, 0.0, None), 1 / 2.2)
     elif v.srgb == "curve":

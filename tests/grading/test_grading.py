@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -57,6 +58,8 @@ def test_default_variant_is_the_reference():
 
 def test_every_mistake_id_has_a_folder_and_a_fix():
     assert {p.name for p in MISTAKE_DIRS} == {m.id for m in MISTAKES if m.in_glsl}
+    table = (ROOT / "shaders" / "mistakes" / "README.md").read_text(encoding="utf-8")
+    assert {p.name for p in MISTAKE_DIRS} == set(re.findall(r"^\| `([a-z0-9-]+)` \|", table, re.MULTILINE)), "the README's table"
     assert all(m.fix and m.description for m in MISTAKES)
     assert all(v.why for v in ADMISSIBLE)
 

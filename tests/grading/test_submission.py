@@ -202,6 +202,20 @@ def test_a_coefficient_the_shaders_never_use_is_named():
                                                        "multiply the specular term by Ks.")  # fmt: skip
 
 
+def test_the_term_sentence_says_which_terms_match():
+    """A texture added instead of multiplied was told "The ambient term is wrong and diffuse term is wrong and specular
+    term is wrong; the other terms match": there were no others."""
+    from conformance.grading.diagnosis import sentence
+
+    def said(ambient, diffuse, specular):
+        return sentence([], {"ambient": ambient, "diffuse": diffuse, "specular": specular})
+
+    assert said("wrong", "wrong", "wrong") == "The ambient, diffuse and specular terms are wrong."
+    assert said("ok", "missing", "wrong") == "The diffuse term is missing and the specular term is wrong; the ambient term matches."
+    assert said("missing", "ok", "missing") == "The ambient and specular terms are missing; the diffuse term matches."
+    assert said("unknown (no re-render)", "ok", "wrong") == "The specular term is wrong; the diffuse term matches."
+
+
 def test_a_term_that_is_there_but_off_is_not_called_missing(monkeypatch):
     """A reviewer's eye-at-origin shader was told to 'add the specular term' while the term check found it present."""
     import numpy as np
@@ -215,7 +229,7 @@ def test_a_term_that_is_there_but_off_is_not_called_missing(monkeypatch):
                               "image": np.full((2, 2, 3), 0.5)})()  # fmt: skip
     case = type("C", (), {"scene": type("S", (), {"background": (0.0, 0.0, 0.0)})()})()
     found = diagnosis.diagnose(case, np.full((2, 2, 3), 0.4), expected, rerender=lambda *a: None)
-    assert found["mistakes"] == [] and found["sentence"] == "The specular term is wrong; the other terms match."
+    assert found["mistakes"] == [] and found["sentence"] == "The specular term is wrong; the ambient and diffuse terms match."
 
 
 def test_failures_confined_to_textured_or_one_mode_point_there():
@@ -631,8 +645,7 @@ def test_a_missing_term_whose_coefficient_is_used_is_told_where_to_look():
     unscaled = _what_the_shaders_use(case, {"mistakes": [], "terms": {"specular": "missing"}, "sentence": "old"},
                                      ks_unused, elte)  # fmt: skip
     assert unscaled["terms"]["specular"] == "wrong"
-    assert unscaled["sentence"] == ("The specular term is wrong; the other terms match. The shaders never use Ks: "
-                                    "multiply the specular term by Ks.")  # fmt: skip
+    assert unscaled["sentence"] == "The specular term is wrong. The shaders never use Ks: multiply the specular term by Ks."
     both = {"warnings": [*ks_unused["warnings"], "phong.frag:17: uniform Ls is declared but unused (the compiler removed it)"]}
     unscaled = _what_the_shaders_use(case, {"mistakes": [], "terms": {"specular": "missing"}, "sentence": "old"},
                                      both, elte)  # fmt: skip
