@@ -172,13 +172,15 @@ _CONFINEMENTS = [
      "gamma).")),
     ("Gouraud", lambda r: r.get("shading") == "gouraud", lambda r: (_light(r), _textured(r)),
      ("Every case in the other shading modes passes, so look at the Gouraud shaders: the model is evaluated per "
-     "vertex, with the normal normalised there, and the lighting interpolated.")),
+     "vertex, with the formula of the Phong fragment shader (compare the two) and the normal normalised there, "
+     "and the lighting interpolated.")),
     ("flat", lambda r: r.get("shading") == "flat", lambda r: (_light(r), _textured(r)),
      ("Every case in the other shading modes passes, so look at the flat shaders: one colour per triangle, that "
      "of its last (provoking) vertex, passed with the flat qualifier.")),
     ("Phong", lambda r: r.get("shading") == "phong", lambda r: (_light(r), _textured(r)),
-     ("Every Gouraud and flat case passes, so look at the Phong shaders: position and normal interpolated in "
-     "world space, the normal normalised again per fragment.")),
+     ("Every Gouraud and flat case passes, so look at the Phong shaders: the fragment shader evaluates the "
+     "formula of the Gouraud vertex shader (compare the two) from the position and normal interpolated in world "
+     "space, the normal normalised again per fragment.")),
 ]
 
 
