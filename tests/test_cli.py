@@ -153,6 +153,15 @@ def test_a_port_outside_the_suite_is_run_by_file_and_class(tmp_path):
     assert "05_sphere_phong  port/mesh" in proc.stdout and "passed" in proc.stdout
 
 
+def test_a_port_file_imports_its_siblings(tmp_path):
+    """A reviewer's raycast.py imported its own port.py beside it: ModuleNotFoundError, unless PYTHONPATH was set."""
+    (tmp_path / "portmaths.py").write_text(PORT)
+    (tmp_path / "wrapper.py").write_text("from portmaths import Port as Wrapped\n")
+    proc = _cli("run", "--backend", f"{tmp_path / 'wrapper.py'}:Wrapped", "--case", "05_*", "--out", str(tmp_path / "o"),
+                "--quiet")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+
+
 def test_a_backend_asked_for_but_unavailable_is_never_a_green_run(tmp_path):
     (tmp_path / "myport.py").write_text(PORT)
     proc = _cli("run", "--backend", f"{tmp_path / 'myport.py'}:Missing", "--case", "05_*", "--out", str(tmp_path / "o"),

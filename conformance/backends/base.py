@@ -127,6 +127,10 @@ def backend_class(name: str) -> type[Backend]:
                 raise FileNotFoundError(f"{where} does not exist")
             # known by a name of its own while it runs (dataclasses, pickle look modules up); never a real module's
             unique = f"conformance_port_{abs(hash(str(Path(where).resolve())))}_{Path(where).stem}"
+            # its own folder on the import path, as `python FILE.py` would have it: a port may import its siblings
+            folder = str(Path(where).resolve().parent)
+            if folder not in sys.path:
+                sys.path.insert(0, folder)
             spec = importlib.util.spec_from_file_location(unique, where)
             module = importlib.util.module_from_spec(spec)
             sys.modules[unique] = module
