@@ -114,8 +114,29 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
 
     mistakes = diagnose_mistakes(case, render.image, expectation)
     curve = None if mistakes else diagnose_output_curve(render.image, expectation)
-    mistakes = [curve] if curve else mistakes
+    mistakes = [curve] if curve else mistakes or _ray_cast(case, render.image, verdict)
     return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": sentence(mistakes, {})}} if mistakes else {}
+
+
+def _ray_cast(case, image, verdict) -> list[dict]:
+    """A render that fails the triangles but passes the ideal surface cast at pixel centres (or fails it on a tenth
+    of the pixels at most) is a ray caster judged as a rasteriser: say which expectation it wants."""
+    from conformance.judge import judge
+    from reference_impl.expectation import AnalyticUnavailable, analytic_expectation
+
+    try:
+        ideal = judge(image, analytic_expectation(case.scene), case.masked_share_cap, case.extra_tolerance)
+    except AnalyticUnavailable:  # a mesh case, or a clipped surface
+        return []
+    m = ideal.metrics
+    if ideal.status == "error" or m["masked_share"] > m["masked_share_cap"] or (
+            m["failing_pixels"] > verdict.metrics["failing_pixels"] / 10):  # fmt: skip
+        return []
+    return [{"id": "ray-cast-surface", "description": "the image shows the ideal surface ray cast at pixel centres, "
+             "not the case's triangles", "fix": "a ray caster is judged against the analytic expectation "
+             "(--images-expectation analytic, or expectations = (\"analytic\",) in its Backend class)",
+             "evidence": {"failing_pixels_mesh": verdict.metrics["failing_pixels"],
+                          "failing_pixels_analytic": ideal.metrics["failing_pixels"]}}]  # fmt: skip
 
 
 def _export(args) -> int:

@@ -78,6 +78,29 @@ def _pixel(row, col, rendered, expected, tolerance) -> dict:
     }
 
 
+def image_problem(rendered, shape: tuple[int, ...] | None = None) -> str | None:
+    """Why ``rendered`` is not an image the judge can compare (type, dtype, shape), with the fix; None if it is.
+
+    ``shape`` is the expected (H, W, 3); an alpha channel is allowed beside it.
+    """
+    if not isinstance(rendered, np.ndarray) or not np.issubdtype(rendered.dtype, np.floating):
+        what = type(rendered).__name__ if not isinstance(rendered, np.ndarray) else f"an array of {rendered.dtype}"
+        return (f"the image is {what}; a backend returns a float array (H, W, 3) of linear values in [0, 1], "
+                "rendered in float (8-bit values cannot hold the precision judged)")  # fmt: skip
+    if rendered.dtype == np.float16:
+        return ("the image is float16, whose 11 significant bits (about 5e-4 of a value) are coarser than the "
+                "tolerances judged (about 1e-6): give float32 or float64")  # fmt: skip
+    if rendered.ndim == 2:
+        return (f"the image has shape {rendered.shape}, with no colour axis: give (H, W, 3) linear RGB (a grey "
+                "image repeated in the three channels)")  # fmt: skip
+    if rendered.ndim == 3 and rendered.shape[-1] not in (3, 4):
+        return f"the image has {rendered.shape[-1]} channels: give 3 (RGB) or 4 (RGBA, the alpha is not judged)"
+    if shape is not None and (rendered.ndim != 3 or rendered.shape[:2] != tuple(shape[:2])):
+        return (f"image has shape {rendered.shape}, expected {tuple(shape)} (H, W, 3): render at the case's width "
+                "and height")  # fmt: skip
+    return None
+
+
 def non_finite_error(rendered: np.ndarray) -> Verdict | None:
     """An ``error`` verdict when the image holds NaN or infinity (a broken shader, not a wrong one)."""
     bad = ~np.all(np.isfinite(rendered), axis=-1)
@@ -162,18 +185,10 @@ def judge(
     extra_tolerance : float
         A case's written-down widening of every pixel's tolerance (default none).
     """
-    if not isinstance(rendered, np.ndarray) or not np.issubdtype(rendered.dtype, np.floating):
-        what = type(rendered).__name__ if not isinstance(rendered, np.ndarray) else f"an array of {rendered.dtype}"
-        return Verdict("error", f"the image is {what}; a backend returns a float array (H, W, 3) of linear values "
-                                "in [0, 1], rendered in float (8-bit values cannot hold the precision judged)")  # fmt: skip
-    if rendered.ndim == 3 and rendered.shape[-1] == 4:
-        rendered = rendered[..., :3]  # alpha: never judged (SPEC §5)
-    if rendered.shape != expected.image.shape:
-        return Verdict(
-            "error",
-            f"image has shape {rendered.shape}, expected {expected.image.shape} (H, W, 3): "
-            "render at the case's width and height",
-        )
+    problem = image_problem(rendered, expected.image.shape)
+    if problem:
+        return Verdict("error", problem)
+    rendered = rendered[..., :3]  # alpha: never judged (SPEC §5)
     broken = non_finite_error(rendered)
     if broken:
         return broken

@@ -162,6 +162,39 @@ def test_a_port_file_imports_its_siblings(tmp_path):
     assert proc.returncode == 0, proc.stderr
 
 
+RAY_CASTER = '''
+import numpy as np
+from conformance.backends.base import Availability, Backend, Render
+from reference_impl.expectation import analytic_expectation
+
+
+class RayCaster(Backend):
+    """The ideal sphere, cast at pixel centres, but declared as a rasteriser (judged against the triangles)."""
+
+    name = "raycaster"
+
+    def availability(self):
+        return Availability(True)
+
+    def render(self, case, expectation):
+        return Render(analytic_expectation(case.scene, dtype=np.float32).image)
+'''
+
+
+def test_a_ray_caster_judged_as_a_rasteriser_is_told_which_expectation_it_wants(tmp_path):
+    """A port-checker's ray caster failed 27 674 pixels of the triangles with no hint of --images-expectation analytic."""
+    import json
+
+    (tmp_path / "raycaster.py").write_text(RAY_CASTER)
+    _cli("run", "--backend", f"{tmp_path / 'raycaster.py'}:RayCaster", "--case", "05_*", "--out", str(tmp_path / "o"),
+         "--quiet")  # fmt: skip
+    (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
+    assert record["status"] == "failed"
+    (mistake,) = record["diagnosis"]["mistakes"]
+    assert mistake["id"] == "ray-cast-surface" and "--images-expectation analytic" in record["diagnosis"]["sentence"]
+    assert mistake["evidence"]["failing_pixels_analytic"] == 0 < mistake["evidence"]["failing_pixels_mesh"]
+
+
 def test_a_backend_asked_for_but_unavailable_is_never_a_green_run(tmp_path):
     (tmp_path / "myport.py").write_text(PORT)
     proc = _cli("run", "--backend", f"{tmp_path / 'myport.py'}:Missing", "--case", "05_*", "--out", str(tmp_path / "o"),
@@ -237,7 +270,7 @@ def test_the_images_backend_refuses_what_it_cannot_judge_truly(tmp_path):
 
     import numpy as np
 
-    from conformance.backends.base import BackendError
+    from conformance.backends.base import BackendError, BackendSkip
     from conformance.backends.images import ImagesBackend
     from conformance.cases import load_cases
     from conformance.export import export_cases, write_pfm
@@ -276,6 +309,24 @@ def test_the_images_backend_refuses_what_it_cannot_judge_truly(tmp_path):
                             (b"PF\n256 256\n0\n", "a size and a non-zero scale are needed")):  # fmt: skip
         (renders / f"{case.name}.pfm").write_bytes(header + bytes(4 * 256 * 256 * 3))
         assert message in error()
+    # A port-checker's: an EXR was "no image", and a grey, 8-bit or float16 .npy got messages without the file
+    # (the grey one was told to render at the case's size, the float16 one failed 47 427 pixels unexplained).
+    (renders / f"{case.name}.pfm").unlink()
+    (renders / f"{case.name}.png").unlink()
+    (renders / f"{case.name}.exr").write_bytes(b"not looked at")
+    assert "05_sphere_phong.exr is there, but only .pfm and .npy are read" in error()
+    (renders / f"{case.name}.exr").unlink()
+    npy = renders / f"{case.name}.npy"
+    for array, message in ((np.zeros((256, 256), np.float32), "with no colour axis: give (H, W, 3)"),
+                           (np.zeros((256, 256, 3), np.uint8), "an array of uint8"),
+                           (np.zeros((256, 256, 3), np.float16), "float16, whose 11 significant bits"),
+                           (np.zeros((256, 256, 2), np.float32), "2 channels: give 3 (RGB) or 4"),
+                           (np.zeros((128, 256, 3), np.float32), "render at the case's width and height")):  # fmt: skip
+        np.save(npy, array)
+        said = error()
+        assert said.startswith(f"{npy}: ") and message in said, said
+    with pytest.raises(BackendSkip, match="an export with --case leaves the others out"):
+        backend.render(replace(case, name="99_other"), "mesh")
 
 
 ODD_PORTS = '''

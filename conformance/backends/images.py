@@ -19,6 +19,7 @@ import numpy as np
 from conformance.backends.base import Availability, Backend, BackendError, BackendSkip, Render, register
 from conformance.cases import Case
 from conformance.export import RENDERS, SCHEMA, read_pfm
+from conformance.judge import image_problem
 from reference_impl.expectation import EXPECTATION_KINDS
 
 # Seconds a render may seem older than its case's export and still count as newer: file systems
@@ -57,16 +58,22 @@ class ImagesBackend(Backend):
         t0 = time.perf_counter()
         exported = (self._manifest or {}).get("cases", {}).get(case.name)
         if exported is None:
-            raise BackendSkip(f"{self.folder} has no export of {case.name}: export the cases again")
+            raise BackendSkip(f"{case.name} is not in the export in {self.folder} (an export with --case leaves "
+                              "the others out): export it, or run with the export's --case")  # fmt: skip
         if exported.get("hash") != case.hash:
             raise BackendError(f"{case.name} was exported as version {exported.get('hash')}, the case is now "
                                f"{case.hash}: export again and render the new version")  # fmt: skip
         renders = self.folder / RENDERS
         found = [p for p in (renders / f"{case.name}.pfm", renders / f"{case.name}.npy") if p.is_file()]
         if not found:  # an error, not a skip: a port that renders nothing must not pass (--case limits a run)
-            eight_bit = [p.name for p in renders.glob(f"{case.name}.*") if p.suffix.lower() in (".png", ".jpg", ".bmp")]
-            hint = (f" ({', '.join(eight_bit)} is there, but 8-bit images cannot hold the precision judged: write "
-                    "float PFM)") if eight_bit else ": the port rendered nothing for it"
+            others = sorted(p.name for p in renders.glob(f"{case.name}.*"))
+            eight_bit = [n for n in others if Path(n).suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tga")]
+            if eight_bit:
+                hint = f" ({', '.join(eight_bit)} is there, but 8-bit images cannot hold the precision judged: write float PFM)"
+            elif others:
+                hint = f" ({', '.join(others)} is there, but only .pfm and .npy are read: write float PFM or a float32 .npy)"
+            else:
+                hint = ": the port rendered nothing for it"
             raise BackendError(f"no image {renders / case.name}.pfm (or .npy){hint}")
         if len(found) > 1:
             raise BackendError(f"both {found[0].name} and {found[1].name} in {renders}: keep the one to judge")
@@ -79,4 +86,7 @@ class ImagesBackend(Backend):
             image = read_pfm(path) if path.suffix == ".pfm" else np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:
             raise BackendError(f"{path}: {exc}") from None  # read_pfm's message does not name the file
+        problem = image_problem(image, (case.scene.camera.height, case.scene.camera.width, 3))
+        if problem:  # the judge would say the same, without the file
+            raise BackendError(f"{path}: {problem}")
         return Render(image, {"read": time.perf_counter() - t0}, {"file": str(path)})

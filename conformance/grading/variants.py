@@ -135,7 +135,7 @@ MISTAKES = [
     Variant("gouraud-per-pixel", "the Gouraud program lights per pixel (it is the Phong program)",
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
-    Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection", flipped=True),
+    Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection (a port: row 0 of the image is the top row, and a PFM file stores the bottom row first)", flipped=True),
     Variant("provoking-first", "flat shading takes the first vertex of each triangle, not the last",
             "flat shading uses the last (provoking) vertex, as OpenGL does: pass its lighting, or set the provoking "
             "vertex to the last", provoking_first=True, terms=('diffuse', 'specular')),
