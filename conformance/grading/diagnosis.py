@@ -142,24 +142,41 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
                          "explained_pixels": int((within & failing).sum()), "exponent": float(median)}}  # fmt: skip
 
 
-def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, contributions=None) -> dict:
+def _with_zeroed(case, term: str):
+    """The case with the term's coefficient (Ka, Kd or Ks) set to 0."""
+    return replace(case, scene=replace(case.scene, material=replace(case.scene.material, **{TERMS[term]: np.zeros(3)})))
+
+
+def reference_terms(case, expected: Expectation) -> dict:
+    """``term -> the reference's contribution image``, or ``None`` for a term the case does not light."""
+    judged = expected.mask == 0
+    E = mesh_expectation(case.scene).image
+    out = {}
+    for term in TERMS:
+        contribution = E - mesh_expectation(_with_zeroed(case, term).scene).image
+        out[term] = contribution if np.abs(contribution[judged]).max(initial=0.0) > 1e-4 else None
+    return out
+
+
+def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, contributions=None,
+                   references: dict | None = None) -> dict:  # fmt: skip
     """``{"ambient": ..., "diffuse": ..., "specular": ...}``: each ``ok``, ``missing``, ``wrong`` or ``not in case``.
 
     ``rerender(case)`` renders a modified case with the submission. ``contributions``, a dict, receives
-    ``term -> (submission's, reference's)`` contribution images of the terms compared.
+    ``term -> (submission's, reference's)`` contribution images of the terms compared. ``references``, a dict,
+    holds (or, when empty, receives) :func:`reference_terms` of the case.
     """
     if _nan_pixels(rendered).any():
         return {term: "unknown (NaN output)" for term in TERMS}
-    scene = case.scene
     judged = expected.mask == 0
     R = rendered.astype(np.float64)
-    E = mesh_expectation(scene).image
+    references = {} if references is None else references
+    if not references:
+        references.update(reference_terms(case, expected))
     out = {}
-    for term, field in TERMS.items():
-        zeroed = replace(scene.material, **{field: np.zeros(3)})
-        modified = replace(case, scene=replace(scene, material=zeroed))
-        reference_term = E - mesh_expectation(modified.scene).image
-        if np.abs(reference_term[judged]).max(initial=0.0) <= 1e-4:
+    for term in TERMS:
+        modified, reference_term = _with_zeroed(case, term), references[term]
+        if reference_term is None:
             out[term] = "not in case"
             continue
         try:
@@ -284,6 +301,25 @@ def _terms_said(terms: dict) -> str:
     return said + (f"; the {_listed(ok)} term{'s match' if len(ok) > 1 else ' matches'}." if ok else ".")
 
 
+def _terms_contradict(case, mistake_id: str, expected: Expectation, observed: dict, references: dict) -> bool:
+    """Whether the submission's term check contradicts a named mistake: the mistake's model, put through the same
+    check, finds a term ok that the submission's is not, or the other way round (the white image of pow(s, x)
+    is the image of "no lighting", but its ambient and diffuse terms check ok; "no lighting" has neither)."""
+    mistake = next((m for m in MISTAKES if m.id == mistake_id), None)
+    if mistake is None:  # the output curve: handled by diagnose
+        return False
+    raster = expected.raster or mesh_raster(case.scene)
+    model = render_variant(case.scene, mistake, raster)
+    predicted = diagnose_terms(case, model, expected, lambda modified: render_variant(modified.scene, mistake, raster),
+                               references=references)  # fmt: skip  (filled by the submission's own check)
+    for term, seen in observed.items():
+        said = predicted.get(term, "unknown")
+        comparable = not ({seen, said} & {"not in case"} or seen.startswith("unknown") or said.startswith("unknown"))
+        if comparable and (seen == "ok") != (said == "ok"):
+            return True
+    return False
+
+
 def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     judged = expected.coverage & (expected.mask == 0)
     shown = _clip(np.asarray(rendered, dtype=np.float64))
@@ -295,10 +331,13 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected)
     curve = None if mistakes or nothing_drawn else diagnose_output_curve(rendered, expected)
     mistakes = [curve] if curve else mistakes
-    contributions = {}
-    terms = diagnose_terms(case, rendered, expected, rerender, contributions) if rerender is not None else {}
+    contributions, references = {}, {}
+    terms = diagnose_terms(case, rendered, expected, rerender, contributions, references) if rerender is not None else {}
     # A term that is there but off is not missing, whatever image the "missing" mistake comes closest to.
     mistakes = [m for m in mistakes if not (m["id"].startswith("missing-") and terms.get(m["id"][8:]) == "wrong")]
+    if any(not str(status).startswith("unknown") for status in terms.values()):
+        # a mistake whose own terms would check otherwise does not explain the submission
+        mistakes = [m for m in mistakes if not _terms_contradict(case, m["id"], expected, terms, references)]
     if curve and "ok" in terms.values():  # an output curve changes every term: one that matches rules it out
         mistakes = []
     found = {"mistakes": mistakes, "terms": terms}

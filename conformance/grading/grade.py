@@ -18,7 +18,8 @@ from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
 from conformance.grading.diagnosis import blamed_terms, diagnose
-from conformance.grading.variants import grading_expectation
+from conformance.grading.glsl import declarations
+from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import Run
 from conformance.results import reason_headline, write_results
 from reference_impl.expectation import expectation as strict_expectation
@@ -40,9 +41,12 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         def rerender(modified):
             return backend.render(modified, "mesh").image
 
+        pair = backend.submission.programs.get(case.scene.shading)
+        sources = (pair.vertex_source, pair.fragment_source) if pair else ()
+        declared = {d.name for source in sources for d in declarations(source) if d.storage == "uniform"}
         try:
             return {"diagnosis": _what_the_shaders_use(case, diagnose(case, render.image, exp, rerender), render.info,
-                                                       backend.profile)}  # fmt: skip
+                                                       backend.profile, declared)}  # fmt: skip
         except BackendError as exc:
             return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": f"diagnosis impossible: {exc}"}}
 
@@ -58,7 +62,7 @@ _PRESENT_BUT_UNSEEN = {
 }  # fmt: skip
 
 
-def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile) -> dict:
+def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: set[str] = frozenset()) -> dict:
     """``diagnosis`` told in the light of the uniforms the shaders leave unused (their binding warnings).
 
     - The case's light uniform unused (``light_dir`` declared, the directional light never written): that is
@@ -66,6 +70,8 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile) -> dict:
     - A term "missing" whose coefficient is unused is there but unscaled: it is wrong, and the coefficient named.
     - A "missing" mistake whose coefficient is used is a term that shows (almost) nowhere: where to look (a
       reviewer's reflect(n, -l) and guard ndl > 0.1 were told to add the specular term they had written).
+    - The eye position declared and unused, by shaders that do not light in view space (``declared``: the
+      uniforms they declare): no highlight mistake explains them, the view vector is the diagnosis.
     """
     from conformance.grading.diagnosis import sentence
 
@@ -88,6 +94,16 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile) -> dict:
         role, fix = _PRESENT_BUT_UNSEEN.get(m["id"], (None, None))
         if role and not unused(role):
             m["fix"] = fix
+    view_space = any(n in declared for n in profile.uniforms["view"]) and unused("view", declared=True) is None
+    eye = None if view_space else unused("eye", declared=True)
+    specular_only = {m.id for m in MISTAKES if m.terms == ("specular",)}
+    if eye and terms.get("specular") in ("missing", "wrong", None) and all(m["id"] in specular_only for m in mistakes):
+        # every highlight mistake assumes a view vector from eye_pos: one the shaders never read rules them out
+        # (a reviewer's e = normalize(-position) was named reflect-sign in one item and missing-specular in another)
+        if terms.get("specular") == "missing":
+            terms["specular"] = "wrong"
+        mistakes = []
+        notes.append(f"The shaders never use the eye position {eye}: the view vector is e = normalize({eye} - position).")
     if terms == diagnosis.get("terms", {}) and mistakes == diagnosis.get("mistakes", []):
         return diagnosis
     said = sentence(mistakes, terms, specular_power=diagnosis.get("specular_power"))
@@ -171,16 +187,16 @@ _CONFINEMENTS = [
      "once, with uv as the vertex attribute gives it (not swapped or flipped), and the texel as it is stored (no "
      "gamma).")),
     ("Gouraud", lambda r: r.get("shading") == "gouraud", lambda r: (_light(r), _textured(r)),
-     ("Every case in the other shading modes passes, so look at the Gouraud shaders: the model is evaluated per "
-     "vertex, with the formula of the Phong fragment shader (compare the two) and the normal normalised there, "
-     "and the lighting interpolated.")),
+     ("Every case in the other shading modes passes, so look at the Gouraud shaders: their vertex shader should "
+     "evaluate the formula the Phong fragment shader does (compare the two), with the normal normalised there, "
+     "and pass the lighting on to be interpolated.")),
     ("flat", lambda r: r.get("shading") == "flat", lambda r: (_light(r), _textured(r)),
      ("Every case in the other shading modes passes, so look at the flat shaders: one colour per triangle, that "
      "of its last (provoking) vertex, passed with the flat qualifier.")),
     ("Phong", lambda r: r.get("shading") == "phong", lambda r: (_light(r), _textured(r)),
-     ("Every Gouraud and flat case passes, so look at the Phong shaders: the fragment shader evaluates the "
-     "formula of the Gouraud vertex shader (compare the two) from the position and normal interpolated in world "
-     "space, the normal normalised again per fragment.")),
+     ("Every Gouraud and flat case passes, so look at the Phong shaders: their fragment shader should evaluate "
+     "the formula the Gouraud vertex shader does (compare the two), from the position and normal interpolated in "
+     "world space, with the normal normalised again per fragment.")),
 ]
 
 
@@ -211,8 +227,11 @@ _LIGHT_ROLES = {"point": ("light_position", "normalize({} - position)"),  # ligh
 
 
 def _multiply_by(term: str, unused: list[str]) -> str:
-    """The factors of a term the shaders leave out, and the fix: ``Ks and Ls: multiply the specular term by Ls * Ks``."""
-    return f"{' and '.join(unused)}: multiply the {term} term by {' * '.join(unused[::-1])}"
+    """The factors of a term the shaders leave out, and the fix: ``Ks and Ls: multiply the specular term by Ls * Ks
+    (...)``. The compiler also removes a factor whose product is multiplied by a constant 0 (a reviewer's
+    ``(ndl + abs(ndl)) * (1 / 2)``, integer division), so the fix says that too."""
+    return (f"{' and '.join(unused)}: multiply the {term} term by {' * '.join(unused[::-1])} (if it is, something "
+            "multiplies it by a constant 0, such as the integer division 1 / 2)")
 
 
 def _unused(role: str, names: dict, records: list[dict]) -> str | None:
@@ -265,7 +284,10 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     if item in _TERM_TAGS:
         statuses = Counter(s for r in failed if (s := r.get("diagnosis", {}).get("terms", {}).get(item)) in ("missing", "wrong"))
         if statuses:
-            return f"{prefix}: the {item} term is {statuses.most_common(1)[0][0]}{minority or '.'}"
+            status = statuses.most_common(1)[0][0]
+            if top == f"missing-{item}" and status == "missing":  # the minority would say the same again
+                minority = ""
+            return f"{prefix}: the {item} term is {status}{minority or '.'}"
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
     if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first
         return f"{prefix}: {reason_headline(errors[0]['reason'])}" + minority

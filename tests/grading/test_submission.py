@@ -199,7 +199,9 @@ def test_a_coefficient_the_shaders_never_use_is_named():
                _record("b", "passed", ["specular", "point"], warnings=unused)]  # fmt: skip
     records[0]["diagnosis"]["terms"] = {"ambient": "ok", "diffuse": "ok", "specular": "missing"}
     assert rubric(records)["specular"]["feedback"] == ("1 of 2 specular cases fail: the shaders never use Ks: "
-                                                       "multiply the specular term by Ks.")  # fmt: skip
+                                                       "multiply the specular term by Ks (if it is, something "
+                                                       "multiplies it by a constant 0, such as the integer division "
+                                                       "1 / 2).")  # fmt: skip
 
 
 def test_the_term_sentence_says_which_terms_match():
@@ -615,8 +617,8 @@ def test_feedback_names_every_factor_the_exponent_and_the_light_the_shaders_leav
 
     unused = "phong.frag:12: uniform {} is declared but unused (the compiler removed it)"
     scores = rubric(failing(["specular"], unused.format("Ks"), unused.format("Ls")))
-    assert scores["specular"]["feedback"] == ("1 of 1 specular cases fail: the shaders never use Ks and Ls: multiply "
-                                              "the specular term by Ls * Ks.")  # fmt: skip
+    assert scores["specular"]["feedback"].startswith("1 of 1 specular cases fail: the shaders never use Ks and Ls: "
+                                                     "multiply the specular term by Ls * Ks (")  # fmt: skip
     scores = rubric(failing(["specular"], unused.format("specular_power")))
     assert "never use specular_power: the highlight is pow(clamp(dot(e, r), 0, 1), specular_power)" in \
         scores["specular"]["feedback"]  # fmt: skip
@@ -645,11 +647,12 @@ def test_a_missing_term_whose_coefficient_is_used_is_told_where_to_look():
     unscaled = _what_the_shaders_use(case, {"mistakes": [], "terms": {"specular": "missing"}, "sentence": "old"},
                                      ks_unused, elte)  # fmt: skip
     assert unscaled["terms"]["specular"] == "wrong"
-    assert unscaled["sentence"] == "The specular term is wrong. The shaders never use Ks: multiply the specular term by Ks."
+    assert unscaled["sentence"].startswith("The specular term is wrong. The shaders never use Ks: multiply the specular "
+                                           "term by Ks (if it is, something multiplies it by a constant 0")
     both = {"warnings": [*ks_unused["warnings"], "phong.frag:17: uniform Ls is declared but unused (the compiler removed it)"]}
     unscaled = _what_the_shaders_use(case, {"mistakes": [], "terms": {"specular": "missing"}, "sentence": "old"},
                                      both, elte)  # fmt: skip
-    assert unscaled["sentence"].endswith("The shaders never use Ks and Ls: multiply the specular term by Ls * Ks.")
+    assert "The shaders never use Ks and Ls: multiply the specular term by Ls * Ks (" in unscaled["sentence"]
     # a reviewer's point-light-only solution, on a point case, is judged as it is; on a directional one it is told
     directional = load_case(ROOT / "cases" / "02_diffuse_directional_plane.toml")
     dir_unused = {"warnings": ["phong.frag:12: uniform light_dir is declared but unused (the compiler removed it)"]}
@@ -697,3 +700,40 @@ def test_a_wrong_factor_or_offset_on_any_case_is_not_taken_for_an_output_curve()
                  "x 0.9": 0.9 * E, "+ 0.03": E + 0.03 * exp.coverage[..., None]}  # fmt: skip
         named += [(case.name, what) for what, image in wrong.items() if diagnose_output_curve(image, exp)]
     assert named == []
+
+
+def test_a_mistake_whose_terms_would_check_otherwise_is_not_named():
+    """A reviewer's pow(specular_power, x) turned every pixel white: the image of "no lighting", which the feedback
+    named, while the term check found its ambient and diffuse terms right (no lighting has neither)."""
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import _terms_contradict
+    from reference_impl.expectation import mesh_expectation
+
+    case = load_case(ROOT / "cases" / "05_sphere_phong.toml")
+    expected, observed = mesh_expectation(case.scene), {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}
+    assert _terms_contradict(case, "no-lighting", expected, observed, {})
+    assert not _terms_contradict(case, "blinn-phong", expected, observed, {})  # its terms check just so
+    assert _terms_contradict(case, "missing-ambient", expected, observed, {})
+    assert not _terms_contradict(case, "missing-ambient", expected, {"ambient": "missing", "diffuse": "ok",
+                                                                     "specular": "ok"}, {})  # fmt: skip
+
+
+def test_an_eye_position_the_shaders_never_read_rules_out_the_highlight_mistakes():
+    """A reviewer's e = normalize(-position) was told reflect-sign in the headline and missing-specular in three items;
+    shaders that light in view space (they use the view matrix) need no eye position and are told as before."""
+    from conformance.cases import load_case
+    from conformance.grading.grade import _what_the_shaders_use
+    from conformance.grading.profiles import load_profile
+
+    case, elte = load_case(ROOT / "cases" / "05_sphere_phong.toml"), load_profile("elte")
+    diagnosis = {"mistakes": [{"id": "reflect-sign", "description": "d", "fix": "f"}],
+                 "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}, "sentence": "old"}  # fmt: skip
+    eye_unused = {"warnings": ["phong.frag:14: uniform eye_pos is declared but unused (the compiler removed it)"]}
+    told = _what_the_shaders_use(case, diagnosis, eye_unused, elte, {"eye_pos", "MVP", "world"})
+    assert told["mistakes"] == [] and told["sentence"] == (
+        "The specular term is wrong; the ambient and diffuse terms match. The shaders never use the eye position "
+        "eye_pos: the view vector is e = normalize(eye_pos - position).")  # fmt: skip
+    in_view_space = _what_the_shaders_use(case, diagnosis, eye_unused, elte, {"eye_pos", "MVP", "world", "view"})
+    assert in_view_space["mistakes"] == diagnosis["mistakes"]
+    blinn = {**diagnosis, "mistakes": [{"id": "no-lighting", "description": "d", "fix": "f"}]}
+    assert _what_the_shaders_use(case, blinn, eye_unused, elte, {"eye_pos"})["mistakes"] == blinn["mistakes"]
