@@ -64,22 +64,26 @@ class Variant:
     renormalize: bool = True  # normalise the interpolated normal
     vertex_normalize: bool = False  # normalise it in the vertex shader too
     lit_normal_normalize: bool = True  # Gouraud and flat: normalise the transformed normal before lighting
-    normal_through: str = "worldIT"  # worldIT | world | world_w1
+    normal_through: str = "worldIT"  # worldIT | world | world_w1 | model (not transformed)
     world_position: bool = True
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
     # output
     srgb: str = ""  # "gamma": pow(c, 1/2.2); "curve": the sRGB transfer function (IEC 61966-2-1)
     flipped: bool = False
+    mirrored: bool = False  # left and right swapped (x of gl_Position negated: a handedness flip)
+    uv_change: str = ""  # "v-flipped": (u, 1 - v); "swapped": (v, u)
     transposed_mvp: bool = False
     # a port's rasteriser (no GLSL shader can make these: shaders/mistakes/ has no folder for them)
     provoking_first: bool = False  # flat shading from the first vertex (Direct3D's, Vulkan's default)
     half_pixel_shift: bool = False  # pixels sampled at integer window coordinates (x, y), not (x + 0.5, y + 0.5)
+    filter_swapped: bool = False  # the texture filtered with the other filter (nearest for linear, and back)
+    output_8bit: bool = False  # the output rounded to 8 bits (an 8-bit framebuffer read back as floats)
 
     @property
     def in_glsl(self) -> bool:
         """Whether a GLSL shader can make this mistake (then shaders/mistakes/ID holds one)."""
-        return not (self.provoking_first or self.half_pixel_shift)
+        return not (self.provoking_first or self.half_pixel_shift or self.filter_swapped or self.output_8bit)
 
 
 MISTAKES = [
@@ -95,11 +99,15 @@ MISTAKES = [
             "normalize((worldIT * vec4(vs_in_norm, 0)).xyz) before lighting", lit_normal_normalize=False,
             terms=('diffuse', 'specular')),
     Variant("normal-world-matrix", "normals go through world instead of inverse(transpose(world))", "transform normals with worldIT = inverse(transpose(world))", normal_through="world", terms=('diffuse', 'specular')),
+    Variant("normal-not-transformed", "the normal is used as the vertex gives it, in model space",
+            "transform the normal to world space: (worldIT * vec4(vs_in_norm, 0)).xyz", normal_through="model",
+            terms=('diffuse', 'specular')),
     Variant("normal-translated", "the normal goes through world with w = 1 and picks up the translation", "transform the normal as a direction: (worldIT * vec4(n, 0)).xyz", normal_through="world_w1", terms=('diffuse', 'specular')),
     Variant("reflect-sign", "the reflection is reflect(l, n)", "reflect the incoming direction: r = reflect(-l, n)", reflect_incident_sign=1.0, terms=('specular',)),
     Variant("view-vector-sign", "the view vector points from the eye to the surface", "e = normalize(eye_pos - position), from the surface to the eye", view_sign=-1.0, terms=('specular',)),
     Variant("blinn-phong", "Blinn-Phong's half vector instead of the reflection vector", "use the reflection vector r = reflect(-l, n) and dot(e, r), not the half vector", blinn=True, terms=('specular',)),
-    Variant("vertex-lighting", "lighting is computed per vertex (Gouraud) where per-pixel lighting is asked", "compute the lighting in the fragment shader from interpolated position and normal", per_vertex=True),
+    Variant("vertex-lighting", "lighting is computed per vertex (Gouraud) where per-pixel lighting is asked", "compute the lighting in the fragment shader from interpolated position and normal", per_vertex=True,
+            terms=('diffuse', 'specular')),  # the ambient term is constant: per vertex is per pixel
     Variant("no-texture", "the texture is not multiplied in", "multiply the lighting by texture(texImage, uv)", texture=False),
     Variant("srgb-output", "the output is gamma-encoded", "write linear values: no pow(colour, 1/2.2)", srgb="gamma"),
     Variant("srgb-curve-output", "the output is encoded with the sRGB curve (an sRGB framebuffer, or a port's "
@@ -135,12 +143,24 @@ MISTAKES = [
     Variant("gouraud-per-pixel", "the Gouraud program lights per pixel (it is the Phong program)",
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
+    Variant("image-mirrored", "the image is mirrored left to right", "do not negate x of gl_Position; check the "
+            "projection and the handedness (OpenGL's camera looks down -z, with +x to the right)", mirrored=True),
+    Variant("texture-v-flipped", "the texture is upside down: v is flipped", "use the texture coordinate as the "
+            "vertex gives it: uv, not (u, 1 - v) (texel row 0 is v = 0)", uv_change="v-flipped"),
+    Variant("texture-uv-swapped", "u and v are swapped", "use the texture coordinate as the vertex gives it: uv, "
+            "not uv.yx", uv_change="swapped"),
     Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection (a port: row 0 of the image is the top row, and a PFM file stores the bottom row first)", flipped=True),
     Variant("provoking-first", "flat shading takes the first vertex of each triangle, not the last",
             "flat shading uses the last (provoking) vertex, as OpenGL does: pass its lighting, or set the provoking "
             "vertex to the last", provoking_first=True, terms=('diffuse', 'specular')),
     Variant("half-pixel-shift", "pixels are sampled at integer window coordinates, half a pixel off their centres",
             "sample at pixel centres (x + 0.5, y + 0.5), as OpenGL does", half_pixel_shift=True),
+    Variant("texture-filter-swapped", "the texture is filtered with the other filter (nearest for linear, or "
+            "linear for nearest)", "filter as the case says (texture.filter): GL_NEAREST or GL_LINEAR, no mipmaps",
+            filter_swapped=True),
+    Variant("output-8bit", "the output is rounded to 8 bits (an 8-bit framebuffer or image, written out as floats)",
+            "render into a float framebuffer and write the float values: 8 bits cannot hold the precision judged",
+            output_8bit=True),
     Variant("matrix-transposed", "the transpose of MVP is applied (vector * matrix)", "multiply matrix * vector: MVP * vec4(vs_in_pos, 1)", transposed_mvp=True),
 ]  # fmt: skip
 
@@ -216,6 +236,8 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
         norm = mesh.normals @ normal_matrix(world)[:3, :3].T
     elif v.normal_through == "world":
         norm = mesh.normals @ world[:3, :3].T
+    elif v.normal_through == "model":
+        norm = mesh.normals
     else:  # world with w = 1
         norm = mesh.normals @ world[:3, :3].T + world[:3, 3]
     if v.vertex_normalize:
@@ -259,7 +281,15 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         lighting, untextured = (interp(a) if mode == "gouraud" else a[provoking] for a in vertex)
     colour = lighting
     if v.texture and not scene.texture.is_white:
-        texel = tex.sample(scene.texture, interp(mesh.uvs))
+        uv = interp(mesh.uvs)
+        if v.uv_change == "v-flipped":
+            uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
+        elif v.uv_change == "swapped":
+            uv = uv[:, ::-1]
+        texture = scene.texture
+        if v.filter_swapped:
+            texture = replace(texture, filter="nearest" if texture.filter == "linear" else "linear")
+        texel = tex.sample(texture, uv)
         colour = (lighting - untextured) * texel + untextured
     if v.srgb == "gamma":
         colour = np.power(np.clip(colour, 0.0, None), 1 / 2.2)
@@ -269,7 +299,10 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     image = np.tile(np.asarray(scene.background, float), (H * W, 1))
     image[raster.pix] = colour
     image = image.reshape(H, W, 3)
-    return image[::-1].copy() if v.flipped else image
+    if v.output_8bit:
+        image = np.round(np.clip(image, 0.0, 1.0) * 255.0) / 255.0
+    image = image[:, ::-1] if v.mirrored else image
+    return np.ascontiguousarray(image[::-1] if v.flipped else image)
 
 
 def grading_expectation(scene: Scene, exact: Expectation) -> Expectation:

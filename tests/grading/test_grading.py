@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -300,3 +301,24 @@ def test_a_ports_own_mistakes_are_diagnosed(mistake, case_name):
     exp = mesh_expectation(case.scene)
     assert judge(image, exp).status == "failed"
     assert mistake in [m["id"] for m in diagnose_mistakes(case, image, exp)]
+
+
+def _swapped_filter(scene):
+    texture = replace(scene.texture, filter="nearest" if scene.texture.filter == "linear" else "linear")
+    return mesh_expectation(replace(scene, texture=texture)).image
+
+
+@pytest.mark.parametrize("mistake, case_name, make", [
+    ("texture-filter-swapped", "13_texture_modulation", _swapped_filter),
+    ("texture-filter-swapped", "15_plane_gouraud_texture", _swapped_filter),
+    ("output-8bit", "05_sphere_phong", lambda scene: np.round(mesh_expectation(scene).image * 255) / 255),
+    ("output-8bit", "19_wide_viewport", lambda scene: np.round(mesh_expectation(scene).image * 255) / 255),
+])  # fmt: skip
+def test_a_ports_texture_filter_and_8_bit_output_are_named(mistake, case_name, make):
+    """A port-checker's nearest-for-linear filter and 8-bit output failed with no likely cause. The images are made
+    here without the variant's model: the reference with the other filter, the reference rounded to 8 bits."""
+    case = next(c for c in CASES if c.name == case_name)
+    assert not next(m for m in MISTAKES if m.id == mistake).in_glsl
+    image, exp = make(case.scene).astype(np.float32), mesh_expectation(case.scene)
+    assert judge(image, exp).status == "failed"
+    assert [m["id"] for m in diagnose_mistakes(case, image, exp)] == [mistake]
