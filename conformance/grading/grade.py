@@ -31,11 +31,33 @@ RUBRIC = (  # item, case tag
 )  # fmt: skip
 
 
+# A draw call this many times slower than the lab's shaders' on the same case is a runaway loop: the lab's draw a
+# 256 x 256 case in about 3 ms on llvmpipe, a reviewer's `while (k < n)` without `++k` took 1.1-4.0 s. The lab's
+# are timed only for a render slower than SUSPECT_RENDER_S (a correct one took at most 0.06 s, its first).
+SLOW_RENDER_FACTOR = 50.0
+SUSPECT_RENDER_S = 0.1
+
+
 def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
     """A :class:`Run` that judges against the admissible range and diagnoses failures."""
 
     def expectation(case: Case, kind: str):
         return grading_expectation(case.scene, strict_expectation(case.scene, kind))
+
+    lab = []  # the lab's shaders, started when a render is slow enough to be timed against them
+
+    def runaway(case, seconds: float) -> bool:
+        if seconds <= SUSPECT_RENDER_S:
+            return False
+        if not lab:
+            lab.append(GLBackend(timeout=backend.timeout))
+        if not lab[0].availability().ok:
+            return False
+        try:  # the faster of two, the first may start the context
+            lab_seconds = min(lab[0].render(case, "mesh").seconds["render"] for _ in range(2))
+        except BackendError:
+            return False
+        return seconds > SLOW_RENDER_FACTOR * max(lab_seconds, 1e-4)
 
     def on_failure(case, _backend, render, exp, verdict):
         def rerender(modified):
@@ -44,13 +66,28 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         pair = backend.submission.programs.get(case.scene.shading)
         sources = (pair.vertex_source, pair.fragment_source) if pair else ()
         declared = {d.name for source in sources for d in declarations(source) if d.storage == "uniform"}
+        seconds = render.seconds.get("render", 0.0)
         try:
+            if runaway(case, seconds):  # its image is wherever the driver stopped the loop
+                return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": (
+                    f"The render took {seconds:.2g} s, more than {SLOW_RENDER_FACTOR:g} times the lab's shaders' time: "
+                    "a loop that runs far longer than it should (one whose counter never changes?); llvmpipe stops "
+                    "such a loop after many iterations, so what it drew is not what the shader means.")}}  # fmt: skip
             return {"diagnosis": _what_the_shaders_use(case, diagnose(case, render.image, exp, rerender), render.info,
                                                        backend.profile, declared)}  # fmt: skip
         except BackendError as exc:
             return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": f"diagnosis impossible: {exc}"}}
 
-    return Run([backend], out_dir, command, expectation=expectation, on_failure=on_failure)
+    run = Run([backend], out_dir, command, expectation=expectation, on_failure=on_failure)
+    close = run.close
+
+    def close_with_the_lab():
+        for b in lab:
+            b.close()
+        return close()
+
+    run.close = close_with_the_lab
+    return run
 
 
 # A "missing" term whose coefficient the shaders do use is there but shows (almost) nowhere: where to look instead.

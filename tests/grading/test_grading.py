@@ -322,3 +322,20 @@ def test_a_ports_texture_filter_and_8_bit_output_are_named(mistake, case_name, m
     image, exp = make(case.scene).astype(np.float32), mesh_expectation(case.scene)
     assert judge(image, exp).status == "failed"
     assert [m["id"] for m in diagnose_mistakes(case, image, exp)] == [mistake]
+
+
+def test_a_runaway_loop_is_told_as_one(tmp_path):
+    """A reviewer's `while (k < n)` without `++k`: llvmpipe stops the loop after many iterations, the render takes
+    seconds and the image it leaves was named reflect-sign."""
+    folder = tmp_path / "runaway"
+    folder.mkdir()
+    (folder / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
+    source = (ROOT / "shaders" / "reference" / "phong.frag").read_text()
+    highlight = "float si = pow(clamp(dot(e, r), 0.0f, 1.0f), specular_power);"
+    assert highlight in source
+    (folder / "phong.frag").write_text(source.replace(highlight, "float x = clamp(dot(e, r), 0.0f, 1.0f); float si = 1.0; "
+                                                      "int k = 0; while (k < int(specular_power)) { si *= x; si += 1e-7; }"))
+    cases = [c for c in CASES if c.name == "04_specular_plane"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "failed"
+    assert record["diagnosis"]["sentence"].startswith("The render took ") and record["diagnosis"]["mistakes"] == []
