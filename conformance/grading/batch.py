@@ -9,6 +9,7 @@ import csv
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -189,6 +190,13 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
     from conformance.cases import discover
 
     out_dir.mkdir(parents=True, exist_ok=True)
+    # Every submission is graded on the cases as they were when the batch began: a case edited meanwhile (a
+    # reviewer's batch graded some submissions on 18 cases, the rest on 19) must not make two columns of one
+    # summary mean different things.
+    snapshot = out_dir / ".cases"
+    shutil.rmtree(snapshot, ignore_errors=True)
+    shutil.copytree(cases_dir, snapshot, symlinks=False)
+    cases_dir = snapshot
     n_cases = len(discover(cases_dir, case_globs))
     limit = timeout * RENDERS_PER_CASE * n_cases + 120  # a safety net around the per-render limits
     names = _unique_names(submissions)

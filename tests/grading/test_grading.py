@@ -191,6 +191,9 @@ def test_a_batch_completes_around_a_hang_and_a_compile_error(tmp_path, monkeypat
     assert all(r["reason"].startswith("timeout") for r in hang_results["records"] if r["status"] == "error")
     page = (out / "summary.html").read_text()
     assert page.count("<tr>") == len(subs) + 1 and "blinn-phong" in page
+    # graded on a snapshot of the cases taken when the batch began (a reviewer's edit mid-batch split the summary)
+    assert {p.name for p in (out / ".cases").glob("*.toml")} == {p.name for p in (ROOT / "cases").glob("*.toml")}
+    assert {r["case_file"] for r in hang_results["records"]} <= {str(p) for p in (out / ".cases").glob("*.toml")}
     # regrading one submission into the same folder keeps the others in the summary (a reviewer lost them);
     # started beside a student's folder called numpy, its processes import nothing from there (a reviewer's ran)
     (tmp_path / "subs" / "numpy").mkdir()
