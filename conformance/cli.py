@@ -110,11 +110,12 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     A render that is an error for its NaN output is diagnosed too: the mistakes that make NaN where it does."""
     if expectation.kind != "mesh" or backend.name == "reference":
         return {}
-    from conformance.grading.diagnosis import diagnose_mistakes, diagnose_output_curve, sentence
+    from conformance.grading.diagnosis import diagnose_coverage, diagnose_mistakes, diagnose_output_curve, sentence
 
     mistakes = diagnose_mistakes(case, render.image, expectation)
-    curve = None if mistakes else diagnose_output_curve(render.image, expectation)
-    mistakes = [curve] if curve else mistakes or _ray_cast(case, render.image, verdict)
+    # Then what no fixed image names: an output curve, a port's own coverage, a ray caster judged as a rasteriser.
+    found = mistakes or [diagnose_output_curve(render.image, expectation) or diagnose_coverage(render.image, expectation)]
+    mistakes = [m for m in found if m] or _ray_cast(case, render.image, verdict)
     return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": sentence(mistakes, {})}} if mistakes else {}
 
 

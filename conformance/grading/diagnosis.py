@@ -158,6 +158,45 @@ def reference_terms(case, expected: Expectation) -> dict:
     return out
 
 
+# Failing pixels, as a share of the object's, that rasterising differently can account for: a port snapping to 4
+# sub-pixel bits fails 1-60 pixels of 13 000-56 000 on the shipped cases.
+COVERAGE_SHARE = 0.01
+
+
+def diagnose_coverage(rendered: np.ndarray, expected: Expectation) -> dict | None:
+    """The port's mistake "coverage": every failing pixel lies where the visible triangle changes.
+
+    A pixel next to a triangle edge or the outline (its own triangle differs from a 4-neighbour's) is
+    where another rasteriser may cover it otherwise; where every failing pixel is one, and they are
+    few (:data:`COVERAGE_SHARE` of the object), the shading is right and the coverage is not: fewer
+    than 8 sub-pixel bits, another tie rule, or vertices placed slightly elsewhere. A shading mistake
+    fails pixels inside the triangles too; the few that fail only next to edges (an unclamped diffuse
+    term on case 11) are named as themselves first, so this is asked only where no known mistake
+    explains the image.
+    """
+    tri = expected.triangle
+    if tri is None or _nan_pixels(rendered).any():
+        return None
+    R, E = _clip(rendered), np.clip(expected.image, 0.0, 1.0)
+    failing = np.any(np.abs(R - E) > expected.tolerance, axis=-1) & (expected.mask == 0)
+    n = int(failing.sum())
+    if n == 0 or n > COVERAGE_SHARE * max(int((tri >= 0).sum()), 1):
+        return None
+    across, down = tri[:, 1:] != tri[:, :-1], tri[1:] != tri[:-1]  # the triangle changes between neighbours
+    edge = np.zeros_like(failing)
+    edge[:, 1:] |= across
+    edge[:, :-1] |= across
+    edge[1:] |= down
+    edge[:-1] |= down
+    if not edge[failing].all():
+        return None
+    return {"id": "coverage", "description": f"every failing pixel ({n}) lies on a triangle's edge or the outline: "
+            "the shading is right, the pixels each triangle covers are not",
+            "fix": "rasterise as OpenGL does: vertices snapped to 1/256 pixel (8 sub-pixel bits), pixel centres at "
+            "(x + 0.5, y + 0.5), one tie rule for a centre exactly on an edge (docs/backends.md)",
+            "evidence": {"failing_pixels": n, "on_edges": n}}  # fmt: skip
+
+
 def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, contributions=None,
                    references: dict | None = None) -> dict:  # fmt: skip
     """``{"ambient": ..., "diffuse": ..., "specular": ...}``: each ``ok``, ``missing``, ``wrong`` or ``not in case``.

@@ -342,3 +342,28 @@ def test_a_runaway_loop_is_told_as_one(tmp_path):
     (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
     assert record["status"] == "failed"
     assert record["diagnosis"]["sentence"].startswith("The render took ") and record["diagnosis"]["mistakes"] == []
+
+
+COVERAGE_CASES = ["05_sphere_phong", "07_sphere_flat", "11_high_exponent_sphere", "12_nonuniform_scale",
+                  "16_mesh_torus_flat", "20_flat_directional_scaled", "21_gouraud_light_behind"]  # fmt: skip
+
+
+@pytest.mark.parametrize("case_name", COVERAGE_CASES)
+def test_a_port_that_covers_other_pixels_is_told_so(case_name, monkeypatch):
+    """A port-checker's rasteriser with 4 sub-pixel bits failed 1-62 outline pixels per case with no cause given.
+    Here the reference rasterises with 4 bits (its shading unchanged): the failure is named coverage, and no known
+    mistake's image that fails the case is taken for coverage before the mistake itself is named."""
+    import reference_impl.raster as raster
+    from conformance.grading.diagnosis import diagnose_coverage
+
+    case = next(c for c in CASES if c.name == case_name)
+    exp = mesh_expectation(case.scene)
+    monkeypatch.setattr(raster, "SUBPIXEL", 16)
+    image = mesh_expectation(case.scene, dtype=np.float32).image
+    monkeypatch.undo()
+    assert judge(image, exp).status == "failed"
+    assert diagnose_mistakes(case, image, exp) == [] and diagnose_coverage(image, exp)["id"] == "coverage"
+    for mistake in MISTAKES:
+        shown = render_variant(case.scene, mistake, exp.raster).astype(np.float32)
+        if judge(shown, exp).status == "failed" and diagnose_coverage(shown, exp):
+            assert mistake.id in [m["id"] for m in diagnose_mistakes(case, shown, exp)], mistake.id
