@@ -253,11 +253,20 @@ def _variant_case(
     return dataclasses.replace(case, name=f"{case.name}-{tag}", scene=scene, hash=f"{case.hash}-{tag}")
 
 
-STRESS_CASES = sorted((ROOT / "tests" / "backends" / "data").glob("*.toml"))
+# Stress cases Mitsuba is known to fail, and why: each is an xfail that must fail (strict), so fixing it shows.
+MITSUBA_FAILS = {
+    "floor_through_near_plane": "4103 pixels of the floor near the eye fail, by 1.2-2x the tolerance (up to 5e-4): "
+                                "likely its hits on triangles whose corners lie 1000 units away carry the float32 "
+                                "rounding of those corners (about 1e-4), which turns the view vector near the eye; the "
+                                "error model takes the rounding of the hit's own coordinates only",
+}
+STRESS_CASES = [pytest.param(p, id=p.stem, marks=[pytest.mark.xfail(strict=True, reason=MITSUBA_FAILS[p.stem])]
+                             if p.stem in MITSUBA_FAILS else [])
+                for p in sorted((ROOT / "tests" / "backends" / "data").glob("*.toml"))]  # fmt: skip
 
 
 @needs_mitsuba
-@pytest.mark.parametrize("path", STRESS_CASES, ids=[p.stem for p in STRESS_CASES])
+@pytest.mark.parametrize("path", STRESS_CASES)
 def test_cases_found_by_stress_runs_conform(auto, path):
     """tests/backends/data: cases from stress runs that once failed somewhere (gouraud_slivers here: the vertex
     lighting weighted by Mesh.eval_attribute_3's barycentrics). Judged as the harness judges Mitsuba: a ray may

@@ -353,8 +353,8 @@ def test_a_port_that_covers_other_pixels_is_told_so(case_name, monkeypatch):
     """A port-checker's rasteriser with 4 sub-pixel bits failed 1-62 outline pixels per case with no cause given.
     Here the reference rasterises with 4 bits (its shading unchanged): the failure is named coverage, and no known
     mistake's image that fails the case is taken for coverage before the mistake itself is named."""
-    import reference_impl.raster as raster
     from conformance.grading.diagnosis import diagnose_coverage
+    from reference_impl import raster
 
     case = next(c for c in CASES if c.name == case_name)
     exp = mesh_expectation(case.scene)
