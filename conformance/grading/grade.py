@@ -141,7 +141,13 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
             terms["specular"] = "wrong"
         mistakes = []
         notes.append(f"The shaders never use the eye position {eye}: the view vector is e = normalize({eye} - position).")
-    if terms == diagnosis.get("terms", {}) and mistakes == diagnosis.get("mistakes", []):
+    named = {m["id"] for m in mistakes}
+    for mistake_id, (role, where) in _PRESENT_BUT_UNSEEN.items():
+        # a term "missing" with its coefficient used shows nowhere (a reviewer's light_pos - eye_pos lit nothing)
+        term = mistake_id.removeprefix("missing-")
+        if terms.get(term) == "missing" and mistake_id not in named and not unused(role):
+            notes.append(f"{where[0].upper()}{where[1:]}.")
+    if not notes and terms == diagnosis.get("terms", {}) and mistakes == diagnosis.get("mistakes", []):
         return diagnosis
     said = sentence(mistakes, terms, specular_power=diagnosis.get("specular_power"))
     return {**diagnosis, "mistakes": mistakes, "terms": terms, "sentence": " ".join([said, *notes])}

@@ -737,3 +737,24 @@ def test_an_eye_position_the_shaders_never_read_rules_out_the_highlight_mistakes
     assert in_view_space["mistakes"] == diagnosis["mistakes"]
     blinn = {**diagnosis, "mistakes": [{"id": "no-lighting", "description": "d", "fix": "f"}]}
     assert _what_the_shaders_use(case, blinn, eye_unused, elte, {"eye_pos"})["mistakes"] == blinn["mistakes"]
+
+
+def test_a_term_that_shows_nowhere_though_its_coefficient_is_used_is_told_where_to_look():
+    """A reviewer's toLight = normalize(light_pos - eye_pos) lit nothing on some cases: "the diffuse term is missing",
+    though the shaders multiply by Kd; and the eye position note was lost where no mistake had been named."""
+    from conformance.cases import load_case
+    from conformance.grading.grade import _what_the_shaders_use
+    from conformance.grading.profiles import load_profile
+
+    case, elte = load_case(ROOT / "cases" / "04_specular_plane.toml"), load_profile("elte")
+    diagnosis = {"mistakes": [], "terms": {"ambient": "ok", "diffuse": "missing", "specular": "missing"}, "sentence": "old"}
+    told = _what_the_shaders_use(case, diagnosis, {"warnings": []}, elte, {"eye_pos", "Kd", "Ks"})
+    assert told["sentence"] == (
+        "The diffuse and specular terms are missing; the ambient term matches. The shaders use Ks, but the highlight "
+        "shows (almost) nowhere: check r = reflect(-l, n) (the incident direction first, then the normal), dot(e, r) "
+        "and the guard ndl > 0. The shaders use Kd, but the diffuse light shows (almost) nowhere: check "
+        "l = normalize(light_pos - position) and clamp(dot(l, n), 0, 1).")  # fmt: skip
+    eye_unused = {"warnings": ["phong.frag:14: uniform eye_pos is declared but unused (the compiler removed it)"]}
+    wrong = {**diagnosis, "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}}
+    assert _what_the_shaders_use(case, wrong, eye_unused, elte, {"eye_pos"})["sentence"].endswith(
+        "The shaders never use the eye position eye_pos: the view vector is e = normalize(eye_pos - position).")
