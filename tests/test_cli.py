@@ -110,7 +110,7 @@ PORT = '''
 import numpy as np
 from conformance.backends.base import Availability, Backend, Render
 from conformance.grading.variants import MISTAKES, render_variant
-from reference_impl.expectation import mesh_expectation
+from reference_impl.expectation import analytic_expectation, mesh_expectation
 
 
 class Port(Backend):
@@ -130,6 +130,15 @@ class Missing(Port):
 
     def availability(self):
         return Availability(False, "libmyrenderer.so not found")
+
+
+class RayCaster(Port):
+    """The ideal surface, cast at pixel centres, but declared as a rasteriser (judged against the triangles)."""
+
+    name = "raycaster"
+
+    def render(self, case, expectation):
+        return Render(analytic_expectation(case.scene, dtype=np.float32).image)
 
 
 class BlinnPort(Port):
@@ -162,31 +171,12 @@ def test_a_port_file_imports_its_siblings(tmp_path):
     assert proc.returncode == 0, proc.stderr
 
 
-RAY_CASTER = '''
-import numpy as np
-from conformance.backends.base import Availability, Backend, Render
-from reference_impl.expectation import analytic_expectation
-
-
-class RayCaster(Backend):
-    """The ideal sphere, cast at pixel centres, but declared as a rasteriser (judged against the triangles)."""
-
-    name = "raycaster"
-
-    def availability(self):
-        return Availability(True)
-
-    def render(self, case, expectation):
-        return Render(analytic_expectation(case.scene, dtype=np.float32).image)
-'''
-
-
 def test_a_ray_caster_judged_as_a_rasteriser_is_told_which_expectation_it_wants(tmp_path):
     """A port-checker's ray caster failed 27 674 pixels of the triangles with no hint of --images-expectation analytic."""
     import json
 
-    (tmp_path / "raycaster.py").write_text(RAY_CASTER)
-    _cli("run", "--backend", f"{tmp_path / 'raycaster.py'}:RayCaster", "--case", "05_*", "--out", str(tmp_path / "o"),
+    (tmp_path / "myport.py").write_text(PORT)
+    _cli("run", "--backend", f"{tmp_path / 'myport.py'}:RayCaster", "--case", "05_*", "--out", str(tmp_path / "o"),
          "--quiet")  # fmt: skip
     (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
     assert record["status"] == "failed"
