@@ -232,6 +232,20 @@ def _object_depths(scene: Scene):
     return forward, (min(depths), max(depths))
 
 
+def _plane_corner_magnitude(scene: Scene) -> float:
+    """The largest ``|v|`` of the plane's four corners in world space.
+
+    A ray caster may find the hit through the rectangle's own parametrisation (Mitsuba's
+    ``rectangle`` maps it back from its uv in [0, 1]), so the hit carries a rounding of
+    that magnitude, as a GPU's interpolated position carries that of its triangle's corners
+    (:func:`reference_impl.shading.position_rounding`): 3.4e-4 next to the eye on a
+    2000-unit floor.
+    """
+    sx, sz = scene.surface.size
+    corners = np.array([[x, 0.0, z, 1.0] for x in (-sx / 2, sx / 2) for z in (-sz / 2, sz / 2)])
+    return float(np.max(np.linalg.norm((corners @ np.asarray(scene.world, dtype=np.float64).T)[:, :3], axis=1)))
+
+
 def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:
     """Cast the ideal surface at pixel centres and evaluate the model per pixel.
 
@@ -250,6 +264,7 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     near, far = scene.camera.near * (1 + 2.0**-10), scene.camera.far * (1 - 2.0**-10)
     forward, (nearest, farthest) = _object_depths(scene)
     clip_reaches = not near <= nearest <= farthest <= far  # then the hits themselves are looked at
+    magnitude = _plane_corner_magnitude(scene) if scene.surface.kind == "plane" else None
     for hits in cast_blocks(scene, edge_distance, uv=plan.texture):  # blocks of rows, cast and shaded in turn
         if clip_reaches:
             depth = hits.position @ forward - forward @ scene.camera.eye
@@ -264,7 +279,7 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
                 normal_err = position_err = np.zeros(hi - lo)
             else:
                 normal_err, position_err = hits.normal_error[lo:hi], hits.position_error[lo:hi]
-            eps_dir, undefined = direction_error(scene, hits.position[lo:hi], normal_err, position_err)
+            eps_dir, undefined = direction_error(scene, hits.position[lo:hi], normal_err, position_err, magnitude)
             return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype, eps_dir,
                                    None if hits.normal_error is None else normal_err, undefined)  # fmt: skip
 

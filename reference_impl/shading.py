@@ -91,27 +91,30 @@ def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtyp
     return colour, tol, texel_ambiguous
 
 
-def position_rounding(scene: Scene, position) -> np.ndarray:
+def position_rounding(scene: Scene, magnitude) -> np.ndarray:
     """Absolute error, in world units, of a world-space position a GPU computes in float32 (error model item 1).
 
-    .. math:: \\delta p \\le 7u\\,(|p| + 2|t|)
+    .. math:: \\delta p \\le 7u\\,(|v| + 2|t|)
 
-    ``p = M v + t`` is a sum of four products per component, each rounded: ``4u`` times
-    ``sum_j |M_ij v_j| + |t_i|``, which is at most ``sqrt(3) (|p| + 2|t|)`` (``|M v| <= |p| + |t|``).
+    ``v = M x + t`` is a sum of four products per component, each rounded: ``4u`` times
+    ``sum_j |M_ij x_j| + |t_i|``, which is at most ``sqrt(3) (|v| + 2|t|)`` (``|M x| <= |v| + |t|``).
+    ``magnitude`` is ``|v|`` of what the position is made from: the point itself where a ray
+    caster finds it, the largest ``|v_j|`` of the triangle's corners where it is a weighted sum
+    of them (an interpolated ``p``, or Mitsuba's ``b0 v0 + b1 v1 + b2 v2``), whose rounding is
+    absolute: a 2000-unit floor carries that of corners 1000 units away right next to the eye.
     It grows with the position's magnitude, not with the distances the unit vectors are
     formed over, so it is not part of :data:`EPS_DIR`: a scene far from the origin turns
     ``l`` and ``e`` by it over ``|q - p|`` and ``|eye - p|`` (a reviewer's sphere at x = 2000).
     """
-    p = np.asarray(position, dtype=np.float64)
-    return 7 * U * (np.sqrt(dot(p, p)) + 2 * np.linalg.norm(scene.world[:3, 3]))
+    return 7 * U * (np.asarray(magnitude, dtype=np.float64) + 2 * np.linalg.norm(scene.world[:3, 3]))
 
 
-def direction_error(scene: Scene, position, normal_err, position_err) -> tuple[np.ndarray, np.ndarray]:
+def direction_error(scene: Scene, position, normal_err, position_err, magnitude=None) -> tuple[np.ndarray, np.ndarray]:
     """Error bound of the unit vectors ``l``, ``e`` and ``n`` at N points, and where ``l`` has no direction.
 
     ``normal_err`` (N,) bounds the direction error of ``n`` and ``position_err`` (N,)
     that of ``p`` in world units, beyond what :data:`EPS_DIR` covers (items 7c, 7d); the
-    rounding of ``p`` itself (:func:`position_rounding`) and of the eye's and the light's
+    rounding of ``p`` itself (:func:`position_rounding` of ``magnitude``, default ``|p|``) and of the eye's and the light's
     float32 coordinates add to it. ``l = normalize(q - p)`` and ``e = normalize(eye - p)``
     then turn by that over ``|q - p|`` and ``|eye - p|``. One bound for the three.
 
@@ -125,7 +128,7 @@ def direction_error(scene: Scene, position, normal_err, position_err) -> tuple[n
     """
     p = np.asarray(position, dtype=np.float64)
     length = lambda v: np.sqrt(dot(v, v))
-    off = position_err + position_rounding(scene, p)
+    off = position_err + position_rounding(scene, np.sqrt(dot(p, p)) if magnitude is None else magnitude)
     eye = np.asarray(scene.camera.eye, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):  # a point at the eye or the light: bounded below
         worst = np.fmax(normal_err, (off + U * np.linalg.norm(eye)) / length(eye - p))
@@ -226,7 +229,9 @@ def shade_fragments(
     uv = interpolate(vo.vs_out_tex, corners, bary) if plan.texture else None
     if scene.shading == "phong":
         position = interpolate(vo.vs_out_pos, corners, bary)
-        eps_dir, undefined = direction_error(scene, position, interp_err, interp_err * np.sqrt(dot(position, position)))
+        size = np.sqrt(dot(vo.vs_out_pos, vo.vs_out_pos))  # |v_j| per vertex: the weighted sum's rounding is theirs
+        magnitude = np.maximum(np.maximum(size[corners[0]], size[corners[1]]), size[corners[2]])
+        eps_dir, undefined = direction_error(scene, position, interp_err, interp_err * magnitude, magnitude)
         return fragment_shader(scene, position, interpolate(vo.vs_out_norm, corners, bary), uv, plan, dtype, eps_dir,
                                interp_err, undefined)  # fmt: skip
     vl = vl or vertex_lighting(scene, vo, plan, dtype)

@@ -253,39 +253,23 @@ def _variant_case(
     return dataclasses.replace(case, name=f"{case.name}-{tag}", scene=scene, hash=f"{case.hash}-{tag}")
 
 
-# Stress cases Mitsuba is known to fail, and why: each is an xfail that must fail (strict), so fixing it shows.
-MITSUBA_FAILS = {
-    "floor_through_near_plane": "4103 pixels of the floor near the eye fail, by 1.2-2x the tolerance (up to 5e-4): "
-                                "likely its hits on triangles whose corners lie 1000 units away carry the float32 "
-                                "rounding of those corners (about 1e-4), which turns the view vector near the eye; the "
-                                "error model takes the rounding of the hit's own coordinates only",
-}
-STRESS_CASES = [pytest.param(p, id=p.stem, marks=[pytest.mark.xfail(strict=True, reason=MITSUBA_FAILS[p.stem])]
-                             if p.stem in MITSUBA_FAILS else [])
-                for p in sorted((ROOT / "tests" / "backends" / "data").glob("*.toml"))]  # fmt: skip
+STRESS_CASES = [load_case(p) for p in sorted((ROOT / "tests" / "backends" / "data").glob("*.toml"))]
+STRESS_PAIRS = [(c, kind) for c in STRESS_CASES for kind in ("mesh", "analytic") if kind == "mesh" or has_analytic(c.scene)]
 
 
 @needs_mitsuba
-@pytest.mark.parametrize("path", STRESS_CASES)
-def test_cases_found_by_stress_runs_conform(auto, path):
-    """tests/backends/data: cases from stress runs that once failed somewhere (gouraud_slivers here: the vertex
-    lighting weighted by Mesh.eval_attribute_3's barycentrics). Judged as the harness judges Mitsuba: a ray may
-    slip through at a shared edge (light_at_vertex's 128 triangles show one such crack)."""
+@pytest.mark.parametrize("case,kind", STRESS_PAIRS, ids=[f"{c.name}-{k}" for c, k in STRESS_PAIRS])
+def test_cases_found_by_stress_runs_conform(auto, case, kind):
+    """tests/backends/data: cases from stress runs that once failed somewhere (each file's description says where:
+    gouraud_slivers, the vertex lighting weighted by Mesh.eval_attribute_3's barycentrics; small_sphere, the radius
+    is the sphere plugin's own, not a scale of the instance; far_from_origin and floor_through_near_plane, the
+    rounding of the positions themselves). A `mesh` render is judged as the harness judges Mitsuba: a ray may slip
+    through at a shared edge (light_at_vertex's 128 triangles show one such crack)."""
     from reference_impl.expectation import with_cracks
 
-    case = load_case(path)
-    render = auto.render(case, "mesh")
-    verdict = judge(render.image, with_cracks(expected(case, "mesh"), case.scene.background), case.masked_share_cap,
-                    case.extra_tolerance)  # fmt: skip
-    assert verdict.status == "passed", verdict.summary()
-
-
-@needs_mitsuba
-@pytest.mark.parametrize("name", ["small_sphere", "far_from_origin"])
-def test_spheres_found_by_a_reviewer_conform_to_the_analytic_expectation(auto, name):
-    """small_sphere: the radius is the sphere plugin's own, not a scale of the instance; far_from_origin: the
-    direction bound takes the rounding of the positions themselves (each file's description says more)."""
-    _, verdict = _verdict(auto, load_case(ROOT / "tests" / "backends" / "data" / f"{name}.toml"), "analytic")
+    render = auto.render(case, kind)
+    exp = with_cracks(expected(case, "mesh"), case.scene.background) if kind == "mesh" else expected(case, kind)
+    verdict = judge(render.image, exp, case.masked_share_cap, case.extra_tolerance)
     assert verdict.status == "passed", verdict.summary()
 
 
