@@ -32,8 +32,9 @@ RUBRIC = (  # item, case tag
 
 
 # A draw call this many times slower than the lab's shaders' on the same case is a runaway loop: the lab's draw a
-# 256 x 256 case in about 3 ms on llvmpipe, a reviewer's `while (k < n)` without `++k` took 1.1-4.0 s. The lab's
-# are timed only for a render slower than SUSPECT_RENDER_S (a correct one took at most 0.06 s, its first).
+# 256 x 256 case in about 3 ms on llvmpipe, a reviewer's `while (k < n)` without `++k` took 1.1-4.0 s. Both are timed
+# warm, and only for a render slower than SUSPECT_RENDER_S: llvmpipe's first draw of a program or a texture compiles
+# it (0.1-0.4 s), which a teacher's loop-free shaders were told as a loop, at random with the machine's load.
 SLOW_RENDER_FACTOR = 50.0
 SUSPECT_RENDER_S = 0.1
 
@@ -46,18 +47,22 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
 
     lab = []  # the lab's shaders, started when a render is slow enough to be timed against them
 
-    def runaway(case, seconds: float) -> bool:
+    def runaway(case, seconds: float) -> float | None:
+        """The submission's warm render time where it is a runaway's, else None."""
         if seconds <= SUSPECT_RENDER_S:
-            return False
+            return None
+        seconds = min(seconds, backend.render(case, "mesh").seconds["render"])
+        if seconds <= SUSPECT_RENDER_S:
+            return None
         if not lab:
             lab.append(GLBackend(timeout=backend.timeout))
         if not lab[0].availability().ok:
-            return False
+            return None
         try:  # the faster of two, the first may start the context
             lab_seconds = min(lab[0].render(case, "mesh").seconds["render"] for _ in range(2))
         except BackendError:
-            return False
-        return seconds > SLOW_RENDER_FACTOR * max(lab_seconds, 1e-4)
+            return None
+        return seconds if seconds > SLOW_RENDER_FACTOR * max(lab_seconds, 1e-4) else None
 
     def on_failure(case, _backend, render, exp, verdict):
         def rerender(modified):
@@ -66,9 +71,9 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         pair = backend.submission.programs.get(case.scene.shading)
         sources = (pair.vertex_source, pair.fragment_source) if pair else ()
         declared = {d.name for source in sources for d in declarations(source) if d.storage == "uniform"}
-        seconds = render.seconds.get("render", 0.0)
         try:
-            if runaway(case, seconds):  # its image is wherever the driver stopped the loop
+            seconds = runaway(case, render.seconds.get("render", 0.0))
+            if seconds is not None:  # its image is wherever the driver stopped the loop
                 return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": (
                     f"The render took {seconds:.2g} s, more than {SLOW_RENDER_FACTOR:g} times the lab's shaders' time: "
                     "a loop that runs far longer than it should (one whose counter never changes?); llvmpipe stops "

@@ -344,6 +344,28 @@ def test_a_runaway_loop_is_told_as_one(tmp_path):
     assert record["diagnosis"]["sentence"].startswith("The render took ") and record["diagnosis"]["mistakes"] == []
 
 
+def test_one_slow_draw_is_not_taken_for_a_runaway_loop(tmp_path):
+    """llvmpipe's first draw of a program compiles it, and a loaded machine stretches any draw: a teacher's loop-free
+    shaders drawn in 0.1-0.3 s were told they had a runaway loop, on cases that changed with the load. Here the first
+    draw of the case is reported as taking a second; the wrong shader is still diagnosed as its mistake."""
+    backend = _gl(ROOT / "shaders" / "mistakes" / "blinn-phong")
+    draw, drawn = backend.render, set()
+
+    def render(case, kind):
+        result = draw(case, kind)
+        if case.name not in drawn:
+            drawn.add(case.name)
+            result.seconds["render"] = 1.0
+        return result
+
+    backend.render = render
+    run = grading_run(backend, tmp_path / "out")
+    run.case(next(c for c in CASES if c.name == "13_texture_modulation"))
+    (record,) = run.close()["records"]
+    assert record["status"] == "failed"
+    assert [m["id"] for m in record["diagnosis"]["mistakes"]][:1] == ["blinn-phong"], record["diagnosis"]["sentence"]
+
+
 COVERAGE_CASES = ["05_sphere_phong", "07_sphere_flat", "11_high_exponent_sphere", "12_nonuniform_scale",
                   "16_mesh_torus_flat", "20_flat_directional_scaled", "21_gouraud_light_behind"]  # fmt: skip
 
