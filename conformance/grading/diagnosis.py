@@ -268,17 +268,23 @@ def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.nd
 
 
 def blamed_terms(diagnosis: dict) -> set[str] | None:
-    """The lighting terms a failure is attributed to, or ``None`` when it spoils the whole image."""
+    """The lighting terms a failure is attributed to, or ``None`` when it spoils every one.
+
+    A mistake outside the lighting (a flipped image, a wrong texture lookup, an output curve) blames none: the
+    terms may be right, and a student whose mistake is named loses no more than one whose mistake is not. Nor
+    does an image with nothing drawn, which shows nothing of them.
+    """
     from conformance.grading.variants import MISTAKES
 
+    if diagnosis.get("nothing_drawn"):  # like a render that broke, it shows nothing of the terms
+        return set()
     by_id = {m.id: m for m in MISTAKES}
-    if any(m["id"] == "output-curve" for m in diagnosis.get("mistakes", [])):
-        return None  # a curve on the output spoils the whole image
-    named = [by_id[m["id"]] for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
+    named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
+    named += [() for m in diagnosis.get("mistakes", []) if m["id"] == "output-curve"]
     if named:
         # Named together means the same image: the term-specific explanation is the one to act on.
-        specific = [m for m in named if m.terms is not None]
-        return set().union(*(m.terms for m in specific)) if specific else None
+        specific = [terms for terms in named if terms is not None]
+        return set().union(*specific) if specific else None
     terms = diagnosis.get("terms", {})
     if terms and not any(str(status).startswith("unknown") for status in terms.values()):
         # possibly none: every term matches on its own, so the difference is not one of theirs
@@ -379,7 +385,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         mistakes = [m for m in mistakes if not _terms_contradict(case, m["id"], expected, terms, references)]
     if curve and "ok" in terms.values():  # an output curve changes every term: one that matches rules it out
         mistakes = []
-    found = {"mistakes": mistakes, "terms": terms}
+    found = {"mistakes": mistakes, "terms": terms, **({"nothing_drawn": True} if nothing_drawn else {})}
     if not mistakes and terms.get("specular") == "wrong" and "specular" in contributions:
         power = fit_specular_power(case.scene, *contributions["specular"], judged)
         if power is not None:

@@ -117,6 +117,9 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     """
     from conformance.grading.diagnosis import sentence
 
+    if diagnosis.get("nothing_drawn"):  # that is the diagnosis: the coefficients used and unused tell nothing more
+        return diagnosis
+
     def unused(role, declared=False):
         return _unused_in(role, profile.uniforms, info.get("warnings", []), declared)
 

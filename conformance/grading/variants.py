@@ -37,7 +37,9 @@ class Variant:
     fix: str = ""  # one sentence for the student, for mistakes
     changes_image: bool = True  # admissible variants: False when equal to rounding (see why)
     why: str = ""
-    terms: tuple[str, ...] | None = None  # mistakes: the lighting terms it spoils (None: the whole image)
+    # mistakes: the lighting terms it spoils (None: all of them); () for one outside the lighting (the geometry, the
+    # texture, the output), which counts against the shading mode, the light and the score, not against the terms
+    terms: tuple[str, ...] | None = None
     # lighting terms
     ambient: bool = True
     diffuse: bool = True
@@ -108,10 +110,10 @@ MISTAKES = [
     Variant("blinn-phong", "Blinn-Phong's half vector instead of the reflection vector", "use the reflection vector r = reflect(-l, n) and dot(e, r), not the half vector", blinn=True, terms=('specular',)),
     Variant("vertex-lighting", "lighting is computed per vertex (Gouraud) where per-pixel lighting is asked", "compute the lighting in the fragment shader from interpolated position and normal", per_vertex=True,
             terms=('diffuse', 'specular')),  # the ambient term is constant: per vertex is per pixel
-    Variant("no-texture", "the texture is not multiplied in", "multiply the lighting by texture(texImage, uv)", texture=False),
-    Variant("srgb-output", "the output is gamma-encoded", "write linear values: no pow(colour, 1/2.2)", srgb="gamma"),
+    Variant("no-texture", "the texture is not multiplied in", "multiply the lighting by texture(texImage, uv)", texture=False, terms=()),
+    Variant("srgb-output", "the output is gamma-encoded", "write linear values: no pow(colour, 1/2.2)", srgb="gamma", terms=()),
     Variant("srgb-curve-output", "the output is encoded with the sRGB curve (an sRGB framebuffer, or a port's "
-            "display transform)", "write linear values: no sRGB encoding of the output", srgb="curve"),
+            "display transform)", "write linear values: no sRGB encoding of the output", srgb="curve", terms=()),
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
     Variant("light-direction-sign", "the directional light is taken to point at the light", "light_dir is the direction the light travels: toLight = -normalize(light_dir)", light_direction_sign=1.0, terms=('diffuse', 'specular')),
     Variant("light-direction-not-normalized", "the directional light's direction is used without normalising it",
@@ -144,24 +146,24 @@ MISTAKES = [
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
     Variant("image-mirrored", "the image is mirrored left to right", "do not negate x of gl_Position; check the "
-            "projection and the handedness (OpenGL's camera looks down -z, with +x to the right)", mirrored=True),
+            "projection and the handedness (OpenGL's camera looks down -z, with +x to the right)", mirrored=True, terms=()),
     Variant("texture-v-flipped", "the texture is upside down: v is flipped", "use the texture coordinate as the "
-            "vertex gives it: uv, not (u, 1 - v) (texel row 0 is v = 0)", uv_change="v-flipped"),
+            "vertex gives it: uv, not (u, 1 - v) (texel row 0 is v = 0)", uv_change="v-flipped", terms=()),
     Variant("texture-uv-swapped", "u and v are swapped", "use the texture coordinate as the vertex gives it: uv, "
-            "not uv.yx", uv_change="swapped"),
-    Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection (a port: row 0 of the image is the top row, and a PFM file stores the bottom row first)", flipped=True),
+            "not uv.yx", uv_change="swapped", terms=()),
+    Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection (a port: row 0 of the image is the top row, and a PFM file stores the bottom row first)", flipped=True, terms=()),
     Variant("provoking-first", "flat shading takes the first vertex of each triangle, not the last",
             "flat shading uses the last (provoking) vertex, as OpenGL does: pass its lighting, or set the provoking "
             "vertex to the last", provoking_first=True, terms=('diffuse', 'specular')),
     Variant("half-pixel-shift", "pixels are sampled at integer window coordinates, half a pixel off their centres",
-            "sample at pixel centres (x + 0.5, y + 0.5), as OpenGL does", half_pixel_shift=True),
+            "sample at pixel centres (x + 0.5, y + 0.5), as OpenGL does", half_pixel_shift=True, terms=()),
     Variant("texture-filter-swapped", "the texture is filtered with the other filter (nearest for linear, or "
             "linear for nearest)", "filter as the case says (texture.filter): GL_NEAREST or GL_LINEAR, no mipmaps",
-            filter_swapped=True),
+            filter_swapped=True, terms=()),
     Variant("output-8bit", "the output is rounded to 8 bits (an 8-bit framebuffer or image, written out as floats)",
             "render into a float framebuffer and write the float values: 8 bits cannot hold the precision judged",
-            output_8bit=True),
-    Variant("matrix-transposed", "the transpose of MVP is applied (vector * matrix)", "multiply matrix * vector: MVP * vec4(vs_in_pos, 1)", transposed_mvp=True),
+            output_8bit=True, terms=()),
+    Variant("matrix-transposed", "the transpose of MVP is applied (vector * matrix)", "multiply matrix * vector: MVP * vec4(vs_in_pos, 1)", transposed_mvp=True, terms=()),
 ]  # fmt: skip
 
 ADMISSIBLE = [

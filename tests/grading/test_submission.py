@@ -168,6 +168,22 @@ def test_a_failure_that_no_term_explains_counts_against_no_term():
     assert rubric(records)["ambient"]["score"] == 0.5
 
 
+@pytest.mark.parametrize("mistake", ["texture-v-flipped", "texture-filter-swapped", "srgb-output", "image-flipped",
+                                     "output-curve"])
+def test_a_named_mistake_outside_the_lighting_counts_against_no_term(mistake):
+    """A teacher's texelFetch, named texture-filter-swapped, and gamma in one shader, named srgb-output, lost points
+    on all three terms: more than had the mistake not been named. Such a failure counts against the shading mode,
+    the light and the score; named with a term's mistake, it leaves that term's charge as it is."""
+    tags = ["ambient", "diffuse", "specular", "point", "phong", "texture"]
+    records = [_record("a", "failed", tags, mistakes=[{"id": mistake}]), _record("b", "passed", tags)]
+    scores = rubric(records)
+    assert scores["ambient"]["score"] == scores["diffuse"]["score"] == scores["specular"]["score"] == 1.0
+    assert scores["point light"]["score"] == scores["Phong"]["score"] == 0.5
+    records[0]["diagnosis"]["mistakes"].append({"id": "blinn-phong"})
+    scores = rubric(records)
+    assert scores["specular"]["score"] == 0.5 and scores["ambient"]["score"] == scores["diffuse"]["score"] == 1.0
+
+
 def test_an_image_with_nothing_drawn_is_said_so_not_blamed_on_a_mistake():
     """A reviewer's shader that discards every fragment was diagnosed missing-ambient or matrix-transposed."""
     import numpy as np
@@ -181,6 +197,26 @@ def test_an_image_with_nothing_drawn_is_said_so_not_blamed_on_a_mistake():
     empty = np.broadcast_to(np.asarray(case.scene.background, np.float32), expected.image.shape)
     found = diagnose(case, empty, expected)
     assert found["mistakes"] == [] and found["sentence"].startswith("Nothing of the object was drawn")
+
+
+def test_nothing_drawn_stays_the_diagnosis_when_the_terms_are_checked():
+    """A teacher's shader that discards every fragment (alpha 0) was told, on 12 of 13 cases, that the terms were
+    missing and where to look for a highlight the shaders compute, and lost points on the ambient item."""
+    import numpy as np
+
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import blamed_terms, diagnose
+    from conformance.grading.grade import _what_the_shaders_use
+    from conformance.grading.profiles import load_profile
+    from reference_impl.expectation import mesh_expectation
+
+    case = load_case(Path(__file__).resolve().parents[2] / "cases" / "05_sphere_phong.toml")
+    expected = mesh_expectation(case.scene)
+    empty = np.broadcast_to(np.asarray(case.scene.background, np.float32), expected.image.shape)
+    found = diagnose(case, empty, expected, rerender=lambda modified: empty)
+    assert set(found["terms"].values()) == {"missing"}
+    told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "eye_pos"})
+    assert told["sentence"].startswith("Nothing of the object was drawn") and blamed_terms(told) == set()
 
 
 def test_a_difference_no_display_shows_is_said_to_be_one():
