@@ -57,7 +57,8 @@ def has_analytic(scene: Scene) -> bool:
 
 
 class AnalyticUnavailable(Exception):
-    """The case has no ``analytic`` expectation after all: the near or far plane cuts what the camera sees."""
+    """The case has no ``analytic`` expectation: a mesh from a file, or the near or far plane cuts what the camera
+    sees."""
 
 
 @lru_cache(maxsize=16)
@@ -252,10 +253,12 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     Raises
     ------
     AnalyticUnavailable
-        Where a hit lies nearer than the near plane or farther than the far plane (with
+        For a mesh from a file; where a hit lies nearer than the near plane or farther than the far plane (with
         a margin of 2^-10 relative for the rounding of a GPU's clipping): the surface is
         cast whole, and a clipped one has an outline of its own that is not modelled.
     """
+    if not has_analytic(scene):
+        raise AnalyticUnavailable("a mesh from a file has no analytic surface")
     plan = plan or scene_plan(scene)
     H, W = scene.camera.height, scene.camera.width
     image, tolerance, mask = _new_images(scene)

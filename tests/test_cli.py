@@ -149,6 +149,15 @@ class BlinnPort(Port):
     def render(self, case, expectation):
         blinn = next(m for m in MISTAKES if m.id == "blinn-phong")
         return Render(render_variant(case.scene, blinn).astype(np.float32))
+
+
+class OffPort(Port):
+    """A port whose image is off by a constant no known mistake explains."""
+
+    name = "off-port"
+
+    def render(self, case, expectation):
+        return Render(mesh_expectation(case.scene).image.astype(np.float32) + 0.01)
 '''
 
 
@@ -203,6 +212,17 @@ def test_a_backend_that_cannot_be_found_is_bad_input(tmp_path, spec, message):
 
 
 
+
+
+def test_an_unexplained_failure_of_a_mesh_case_is_a_result(tmp_path):
+    """A reviewer's slightly wrong shaders on the torus crashed `conformance run` (no results.json, no report): the
+    ray-caster check asked a mesh from a file for its analytic surface."""
+    (tmp_path / "port.py").write_text(PORT)
+    proc = _cli("run", "--backend", f"{tmp_path / 'port.py'}:OffPort", "--case", "16_*", "--out", str(tmp_path / "o"),
+                "--quiet")  # fmt: skip
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
+    (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
+    assert record["status"] == "failed" and (tmp_path / "o" / "index.html").exists()
 
 
 def test_run_names_the_likely_mistake_of_a_failed_render(tmp_path):
