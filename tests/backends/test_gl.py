@@ -360,3 +360,19 @@ def test_a_light_uniform_declared_but_unused_is_judged_and_named(tmp_path):
     assert failed["status"] == "failed" and passed["status"] == "passed"
     feedback = rubric(results["records"])["directional light"]["feedback"]
     assert "the shaders never use light_dir: implement the directional light" in feedback, feedback
+
+
+def test_a_shader_that_always_adds_both_lights_fails(tmp_path, expectations):
+    """A teacher's shader summed the point and the directional light in every case and scored 100 %: the harness
+    sets light_pos = (0, 0, 0) in a directional case, and every directional case's object held the origin, where
+    such a light lights nothing the camera sees. Case 19's sphere keeps clear of it."""
+    diffuse = "vec3 diffuse = Ld * Kd * di;"
+    assert diffuse in REF_FRAG
+    both = REF_FRAG.replace(diffuse, diffuse + "\n\tif (light_dir != vec3(0))  // the point light too\n\t\tdiffuse += "
+                            "Ld * Kd * clamp(dot(normalize(light_pos - vs_out_pos), normal), 0.0f, 1.0f);")
+    case = next(c for c in CASES if c.name == "19_wide_viewport")
+    backend = _backend(_submission(tmp_path, frag=both))
+    try:
+        assert _verdicts(backend, expectations, [case])[case.name].status == "failed"
+    finally:
+        backend.close()
