@@ -93,6 +93,8 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
                         if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") in row["mistakes"])  # fmt: skip
     if not sentences:  # then what broke most often: a compile error, a timeout
         sentences = Counter(reason_headline(r["reason"]) for r in records if r["status"] == "error")
+    if not sentences:  # then where the failures are confined to (every untextured case passes: the texture)
+        sentences = Counter(e["hint"] for e in row["rubric"].values() if e.get("hint"))
     if not sentences:  # then what the diagnosis said most often ("nothing was drawn", a term that is off)
         sentences = Counter(r["diagnosis"]["sentence"] for r in records
                             if r["status"] == "failed" and r.get("diagnosis", {}).get("sentence"))  # fmt: skip
@@ -134,7 +136,8 @@ def _csv_text(value: str) -> str:
 
 def _item_lines(row: dict, items: list[str]) -> list[tuple[str, str]]:
     """(item, feedback) to show under the row's headline: a sentence that is the headline is not said again,
-    so "12 of 13 point light cases fail. It looks like ..." becomes "12 of 13 point light cases fail"."""
+    so "12 of 13 point light cases fail. It looks like ..." becomes "12 of 13 point light cases fail", and a hint
+    that ends an item's feedback and heads the row is left off the item."""
     head, lines = row.get("headline", ""), []
     for item in items:
         r = row.get("rubric", {}).get(item)
@@ -147,6 +150,8 @@ def _item_lines(row: dict, items: list[str]) -> list[tuple[str, str]]:
             count, _, rest = text.partition(sep)
             if head and rest == head and count.endswith("cases fail"):
                 text = count
+        if head and r.get("hint") == head:  # where the failures are confined to, which heads the row
+            text = text.removesuffix(" " + head)
         lines.append((item, text))
     return lines
 

@@ -114,6 +114,7 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
       reviewer's reflect(n, -l) and guard ndl > 0.1 were told to add the specular term they had written).
     - The eye position declared and unused, by shaders that do not light in view space (``declared``: the
       uniforms they declare): no highlight mistake explains them, the view vector is the diagnosis.
+    - The normal matrix declared and unused where the diffuse term is off: said, beside any mistake named.
     """
     from conformance.grading.diagnosis import sentence
 
@@ -149,6 +150,11 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
             terms["specular"] = "wrong"
         mistakes = []
         notes.append(f"The shaders never use the eye position {eye}: the view vector is e = normalize({eye} - position).")
+    normal_matrix = unused("worldIT", declared=True)
+    if normal_matrix and terms.get("diffuse") in ("missing", "wrong"):
+        # a reviewer's normal through inverse(transpose(view * world)) was told to check the light vector
+        notes.append(f"The shaders declare {normal_matrix} but never use it: normals go to world space through it, "
+                     f"n = ({normal_matrix} * vec4(vs_in_norm, 0)).xyz.")
     named = {m["id"] for m in mistakes}
     for mistake_id, (role, where) in _PRESENT_BUT_UNSEEN.items():
         # a term "missing" with its coefficient used shows nowhere (a reviewer's light_pos - eye_pos lit nothing)
@@ -201,6 +207,7 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
             failing = [i for i, _ in RUBRIC if out[i]["score"] is not None and out[i]["score"] < 1]
             for item in ([dimension] if dimension in out else failing[:1]):
                 out[item]["feedback"] += " " + hint
+                out[item]["hint"] = hint  # the summary's headline where no mistake or error says more
     return out
 
 
@@ -233,6 +240,10 @@ _CONFINEMENTS = [
      ("Every directional-light case passes, so look at what only the point light does: the light vector "
      "normalize(light_pos - position) (a NaN there may come out as no light at all), and no fall-off with "
      "distance (the lab's point light has no attenuation).")),
+    ("directional light", lambda r: _light(r) == "directional", lambda r: (r.get("shading"), _textured(r)),
+     ("Every point-light case passes, so look at what only the directional light does: toLight = "
+      "-normalize(light_dir), the same at every pixel (light_dir is the direction the light travels, not a "
+      "position).")),
     ("texture", _textured, lambda r: (r.get("shading"), _light(r)),
      ("Every untextured case passes, so look at the texture: the lighting is multiplied by texture(tex, uv).rgb "
      "once, with uv as the vertex attribute gives it (not swapped or flipped), and the texel as it is stored (no "

@@ -90,8 +90,17 @@ def load_submission(folder: str | Path) -> Submission:
     if not programs:
         if broken:
             raise SubmissionError(next(iter(broken.values())))
-        raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)")
+        raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)"
+                              + _other_case(root))
     return Submission(root, programs, broken)
+
+
+def _other_case(root: Path) -> str:
+    """The shader files whose names differ from the expected ones in case only (``Phong.vert``), said as such."""
+    expected = {f"{mode}.{stage}" for mode in SHADING_MODES for stage in ("vert", "frag")}
+    found = sorted(p.name for p in root.iterdir() if p.name.lower() in expected and p.name not in expected)
+    return (f"; found {', '.join(found)}: file names are case-sensitive, rename them "
+            f"{', '.join(n.lower() for n in found)}") if found else ""
 
 
 def _missing_half(root: Path, toml_path: Path, mode: str, entry: dict, missing: Path, vert: Path, frag: Path) -> str:

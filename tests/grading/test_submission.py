@@ -57,6 +57,17 @@ def test_a_bad_shaders_toml_is_a_clear_error(tmp_path, mapping, message):
         load_submission(folder)
 
 
+def test_shader_files_named_in_another_case_are_pointed_at(tmp_path):
+    """A teacher's Phong.vert and Phong.frag were told only "no shaders found"."""
+    folder = tmp_path / "caps"
+    folder.mkdir()
+    for name in ("Phong.vert", "Phong.frag"):
+        (folder / name).write_text("void main() {}\n")
+    with pytest.raises(SubmissionError, match=re.escape("found Phong.frag, Phong.vert: file names are case-sensitive, "
+                                                        "rename them phong.frag, phong.vert")):  # fmt: skip
+        load_submission(folder)
+
+
 @pytest.mark.parametrize("name", ["../../etc/hostname", "/etc/hostname"])
 def test_a_shaders_toml_cannot_name_a_file_outside_the_folder(tmp_path, name):
     folder = _submission(tmp_path, f'[phong]\nfragment = "{name}"\n')
@@ -149,6 +160,35 @@ def test_feedback_points_at_the_light_vector_when_only_point_lights_fail():
     textured = [_record("a", "failed", ["point", "diffuse", "texture"], mistakes=[]),
                 _record("b", "passed", ["directional", "diffuse"])]  # fmt: skip
     assert "light vector" not in rubric(textured)["point light"]["feedback"]
+
+
+def test_feedback_points_at_the_directional_light_when_only_its_cases_fail():
+    """A teacher's directional light faked as a point at -1000 light_dir failed every directional case and passed
+    every point-light one; it was told only "the diffuse term is wrong"."""
+    records = [_record("a", "failed", ["directional", "diffuse"], mistakes=[]),
+               _record("b", "passed", ["point", "diffuse"])]  # fmt: skip
+    scores = rubric(records)
+    assert "toLight = -normalize(light_dir)" in scores["directional light"]["feedback"]
+    assert scores["directional light"]["hint"].startswith("Every point-light case passes")
+    records[1]["status"] = "failed"
+    assert "hint" not in rubric(records)["directional light"]
+
+
+def test_where_the_failures_are_confined_heads_the_summary(tmp_path):
+    """A teacher's texture read as .bgr headed the summary "The ambient, diffuse and specular terms are wrong."; the
+    texture hint was in the ambient item only. It heads the row, and the item does not say it again."""
+    terms = {"ambient": "wrong", "diffuse": "wrong", "specular": "wrong"}
+    records = [_record("a", "failed", ["point", "ambient", "diffuse", "specular", "texture"], mistakes=[]),
+               _record("b", "passed", ["point", "ambient", "diffuse", "specular"])]  # fmt: skip
+    records[0]["diagnosis"].update(terms=terms, sentence="The ambient, diffuse and specular terms are wrong.")
+    folder = tmp_path / "bgr"
+    folder.mkdir()
+    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
+    row = _row("bgr", folder, folder, None)
+    assert row["headline"].startswith("Every untextured case passes, so look at the texture")
+    from conformance.grading.batch import _item_lines
+
+    assert all(row["headline"] not in text for _, text in _item_lines(row, ["ambient", "point light", "Phong"]))
 
 
 def test_a_failure_that_no_term_explains_counts_against_no_term():
@@ -752,6 +792,23 @@ def test_a_mistake_whose_terms_would_check_otherwise_is_not_named():
     assert _terms_contradict(case, "missing-ambient", expected, observed, {})
     assert not _terms_contradict(case, "missing-ambient", expected, {"ambient": "missing", "diffuse": "ok",
                                                                      "specular": "ok"}, {})  # fmt: skip
+
+
+def test_a_normal_matrix_the_shaders_never_read_is_said_where_the_diffuse_term_is_off():
+    """A teacher's normal through inverse(transpose(view * world)), worldIT declared and unused, was told to check
+    the light vector (a minority light-direction-sign)."""
+    from conformance.cases import load_case
+    from conformance.grading.grade import _what_the_shaders_use
+    from conformance.grading.profiles import load_profile
+
+    case, elte = load_case(ROOT / "cases" / "05_sphere_phong.toml"), load_profile("elte")
+    unused = {"warnings": ["phong.vert:9: uniform worldIT is declared but unused (the compiler removed it)"]}
+    diagnosis = {"mistakes": [], "terms": {"ambient": "ok", "diffuse": "wrong", "specular": "wrong"}, "sentence": "old"}
+    told = _what_the_shaders_use(case, diagnosis, unused, elte, {"worldIT", "MVP", "world"})
+    assert told["sentence"].endswith("The shaders declare worldIT but never use it: normals go to world space "
+                                     "through it, n = (worldIT * vec4(vs_in_norm, 0)).xyz.")  # fmt: skip
+    specular_only = {**diagnosis, "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}}
+    assert "worldIT" not in _what_the_shaders_use(case, specular_only, unused, elte, {"worldIT"})["sentence"]
 
 
 def test_an_eye_position_the_shaders_never_read_rules_out_the_highlight_mistakes():
