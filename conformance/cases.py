@@ -169,6 +169,7 @@ class _Reader:
         return value
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 FLOAT32_SQUARABLE = 1e18  # |v|^2 of a longer vector overflows float32 (3.4e38); of a shorter direction, it underflows
 
 
@@ -329,6 +330,9 @@ def _surface(path, data):
 def _material(path, data) -> Material:
     r = _Reader(path, data, "material")
     s = r.positive("specular_power")
+    if s > FLOAT32_MAX:  # the uniform would be infinite on a GPU
+        raise CaseError(path, "[material] specular_power", f"{s:g} is beyond float32 (3.4e38): a GPU gets infinity",
+                        "give an exponent float32 holds; above about 1e4 only dot(e, r) = 1 shows a highlight anyway")
     coefficients = {key: r.colour(key) for key in ("Ka", "Kd", "Ks")}
     for key, k in coefficients.items():
         if np.any(k > MAX_COEFFICIENT):  # 0-255 values, not a material that reflects more than it receives

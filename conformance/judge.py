@@ -137,7 +137,7 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
 
     Three things make a case unjudgeable whatever is rendered: don't-care pixels of the
     expectation itself above the cap (every render then fails, the reference's own
-    included); no judged pixel on the object (nothing of it is in view); and tolerances so
+    included); no judged pixel on the object (none covered, or all don't-care); and tolerances so
     wide that an all-black and an all-white image both pass on every judged pixel of the
     object (a backend could show anything there). A dark object on a dark background is
     not among them: it tests that nothing lights it. Cracks are left out, as in
@@ -155,8 +155,10 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
                 "[tolerance] masked_share_cap and write down why")  # fmt: skip
     on_object = coverage & (mask == 0)
     if not on_object.any():
-        return ("the case tests nothing: no pixel of the object is judged (nothing of it is in view). Fix the case: "
-                "bring the object into view, between the near and far planes")  # fmt: skip
+        where = ("no pixel centre lies on it: it is out of view, beyond the near or far plane, or smaller than a pixel"
+                 if not coverage.any() else "every pixel it covers is don't-care")  # fmt: skip
+        return (f"the case tests nothing: no pixel of the object is judged ({where}). Fix the case: bring the "
+                "object into view, between the near and far planes, large enough to cover pixels")  # fmt: skip
     e = np.clip(expected.image[on_object].astype(np.float64), 0.0, 1.0)
     tol = expected.tolerance[on_object] + extra_tolerance
     if np.all(tol >= np.maximum(e, 1.0 - e)):

@@ -96,6 +96,8 @@ def test_the_good_file_loads(tmp_path):
     (GOOD + '\n[texture]\nkind = "checker"\nfile = "wood.png"\n', r"\[texture\] file",
      r"does not apply to kind = 'checker'.*Fix: remove it, or set kind = 'image'"),
     (GOOD + '\n[texture]\nkind = "image"\nfile = "."\n', r"\[texture\] file", r"'\.' is a folder"),
+    (edited("specular_power = 21.0", "specular_power = 1e40"), r"\[material\] specular_power",
+     r"1e\+40 is beyond float32 \(3\.4e38\): a GPU gets infinity"),
     # a reviewer's: float32 cannot square these, and every backend failed them, the reference's float32 too
     (edited("position = [2.0, 2.0, 3.0]", "position = [1e20, 1e20, 1e20]"), r"\[light\] position",
      r"has length 1.73e\+20, beyond what float32 can square.*Fix: scale the scene down"),

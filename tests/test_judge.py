@@ -1,5 +1,7 @@
 """The comparison engine: verdicts, metrics and the mismatch summary (pinned: it is API)."""
 
+from dataclasses import replace
+
 import numpy as np
 
 from conformance.judge import cannot_judge, judge
@@ -113,7 +115,9 @@ def test_a_case_that_any_image_passes_tests_nothing():
     assert cannot_judge(_expectation(value=0.3, tol=0.0), extra_tolerance=0.7) == cannot_judge(wide)
     hidden = Expectation("mesh", np.zeros((8, 8, 3)), np.full((8, 8, 3), 1e-6), np.zeros((8, 8), np.uint8),
                          np.zeros((8, 8), bool))  # fmt: skip
-    assert "no pixel of the object is judged (nothing of it is in view)" in cannot_judge(hidden)
+    assert "no pixel of the object is judged (no pixel centre lies on it: it is out of view" in cannot_judge(hidden)
+    masked = replace(hidden, coverage=np.ones((8, 8), bool), mask=np.ones((8, 8), np.uint8))
+    assert "no pixel of the object is judged (every pixel it covers is don't-care)" in cannot_judge(masked, 1.0)
 
 
 def test_the_mismatches_listed_are_the_largest_first():
