@@ -20,7 +20,7 @@ from urllib.parse import quote
 from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
 
-from conformance.grading.grade import RUBRIC
+from conformance.grading.grade import RUBRIC, every_term_off
 from conformance.results import reason_headline
 
 RENDERS_PER_CASE = 4  # the render, and three re-renders for the term diagnosis of a failure
@@ -93,11 +93,16 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
                         if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") in row["mistakes"])  # fmt: skip
     if not sentences:  # then what broke most often: a compile error, a timeout
         sentences = Counter(reason_headline(r["reason"]) for r in records if r["status"] == "error")
-    if not sentences:  # then where the failures are confined to (every untextured case passes: the texture)
-        sentences = Counter(e["hint"] for e in row["rubric"].values() if e.get("hint"))
     if not sentences:  # then what the diagnosis said most often ("nothing was drawn", a term that is off)
-        sentences = Counter(r["diagnosis"]["sentence"] for r in records
-                            if r["status"] == "failed" and r.get("diagnosis", {}).get("sentence"))  # fmt: skip
+        told = [r for r in records if r["status"] == "failed" and r.get("diagnosis", {}).get("sentence")]
+        sentences = Counter(r["diagnosis"]["sentence"] for r in told)
+        hints = Counter(e["hint"] for e in row["rubric"].values() if e.get("hint"))
+        top = sentences.most_common(1)[0][0] if sentences else None
+        # where the failures are confined says more than a sentence that blames every term (a teacher's .bgr
+        # texture was headed "The ambient, diffuse and specular terms are wrong.")
+        if hints and all(every_term_off(r) and not r["diagnosis"].get("nothing_drawn")
+                         for r in told if r["diagnosis"]["sentence"] == top):  # fmt: skip
+            sentences = hints
     row["headline"] = sentences.most_common(1)[0][0] if sentences else ""
     return row
 

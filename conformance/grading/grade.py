@@ -178,7 +178,9 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
     # Where the failures share more than one property (every one Gouraud and lit by a point light), the hint
     # goes to the property with the most passing twins: the failures' own evidence of what differs.
     evidence = [_confined_to(records, has, twin) for _, has, twin, _ in _CONFINEMENTS]
-    confined = {dimension for (dimension, *_), n in zip(_CONFINEMENTS, evidence) if n and n == max(evidence)}
+    # One failing case has every property of its own: two are the least that show a pattern (a teacher's exponent
+    # capped at 128 failed case 11 alone, and was told to look at the directional light).
+    confined = {dimension for (dimension, *_), n in zip(_CONFINEMENTS, evidence) if n >= 2 and n == max(evidence)}
     out = {}
     for item, tag in RUBRIC:
         # A render that broke undiagnosed (a compile error, a timeout) says nothing of the lighting terms: it counts
@@ -196,7 +198,7 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
         # Failures confined to textured cases that spoil every lit term alike are the texture's, not the lighting
         # terms' (swapped uv cost all three); one that spoils one term (specular added after the texture) is its.
         failed = [r for r in judged if _fails_item(r, tag)
-                  and not (tag in _TERM_TAGS and "texture" in confined and _textured(r) and _every_term_off(r))]  # fmt: skip
+                  and not (tag in _TERM_TAGS and "texture" in confined and _textured(r) and every_term_off(r))]  # fmt: skip
         passed = len(judged) - len(failed)
         entry = {"judged": len(judged), "passed": passed, "score": passed / len(judged), "feedback": ""}
         if failed:
@@ -214,7 +216,7 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
 _TERM_TAGS = ("ambient", "diffuse", "specular")
 
 
-def _every_term_off(record: dict) -> bool:
+def every_term_off(record: dict) -> bool:
     """Whether the term check found every term the case lights off (as a wrong texture makes them)."""
     statuses = [v for v in record.get("diagnosis", {}).get("terms", {}).values() if v != "not in case"]
     return bool(statuses) and all(v in ("missing", "wrong") for v in statuses)

@@ -75,6 +75,13 @@ def test_a_shaders_toml_cannot_name_a_file_outside_the_folder(tmp_path, name):
         load_submission(folder)
 
 
+def _twice(records: list[dict]) -> list[dict]:
+    """Each failed record twice (a second case alike): a confinement needs two failing cases to show."""
+    import copy
+
+    return records + [copy.deepcopy({**r, "case": r["case"] + "2"}) for r in records if r["status"] == "failed"]
+
+
 def _record(case, status, tags, reason="", mistakes=None, warnings=()):
     diagnosis = {"mistakes": mistakes, "terms": {}, "sentence": "It looks like x."} if mistakes is not None else {}
     return {"case": case, "status": status, "reason": reason, "tags": tags, "shading": "phong",
@@ -148,25 +155,27 @@ def test_an_empty_or_binary_shader_file_is_named(tmp_path, content, message):
 
 
 def test_feedback_points_at_the_light_vector_when_only_point_lights_fail():
-    records = [_record("a", "failed", ["point", "diffuse"], mistakes=[]), _record("b", "passed", ["directional", "diffuse"])]
+    records = _twice([_record("a", "failed", ["point", "diffuse"], mistakes=[]),
+                      _record("b", "passed", ["directional", "diffuse"])])  # fmt: skip
     assert "the light vector normalize(light_pos - position)" in rubric(records)["point light"]["feedback"]
+    assert "light vector" not in rubric(records[:2])["point light"]["feedback"]  # one failing case shows no pattern
     records[1]["status"] = "failed"
     assert "light vector" not in rubric(records)["point light"]["feedback"]
     # a reviewer's submissions: a named mistake explains it (blinn-phong in Gouraud only), or only point-light
     # cases are textured, so nothing says the light vector is to blame
-    named = [_record("a", "failed", ["point", "diffuse"], mistakes=[{"id": "blinn-phong"}]),
-             _record("b", "passed", ["directional", "diffuse"])]  # fmt: skip
+    named = _twice([_record("a", "failed", ["point", "diffuse"], mistakes=[{"id": "blinn-phong"}]),
+                    _record("b", "passed", ["directional", "diffuse"])])  # fmt: skip
     assert "light vector" not in rubric(named)["point light"]["feedback"]
-    textured = [_record("a", "failed", ["point", "diffuse", "texture"], mistakes=[]),
-                _record("b", "passed", ["directional", "diffuse"])]  # fmt: skip
+    textured = _twice([_record("a", "failed", ["point", "diffuse", "texture"], mistakes=[]),
+                       _record("b", "passed", ["directional", "diffuse"])])  # fmt: skip
     assert "light vector" not in rubric(textured)["point light"]["feedback"]
 
 
 def test_feedback_points_at_the_directional_light_when_only_its_cases_fail():
     """A teacher's directional light faked as a point at -1000 light_dir failed every directional case and passed
     every point-light one; it was told only "the diffuse term is wrong"."""
-    records = [_record("a", "failed", ["directional", "diffuse"], mistakes=[]),
-               _record("b", "passed", ["point", "diffuse"])]  # fmt: skip
+    records = _twice([_record("a", "failed", ["directional", "diffuse"], mistakes=[]),
+                      _record("b", "passed", ["point", "diffuse"])])  # fmt: skip
     scores = rubric(records)
     assert "toLight = -normalize(light_dir)" in scores["directional light"]["feedback"]
     assert scores["directional light"]["hint"].startswith("Every point-light case passes")
@@ -181,6 +190,7 @@ def test_where_the_failures_are_confined_heads_the_summary(tmp_path):
     records = [_record("a", "failed", ["point", "ambient", "diffuse", "specular", "texture"], mistakes=[]),
                _record("b", "passed", ["point", "ambient", "diffuse", "specular"])]  # fmt: skip
     records[0]["diagnosis"].update(terms=terms, sentence="The ambient, diffuse and specular terms are wrong.")
+    records = _twice(records)
     folder = tmp_path / "bgr"
     folder.mkdir()
     (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
@@ -317,6 +327,7 @@ def test_failures_confined_to_textured_or_one_mode_point_there():
     textured = [_record("a", "failed", ["point", "ambient", "texture"], mistakes=[]),
                 _record("b", "passed", ["point", "ambient"])]  # fmt: skip
     textured[0]["diagnosis"]["terms"] = {"ambient": "wrong", "diffuse": "not in case", "specular": "not in case"}
+    textured = _twice(textured)
     scores = rubric(textured)
     assert "Every untextured case passes, so look at the texture" in scores["point light"]["feedback"]
     assert scores["ambient"]["score"] == 1.0  # the texture's failure, not the ambient term's (swapped uv cost all three)
@@ -324,10 +335,12 @@ def test_failures_confined_to_textured_or_one_mode_point_there():
     one = [_record("a", "failed", ["point", "ambient", "specular", "texture"], mistakes=[]),
            _record("b", "passed", ["point", "ambient", "specular"])]  # fmt: skip
     one[0]["diagnosis"]["terms"] = {"ambient": "ok", "diffuse": "not in case", "specular": "wrong"}
-    assert rubric(one)["specular"]["score"] == 0.5 and rubric(one)["ambient"]["score"] == 1.0
+    one = _twice(one)
+    assert rubric(one)["specular"]["score"] == 1 / 3 and rubric(one)["ambient"]["score"] == 1.0
     flat = [_record("a", "failed", ["point", "diffuse", "flat"], mistakes=[]),
             _record("b", "passed", ["point", "diffuse", "phong"])]  # fmt: skip
     flat[0]["shading"] = "flat"
+    flat = _twice(flat)
     scores = rubric(flat)
     assert "look at the flat shaders" in scores["flat"]["feedback"]
     assert "look at the flat shaders" not in scores["diffuse"]["feedback"]  # said once, on the mode's own item
