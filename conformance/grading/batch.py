@@ -9,6 +9,7 @@ import csv
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -141,8 +142,8 @@ def _csv_text(value: str) -> str:
 
 def _item_lines(row: dict, items: list[str]) -> list[tuple[str, str]]:
     """(item, feedback) to show under the row's headline: a sentence that is the headline is not said again,
-    so "12 of 13 point light cases fail. It looks like ..." becomes "12 of 13 point light cases fail", and a hint
-    that ends an item's feedback and heads the row is left off the item."""
+    so "12 of 13 point light cases fail. It looks like ..." becomes "12 of 13 point light cases fail", and a later
+    sentence of the headline (a note, the hint on where the failures are) is left off the item."""
     head, lines = row.get("headline", ""), []
     for item in items:
         r = row.get("rubric", {}).get(item)
@@ -150,13 +151,18 @@ def _item_lines(row: dict, items: list[str]) -> list[tuple[str, str]]:
             continue
         if r["score"] is None and not r["feedback"].startswith("not graded"):
             continue  # skipped: the score cell and "Not in the score" say so
-        text = r["feedback"]
+        hint = r.get("hint") or ""
+        text = r["feedback"].removesuffix(" " + hint) if hint else r["feedback"]
         for sep in (". ", ": ", "; each: "):
             count, _, rest = text.partition(sep)
             if head and rest == head and count.endswith("cases fail"):
                 text = count
-        if head and r.get("hint") == head:  # where the failures are confined to, which heads the row
-            text = text.removesuffix(" " + head)
+        # a later sentence the headline says already (a note on an unused uniform) is not said again
+        first, *later = re.split(r"(?<=\.) (?=[A-Z])", text)
+        said = set(re.split(r"(?<=\.) (?=[A-Z])", head))
+        text = " ".join([first, *(sentence for sentence in later if sentence not in said)])
+        if hint and hint != head:  # where the failures are confined to, unless it heads the row
+            text = text.removesuffix(".") + ". " + hint
         lines.append((item, text))
     return lines
 

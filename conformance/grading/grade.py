@@ -344,7 +344,9 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     # (a reviewer's swapped Kd and Ks: one case of 16 looked like a wrong light direction).
     if 2 * named >= len(failed):
         return f"{prefix}. {_sentence_naming(top, failed)}"
-    minority = f"; in {named} of them: {_sentence_naming(top, failed)}" if top else ""
+    # one named in under a quarter of them is left out (a teacher's view-space normal: 1 case of 10 looked like a
+    # wrong light direction, and the advice would break the point light)
+    minority = f"; in {named} of them: {_sentence_naming(top, failed)}" if top and 4 * named >= len(failed) else ""
     if item in _TERM_TAGS:
         statuses = Counter(s for r in failed if (s := r.get("diagnosis", {}).get("terms", {}).get(item)) in ("missing", "wrong"))
         if statuses:

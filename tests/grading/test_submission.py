@@ -451,6 +451,9 @@ def test_an_items_feedback_names_a_mistake_only_where_it_explains_half_its_failu
     records[1]["diagnosis"]["terms"] = {"diffuse": "missing"}
     assert rubric(records)["diffuse"]["feedback"] == ("4 of 4 diffuse cases fail: the diffuse term is wrong; in 1 of "
                                                       "them: It looks like x.")  # fmt: skip
+    fewer = records + [_record(f"c{i}", "failed", ["diffuse"], mistakes=[]) for i in range(1)]
+    fewer[-1]["diagnosis"]["terms"] = {"diffuse": "wrong"}
+    assert rubric(fewer)["diffuse"]["feedback"] == "5 of 5 diffuse cases fail: the diffuse term is wrong."  # 1 in 5
     records[1]["diagnosis"]["mistakes"] = [{"id": "light-direction-sign"}]
     assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail. It looks like x."
     for r in records:  # no term verdicts: what the diagnoses say most often
@@ -769,6 +772,22 @@ def test_the_summary_does_not_say_the_headline_twice_nor_cut_a_sentence():
         ("specular", "3 of 3 specular cases fail"),
         ("point light", f"12 of 13 point light cases fail; in 10 of them: {head}"),
         ("Phong", "2 of 2 Phong cases fail")]  # fmt: skip
+
+
+def test_the_summary_does_not_repeat_a_note_of_the_headline_in_each_item():
+    """A teacher's summary said "The shaders declare worldIT but never use it: ..." in the headline and again in
+    each of five items; a shader drawing nothing repeated "Nothing of the object was drawn" before its hint."""
+    from conformance.grading.batch import _item_lines
+
+    note = "The shaders declare worldIT but never use it: normals go through it."
+    head = f"The diffuse term is wrong; the ambient term matches. {note}"
+    hint = "Every Gouraud and flat case passes, so look at the Phong shaders."
+    row = {"headline": head, "rubric": {
+        "diffuse": {"score": 0.5, "feedback": f"1 of 2 diffuse cases fail: the diffuse term is wrong. {note} Also x."},
+        "Phong": {"score": 0.0, "feedback": f"2 of 2 Phong cases fail; each: {head} {hint}", "hint": hint}}}  # fmt: skip
+    assert _item_lines(row, ["diffuse", "Phong"]) == [
+        ("diffuse", "1 of 2 diffuse cases fail: the diffuse term is wrong. Also x."),
+        ("Phong", f"2 of 2 Phong cases fail. {hint}")]  # fmt: skip
 
 
 def test_a_wrong_factor_or_offset_on_any_case_is_not_taken_for_an_output_curve():
