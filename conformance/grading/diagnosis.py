@@ -40,8 +40,11 @@ def _nan_pixels(image) -> np.ndarray:
     return ~np.all(np.isfinite(image), axis=-1)
 
 
-def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation) -> list[dict]:
-    """The known mistakes that explain ``rendered``, best first, each with its evidence."""
+def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, shown: list | None = None) -> list[dict]:
+    """The known mistakes that explain ``rendered``, best first, each with its evidence.
+
+    ``shown``, if given, receives the id of every mistake whose image fails the case: one the case can tell.
+    """
     scene = case.scene
     judged = expected.mask == 0
     raster = expected.raster or mesh_raster(scene)  # the grading expectation carries it
@@ -60,6 +63,8 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation) -> list
             if overlap >= 0.5:
                 candidates.append((1.0 - overlap, mistake, {"nan_pixels": int(broken.sum()), "nan_overlap": overlap}, M))
             continue
+        if shown is not None and np.any(np.abs(_clip(M) - E) > expected.tolerance, axis=-1)[judged].any():
+            shown.append(mistake.id)
         diff = np.abs(R - _clip(M))
         err_m = float(diff[judged].mean())
         within = np.all(diff <= expected.tolerance + 1e-6, axis=-1)
@@ -373,7 +378,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     nothing_drawn = bool(judged.any()) and bool(np.allclose(shown[expected.coverage], background, rtol=0, atol=1e-6))
     max_error = float(np.abs(shown - np.clip(expected.image, 0.0, 1.0))[judged].max(initial=0.0))
     # A mistake never explains an empty image better than "nothing was drawn" does.
-    mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected)
+    shown = []
+    mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected, shown)
     curve = None if mistakes or nothing_drawn else diagnose_output_curve(rendered, expected)
     mistakes = [curve] if curve else mistakes
     contributions, references = {}, {}
@@ -386,6 +392,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     if curve and "ok" in terms.values():  # an output curve changes every term: one that matches rules it out
         mistakes = []
     found = {"mistakes": mistakes, "terms": terms, **({"nothing_drawn": True} if nothing_drawn else {})}
+    # the mistakes this case could tell and did not name: the rubric weighs a mistake over every case
+    found["ruled_out"] = sorted(set(shown) - {m["id"] for m in mistakes})
     if not mistakes and terms.get("specular") == "wrong" and "specular" in contributions:
         power = fit_specular_power(case.scene, *contributions["specular"], judged)
         if power is not None:

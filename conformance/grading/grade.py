@@ -202,7 +202,7 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
         passed = len(judged) - len(failed)
         entry = {"judged": len(judged), "passed": passed, "score": passed / len(judged), "feedback": ""}
         if failed:
-            entry["feedback"] = _feedback(item, failed, len(judged), names)
+            entry["feedback"] = _feedback(item, failed, len(judged), names, records)
         out[item] = entry
     for dimension, _, _, hint in _CONFINEMENTS:
         if dimension in confined:  # said on the dimension's own item, else on the first that fails
@@ -322,7 +322,14 @@ def _sentence_naming(mistake_id: str, failed: list[dict]) -> str:
     return min(naming, key=lambda r: len(r["diagnosis"]["mistakes"]))["diagnosis"]["sentence"]
 
 
-def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
+def _ruled_out(mistake_id: str, records: list[dict]) -> bool:
+    """Whether more of the submission's cases that could show ``mistake_id`` rule it out than name it (a teacher's
+    clip-space position looked like reflect-sign on 3 directional cases, not on the 7 others that could tell)."""
+    named = sum(any(m["id"] == mistake_id for m in r.get("diagnosis", {}).get("mistakes", [])) for r in records)
+    return sum(mistake_id in r.get("diagnosis", {}).get("ruled_out", []) for r in records) > named
+
+
+def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: list[dict] = ()) -> str:
     prefix = f"{len(failed)} of {judged} {item} cases fail"
     # zeroing a coefficient the shaders never use changes nothing, and the term would look missing
     unused = [f for role in _FACTORS.get(item, ()) if (f := _unused(role, names, failed))]
@@ -340,6 +347,9 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
         return f"{prefix}: the shaders never use the eye position {eye}: the view vector is normalize({eye} - position)."
     mistakes = Counter(m["id"] for r in failed for m in r.get("diagnosis", {}).get("mistakes", [])[:1])
     top, named = mistakes.most_common(1)[0] if mistakes else (None, 0)
+    ruled = top if top and _ruled_out(top, records) else None
+    if ruled:
+        top, named = None, 0
     # A mistake one case names is the item's explanation only where it explains at least half of its failures
     # (a reviewer's swapped Kd and Ks: one case of 16 looked like a wrong light direction).
     if 2 * named >= len(failed):
@@ -357,7 +367,8 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict) -> str:
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
     if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first
         return f"{prefix}: {reason_headline(errors[0]['reason'])}" + minority
-    said = Counter(r["diagnosis"]["sentence"] for r in failed if r.get("diagnosis", {}).get("sentence"))
+    said = Counter(r["diagnosis"]["sentence"] for r in failed if r.get("diagnosis", {}).get("sentence")
+                   and not (ruled and (r["diagnosis"].get("mistakes") or [{}])[0].get("id") == ruled))  # fmt: skip
     if said:  # what the diagnosis says most often
         common, n = said.most_common(1)[0]
         return f"{prefix}; {'each' if n == len(failed) else f'in {n} of them'}: {common}"

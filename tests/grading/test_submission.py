@@ -464,6 +464,38 @@ def test_an_items_feedback_names_a_mistake_only_where_it_explains_half_its_failu
     assert rubric(records)["diffuse"]["feedback"] == "4 of 4 diffuse cases fail; in 3 of them: The image differs."
 
 
+def test_a_diagnosis_lists_the_mistakes_its_case_rules_out():
+    """Those the case can tell (their image fails it) and that do not explain the render; not those it cannot."""
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import diagnose
+    from conformance.grading.variants import MISTAKES, render_variant
+    from reference_impl.expectation import mesh_expectation
+
+    case = load_case(ROOT / "cases" / "05_sphere_phong.toml")
+    blinn = render_variant(case.scene, next(m for m in MISTAKES if m.id == "blinn-phong")).astype("float32")
+    found = diagnose(case, blinn, mesh_expectation(case.scene))
+    assert [m["id"] for m in found["mistakes"]][:1] == ["blinn-phong"] and "blinn-phong" not in found["ruled_out"]
+    assert {"reflect-sign", "missing-specular"} <= set(found["ruled_out"])
+    assert "light-direction-sign" not in found["ruled_out"]  # case 05's light is a point light: it cannot tell
+
+
+def test_an_item_does_not_name_a_mistake_the_other_cases_rule_out():
+    """A teacher's clip-space position looked like reflect-sign on 3 of its 4 failing directional cases; the 7
+    point-light cases that could have shown reflect-sign did not. The directional item named it, and its fix
+    would have broken the point light."""
+    tags = ["directional", "specular", "phong"]
+    records = [_record(f"d{i}", "failed", tags, mistakes=[{"id": "reflect-sign"}]) for i in range(3)]
+    records += [_record("d3", "failed", tags, mistakes=[])]
+    for r in records:
+        r["diagnosis"]["sentence"] = "It looks like reflect-sign." if r["diagnosis"]["mistakes"] else "Other."
+    assert "reflect-sign" in rubric(records)["directional light"]["feedback"]
+    records += [_record(f"p{i}", "failed", ["point", "specular", "phong"], mistakes=[]) for i in range(4)]
+    for r in records[4:]:
+        r["diagnosis"].update(sentence="Other.", ruled_out=["blinn-phong", "reflect-sign"])
+    feedback = rubric(records)["directional light"]["feedback"]
+    assert "reflect-sign" not in feedback and feedback == "4 of 4 directional light cases fail; in 1 of them: Other."
+
+
 def test_failures_sharing_two_properties_point_at_the_one_more_passing_twins_show():
     """A reviewer's Gouraud shaders that light per pixel fail only Gouraud point-light cases; one directional
     Gouraud case passes, and every Phong case: the Gouraud shaders are where to look, not the light vector."""
