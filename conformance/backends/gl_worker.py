@@ -18,7 +18,7 @@ import traceback
 
 import numpy as np
 
-from conformance.grading.glsl import compile_messages, declarations
+from conformance.grading.glsl import compile_messages, declarations, portability_warnings
 from conformance.grading.profiles import ATTRIBUTE_TYPES, UNIFORM_TYPES, Profile
 from reference_impl.camera import projection_matrix, view_matrix
 from reference_impl.expectation import drawn_mesh
@@ -82,6 +82,8 @@ class BoundProgram:
         vname, fname = pair.vertex.name, pair.fragment.name
         vdecl, fdecl = declarations(pair.vertex_source), declarations(pair.fragment_source)
         self._check_interface(vdecl, fdecl, vname, fname)
+        self.warnings += portability_warnings(pair.vertex_source, vname) + portability_warnings(pair.fragment_source,
+                                                                                                fname)  # fmt: skip
         out_names = [d.name for d in fdecl if d.storage == "out"]
         colour = next((n for n in profile.outputs["colour"] if n in out_names), None)
         vec4_outs = [d for d in fdecl if d.storage == "out" and d.type == "vec4"]

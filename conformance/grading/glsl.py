@@ -55,6 +55,28 @@ def strip_comments(source: str) -> str:
 _COMMENT_START = re.compile(r"/[*/]")
 
 
+# Built-ins GLSL 1.30 deprecated and the core profile removed: Mesa accepts them under #version 330 core, a strict
+# driver (macOS, some Windows ones) refuses to compile them. name -> what core has instead
+_REMOVED_IN_CORE = {"texture2D": "texture", "texture2DProj": "textureProj", "texture1D": "texture",
+                    "texture3D": "texture", "textureCube": "texture", "gl_FragColor": "an out vec4 variable"}  # fmt: skip
+_CORE_VERSION = re.compile(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)[ \t]*(\w*)")
+
+
+def portability_warnings(source: str, file: str) -> list[str]:
+    """What a core-profile shader uses that only a lenient driver compiles (a teacher's texture2D under
+    ``#version 330 core`` scored 100 % on Mesa), one warning per name with its first line."""
+    version = _CORE_VERSION.search(source)
+    if version is None or int(version.group(1)) < 150 or version.group(2) == "compatibility":
+        return []
+    code, warnings = strip_comments(source), []
+    for name, instead in _REMOVED_IN_CORE.items():
+        if (found := re.search(rf"\b{name}\b", code)) is not None:
+            line = code.count("\n", 0, found.start()) + 1
+            warnings.append(f"{file}:{line}: {name} is not in the GLSL {version.group(1)} core profile: Mesa accepts "
+                            f"it, stricter drivers refuse to compile it; use {instead}")  # fmt: skip
+    return warnings
+
+
 def _without_directives(code: str) -> str:
     """Blank out preprocessor lines (``#version 330 core``, a ``#define`` continued with ``\\``), which end in no ``;``."""
     return re.sub(r"(?m)^[ \t]*#(?:[^\n]*\\\r?\n)*[^\n]*", lambda m: re.sub(r"[^\n]", " ", m.group(0)), code)

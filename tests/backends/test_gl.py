@@ -376,3 +376,14 @@ def test_a_shader_that_always_adds_both_lights_fails(tmp_path, expectations):
         assert _verdicts(backend, expectations, [case])[case.name].status == "failed"
     finally:
         backend.close()
+
+
+def test_a_built_in_the_core_profile_removed_is_warned_of(tmp_path):
+    frag = REF_FRAG.replace("texture(texImage, vs_out_tex0.st)", "texture2D(texImage, vs_out_tex0.st)")
+    assert frag != REF_FRAG
+    backend = _backend(_submission(tmp_path, frag=frag))
+    try:  # Mesa compiles it
+        warnings = backend.render(CASE, "mesh").info["warnings"]
+    finally:
+        backend.close()
+    assert any(w.startswith("phong.frag:") and "texture2D is not in the GLSL 330 core profile" in w for w in warnings)

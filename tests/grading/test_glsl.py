@@ -1,6 +1,6 @@
 """Reading GLSL without a GPU: declarations (as students write them) and compile logs."""
 
-from conformance.grading.glsl import compile_messages, declarations
+from conformance.grading.glsl import compile_messages, declarations, portability_warnings
 
 SOURCE = """#version 330 core
 // uniform vec3 commented_out;
@@ -30,3 +30,15 @@ def test_compile_logs_name_the_file_and_line():
     files = {"vertex_shader": "phong.vert", "fragment_shader": "phong.frag"}
     assert compile_messages(mesa, files) == ["phong.frag:12:5: error: `Kx' undeclared"]
     assert compile_messages(nvidia, files) == ['phong.vert:7: error C1008: undefined variable "Kx"']
+
+
+def test_built_ins_the_core_profile_removed_are_warned_of():
+    """A teacher's texture2D under #version 330 core scored 100 % on Mesa; a strict driver refuses to compile it."""
+    source = "#version 330 core\n// texture2D in a comment is fine\nvoid main() {\n  c = texture2D(t, uv);\n}\n"
+    assert portability_warnings(source, "flat.frag") == [
+        ("flat.frag:4: texture2D is not in the GLSL 330 core profile: Mesa accepts it, stricter drivers refuse to "
+         "compile it; use texture")]  # fmt: skip
+    assert portability_warnings(source.replace("core", "compatibility"), "f") == []
+    assert portability_warnings(source.replace("330 core", "120"), "f") == []
+    assert portability_warnings("#version 330 core\nvoid main() { gl_FragColor = c; }", "f")[0].startswith(
+        "f:2: gl_FragColor is not in")

@@ -114,7 +114,7 @@ def test_summary_links_escape_the_folder_name_and_csv_cells_are_never_formulas(t
     html_path, csv_path = write_summary(rows, tmp_path)
     page = html_path.read_text()
     assert 'href="bob%20smith%20%232/index.html"' in page and "=SUM(1+1)&lt;b&gt;" in page
-    assert "2 judged, 1 skipped" in page and "Binding: no uniform for eye" in page
+    assert "2 judged, 1 skipped" in page and "Warnings: no uniform for eye" in page
     table = {r["submission"]: r for r in csv.DictReader(csv_path.open())}
     assert set(table) == {"bob smith #2", "'=SUM(1+1)<b>"}
     assert table["bob smith #2"]["cases_judged"] == "2" and table["bob smith #2"]["cases_skipped"] == "1"
