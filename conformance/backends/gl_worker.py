@@ -18,7 +18,7 @@ import traceback
 
 import numpy as np
 
-from conformance.grading.glsl import compile_messages, declarations, portability_warnings
+from conformance.grading.glsl import compile_messages, declarations, portability_warnings, strip_comments
 from conformance.grading.profiles import ATTRIBUTE_TYPES, UNIFORM_TYPES, Profile
 from reference_impl.camera import projection_matrix, view_matrix
 from reference_impl.expectation import drawn_mesh
@@ -72,6 +72,13 @@ def role_values(case) -> dict:
     return values
 
 
+def _written(source: str, name: str) -> bool:
+    """Whether the shader assigns to ``name`` (``name = ...``, ``name.rgb *= ...``, or passes it to a function, which
+    may write it as an ``out`` parameter)."""
+    code = strip_comments(source)
+    return re.search(rf"\b{re.escape(name)}\b\s*(?:\.\w+|\[[^\]]*\])?\s*(?:[-+*/]?=(?!=)|[,)])", code) is not None
+
+
 class BoundProgram:
     """A linked program and how each role maps onto its declared, active names."""
 
@@ -98,6 +105,11 @@ class BoundProgram:
                 f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}. "
                 f"Fix: declare `out vec4 {profile.outputs['colour'][0]};` and write the colour to it"
             )
+        if not _written(pair.fragment_source, colour):
+            line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
+            self.warnings.append(f"{fname}:{line}: out {colour} is declared but never written: the image is whatever "
+                                 "the driver reads there (Mesa: another output the shader writes; a strict driver: "
+                                 f"nothing). Fix: write the colour to {colour}")  # fmt: skip
         try:
             self.prog = ctx.program(
                 vertex_shader=pair.vertex_source,

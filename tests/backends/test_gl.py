@@ -387,3 +387,18 @@ def test_a_built_in_the_core_profile_removed_is_warned_of(tmp_path):
     finally:
         backend.close()
     assert any(w.startswith("phong.frag:") and "texture2D is not in the GLSL 330 core profile" in w for w in warnings)
+
+
+def test_a_colour_output_never_written_is_warned_of(tmp_path, reference_gl):
+    """A teacher's shader declared fs_out_col and wrote outColor: Mesa put outColor where fs_out_col was, and it
+    scored 100 %; a strict driver draws nothing."""
+    frag = REF_FRAG.replace("out vec4 fs_out_col;", "out vec4 fs_out_col;\nout vec4 outColor;").replace(
+        "fs_out_col = vec4(", "outColor = vec4(")
+    backend = _backend(_submission(tmp_path, frag=frag))
+    try:
+        warned = backend.render(CASE, "mesh").info["warnings"]
+        lab = reference_gl.render(CASE, "mesh").info.get("warnings", [])
+    finally:
+        backend.close()
+    assert any(w.startswith("phong.frag:8: out fs_out_col is declared but never written") for w in warned), warned
+    assert not any("never written" in w for w in lab)
