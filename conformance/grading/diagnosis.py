@@ -212,7 +212,6 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, 
     """
     if _nan_pixels(rendered).any():
         return {term: "unknown (NaN output)" for term in TERMS}
-    judged = expected.mask == 0
     R = rendered.astype(np.float64)
     references = {} if references is None else references
     if not references:
@@ -230,22 +229,40 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, 
             continue
         if contributions is not None:
             contributions[term] = (submission_term, reference_term)
-        err = np.abs(submission_term - reference_term)
-        bound = 2 * expected.tolerance + 1e-5
-        off = np.any(err > bound, axis=-1) & judged
-        # The difference of two renders carries the rounding of the submission's own values, which the
-        # reference's tolerance does not bound where those are far off (a highlight 40 times too bright
-        # made the ambient term off by 1.03x the bound on 1 pixel of 28 902): a few pixels a little over
-        # are forgiven, none far over (an unclamped diffuse term is off on 22 pixels of case 11, by 0.03).
-        lit = judged & np.any((np.abs(reference_term) > 1e-4) | (np.abs(submission_term) > 1e-4), axis=-1)
-        far = np.any(err > TERM_OUTLIER_FACTOR * bound, axis=-1) & judged
-        if not far.any() and off.sum() <= TERM_OUTLIERS * max(int(lit.sum()), 1):
-            out[term] = "ok"
-        elif np.abs(submission_term[judged]).max(initial=0.0) <= 1e-4:
-            out[term] = "missing"
-        else:
-            out[term] = "wrong"
+        out[term] = _term_status(submission_term, reference_term, expected)
     return out
+
+
+def _term_status(submission_term: np.ndarray, reference_term: np.ndarray, expected: Expectation) -> str:
+    """``ok``, ``missing`` or ``wrong``: the submission's contribution of a term against the reference's."""
+    judged = expected.mask == 0
+    err = np.abs(submission_term - reference_term)
+    bound = 2 * expected.tolerance + 1e-5
+    off = np.any(err > bound, axis=-1) & judged
+    # The difference of two renders carries the rounding of the submission's own values, which the
+    # reference's tolerance does not bound where those are far off (a highlight 40 times too bright
+    # made the ambient term off by 1.03x the bound on 1 pixel of 28 902): a few pixels a little over
+    # are forgiven, none far over (an unclamped diffuse term is off on 22 pixels of case 11, by 0.03).
+    lit = judged & np.any((np.abs(reference_term) > 1e-4) | (np.abs(submission_term) > 1e-4), axis=-1)
+    far = np.any(err > TERM_OUTLIER_FACTOR * bound, axis=-1) & judged
+    if not far.any() and off.sum() <= TERM_OUTLIERS * max(int(lit.sum()), 1):
+        return "ok"
+    if np.abs(submission_term[judged]).max(initial=0.0) <= 1e-4:
+        return "missing"
+    return "wrong"
+
+
+def _ambient_from_kd(case, terms: dict, contributions: dict, references: dict, expected: Expectation) -> bool:
+    """Whether the ambient light is written ``La * Kd``: zeroing Ka changes nothing, and zeroing Kd takes that
+    ambient light away with the diffuse, which is right once it is counted (a teacher's was charged the diffuse
+    item too)."""
+    Ka, Kd = (np.asarray(v, dtype=np.float64) for v in (case.scene.material.Ka, case.scene.material.Kd))
+    if terms.get("ambient") != "missing" or terms.get("diffuse") != "wrong" or "diffuse" not in contributions:
+        return False
+    if references.get("ambient") is None or not np.all(Ka > 0) or np.allclose(Ka, Kd):
+        return False
+    submission_term, reference_term = contributions["diffuse"]
+    return _term_status(submission_term, reference_term + references["ambient"] * (Kd / Ka), expected) == "ok"
 
 
 def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.ndarray, judged) -> float | None:
@@ -391,12 +408,18 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         mistakes = [m for m in mistakes if not _terms_contradict(case, m["id"], expected, terms, references)]
     if curve and "ok" in terms.values():  # an output curve changes every term: one that matches rules it out
         mistakes = []
-    found = {"mistakes": mistakes, "terms": terms, **({"nothing_drawn": True} if nothing_drawn else {})}
+    notes = []
+    if _ambient_from_kd(case, terms, contributions, references, expected):
+        terms.update(ambient="wrong", diffuse="ok")
+        notes.append("The ambient light is La * Kd: it is La * Ka.")
+    found = {"mistakes": mistakes, "terms": terms, **({"nothing_drawn": True} if nothing_drawn else {}),
+             **({"notes": notes} if notes else {})}
     # the mistakes this case could tell and did not name: the rubric weighs a mistake over every case
     found["ruled_out"] = sorted(set(shown) - {m["id"] for m in mistakes})
     if not mistakes and terms.get("specular") == "wrong" and "specular" in contributions:
         power = fit_specular_power(case.scene, *contributions["specular"], judged)
         if power is not None:
             found["specular_power"] = {"case": float(case.scene.material.specular_power), "fitted": power}
-    found["sentence"] = sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))
+    found["sentence"] = " ".join([sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power")),
+                                  *notes])
     return found

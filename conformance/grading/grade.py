@@ -164,7 +164,8 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     if not notes and terms == diagnosis.get("terms", {}) and mistakes == diagnosis.get("mistakes", []):
         return diagnosis
     said = sentence(mistakes, terms, specular_power=diagnosis.get("specular_power"))
-    return {**diagnosis, "mistakes": mistakes, "terms": terms, "sentence": " ".join([said, *notes])}
+    return {**diagnosis, "mistakes": mistakes, "terms": terms,
+            "sentence": " ".join([said, *diagnosis.get("notes", []), *notes])}
 
 
 def rubric(records: list[dict], profile: str = "elte") -> dict:

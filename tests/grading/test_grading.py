@@ -389,3 +389,19 @@ def test_a_port_that_covers_other_pixels_is_told_so(case_name, monkeypatch):
         shown = render_variant(case.scene, mistake, exp.raster).astype(np.float32)
         if judge(shown, exp).status == "failed" and diagnose_coverage(shown, exp):
             assert mistake.id in [m["id"] for m in diagnose_mistakes(case, shown, exp)], mistake.id
+
+
+def test_an_ambient_written_with_kd_is_charged_to_the_ambient_term_alone(tmp_path):
+    """A teacher's La * Kd ambient: zeroing Kd took that ambient away with the diffuse light, and the diffuse item
+    was charged as well as the ambient one."""
+    folder = tmp_path / "ambient-kd"
+    folder.mkdir()
+    (folder / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
+    source = (ROOT / "shaders" / "reference" / "phong.frag").read_text()
+    assert "vec3 ambient = La * Ka;" in source
+    (folder / "phong.frag").write_text(source.replace("vec3 ambient = La * Ka;", "vec3 ambient = La * Kd;"))
+    cases = [c for c in CASES if c.name == "05_sphere_phong"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "failed"
+    assert record["diagnosis"]["terms"] == {"ambient": "wrong", "diffuse": "ok", "specular": "ok"}
+    assert "The ambient light is La * Kd: it is La * Ka." in record["diagnosis"]["sentence"]
