@@ -99,9 +99,11 @@ def position_rounding(scene: Scene, magnitude) -> np.ndarray:
     ``v = M x + t`` is a sum of four products per component, each rounded: ``4u`` times
     ``sum_j |M_ij x_j| + |t_i|``, which is at most ``sqrt(3) (|v| + 2|t|)`` (``|M x| <= |v| + |t|``).
     ``magnitude`` is ``|v|`` of what the position is made from: the point itself where a ray
-    caster finds it, the largest ``|v_j|`` of the triangle's corners where it is a weighted sum
-    of them (an interpolated ``p``, or Mitsuba's ``b0 v0 + b1 v1 + b2 v2``), whose rounding is
-    absolute: a 2000-unit floor carries that of corners 1000 units away right next to the eye.
+    caster finds it on the sphere, the largest ``|v_j|`` of the triangle's corners where it is a
+    weighted sum of them (an interpolated ``p``, or Mitsuba's ``b0 v0 + b1 v1 + b2 v2``), the
+    plane's largest corner on the analytic plane (a caster may map the hit back from its uv):
+    the rounding is absolute, so a 2000-unit floor carries that of corners 1000 units away
+    right next to the eye.
     It grows with the position's magnitude, not with the distances the unit vectors are
     formed over, so it is not part of :data:`EPS_DIR`: a scene far from the origin turns
     ``l`` and ``e`` by it over ``|q - p|`` and ``|eye - p|`` (a reviewer's sphere at x = 2000).

@@ -17,8 +17,10 @@ correctly rounded in GLSL (relative error ``u``).
    llvmpipe errors away from outlines are 10-50 times smaller: see
    ``docs/error-model.md``), plus item 7c where the inputs are interpolated, plus the
    rounding of the positions themselves, which is absolute, not relative to the
-   vectors formed from them: ``7u (|p| + 2|t|) + u |q|`` over ``|q - p|`` for ``l``
-   (:func:`reference_impl.shading.position_rounding`), the same with the eye for ``e``.
+   vectors formed from them: ``7u (|v| + 2|t|) + u |q|`` over ``|q - p|`` for ``l``,
+   ``|v|`` the magnitude of what ``p`` is made from (the hit itself, or the largest
+   corner of the triangle or plane it is a weighted sum of:
+   :func:`reference_impl.shading.position_rounding`), the same with the eye for ``e``.
    Where that reaches 2 the light lies on the surface and ``l`` has no direction
    (``normalize(0)`` is undefined): don't-care, reason ``light-at-surface``.
 2. **Diffuse.** ``ndl = dot(l, n)``: ``|δndl| <= |δl| + |δn| + 3u`` ``= 2 EPS_DIR + 3u``

@@ -73,9 +73,12 @@ def role_values(case) -> dict:
 
 
 def _written(source: str, name: str) -> bool:
-    """Whether the shader assigns to ``name`` (``name = ...``, ``name.rgb *= ...``, or passes it to a function, which
-    may write it as an ``out`` parameter)."""
+    """Whether the shader may write ``name``: assigns to it (``name = ...``, ``name.rgb *= ...``), passes it to a
+    function (an ``out`` parameter), or names it in a macro (which may do either). Its declarations do not count."""
     code = strip_comments(source)
+    if re.search(rf"(?m)^[ \t]*#.*\b{re.escape(name)}\b", code):
+        return True
+    code = re.sub(r"\bout\b[^;{}]*;", ";", code)  # out vec4 fs_out_col, other;
     return re.search(rf"\b{re.escape(name)}\b\s*(?:\.\w+|\[[^\]]*\])?\s*(?:[-+*/]?=(?!=)|[,)])", code) is not None
 
 

@@ -40,10 +40,10 @@ def _nan_pixels(image) -> np.ndarray:
     return ~np.all(np.isfinite(image), axis=-1)
 
 
-def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, shown: list | None = None) -> list[dict]:
+def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_tell: list | None = None) -> list[dict]:
     """The known mistakes that explain ``rendered``, best first, each with its evidence.
 
-    ``shown``, if given, receives the id of every mistake whose image fails the case: one the case can tell.
+    ``could_tell``, if given, receives the id of every mistake whose image fails the case: one the case can tell.
     """
     scene = case.scene
     judged = expected.mask == 0
@@ -63,8 +63,8 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, shown: 
             if overlap >= 0.5:
                 candidates.append((1.0 - overlap, mistake, {"nan_pixels": int(broken.sum()), "nan_overlap": overlap}, M))
             continue
-        if shown is not None and np.any(np.abs(_clip(M) - E) > expected.tolerance, axis=-1)[judged].any():
-            shown.append(mistake.id)
+        if could_tell is not None and np.any(np.abs(_clip(M) - E) > expected.tolerance, axis=-1)[judged].any():
+            could_tell.append(mistake.id)
         diff = np.abs(R - _clip(M))
         err_m = float(diff[judged].mean())
         within = np.all(diff <= expected.tolerance + 1e-6, axis=-1)
@@ -256,9 +256,9 @@ def _ambient_from_kd(case, terms: dict, contributions: dict, references: dict, e
     """Whether the ambient light is written ``La * Kd``: zeroing Ka changes nothing, and zeroing Kd takes that
     ambient light away with the diffuse, which is right once it is counted (a teacher's was charged the diffuse
     item too)."""
-    Ka, Kd = (np.asarray(v, dtype=np.float64) for v in (case.scene.material.Ka, case.scene.material.Kd))
     if terms.get("ambient") != "missing" or terms.get("diffuse") != "wrong" or "diffuse" not in contributions:
         return False
+    Ka, Kd = (np.asarray(v, dtype=np.float64) for v in (case.scene.material.Ka, case.scene.material.Kd))
     if references.get("ambient") is None or not np.all(Ka > 0) or np.allclose(Ka, Kd):
         return False
     submission_term, reference_term = contributions["diffuse"]
@@ -293,13 +293,10 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     """The lighting terms a failure is attributed to, or ``None`` when it spoils every one.
 
     A mistake outside the lighting (a flipped image, a wrong texture lookup, an output curve) blames none: the
-    terms may be right, and a student whose mistake is named loses no more than one whose mistake is not. Nor
-    does an image with nothing drawn, which shows nothing of them.
+    terms may be right, and a student whose mistake is named loses no more than one whose mistake is not.
     """
     from conformance.grading.variants import MISTAKES
 
-    if diagnosis.get("nothing_drawn"):  # like a render that broke, it shows nothing of the terms
-        return set()
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
     named += [() for m in diagnosis.get("mistakes", []) if m["id"] == "output-curve"]
@@ -395,8 +392,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     nothing_drawn = bool(judged.any()) and bool(np.allclose(shown[expected.coverage], background, rtol=0, atol=1e-6))
     max_error = float(np.abs(shown - np.clip(expected.image, 0.0, 1.0))[judged].max(initial=0.0))
     # A mistake never explains an empty image better than "nothing was drawn" does.
-    shown = []
-    mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected, shown)
+    could_tell = []
+    mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected, could_tell)
     curve = None if mistakes or nothing_drawn else diagnose_output_curve(rendered, expected)
     mistakes = [curve] if curve else mistakes
     contributions, references = {}, {}
@@ -415,7 +412,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     found = {"mistakes": mistakes, "terms": terms, **({"nothing_drawn": True} if nothing_drawn else {}),
              **({"notes": notes} if notes else {})}
     # the mistakes this case could tell and did not name: the rubric weighs a mistake over every case
-    found["ruled_out"] = sorted(set(shown) - {m["id"] for m in mistakes})
+    found["ruled_out"] = sorted(set(could_tell) - {m["id"] for m in mistakes})
     if not mistakes and terms.get("specular") == "wrong" and "specular" in contributions:
         power = fit_specular_power(case.scene, *contributions["specular"], judged)
         if power is not None:

@@ -57,8 +57,9 @@ _COMMENT_START = re.compile(r"/[*/]")
 
 # Built-ins GLSL 1.30 deprecated and the core profile removed: Mesa accepts them under #version 330 core, a strict
 # driver (macOS, some Windows ones) refuses to compile them. name -> what core has instead
-_REMOVED_IN_CORE = {"texture2D": "texture", "texture2DProj": "textureProj", "texture1D": "texture",
-                    "texture3D": "texture", "textureCube": "texture", "gl_FragColor": "an out vec4 variable"}  # fmt: skip
+_REMOVED_IN_CORE = {"texture2D": "texture", "texture2DProj": "textureProj", "texture2DLod": "textureLod",
+                    "texture1D": "texture", "texture3D": "texture", "textureCube": "texture", "shadow2D": "texture",
+                    "gl_FragColor": "an out vec4 variable"}  # fmt: skip
 _CORE_VERSION = re.compile(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)[ \t]*(\w*)")
 
 
@@ -68,12 +69,16 @@ def portability_warnings(source: str, file: str) -> list[str]:
     version = _CORE_VERSION.search(source)
     if version is None or int(version.group(1)) < 150 or version.group(2) == "compatibility":
         return []
-    code, warnings = strip_comments(source), []
+    profile = "ES" if version.group(2) == "es" else "core profile"
+    comments_out = strip_comments(source)
+    code, warnings = _without_directives(comments_out), []
     for name, instead in _REMOVED_IN_CORE.items():
+        if re.search(rf"(?m)^[ \t]*#[ \t]*define[ \t]+{name}\b", comments_out):
+            continue  # a #define texture2D texture shim: the name is the shader's own
         if (found := re.search(rf"\b{name}\b", code)) is not None:
             line = code.count("\n", 0, found.start()) + 1
-            warnings.append(f"{file}:{line}: {name} is not in the GLSL {version.group(1)} core profile: Mesa accepts "
-                            f"it, stricter drivers refuse to compile it; use {instead}")  # fmt: skip
+            warnings.append(f"{file}:{line}: {name} is not in GLSL {version.group(1)} {profile}: Mesa accepts it, "
+                            f"stricter drivers refuse to compile it; use {instead}")  # fmt: skip
     return warnings
 
 

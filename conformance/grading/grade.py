@@ -51,7 +51,10 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         """The submission's warm render time where it is a runaway's, else None."""
         if seconds <= SUSPECT_RENDER_S:
             return None
-        seconds = min(seconds, backend.render(case, "mesh").seconds["render"])
+        try:
+            seconds = min(seconds, backend.render(case, "mesh").seconds["render"])
+        except BackendError:  # drawn once, slowly, and not again within the limit
+            pass
         if seconds <= SUSPECT_RENDER_S:
             return None
         if not lab:
@@ -184,15 +187,17 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
     confined = {dimension for (dimension, *_), n in zip(_CONFINEMENTS, evidence) if n >= 2 and n == max(evidence)}
     out = {}
     for item, tag in RUBRIC:
-        # A render that broke undiagnosed (a compile error, a timeout) says nothing of the lighting terms: it counts
-        # against the shading mode, the light and the score, not against ambient, diffuse or specular. One whose
-        # NaN output a mistake explains counts where that mistake's terms are.
+        # A render that broke undiagnosed (a compile error, a timeout), or drew nothing, says nothing of the lighting
+        # terms: it counts against the shading mode, the light and the score, not against ambient, diffuse or
+        # specular. One whose NaN output a mistake explains counts where that mistake's terms are.
         judged = [r for r in records if tag in r["tags"] and r["status"] in ("passed", "failed", "error")
-                  and not (tag in _TERM_TAGS and r["status"] == "error" and not _diagnosed(r))]  # fmt: skip
+                  and not (tag in _TERM_TAGS and _shows_no_term(r))]  # fmt: skip
         if not judged:
             broke = [r for r in records if tag in r["tags"] and r["status"] == "error"]
+            empty = [r for r in records if tag in r["tags"] and r.get("diagnosis", {}).get("nothing_drawn")]
             skipped = [r for r in records if tag in r["tags"]]
-            feedback = ("not graded: every case with it broke" if broke
+            feedback = ("not graded: every case with it broke" if broke and not empty
+                        else "not graded: every case with it broke or drew nothing" if empty
                         else skipped[0]["reason"] if skipped else "no case tests it")  # fmt: skip
             out[item] = {"judged": 0, "passed": 0, "score": None, "feedback": feedback}
             continue
@@ -221,6 +226,12 @@ def every_term_off(record: dict) -> bool:
     """Whether the term check found every term the case lights off (as a wrong texture makes them)."""
     statuses = [v for v in record.get("diagnosis", {}).get("terms", {}).values() if v != "not in case"]
     return bool(statuses) and all(v in ("missing", "wrong") for v in statuses)
+
+
+def _shows_no_term(record: dict) -> bool:
+    """A render that broke with no mistake to explain it, or that drew nothing of the object."""
+    undiagnosed_error = record["status"] == "error" and not _diagnosed(record)
+    return undiagnosed_error or bool(record.get("diagnosis", {}).get("nothing_drawn"))
 
 
 def _diagnosed(record: dict) -> bool:
@@ -323,11 +334,13 @@ def _sentence_naming(mistake_id: str, failed: list[dict]) -> str:
     return min(naming, key=lambda r: len(r["diagnosis"]["mistakes"]))["diagnosis"]["sentence"]
 
 
-def _ruled_out(mistake_id: str, records: list[dict]) -> bool:
-    """Whether more of the submission's cases that could show ``mistake_id`` rule it out than name it (a teacher's
-    clip-space position looked like reflect-sign on 3 directional cases, not on the 7 others that could tell)."""
-    named = sum(any(m["id"] == mistake_id for m in r.get("diagnosis", {}).get("mistakes", [])) for r in records)
-    return sum(mistake_id in r.get("diagnosis", {}).get("ruled_out", []) for r in records) > named
+def _ruled_out(mistake_id: str, records: list[dict], shadings: set) -> bool:
+    """Whether more of the submission's failing cases in these shading modes (the same shaders) that could show
+    ``mistake_id`` rule it out than name it (a teacher's clip-space position looked like reflect-sign on 3
+    directional cases, not on the 7 others that could tell)."""
+    same = [r for r in records if r.get("shading") in shadings]
+    named = sum(any(m["id"] == mistake_id for m in r.get("diagnosis", {}).get("mistakes", [])) for r in same)
+    return sum(mistake_id in r.get("diagnosis", {}).get("ruled_out", []) for r in same) > named
 
 
 def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: list[dict] = ()) -> str:
@@ -348,7 +361,7 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
         return f"{prefix}: the shaders never use the eye position {eye}: the view vector is normalize({eye} - position)."
     mistakes = Counter(m["id"] for r in failed for m in r.get("diagnosis", {}).get("mistakes", [])[:1])
     top, named = mistakes.most_common(1)[0] if mistakes else (None, 0)
-    ruled = top if top and _ruled_out(top, records) else None
+    ruled = top if top and _ruled_out(top, records, {r.get("shading") for r in failed}) else None
     if ruled:
         top, named = None, 0
     # A mistake one case names is the item's explanation only where it explains at least half of its failures

@@ -402,3 +402,17 @@ def test_a_colour_output_never_written_is_warned_of(tmp_path, reference_gl):
         backend.close()
     assert any(w.startswith("phong.frag:8: out fs_out_col is declared but never written") for w in warned), warned
     assert not any("never written" in w for w in lab)
+
+
+@pytest.mark.parametrize("body, written", [
+    ("fs_out_col = vec4(1);", True), ("fs_out_col.rgb *= 2.0;", True), ("shade(fs_out_col);", True),
+    ("outColor = vec4(1);", False), ("vec4 c = vec4(1); outColor = c == fs_out_col ? c : c;", False),
+])  # fmt: skip
+def test_whether_the_colour_output_is_written_is_read_from_the_source(body, written):
+    """Without a GPU: a macro may write it, its declarations do not ("out vec4 fs_out_col, other;")."""
+    from conformance.backends.gl_worker import _written
+
+    source = f"#version 330 core\nout vec4 fs_out_col, outColor;\nvoid main() {{ {body} }}\n"
+    assert _written(source, "fs_out_col") is written
+    macro = "#version 330 core\n#define OUT fs_out_col\nout vec4 fs_out_col;\nvoid main() { OUT = vec4(1); }\n"
+    assert _written(macro, "fs_out_col")

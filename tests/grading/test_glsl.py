@@ -36,8 +36,11 @@ def test_built_ins_the_core_profile_removed_are_warned_of():
     """A teacher's texture2D under #version 330 core scored 100 % on Mesa; a strict driver refuses to compile it."""
     source = "#version 330 core\n// texture2D in a comment is fine\nvoid main() {\n  c = texture2D(t, uv);\n}\n"
     assert portability_warnings(source, "flat.frag") == [
-        ("flat.frag:4: texture2D is not in the GLSL 330 core profile: Mesa accepts it, stricter drivers refuse to "
+        ("flat.frag:4: texture2D is not in GLSL 330 core profile: Mesa accepts it, stricter drivers refuse to "
          "compile it; use texture")]  # fmt: skip
+    shim = source.replace("// texture2D in a comment", "#define texture2D texture\n//")
+    assert portability_warnings(shim, "f") == []  # the name is the shader's own macro
+    assert "GLSL 300 ES" in portability_warnings(source.replace("330 core", "300 es"), "f")[0]
     assert portability_warnings(source.replace("core", "compatibility"), "f") == []
     assert portability_warnings(source.replace("330 core", "120"), "f") == []
     assert portability_warnings("#version 330 core\nvoid main() { gl_FragColor = c; }", "f")[0].startswith(

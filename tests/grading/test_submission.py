@@ -255,7 +255,7 @@ def test_nothing_drawn_stays_the_diagnosis_when_the_terms_are_checked():
     import numpy as np
 
     from conformance.cases import load_case
-    from conformance.grading.diagnosis import blamed_terms, diagnose
+    from conformance.grading.diagnosis import diagnose
     from conformance.grading.grade import _what_the_shaders_use
     from conformance.grading.profiles import load_profile
     from reference_impl.expectation import mesh_expectation
@@ -266,7 +266,12 @@ def test_nothing_drawn_stays_the_diagnosis_when_the_terms_are_checked():
     found = diagnose(case, empty, expected, rerender=lambda modified: empty)
     assert set(found["terms"].values()) == {"missing"}
     told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "eye_pos"})
-    assert told["sentence"].startswith("Nothing of the object was drawn") and blamed_terms(told) == set()
+    assert told["sentence"].startswith("Nothing of the object was drawn")
+    records = [{**_record(c, "failed", ["ambient", "diffuse", "specular", "point", "phong"]), "diagnosis": told}
+               for c in "ab"]  # fmt: skip
+    scores = rubric(records)  # like a render that broke: the terms are not graded, the light and mode are
+    assert scores["ambient"]["score"] is None and scores["ambient"]["feedback"].startswith("not graded")
+    assert scores["point light"]["score"] == scores["Phong"]["score"] == 0.0
 
 
 def test_a_difference_no_display_shows_is_said_to_be_one():
@@ -494,6 +499,9 @@ def test_an_item_does_not_name_a_mistake_the_other_cases_rule_out():
         r["diagnosis"].update(sentence="Other.", ruled_out=["blinn-phong", "reflect-sign"])
     feedback = rubric(records)["directional light"]["feedback"]
     assert "reflect-sign" not in feedback and feedback == "4 of 4 directional light cases fail; in 1 of them: Other."
+    for r in records[4:]:  # other shaders' cases say nothing of these shaders' mistakes
+        r["shading"], r["tags"] = "gouraud", ["point", "specular", "gouraud"]
+    assert "reflect-sign" in rubric(records)["directional light"]["feedback"]
 
 
 def test_failures_sharing_two_properties_point_at_the_one_more_passing_twins_show():
