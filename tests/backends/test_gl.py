@@ -386,7 +386,7 @@ def test_a_built_in_the_core_profile_removed_is_warned_of(tmp_path):
         warnings = backend.render(CASE, "mesh").info["warnings"]
     finally:
         backend.close()
-    assert any(w.startswith("phong.frag:") and "texture2D is not in the GLSL 330 core profile" in w for w in warnings)
+    assert any(w.startswith("phong.frag:") and "texture2D is not in GLSL 330 core profile" in w for w in warnings)
 
 
 def test_a_colour_output_never_written_is_warned_of(tmp_path, reference_gl):
