@@ -223,14 +223,20 @@ def _object_depths(scene: Scene):
     cam = scene.camera
     forward = np.subtract(cam.target, cam.eye, dtype=np.float64)
     forward /= np.linalg.norm(forward)
-    M, t = scene.world[:3, :3], scene.world[:3, 3]
-    centre = forward @ (t - cam.eye)
     if scene.surface.kind == "sphere":
+        M, t = scene.world[:3, :3], scene.world[:3, 3]
+        centre = forward @ (t - cam.eye)
         reach = scene.surface.radius * np.linalg.norm(M.T @ forward)
         return forward, (centre - reach, centre + reach)
-    hx, hz = scene.surface.size[0] / 2, scene.surface.size[1] / 2
-    depths = [centre + forward @ (M @ (x, 0.0, z)) for x in (-hx, hx) for z in (-hz, hz)]
-    return forward, (min(depths), max(depths))
+    depths = (_plane_corners(scene) - cam.eye) @ forward
+    return forward, (float(depths.min()), float(depths.max()))
+
+
+def _plane_corners(scene: Scene) -> np.ndarray:
+    """The plane's four corners in world space, (4, 3)."""
+    sx, sz = scene.surface.size
+    corners = np.array([[x, 0.0, z, 1.0] for x in (-sx / 2, sx / 2) for z in (-sz / 2, sz / 2)])
+    return (corners @ np.asarray(scene.world, dtype=np.float64).T)[:, :3]
 
 
 def _plane_corner_magnitude(scene: Scene) -> float:
@@ -242,9 +248,7 @@ def _plane_corner_magnitude(scene: Scene) -> float:
     (:func:`reference_impl.shading.position_rounding`): 3.4e-4 next to the eye on a
     2000-unit floor.
     """
-    sx, sz = scene.surface.size
-    corners = np.array([[x, 0.0, z, 1.0] for x in (-sx / 2, sx / 2) for z in (-sz / 2, sz / 2)])
-    return float(np.max(np.linalg.norm((corners @ np.asarray(scene.world, dtype=np.float64).T)[:, :3], axis=1)))
+    return float(np.max(np.linalg.norm(_plane_corners(scene), axis=1)))
 
 
 def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:

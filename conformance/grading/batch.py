@@ -145,6 +145,7 @@ def _item_lines(row: dict, items: list[str]) -> list[tuple[str, str]]:
     so "12 of 13 point light cases fail. It looks like ..." becomes "12 of 13 point light cases fail", and a later
     sentence of the headline (a note, the hint on where the failures are) is left off the item."""
     head, lines = row.get("headline", ""), []
+    said = set(re.split(r"(?<=\.) (?=[A-Z])", head))
     for item in items:
         r = row.get("rubric", {}).get(item)
         if not r or not r.get("feedback"):
@@ -159,7 +160,6 @@ def _item_lines(row: dict, items: list[str]) -> list[tuple[str, str]]:
                 text = count
         # a later sentence the headline says already (a note on an unused uniform) is not said again
         first, *later = re.split(r"(?<=\.) (?=[A-Z])", text)
-        said = set(re.split(r"(?<=\.) (?=[A-Z])", head))
         text = " ".join([first, *(sentence for sentence in later if sentence not in said)])
         if hint and hint != head:  # where the failures are confined to, unless it heads the row
             text = text.removesuffix(".") + ". " + hint

@@ -55,17 +55,18 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
     failing = np.any(np.abs(R - E) > expected.tolerance, axis=-1) & judged
     candidates = []
     for mistake in MISTAKES:
-        M = render_variant(scene, mistake, raster)
+        image = render_variant(scene, mistake, raster)
+        M = _clip(image)  # clipped once: the candidates keep it
         if broken.any():
             # NaN output: which mistake makes NaN at the same pixels?
-            nan_m = _nan_pixels(M)
+            nan_m = _nan_pixels(image)
             overlap = float((broken & nan_m).sum()) / max(float((broken | nan_m).sum()), 1.0)
             if overlap >= 0.5:
                 candidates.append((1.0 - overlap, mistake, {"nan_pixels": int(broken.sum()), "nan_overlap": overlap}, M))
             continue
-        if could_tell is not None and np.any(np.abs(_clip(M) - E) > expected.tolerance, axis=-1)[judged].any():
+        if could_tell is not None and np.any(np.abs(M - E) > expected.tolerance, axis=-1)[judged].any():
             could_tell.append(mistake.id)
-        diff = np.abs(R - _clip(M))
+        diff = np.abs(R - M)
         err_m = float(diff[judged].mean())
         within = np.all(diff <= expected.tolerance + 1e-6, axis=-1)
         explained = float(within[failing].mean()) if failing.any() else 0.0
@@ -80,10 +81,10 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
     if not candidates:
         return []
     candidates.sort(key=lambda c: c[0])
-    best_image = _clip(candidates[0][3])
+    best_image = candidates[0][3]
     named = []
     for score, mistake, evidence, M in candidates:
-        same = np.all(np.abs(_clip(M) - best_image) <= expected.tolerance + 1e-6, axis=-1)[judged].mean() >= 0.99
+        same = np.all(np.abs(M - best_image) <= expected.tolerance + 1e-6, axis=-1)[judged].mean() >= 0.99
         if same or score <= 1.1 * candidates[0][0]:
             named.append({"id": mistake.id, "description": mistake.description, "fix": mistake.fix, "evidence": evidence})
     return named

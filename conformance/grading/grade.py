@@ -67,13 +67,18 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
             return None
         return seconds if seconds > SLOW_RENDER_FACTOR * max(lab_seconds, 1e-4) else None
 
+    declared_by_mode = {}  # the uniforms each shading mode's shaders declare, read once
+
     def on_failure(case, _backend, render, exp, verdict):
         def rerender(modified):
             return backend.render(modified, "mesh").image
 
-        pair = backend.submission.programs.get(case.scene.shading)
-        sources = (pair.vertex_source, pair.fragment_source) if pair else ()
-        declared = {d.name for source in sources for d in declarations(source) if d.storage == "uniform"}
+        mode = case.scene.shading
+        if mode not in declared_by_mode:
+            pair = backend.submission.programs.get(mode)
+            sources = (pair.vertex_source, pair.fragment_source) if pair else ()
+            declared_by_mode[mode] = {d.name for source in sources for d in declarations(source) if d.storage == "uniform"}
+        declared = declared_by_mode[mode]
         try:
             seconds = runaway(case, render.seconds.get("render", 0.0))
             if seconds is not None:  # its image is wherever the driver stopped the loop
