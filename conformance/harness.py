@@ -19,7 +19,7 @@ from conformance.backends.base import Availability, Backend, BackendError, Backe
 from conformance.cases import Case
 from conformance.judge import SSIM_SETTINGS, cannot_judge, judge
 from conformance.results import SCHEMA, base_environment, display_png, write_results
-from reference_impl.expectation import AnalyticUnavailable, with_cracks
+from reference_impl.expectation import AnalyticUnavailable, ray_caster_expectation
 from reference_impl.expectation import expectation as compute_expectation
 from reference_impl.tolerance import MASK_REASONS
 
@@ -149,13 +149,11 @@ class Run:
             except AnalyticUnavailable as exc:  # every backend skips it, for the same reason
                 cache[kind] = (str(exc), 0.0)
         exp, exp_seconds = cache[kind]
+        if kind == "mesh" and not isinstance(exp, str) and (backend.world_coordinates or not backend.watertight):
+            exp, exp_seconds = self._ray_caster_mesh(case, backend, exp, cache)
         if isinstance(exp, str):  # the case has no such expectation, or one that cannot tell renders apart
             rec["reason"] = exp
             return
-        if kind == "mesh" and not backend.watertight:  # a ray caster may see through at shared edges
-            if "mesh, cracks allowed" not in cache:
-                cache["mesh, cracks allowed"] = (with_cracks(exp, case.scene.background), 0.0)
-            exp = cache["mesh, cracks allowed"][0]
         rec["seconds"]["expectation"] = exp_seconds
         try:
             render = backend.render(case, kind)
@@ -188,6 +186,17 @@ class Run:
             t0 = time.perf_counter()
             rec.update(self.on_failure(case, backend, replace(render, image=image), exp, verdict))
             rec["seconds"]["diagnosis"] = time.perf_counter() - t0
+
+    @staticmethod
+    def _ray_caster_mesh(case, backend, exp, cache):
+        """The ``mesh`` expectation as this backend is judged (:func:`ray_caster_expectation`), and its seconds."""
+        key = f"mesh, world coordinates {backend.world_coordinates}, watertight {backend.watertight}"
+        if key not in cache:
+            t0 = time.perf_counter()
+            exp = ray_caster_expectation(case.scene, exp, backend.world_coordinates, backend.watertight)
+            unjudgeable = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
+            cache[key] = (exp if unjudgeable is None else unjudgeable, cache["mesh"][1] + time.perf_counter() - t0)
+        return cache[key]
 
     def close(self) -> dict:
         for b in self.backends:

@@ -167,7 +167,7 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     if surface.kind == "plane":
         rows, cols = slice(0, H), slice(0, W)
     elif surface.kind == "sphere":
-        rows, cols = sphere_window(o, Md, surface.radius, W, H)
+        rows, cols = sphere_window(o, Md, surface.radius, W, H, margin=max(2, int(np.ceil(edge_limit)) + 1))
     else:
         raise ValueError(f"surface {surface.kind!r} has no closed form: the analytic expectation is for plane and sphere")
     # Each block is cast on a grid one pixel wider on every side, beyond the image where

@@ -23,7 +23,15 @@ from .lighting import TermPlan, plan_for
 from .raster import Raster, rasterize
 from .scene import Scene
 from .shading import direction_error, fragment_shader, shade_fragments, vertex_lighting, vertex_shader
-from .tolerance import ABS_FLOOR, EDGE_BAND, MASK_CODES, interpolation_error, sample_position_tolerance, setup_error
+from .tolerance import (
+    ABS_FLOOR,
+    EDGE_BAND,
+    MASK_CODES,
+    interpolation_error,
+    sample_position_tolerance,
+    setup_error,
+    world_coordinates_band,
+)
 
 EXPECTATION_KINDS = ("mesh", "analytic")
 # Fragments shaded at a time: the temporaries stay in cache, and their memory is reused
@@ -140,12 +148,13 @@ def clip_positions(scene: Scene) -> np.ndarray:
     return np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T
 
 
-def mesh_raster(scene: Scene, clip: np.ndarray | None = None) -> Raster:
+def mesh_raster(scene: Scene, clip: np.ndarray | None = None, edge_band: float = EDGE_BAND) -> Raster:
     clip = clip_positions(scene) if clip is None else clip
-    return rasterize(clip, drawn_mesh(scene).triangles, scene.camera.width, scene.camera.height, EDGE_BAND)
+    return rasterize(clip, drawn_mesh(scene).triangles, scene.camera.width, scene.camera.height, edge_band)
 
 
-def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:
+def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64, edge_band: float = EDGE_BAND
+                     ) -> Expectation:  # fmt: skip
     """Rasterise the drawn triangles like OpenGL and shade every covered pixel.
 
     Parameters
@@ -154,13 +163,17 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         Terms to compute; default: only those the case needs (:func:`scene_plan`).
     dtype : numpy dtype
         float64 for the expectation; float32 emulates a GPU's arithmetic.
+    edge_band : float
+        Pixel centres this close to an edge (px) may be decided either way: OpenGL's
+        :data:`~reference_impl.tolerance.EDGE_BAND`, or :func:`world_rounding_band` for a
+        renderer handed float32 world coordinates.
     """
     plan = plan or scene_plan(scene)
     H, W = scene.camera.height, scene.camera.width
     mesh = drawn_mesh(scene)
     vo = vertex_shader(mesh, scene.world, dtype)
     clip = clip_positions(scene)
-    r = mesh_raster(scene, clip)
+    r = mesh_raster(scene, clip, edge_band)
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
     image, tolerance, mask = _new_images(scene)
     interp_err = interpolation_error(r.inv_w_slope, W, H)
@@ -196,15 +209,18 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     )
 
 
-def with_cracks(exp: Expectation, background) -> Expectation:
+def with_cracks(exp: Expectation, background, raster: Raster | None = None) -> Expectation:
     """The ``mesh`` expectation for a ray caster that is not watertight.
 
     Pixel centres within :data:`~reference_impl.tolerance.EDGE_BAND` of an edge
     between two triangles (the rasteriser's alternatives) may show the background
     there: don't-care (reason ``crack``) where that differs from the expected colour.
     A rasteriser's fill rule rules this out, a float32 ray-triangle test need not.
+    ``raster`` is the one with that band, where ``exp`` has a wider one (item 8b): a shared
+    vertex is rounded alike for both its triangles, so the rounding moves an edge, not the gap.
     """
-    pix = np.unique(exp.raster.alt_pix[~exp.raster.alt_tie])  # near an edge, not only a depth tie
+    raster = exp.raster if raster is None else raster
+    pix = np.unique(raster.alt_pix[~raster.alt_tie])  # near an edge, not only a depth tie
     image, tolerance = exp.image.reshape(-1, 3), exp.tolerance.reshape(-1, 3)
     bg = np.asarray(background, dtype=np.float64)
     differs = np.any(np.abs(_display(image[pix]) - _display(bg)) > tolerance[pix], axis=1)
@@ -212,6 +228,20 @@ def with_cracks(exp: Expectation, background) -> Expectation:
     crack = pix[differs & (mask[pix] == 0)]
     _mark(mask, crack, "crack")
     return Expectation(exp.kind, exp.image, exp.tolerance, mask.reshape(exp.mask.shape), exp.coverage, exp.raster)
+
+
+def ray_caster_expectation(scene: Scene, exp: Expectation, world_coordinates: bool, watertight: bool) -> Expectation:
+    """The ``mesh`` expectation ``exp`` as a renderer of that kind is judged.
+
+    One handed float32 world coordinates gets error model item 8b's edge band
+    (:func:`world_rounding_band`) where it is wider than OpenGL's, far from the origin;
+    one whose ray-triangle test is not watertight gets cracks (:func:`with_cracks`).
+    """
+    narrow = exp
+    band = world_rounding_band(scene, "mesh") if world_coordinates else EDGE_BAND
+    if band > EDGE_BAND:
+        exp = mesh_expectation(scene, edge_band=band)
+    return exp if watertight else with_cracks(exp, scene.background, narrow.raster)
 
 
 def _object_depths(scene: Scene):
@@ -251,6 +281,35 @@ def _plane_corner_magnitude(scene: Scene) -> float:
     return float(np.max(np.linalg.norm(_plane_corners(scene), axis=1)))
 
 
+def world_rounding_band(scene: Scene, kind: str) -> float:
+    """Error model item 8b for this case: the outline band (px) of a renderer handed float32 world coordinates.
+
+    A caster of the ``analytic`` surface works in the object's own space (Mitsuba's sphere
+    instance and rectangle take the ray there), so the world matrix's condition number
+    enters; the ``mesh`` is handed over in world space, vertex by vertex.
+    """
+    cam = scene.camera
+    focal = cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2))
+    eye = float(np.linalg.norm(cam.eye))
+    world = np.asarray(scene.world, dtype=np.float64)
+    if kind == "analytic":
+        sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
+        cond = float(sigma[0] / sigma[-1])
+        _, (nearest, _) = _object_depths(scene)
+        if scene.surface.kind == "plane":
+            reach = _plane_corner_magnitude(scene)
+        else:
+            reach = float(np.linalg.norm(world[:3, 3]) + sigma[0] * scene.surface.radius)
+    else:
+        cond = 1.0
+        positions = drawn_mesh(scene).positions @ world[:3, :3].T + world[:3, 3]
+        forward = np.subtract(cam.target, cam.eye, dtype=np.float64)
+        forward /= np.linalg.norm(forward)
+        reach = float(np.max(np.linalg.norm(positions, axis=1)))
+        nearest = float(np.min((positions - cam.eye) @ forward))
+    return world_coordinates_band(focal, reach + eye, max(nearest, cam.near), cond)
+
+
 def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:
     """Cast the ideal surface at pixel centres and evaluate the model per pixel.
 
@@ -272,7 +331,9 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     forward, (nearest, farthest) = _object_depths(scene)
     clip_reaches = not near <= nearest <= farthest <= far  # then the hits themselves are looked at
     magnitude = _plane_corner_magnitude(scene) if scene.surface.kind == "plane" else None
-    for hits in cast_blocks(scene, edge_distance, uv=plan.texture):  # blocks of rows, cast and shaded in turn
+    # Every renderer of the ideal surface is a ray caster in world coordinates (item 8b).
+    band = world_rounding_band(scene, "analytic")
+    for hits in cast_blocks(scene, edge_distance, uv=plan.texture, edge_limit=2 * band):  # blocks of rows, cast and shaded in turn
         if clip_reaches:
             depth = hits.position @ forward - forward @ scene.camera.eye
             if len(depth) and not near <= depth.min() <= depth.max() <= far:
@@ -292,7 +353,7 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
 
         _paint(image, tolerance, mask, hits.pix, shade)
         coverage[hits.pix] = True
-    _mark(mask, np.flatnonzero(edge_distance.ravel() <= EDGE_BAND), "silhouette")
+    _mark(mask, np.flatnonzero(edge_distance.ravel() <= band), "silhouette")
     image, coverage = image.reshape(H, W, 3), coverage.reshape(H, W)
     return Expectation(
         "analytic",

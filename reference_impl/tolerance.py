@@ -102,6 +102,20 @@ correctly rounded in GLSL (relative error ``u``).
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
    decided either way: don't-care (``silhouette`` against the background, ``edge``
    between triangles) wherever the two outcomes differ by more than the tolerance.
+8b. **Coverage in float32 world coordinates.** A ray tracer is handed the vertices (or
+   the instance's transform) and the eye in world coordinates, rounded to float32, not
+   a camera-relative ``MVP``: each point moves by up to ``u |x|``, and the eye by
+   ``u |eye|``, which moves the outline of a point at view depth ``z`` by
+   ``u f (|x| + |eye|) / z`` px (``f`` the focal length in pixels); a caster that
+   works in object space turns that by the condition number of ``world``. With ``16 u f``
+   for the rays' directions and the intersection's own rounding,
+   :func:`world_coordinates_band` ``= max(EDGE_BAND, u f (cond (R + |eye|) / z_min + 16))``,
+   ``R`` the largest ``|x|`` of the object and ``z_min`` its nearest depth, replaces
+   :data:`EDGE_BAND` for such renderers. It matters only far from the origin: on the
+   shipped cases the formula gives at most 0.18 ``EDGE_BAND`` (case 08); for a sphere at
+   x = 10 000 seen from 3.2 in 256 pixels it is 0.16 px (Mitsuba's outline was measured
+   0.0095 px off in 128 pixels, where it is 0.08 px). Cracks keep :data:`EDGE_BAND`: a
+   shared vertex is rounded alike for its triangles.
 9. A floor of :data:`ABS_FLOOR` ``= 2^{-20}`` covers the rounding of values near 0.
 
 Both images are clamped to [0, 1] before comparison (SPEC §2), so the tolerance is
@@ -136,6 +150,25 @@ MASK_REASONS = {
                              "vector normalize(q - p) has no direction (GLSL leaves normalize(0) undefined)")),
 }
 MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
+
+
+def world_coordinates_band(focal_px: float, extent: float, nearest_depth: float, cond: float = 1.0) -> float:
+    """Item 8b: the band, in pixels, within which a renderer in float32 world coordinates may move the outline.
+
+    .. math:: \\max\\left(\\mathrm{EDGE\\_BAND},\\; u f \\left(\\kappa\\,\\frac{R}{z_{min}} + 16\\right)\\right)
+
+    Parameters
+    ----------
+    focal_px : float
+        ``f = H / (2 tan(fov_y / 2))``: a displacement ``d`` at view depth ``z`` moves its image by ``f d / z`` px.
+    extent : float
+        ``R``: the largest ``|x|`` of the object's world points plus ``|eye|``.
+    nearest_depth : float
+        ``z_min``: the object's nearest view depth (at least the near plane's).
+    cond : float
+        ``kappa``: the condition number of ``world`` where the caster works in object space, else 1.
+    """
+    return max(EDGE_BAND, U * focal_px * (cond * extent / nearest_depth + 16))
 
 
 def pow_relative_error(x: np.ndarray, s: float) -> np.ndarray:

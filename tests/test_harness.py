@@ -1,4 +1,5 @@
-"""The harness's judgement of backends by what they are: a ray caster that is not watertight may see cracks."""
+"""The harness's judgement of backends by what they are: a ray caster that is not watertight may see cracks,
+one handed float32 world coordinates may move a far object's outline by their rounding."""
 
 from dataclasses import replace
 from pathlib import Path
@@ -7,10 +8,10 @@ import numpy as np
 import pytest
 
 from conformance.backends.base import Availability, Backend, Render
-from conformance.cases import load_cases
+from conformance.cases import load_case, load_cases
 from conformance.harness import run_cases
 from conformance.judge import judge
-from reference_impl.expectation import mesh_expectation, with_cracks
+from reference_impl.expectation import mesh_expectation, ray_caster_expectation, with_cracks
 from reference_impl.tolerance import MASK_CODES
 
 CASE = next(c for c in load_cases(Path(__file__).resolve().parents[1] / "cases") if c.name == "05_sphere_phong")
@@ -63,6 +64,40 @@ def test_the_harness_allows_cracks_only_to_backends_that_are_not_watertight(tmp_
     status = {r["backend"]: r["status"] for r in results["records"]}
     assert status == {"test-ray-caster": "passed", "test-rasteriser": "failed"}
     assert "crack" in results["mask_reasons"]
+
+
+FAR = load_case(Path(__file__).resolve().parent / "backends" / "data" / "far_outline.toml")
+FAR = replace(FAR, scene=replace(FAR.scene, camera=replace(FAR.scene.camera, width=128, height=128)))
+
+
+class _WorldCaster(Backend):
+    """Renders the reference's image of a far sphere with one background pixel within item 8b's band covered."""
+
+    name = "test-world-caster"
+
+    def availability(self):
+        return Availability(True)
+
+    def render(self, case, expectation):
+        narrow = mesh_expectation(case.scene)
+        wide = ray_caster_expectation(case.scene, narrow, world_coordinates=True, watertight=True)
+        outside = np.flatnonzero((wide.mask.reshape(-1) == MASK_CODES["silhouette"]) & ~narrow.coverage.reshape(-1)
+                                 & (narrow.mask.reshape(-1) == 0))  # fmt: skip
+        image = narrow.image.copy().reshape(-1, 3)
+        image[outside[0]] = narrow.image.reshape(-1, 3)[np.flatnonzero(narrow.coverage.reshape(-1))[0]]
+        return Render(image.reshape(narrow.image.shape))
+
+
+class _CameraRelative(_WorldCaster):
+    name = "test-camera-relative"
+
+
+def test_the_harness_widens_the_outline_band_only_for_backends_in_world_coordinates(tmp_path):
+    caster = _WorldCaster()
+    caster.world_coordinates = True
+    results = run_cases([FAR], [caster, _CameraRelative()], tmp_path, quiet=True)
+    status = {r["backend"]: r["status"] for r in results["records"] if r["expectation"] == "mesh"}
+    assert status == {"test-world-caster": "passed", "test-camera-relative": "failed"}
 
 
 def test_cracks_do_not_count_against_the_masked_share_cap():

@@ -61,6 +61,10 @@ class Backend(ABC):
     #: False for a ray caster whose ray-triangle test is not watertight: next to an edge between two
     #: triangles a ray may slip through to the background, which the ``mesh`` judgement then allows
     watertight: bool = True
+    #: True for a renderer handed the vertices and the eye in float32 world coordinates (a ray tracer's
+    #: scene) rather than through a camera-relative ``MVP``: far from the origin their rounding moves the
+    #: outline, and the ``mesh`` judgement widens its edge band by it (error model item 8b)
+    world_coordinates: bool = False
 
     @abstractmethod
     def availability(self) -> Availability: ...

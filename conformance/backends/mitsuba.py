@@ -264,6 +264,7 @@ class MitsubaBackend(Backend):
     name = "mitsuba"
     expectations = ("mesh", "analytic")
     watertight = False  # measured: a ray can slip between two triangles within ~1e-3 px of their edge
+    world_coordinates = True  # the mesh's vertices, the eye and the instance's to_world, in float32
 
     def __init__(self, variant: str | None = None, **_options):
         if variant:

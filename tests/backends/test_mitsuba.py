@@ -263,12 +263,15 @@ def test_cases_found_by_stress_runs_conform(auto, case, kind):
     """tests/backends/data: cases from stress runs that once failed somewhere (each file's description says where:
     gouraud_slivers, the vertex lighting weighted by Mesh.eval_attribute_3's barycentrics; small_sphere, the radius
     is the sphere plugin's own, not a scale of the instance; far_from_origin and floor_through_near_plane, the
-    rounding of the positions themselves). A `mesh` render is judged as the harness judges Mitsuba: a ray may slip
-    through at a shared edge (light_at_vertex's 128 triangles show one such crack)."""
-    from reference_impl.expectation import with_cracks
+    rounding of the positions themselves; far_outline, item 8b's band). A `mesh` render is judged as the harness
+    judges Mitsuba: a ray may slip through at a shared edge (light_at_vertex's 128 triangles show one such crack),
+    and the outline moves by the rounding of the world coordinates it is handed."""
+    from reference_impl.expectation import ray_caster_expectation
 
     render = auto.render(case, kind)
-    exp = with_cracks(expected(case, "mesh"), case.scene.background) if kind == "mesh" else expected(case, kind)
+    exp = expected(case, kind)
+    if kind == "mesh":
+        exp = ray_caster_expectation(case.scene, exp, auto.world_coordinates, auto.watertight)
     verdict = judge(render.image, exp, case.masked_share_cap, case.extra_tolerance)
     assert verdict.status == "passed", verdict.summary()
 

@@ -115,3 +115,30 @@ def test_a_point_light_at_a_vertex_makes_only_what_it_lights_dont_care(shading):
     else:
         assert undefined.any() and not (undefined & ~around).any()
         assert not (around & (exp.mask == 0)).any()  # every fragment the vertex weighs in
+
+
+def test_the_world_coordinates_band_is_openGLs_on_the_shipped_cases_and_grows_far_from_the_origin():
+    """Item 8b widens the outline band only for a scene far from the origin (tests/backends/data/far_outline.toml:
+    a sphere at x = 10 000 seen from 3.2 in 256 px): the silhouette there covers every pixel OpenGL's band
+    masks and more, while cracks stay on OpenGL's band (a shared vertex is rounded alike for its triangles)."""
+    from conformance.cases import load_case
+    from reference_impl.tolerance import EDGE_BAND, MASK_CODES
+
+    for case in CASES:
+        kinds = ("mesh", "analytic") if E.has_analytic(case.scene) else ("mesh",)
+        assert all(E.world_rounding_band(case.scene, kind) == EDGE_BAND for kind in kinds), case.name
+    scene = load_case(Path(__file__).resolve().parents[1] / "backends" / "data" / "far_outline.toml").scene
+    scene = resized(scene, 128)
+    assert 0.05 < E.world_rounding_band(scene, "mesh") < 0.2 and 0.05 < E.world_rounding_band(scene, "analytic") < 0.2
+    narrow = E.mesh_expectation(scene)
+    wide = E.ray_caster_expectation(scene, narrow, world_coordinates=True, watertight=True)
+    silhouette = MASK_CODES["silhouette"]
+    assert np.all(wide.mask[narrow.mask == silhouette] == silhouette)
+    assert np.count_nonzero(wide.mask == silhouette) > 4 * np.count_nonzero(narrow.mask == silhouette)
+    np.testing.assert_array_equal(wide.image, narrow.image)
+    cracked = E.ray_caster_expectation(scene, narrow, world_coordinates=True, watertight=False)
+    crack = np.flatnonzero(cracked.mask.reshape(-1) == MASK_CODES["crack"])
+    assert len(crack) and set(crack) <= set(narrow.raster.alt_pix.tolist())
+    # The analytic expectation widens its silhouette alike
+    analytic = E.analytic_expectation(scene)
+    assert np.count_nonzero(analytic.mask == silhouette) > 4 * np.count_nonzero(narrow.mask == silhouette)

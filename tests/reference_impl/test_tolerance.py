@@ -10,6 +10,7 @@ from refimpl_scenes import shipped_cases
 from reference_impl import geometry
 from reference_impl.expectation import drawn_mesh, mesh_raster, mvp_matrix
 from reference_impl.tolerance import (
+    EDGE_BAND,
     EPS_DIR,
     EPS_EDOTR,
     U,
@@ -17,6 +18,7 @@ from reference_impl.tolerance import (
     pow_relative_error,
     ray_cast_normal_error,
     specular_factor_error,
+    world_coordinates_band,
 )
 
 
@@ -48,6 +50,16 @@ def test_specular_factor_error_covers_its_input_error_and_is_zero_far_below_zero
         f = np.power(np.clip(x, 0, 1), s)
         moved = np.power(np.clip(x + EPS_EDOTR, 0, 1), s)
         assert np.all(err >= moved - f)  # an input off by EPS_EDOTR is inside the bound
+
+
+def test_world_coordinates_band_by_hand():
+    """Item 8b, ``max(EDGE_BAND, u f (cond R / z + 16))``, at values chosen so that it is a power of two:
+    f = 2^10, R = 4080, z = 1 gives 2^-24 2^10 (4080 + 16) = 2^-14 2^12 = 1/4 px; the condition number
+    multiplies R / z (cond 2 at z 2 is the same); near the origin the floor is OpenGL's band."""
+    assert world_coordinates_band(1024.0, 4080.0, 1.0) == 0.25
+    assert world_coordinates_band(1024.0, 4080.0, 2.0, cond=2.0) == 0.25
+    assert world_coordinates_band(1024.0, 4080.0, 2.0) == 2.0**-14 * (2040 + 16)
+    assert world_coordinates_band(1024.0, 10.0, 1.0) == EDGE_BAND
 
 
 def test_unit_roundoff_is_float32s():
