@@ -27,6 +27,7 @@ from .tolerance import (
     ABS_FLOOR,
     EDGE_BAND,
     MASK_CODES,
+    U,
     interpolation_error,
     sample_position_tolerance,
     setup_error,
@@ -148,12 +149,13 @@ def clip_positions(scene: Scene) -> np.ndarray:
     return np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T
 
 
-def mesh_raster(scene: Scene, clip: np.ndarray | None = None, edge_band: float = EDGE_BAND) -> Raster:
+def mesh_raster(scene: Scene, clip: np.ndarray | None = None, edge_band: float = EDGE_BAND,
+                bary_gradient: bool = False) -> Raster:  # fmt: skip
     clip = clip_positions(scene) if clip is None else clip
-    return rasterize(clip, drawn_mesh(scene).triangles, scene.camera.width, scene.camera.height, edge_band)
+    return rasterize(clip, drawn_mesh(scene).triangles, scene.camera.width, scene.camera.height, edge_band, bary_gradient)
 
 
-def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64, edge_band: float = EDGE_BAND
+def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64, world_coordinates: bool = False
                      ) -> Expectation:  # fmt: skip
     """Rasterise the drawn triangles like OpenGL and shade every covered pixel.
 
@@ -163,17 +165,27 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         Terms to compute; default: only those the case needs (:func:`scene_plan`).
     dtype : numpy dtype
         float64 for the expectation; float32 emulates a GPU's arithmetic.
-    edge_band : float
-        Pixel centres this close to an edge (px) may be decided either way: OpenGL's
-        :data:`~reference_impl.tolerance.EDGE_BAND`, or :func:`world_rounding_band` for a
-        renderer handed float32 world coordinates.
+    world_coordinates : bool
+        Judge a renderer handed the triangles and the eye in float32 world coordinates
+        (error model item 8b): the edge band of :func:`world_rounding_band` and the
+        barycentrics' error of that rounding. Default: OpenGL's camera-relative ``MVP``.
     """
     plan = plan or scene_plan(scene)
     H, W = scene.camera.height, scene.camera.width
     mesh = drawn_mesh(scene)
     vo = vertex_shader(mesh, scene.world, dtype)
     clip = clip_positions(scene)
-    r = mesh_raster(scene, clip, edge_band)
+    r = mesh_raster(scene, clip, world_rounding_band(scene, "mesh") if world_coordinates else EDGE_BAND,
+                    bary_gradient=world_coordinates)  # fmt: skip
+    bary_err = alt_bary_err = None
+    if world_coordinates:  # item 8b: corners and eye off by u (R + |eye|), a hit by that at depth w: f / w px
+        cam = scene.camera
+        reach = float(np.max(np.linalg.norm(_world_vertices(scene), axis=1))) + float(np.linalg.norm(cam.eye))
+        shift = U * reach * cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2))
+        corner_w = clip[:, 3][mesh.triangles]  # (T, 3)
+        depth = lambda tri, bary: np.maximum(np.einsum("ij,ij->i", bary, corner_w[tri]), cam.near)
+        bary_err = shift / depth(r.tri, r.bary) * r.bary_gradient
+        alt_bary_err = shift / depth(r.alt_tri, r.alt_bary) * r.alt_bary_gradient
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
     image, tolerance, mask = _new_images(scene)
     interp_err = interpolation_error(r.inv_w_slope, W, H)
@@ -183,11 +195,12 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     vertex_w = clip[:, 3] if gouraud else None
     _paint(image, tolerance, mask, r.pix,
            lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl, interp_err[lo:hi],
-                                          None if setup_err is None else setup_err[lo:hi], vertex_w))  # fmt: skip
+                                          None if setup_err is None else setup_err[lo:hi], vertex_w,
+                                          None if bary_err is None else bary_err[lo:hi]))  # fmt: skip
     # Pixels that a legal rasteriser could give to another triangle or to the background.
     if len(r.alt_pix):
         alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl, interpolation_error(r.alt_inv_w_slope, W, H),
-                              setup_error(r.alt_aspect) if gouraud else None, vertex_w)  # fmt: skip
+                              setup_error(r.alt_aspect) if gouraud else None, vertex_w, alt_bary_err)  # fmt: skip
         bound = np.maximum(tolerance[r.alt_pix], alt.tolerance)
         differs = np.any(np.abs(_display(alt.colour) - _display(image[r.alt_pix])) > bound, axis=1)
         on_background = r.owner[r.alt_pix] < 0
@@ -233,14 +246,13 @@ def with_cracks(exp: Expectation, background, raster: Raster | None = None) -> E
 def ray_caster_expectation(scene: Scene, exp: Expectation, world_coordinates: bool, watertight: bool) -> Expectation:
     """The ``mesh`` expectation ``exp`` as a renderer of that kind is judged.
 
-    One handed float32 world coordinates gets error model item 8b's edge band
-    (:func:`world_rounding_band`) where it is wider than OpenGL's, far from the origin;
-    one whose ray-triangle test is not watertight gets cracks (:func:`with_cracks`).
+    One handed float32 world coordinates gets error model item 8b (``mesh_expectation(...,
+    world_coordinates=True)``); one whose ray-triangle test is not watertight gets cracks
+    (:func:`with_cracks`).
     """
     narrow = exp
-    band = world_rounding_band(scene, "mesh") if world_coordinates else EDGE_BAND
-    if band > EDGE_BAND:
-        exp = mesh_expectation(scene, edge_band=band)
+    if world_coordinates:
+        exp = mesh_expectation(scene, world_coordinates=True)
     return exp if watertight else with_cracks(exp, scene.background, narrow.raster)
 
 
@@ -302,12 +314,18 @@ def world_rounding_band(scene: Scene, kind: str) -> float:
             reach = float(np.linalg.norm(world[:3, 3]) + sigma[0] * scene.surface.radius)
     else:
         cond = 1.0
-        positions = drawn_mesh(scene).positions @ world[:3, :3].T + world[:3, 3]
+        positions = _world_vertices(scene)
         forward = np.subtract(cam.target, cam.eye, dtype=np.float64)
         forward /= np.linalg.norm(forward)
         reach = float(np.max(np.linalg.norm(positions, axis=1)))
         nearest = float(np.min((positions - cam.eye) @ forward))
     return world_coordinates_band(focal, reach + eye, max(nearest, cam.near), cond)
+
+
+def _world_vertices(scene: Scene) -> np.ndarray:
+    """The drawn mesh's vertices in world coordinates, as a ray tracer is handed them (V, 3)."""
+    world = np.asarray(scene.world, dtype=np.float64)
+    return drawn_mesh(scene).positions @ world[:3, :3].T + world[:3, 3]
 
 
 def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:

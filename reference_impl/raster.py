@@ -65,6 +65,10 @@ class Raster:
     aspect: np.ndarray  # (N,) L_max / h_min of the triangle drawn at each covered pixel, in window coordinates
     alt_aspect: np.ndarray  # (M,) the same for the alternatives
     alt_tie: np.ndarray  # (M,) bool: an alternative only because its depth ties with the owner's, away from edges
+    # Only when asked for (rasterize(..., bary_gradient=True)): the largest |grad b_i|_2 (per px) of the
+    # perspective-correct barycentrics at each covered pixel centre, and at each alternative's
+    bary_gradient: np.ndarray | None = None  # (N,)
+    alt_bary_gradient: np.ndarray | None = None  # (M,)
 
     @property
     def covered(self) -> np.ndarray:
@@ -127,7 +131,8 @@ def clip_to_volume(clip: np.ndarray, triangles: np.ndarray, guard_ndc: tuple[flo
     return np.concatenate(out_corners), np.concatenate(out_source), np.concatenate(out_weights)
 
 
-def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, band: float = 1 / 128) -> Raster:
+def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, band: float = 1 / 128,
+              bary_gradient: bool = False) -> Raster:  # fmt: skip
     """Rasterise triangles given in clip coordinates.
 
     Parameters
@@ -139,6 +144,8 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     band : float
         Half-width, in pixels, of the strip along each edge whose pixels another
         legal rasteriser could decide differently (see module docstring).
+    bary_gradient : bool
+        Also give how fast the barycentrics change at each fragment (:attr:`Raster.bary_gradient`).
     """
     # The guard band: window coordinates within +-2^19 px of the viewport (item 2 of the module docstring).
     guard_ndc = (2.0**20 / width, 2.0**20 / height)
@@ -284,12 +291,13 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
 
     setup = _InterpolationSetup(xw[live], yw[live], w[live], source[live], None if weights is None else weights[live])
     pix = np.flatnonzero(owner_rt >= 0)
-    tri, bary, slope = setup.barycentrics(owner_rt[pix], pix, width, height)
-    alt_tri, alt_bary, alt_slope = setup.barycentrics(t_local[alt], pix_all[alt], width, height)
+    tri, bary, slope, gradient = setup.barycentrics(owner_rt[pix], pix, width, height, bary_gradient)
+    alt_tri, alt_bary, alt_slope, alt_gradient = setup.barycentrics(t_local[alt], pix_all[alt], width, height,
+                                                                    bary_gradient)  # fmt: skip
     owner = np.full(width * height, -1, dtype=np.int64)
     owner[pix] = tri
     return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt, slope, alt_slope,
-                  setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]], alt_tie)  # fmt: skip
+                  setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]], alt_tie, gradient, alt_gradient)  # fmt: skip
 
 
 @dataclass
@@ -372,13 +380,16 @@ class _InterpolationSetup:
         with np.errstate(divide="ignore"):
             self.aspect = np.max(dx * dx + dy * dy, axis=1) / np.abs(twice_area)
 
-    def barycentrics(self, rt: np.ndarray, pix: np.ndarray, width: int, height: int):
+    def barycentrics(self, rt: np.ndarray, pix: np.ndarray, width: int, height: int, gradient: bool = False):
         """Perspective-correct barycentrics of the original triangle at pixel centres.
 
         Screen-space weights ``lambda_i`` come from the unsnapped window positions;
         ``b_i = (lambda_i / w_i) / sum_j (lambda_j / w_j)`` (GL 4.5 §14.6.1, eq. 14.9).
         Also returns ``|grad(1/w)|_1 / (1/w)`` at each centre, per pixel: how fast the
-        perspective divisor changes, which conditions the interpolation (error model 7c).
+        perspective divisor changes, which conditions the interpolation (error model 7c);
+        and, with ``gradient``, the largest ``|grad b_i|_2``: with ``P_i = lambda_i / w_i``
+        (times twice the area) and ``S = sum P_j``, ``grad b_i = (grad P_i - b_i grad S) / S``
+        (error model 8b), else None.
         """
         row, col = np.divmod(pix, width)
         px, py = col + 0.5, (height - 1 - row) + 0.5
@@ -389,6 +400,16 @@ class _InterpolationSetup:
         with np.errstate(divide="ignore", invalid="ignore"):
             slope = np.abs(self.inv_w_gradient[rt] / inv_w)
         bary /= inv_w[:, None]
+        steepest = None
+        if gradient:
+            gs = [sum(p[k] for p in self.planes)[rt] for k in (0, 1)]
+            steepest = np.zeros(len(rt))
+            for i, (a, b, _) in enumerate(self.planes):
+                np.fmax(steepest, np.hypot(a[rt] - bary[:, i] * gs[0], b[rt] - bary[:, i] * gs[1]), out=steepest)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                steepest /= np.abs(inv_w)
+            if self.weights is not None:  # b = bc @ W: |grad b_j| <= max_i |grad bc_i| * sum_i W_ij
+                steepest *= np.abs(self.weights[rt]).sum(axis=1).max(axis=1)
         if self.weights is not None:
             bary = np.einsum("ni,nij->nj", bary, self.weights[rt])
-        return self.source[rt], bary, slope
+        return self.source[rt], bary, slope, steepest

@@ -214,7 +214,7 @@ def interpolate(attr: np.ndarray, corners: np.ndarray, bary: np.ndarray) -> np.n
 
 def shade_fragments(
     scene: Scene, vo: VertexOutputs, tri, bary, plan: TermPlan, dtype=np.float64, vl: VertexLighting | None = None,
-    interp_err=None, setup_err=None, vertex_w=None,
+    interp_err=None, setup_err=None, vertex_w=None, bary_err=None,
 ) -> Shaded:
     """Shade fragments given by triangle id and perspective-correct barycentrics.
 
@@ -223,19 +223,32 @@ def shade_fragments(
     (:func:`reference_impl.tolerance.interpolation_error`); default 0. ``setup_err``
     (N,) is that of a thin triangle's plane set-up, relative to the range of ``a/w``
     (:func:`reference_impl.tolerance.setup_error`), with ``vertex_w`` (V,) the clip
-    ``w`` of every vertex; default none.
+    ``w`` of every vertex; default none. ``bary_err`` (N,) bounds each barycentric's
+    absolute error (item 8b: a renderer in float32 world coordinates); with the weights
+    still summing to 1, an attribute is off by ``1.5 bary_err`` times its range over the
+    triangle's corners; default none.
     """
     interp_err = np.zeros(len(tri)) if interp_err is None else interp_err
     bary = np.asarray(bary, dtype=dtype)
     corners = np.take(vo.triangles.T, tri, axis=1)  # (3, N)
     uv = interpolate(vo.vs_out_tex, corners, bary) if plan.texture else None
+    uv_err = interp_err
+    if bary_err is not None and uv is not None:  # relative to max(|uv|, 1), as apply_texture takes it
+        uv_err = interp_err + 1.5 * bary_err * _corner_spread(vo.vs_out_tex, corners) / np.maximum(
+            np.abs(np.asarray(uv, dtype=np.float64)).max(axis=1), 1.0)
     if scene.shading == "phong":
         position = interpolate(vo.vs_out_pos, corners, bary)
+        normal = interpolate(vo.vs_out_norm, corners, bary)
         size = np.sqrt(dot(vo.vs_out_pos, vo.vs_out_pos))  # |v_j| per vertex: the weighted sum's rounding is theirs
         magnitude = np.maximum(np.maximum(size[corners[0]], size[corners[1]]), size[corners[2]])
-        eps_dir, undefined = direction_error(scene, position, interp_err, interp_err * magnitude, magnitude)
-        return fragment_shader(scene, position, interpolate(vo.vs_out_norm, corners, bary), uv, plan, dtype, eps_dir,
-                               interp_err, undefined)  # fmt: skip
+        normal_err, position_err = interp_err, interp_err * magnitude
+        if bary_err is not None:
+            n64 = np.asarray(normal, dtype=np.float64)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                normal_err = normal_err + 1.5 * bary_err * _corner_spread(vo.vs_out_norm, corners) / np.sqrt(dot(n64, n64))
+            position_err = position_err + 1.5 * bary_err * _corner_spread(vo.vs_out_pos, corners)
+        eps_dir, undefined = direction_error(scene, position, normal_err, position_err, magnitude)
+        return fragment_shader(scene, position, normal, uv, plan, dtype, eps_dir, uv_err, undefined)
     vl = vl or vertex_lighting(scene, vo, plan, dtype)
     n = len(tri)
     if scene.shading == "gouraud":
@@ -249,6 +262,9 @@ def shade_fragments(
             spread = np.ptp([take_rows(vl.total, c) / wc[:, None] for c, wc in zip(corners, w)], axis=0)
             w_pixel = np.einsum("ni,in->n", bary, w)  # w is affine in the position: exact
             lighting_tol = lighting_tol + (setup_err * w_pixel)[:, None] * spread
+        if bary_err is not None:  # item 8b
+            spread = np.ptp([take_rows(vl.total, c) for c in corners], axis=0)
+            lighting_tol = lighting_tol + (1.5 * bary_err)[:, None] * spread
         # a corner without a light direction colours every fragment it weighs in
         undefined = np.any(vl.light_undefined[corners] & (bary.T != 0), axis=0)
     else:  # flat: the provoking vertex decides the whole triangle
@@ -256,5 +272,11 @@ def shade_fragments(
         lighting = take_rows(vl.total, prov)
         lighting_tol = take_rows(vl.tolerance, prov)
         undefined = vl.light_undefined[prov]
-    colour, tol, texel_amb = apply_texture(scene, plan, uv, lighting, lighting_tol, dtype, interp_err)
+    colour, tol, texel_amb = apply_texture(scene, plan, uv, lighting, lighting_tol, dtype, uv_err)
     return Shaded(colour, tol, np.zeros(n, dtype=bool), texel_amb, undefined)
+
+
+def _corner_spread(attr: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """``|max_j a_j - min_j a_j|_2`` over each fragment's three corners (componentwise range), (N,)."""
+    spread = np.ptp([take_rows(attr, c) for c in corners], axis=0)
+    return np.sqrt(np.sum(np.asarray(spread, dtype=np.float64) ** 2, axis=1))

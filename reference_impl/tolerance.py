@@ -102,20 +102,31 @@ correctly rounded in GLSL (relative error ``u``).
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
    decided either way: don't-care (``silhouette`` against the background, ``edge``
    between triangles) wherever the two outcomes differ by more than the tolerance.
-8b. **Coverage in float32 world coordinates.** A ray tracer is handed the vertices (or
+8b. **A renderer in float32 world coordinates.** A ray tracer is handed the vertices (or
    the instance's transform) and the eye in world coordinates, rounded to float32, not
    a camera-relative ``MVP``: each point moves by up to ``u |x|``, and the eye by
-   ``u |eye|``, which moves the outline of a point at view depth ``z`` by
+   ``u |eye|``, which moves the image of a point at view depth ``z`` by
    ``u f (|x| + |eye|) / z`` px (``f`` the focal length in pixels); a caster that
-   works in object space turns that by the condition number of ``world``. With ``16 u f``
-   for the rays' directions and the intersection's own rounding,
-   :func:`world_coordinates_band` ``= max(EDGE_BAND, u f (cond (R + |eye|) / z_min + 16))``,
-   ``R`` the largest ``|x|`` of the object and ``z_min`` its nearest depth, replaces
-   :data:`EDGE_BAND` for such renderers. It matters only far from the origin: on the
-   shipped cases the formula gives at most 0.18 ``EDGE_BAND`` (case 08); for a sphere at
-   x = 10 000 seen from 3.2 in 256 pixels it is 0.16 px (Mitsuba's outline was measured
-   0.0095 px off in 128 pixels, where it is 0.08 px). Cracks keep :data:`EDGE_BAND`: a
-   shared vertex is rounded alike for its triangles.
+   works in object space turns that by the condition number of ``world``.
+
+   - *The outline.* With ``16 u f`` for the rays' directions and the intersection's own
+     rounding, :func:`world_coordinates_band` ``= max(EDGE_BAND, u f (cond (R + |eye|) / z_min + 16))``,
+     ``R`` the largest ``|x|`` of the object and ``z_min`` its nearest depth, replaces
+     :data:`EDGE_BAND`. On the shipped cases the formula gives at most 0.18 ``EDGE_BAND``
+     (case 08); for a sphere at x = 10 000 seen from 3.2 in 256 pixels it is 0.16 px
+     (Mitsuba's outline was measured 0.0095 px off in 128 pixels, where it is 0.08 px).
+     Cracks keep :data:`EDGE_BAND`: a shared vertex is rounded alike for its triangles.
+   - *Inside the triangles.* Moving the corners and the ray moves the hit's barycentrics
+     as moving the pixel centre by ``d = u f (R + |eye|) / w`` px would (``w`` the
+     fragment's depth): each is off by up to ``d |grad b_i|``
+     (:attr:`reference_impl.raster.Raster.bary_gradient`), and with the weights still
+     summing to 1 an attribute by ``1.5 d max|grad b_i|`` times its range over the corners:
+     the Gouraud colour, the normal (over its length), the position, ``uv``. On 30 random
+     cases moved to x = 3000, Mitsuba's Gouraud colours were off by up to 10 times the
+     tolerance without it (7 of 11 Gouraud cases failed), at most 0.31 of it with it.
+
+   Only for backends that declare it (``Backend.world_coordinates``) on the ``mesh``
+   expectation, and always on the ``analytic`` one's outline (only ray casters render it).
 9. A floor of :data:`ABS_FLOOR` ``= 2^{-20}`` covers the rounding of values near 0.
 
 Both images are clamped to [0, 1] before comparison (SPEC §2), so the tolerance is

@@ -62,8 +62,8 @@ class Backend(ABC):
     #: triangles a ray may slip through to the background, which the ``mesh`` judgement then allows
     watertight: bool = True
     #: True for a renderer handed the vertices and the eye in float32 world coordinates (a ray tracer's
-    #: scene) rather than through a camera-relative ``MVP``: far from the origin their rounding moves the
-    #: outline, and the ``mesh`` judgement widens its edge band by it (error model item 8b)
+    #: scene) rather than through a camera-relative ``MVP``: their rounding moves the outline and each hit's
+    #: barycentrics, which the ``mesh`` judgement allows (error model item 8b)
     world_coordinates: bool = False
 
     @abstractmethod

@@ -120,7 +120,8 @@ def test_a_point_light_at_a_vertex_makes_only_what_it_lights_dont_care(shading):
 def test_the_world_coordinates_band_is_openGLs_on_the_shipped_cases_and_grows_far_from_the_origin():
     """Item 8b widens the outline band only for a scene far from the origin (tests/backends/data/far_outline.toml:
     a sphere at x = 10 000 seen from 3.2 in 256 px): the silhouette there covers every pixel OpenGL's band
-    masks and more, while cracks stay on OpenGL's band (a shared vertex is rounded alike for its triangles)."""
+    masks and more, while cracks stay on OpenGL's band (a shared vertex is rounded alike for its triangles);
+    the image is the same and the tolerance only wider (the barycentrics' error)."""
     from conformance.cases import load_case
     from reference_impl.tolerance import EDGE_BAND, MASK_CODES
 
@@ -136,6 +137,8 @@ def test_the_world_coordinates_band_is_openGLs_on_the_shipped_cases_and_grows_fa
     assert np.all(wide.mask[narrow.mask == silhouette] == silhouette)
     assert np.count_nonzero(wide.mask == silhouette) > 4 * np.count_nonzero(narrow.mask == silhouette)
     np.testing.assert_array_equal(wide.image, narrow.image)
+    judged = narrow.coverage & (narrow.mask == 0) & (wide.mask == 0)
+    assert np.all(wide.tolerance[judged] >= narrow.tolerance[judged])
     cracked = E.ray_caster_expectation(scene, narrow, world_coordinates=True, watertight=False)
     crack = np.flatnonzero(cracked.mask.reshape(-1) == MASK_CODES["crack"])
     assert len(crack) and set(crack) <= set(narrow.raster.alt_pix.tolist())

@@ -169,6 +169,46 @@ def test_slope_of_one_over_w_by_hand():
     np.testing.assert_allclose(r.inv_w_slope, (5 / 16) / (1 - (col + 0.5) / 8 - 3 * (H - 1 - row + 0.5) / 16), rtol=1e-13)
 
 
+def test_gradient_of_the_barycentrics_by_hand():
+    """The triangle above: P = lambda / w = (1 - x/4 - y/4, x/8, y/16), S = sum P = 1 - x/8 - 3y/16, b = P / S.
+    At (0.5, 0.5), S = 27/32 and grad b_0 = (grad P_0 - b_0 grad S) / S = ((-1/4 + 1/9), (-1/4 + 1/6)) 32/27
+    = (-40/243, -24/243), the steepest of the three: |grad b_0| = 8 sqrt(34) / 243 per pixel (b_1: 0.160, b_2: 0.082)."""
+    W = H = 4
+    clip = window_to_clip([[0, 0], [4, 0], [0, 4]], W, H, w=[1.0, 2.0, 4.0])
+    r = rasterize(clip, np.array([[0, 1, 2]]), W, H, bary_gradient=True)
+    k = np.flatnonzero(r.pix == 3 * W + 0)[0]
+    assert r.bary_gradient[k] == pytest.approx(8 * np.sqrt(34) / 243, rel=1e-13)
+    assert rasterize(clip, np.array([[0, 1, 2]]), W, H).bary_gradient is None  # only when asked for
+
+
+def test_gradient_of_the_barycentrics_bounds_finite_differences_on_a_clipped_plane():
+    """Where the near plane clips a triangle its barycentrics come through the clipped corners' weights: the
+    bound must still hold, against central differences of the original triangle's barycentrics."""
+    scene = _plane_scene(eye=(0.3, 0.5, 2.0), size=(40.0, 40.0), subdivisions=1)
+    clip = np.c_[drawn_mesh(scene).positions, np.ones(len(drawn_mesh(scene).positions))] @ mvp_matrix(scene).T
+    tris = drawn_mesh(scene).triangles
+    W, H = scene.camera.width, scene.camera.height
+    r = rasterize(clip, tris, W, H, bary_gradient=True)
+
+    def bary_at(t, x, y):  # window (x, y) -> perspective-correct barycentrics of triangle t (its corners have w > 0 or not)
+        ndc = np.array([(2 * x / W - 1), (2 * y / H - 1)])
+        # solve sum_i b_i (clip_xy_i - ndc w_i) = 0, sum b_i = 1 (the ray through the point meets the triangle there)
+        c = clip[tris[t]]
+        A = np.vstack([c[:, 0] - ndc[0] * c[:, 3], c[:, 1] - ndc[1] * c[:, 3], np.ones(3)])
+        return np.linalg.solve(A, [0.0, 0.0, 1.0])
+
+    rng = np.random.default_rng(3)
+    clipped = np.flatnonzero(np.any(clip[tris][r.tri][:, :, 3] < scene.camera.near, axis=1))
+    assert len(clipped) > 50
+    for k in rng.choice(clipped, 50, replace=False):
+        row, col = divmod(int(r.pix[k]), W)
+        x, y, e = col + 0.5, H - 1 - row + 0.5, 1e-4
+        np.testing.assert_allclose(bary_at(r.tri[k], x, y), r.bary[k], atol=1e-9)
+        gx = (bary_at(r.tri[k], x + e, y) - bary_at(r.tri[k], x - e, y)) / (2 * e)
+        gy = (bary_at(r.tri[k], x, y + e) - bary_at(r.tri[k], x, y - e)) / (2 * e)
+        assert np.hypot(gx, gy).max() <= r.bary_gradient[k] * (1 + 1e-6)
+
+
 @settings(max_examples=20, deadline=None)
 @given(st.lists(st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-6, -1.5)), min_size=3, max_size=3))
 def test_perspective_correct_barycentrics_solve_the_ray_triangle_problem(eye_points):
