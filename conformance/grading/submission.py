@@ -95,11 +95,11 @@ def load_submission(folder: str | Path) -> Submission:
     return Submission(root, programs, broken)
 
 
-def _other_case(root: Path) -> str:
+def _other_case(root: Path, expected: set[str] | None = None) -> str:
     """The shader files whose names differ from the expected ones in case only (``Phong.vert``), said as such."""
-    expected = {f"{mode}.{stage}" for mode in SHADING_MODES for stage in ("vert", "frag")}
+    expected = expected or {f"{mode}.{stage}" for mode in SHADING_MODES for stage in ("vert", "frag")}
     found = sorted(p.name for p in root.iterdir() if p.name.lower() in expected and p.name not in expected)
-    return (f"; found {', '.join(found)}: file names are case-sensitive, rename them "
+    return (f"; found {', '.join(found)}: file names are case-sensitive, rename {'them' if len(found) > 1 else 'it'} "
             f"{', '.join(n.lower() for n in found)}") if found else ""
 
 
@@ -113,7 +113,8 @@ def _missing_half(root: Path, toml_path: Path, mode: str, entry: dict, missing: 
         listed = ", ".join(others[:10]) + (f" and {len(others) - 10} more" if len(others) > 10 else "")
         return (f"{toml_path}: [{mode}] {key} = {entry[key]!r}, but the folder has no such file (its files: "
                 f"{listed or 'none'}); name the file as it is")  # fmt: skip
-    return f"{missing}: missing; the {mode} shaders come as a pair ({vert.name} + {frag.name})"
+    return f"{missing}: missing; the {mode} shaders come as a pair ({vert.name} + {frag.name})" + _other_case(
+        root, {missing.name})
 
 
 def _mapping_entry(toml_path: Path, mode: str, entry) -> dict:

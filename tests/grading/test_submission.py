@@ -68,6 +68,17 @@ def test_shader_files_named_in_another_case_are_pointed_at(tmp_path):
         load_submission(folder)
 
 
+def test_half_a_pair_named_in_another_case_is_pointed_at(tmp_path):
+    """phong.vert with Phong.frag was told "phong.frag: missing" and no more (a diff review)."""
+    folder = tmp_path / "half"
+    folder.mkdir()
+    for name in ("phong.vert", "Phong.frag", "gouraud.vert", "gouraud.frag"):
+        (folder / name).write_text("void main() {}\n")
+    broken = load_submission(folder).broken
+    assert broken["phong"].endswith("phong.frag: missing; the phong shaders come as a pair (phong.vert + phong.frag); "
+                                    "found Phong.frag: file names are case-sensitive, rename it phong.frag")  # fmt: skip
+
+
 @pytest.mark.parametrize("name", ["../../etc/hostname", "/etc/hostname"])
 def test_a_shaders_toml_cannot_name_a_file_outside_the_folder(tmp_path, name):
     folder = _submission(tmp_path, f'[phong]\nfragment = "{name}"\n')
