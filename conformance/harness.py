@@ -146,11 +146,12 @@ class Run:
                 exp = self.expectation(case, kind)
                 unjudgeable = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
                 cache[kind] = (exp if unjudgeable is None else unjudgeable, time.perf_counter() - t0)
+                cache[f"{kind}, computed"] = exp  # a ray caster's variant of an unjudgeable one may be judgeable
             except AnalyticUnavailable as exc:  # every backend skips it, for the same reason
                 cache[kind] = (str(exc), 0.0)
         exp, exp_seconds = cache[kind]
-        if kind == "mesh" and not isinstance(exp, str) and (backend.world_coordinates or not backend.watertight):
-            exp, exp_seconds = self._ray_caster_mesh(case, backend, exp, cache)
+        if kind == "mesh" and "mesh, computed" in cache and (backend.world_coordinates or not backend.watertight):
+            exp, exp_seconds = self._ray_caster_mesh(case, backend, cache["mesh, computed"], cache)
         if isinstance(exp, str):  # the case has no such expectation, or one that cannot tell renders apart
             rec["reason"] = exp
             return

@@ -29,9 +29,9 @@ from .tolerance import (
     MASK_CODES,
     U,
     interpolation_error,
+    projected_rounding,
     sample_position_tolerance,
     setup_error,
-    world_coordinates_band,
 )
 
 EXPECTATION_KINDS = ("mesh", "analytic")
@@ -150,9 +150,10 @@ def clip_positions(scene: Scene) -> np.ndarray:
 
 
 def mesh_raster(scene: Scene, clip: np.ndarray | None = None, edge_band: float = EDGE_BAND,
-                bary_gradient: bool = False) -> Raster:  # fmt: skip
+                bary_gradient: bool = False, depth_slack: float = 0.0) -> Raster:  # fmt: skip
     clip = clip_positions(scene) if clip is None else clip
-    return rasterize(clip, drawn_mesh(scene).triangles, scene.camera.width, scene.camera.height, edge_band, bary_gradient)
+    return rasterize(clip, drawn_mesh(scene).triangles, scene.camera.width, scene.camera.height, edge_band, bary_gradient,
+                     depth_slack)  # fmt: skip
 
 
 def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64, world_coordinates: bool = False
@@ -167,25 +168,30 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         float64 for the expectation; float32 emulates a GPU's arithmetic.
     world_coordinates : bool
         Judge a renderer handed the triangles and the eye in float32 world coordinates
-        (error model item 8b): the edge band of :func:`world_rounding_band` and the
-        barycentrics' error of that rounding. Default: OpenGL's camera-relative ``MVP``.
+        (a ray tracer's scene). Default: a GPU's model-space vertices through a float32
+        ``MVP``. Either way error model item 8b (:func:`coordinate_rounding`) widens the
+        edge band where the coordinates' rounding moves vertices by more than
+        :data:`~reference_impl.tolerance.EDGE_BAND`, and adds the barycentrics' error then
+        (always, in world coordinates).
     """
     plan = plan or scene_plan(scene)
     H, W = scene.camera.height, scene.camera.width
     mesh = drawn_mesh(scene)
     vo = vertex_shader(mesh, scene.world, dtype)
     clip = clip_positions(scene)
-    r = mesh_raster(scene, clip, world_rounding_band(scene, "mesh") if world_coordinates else EDGE_BAND,
-                    bary_gradient=world_coordinates)  # fmt: skip
+    rounding, nearest = coordinate_rounding(scene, "world" if world_coordinates else "model")
+    band = coordinate_band(scene, rounding, nearest)
+    moved = world_coordinates or band > EDGE_BAND  # below it, items 7b and 8 stand for it (measured on llvmpipe)
+    # a window depth is off by up to u R / w where a position is off by u R (both for z and w of the clip position)
+    cam = scene.camera
+    depth_slack = rounding / ((cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2)) + max(W, H) / 2) * nearest)
+    r = mesh_raster(scene, clip, band, bary_gradient=moved, depth_slack=depth_slack if moved else 0.0)
     bary_err = alt_bary_err = None
-    if world_coordinates:  # item 8b: corners and eye off by u (R + |eye|), a hit by that at depth w: f / w px
-        cam = scene.camera
-        reach = float(np.max(np.linalg.norm(_world_vertices(scene), axis=1))) + float(np.linalg.norm(cam.eye))
-        shift = U * reach * cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2))
+    if moved:  # item 8b: a fragment at depth w moves by up to rounding / w px, its barycentrics by that times their slope
         corner_w = clip[:, 3][mesh.triangles]  # (T, 3)
-        depth = lambda tri, bary: np.maximum(np.einsum("ij,ij->i", bary, corner_w[tri]), cam.near)
-        bary_err = shift / depth(r.tri, r.bary) * r.bary_gradient
-        alt_bary_err = shift / depth(r.alt_tri, r.alt_bary) * r.alt_bary_gradient
+        depth = lambda tri, bary: np.maximum(np.einsum("ij,ij->i", bary, corner_w[tri]), scene.camera.near)
+        bary_err = rounding / depth(r.tri, r.bary) * r.bary_gradient
+        alt_bary_err = rounding / depth(r.alt_tri, r.alt_bary) * r.alt_bary_gradient
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
     image, tolerance, mask = _new_images(scene)
     interp_err = interpolation_error(r.inv_w_slope, W, H)
@@ -201,12 +207,17 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     if len(r.alt_pix):
         alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl, interpolation_error(r.alt_inv_w_slope, W, H),
                               setup_error(r.alt_aspect) if gouraud else None, vertex_w, alt_bary_err)  # fmt: skip
-        bound = np.maximum(tolerance[r.alt_pix], alt.tolerance)
-        differs = np.any(np.abs(_display(alt.colour) - _display(image[r.alt_pix])) > bound, axis=1)
+        # The alternative's legal range, seen from the owner's colour: within the owner's tolerance, or up to
+        # twice it (the tolerance is widened to cover it), the pixel stays judged; beyond, it is don't-care.
+        # (Its triangle's interpolation may be worse conditioned than the owner's: a sliver at an edge.)
+        reach = np.abs(_display(alt.colour) - _display(image[r.alt_pix])) + alt.tolerance
+        differs = np.any(reach > 2 * tolerance[r.alt_pix], axis=1)
         on_background = r.owner[r.alt_pix] < 0
         _mark(mask, r.alt_pix[differs & r.alt_tie], "depth-tie")
         _mark(mask, r.alt_pix[differs & ~on_background & ~r.alt_tie], "edge")
         _mark(mask, r.alt_pix[differs & on_background], "silhouette")
+        same = ~differs & ~on_background
+        np.maximum.at(tolerance, r.alt_pix[same], reach[same])
     if len(r.bg_alt_pix):
         bg = np.asarray(scene.background, dtype=np.float64)
         differs = np.any(np.abs(_display(image[r.bg_alt_pix]) - _display(bg)) > tolerance[r.bg_alt_pix], axis=1)
@@ -293,33 +304,61 @@ def _plane_corner_magnitude(scene: Scene) -> float:
     return float(np.max(np.linalg.norm(_plane_corners(scene), axis=1)))
 
 
-def world_rounding_band(scene: Scene, kind: str) -> float:
-    """Error model item 8b for this case: the outline band (px) of a renderer handed float32 world coordinates.
+def coordinate_rounding(scene: Scene, frame: str) -> tuple[float, float]:
+    """Error model item 8b: ``(K, z_min)``, a point at view depth ``w`` moving by up to ``K / w`` px.
 
-    A caster of the ``analytic`` surface works in the object's own space (Mitsuba's sphere
-    instance and rectangle take the ray there), so the world matrix's condition number
-    enters; the ``mesh`` is handed over in world space, vertex by vertex.
+    ``K = u (f + max(W, H) / 2) R`` (:func:`~reference_impl.tolerance.projected_rounding`)
+    for the magnitude ``R`` of the float32 coordinates the renderer is handed, in world
+    units, and ``z_min`` the object's nearest view depth (of a vertex in front of the near
+    plane, for a mesh; at least the near plane's).
+
+    Parameters
+    ----------
+    frame : {"model", "world", "object"}
+        ``model``: a GPU, handed model-space vertices ``p`` and a float32 ``MVP``
+        (``R = 6 sigma_max |p| + 5 |t_eye|``: the vertices' and the matrix's rounding
+        and the four products, ``t_eye`` the model origin in eye space). ``world``: a ray
+        tracer handed world-space vertices ``x`` and the eye (``R = |x| + |eye|``).
+        ``object``: a caster of the analytic surface, which takes the ray into object
+        space (``R = kappa (|x| + |eye|)``, ``kappa`` the condition number of ``world``).
     """
     cam = scene.camera
     focal = cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2))
-    eye = float(np.linalg.norm(cam.eye))
     world = np.asarray(scene.world, dtype=np.float64)
-    if kind == "analytic":
-        sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
-        cond = float(sigma[0] / sigma[-1])
+    sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
+    eye = float(np.linalg.norm(cam.eye))
+    if frame == "object":
         _, (nearest, _) = _object_depths(scene)
         if scene.surface.kind == "plane":
             reach = _plane_corner_magnitude(scene)
         else:
             reach = float(np.linalg.norm(world[:3, 3]) + sigma[0] * scene.surface.radius)
+        reach = float(sigma[0] / sigma[-1]) * (reach + eye)
     else:
-        cond = 1.0
         positions = _world_vertices(scene)
         forward = np.subtract(cam.target, cam.eye, dtype=np.float64)
         forward /= np.linalg.norm(forward)
-        reach = float(np.max(np.linalg.norm(positions, axis=1)))
-        nearest = float(np.min((positions - cam.eye) @ forward))
-    return world_coordinates_band(focal, reach + eye, max(nearest, cam.near), cond)
+        # the nearest vertex in front of the near plane: the corners it clips off are not handed over
+        depths = (positions - cam.eye) @ forward
+        nearest = float(np.min(depths[depths >= cam.near], initial=np.inf))
+        if frame == "world":
+            reach = float(np.max(np.linalg.norm(positions, axis=1))) + eye
+        else:
+            model = float(np.max(np.linalg.norm(drawn_mesh(scene).positions, axis=1)))
+            origin_in_eye = (view_matrix(cam) @ world)[:3, 3]
+            reach = 6 * float(sigma[0]) * model + 5 * float(np.linalg.norm(origin_in_eye))
+    return projected_rounding(reach, focal, max(cam.width, cam.height) / 2), max(nearest, cam.near)
+
+
+def coordinate_band(scene: Scene, rounding: float, nearest: float) -> float:
+    """Item 8b's edge band (px): ``max(EDGE_BAND, K / z_min + max(2^-9, 16 u f))``.
+
+    ``2^-9`` is half a step of the 1/256 snapping; ``16 u f`` the rounding of a ray's direction and of its
+    intersection test. On the shipped cases it is EDGE_BAND (the rest is at most 0.54 of it, case 09).
+    """
+    cam = scene.camera
+    focal = cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2))
+    return max(EDGE_BAND, rounding / nearest + max(2.0**-9, 16 * U * focal))
 
 
 def _world_vertices(scene: Scene) -> np.ndarray:
@@ -349,8 +388,8 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     forward, (nearest, farthest) = _object_depths(scene)
     clip_reaches = not near <= nearest <= farthest <= far  # then the hits themselves are looked at
     magnitude = _plane_corner_magnitude(scene) if scene.surface.kind == "plane" else None
-    # Every renderer of the ideal surface is a ray caster in world coordinates (item 8b).
-    band = world_rounding_band(scene, "analytic")
+    # Every renderer of the ideal surface is a ray caster (item 8b).
+    band = coordinate_band(scene, *coordinate_rounding(scene, "object"))
     for hits in cast_blocks(scene, edge_distance, uv=plan.texture, edge_limit=2 * band):  # blocks of rows, cast and shaded in turn
         if clip_reaches:
             depth = hits.position @ forward - forward @ scene.camera.eye

@@ -132,7 +132,7 @@ def clip_to_volume(clip: np.ndarray, triangles: np.ndarray, guard_ndc: tuple[flo
 
 
 def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, band: float = 1 / 128,
-              bary_gradient: bool = False) -> Raster:  # fmt: skip
+              bary_gradient: bool = False, depth_slack: float = 0.0) -> Raster:  # fmt: skip
     """Rasterise triangles given in clip coordinates.
 
     Parameters
@@ -146,6 +146,9 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
         legal rasteriser could decide differently (see module docstring).
     bary_gradient : bool
         Also give how fast the barycentrics change at each fragment (:attr:`Raster.bary_gradient`).
+    depth_slack : float
+        How far (window depth) a vertex's depth may be off beyond what moving it by ``band``
+        does (error model item 8b); default 0.
     """
     # The guard band: window coordinates within +-2^19 px of the viewport (item 2 of the module docstring).
     guard_ndc = (2.0**20 / width, 2.0**20 / height)
@@ -205,7 +208,7 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     zc = np.take_along_axis(zw[live], order, 1) / np.where(ghost, 1, area_c)[:, None]
     zc[ghost] = 0.0  # a ghost's pairs take its nearest corner's depth instead (below)
     # Depth slack of a fragment moved by the band, plus a 24-bit depth buffer's step.
-    z_slack = (np.abs((A * zc).sum(1)) + np.abs((B * zc).sum(1))) * 2 * band_fx + 2.0**-23
+    z_slack = (np.abs((A * zc).sum(1)) + np.abs((B * zc).sum(1))) * 2 * band_fx + 2.0**-23 + depth_slack
 
     # The (triangle, row) spans, then their pixels in chunks that keep the temporaries in
     # cache, keeping only pairs inside or within the band of the triangle. A pair is *clear*

@@ -102,31 +102,41 @@ correctly rounded in GLSL (relative error ``u``).
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
    decided either way: don't-care (``silhouette`` against the background, ``edge``
    between triangles) wherever the two outcomes differ by more than the tolerance.
-8b. **A renderer in float32 world coordinates.** A ray tracer is handed the vertices (or
-   the instance's transform) and the eye in world coordinates, rounded to float32, not
-   a camera-relative ``MVP``: each point moves by up to ``u |x|``, and the eye by
-   ``u |eye|``, which moves the image of a point at view depth ``z`` by
-   ``u f (|x| + |eye|) / z`` px (``f`` the focal length in pixels); a caster that
-   works in object space turns that by the condition number of ``world``.
+8b. **The rounding of the coordinates a renderer is handed.** Each renderer gets its
+   geometry as float32 numbers in some frame, and their rounding moves every vertex:
+   a point off by ``u R`` (world units) at view depth ``w`` moves by up to ``K / w`` px,
+   ``K = u (f + max(W, H) / 2) R`` (:func:`projected_rounding`; ``f`` the focal length in
+   pixels). ``R`` depends on the frame (:func:`reference_impl.expectation.coordinate_rounding`):
+   a GPU is handed model-space vertices ``p`` and a float32 ``MVP``, ``R = 6 sigma |p| + 5 |t_eye|``
+   (the vertices' and the matrix's rounding and four float32 products); a ray tracer is
+   handed world-space vertices and the eye, ``R = |x| + |eye|`` (``Backend.world_coordinates``);
+   a caster of the analytic surface works in object space, ``R = kappa (|x| + |eye|)``.
+   Near the origin this is what items 7b and 8 stand for (measured on llvmpipe); far from
+   it, it is not:
 
-   - *The outline.* With ``16 u f`` for the rays' directions and the intersection's own
-     rounding, :func:`world_coordinates_band` ``= max(EDGE_BAND, u f (cond (R + |eye|) / z_min + 16))``,
-     ``R`` the largest ``|x|`` of the object and ``z_min`` its nearest depth, replaces
-     :data:`EDGE_BAND`. On the shipped cases the formula gives at most 0.18 ``EDGE_BAND``
-     (case 08); for a sphere at x = 10 000 seen from 3.2 in 256 pixels it is 0.16 px
-     (Mitsuba's outline was measured 0.0095 px off in 128 pixels, where it is 0.08 px).
-     Cracks keep :data:`EDGE_BAND`: a shared vertex is rounded alike for its triangles.
-   - *Inside the triangles.* Moving the corners and the ray moves the hit's barycentrics
-     as moving the pixel centre by ``d = u f (R + |eye|) / w`` px would (``w`` the
-     fragment's depth): each is off by up to ``d |grad b_i|``
+   - *The outline and the edges.* The band is
+     ``max(EDGE_BAND, K / z_min + max(2^-9, 16 u f))`` (``z_min`` the nearest vertex in
+     front of the near plane; ``2^-9`` half a snapping step, ``16 u f`` a ray's direction
+     and its intersection test), and a window depth may be off by ``K / ((f + max(W, H)/2) z_min)``
+     more in a depth tie. On the shipped cases it is :data:`EDGE_BAND` (the rest is at
+     most 0.54 of it, case 09). Cracks keep :data:`EDGE_BAND`: a shared vertex is rounded
+     alike for its triangles.
+   - *Inside the triangles.* A hit's barycentrics move as the pixel centre moved by
+     ``K / w`` would: each is off by up to ``K / w max_i |grad b_i|``
      (:attr:`reference_impl.raster.Raster.bary_gradient`), and with the weights still
-     summing to 1 an attribute by ``1.5 d max|grad b_i|`` times its range over the corners:
-     the Gouraud colour, the normal (over its length), the position, ``uv``. On 30 random
-     cases moved to x = 3000, Mitsuba's Gouraud colours were off by up to 10 times the
-     tolerance without it (7 of 11 Gouraud cases failed), at most 0.31 of it with it.
+     summing to 1 an attribute by 1.5 times that times its range over the corners: the
+     Gouraud colour, the normal (over its length), the position, ``uv``. Applied in world
+     coordinates always, and for a GPU where its band exceeds :data:`EDGE_BAND`.
+   - *An alternative triangle* (a pixel another legal rasteriser gives to another
+     triangle) whose legal range reaches beyond twice the owner's tolerance makes the
+     pixel don't-care; within it, the owner's tolerance is widened to cover it (a sliver
+     next to a constant-coloured triangle, whose colour the barycentrics' error moves).
 
-   Only for backends that declare it (``Backend.world_coordinates``) on the ``mesh``
-   expectation, and always on the ``analytic`` one's outline (only ray casters render it).
+   Measured: a float32 emulation of ``MVP p`` on random cases with a model at x = 3000
+   moves vertices by up to 0.24 of ``K / w``. GL failed 11 of 30 such cases (up to 144
+   pixels) and Mitsuba 7 of 11 random Gouraud cases moved to x = 3000 (up to 10 times the
+   tolerance) and spheres at x = 1000-10 000 on their outline; all pass with 8b, and the
+   worst Mitsuba Gouraud pixel is at 0.31 of the tolerance.
 9. A floor of :data:`ABS_FLOOR` ``= 2^{-20}`` covers the rounding of values near 0.
 
 Both images are clamped to [0, 1] before comparison (SPEC §2), so the tolerance is
@@ -163,23 +173,22 @@ MASK_REASONS = {
 MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
 
 
-def world_coordinates_band(focal_px: float, extent: float, nearest_depth: float, cond: float = 1.0) -> float:
-    """Item 8b: the band, in pixels, within which a renderer in float32 world coordinates may move the outline.
+def projected_rounding(reach: float, focal_px: float, half_size_px: float) -> float:
+    """Item 8b: ``K = u (f + max(W, H) / 2) R``; a point rounded by ``u R`` at view depth ``w`` moves by up to ``K / w`` px.
 
-    .. math:: \\max\\left(\\mathrm{EDGE\\_BAND},\\; u f \\left(\\kappa\\,\\frac{R}{z_{min}} + 16\\right)\\right)
+    A displacement ``d`` across the view ray moves the image by ``f d / w``; along it, by
+    ``|ndc| (W / 2) d / w`` off the axis, with ``|ndc| <= 1`` in view.
 
     Parameters
     ----------
+    reach : float
+        ``R``, in world units: the magnitude of the float32 coordinates the renderer is handed.
     focal_px : float
-        ``f = H / (2 tan(fov_y / 2))``: a displacement ``d`` at view depth ``z`` moves its image by ``f d / z`` px.
-    extent : float
-        ``R``: the largest ``|x|`` of the object's world points plus ``|eye|``.
-    nearest_depth : float
-        ``z_min``: the object's nearest view depth (at least the near plane's).
-    cond : float
-        ``kappa``: the condition number of ``world`` where the caster works in object space, else 1.
+        ``f = H / (2 tan(fov_y / 2))``.
+    half_size_px : float
+        ``max(W, H) / 2``.
     """
-    return max(EDGE_BAND, U * focal_px * (cond * extent / nearest_depth + 16))
+    return U * (focal_px + half_size_px) * reach
 
 
 def pow_relative_error(x: np.ndarray, s: float) -> np.ndarray:

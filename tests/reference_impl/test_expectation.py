@@ -117,7 +117,7 @@ def test_a_point_light_at_a_vertex_makes_only_what_it_lights_dont_care(shading):
         assert not (around & (exp.mask == 0)).any()  # every fragment the vertex weighs in
 
 
-def test_the_world_coordinates_band_is_openGLs_on_the_shipped_cases_and_grows_far_from_the_origin():
+def test_item_8b_leaves_the_shipped_cases_alone_and_grows_far_from_the_origin():
     """Item 8b widens the outline band only for a scene far from the origin (tests/backends/data/far_outline.toml:
     a sphere at x = 10 000 seen from 3.2 in 256 px): the silhouette there covers every pixel OpenGL's band
     masks and more, while cracks stay on OpenGL's band (a shared vertex is rounded alike for its triangles);
@@ -125,12 +125,16 @@ def test_the_world_coordinates_band_is_openGLs_on_the_shipped_cases_and_grows_fa
     from conformance.cases import load_case
     from reference_impl.tolerance import EDGE_BAND, MASK_CODES
 
+    def band(scene, frame):
+        return E.coordinate_band(scene, *E.coordinate_rounding(scene, frame))
+
     for case in CASES:
-        kinds = ("mesh", "analytic") if E.has_analytic(case.scene) else ("mesh",)
-        assert all(E.world_rounding_band(case.scene, kind) == EDGE_BAND for kind in kinds), case.name
+        frames = ("model", "world", "object") if E.has_analytic(case.scene) else ("model", "world")
+        assert all(band(case.scene, frame) == EDGE_BAND for frame in frames), case.name
     scene = load_case(Path(__file__).resolve().parents[1] / "backends" / "data" / "far_outline.toml").scene
     scene = resized(scene, 128)
-    assert 0.05 < E.world_rounding_band(scene, "mesh") < 0.2 and 0.05 < E.world_rounding_band(scene, "analytic") < 0.2
+    assert band(scene, "model") == EDGE_BAND  # a GPU: the sphere's own coordinates are near its centre
+    assert 0.05 < band(scene, "world") < 0.2 and 0.05 < band(scene, "object") < 0.2
     narrow = E.mesh_expectation(scene)
     wide = E.ray_caster_expectation(scene, narrow, world_coordinates=True, watertight=True)
     silhouette = MASK_CODES["silhouette"]

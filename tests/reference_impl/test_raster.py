@@ -374,14 +374,17 @@ def test_a_sliver_that_snaps_to_zero_area_is_an_alternative_where_another_roundi
     assert np.all(np.isfinite(ours.alt_bary))
 
 
-@pytest.mark.parametrize("gap, tied", [(1e-9, True), (2.0**-21, True), (1e-4, False)])
-def test_surfaces_within_rounding_of_the_same_depth_are_alternatives_everywhere(gap, tied):
+@pytest.mark.parametrize("gap, tied, slack", [(1e-9, True, 0.0), (2.0**-21, True, 0.0), (1e-4, False, 0.0),
+                                              (1e-4, True, 2e-4)])  # fmt: skip
+def test_surfaces_within_rounding_of_the_same_depth_are_alternatives_everywhere(gap, tied, slack):
     """Two quads, the far one drawn first, ``gap`` apart in window depth: within DEPTH_TIE a GPU may show either at
-    every pixel, not only next to edges; farther apart, the near one only."""
+    every pixel, not only next to edges; farther apart, the near one only, unless the vertices' own depth may be off
+    by more (``depth_slack``, error model item 8b)."""
     W = H = 8
     quad = [[0, 0], [8, 0], [8, 8], [0, 8]]
     far, near = window_to_clip(quad, W, H, z=2 * gap), window_to_clip(quad, W, H, z=0.0)
-    r = rasterize(np.r_[far, near], np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]), W, H, EDGE_BAND)
+    r = rasterize(np.r_[far, near], np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]), W, H, EDGE_BAND,
+                  depth_slack=slack)  # fmt: skip
     assert set(r.tri) == {2, 3}
     far_alternatives = set(r.alt_pix[r.alt_tri < 2].tolist())
     assert far_alternatives == (set(range(W * H)) if tied else set())

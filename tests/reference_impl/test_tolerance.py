@@ -2,6 +2,7 @@
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,15 +11,14 @@ from refimpl_scenes import shipped_cases
 from reference_impl import geometry
 from reference_impl.expectation import drawn_mesh, mesh_raster, mvp_matrix
 from reference_impl.tolerance import (
-    EDGE_BAND,
     EPS_DIR,
     EPS_EDOTR,
     U,
     interpolation_error,
     pow_relative_error,
+    projected_rounding,
     ray_cast_normal_error,
     specular_factor_error,
-    world_coordinates_band,
 )
 
 
@@ -52,14 +52,30 @@ def test_specular_factor_error_covers_its_input_error_and_is_zero_far_below_zero
         assert np.all(err >= moved - f)  # an input off by EPS_EDOTR is inside the bound
 
 
-def test_world_coordinates_band_by_hand():
-    """Item 8b, ``max(EDGE_BAND, u f (cond R / z + 16))``, at values chosen so that it is a power of two:
-    f = 2^10, R = 4080, z = 1 gives 2^-24 2^10 (4080 + 16) = 2^-14 2^12 = 1/4 px; the condition number
-    multiplies R / z (cond 2 at z 2 is the same); near the origin the floor is OpenGL's band."""
-    assert world_coordinates_band(1024.0, 4080.0, 1.0) == 0.25
-    assert world_coordinates_band(1024.0, 4080.0, 2.0, cond=2.0) == 0.25
-    assert world_coordinates_band(1024.0, 4080.0, 2.0) == 2.0**-14 * (2040 + 16)
-    assert world_coordinates_band(1024.0, 10.0, 1.0) == EDGE_BAND
+def test_projected_rounding_by_hand():
+    """Item 8b, ``K = u (f + max(W, H) / 2) R``: with f + W/2 = 2^10 and R = 2^12 it is 2^-24 2^10 2^12 = 1/4,
+    so a vertex at view depth 2 may move by 1/8 px."""
+    assert projected_rounding(4096.0, 768.0, 256.0) == 0.25
+
+
+@pytest.mark.parametrize("name", ["far_model_mesh", "far_outline", "cube_fold"])
+def test_a_float32_vertex_transform_stays_within_item_8b(name):
+    """A GPU's gl_Position = MVP * p in float32 (model-space p and MVP rounded, float32 products), emulated with
+    NumPy: each unclipped vertex's window position moves by at most K / w of :func:`coordinate_rounding`
+    (measured: up to 0.24 of it on random cases with a model at x = 3000)."""
+    from conformance.cases import load_case
+    from reference_impl.expectation import coordinate_rounding
+
+    scene = load_case(Path(__file__).resolve().parents[1] / "backends" / "data" / f"{name}.toml").scene
+    cam = scene.camera
+    positions = np.c_[drawn_mesh(scene).positions, np.ones(len(drawn_mesh(scene).positions))]
+    exact = positions @ mvp_matrix(scene).T
+    f32 = (positions.astype(np.float32) @ mvp_matrix(scene).astype(np.float32).T).astype(np.float64)
+    window = lambda c: np.c_[(c[:, 0] / c[:, 3] + 1) * cam.width / 2, (c[:, 1] / c[:, 3] + 1) * cam.height / 2]
+    front = exact[:, 3] > cam.near
+    moved = np.abs(window(f32) - window(exact))[front].max(axis=1)
+    rounding, _ = coordinate_rounding(scene, "model")
+    assert np.all(moved <= rounding / exact[front, 3])
 
 
 def test_unit_roundoff_is_float32s():
