@@ -179,19 +179,25 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     mesh = drawn_mesh(scene)
     vo = vertex_shader(mesh, scene.world, dtype)
     clip = clip_positions(scene)
+    cam = scene.camera
+    corner_w = clip[:, 3][mesh.triangles]  # (T, 3)
+    depth = lambda tri, bary: np.maximum(np.einsum("ij,ij->i", bary, corner_w[tri]), cam.near)  # a fragment's w
     rounding, nearest = coordinate_rounding(scene, "world" if world_coordinates else "model")
     band = coordinate_band(scene, rounding, nearest)
+    r = mesh_raster(scene, clip, EDGE_BAND, bary_gradient=world_coordinates)
+    if band > EDGE_BAND and len(r.pix):  # the nearest vertex may be off screen: the nearest drawn fragment decides
+        nearest = max(nearest, float(depth(r.tri, r.bary).min()))
+        band = coordinate_band(scene, rounding, nearest)
     moved = world_coordinates or band > EDGE_BAND  # below it, items 7b and 8 stand for it (measured on llvmpipe)
-    # a window depth is off by up to u R / w where a position is off by u R (both for z and w of the clip position)
-    cam = scene.camera
-    depth_slack = rounding / ((cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2)) + max(W, H) / 2) * nearest)
-    r = mesh_raster(scene, clip, band, bary_gradient=moved, depth_slack=depth_slack if moved else 0.0)
+    if band > EDGE_BAND:
+        # a window depth is off by up to u R / w where a position is off by u R (z and w of the clip position alike)
+        depth_slack = rounding / ((cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2)) + max(W, H) / 2) * nearest)
+        r = mesh_raster(scene, clip, band, bary_gradient=True, depth_slack=depth_slack)
     bary_err = alt_bary_err = None
-    if moved:  # item 8b: a fragment at depth w moves by up to rounding / w px, its barycentrics by that times their slope
-        corner_w = clip[:, 3][mesh.triangles]  # (T, 3)
-        depth = lambda tri, bary: np.maximum(np.einsum("ij,ij->i", bary, corner_w[tri]), scene.camera.near)
-        bary_err = rounding / depth(r.tri, r.bary) * r.bary_gradient
-        alt_bary_err = rounding / depth(r.alt_tri, r.alt_bary) * r.alt_bary_gradient
+    if moved:  # item 8b: a fragment at depth w moves by up to rounding / w px, its barycentrics by that times their
+        # slope; past 1 a barycentric is anywhere in [0, 1] (the weights stay there)
+        bary_err = np.minimum(rounding / depth(r.tri, r.bary) * r.bary_gradient, 1.0)
+        alt_bary_err = np.minimum(rounding / depth(r.alt_tri, r.alt_bary) * r.alt_bary_gradient, 1.0)
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
     image, tolerance, mask = _new_images(scene)
     interp_err = interpolation_error(r.inv_w_slope, W, H)
@@ -351,14 +357,16 @@ def coordinate_rounding(scene: Scene, frame: str) -> tuple[float, float]:
 
 
 def coordinate_band(scene: Scene, rounding: float, nearest: float) -> float:
-    """Item 8b's edge band (px): ``max(EDGE_BAND, K / z_min + max(2^-9, 16 u f))``.
+    """Item 8b's edge band (px): ``max(EDGE_BAND, K / z_min + max(2^-9, 4 u f))``.
 
-    ``2^-9`` is half a step of the 1/256 snapping; ``16 u f`` the rounding of a ray's direction and of its
-    intersection test. On the shipped cases it is EDGE_BAND (the rest is at most 0.54 of it, case 09).
+    ``2^-9`` is half a step of the 1/256 snapping; ``4 u f`` the rounding of a ray's unit direction (a
+    ``normalize``, 2u) and of its intersection test (u of the distance, twice). On the shipped cases it is
+    EDGE_BAND (the rest is at most 0.54 of it, case 09). A reviewer's 0.01 degree view measured no flip within
+    0.02 px of the outline, where ``16 u f`` made the band 0.74 px.
     """
     cam = scene.camera
     focal = cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2))
-    return max(EDGE_BAND, rounding / nearest + max(2.0**-9, 16 * U * focal))
+    return max(EDGE_BAND, rounding / nearest + max(2.0**-9, 4 * U * focal))
 
 
 def _world_vertices(scene: Scene) -> np.ndarray:

@@ -253,7 +253,8 @@ def shade_fragments(
     n = len(tri)
     if scene.shading == "gouraud":
         lighting = interpolate(vl.total, corners, bary)
-        v_tol = interpolate(vl.tolerance, corners, bary.astype(np.float64))
+        # |b|: an alternative's pixel may lie just outside its triangle, and a tolerance must not come out negative
+        v_tol = interpolate(vl.tolerance, corners, np.abs(bary.astype(np.float64)))
         v_max = np.maximum(np.maximum(np.abs(take_rows(vl.total, corners[0])), np.abs(take_rows(vl.total, corners[1]))),
                            np.abs(take_rows(vl.total, corners[2])))  # fmt: skip
         lighting_tol = v_tol + (EPS_DIR + interp_err)[:, None] * v_max  # interpolation weights' error

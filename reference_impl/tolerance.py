@@ -115,9 +115,9 @@ correctly rounded in GLSL (relative error ``u``).
    it, it is not:
 
    - *The outline and the edges.* The band is
-     ``max(EDGE_BAND, K / z_min + max(2^-9, 16 u f))`` (``z_min`` the nearest vertex in
-     front of the near plane; ``2^-9`` half a snapping step, ``16 u f`` a ray's direction
-     and its intersection test), and a window depth may be off by ``K / ((f + max(W, H)/2) z_min)``
+     ``max(EDGE_BAND, K / z_min + max(2^-9, 4 u f))`` (``z_min`` the nearest drawn
+     fragment's depth; ``2^-9`` half a snapping step, ``4 u f`` a ray's direction and its
+     intersection test), and a window depth may be off by ``K / ((f + max(W, H)/2) z_min)``
      more in a depth tie. On the shipped cases it is :data:`EDGE_BAND` (the rest is at
      most 0.54 of it, case 09). Cracks keep :data:`EDGE_BAND`: a shared vertex is rounded
      alike for its triangles.
