@@ -194,13 +194,14 @@ def _no_cases(args) -> bool:
 
 
 def _grade(args) -> int:
-    from conformance.grading.batch import grade_batch
+    from conformance.grading.batch import archive_problem, grade_batch
 
     folders = [Path(s) for s in args.submissions if Path(s).is_dir()]
+    archives = [Path(s) for s in args.submissions if archive_problem(Path(s))]  # a row in the summary each
     for s in args.submissions:  # a shell glob may catch a stray file (a README): say so, go on
         if not Path(s).is_dir():
-            print(f"conformance: skipping {s}: not a folder (a submission is a folder with phong.vert and phong.frag)",
-                  file=sys.stderr)  # fmt: skip
+            why = archive_problem(Path(s)) or "not a folder (a submission is a folder with phong.vert and phong.frag)"
+            print(f"conformance: skipping {s}: {why}", file=sys.stderr)
     if not folders:
         print("conformance: no submission folder given", file=sys.stderr)
         return 2
@@ -213,7 +214,8 @@ def _grade(args) -> int:
     except ValueError as exc:
         print(f"conformance: {exc}", file=sys.stderr)
         return 2
-    return grade_batch(folders, Path(args.out), args.cases, args.case, args.jobs, args.timeout, args.profile, args.quiet)
+    return grade_batch(folders, Path(args.out), args.cases, args.case, args.jobs, args.timeout, args.profile, args.quiet,
+                       archives)  # fmt: skip
 
 
 def _random_cases(args) -> int:

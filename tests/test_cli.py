@@ -410,3 +410,23 @@ def test_pfm_files_from_other_writers(tmp_path):
     (tmp_path / "long.pfm").write_bytes(b"PF\n3 2\n-1.0\n" + pixels.tobytes() + b"\0")
     with pytest.raises(ValueError, match="holds 73 bytes of pixels, its header says 3 x 2 x 3 float32"):
         read_pfm(tmp_path / "long.pfm")
+
+
+def test_a_zipped_submission_gets_a_row_that_says_to_unpack_it(tmp_path):
+    """A teacher's batch with one student's .zip only told stderr: the summary said nothing of that student."""
+    import csv
+    import zipfile
+
+    packed = tmp_path / "carol.zip"
+    with zipfile.ZipFile(packed, "w") as z:
+        z.write(ROOT / "shaders" / "reference" / "phong.vert", "phong.vert")
+    (tmp_path / "README.txt").write_text("a stray file a glob caught\n")
+    proc = _cli("grade", str(ROOT / "shaders" / "reference"), str(packed), str(tmp_path / "README.txt"),
+                "--case", "01_*", "--out", str(tmp_path / "out"), "--jobs", "1")
+    rows = {r["submission"]: r for r in csv.DictReader((tmp_path / "out" / "summary.csv").open())}
+    assert set(rows) == {"reference", "carol.zip"}  # the README is skipped, on stderr only
+    assert rows["carol.zip"]["status"] == "error" and "unpack it (e.g. unzip carol.zip -d carol)" in rows["carol.zip"]["problem"]
+    assert "carol.zip is an archive" in proc.stderr and "README.txt: not a folder" in proc.stderr
+    assert proc.returncode == 1  # a submission could not be graded
+    lone = _cli("grade", str(packed), "--out", str(tmp_path / "out2"))
+    assert lone.returncode == 2 and "unpack it" in lone.stderr

@@ -81,8 +81,8 @@ def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
     skips = Counter(reason_headline(r["reason"] or "no reason given") for r in results["records"] if r["status"] == "skipped")
     row["skipped_because"] = "; ".join(f"{n} case{'s' if n > 1 else ''}: {why}" for why, n in skips.most_common())
     row["score"] = row["cases_passed"] / len(records) if records else None
-    if results.get("submission", {}).get("error"):
-        row.update(status="error", problem=results["submission"]["error"])
+    if results.get("submission", {}).get("error"):  # said once, as the problem: not again as every case's skip
+        row.update(status="error", problem=results["submission"]["error"], skipped_because="")
     row["rubric"] = results.get("rubric", {})
     row["names"] = results.get("submission", {}).get("names in the feedback", "")
     row["warnings"] = sorted({w for r in results["records"] for w in r.get("info", {}).get("warnings", [])})
@@ -202,7 +202,20 @@ def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
     return html_path, csv_path
 
 
-def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, timeout=20.0, profile="elte", quiet=False) -> int:
+ARCHIVE_SUFFIXES = (".zip", ".tar", ".tgz", ".gz", ".bz2", ".xz", ".7z", ".rar")
+
+
+def archive_problem(path: Path) -> str | None:
+    """Why ``path``, a packed submission (a zip a student handed in), cannot be graded as it is; None for other files."""
+    if path.is_dir() or path.suffix.lower() not in ARCHIVE_SUFFIXES:
+        return None
+    return (f"{path.name} is an archive, not a folder: unpack it (e.g. unzip {path.name} -d {path.stem}) and grade "
+            "the folder, which must hold phong.vert and phong.frag")  # fmt: skip
+
+
+def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, timeout=20.0, profile="elte", quiet=False,
+                archives=()) -> int:  # fmt: skip
+    """Grade each submission folder in its own process; ``archives`` (packed submissions) get a row that says so."""
     from conformance.cases import discover
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -215,9 +228,11 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
     cases_dir = snapshot
     n_cases = len(discover(cases_dir, case_globs))
     limit = timeout * RENDERS_PER_CASE * n_cases + 120  # a safety net around the per-render limits
-    names = _unique_names(submissions)
+    names = _unique_names(list(submissions) + list(archives))
     pending = list(zip(names, submissions))
     running, rows = {}, {}
+    for name, packed in zip(names[len(submissions):], archives):  # in the summary, not only on the terminal
+        rows[name] = _row(name, packed, out_dir / name, archive_problem(packed))
     with tqdm(total=len(pending), disable=quiet, unit="submission", desc="grading") as bar:
         while pending or running:
             while pending and len(running) < max(1, jobs):

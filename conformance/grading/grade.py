@@ -81,11 +81,11 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         declared = declared_by_mode[mode]
         try:
             seconds = runaway(case, render.seconds.get("render", 0.0))
-            if seconds is not None:  # its image is wherever the driver stopped the loop
-                return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": (
-                    f"The render took {seconds:.2g} s, more than {SLOW_RENDER_FACTOR:g} times the lab's shaders' time: "
-                    "a loop that runs far longer than it should (one whose counter never changes?); llvmpipe stops "
-                    "such a loop after many iterations, so what it drew is not what the shader means.")}}  # fmt: skip
+            if seconds is not None:  # its image is wherever the driver stopped the loop: it tells nothing of the terms
+                return {"diagnosis": {"mistakes": [], "terms": {}, "runaway_seconds": seconds, "sentence": (
+                    f"The render took more than {SLOW_RENDER_FACTOR:g} times the lab's shaders' time: a loop that runs "
+                    "far longer than it should (one whose counter never changes?); llvmpipe stops such a loop after "
+                    "many iterations, so what it drew is not what the shader means.")}}  # fmt: skip
             return {"diagnosis": _what_the_shaders_use(case, diagnose(case, render.image, exp, rerender), render.info,
                                                        backend.profile, declared)}  # fmt: skip
         except BackendError as exc:
@@ -200,9 +200,11 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
         if not judged:
             broke = [r for r in records if tag in r["tags"] and r["status"] == "error"]
             empty = [r for r in records if tag in r["tags"] and r.get("diagnosis", {}).get("nothing_drawn")]
+            ran_away = [r for r in records if tag in r["tags"] and "runaway_seconds" in r.get("diagnosis", {})]
             skipped = [r for r in records if tag in r["tags"]]
-            feedback = ("not graded: every case with it broke" if broke and not empty
-                        else "not graded: every case with it broke or drew nothing" if empty
+            feedback = ("not graded: every case with it broke" if broke and not (empty or ran_away)
+                        else "not graded: every case with it broke or drew nothing" if empty and not ran_away
+                        else "not graded: every case with it broke, drew nothing or ran away" if ran_away
                         else skipped[0]["reason"] if skipped else "no case tests it")  # fmt: skip
             out[item] = {"judged": 0, "passed": 0, "score": None, "feedback": feedback}
             continue
@@ -213,7 +215,7 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
         passed = len(judged) - len(failed)
         entry = {"judged": len(judged), "passed": passed, "score": passed / len(judged), "feedback": ""}
         if failed:
-            entry["feedback"] = _feedback(item, failed, len(judged), names, records)
+            entry["feedback"] = _feedback(item, failed, len(judged), names, records, "texture" in confined)
         out[item] = entry
     for dimension, _, _, hint in _CONFINEMENTS:
         if dimension in confined:  # said on the dimension's own item, else on the first that fails
@@ -234,9 +236,11 @@ def every_term_off(record: dict) -> bool:
 
 
 def _shows_no_term(record: dict) -> bool:
-    """A render that broke with no mistake to explain it, or that drew nothing of the object."""
+    """A render that broke with no mistake to explain it, drew nothing of the object, or ran away (its image is
+    wherever the driver stopped the loop)."""
     undiagnosed_error = record["status"] == "error" and not _diagnosed(record)
-    return undiagnosed_error or bool(record.get("diagnosis", {}).get("nothing_drawn"))
+    diagnosis = record.get("diagnosis", {})
+    return undiagnosed_error or bool(diagnosis.get("nothing_drawn")) or "runaway_seconds" in diagnosis
 
 
 def _diagnosed(record: dict) -> bool:
@@ -348,7 +352,8 @@ def _ruled_out(mistake_id: str, records: list[dict], shadings: set) -> bool:
     return sum(mistake_id in r.get("diagnosis", {}).get("ruled_out", []) for r in same) > named
 
 
-def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: list[dict] = ()) -> str:
+def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: list[dict] = (),
+              texture_confined: bool = False) -> str:  # fmt: skip
     prefix = f"{len(failed)} of {judged} {item} cases fail"
     # zeroing a coefficient the shaders never use changes nothing, and the term would look missing
     unused = [f for role in _FACTORS.get(item, ()) if (f := _unused(role, names, failed))]
@@ -386,7 +391,12 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
     if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first
         return f"{prefix}: {reason_headline(errors[0]['reason'])}" + minority
-    said = Counter(r["diagnosis"]["sentence"] for r in failed if r.get("diagnosis", {}).get("sentence")
+    def told(r):  # a texture that spoils every term looks like every term wrong: where the texture hint holds, say so
+        if texture_confined and _textured(r) and every_term_off(r):
+            return "The texture is what differs here, not the lighting terms."
+        return r["diagnosis"]["sentence"]
+
+    said = Counter(told(r) for r in failed if r.get("diagnosis", {}).get("sentence")
                    and not (ruled and (r["diagnosis"].get("mistakes") or [{}])[0].get("id") == ruled))  # fmt: skip
     if said:  # what the diagnosis says most often
         common, n = said.most_common(1)[0]

@@ -91,7 +91,7 @@ def load_submission(folder: str | Path) -> Submission:
         if broken:
             raise SubmissionError(next(iter(broken.values())))
         raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)"
-                              + _other_case(root))
+                              + (_other_case(root) or _nested(root)))
     return Submission(root, programs, broken)
 
 
@@ -101,6 +101,18 @@ def _other_case(root: Path, expected: set[str] | None = None) -> str:
     found = sorted(p.name for p in root.iterdir() if p.name.lower() in expected and p.name not in expected)
     return (f"; found {', '.join(found)}: file names are case-sensitive, rename {'them' if len(found) > 1 else 'it'} "
             f"{', '.join(n.lower() for n in found)}") if found else ""
+
+
+def _nested(root: Path, depth: int = 3) -> str:
+    """Where below ``root`` the shaders are, when a student handed in a folder around them (``Lab08/phong.vert``)."""
+    inside = root.resolve()
+    found = sorted({p.parent for p in root.glob("**/*.vert")
+                    if p.parent != root and len(p.relative_to(root).parts) <= depth and p.resolve().is_relative_to(inside)})  # fmt: skip
+    if not found:
+        return ""
+    inner = found[0].relative_to(root)
+    return (f"; found shaders in {inner}/: grade that folder ({found[0]}), or move its files up"
+            + (f" ({len(found) - 1} more folder{'s' if len(found) > 2 else ''} hold shaders)" if len(found) > 1 else ""))
 
 
 def _missing_half(root: Path, toml_path: Path, mode: str, entry: dict, missing: Path, vert: Path, frag: Path) -> str:

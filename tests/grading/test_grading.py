@@ -342,6 +342,13 @@ def test_a_runaway_loop_is_told_as_one(tmp_path):
     (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
     assert record["status"] == "failed"
     assert record["diagnosis"]["sentence"].startswith("The render took ") and record["diagnosis"]["mistakes"] == []
+    # Its image tells nothing of the terms (a teacher's loop in pow() cost ambient 12/21, diffuse 11/20), and the
+    # sentence, the same for every case, is grouped as one (the seconds made each one unique).
+    assert record["diagnosis"]["runaway_seconds"] > 0 and " s," not in record["diagnosis"]["sentence"]
+    items = rubric([record])
+    assert all(items[term]["score"] is None and "ran away" in items[term]["feedback"]
+               for term in ("ambient", "diffuse", "specular"))  # fmt: skip
+    assert items["Phong"]["score"] == 0
 
 
 def test_one_slow_draw_is_not_taken_for_a_runaway_loop(tmp_path):

@@ -68,6 +68,17 @@ def test_shader_files_named_in_another_case_are_pointed_at(tmp_path):
         load_submission(folder)
 
 
+def test_shaders_in_a_folder_inside_the_submission_are_pointed_at(tmp_path):
+    """A teacher's student handed in Lab08_Lights/phong.vert ...: "no shaders found" said no more."""
+    inner = tmp_path / "dave" / "Lab08_Lights"
+    inner.mkdir(parents=True)
+    for name in ("phong.vert", "phong.frag"):
+        (inner / name).write_text("void main() {}\n")
+    with pytest.raises(SubmissionError, match=re.escape(f"found shaders in Lab08_Lights/: grade that folder ({inner}), "
+                                                        "or move its files up")):  # fmt: skip
+        load_submission(tmp_path / "dave")
+
+
 def test_half_a_pair_named_in_another_case_is_pointed_at(tmp_path):
     """phong.vert with Phong.frag was told "phong.frag: missing" and no more (a diff review)."""
     folder = tmp_path / "half"
