@@ -70,7 +70,8 @@ def _run(args) -> int:
               file=sys.stderr)  # fmt: skip
         return 2
     options = {"shaders": args.shaders, "gl_renderer": args.gl_renderer, "timeout": args.timeout, "profile": args.profile,
-               "images": args.images, "images_expectation": args.images_expectation}  # fmt: skip
+               "images": args.images, "images_expectation": args.images_expectation,
+               "images_world_coordinates": args.images_world_coordinates, "images_cracks": args.images_cracks}  # fmt: skip
     try:
         backends = [create_backend(n, **options) for n in names]
     except KeyError as exc:
@@ -289,6 +290,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--images-expectation", default="mesh", choices=("mesh", "analytic"),
                      help="images backend: what the images are judged against (default: %(default)s; analytic "
                           "for a port that ray casts the ideal surfaces)")  # fmt: skip
+    run.add_argument("--images-world-coordinates", action="store_true",
+                     help="images backend: the port is handed the vertices and the eye in float32 world coordinates "
+                          "(a ray tracer), not a camera-relative MVP: far from the origin their rounding is allowed "
+                          "(docs/error-model.md, item 8b)")  # fmt: skip
+    run.add_argument("--images-cracks", action="store_true",
+                     help="images backend: the port's ray-triangle test is not watertight, so a ray may slip through "
+                          "at a shared edge (mask reason crack)")  # fmt: skip
     run.add_argument("--out", default="reports/latest", metavar="DIR", help="output folder (default: %(default)s)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)

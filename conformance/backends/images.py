@@ -3,9 +3,11 @@
 ``conformance export --out DIR`` writes the cases; the port writes ``DIR/renders/CASE.pfm``
 (or ``.npy``); ``conformance run --backend images --images DIR`` judges them against the
 ``mesh`` expectation (``--images-expectation analytic`` for a port that ray casts the
-ideal surfaces). A case that was not exported is skipped; one without an image, or
-exported from another version of the case, is an error (the render would be judged
-against what it did not show).
+ideal surfaces; ``--images-world-coordinates`` and ``--images-cracks`` for a ray tracer
+handed the scene in world coordinates, or whose triangle test is not watertight). A
+case that was not exported is skipped; one without an image, or exported from another
+version of the case, is an error (the render would be judged against what it did not
+show).
 """
 
 from __future__ import annotations
@@ -31,9 +33,12 @@ STALE_SLACK = 2.0
 class ImagesBackend(Backend):
     name = "images"
 
-    def __init__(self, images=None, images_expectation: str = "mesh"):
+    def __init__(self, images=None, images_expectation: str = "mesh", images_world_coordinates: bool = False,
+                 images_cracks: bool = False):  # fmt: skip
         self.folder = Path(images) if images else None
         self.expectations = (images_expectation,)
+        # what the port is, as a Backend class would say it (Backend.world_coordinates, Backend.watertight)
+        self.world_coordinates, self.watertight = images_world_coordinates, not images_cracks
         self._manifest = None
 
     def availability(self) -> Availability:
@@ -52,7 +57,8 @@ class ImagesBackend(Backend):
         return Availability(True)
 
     def environment(self) -> dict:
-        return {"images": str(self.folder), "expectation": self.expectations[0]}
+        return {"images": str(self.folder), "expectation": self.expectations[0],
+                "world coordinates": self.world_coordinates, "watertight": self.watertight}  # fmt: skip
 
     def render(self, case: Case, expectation: str) -> Render:
         t0 = time.perf_counter()

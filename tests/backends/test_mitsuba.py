@@ -420,6 +420,31 @@ def test_importing_the_backend_does_not_load_mitsuba():
 
 
 @needs_mitsuba
+def test_a_ray_tracer_outside_python_declares_what_it_is_to_the_images_backend(auto, tmp_path):
+    """A port judged through its images can say that it is handed world coordinates and may crack (a stress
+    review: only a Backend class could): Mitsuba's render of a sphere at x = 10 000, written as a port would."""
+    from conformance.export import write_pfm
+
+    data = ROOT / "tests" / "backends" / "data"
+    export = tmp_path / "export"
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "conformance.cli", *args], cwd=ROOT, capture_output=True,
+                              text=True, check=False)  # fmt: skip
+
+    assert cli("export", "--cases", str(data), "--case", "far_outline", "--out", str(export)).returncode == 0
+    write_pfm(export / "renders" / "far_outline.pfm", auto.render(load_case(data / "far_outline.toml"), "mesh").image)
+    status = {}
+    for flags in ((), ("--images-world-coordinates", "--images-cracks")):
+        out = tmp_path / f"out{len(flags)}"
+        cli("run", "--backend", "images", "--images", str(export), "--cases", str(data), "--case", "far_outline",
+            "--out", str(out), "--quiet", *flags)  # fmt: skip
+        (record,) = json.loads((out / "results.json").read_text())["records"]
+        status[flags] = record["status"]
+    assert status == {(): "failed", ("--images-world-coordinates", "--images-cracks"): "passed"}
+
+
+@needs_mitsuba
 def test_cli_run_records_variant_and_llvm(auto, tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "conformance.cli", "run", "--backend", "mitsuba", "--case", "07_*",
