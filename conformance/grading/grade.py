@@ -217,6 +217,13 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
         if failed:
             entry["feedback"] = _feedback(item, failed, len(judged), names, records, "texture" in confined)
         out[item] = entry
+    # A named mistake confined the same way: where it is (a teacher's shaders lost the highlight of the directional
+    # light only, and were told to check reflect() with no word that every point-light highlight was right).
+    if not confined:
+        evidence = [_confined_to(records, has, twin, named_too=True) for _, has, twin, _ in _CONFINEMENTS]
+        for (dimension, *_), n in zip(_CONFINEMENTS, evidence):
+            if n >= 2 and n == max(evidence) and out.get(dimension, {}).get("feedback"):
+                out[dimension]["feedback"] += " " + _ONLY_THERE[dimension]
     for dimension, _, _, hint in _CONFINEMENTS:
         if dimension in confined:  # said on the dimension's own item, else on the first that fails
             failing = [i for i, _ in RUBRIC if out[i]["score"] is not None and out[i]["score"] < 1]
@@ -227,6 +234,14 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
 
 
 _TERM_TAGS = ("ambient", "diffuse", "specular")
+_ONLY_THERE = {  # where a named mistake is, when only one kind of case shows it
+    "point light": "Only the point-light cases show it (their directional-light twins pass): look at what only the "
+                   "point light does.",
+    "directional light": "Only the directional-light cases show it (their point-light twins pass): look at what only "
+                         "the directional light does.",
+    **{mode: f"Only the {mode} cases show it (the same cases in the other shading modes pass): look at the {mode} "
+             "shaders." for mode in ("Gouraud", "flat", "Phong")},
+}
 
 
 def every_term_off(record: dict) -> bool:
@@ -285,12 +300,15 @@ _CONFINEMENTS = [
 ]
 
 
-def _confined_to(records: list[dict], has, twin) -> int:
+def _confined_to(records: list[dict], has, twin, named_too: bool = False) -> int:
     """How many failed cases have a passing twin without the property (the same in ``twin``), when every failed
-    case has it and known mistakes explain fewer than half of them (then the property is what differs); else 0."""
+    case has it and known mistakes explain fewer than half of them (then the property is what differs); else 0.
+    ``named_too``: whatever the mistakes explain (then the property says where the named mistake is)."""
     failing = [r for r in records if r["status"] == "failed" or (r["status"] == "error" and _diagnosed(r))]
     passing = {twin(r) for r in records if r["status"] == "passed" and not has(r)}
-    if not failing or not all(has(r) for r in failing) or 2 * sum(map(_diagnosed, failing)) >= len(failing):
+    if not failing or not all(has(r) for r in failing):
+        return 0
+    if not named_too and 2 * sum(map(_diagnosed, failing)) >= len(failing):
         return 0
     return sum(twin(r) in passing for r in failing)
 
@@ -389,8 +407,9 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
                 minority = ""
             return f"{prefix}: the {item} term is {status}{minority or '.'}"
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
-    if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first
-        return f"{prefix}: {reason_headline(errors[0]['reason'])}" + minority
+    if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first, and where, when it is few
+        where = f" (case {', '.join(r['case'] for r in errors)})" if len(errors) <= 3 and len(failed) < judged else ""
+        return f"{prefix}: {reason_headline(errors[0]['reason'])}{where}" + minority
     def told(r):  # a texture that spoils every term looks like every term wrong: where the texture hint holds, say so
         if texture_confined and _textured(r) and every_term_off(r):
             return "The texture is what differs here, not the lighting terms."

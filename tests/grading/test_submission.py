@@ -526,6 +526,23 @@ def test_an_item_does_not_name_a_mistake_the_other_cases_rule_out():
     assert "reflect-sign" in rubric(records)["directional light"]["feedback"]
 
 
+def test_a_named_mistake_only_one_light_shows_is_said_to_be_there():
+    """A teacher's shaders lost the directional light's highlight only: every point-light highlight was right, and the
+    directional item said to check reflect() with no word of it (the hint is held back where a mistake is named)."""
+    def rec(case, status, light):
+        r = _record(case, status, [light, "specular", "phong"], mistakes=[{"id": "missing-specular"}] if status == "failed" else [])
+        r["shading"] = "phong"
+        r["diagnosis"]["sentence"] = "It looks like missing-specular."
+        return r
+
+    records = [rec("d1", "failed", "directional"), rec("d2", "failed", "directional"), rec("p1", "passed", "point")]
+    said = rubric(records)["directional light"]["feedback"]
+    assert said.endswith("missing-specular. Only the directional-light cases show it (their point-light twins pass): "
+                         "look at what only the directional light does.")  # fmt: skip
+    records.append(rec("p2", "failed", "point"))  # both lights: no such sentence
+    assert "Only the" not in rubric(records)["directional light"]["feedback"]
+
+
 def test_failures_sharing_two_properties_point_at_the_one_more_passing_twins_show():
     """A reviewer's Gouraud shaders that light per pixel fail only Gouraud point-light cases; one directional
     Gouraud case passes, and every Phong case: the Gouraud shaders are where to look, not the light vector."""
@@ -945,3 +962,11 @@ def test_a_term_that_shows_nowhere_though_its_coefficient_is_used_is_told_where_
     wrong = {**diagnosis, "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}}
     assert _what_the_shaders_use(case, wrong, eye_unused, elte, {"eye_pos"})["sentence"].endswith(
         "The shaders never use the eye position eye_pos: the view vector is e = normalize(eye_pos - position).")
+
+
+def test_a_render_that_broke_in_one_case_of_an_item_names_the_case():
+    """A teacher's NaN on case 11 only: the feedback said where the NaN was in the image, not in which case."""
+    records = [_record("11_high_exponent_sphere", "error", ["directional"], reason="NaN or infinite output at 3 pixels"),
+               _record("02_diffuse_directional_plane", "passed", ["directional"])]  # fmt: skip
+    assert rubric(records)["directional light"]["feedback"] == (
+        "1 of 2 directional light cases fail: NaN or infinite output at 3 pixels (case 11_high_exponent_sphere)")
