@@ -51,6 +51,7 @@ class Variant:
     swap_kd_ks: bool = False  # Kd in the specular product, Ks in the diffuse one
     texture_ambient: bool = True  # False: the texture multiplies diffuse + specular only
     texture_specular: bool = True  # False: the specular light is added after the texture
+    lighting_clamp: bool = False  # True: clamp(ambient + diffuse + specular, 0, 1) before the texture multiplies it
     ndl_guard: bool = True
     specular_clamp: bool = True
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
@@ -142,6 +143,9 @@ MISTAKES = [
     Variant("texture-diffuse-only", "the texture multiplies the diffuse light only, as a diffuse map would",
             "multiply the whole lighting by the texel: (ambient + diffuse + specular) * texture(texImage, uv)",
             texture_ambient=False, texture_specular=False, terms=('ambient', 'specular')),
+    Variant("lighting-clamped-before-texture", "the lighting is clamped to 1 before the texture multiplies it",
+            "multiply first, then let the output clamp: (ambient + diffuse + specular) * texture(texImage, uv), no "
+            "clamp (or min) of the lighting sum", lighting_clamp=True, terms=()),
     Variant("gouraud-per-pixel", "the Gouraud program lights per pixel (it is the Phong program)",
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
@@ -228,6 +232,8 @@ def _lighting(scene: Scene, p, n, v: Variant):
         total = total + specular_term(si, light.Ls, Ks)
         if not v.texture_specular:
             untextured = untextured + specular_term(si, light.Ls, Ks)
+    if v.lighting_clamp:  # where the shader computes it: per fragment in Phong, per vertex in Gouraud and flat
+        total = np.clip(total, 0.0, 1.0)
     return total, untextured
 
 
