@@ -369,6 +369,26 @@ def coordinate_band(scene: Scene, rounding: float, nearest: float) -> float:
     return max(EDGE_BAND, rounding / nearest + max(2.0**-9, 4 * U * focal))
 
 
+def _analytic_uv_shift(scene: Scene):
+    """Item 8b on the analytic surface: how far (in uv) a caster's hit may lie from the exact one, per hit.
+
+    A caster takes the ray into the object's space, ``o_obj = world^-1 (eye - t)`` in float32: off by up
+    to ``d = 6u (|eye| + |t|) / sigma_min`` (the inputs' and the matrix's rounding, three products), and the
+    hit with it. On the plane ``uv = p / size + 1/2`` moves by ``d / min(size)``; on the sphere
+    ``uv = (atan2(z, x) / 2 pi, acos(y) / pi)`` of ``n = p / r`` by at most ``d / (pi r sin(pi v))`` (the
+    circle of latitude has radius ``r sin(theta)``), capped at 1. A reviewer's textured rectangle at
+    x = 3000 had Mitsuba's texels 0.024 texel off a linear blend, 5 times its tolerance.
+    """
+    world = np.asarray(scene.world, dtype=np.float64)
+    sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
+    shift = 6 * U * (float(np.linalg.norm(scene.camera.eye)) + float(np.linalg.norm(world[:3, 3]))) / sigma[-1]
+    surface = scene.surface
+    if surface.kind == "plane":
+        return lambda uv: np.full(len(uv), shift / min(surface.size))
+    r = surface.radius
+    return lambda uv: np.minimum(shift / (np.pi * r * np.maximum(np.sin(np.pi * uv[:, 1]), shift / r)), 1.0)
+
+
 def _world_vertices(scene: Scene) -> np.ndarray:
     """The drawn mesh's vertices in world coordinates, as a ray tracer is handed them (V, 3)."""
     world = np.asarray(scene.world, dtype=np.float64)
@@ -398,6 +418,7 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     magnitude = _plane_corner_magnitude(scene) if scene.surface.kind == "plane" else None
     # Every renderer of the ideal surface is a ray caster (item 8b).
     band = coordinate_band(scene, *coordinate_rounding(scene, "object"))
+    uv_shift = _analytic_uv_shift(scene) if plan.texture else None
     for hits in cast_blocks(scene, edge_distance, uv=plan.texture, edge_limit=2 * band):  # blocks of rows, cast and shaded in turn
         if clip_reaches:
             depth = hits.position @ forward - forward @ scene.camera.eye
@@ -413,8 +434,11 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
             else:
                 normal_err, position_err = hits.normal_error[lo:hi], hits.position_error[lo:hi]
             eps_dir, undefined = direction_error(scene, hits.position[lo:hi], normal_err, position_err, magnitude)
-            return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype, eps_dir,
-                                   None if hits.normal_error is None else normal_err, undefined)  # fmt: skip
+            uv_err = None if hits.normal_error is None else normal_err
+            if uv is not None:  # item 8b: the hit, and so its uv, moved by the ray's rounding into object space
+                uv_err = (0.0 if uv_err is None else uv_err) + uv_shift(uv) / np.maximum(np.abs(uv).max(axis=1), 1.0)
+            return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype, eps_dir, uv_err,
+                                   undefined)  # fmt: skip
 
         _paint(image, tolerance, mask, hits.pix, shade)
         coverage[hits.pix] = True

@@ -127,6 +127,10 @@ correctly rounded in GLSL (relative error ``u``).
      summing to 1 an attribute by 1.5 times that times its range over the corners: the
      Gouraud colour, the normal (over its length), the position, ``uv``. Applied in world
      coordinates always, and for a GPU where its band exceeds :data:`EDGE_BAND`.
+   - *The analytic surface's uv.* A caster takes the ray into object space in float32,
+     ``6u (|eye| + |t|) / sigma_min`` off, and its hit's uv with it (on the sphere over
+     ``pi r sin(pi v)``, near the poles capped at 1): added to the uv error of the
+     ``analytic`` expectation (a textured rectangle at x = 3000 was 0.024 texel off).
    - *An alternative triangle* (a pixel another legal rasteriser gives to another
      triangle) whose legal range reaches beyond twice the owner's tolerance makes the
      pixel don't-care; within it, the owner's tolerance is widened to cover it (a sliver
