@@ -182,22 +182,20 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     cam = scene.camera
     corner_w = clip[:, 3][mesh.triangles]  # (T, 3)
     depth = lambda tri, bary: np.maximum(np.einsum("ij,ij->i", bary, corner_w[tri]), cam.near)  # a fragment's w
-    rounding, nearest = coordinate_rounding(scene, "world" if world_coordinates else "model")
-    band = coordinate_band(scene, rounding, nearest)
+    rounding = coordinate_rounding(scene, "world" if world_coordinates else "model")
     r = mesh_raster(scene, clip, EDGE_BAND, bary_gradient=world_coordinates)
-    if band > EDGE_BAND and len(r.pix):  # the nearest vertex may be off screen: the nearest drawn fragment decides
-        nearest = max(nearest, float(depth(r.tri, r.bary).min()))
-        band = coordinate_band(scene, rounding, nearest)
+    nearest = cam.near  # the nearest drawn fragment, where the worst case needs it (a vertex may be off screen)
+    if coordinate_band(rounding, nearest) > EDGE_BAND and len(r.pix):
+        nearest = float(depth(r.tri, r.bary).min())
+    band = coordinate_band(rounding, nearest)
     moved = world_coordinates or band > EDGE_BAND  # below it, items 7b and 8 stand for it (measured on llvmpipe)
     if band > EDGE_BAND:
-        # a window depth is off by up to u R / w where a position is off by u R (z and w of the clip position alike)
-        depth_slack = rounding / ((cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2)) + max(W, H) / 2) * nearest)
-        r = mesh_raster(scene, clip, band, bary_gradient=True, depth_slack=depth_slack)
+        r = mesh_raster(scene, clip, band, bary_gradient=True, depth_slack=rounding.depth / nearest)
     bary_err = alt_bary_err = None
-    if moved:  # item 8b: a fragment at depth w moves by up to rounding / w px, its barycentrics by that times their
-        # slope; past 1 a barycentric is anywhere in [0, 1] (the weights stay there)
-        bary_err = np.minimum(rounding / depth(r.tri, r.bary) * r.bary_gradient, 1.0)
-        alt_bary_err = np.minimum(rounding / depth(r.alt_tri, r.alt_bary) * r.alt_bary_gradient, 1.0)
+    if moved:  # item 8b: a fragment at depth w moves by up to K / w px, its barycentrics by that times their slope;
+        # past 1 a barycentric is anywhere in [0, 1] (the weights stay there)
+        bary_err = np.minimum(rounding.displacement / depth(r.tri, r.bary) * r.bary_gradient, 1.0)
+        alt_bary_err = np.minimum(rounding.displacement / depth(r.alt_tri, r.alt_bary) * r.alt_bary_gradient, 1.0)
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
     image, tolerance, mask = _new_images(scene)
     interp_err = interpolation_error(r.inv_w_slope, W, H)
@@ -267,10 +265,10 @@ def ray_caster_expectation(scene: Scene, exp: Expectation, world_coordinates: bo
     world_coordinates=True)``); one whose ray-triangle test is not watertight gets cracks
     (:func:`with_cracks`).
     """
-    narrow = exp
+    narrow = exp.raster if exp.raster.band == EDGE_BAND else mesh_raster(scene)  # cracks keep OpenGL's band
     if world_coordinates:
         exp = mesh_expectation(scene, world_coordinates=True)
-    return exp if watertight else with_cracks(exp, scene.background, narrow.raster)
+    return exp if watertight else with_cracks(exp, scene.background, narrow)
 
 
 def _object_depths(scene: Scene):
@@ -310,83 +308,101 @@ def _plane_corner_magnitude(scene: Scene) -> float:
     return float(np.max(np.linalg.norm(_plane_corners(scene), axis=1)))
 
 
-def coordinate_rounding(scene: Scene, frame: str) -> tuple[float, float]:
-    """Error model item 8b: ``(K, z_min)``, a point at view depth ``w`` moving by up to ``K / w`` px.
+# How far a caster's ray origin in object space, world^-1 eye in float32, is off: RAY_ORIGIN_ROUNDING u (|eye| +
+# |t|) / sigma_min. The worst case of the inputs' and the matrix's rounding and the products is 6; a float32
+# emulation on a stress review's far cases reached 1.44, so 2, where 6 masked a far plane's outline past its cap.
+RAY_ORIGIN_ROUNDING = 2.0
 
-    ``K = u (f + max(W, H) / 2) R`` (:func:`~reference_impl.tolerance.projected_rounding`)
-    for the magnitude ``R`` of the float32 coordinates the renderer is handed, in world
-    units, and ``z_min`` the object's nearest view depth (of a vertex in front of the near
-    plane, for a mesh; at least the near plane's).
+
+@dataclass(frozen=True)
+class CoordinateRounding:
+    """Error model item 8b: a point at view depth ``w`` moves by up to ``displacement / w`` px and its window
+    depth by ``depth / w``, beyond which ``margin`` px covers the renderer's own rounding of a pixel's position."""
+
+    displacement: float
+    depth: float
+    margin: float
+
+
+def coordinate_rounding(scene: Scene, frame: str) -> CoordinateRounding:
+    """Error model item 8b: how far the float32 coordinates a renderer is handed move what it draws.
+
+    A point off by ``u R`` across the view ray at depth ``w`` moves ``f u R / w`` px; along it, ``|ndc| (W/2)
+    u R / w`` off the axis (``|ndc| <= 1`` in view): ``displacement = u (f R_side + max(W, H)/2 R_depth)``
+    (:func:`~reference_impl.tolerance.projected_rounding` where the two are one ``R``).
 
     Parameters
     ----------
     frame : {"model", "world", "object"}
-        ``model``: a GPU, handed model-space vertices ``p`` and a float32 ``MVP``
-        (``R = 6 sigma_max |p| + 5 |t_eye|``: the vertices' and the matrix's rounding
-        and the four products, ``t_eye`` the model origin in eye space). ``world``: a ray
-        tracer handed world-space vertices ``x`` and the eye (``R = |x| + |eye|``).
-        ``object``: a caster of the analytic surface, which takes the ray into object
-        space (``R = kappa (|x| + |eye|)``, ``kappa`` the condition number of ``world``).
+        ``model``: a GPU, handed model-space vertices ``p`` and a float32 ``MVP``,
+        ``R = 6 sigma_max |p| + 5 |t|`` (the vertices' and the matrix's rounding and four
+        products, ``t`` the model origin in eye space: its x and y across the ray, its
+        z along it); margin ``2^-9``, half a step of the 1/256 snapping. (Shaders that
+        apply ``world`` and then ``view`` round like world coordinates, which this does
+        not model.) ``world``: a ray tracer
+        handed world-space vertices ``x`` and the eye, ``R = |x| + |eye|``. ``object``: a caster
+        of the analytic surface, which takes the ray into object space,
+        ``R = kappa (2 (|eye| + |t|) + |x|)`` (the eye through ``world^-1`` in float32,
+        :data:`RAY_ORIGIN_ROUNDING`, and the hit's own rounding), ``kappa`` the condition
+        number of ``world``. A ray caster's margin
+        is ``max(2^-9, 4 u f)``: its rays' unit directions (a ``normalize``) and its intersection test.
     """
     cam = scene.camera
     focal = cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2))
+    half = max(cam.width, cam.height) / 2
     world = np.asarray(scene.world, dtype=np.float64)
     sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
-    eye = float(np.linalg.norm(cam.eye))
+    eye, t = float(np.linalg.norm(cam.eye)), float(np.linalg.norm(world[:3, 3]))
+    ray_margin = max(2.0**-9, 4 * U * focal)
     if frame == "object":
-        _, (nearest, _) = _object_depths(scene)
-        if scene.surface.kind == "plane":
-            reach = _plane_corner_magnitude(scene)
-        else:
-            reach = float(np.linalg.norm(world[:3, 3]) + sigma[0] * scene.surface.radius)
-        reach = float(sigma[0] / sigma[-1]) * (reach + eye)
-    else:
-        positions = _world_vertices(scene)
-        forward = np.subtract(cam.target, cam.eye, dtype=np.float64)
-        forward /= np.linalg.norm(forward)
-        # the nearest vertex in front of the near plane: the corners it clips off are not handed over
-        depths = (positions - cam.eye) @ forward
-        nearest = float(np.min(depths[depths >= cam.near], initial=np.inf))
-        if frame == "world":
-            reach = float(np.max(np.linalg.norm(positions, axis=1))) + eye
-        else:
-            model = float(np.max(np.linalg.norm(drawn_mesh(scene).positions, axis=1)))
-            origin_in_eye = (view_matrix(cam) @ world)[:3, 3]
-            reach = 6 * float(sigma[0]) * model + 5 * float(np.linalg.norm(origin_in_eye))
-    return projected_rounding(reach, focal, max(cam.width, cam.height) / 2), max(nearest, cam.near)
+        reach = _plane_corner_magnitude(scene) if scene.surface.kind == "plane" else t + sigma[0] * scene.surface.radius
+        R = float(sigma[0] / sigma[-1]) * (RAY_ORIGIN_ROUNDING * (eye + t) + reach)
+        return CoordinateRounding(projected_rounding(R, focal, half), U * R, ray_margin)
+    x = float(np.max(np.linalg.norm(_world_vertices(scene), axis=1)))
+    if frame == "world":
+        return CoordinateRounding(projected_rounding(x + eye, focal, half), U * (x + eye), ray_margin)
+    p = float(np.max(np.linalg.norm(drawn_mesh(scene).positions, axis=1)))
+    origin = (view_matrix(cam) @ world)[:3, 3]
+    side = 6 * float(sigma[0]) * p + 5 * float(np.hypot(origin[0], origin[1]))
+    along = 6 * float(sigma[0]) * p + 5 * abs(float(origin[2]))
+    return CoordinateRounding(U * (focal * side + half * along), U * along, 2.0**-9)
 
 
-def coordinate_band(scene: Scene, rounding: float, nearest: float) -> float:
-    """Item 8b's edge band (px): ``max(EDGE_BAND, K / z_min + max(2^-9, 4 u f))``.
+def coordinate_band(rounding: CoordinateRounding, nearest: float) -> float:
+    """Item 8b's edge band (px): ``max(EDGE_BAND, displacement / z_min + margin)``, ``z_min`` the nearest depth drawn.
 
-    ``2^-9`` is half a step of the 1/256 snapping; ``4 u f`` the rounding of a ray's unit direction (a
-    ``normalize``, 2u) and of its intersection test (u of the distance, twice). On the shipped cases it is
-    EDGE_BAND (the rest is at most 0.54 of it, case 09). A reviewer's 0.01 degree view measured no flip within
-    0.02 px of the outline, where ``16 u f`` made the band 0.74 px.
+    On the shipped cases it is EDGE_BAND. A reviewer's 0.01 degree view measured no flip within 0.02 px of the
+    outline, where a margin of ``16 u f`` made the band 0.74 px.
     """
-    cam = scene.camera
-    focal = cam.height / (2 * np.tan(np.radians(cam.fov_y) / 2))
-    return max(EDGE_BAND, rounding / nearest + max(2.0**-9, 4 * U * focal))
+    return max(EDGE_BAND, rounding.displacement / nearest + rounding.margin)
 
 
 def _analytic_uv_shift(scene: Scene):
     """Item 8b on the analytic surface: how far (in uv) a caster's hit may lie from the exact one, per hit.
 
-    A caster takes the ray into the object's space, ``o_obj = world^-1 (eye - t)`` in float32: off by up
-    to ``d = 6u (|eye| + |t|) / sigma_min`` (the inputs' and the matrix's rounding, three products), and the
-    hit with it. On the plane ``uv = p / size + 1/2`` moves by ``d / min(size)``; on the sphere
-    ``uv = (atan2(z, x) / 2 pi, acos(y) / pi)`` of ``n = p / r`` by at most ``d / (pi r sin(pi v))`` (the
-    circle of latitude has radius ``r sin(theta)``), capped at 1. A reviewer's textured rectangle at
+    A caster takes the ray into the object's space, ``o_obj = world^-1 (eye - t)`` in float32: off by
+    ``d = 2u (|eye| + |t|) / sigma_min`` (:data:`RAY_ORIGIN_ROUNDING`), and the ray with it, which moves the hit along the surface by up to ``d / |cos(theta)|`` (``theta`` between the
+    ray and the normal). On the plane ``uv = p / size + 1/2`` moves by that over ``min(size)``; on the sphere
+    ``uv = (atan2(z, x) / 2 pi, acos(y) / pi)`` of ``n = p / r`` by at most that over ``pi r sin(pi v)``
+    (the circle of latitude has radius ``r sin(theta)``); capped at 1. A reviewer's textured rectangle at
     x = 3000 had Mitsuba's texels 0.024 texel off a linear blend, 5 times its tolerance.
     """
     world = np.asarray(scene.world, dtype=np.float64)
     sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
-    shift = 6 * U * (float(np.linalg.norm(scene.camera.eye)) + float(np.linalg.norm(world[:3, 3]))) / sigma[-1]
+    eye = np.asarray(scene.camera.eye, dtype=np.float64)
+    shift = RAY_ORIGIN_ROUNDING * U * (float(np.linalg.norm(eye)) + float(np.linalg.norm(world[:3, 3]))) / sigma[-1]
     surface = scene.surface
+
+    def along_surface(position, normal):  # d / |cos(theta)|, theta at most 89.9 degrees
+        ray, n = position - eye, np.asarray(normal, dtype=np.float64)
+        cos = np.abs(np.einsum("ij,ij->i", ray, n)) / (np.linalg.norm(ray, axis=1) * np.linalg.norm(n, axis=1))
+        return shift / np.maximum(cos, 2e-3)
+
     if surface.kind == "plane":
-        return lambda uv: np.full(len(uv), shift / min(surface.size))
+        return lambda uv, position, normal: np.minimum(along_surface(position, normal) / min(surface.size), 1.0)
     r = surface.radius
-    return lambda uv: np.minimum(shift / (np.pi * r * np.maximum(np.sin(np.pi * uv[:, 1]), shift / r)), 1.0)
+    return lambda uv, position, normal: np.minimum(
+        along_surface(position, normal) / (np.pi * r * np.maximum(np.sin(np.pi * uv[:, 1]), shift / r)), 1.0)
 
 
 def _world_vertices(scene: Scene) -> np.ndarray:
@@ -416,13 +432,17 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
     forward, (nearest, farthest) = _object_depths(scene)
     clip_reaches = not near <= nearest <= farthest <= far  # then the hits themselves are looked at
     magnitude = _plane_corner_magnitude(scene) if scene.surface.kind == "plane" else None
-    # Every renderer of the ideal surface is a ray caster (item 8b).
-    band = coordinate_band(scene, *coordinate_rounding(scene, "object"))
+    # Every renderer of the ideal surface is a ray caster (item 8b): its band at the nearest depth drawn, which
+    # the object's nearest point bounds (a floor's corner beside the eye need not be in view).
+    rounding = coordinate_rounding(scene, "object")
+    widest = coordinate_band(rounding, max(nearest, scene.camera.near))
+    nearest_hit = np.inf
     uv_shift = _analytic_uv_shift(scene) if plan.texture else None
-    for hits in cast_blocks(scene, edge_distance, uv=plan.texture, edge_limit=2 * band):  # blocks of rows, cast and shaded in turn
-        if clip_reaches:
+    for hits in cast_blocks(scene, edge_distance, uv=plan.texture, edge_limit=2 * widest):  # blocks of rows, cast and shaded in turn
+        if clip_reaches or widest > EDGE_BAND:
             depth = hits.position @ forward - forward @ scene.camera.eye
-            if len(depth) and not near <= depth.min() <= depth.max() <= far:
+            nearest_hit = min(nearest_hit, float(depth.min(initial=np.inf)))
+            if clip_reaches and len(depth) and not near <= depth.min() <= depth.max() <= far:
                 plane = "near" if depth.min() < near else "far"
                 raise AnalyticUnavailable(f"the {plane} plane cuts the visible {scene.surface.kind}: the analytic "
                                           "expectation is the whole surface, unclipped")  # fmt: skip
@@ -436,12 +456,14 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
             eps_dir, undefined = direction_error(scene, hits.position[lo:hi], normal_err, position_err, magnitude)
             uv_err = None if hits.normal_error is None else normal_err
             if uv is not None:  # item 8b: the hit, and so its uv, moved by the ray's rounding into object space
-                uv_err = (0.0 if uv_err is None else uv_err) + uv_shift(uv) / np.maximum(np.abs(uv).max(axis=1), 1.0)
+                shift = uv_shift(uv, hits.position[lo:hi], hits.normal[lo:hi])
+                uv_err = (0.0 if uv_err is None else uv_err) + shift / np.maximum(np.abs(uv).max(axis=1), 1.0)
             return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype, eps_dir, uv_err,
                                    undefined)  # fmt: skip
 
         _paint(image, tolerance, mask, hits.pix, shade)
         coverage[hits.pix] = True
+    band = widest if widest == EDGE_BAND else coordinate_band(rounding, max(min(nearest_hit, farthest), nearest, near))
     _mark(mask, np.flatnonzero(edge_distance.ravel() <= band), "silhouette")
     image, coverage = image.reshape(H, W, 3), coverage.reshape(H, W)
     return Expectation(

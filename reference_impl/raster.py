@@ -69,6 +69,7 @@ class Raster:
     # perspective-correct barycentrics at each covered pixel centre, and at each alternative's
     bary_gradient: np.ndarray | None = None  # (N,)
     alt_bary_gradient: np.ndarray | None = None  # (M,)
+    band: float = 1 / 128  # the edge band the alternatives were kept within (px)
 
     @property
     def covered(self) -> np.ndarray:
@@ -300,7 +301,7 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     owner = np.full(width * height, -1, dtype=np.int64)
     owner[pix] = tri
     return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt, slope, alt_slope,
-                  setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]], alt_tie, gradient, alt_gradient)  # fmt: skip
+                  setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]], alt_tie, gradient, alt_gradient, band)  # fmt: skip
 
 
 @dataclass

@@ -103,34 +103,35 @@ correctly rounded in GLSL (relative error ``u``).
    decided either way: don't-care (``silhouette`` against the background, ``edge``
    between triangles) wherever the two outcomes differ by more than the tolerance.
 8b. **The rounding of the coordinates a renderer is handed.** Each renderer gets its
-   geometry as float32 numbers in some frame, and their rounding moves every vertex:
-   a point off by ``u R`` (world units) at view depth ``w`` moves by up to ``K / w`` px,
-   ``K = u (f + max(W, H) / 2) R`` (:func:`projected_rounding`; ``f`` the focal length in
-   pixels). ``R`` depends on the frame (:func:`reference_impl.expectation.coordinate_rounding`):
-   a GPU is handed model-space vertices ``p`` and a float32 ``MVP``, ``R = 6 sigma |p| + 5 |t_eye|``
-   (the vertices' and the matrix's rounding and four float32 products); a ray tracer is
-   handed world-space vertices and the eye, ``R = |x| + |eye|`` (``Backend.world_coordinates``);
-   a caster of the analytic surface works in object space, ``R = kappa (|x| + |eye|)``.
-   Near the origin this is what items 7b and 8 stand for (measured on llvmpipe); far from
-   it, it is not:
+   geometry as float32 numbers in some frame, and their rounding moves every vertex: a
+   point off by ``u R`` across the view ray at view depth ``w`` moves ``f u R / w`` px, and
+   along it ``(max(W, H)/2) u R / w`` off the axis (:func:`projected_rounding`; ``f`` the
+   focal length in pixels). ``R`` depends on the frame
+   (:func:`reference_impl.expectation.coordinate_rounding`): a GPU is handed model-space
+   vertices ``p`` and a float32 ``MVP``, ``R = 6 sigma |p| + 5 |t_eye|`` (across the ray
+   ``t_eye``'s x and y, along it its z); a ray tracer is handed world-space vertices and
+   the eye, ``R = |x| + |eye|`` (``Backend.world_coordinates``); a caster of the analytic
+   surface takes the ray into object space, ``R = kappa (2 (|eye| + |t|) + |x|)``. Near the
+   origin this is what items 7b and 8 stand for (measured on llvmpipe); far from it:
 
-   - *The outline and the edges.* The band is
-     ``max(EDGE_BAND, K / z_min + max(2^-9, 4 u f))`` (``z_min`` the nearest drawn
-     fragment's depth; ``2^-9`` half a snapping step, ``4 u f`` a ray's direction and its
-     intersection test), and a window depth may be off by ``K / ((f + max(W, H)/2) z_min)``
-     more in a depth tie. On the shipped cases it is :data:`EDGE_BAND` (the rest is at
-     most 0.54 of it, case 09). Cracks keep :data:`EDGE_BAND`: a shared vertex is rounded
-     alike for its triangles.
+   - *The outline and the edges.* The band is ``max(EDGE_BAND, K / z_min + margin)``,
+     ``z_min`` the nearest depth drawn (fragment or hit), margin ``2^-9`` (half a snapping
+     step) for a GPU and ``max(2^-9, 4 u f)`` for a ray caster (its rays' directions and
+     intersection test); a window depth may be off by ``u R_along / z_min`` more in a depth
+     tie. On the shipped cases it is :data:`EDGE_BAND` (the rest is at most 0.57 of it).
+     Cracks keep :data:`EDGE_BAND`: a shared vertex is rounded alike for its triangles.
    - *Inside the triangles.* A hit's barycentrics move as the pixel centre moved by
      ``K / w`` would: each is off by up to ``K / w max_i |grad b_i|``
-     (:attr:`reference_impl.raster.Raster.bary_gradient`), and with the weights still
-     summing to 1 an attribute by 1.5 times that times its range over the corners: the
-     Gouraud colour, the normal (over its length), the position, ``uv``. Applied in world
-     coordinates always, and for a GPU where its band exceeds :data:`EDGE_BAND`.
-   - *The analytic surface's uv.* A caster takes the ray into object space in float32,
-     ``6u (|eye| + |t|) / sigma_min`` off, and its hit's uv with it (on the sphere over
-     ``pi r sin(pi v)``, near the poles capped at 1): added to the uv error of the
-     ``analytic`` expectation (a textured rectangle at x = 3000 was 0.024 texel off).
+     (:attr:`reference_impl.raster.Raster.bary_gradient`, capped at 1), and with the
+     weights still summing to 1 an attribute by 1.5 times that times its range over the
+     corners: the Gouraud colour, the normal (over its length), the position, ``uv``.
+     Applied in world coordinates always, and for a GPU where its band exceeds
+     :data:`EDGE_BAND`.
+   - *The analytic surface's uv.* The caster's ray origin in object space is
+     ``2u (|eye| + |t|) / sigma_min`` off (``RAY_ORIGIN_ROUNDING``: 6 in the worst case, 1.44
+     measured by a float32 emulation), which moves the hit along the surface by that over
+     ``|cos(theta)|``, and its uv by that over the plane's size (over ``pi r sin(pi v)`` on
+     the sphere), capped at 1.
    - *An alternative triangle* (a pixel another legal rasteriser gives to another
      triangle) whose legal range reaches beyond twice the owner's tolerance makes the
      pixel don't-care; within it, the owner's tolerance is widened to cover it (a sliver
@@ -138,9 +139,10 @@ correctly rounded in GLSL (relative error ``u``).
 
    Measured: a float32 emulation of ``MVP p`` on random cases with a model at x = 3000
    moves vertices by up to 0.24 of ``K / w``. GL failed 11 of 30 such cases (up to 144
-   pixels) and Mitsuba 7 of 11 random Gouraud cases moved to x = 3000 (up to 10 times the
-   tolerance) and spheres at x = 1000-10 000 on their outline; all pass with 8b, and the
-   worst Mitsuba Gouraud pixel is at 0.31 of the tolerance.
+   pixels), and Mitsuba 7 of 11 random Gouraud cases moved to x = 3000 (up to 10 times the
+   tolerance) and spheres at x = 1000-10 000 on their outline; all pass with 8b. Not
+   modelled: shaders that apply ``world`` and then ``view`` (an admissible way) round like
+   world coordinates, which a GPU's ``R`` does not cover far from the origin.
 9. A floor of :data:`ABS_FLOOR` ``= 2^{-20}`` covers the rounding of values near 0.
 
 Both images are clamped to [0, 1] before comparison (SPEC §2), so the tolerance is

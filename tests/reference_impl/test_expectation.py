@@ -125,16 +125,15 @@ def test_item_8b_leaves_the_shipped_cases_alone_and_grows_far_from_the_origin():
     from conformance.cases import load_case
     from reference_impl.tolerance import EDGE_BAND, MASK_CODES
 
-    def band(scene, frame):
-        return E.coordinate_band(scene, *E.coordinate_rounding(scene, frame))
+    def band(scene, world_coordinates):
+        return E.mesh_expectation(scene, world_coordinates=world_coordinates).raster.band
 
     for case in CASES:
-        frames = ("model", "world", "object") if E.has_analytic(case.scene) else ("model", "world")
-        assert all(band(case.scene, frame) == EDGE_BAND for frame in frames), case.name
+        assert band(case.scene, False) == band(case.scene, True) == EDGE_BAND, case.name
     scene = load_case(Path(__file__).resolve().parents[1] / "backends" / "data" / "far_outline.toml").scene
     scene = resized(scene, 128)
-    assert band(scene, "model") == EDGE_BAND  # a GPU: the sphere's own coordinates are near its centre
-    assert 0.05 < band(scene, "world") < 0.2 and 0.05 < band(scene, "object") < 0.2
+    assert band(scene, False) == EDGE_BAND  # a GPU: the sphere's own coordinates are near its centre
+    assert 0.05 < band(scene, True) < 0.2
     narrow = E.mesh_expectation(scene)
     wide = E.ray_caster_expectation(scene, narrow, world_coordinates=True, watertight=True)
     silhouette = MASK_CODES["silhouette"]

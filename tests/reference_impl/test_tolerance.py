@@ -74,7 +74,7 @@ def test_a_float32_vertex_transform_stays_within_item_8b(name):
     window = lambda c: np.c_[(c[:, 0] / c[:, 3] + 1) * cam.width / 2, (c[:, 1] / c[:, 3] + 1) * cam.height / 2]
     front = exact[:, 3] > cam.near
     moved = np.abs(window(f32) - window(exact))[front].max(axis=1)
-    rounding, _ = coordinate_rounding(scene, "model")
+    rounding = coordinate_rounding(scene, "model").displacement
     assert np.all(moved <= rounding / exact[front, 3])
 
 
