@@ -203,7 +203,7 @@ def _grade(args) -> int:
         if not Path(s).is_dir():
             why = archive_problem(Path(s)) or "not a folder (a submission is a folder with phong.vert and phong.frag)"
             print(f"conformance: skipping {s}: {why}", file=sys.stderr)
-    if not folders:
+    if not folders and not archives:
         print("conformance: no submission folder given", file=sys.stderr)
         return 2
     if _no_cases(args):

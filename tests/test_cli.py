@@ -428,5 +428,11 @@ def test_a_zipped_submission_gets_a_row_that_says_to_unpack_it(tmp_path):
     assert rows["carol.zip"]["status"] == "error" and "unpack it (e.g. unzip carol.zip -d carol)" in rows["carol.zip"]["problem"]
     assert "carol.zip is an archive" in proc.stderr and "README.txt: not a folder" in proc.stderr
     assert proc.returncode == 1  # a submission could not be graded
-    lone = _cli("grade", str(packed), "--out", str(tmp_path / "out2"))
-    assert lone.returncode == 2 and "unpack it" in lone.stderr
+    lone = _cli("grade", str(packed), "--case", "01_*", "--out", str(tmp_path / "out2"))  # only archives: rows still
+    assert lone.returncode == 1 and "unpack it" in lone.stderr
+    assert [r["submission"] for r in csv.DictReader((tmp_path / "out2" / "summary.csv").open())] == ["carol.zip"]
+    from conformance.grading.batch import archive_problem
+
+    (tmp_path / "dave.tar.gz").write_bytes(b"")
+    assert "mkdir dave && tar -xf dave.tar.gz -C dave" in archive_problem(tmp_path / "dave.tar.gz")
+    assert archive_problem(tmp_path / "typo.zip") is None  # no such file: not called an archive

@@ -207,10 +207,16 @@ ARCHIVE_SUFFIXES = (".zip", ".tar", ".tgz", ".gz", ".bz2", ".xz", ".7z", ".rar")
 
 def archive_problem(path: Path) -> str | None:
     """Why ``path``, a packed submission (a zip a student handed in), cannot be graded as it is; None for other files."""
-    if path.is_dir() or path.suffix.lower() not in ARCHIVE_SUFFIXES:
+    name = path.name.lower()
+    if not path.is_file() or not name.endswith(ARCHIVE_SUFFIXES):
         return None
-    return (f"{path.name} is an archive, not a folder: unpack it (e.g. unzip {path.name} -d {path.stem}) and grade "
-            "the folder, which must hold phong.vert and phong.frag")  # fmt: skip
+    stem = path.name[: -len(next(s for s in (".tar.gz", ".tar.bz2", ".tar.xz", *ARCHIVE_SUFFIXES) if name.endswith(s)))]
+    unpack = (f"unzip {path.name} -d {stem}" if name.endswith(".zip")
+              else f"mkdir {stem} && tar -xf {path.name} -C {stem}" if ".tar" in name or name.endswith(".tgz")
+              else f"7z x {path.name} -o{stem}" if name.endswith((".7z", ".rar"))
+              else f"unpack it into {stem}/")  # fmt: skip
+    return (f"{path.name} is an archive, not a folder: unpack it (e.g. {unpack}) and grade the folder, which must "
+            "hold phong.vert and phong.frag")  # fmt: skip
 
 
 def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, timeout=20.0, profile="elte", quiet=False,

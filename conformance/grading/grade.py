@@ -408,8 +408,11 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
             return f"{prefix}: the {item} term is {status}{minority or '.'}"
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
     if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first, and where, when it is few
-        where = f" (case {', '.join(r['case'] for r in errors)})" if len(errors) <= 3 and len(failed) < judged else ""
-        return f"{prefix}: {reason_headline(errors[0]['reason'])}{where}" + minority
+        headline = reason_headline(errors[0]["reason"])
+        alike = [r["case"] for r in errors if reason_headline(r["reason"]) == headline]
+        where = (f" ({'case' if len(alike) == 1 else 'cases'} {', '.join(alike)})"
+                 if len(alike) <= 3 and len(failed) < judged else "")  # fmt: skip
+        return f"{prefix}: {headline}{where}" + minority
     def told(r):  # a texture that spoils every term looks like every term wrong: where the texture hint holds, say so
         if texture_confined and _textured(r) and every_term_off(r):
             return "The texture is what differs here, not the lighting terms."

@@ -106,13 +106,17 @@ def _other_case(root: Path, expected: set[str] | None = None) -> str:
 def _nested(root: Path, depth: int = 3) -> str:
     """Where below ``root`` the shaders are, when a student handed in a folder around them (``Lab08/phong.vert``)."""
     inside = root.resolve()
-    found = sorted({p.parent for p in root.glob("**/*.vert")
-                    if p.parent != root and len(p.relative_to(root).parts) <= depth and p.resolve().is_relative_to(inside)})  # fmt: skip
+    # not a Mac zip's __MACOSX/ copies (._phong.vert), nor any hidden file or folder
+    found = sorted({p.parent for p in root.glob("**/*.vert") if p.parent != root and len(p.relative_to(root).parts) <= depth
+                    and not any(part.startswith((".", "__MACOSX")) for part in p.relative_to(root).parts)
+                    and p.resolve().is_relative_to(inside)},
+                   key=lambda folder: (not (folder / "phong.vert").is_file(), str(folder)))  # a Phong pair first
     if not found:
         return ""
     inner = found[0].relative_to(root)
+    more = len(found) - 1
     return (f"; found shaders in {inner}/: grade that folder ({found[0]}), or move its files up"
-            + (f" ({len(found) - 1} more folder{'s' if len(found) > 2 else ''} hold shaders)" if len(found) > 1 else ""))
+            + (f" ({more} more folder{'s hold' if more > 1 else ' holds'} shaders)" if more else ""))
 
 
 def _missing_half(root: Path, toml_path: Path, mode: str, entry: dict, missing: Path, vert: Path, frag: Path) -> str:

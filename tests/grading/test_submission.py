@@ -77,6 +77,11 @@ def test_shaders_in_a_folder_inside_the_submission_are_pointed_at(tmp_path):
     with pytest.raises(SubmissionError, match=re.escape(f"found shaders in Lab08_Lights/: grade that folder ({inner}), "
                                                         "or move its files up")):  # fmt: skip
         load_submission(tmp_path / "dave")
+    junk = tmp_path / "dave" / "__MACOSX" / "Lab08_Lights"  # a Mac zip's copies sort first, and are not the shaders
+    junk.mkdir(parents=True)
+    (junk / "._phong.vert").write_bytes(b"\x00\x05")
+    with pytest.raises(SubmissionError, match=re.escape("found shaders in Lab08_Lights/: grade that folder")):
+        load_submission(tmp_path / "dave")
 
 
 def test_half_a_pair_named_in_another_case_is_pointed_at(tmp_path):
@@ -962,6 +967,15 @@ def test_a_term_that_shows_nowhere_though_its_coefficient_is_used_is_told_where_
     wrong = {**diagnosis, "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}}
     assert _what_the_shaders_use(case, wrong, eye_unused, elte, {"eye_pos"})["sentence"].endswith(
         "The shaders never use the eye position eye_pos: the view vector is e = normalize(eye_pos - position).")
+
+
+def test_only_the_cases_that_broke_alike_are_named():
+    """A reviewer's NaN on case 11 and a timeout on case 08 were both listed under the NaN."""
+    records = [_record("11_high_exponent_sphere", "error", ["directional"], reason="NaN or infinite output at 3 pixels"),
+               _record("08_grazing_light", "error", ["directional"], reason="timeout: the render took longer than 20 s"),
+               _record("02_diffuse_directional_plane", "passed", ["directional"])]  # fmt: skip
+    said = rubric(records)["directional light"]["feedback"]
+    assert said.endswith("NaN or infinite output at 3 pixels (case 11_high_exponent_sphere)"), said
 
 
 def test_a_render_that_broke_in_one_case_of_an_item_names_the_case():
