@@ -186,7 +186,9 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     r = mesh_raster(scene, clip, EDGE_BAND, bary_gradient=world_coordinates)
     nearest = cam.near  # the nearest drawn fragment, where the worst case needs it (a vertex may be off screen)
     if coordinate_band(rounding, nearest) > EDGE_BAND and len(r.pix):
-        nearest = float(depth(r.tri, r.bary).min())
+        # fragments farther than this leave the band at EDGE_BAND: only nearer ones need their depth
+        beyond = rounding.displacement / max(EDGE_BAND - rounding.margin, 1e-12)
+        nearest = _nearest_drawn(r, corner_w, cam.near, beyond)
     band = coordinate_band(rounding, nearest)
     moved = world_coordinates or band > EDGE_BAND  # below it, items 7b and 8 stand for it (measured on llvmpipe)
     if band > EDGE_BAND:
@@ -235,6 +237,21 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         coverage,
         r,
     )
+
+
+def _nearest_drawn(r: Raster, corner_w: np.ndarray, near: float, beyond: float) -> float:
+    """The least view depth ``w`` of the covered fragments, where it is under ``beyond`` (else ``beyond``).
+
+    Inside a triangle the near plane does not clip, ``w`` is a weighted mean of its corners', so a
+    triangle whose corners all lie beyond ``beyond`` has no fragment nearer (cheap); the fragments of
+    the others (near or clipped ones) are evaluated.
+    """
+    near_tri = np.any(corner_w < beyond, axis=1)
+    at = np.flatnonzero(near_tri[r.tri])
+    if not len(at):
+        return beyond
+    w = np.einsum("ij,ij->i", r.bary[at], corner_w[r.tri[at]])
+    return max(min(float(w.min()), beyond), near)
 
 
 def with_cracks(exp: Expectation, background, raster: Raster | None = None) -> Expectation:
