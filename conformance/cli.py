@@ -198,11 +198,11 @@ def _grade(args) -> int:
     from conformance.grading.batch import archive_problem, grade_batch
 
     folders = [Path(s) for s in args.submissions if Path(s).is_dir()]
-    archives = [Path(s) for s in args.submissions if archive_problem(Path(s))]  # a row in the summary each
-    for s in args.submissions:  # a shell glob may catch a stray file (a README): say so, go on
-        if not Path(s).is_dir():
-            why = archive_problem(Path(s)) or "not a folder (a submission is a folder with phong.vert and phong.frag)"
-            print(f"conformance: skipping {s}: {why}", file=sys.stderr)
+    packed = {s: archive_problem(Path(s)) for s in args.submissions if not Path(s).is_dir()}
+    archives = [Path(s) for s, why in packed.items() if why]  # a row in the summary each
+    for s, why in packed.items():  # a shell glob may catch a stray file (a README): say so, go on
+        why = why or "not a folder (a submission is a folder with phong.vert and phong.frag)"
+        print(f"conformance: skipping {s}: {why}", file=sys.stderr)
     if not folders and not archives:
         print("conformance: no submission folder given", file=sys.stderr)
         return 2

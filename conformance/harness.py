@@ -146,7 +146,8 @@ class Run:
                 exp = self.expectation(case, kind)
                 unjudgeable = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
                 cache[kind] = (exp if unjudgeable is None else unjudgeable, time.perf_counter() - t0)
-                cache[f"{kind}, computed"] = exp  # a ray caster's variant of an unjudgeable one may be judgeable
+                if kind == "mesh":  # a ray caster's variant of an unjudgeable one may be judgeable
+                    cache["mesh, computed"] = exp
             except AnalyticUnavailable as exc:  # every backend skips it, for the same reason
                 cache[kind] = (str(exc), 0.0)
         exp, exp_seconds = cache[kind]

@@ -282,10 +282,12 @@ def ray_caster_expectation(scene: Scene, exp: Expectation, world_coordinates: bo
     world_coordinates=True)``); one whose ray-triangle test is not watertight gets cracks
     (:func:`with_cracks`).
     """
-    narrow = exp.raster if exp.raster.band == EDGE_BAND else mesh_raster(scene)  # cracks keep OpenGL's band
+    narrow = exp.raster
     if world_coordinates:
         exp = mesh_expectation(scene, world_coordinates=True)
-    return exp if watertight else with_cracks(exp, scene.background, narrow)
+    if watertight:
+        return exp
+    return with_cracks(exp, scene.background, narrow if narrow.band == EDGE_BAND else mesh_raster(scene))  # OpenGL's band
 
 
 def _object_depths(scene: Scene):
@@ -375,8 +377,8 @@ def coordinate_rounding(scene: Scene, frame: str) -> CoordinateRounding:
         reach = _plane_corner_magnitude(scene) if scene.surface.kind == "plane" else t + sigma[0] * scene.surface.radius
         R = float(sigma[0] / sigma[-1]) * (RAY_ORIGIN_ROUNDING * (eye + t) + reach)
         return CoordinateRounding(projected_rounding(R, focal, half), U * R, ray_margin)
-    x = float(np.max(np.linalg.norm(_world_vertices(scene), axis=1)))
-    if frame == "world":
+    if frame == "world":  # the vertices as a ray tracer is handed them: in world space
+        x = float(np.max(np.linalg.norm(vertex_shader(drawn_mesh(scene), world).vs_out_pos, axis=1)))
         return CoordinateRounding(projected_rounding(x + eye, focal, half), U * (x + eye), ray_margin)
     p = float(np.max(np.linalg.norm(drawn_mesh(scene).positions, axis=1)))
     origin = (view_matrix(cam) @ world)[:3, 3]
@@ -420,12 +422,6 @@ def _analytic_uv_shift(scene: Scene):
     r = surface.radius
     return lambda uv, position, normal: np.minimum(
         along_surface(position, normal) / (np.pi * r * np.maximum(np.sin(np.pi * uv[:, 1]), shift / r)), 1.0)
-
-
-def _world_vertices(scene: Scene) -> np.ndarray:
-    """The drawn mesh's vertices in world coordinates, as a ray tracer is handed them (V, 3)."""
-    world = np.asarray(scene.world, dtype=np.float64)
-    return drawn_mesh(scene).positions @ world[:3, :3].T + world[:3, 3]
 
 
 def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float64) -> Expectation:

@@ -264,8 +264,7 @@ def shade_fragments(
             w_pixel = np.einsum("ni,in->n", bary, w)  # w is affine in the position: exact
             lighting_tol = lighting_tol + (setup_err * w_pixel)[:, None] * spread
         if bary_err is not None:  # item 8b
-            spread = np.ptp([take_rows(vl.total, c) for c in corners], axis=0)
-            lighting_tol = lighting_tol + (1.5 * bary_err)[:, None] * spread
+            lighting_tol = lighting_tol + (1.5 * bary_err)[:, None] * _corner_range(vl.total, corners)
         # a corner without a light direction colours every fragment it weighs in
         undefined = np.any(vl.light_undefined[corners] & (bary.T != 0), axis=0)
     else:  # flat: the provoking vertex decides the whole triangle
@@ -277,7 +276,11 @@ def shade_fragments(
     return Shaded(colour, tol, np.zeros(n, dtype=bool), texel_amb, undefined)
 
 
+def _corner_range(attr: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """``max_j a_j - min_j a_j`` per component over each fragment's three corners, (N, k)."""
+    return np.ptp([take_rows(attr, c) for c in corners], axis=0)
+
+
 def _corner_spread(attr: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """``|max_j a_j - min_j a_j|_2`` over each fragment's three corners (componentwise range), (N,)."""
-    spread = np.ptp([take_rows(attr, c) for c in corners], axis=0)
-    return np.sqrt(np.sum(np.asarray(spread, dtype=np.float64) ** 2, axis=1))
+    """``|max_j a_j - min_j a_j|_2`` over each fragment's three corners (the componentwise range's length), (N,)."""
+    return np.sqrt(np.sum(np.asarray(_corner_range(attr, corners), dtype=np.float64) ** 2, axis=1))
