@@ -34,8 +34,9 @@ Writes OUT/results.json (schema conformance-results/1), the images it names, the
 HTML report OUT/index.html and OUT/junit.xml.
 A port of the model to another renderer is judged by the same engine: write a
 Backend subclass and pass --backend FILE.py:CLASS (docs/backends.md).
-Exit status: 0 when no counted result failed or broke, 1 otherwise (or when a
-backend asked for with --backend is unavailable), 2 for bad input.
+Exit status: 0 when no counted result failed or broke and at least one was judged,
+1 otherwise (a failure, an error, nothing judged, or a backend asked for with
+--backend that is unavailable), 2 for bad input.
 
 Examples:
   conformance run --backend reference --out reports/ref
@@ -59,7 +60,7 @@ Example:
 def _run(args) -> int:
     from conformance.backends.base import backend_names, create_backend
     from conformance.harness import availability_of, run_cases
-    from conformance.results import exit_status
+    from conformance.results import counted, exit_status
 
     cases = _cases(args)
     if cases is None:
@@ -101,6 +102,9 @@ def _run(args) -> int:
     missing = [b for b in backends if not availability[b.name].ok]
     for b in missing:
         print(f"conformance: backend {b.name} was asked for but is unavailable: {availability[b.name].reason}",
+              file=sys.stderr)  # fmt: skip
+    if not any(counted(r) and r["status"] != "skipped" for r in results["records"]):
+        print("conformance: nothing was judged: every record was skipped (the reasons are above); exit status 1",
               file=sys.stderr)  # fmt: skip
     return 1 if missing else exit_status(results)
 

@@ -104,6 +104,7 @@ def reason_headline(reason: str) -> str:
 
 
 def exit_status(results: dict) -> int:
-    """0 when no counted record failed or broke."""
-    bad = [r for r in results["records"] if counted(r) and r["status"] in ("failed", "error")]
-    return 1 if bad else 0
+    """0 when no counted record failed or broke and at least one was judged: a run that tested nothing (every record
+    skipped) is never green."""
+    statuses = [r["status"] for r in results["records"] if counted(r)]
+    return 1 if any(s in ("failed", "error") for s in statuses) or "passed" not in statuses else 0
