@@ -103,6 +103,9 @@ class _Reader:
             if key not in allowed:
                 names = [*allowed, *(f"[{s}]" for s in _SCHEMA if s)] if section == "" else list(allowed)
                 close = difflib.get_close_matches(key, [n.strip("[]") for n in names], n=1)
+                if section == "" and isinstance(self.data[key], dict):  # a table: a section of its own
+                    hint = f"did you mean [{close[0]}]?" if close else f"sections: {', '.join(names[len(allowed):])}"
+                    raise CaseError(path, f"[{key}]", "unknown section", hint)
                 hint = f"did you mean {close[0]!r}?" if close else f"allowed: {', '.join(names)}"
                 raise CaseError(path, self.where(key), "unknown field", hint)
         required = _REQUIRED.get(section, ())
@@ -193,7 +196,8 @@ def _is_number(v) -> bool:
 _FIELD_EXAMPLES = {"eye": "[0.0, 1.0, 3.0]", "target": "[0.0, 0.0, 0.0]", "fov_y": "45.0", "specular_power": "32.0",
                    "Ka": "[0.1, 0.1, 0.1]", "Kd": "[0.7, 0.7, 0.7]", "Ks": "[0.5, 0.5, 0.5]", "La": "[0.2, 0.2, 0.2]",
                    "Ld": "[0.8, 0.8, 0.8]", "Ls": "[0.8, 0.8, 0.8]", "description": '"what mistake this case catches"',
-                   "tags": '["sphere", "diffuse"]', "shading": '"phong"', "kind": '"..."'}  # fmt: skip
+                   "tags": '["sphere", "diffuse"]', "shading": '"phong"', "kind": '"..."',
+                   "background": "[0.0, 0.0, 0.0]"}  # fmt: skip
 
 
 def _example(kind, key: str = "") -> str:
@@ -470,16 +474,21 @@ def _hash(path: Path, referenced) -> str:
     return h.hexdigest()[:16]
 
 
-def case_folder_problem(case_dir: str | Path, patterns=None) -> str | None:
-    """Why ``case_dir`` with the globs ``patterns`` names no case (no such folder, a file, no match); else None."""
+def case_folder_problem(case_dir: str | Path, patterns=None, option: str = "--cases", pick: str = "--case") -> str | None:
+    """Why ``case_dir`` with the globs ``patterns`` names no case (no such folder, a file, no match); else None.
+
+    ``option`` and ``pick`` are what the folder and the globs are called where they were given (pytest's
+    ``--conformance-cases``)."""
     folder = Path(case_dir)
     if folder.is_file():
-        return (f"{case_dir}: a file, not a folder; --cases takes a folder of case files (*.toml); for this one: "
-                f"--cases {folder.parent} --case '{folder.stem}'")  # fmt: skip
+        return (f"{case_dir}: a file, not a folder; {option} takes a folder of case files (*.toml); for this one: "
+                f"{option} {folder.parent} {pick} '{folder.stem}'")  # fmt: skip
     if not folder.is_dir():
-        return f"{case_dir}: no such folder; --cases takes a folder of case files (*.toml)"
+        return f"{case_dir}: no such folder; {option} takes a folder of case files (*.toml)"
+    if not discover(case_dir):
+        return f"{case_dir} holds no case files (*.toml)"
     if not discover(case_dir, patterns):
-        return f"no case in {case_dir} matches {' or '.join(patterns) if patterns else '*'}"
+        return f"no case in {case_dir} matches {' or '.join(patterns)}"
     return None
 
 

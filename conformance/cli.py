@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -57,6 +58,43 @@ Example:
 """
 
 
+def positive_seconds(text: str) -> float:
+    """argparse type of a time limit: a number of seconds above 0 (0 or less would limit nothing, or everything)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"{text} is not a time limit: give seconds above 0, e.g. 20")
+    return value
+
+
+def at_least_one(text: str) -> int:
+    """argparse type of a count: a whole number of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text}: give at least 1")
+    return value
+
+
+def _out_problem(out: str, option: str = "--out") -> str | None:
+    """Why the output folder cannot be written to, found before any work so that a typo costs no render; None when
+    it can (it is made then)."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        return f"{option} {out}: is a file; give a folder to write to"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"{option} {out}: cannot be made ({exc.strerror or exc}); give a folder you can write to"
+    if not os.access(path, os.W_OK):
+        return f"{option} {out}: not writable; give a folder you can write to"
+    return None
+
+
 def _run(args) -> int:
     from conformance.backends.base import backend_names, create_backend
     from conformance.harness import availability_of, run_cases
@@ -64,6 +102,10 @@ def _run(args) -> int:
 
     cases = _cases(args)
     if cases is None:
+        return 2
+    problem = _out_problem(args.out)
+    if problem:
+        print(f"conformance: {problem}", file=sys.stderr)
         return 2
     names = args.backend or backend_names()
     if "images" in (args.backend or ()) and not args.images:
@@ -82,8 +124,11 @@ def _run(args) -> int:
         print(f"conformance: a backend cannot be made: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
     seen = [b.name for b in backends]
-    if len(set(seen)) < len(seen) or not all(seen):  # records, images and the report are keyed by name
-        print(f"conformance: every backend needs a name of its own; got {seen}", file=sys.stderr)
+    twice = sorted({n for n in seen if seen.count(n) > 1})
+    if twice or not all(seen):  # records, images and the report are keyed by name
+        why = (f"{', '.join(map(repr, twice))} given twice" if twice else
+               f"{type(backends[seen.index('')]).__name__} has no name: set name = \"myport\" on the class")
+        print(f"conformance: every backend needs a name of its own: {why}", file=sys.stderr)
         return 2
     availability = {b.name: availability_of(b) for b in backends}
     for b in backends:
@@ -151,11 +196,12 @@ def _export(args) -> int:
     cases = _cases(args)
     if cases is None:
         return 2
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        print(f"conformance: {args.out} is a file; --out takes a folder to export to", file=sys.stderr)
+    problem = _out_problem(args.out)
+    if problem:
+        print(f"conformance: {problem}", file=sys.stderr)
         return 2
     manifest = export_cases(cases, Path(args.out))
-    print(f"{len(cases)} cases exported: {manifest}; render each into {Path(args.out) / 'renders'}/CASE.pfm, then: "
+    print(f"{len(cases)} case{'s' * (len(cases) != 1)} exported: {manifest}; render each into {Path(args.out) / 'renders'}/CASE.pfm, then: "
           f"conformance run --backend images --images {args.out}")
     return 0
 
@@ -226,8 +272,10 @@ def _grade(args) -> int:
 def _random_cases(args) -> int:
     from conformance.random_cases import write_random_cases
 
-    if args.count < 1:
-        print("conformance: --count must be at least 1", file=sys.stderr)
+    problem = next((f"--mesh {m}: no such file; give a Wavefront OBJ file" for m in args.mesh or () if not m.is_file()),
+                   None) or _out_problem(args.out, "OUT")  # fmt: skip
+    if problem:
+        print(f"conformance: {problem}", file=sys.stderr)
         return 2
     try:
         paths = write_random_cases(Path(args.out), args.count, args.seed, args.mesh or ())
@@ -286,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="refuse to run unless GL_RENDERER contains this (e.g. llvmpipe, NVIDIA); default: any")  # fmt: skip
     run.add_argument("--profile", default="elte", metavar="NAME_OR_FILE",
                      help="binding profile: GLSL names for each role (default: %(default)s; see shaders/profiles/)")  # fmt: skip
-    run.add_argument("--timeout", type=float, default=20.0, metavar="S",
+    run.add_argument("--timeout", type=positive_seconds, default=20.0, metavar="S",
                      help="wall-clock limit per render in seconds (gl backend; default: %(default)s)")  # fmt: skip
     run.add_argument("--images", metavar="DIR",
                      help="images backend: the folder `conformance export` wrote, with the port's renders in "
@@ -330,8 +378,8 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     grade.add_argument("submissions", nargs="+", metavar="SUBMISSION_DIR")
     grade.add_argument("--out", default="reports/grades", metavar="DIR", help="output folder (default: %(default)s)")
-    grade.add_argument("--jobs", type=int, default=2, metavar="N", help="submissions graded at once (default: %(default)s)")
-    grade.add_argument("--timeout", type=float, default=20.0, metavar="S", help="limit per render, seconds (default: %(default)s)")
+    grade.add_argument("--jobs", type=at_least_one, default=2, metavar="N", help="submissions graded at once (default: %(default)s)")
+    grade.add_argument("--timeout", type=positive_seconds, default=20.0, metavar="S", help="limit per render, seconds (default: %(default)s)")
     grade.add_argument("--profile", default="elte", metavar="NAME_OR_FILE", help="binding profile (default: %(default)s)")
     grade.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR", help="folder of case files")
     grade.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
@@ -344,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
         "files. Then: conformance run --cases OUT.",
     )  # fmt: skip
     rand.add_argument("out", metavar="OUT", help="folder to write the cases to")
-    rand.add_argument("--count", type=int, default=40, metavar="N", help="how many (default: %(default)s)")
+    rand.add_argument("--count", type=at_least_one, default=40, metavar="N", help="how many (default: %(default)s)")
     rand.add_argument("--seed", type=int, default=1, metavar="S", help="random seed (default: %(default)s)")
     rand.add_argument("--mesh", action="append", type=Path, metavar="FILE",
                       help="an OBJ mesh that every case shows instead of the shipped objects, with the "

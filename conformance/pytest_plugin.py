@@ -8,6 +8,7 @@ render judged against the reference.
 
 from __future__ import annotations
 
+import argparse
 from collections import Counter
 from pathlib import Path
 
@@ -173,14 +174,18 @@ def pytest_collection_modifyitems(session, config, items):
     if not shaders:
         return
     from conformance.cases import CaseError, case_folder_problem, load_cases
-    from conformance.cli import DEFAULT_CASES
+    from conformance.cli import DEFAULT_CASES, positive_seconds
     from conformance.grading.profiles import load_profile
     from conformance.grading.submission import SubmissionError, load_submission
 
     # What the whole session needs is checked once, here: inside a test it would be a traceback per case.
-    problem = case_folder_problem(_option(config, "cases") or DEFAULT_CASES)
+    problem = case_folder_problem(_option(config, "cases") or DEFAULT_CASES, option="--conformance-cases", pick="-k")
     if problem:
         raise pytest.UsageError(f"conformance: {problem}")
+    try:
+        positive_seconds(str(_option(config, "timeout") or 20))
+    except argparse.ArgumentTypeError as exc:
+        raise pytest.UsageError(f"conformance: --conformance-timeout: {exc}") from None
     try:
         cases = load_cases(_option(config, "cases") or DEFAULT_CASES)
         load_profile(_option(config, "profile") or "elte")

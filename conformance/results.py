@@ -19,6 +19,10 @@ from PIL import Image
 
 SCHEMA = "conformance-results/1"
 STATUSES = ("passed", "failed", "error", "skipped")
+# The metrics the report formats as numbers (SPEC §7); each is a number or null.
+_NUMERIC_METRICS = ("ssim", "psnr", "max_abs_error", "mean_abs_error", "rmse", "min_headroom",
+                    "max_error_over_tolerance", "failing_pixels", "masked_pixels", "masked_share", "masked_share_cap",
+                    "covered_pixels", "pixels")  # fmt: skip
 
 
 def cpu_name() -> str:
@@ -82,14 +86,47 @@ def write_results(results: dict, out_dir: Path) -> Path:
 
 
 def read_results(path: str | Path) -> dict:
+    """Read a ``conformance-results/1`` file; ``ValueError`` with one line naming what is wrong when it is not one."""
     path = Path(path)
     try:
         data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: not a readable results file ({exc})") from None
-    if data.get("schema") != SCHEMA:
-        raise ValueError(f"{path}: schema is {data.get('schema')!r}, expected {SCHEMA!r}")
+    if not isinstance(data, dict):
+        raise ValueError(  # noqa: TRY004 - callers catch ValueError for every way a file is not a results file
+            f"{path}: not a results file (the top level is a JSON {type(data).__name__}; expected an "
+                         f"object with \"schema\": {SCHEMA!r})")  # fmt: skip
+    if "schema" not in data:
+        raise ValueError(f"{path}: not a results file (no \"schema\" field; expected {SCHEMA!r})")
+    if data["schema"] != SCHEMA:
+        raise ValueError(f"{path}: schema is {data['schema']!r}, expected {SCHEMA!r}")
+    problem = _records_problem(data.get("records"))
+    if problem:
+        raise ValueError(f"{path}: {problem}")
     return data
+
+
+def _records_problem(records) -> str | None:
+    """What makes ``records`` not SPEC §7's list of records, or None."""
+    if not isinstance(records, list):
+        return f"\"records\" must be a list of records, not {type(records).__name__}"
+    for i, r in enumerate(records):
+        where = f"records[{i}]"
+        if not isinstance(r, dict):
+            return f"{where} must be an object, not {type(r).__name__}"
+        for key in ("case", "backend", "expectation"):
+            if not isinstance(r.get(key), str):
+                return f"{where}.{key} must be a string"
+        if r.get("status") not in STATUSES:
+            return f"{where}.status is {r.get('status')!r}; expected one of {', '.join(STATUSES)}"
+        metrics = r.get("metrics")
+        if metrics is not None and not isinstance(metrics, dict):
+            return f"{where}.metrics must be an object or null"
+        for key, value in (metrics or {}).items():
+            if key in _NUMERIC_METRICS and value is not None and (isinstance(value, bool)
+                                                                  or not isinstance(value, (int, float))):  # fmt: skip
+                return f"{where}.metrics.{key} must be a number or null, not {value!r}"
+    return None
 
 
 def counted(record: dict) -> bool:

@@ -90,7 +90,7 @@ def test_the_good_file_loads(tmp_path):
     (edited('kind = "point"', 'kind = "spot"'), r"\[light\] kind", r"'spot' is not one of point, directional"),
     (edited('description = "A test sphere: catches nothing, it only has to load."', 'description = "  "'),
      "description", "is empty"),
-    (edited("[light]", "[lights]"), "lights", r"unknown field.*did you mean 'light'\?"),
+    (edited("[light]", "[lights]"), r"\[lights\]", r"unknown section.*did you mean \[light\]\?"),
     (edited("radius = 1.0", "radius = 1.0\nsize = [9.0, 9.0]"), r"\[object\] size",
      r"does not apply to kind = 'sphere'.*Fix: remove it, or set kind = 'plane'"),
     (GOOD + '\n[texture]\nkind = "checker"\nfile = "wood.png"\n', r"\[texture\] file",
@@ -205,7 +205,7 @@ def test_every_bad_file_in_a_folder_is_named_at_once(tmp_path):
         load_cases(tmp_path)
     message = str(info.value)
     assert message.startswith("2 case files cannot be used:\n")
-    assert "b_bad.toml: [camera] width" in message and "c_bad.toml: lights: unknown field" in message
+    assert "b_bad.toml: [camera] width" in message and "c_bad.toml: [lights]: unknown section" in message
 
 
 def test_a_case_file_that_is_no_utf8_text_or_a_folder_is_a_case_error(tmp_path):

@@ -205,6 +205,8 @@ def test_a_backend_asked_for_but_unavailable_is_never_a_green_run(tmp_path):
     ("nosuch", "unknown backend 'nosuch'; known: "),
     ("nowhere.py:Port", "backend 'nowhere.py:Port' cannot be loaded: FileNotFoundError: nowhere.py does not exist"),
     ("json:dumps", "backend 'json:dumps': dumps is not a subclass of conformance.backends.base.Backend"),
+    ("json:Nope", "backend 'json:Nope': json defines no Nope (and no Backend class)"),
+    ("myport.py", "backend 'myport.py': say which class in it is the backend: --backend myport.py:CLASS"),
 ])  # fmt: skip
 def test_a_backend_that_cannot_be_found_is_bad_input(tmp_path, spec, message):
     proc = _cli("run", "--backend", spec, "--case", "05_*", "--out", str(tmp_path / "o"), "--quiet")
@@ -212,6 +214,46 @@ def test_a_backend_that_cannot_be_found_is_bad_input(tmp_path, spec, message):
 
 
 
+
+
+def test_a_run_that_judged_nothing_is_never_green(tmp_path):
+    # This mistake's folder has Phong shaders only: every record of a flat case is skipped, and nothing was tested.
+    proc = _cli("run", "--backend", "gl", "--shaders", str(ROOT / "shaders" / "mistakes" / "normal-world-matrix"),
+                "--case", "07_*",
+                "--out", str(tmp_path), "--quiet")  # fmt: skip
+    if "unavailable" in proc.stderr:
+        pytest.skip(f"no GL here: {proc.stderr.strip()}")
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "nothing was judged: every record was skipped" in proc.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "--timeout", "-1"], "argument --timeout: -1 is not a time limit: give seconds above 0"),
+    (["run", "--timeout", "abc"], "argument --timeout: 'abc' is not a number of seconds"),
+    (["grade", "x", "--jobs", "0"], "argument --jobs: 0: give at least 1"),
+    (["random-cases", "OUT", "--count", "0"], "argument --count: 0: give at least 1"),
+    (["run", "--backend", "reference", "--out", "README.md"], "--out README.md: is a file; give a folder to write to"),
+    (["random-cases", "OUT", "--mesh", "nowhere.obj"], "--mesh nowhere.obj: no such file; give a Wavefront OBJ file"),
+])  # fmt: skip
+def test_a_bad_option_value_is_bad_input_before_any_work(tmp_path, args, message):
+    args = [str(tmp_path / "o") if a == "OUT" else a for a in args]
+    proc = _cli(*args)
+    assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("content, message", [
+    ("[]", "not a results file (the top level is a JSON list"),
+    ("{}", 'not a results file (no "schema" field'),
+    ('{"schema": "conformance-results/1", "records": {}}', '"records" must be a list of records, not dict'),
+    (('{"schema": "conformance-results/1", "records": [{"case": "a", "backend": "b", "expectation": "mesh", '
+      '"status": "weird"}]}'), "records[0].status is 'weird'; expected one of passed, failed, error, skipped"),
+    (('{"schema": "conformance-results/1", "records": [{"case": "a", "backend": "b", "expectation": "mesh", '
+      '"status": "passed", "metrics": {"ssim": "x"}}]}'), "records[0].metrics.ssim must be a number or null, not 'x'"),
+])  # fmt: skip
+def test_report_names_what_is_wrong_with_a_results_file(tmp_path, content, message):
+    (tmp_path / "results.json").write_text(content)
+    proc = _cli("report", str(tmp_path / "results.json"))
+    assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_an_unexplained_failure_of_a_mesh_case_is_a_result(tmp_path):

@@ -121,6 +121,8 @@ def backend_class(name: str) -> type[Backend]:
         return _REGISTRY[name]
     if name in _BROKEN:
         raise KeyError(_BROKEN[name])
+    if ":" not in name and name.endswith(".py"):
+        raise KeyError(f"backend {name!r}: say which class in it is the backend: --backend {name}:CLASS")
     if ":" not in name:
         raise KeyError(f"unknown backend {name!r}; known: {', '.join(_REGISTRY)} (or give FILE.py:CLASS or "
                        "MODULE:CLASS for one of your own)")  # fmt: skip
@@ -141,9 +143,13 @@ def backend_class(name: str) -> type[Backend]:
             spec.loader.exec_module(module)
         else:
             module = importlib.import_module(where)
-        cls = getattr(module, attr)
     except Exception as exc:  # noqa: BLE001 (the user's module: whatever it raises, say which backend and why)
         raise KeyError(f"backend {name!r} cannot be loaded: {type(exc).__name__}: {exc}") from None
+    if not hasattr(module, attr):
+        found = [k for k, v in vars(module).items() if isinstance(v, type) and issubclass(v, Backend) and v is not Backend]
+        raise KeyError(f"backend {name!r}: {where} defines no {attr}"
+                       + (f" (Backend classes in it: {', '.join(found)})" if found else " (and no Backend class)"))
+    cls = getattr(module, attr)
     if not (isinstance(cls, type) and issubclass(cls, Backend)):
         raise KeyError(f"backend {name!r}: {attr} is not a subclass of conformance.backends.base.Backend")
     return cls
