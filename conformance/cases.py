@@ -289,6 +289,18 @@ def _camera(path, data) -> Camera:
     return Camera(eye, target, up, fov, width, height, near, far)
 
 
+# Bounds that keep a case within what one machine renders and judges in seconds: the reference keeps some
+# hundred bytes per triangle (2^20 triangles: a few GiB at most), and 16384 texels is the largest texture
+# size every OpenGL 4.1 driver takes (GL_MAX_TEXTURE_SIZE).
+MAX_TRIANGLES = 1 << 20
+MAX_TEXTURE_SIZE = 16384
+
+
+def _triangle_limit(path, field: str, triangles: int, fix: str) -> None:
+    if triangles > MAX_TRIANGLES:
+        raise CaseError(path, field, f"makes {triangles} triangles, more than the {MAX_TRIANGLES} a case may have", fix)
+
+
 def _surface(path, data):
     r = _Reader(path, data, "object")
     kind = r.choice("kind", SURFACE_KINDS)
@@ -299,10 +311,12 @@ def _surface(path, data):
         if np.any(size <= 0):
             raise CaseError(path, "[object] size", "both extents must be > 0", "write size = [4.0, 4.0]")
         surface = Surface("plane", size=(float(size[0]), float(size[1])), subdivisions=r.positive("subdivisions", 1))
+        _triangle_limit(path, "[object] subdivisions", 2 * surface.subdivisions**2, "use at most 724 subdivisions")
     elif kind == "sphere":
         slices, stacks = r.positive("slices", 64), r.positive("stacks", 32)
         if slices < 3 or stacks < 2:
             raise CaseError(path, "[object] slices/stacks", "need slices >= 3 and stacks >= 2", "use 64 and 32")
+        _triangle_limit(path, "[object] slices/stacks", 2 * slices * (stacks - 1), "use fewer, e.g. 256 and 128")
         surface = Surface("sphere", radius=r.positive("radius", 1.0), slices=slices, stacks=stacks)
     else:
         file = r.get("file")
@@ -313,11 +327,13 @@ def _surface(path, data):
             what = "is a folder" if mesh_path.is_dir() else "does not exist"
             raise CaseError(path, "[object] file", f"{file!r} {what}", "give an OBJ file's path relative to the case file")
         try:
-            has_uvs = geometry.load_obj(mesh_path).has_uvs
+            obj = geometry.load_obj(mesh_path)
         except ValueError as exc:
             fix = "write each face corner as v, v/vt, v//vn or v/vt/vn" if "face corner" in str(exc) else \
                 "correct the OBJ file"
             raise CaseError(path, "[object] file", str(exc), fix) from None
+        has_uvs = obj.has_uvs
+        _triangle_limit(path, "[object] file", len(obj.triangles), "decimate the mesh")
         surface = Surface("mesh", mesh_path=str(mesh_path))
         referenced.append(mesh_path)
     scale = r.get("scale", np.ones(3))
@@ -382,7 +398,12 @@ def _texture(path, data):
         if not (len(colors) == 2 and all(isinstance(c, list) and len(c) == 3 and all(_is_number(x) and x >= 0 for x in c) for c in colors)):
             raise CaseError(path, "[texture] colors", "must be two RGB triples >= 0",
                             "write colors = [[1.0, 1.0, 1.0], [0.25, 0.25, 0.25]]")  # fmt: skip
-        texels = tex.checker((int(cells[0]), int(cells[1])), colors, r.positive("texels_per_cell", 1))
+        per_cell = r.positive("texels_per_cell", 1)
+        if max(cells) * per_cell > MAX_TEXTURE_SIZE:
+            raise CaseError(path, "[texture] cells/texels_per_cell", f"make {int(cells[0]) * per_cell} x "
+                            f"{int(cells[1]) * per_cell} texels, more than {MAX_TEXTURE_SIZE} on a side",
+                            "use fewer cells or texels per cell")  # fmt: skip
+        texels = tex.checker((int(cells[0]), int(cells[1])), colors, per_cell)
         return Texture(texels, filt, wrap), []
     file = r.get("file")
     if not file:
@@ -404,7 +425,13 @@ def _read_texels(path: Path, image_path: Path) -> np.ndarray:
     """
     try:
         image = Image.open(image_path)
+        if max(image.size) > MAX_TEXTURE_SIZE:  # before its pixels are decoded
+            raise CaseError(path, "[texture] file", f"{image_path.name} is {image.size[0]} x {image.size[1]} texels, "
+                            f"more than {MAX_TEXTURE_SIZE} on a side", "scale the image down")  # fmt: skip
         image.load()
+    except Image.DecompressionBombError as exc:  # Pillow's guard against a small file of huge size
+        raise CaseError(path, "[texture] file", f"{image_path.name} is too large to decode ({exc})",
+                        "scale the image down") from None  # fmt: skip
     except (UnidentifiedImageError, OSError) as exc:
         raise CaseError(path, "[texture] file", f"{image_path.name} is not an image that can be read ({exc})",
                         "give a PNG or JPEG file") from None  # fmt: skip

@@ -106,6 +106,11 @@ def test_the_good_file_loads(tmp_path):
     (edited("Kd = [0.6, 0.5, 0.4]", "Kd = [178, 89, 64]"), r"\[material\] Kd",
      r"reflects over 10 times.*Fix: write linear RGB in \[0, 1\]: divide 0-255 values by 255"),
     ("\ufeff" + GOOD, "file", r"starts with a byte order mark.*Fix: save the file as UTF-8 without BOM"),
+    # a reviewer's: these had NumPy allocate 74 GiB and end the whole run with a traceback
+    (edited("slices = 16\nstacks = 8", "slices = 100000\nstacks = 1000"), r"\[object\] slices/stacks",
+     r"makes 199800000 triangles, more than the 1048576 a case may have"),
+    (GOOD + '\n[texture]\nkind = "checker"\ncells = [1000, 1]\ntexels_per_cell = 20\n', r"\[texture\] cells/texels_per_cell",
+     r"make 20000 x 20 texels, more than 16384 on a side"),
 ])  # fmt: skip
 def test_bad_files_name_the_file_the_field_and_the_fix(tmp_path, text, where, problem):
     path = write(tmp_path, text)
@@ -163,6 +168,9 @@ def test_a_16_bit_grey_png_texture_is_read_to_its_full_range(tmp_path):
     (lambda p: p.write_text("hello"), r"tex.img is not an image that can be read .*Fix: give a PNG or JPEG file"),
     (lambda p: __import__("PIL.Image").Image.fromarray(__import__("numpy").ones((4, 4), "f4")).save(p, format="TIFF"),
      r"tex.img has 32-bit float pixels, whose range is not defined.*Fix: save it as an 8-bit or 16-bit PNG"),
+    # wider than a GL driver need take: it rendered black on llvmpipe and was diagnosed as a shader's mistake
+    (lambda p: __import__("PIL.Image").Image.new("1", (17000, 1)).save(p, format="PNG"),
+     r"tex.img is 17000 x 1 texels, more than 16384 on a side.*Fix: scale the image down"),
 ])  # fmt: skip
 def test_a_texture_file_that_is_no_usable_image_is_a_case_error(tmp_path, save, problem):
     with pytest.raises(CaseError, match=r"\[texture\] file: " + problem):

@@ -132,6 +132,11 @@ class GLBackend(Backend):
             return None  # judged: its render is an error that says why
         if pair is None:
             return f"the submission has no {mode} shader ({mode}.vert + {mode}.frag)"
+        largest = (self._info or {}).get("GL_MAX_TEXTURE_SIZE")
+        texels = case.scene.texture.texels
+        if largest and not case.scene.texture.is_white and max(texels.shape[:2]) > largest:  # it would draw black
+            return (f"the texture is {texels.shape[1]} x {texels.shape[0]} texels, beyond this driver's "
+                    f"GL_MAX_TEXTURE_SIZE of {largest}")  # fmt: skip
         names = {d.name for d in declarations(pair.vertex_source) + declarations(pair.fragment_source) if d.storage == "uniform"}
         point = set(self.profile.uniforms["light_position"]) & names
         directional = set(self.profile.uniforms["light_direction"]) & names

@@ -49,6 +49,7 @@ def context_info(ctx) -> dict:
         "GL_RENDERER": ctx.info["GL_RENDERER"],
         "GL_VERSION": ctx.info["GL_VERSION"],
         "GL_VENDOR": ctx.info["GL_VENDOR"],
+        "GL_MAX_TEXTURE_SIZE": int(ctx.info["GL_MAX_TEXTURE_SIZE"]),
         "moderngl": moderngl.__version__,
         "glcontext": getattr(glcontext, "__version__", "unknown"),
     }

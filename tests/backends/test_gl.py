@@ -346,6 +346,19 @@ def test_skips_say_why(tmp_path):
     backend.close()
 
 
+def test_a_texture_beyond_the_drivers_largest_is_skipped_with_the_reason():
+    """Beyond GL_MAX_TEXTURE_SIZE a driver draws black, which a reviewer's case saw diagnosed as missing-ambient."""
+    textured = next(c for c in CASES if not c.scene.texture.is_white)
+    backend = _backend(ROOT / "shaders" / "reference")
+    largest = backend.environment()["GL_MAX_TEXTURE_SIZE"]
+    assert largest >= 1024 and backend.supports(textured, "mesh") is None  # GL 3.3 promises 1024
+    backend._info["GL_MAX_TEXTURE_SIZE"] = 4  # a driver that takes less than this case's texture
+    h, w = textured.scene.texture.texels.shape[:2]
+    assert backend.supports(textured, "mesh") == (f"the texture is {w} x {h} texels, beyond this driver's "
+                                                  "GL_MAX_TEXTURE_SIZE of 4")  # fmt: skip
+    backend.close()
+
+
 def test_a_light_uniform_declared_but_unused_is_judged_and_named(tmp_path):
     """The lab's starting point declares every uniform; a point-light-only solution leaves light_dir unused. It
     was skipped, and scored 100 % where a student who tried the directional light and slipped scored 67 %."""
