@@ -129,6 +129,7 @@ _UNJUDGEABLE_FIXES = {
     "texel-boundary": "use larger texels, or the linear filter",
     "depth-tie": "move coincident or intersecting surfaces apart, or the near plane farther",
     "light-at-surface": "move the point light off the surface",
+    "clip-plane": "move the near or the far plane away from the object",
 }
 
 

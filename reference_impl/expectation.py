@@ -20,7 +20,7 @@ from . import geometry
 from .analytic import cast_blocks
 from .camera import projection_matrix, view_matrix
 from .lighting import TermPlan, plan_for
-from .raster import Raster, rasterize
+from .raster import DEPTH_TIE, Raster, rasterize
 from .scene import Scene
 from .shading import direction_error, fragment_shader, shade_fragments, vertex_lighting, vertex_shader
 from .tolerance import (
@@ -228,6 +228,8 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         bg = np.asarray(scene.background, dtype=np.float64)
         differs = np.any(np.abs(_display(image[r.bg_alt_pix]) - _display(bg)) > tolerance[r.bg_alt_pix], axis=1)
         _mark(mask, r.bg_alt_pix[differs], "silhouette")
+    if near_a_clip_plane(cam, corner_w, rounding.depth):
+        _mark(mask, r.pix[at_clip_plane(cam, depth(r.tri, r.bary), rounding.depth)], "clip-plane")
     image, coverage = image.reshape(H, W, 3), (r.owner >= 0).reshape(H, W)
     return Expectation(
         "mesh",
@@ -237,6 +239,38 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         coverage,
         r,
     )
+
+
+def _clip_plane_gaps(camera, w, depth_rounding: float):
+    """Window-depth distances of view depths ``w`` to the near and the far plane, and the rounding that may close them."""
+    n, f = camera.near, camera.far
+    w = np.maximum(w, n)
+    reach = DEPTH_TIE + f * n / ((f - n) * w * w) * depth_rounding
+    return f * (w - n) / ((f - n) * w), n * (f - w) / ((f - n) * w), reach
+
+
+def near_a_clip_plane(camera, corner_w: np.ndarray, depth_rounding: float) -> bool:
+    """Whether any fragment may lie within rounding of a clip plane (:func:`at_clip_plane`), from the corners' view
+    depths alone: a fragment's ``w`` lies between its corners' (or at the near plane, where clipping cut it). Both
+    gaps grow away from their plane and the rounding shrinks with ``w``, so the nearest corner bounds the rounding."""
+    to_near, _, reach = _clip_plane_gaps(camera, np.min(corner_w), depth_rounding)
+    _, to_far, _ = _clip_plane_gaps(camera, min(float(np.max(corner_w)), camera.far), depth_rounding)
+    return bool(to_near <= reach or to_far <= reach)
+
+
+def at_clip_plane(camera, w: np.ndarray, depth_rounding: float) -> np.ndarray:
+    """Fragments at view depth ``w`` whose window depth lies within rounding of the near or the far plane.
+
+    Window depth is ``z = f / (f - n) (1 - n / w)`` (glDepthRange 0..1). Within ``DEPTH_TIE`` of 1 a
+    24-bit depth buffer stores 1.0, the cleared value, and ``GL_LESS`` discards the fragment (a
+    reviewer's wall 1e-5 inside the far plane: llvmpipe drew none of it); within it of 0, float32 clip
+    coordinates may put it before the near plane. A renderer whose coordinates are off by ``u R`` in
+    depth (item 8b: ``depth_rounding``) moves ``z`` by ``f n / ((f - n) w^2)`` times that more (Mitsuba's
+    float32 near clip on a wall 1e-6 behind the near plane). Clipped or drawn is legal either way, and
+    what shows instead is the background or whatever lies behind: such pixels are don't-care.
+    """
+    to_near, to_far, reach = _clip_plane_gaps(camera, w, depth_rounding)
+    return (to_near <= reach) | (to_far <= reach)
 
 
 def _nearest_drawn(r: Raster, corner_w: np.ndarray, near: float, beyond: float) -> float:

@@ -175,6 +175,8 @@ MASK_REASONS = {
                       "next to an outline): either may be visible, and their colours differ")),
     7: ("light-at-surface", ("a point light within rounding of the surface point that lights the pixel: the light "
                              "vector normalize(q - p) has no direction (GLSL leaves normalize(0) undefined)")),
+    8: ("clip-plane", ("the surface lies within rounding of the near or the far plane: clipped (or discarded by "
+                       "the depth test against the cleared depth) or drawn is legal either way")),
 }
 MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
 

@@ -13,7 +13,7 @@ from refimpl_scenes import resized, shipped_cases
 
 from reference_impl import expectation as E
 from reference_impl.lighting import FULL_PLAN
-from reference_impl.tolerance import sample_position_tolerance
+from reference_impl.tolerance import MASK_CODES, sample_position_tolerance
 
 CASES = shipped_cases()
 ids = [c.name for c in CASES]
@@ -89,7 +89,7 @@ def test_shading_in_blocks_changes_nothing(monkeypatch):
 def test_mask_reasons_are_known_codes():
     for case in CASES[:4]:
         exp = exp64(case.name, "mesh")
-        assert set(np.unique(exp.mask)) <= {0, 1, 2, 3, 4}
+        assert set(np.unique(exp.mask)) <= set(MASK_CODES.values()) | {0}
 
 
 @pytest.mark.parametrize("shading", ["gouraud", "flat", "phong"])
@@ -148,3 +148,25 @@ def test_item_8b_leaves_the_shipped_cases_alone_and_grows_far_from_the_origin():
     # The analytic expectation widens its silhouette alike
     analytic = E.analytic_expectation(scene)
     assert np.count_nonzero(analytic.mask == silhouette) > 4 * np.count_nonzero(narrow.mask == silhouette)
+
+
+@pytest.mark.parametrize("gap, masked", [(1e-5, True), (1e-2, False)])
+def test_a_surface_within_rounding_of_the_far_plane_is_dont_care(gap, masked):
+    """A reviewer's wall 1e-5 in front of the far plane: llvmpipe stores its depth as the cleared 1.0 and discards
+    it, so every pixel is don't-care (clip-plane) and the case is unjudgeable, never failed; 1e-2 in front it is
+    judged as before. The same holds in a ray tracer's world coordinates."""
+    from conformance.cases import load_case
+    from conformance.judge import cannot_judge
+    from reference_impl.tolerance import MASK_CODES
+
+    case = load_case(Path(__file__).parent / "data" / "wall_at_far_plane.toml")
+    scene = replace(case.scene, camera=replace(case.scene.camera, far=10.0 + gap))
+    for world_coordinates in (False, True):
+        exp = E.mesh_expectation(scene, world_coordinates=world_coordinates)
+        at_plane = exp.mask == MASK_CODES["clip-plane"]
+        assert exp.coverage.sum() > 10_000
+        if masked:
+            assert np.all(at_plane == exp.coverage)
+            assert "don't-care (clip-plane" in cannot_judge(exp) and "move the near or the far plane" in cannot_judge(exp)
+        else:
+            assert not at_plane.any() and cannot_judge(exp) is None
