@@ -119,6 +119,10 @@ def load_obj(path: str | Path) -> Mesh:
     return mesh if mesh is not None else _read_obj_strict(path, text)
 
 
+# Line breaks other than \n that str.splitlines honours: a lone \r (an old Mac file) ends a line there too.
+_OTHER_LINE_BREAKS = ("\r", "\x0b", "\x0c", "\x1c", "\x1d", "\x1e", "\x85", "\u2028", "\u2029")
+
+
 def _read_obj_plain(text: str) -> Mesh | None:
     """:func:`load_obj` of a file in the plain form, in bulk: ``v x y z``, ``vt u v``, ``vn x y z`` and
     ``f a/b/c ...`` with positive indices, one space after the tag, comments on lines of their own;
@@ -128,12 +132,15 @@ def _read_obj_plain(text: str) -> Mesh | None:
     reads every other form and names the line of an error; this path is there for speed (a
     40 000-triangle mesh: several times faster).
     """
+    text = text.replace("\r\n", "\n")
+    if any(brk in text for brk in _OTHER_LINE_BREAKS):  # where str.splitlines (the strict reader) breaks a line too
+        return None
     rows = {"v ": [], "vt": [], "vn": [], "f ": []}
-    for line in text.replace("\r\n", "\n").split("\n"):
+    for line in text.split("\n"):
         records = rows.get(line[:2])
         if records is not None:
             records.append(line)
-        elif line[:1] in (" ", "\t", "\r", "v", "f"):  # white space first, a tab after a tag, a tag alone, ...
+        elif line[:1] in ("v", "f") or line[:1].isspace():  # white space first (a no-break space too), a tag alone, ...
             return None
     if any(r[2:3] != " " for tag in ("vt", "vn") for r in rows[tag]):  # "vt\t", "vtx", ...: for the strict reader
         return None

@@ -105,13 +105,17 @@ _QUAD_AND_PENTAGON = ("# two faces\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 2 
     (_QUAD_AND_PENTAGON.replace("v 1 0 0", "  v 1 0 0"), False),  # white space first
     (_QUAD_AND_PENTAGON.replace("vn 0 0 1", "vn 0 0 1 # up"), False),  # a comment after a record
     (_QUAD_AND_PENTAGON + "vp 0.5\nl 1 2\n", False),  # records the model has no use for
+    # a fuzzing reviewer's: the bulk reader saw a quad, the record reader a triangle and a line of its own
+    (_QUAD_AND_PENTAGON.replace("3/1/1 4/2/1", "3/1/1\r4/2/1"), False),  # a lone CR (an old Mac line end)
+    (_QUAD_AND_PENTAGON.replace("f 3/1/2", "\u00a0f 3/1/2"), False),  # a no-break space first: the face was lost
 ])  # fmt: skip
 def test_obj_read_in_bulk_equals_the_record_by_record_reader(tmp_path, text, plain):
     """The bulk reader takes the plain form (and gives up on anything else): the same arrays either way."""
     path = tmp_path / "m.obj"
     path.write_bytes(text.encode())
-    strict = geometry._read_obj_strict(path, path.read_text())
-    assert (geometry._read_obj_plain(path.read_text()) is not None) == plain
+    text = path.read_bytes().decode()  # as load_obj reads it: no newline translation
+    strict = geometry._read_obj_strict(path, text)
+    assert (geometry._read_obj_plain(text) is not None) == plain
     mesh = geometry.load_obj(path)
     for name in ("positions", "normals", "uvs", "triangles"):
         np.testing.assert_array_equal(getattr(mesh, name), getattr(strict, name), err_msg=name)
