@@ -254,7 +254,10 @@ def _grade(args) -> int:
         why = why or "not a folder (a submission is a folder with phong.vert and phong.frag)"
         print(f"conformance: skipping {s}: {why}", file=sys.stderr)
     if not folders and not archives:
-        print("conformance: no submission folder given", file=sys.stderr)
+        given = len(args.submissions)
+        print(f"conformance: {'the path' if given == 1 else f'none of the {given} paths'} given "
+              f"{'is not' if given == 1 else 'is'} a submission folder (a folder with phong.vert and phong.frag)",
+              file=sys.stderr)  # fmt: skip
         return 2
     if _no_cases(args):
         return 2
@@ -360,7 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
         "glReadPixels gives it) or CASE.npy (row 0 at the top); then: conformance run --backend images --images OUT.",
     )  # fmt: skip
     export.add_argument("--out", required=True, metavar="DIR", help="folder to write to")
-    export.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR", help="folder of case files")
+    export.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR",
+                        help="folder of case files (default: %(default)s)")  # fmt: skip
     export.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
     export.set_defaults(func=_export)
     report = sub.add_parser("report", help="rebuild the HTML report and junit.xml from a results.json",
@@ -371,9 +375,10 @@ def build_parser() -> argparse.ArgumentParser:
     report.set_defaults(func=_report)
     grade = sub.add_parser(
         "grade", help="grade student submissions (folders of GLSL shaders)", epilog=GRADE_EPILOG,
-        description="Grade each SUBMISSION_DIR in its own process under a wall-clock limit: judge its shaders "
-        "against every case (allowing the admissible ways of writing the model), diagnose each failure, score "
-        "the rubric items, and write OUT/NAME/results.json + index.html and OUT/summary.html + summary.csv.",
+        description="Grade each SUBMISSION_DIR in its own process under a wall-clock limit: judge its shaders\n"
+        "against every case (allowing the admissible ways of writing the model), diagnose each failure,\n"
+        "score the rubric items, and write OUT/NAME/results.json + index.html and OUT/summary.html +\n"
+        "summary.csv.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )  # fmt: skip
     grade.add_argument("submissions", nargs="+", metavar="SUBMISSION_DIR")
@@ -381,7 +386,8 @@ def build_parser() -> argparse.ArgumentParser:
     grade.add_argument("--jobs", type=at_least_one, default=2, metavar="N", help="submissions graded at once (default: %(default)s)")
     grade.add_argument("--timeout", type=positive_seconds, default=20.0, metavar="S", help="limit per render, seconds (default: %(default)s)")
     grade.add_argument("--profile", default="elte", metavar="NAME_OR_FILE", help="binding profile (default: %(default)s)")
-    grade.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR", help="folder of case files")
+    grade.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR",
+                       help="folder of case files (default: %(default)s)")  # fmt: skip
     grade.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
     grade.add_argument("--quiet", action="store_true", help="no progress bar")
     grade.set_defaults(func=_grade)

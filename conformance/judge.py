@@ -42,7 +42,7 @@ class Verdict:
         lines = [
             f"{'Conforms' if self.status == 'passed' else 'Does not conform'}: {self.reason}",
             f"Mismatched pixels: {m['failing_pixels']} / {total} ({100 * m['failing_pixels'] / total:.2f}%)",
-            (f"Masked pixels: {m['masked_pixels']} / {total} ({100 * m['masked_share']:.2f}% of the object, "
+            (f"Masked pixels: {m['masked_pixels']} ({100 * m['masked_share']:.2f}% of the object's pixels, "
              f"cap {100 * m['masked_share_cap']:.0f}%{', cracks not counted' if 'crack' in m['masked_by_reason'] else ''})")
             + (": " + ", ".join(f"{k} {v}" for k, v in m["masked_by_reason"].items()) if m["masked_by_reason"] else ""),
             (f"Max abs error: {m['max_abs_error']:.3g}, mean {m['mean_abs_error']:.3g}, RMSE {m['rmse']:.3g}, "

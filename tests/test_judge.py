@@ -40,7 +40,7 @@ def test_one_bad_pixel_fails_and_is_named():
     assert v.summary() == (
         "Does not conform: 1 pixels outside tolerance\n"
         "Mismatched pixels: 1 / 64 (1.56%)\n"
-        "Masked pixels: 0 / 64 (0.00% of the object, cap 10%)\n"
+        "Masked pixels: 0 (0.00% of the object's pixels, cap 10%)\n"
         "Max abs error: 0.1, mean 0.000521, RMSE 0.00722, SSIM 0.93838, PSNR 42.83 dB\n"
         "Worst pixel (row 1, col 2): RENDERED [0.6, 0.5, 0.5], EXPECTED [0.5, 0.5, 0.5] +- [0.001, 0.001, 0.001]\n"
         "Largest mismatches (row, col), by error over tolerance: RENDERED vs EXPECTED +- TOLERANCE\n"
