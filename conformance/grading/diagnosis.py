@@ -345,8 +345,8 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
     if max_error is not None and max_error < DISPLAY_STEP / 2:
         return (f"The image differs from the expected one by at most {max_error:.1e}, less than half a step of an "
                 "8-bit display, and no known mistake or term explains it: a formula that is equal in exact "
-                "arithmetic but loses precision in float32 does this (GLSL lets trigonometric functions such as "
-                "acos and cos be off by 2^-11); write it as the lab does.")  # fmt: skip
+                "arithmetic but loses precision in float32 does this (a difference of nearby values; a "
+                "trigonometric function, which GLSL lets be off by 2^-11); write it as the lab does.")  # fmt: skip
     return "The image differs from the expected one, but no single known mistake or term explains it."
 
 
@@ -385,6 +385,36 @@ def _terms_contradict(case, mistake_id: str, expected: Expectation, observed: di
     return False
 
 
+def _diffuse_from_ks(case, terms: dict, contributions: dict, references: dict, expected: Expectation) -> bool:
+    """Whether the diffuse light is written ``Ld * Ks``: zeroing Kd changes nothing, and zeroing Ks takes that
+    diffuse light away with the specular, which is right once it is counted (a teacher's student was told Kd and Ks
+    were swapped, and charged the specular item it had right)."""
+    if terms.get("diffuse") != "missing" or terms.get("specular") != "wrong" or "specular" not in contributions:
+        return False
+    Kd, Ks = (np.asarray(v, dtype=np.float64) for v in (case.scene.material.Kd, case.scene.material.Ks))
+    if references.get("diffuse") is None or not np.all(Kd > 0) or np.allclose(Kd, Ks):
+        return False
+    submission_term, reference_term = contributions["specular"]
+    return _term_status(submission_term, reference_term + references["diffuse"] * (Ks / Kd), expected) == "ok"
+
+
+def _lighting_right_untextured(case, rerender) -> bool:
+    """Whether the submission passes the case with its texture made white: then its lighting is right and the
+    texture is what differs, whatever the term check of the textured render says (a teacher's flat uv spoilt one
+    textured case and charged all three terms)."""
+    from conformance.grading.variants import grading_expectation
+    from conformance.judge import judge
+    from reference_impl.scene import Texture
+
+    white = replace(case, scene=replace(case.scene, texture=Texture(None)))
+    try:
+        image = rerender(white)
+    except Exception:  # noqa: BLE001  the re-render broke: no conclusion
+        return False
+    exact = mesh_expectation(white.scene)
+    return judge(image, grading_expectation(white.scene, exact), case.masked_share_cap, case.extra_tolerance).status == "passed"
+
+
 def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     judged = expected.coverage & (expected.mask == 0)
     shown = _clip(np.asarray(rendered, dtype=np.float64))
@@ -399,6 +429,10 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     mistakes = [curve] if curve else mistakes
     contributions, references = {}, {}
     terms = diagnose_terms(case, rendered, expected, rerender, contributions, references) if rerender is not None else {}
+    notes = []
+    if _diffuse_from_ks(case, terms, contributions, references, expected):
+        terms.update(diffuse="wrong", specular="ok")
+        notes.append("The diffuse light is Ld * Ks: it is Ld * Kd.")
     # A term that is there but off is not missing, whatever image the "missing" mistake comes closest to.
     mistakes = [m for m in mistakes if not (m["id"].startswith("missing-") and terms.get(m["id"][8:]) == "wrong")]
     if any(not str(status).startswith("unknown") for status in terms.values()):
@@ -406,10 +440,18 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         mistakes = [m for m in mistakes if not _terms_contradict(case, m["id"], expected, terms, references)]
     if curve and "ok" in terms.values():  # an output curve changes every term: one that matches rules it out
         mistakes = []
-    notes = []
     if _ambient_from_kd(case, terms, contributions, references, expected):
         terms.update(ambient="wrong", diffuse="ok")
         notes.append("The ambient light is La * Kd: it is La * Ka.")
+    texture_only = False
+    if (not mistakes and not nothing_drawn and rerender is not None and not case.scene.texture.is_white
+            and any(status in ("missing", "wrong") for status in terms.values())
+            and _lighting_right_untextured(case, rerender)):  # fmt: skip
+        terms = {t: "ok" if status in ("missing", "wrong") else status for t, status in terms.items()}
+        notes = [("With a white texture the case passes: the lighting is right and the texture is what differs "
+                  "(sample it per fragment with the uv the vertex attribute gives, and multiply the lighting by it "
+                  "once).")]  # fmt: skip
+        texture_only = True  # the note is the sentence
     found = {"mistakes": mistakes, "terms": terms, **({"nothing_drawn": True} if nothing_drawn else {}),
              **({"notes": notes} if notes else {})}
     # the mistakes this case could tell and did not name: the rubric weighs a mistake over every case
@@ -418,6 +460,6 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         power = fit_specular_power(case.scene, *contributions["specular"], judged)
         if power is not None:
             found["specular_power"] = {"case": float(case.scene.material.specular_power), "fitted": power}
-    found["sentence"] = " ".join([sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power")),
-                                  *notes])
+    said = [] if texture_only else [sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))]
+    found["sentence"] = " ".join([*said, *notes])
     return found

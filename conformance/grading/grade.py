@@ -107,8 +107,9 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
 _PRESENT_BUT_UNSEEN = {
     "missing-specular": ("Ks", ("the shaders use Ks, but the highlight shows (almost) nowhere: check r = reflect(-l, "
                                 "n) (the incident direction first, then the normal), dot(e, r) and the guard ndl > 0")),
-    "missing-diffuse": ("Kd", ("the shaders use Kd, but the diffuse light shows (almost) nowhere: check "
-                               "l = normalize(light_pos - position) and clamp(dot(l, n), 0, 1)")),
+    "missing-diffuse": ("Kd", ("the shaders use Kd, but the diffuse light shows (almost) nowhere: check the light "
+                               "vector (l = normalize(light_pos - position) for a point light, -normalize(light_dir) "
+                               "for a directional one) and clamp(dot(l, n), 0, 1)")),
 }  # fmt: skip
 
 
@@ -134,22 +135,39 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
 
     kind = case.scene.light.kind
     light_role, to_light = _LIGHT_ROLES[kind]
-    if (name := unused(light_role, declared=True)) is not None:
+    # A term none of whose coefficients the shaders use is not written at all: missing, not wrong.
+    absent = {term for term, roles in _FACTORS.items() if all(unused(role) for role in roles)}
+    named = {m["id"] for m in diagnosis.get("mistakes", [])}
+    # The light uniform unused is the diagnosis where the light's terms are written (a reviewer's was named
+    # light-direction-sign), not where they are not: the lab's template does no lighting, and one that lights
+    # with the ambient term alone uses no light position either (a teacher's were told to implement the light).
+    if (name := unused(light_role, declared=True)) is not None and "no-lighting" not in named and not (
+            {"diffuse", "specular"} <= absent):  # fmt: skip
         return {**diagnosis, "mistakes": [],
                 "sentence": f"The shaders never use {name}: the {kind} light is not implemented (toLight = "
                             f"{to_light.format(name)})."}  # fmt: skip
     terms, notes = dict(diagnosis.get("terms", {})), []
     for term, roles in _FACTORS.items():
         if terms.get(term) == "missing" and (names := [n for role in roles if (n := unused(role))]):
-            terms[term] = "wrong"
-            notes.append(f"The shaders never use {_multiply_by(term, names)}.")
-    mistakes = [dict(m) for m in diagnosis.get("mistakes", [])]
+            if term in absent:
+                if "no-lighting" not in named:  # which says to compute all three
+                    notes.append(f"The shaders never use {_not_written(term, names)}.")
+            else:
+                terms[term] = "wrong"
+                notes.append(f"The shaders never use {_multiply_by(term, names)}.")
+    spoils = {m.id: m.terms for m in MISTAKES}
+    # A mistake in how a term is written cannot be made by shaders that do not write it (a teacher's ambient-only
+    # shaders were told their directional light pointed the wrong way): only its being missing can.
+    mistakes = [dict(m) for m in diagnosis.get("mistakes", [])
+                if not (spoils.get(m["id"]) and set(spoils[m["id"]]) <= absent
+                        and m["id"] not in {f"missing-{t}" for t in absent})]  # fmt: skip
     for m in mistakes:
         role, fix = _PRESENT_BUT_UNSEEN.get(m["id"], (None, None))
         if role and not unused(role):
             m["fix"] = fix
     view_space = any(n in declared for n in profile.uniforms["view"]) and unused("view", declared=True) is None
-    eye = None if view_space else unused("eye", declared=True)
+    # the eye position goes unused where no specular term is written: that says nothing of a view vector
+    eye = None if view_space or "specular" in absent else unused("eye", declared=True)
     specular_only = {m.id for m in MISTAKES if m.terms == ("specular",)}
     if eye and terms.get("specular") in ("missing", "wrong", None) and all(m["id"] in specular_only for m in mistakes):
         # every highlight mistake assumes a view vector from eye_pos: one the shaders never read rules them out
@@ -159,15 +177,18 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         mistakes = []
         notes.append(f"The shaders never use the eye position {eye}: the view vector is e = normalize({eye} - position).")
     normal_matrix = unused("worldIT", declared=True)
-    if normal_matrix and terms.get("diffuse") in ("missing", "wrong"):
+    if normal_matrix and terms.get("diffuse") in ("missing", "wrong") and "diffuse" not in absent:
         # a reviewer's normal through inverse(transpose(view * world)) was told to check the light vector
         notes.append(f"The shaders declare {normal_matrix} but never use it: normals go to world space through it, "
                      f"n = ({normal_matrix} * vec4(vs_in_norm, 0)).xyz.")
     named = {m["id"] for m in mistakes}
+    explained = set().union(*({"ambient", "diffuse", "specular"} if spoils.get(i) is None else set(spoils[i])
+                              for i in named if i in spoils))  # fmt: skip
     for mistake_id, (role, where) in _PRESENT_BUT_UNSEEN.items():
-        # a term "missing" with its coefficient used shows nowhere (a reviewer's light_pos - eye_pos lit nothing)
+        # a term "missing" with its coefficient used shows nowhere (a reviewer's light_pos - eye_pos lit nothing),
+        # unless a mistake named says why (a teacher's light-direction-sign was told to check light_pos too)
         term = mistake_id.removeprefix("missing-")
-        if terms.get(term) == "missing" and mistake_id not in named and not unused(role):
+        if terms.get(term) == "missing" and mistake_id not in named and term not in explained and not unused(role):
             notes.append(f"{where[0].upper()}{where[1:]}.")
     if not notes and terms == diagnosis.get("terms", {}) and mistakes == diagnosis.get("mistakes", []):
         return diagnosis
@@ -294,7 +315,7 @@ _CONFINEMENTS = [
      ("Every case in the other shading modes passes, so look at the flat shaders: one colour per triangle, that "
      "of its last (provoking) vertex, passed with the flat qualifier.")),
     ("Phong", lambda r: r.get("shading") == "phong", lambda r: (_light(r), _textured(r)),
-     ("Every Gouraud and flat case passes, so look at the Phong shaders: their fragment shader should evaluate "
+     ("Every case in the other shading modes passes, so look at the Phong shaders: their fragment shader should evaluate "
      "the formula the Gouraud vertex shader does (compare the two), from the position and normal interpolated in "
      "world space, with the normal normalised again per fragment.")),
 ]
@@ -337,6 +358,14 @@ def _multiply_by(term: str, unused: list[str]) -> str:
             "multiplies it by a constant 0, such as the integer division 1 / 2)")
 
 
+def _not_written(term: str, unused: list[str]) -> str:
+    """Every factor of a term left out, and the fix: ``Ks and Ls: the specular term is not written (...); add ...``.
+    The compiler removes them too where a constant 0 multiplies the term (see :func:`_multiply_by`)."""
+    add = next(m.fix for m in MISTAKES if m.id == f"missing-{term}")
+    return (f"{' and '.join(unused)}: the {term} term is not written (or a constant 0 multiplies it, such as the "
+            f"integer division 1 / 2); {add}")
+
+
 def _unused(role: str, names: dict, records: list[dict]) -> str | None:
     """The GLSL name of a role the shaders leave out (declared and optimised away, or not declared), if any."""
     return _unused_in(role, names, [w for r in records for w in r.get("info", {}).get("warnings", [])])
@@ -375,13 +404,17 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     prefix = f"{len(failed)} of {judged} {item} cases fail"
     # zeroing a coefficient the shaders never use changes nothing, and the term would look missing
     unused = [f for role in _FACTORS.get(item, ()) if (f := _unused(role, names, failed))]
+    absent = {term for term, roles in _FACTORS.items() if all(_unused(role, names, failed) for role in roles)}
+    if unused and item in absent:  # none of its coefficients: the term is not written (a teacher's commented out)
+        return f"{prefix}: the shaders never use {_not_written(item, unused)}."
     if unused:
         return f"{prefix}: the shaders never use {_multiply_by(item, unused)}."
     if item == "specular" and (power := _unused("specular_power", names, failed)):
         return f"{prefix}: the shaders never use {power}: the highlight is pow(clamp(dot(e, r), 0, 1), {power})."
     light = _LIGHT_ROLES.get(item.removesuffix(" light"))  # the point light and directional light items
     warnings = [w for r in failed for w in r.get("info", {}).get("warnings", [])]
-    if light and (name := _unused_in(light[0], names, warnings, declared=True)):
+    # a light's uniform goes unused where neither of its terms is written: that is what to say (the terms' items do)
+    if light and not {"diffuse", "specular"} <= absent and (name := _unused_in(light[0], names, warnings, declared=True)):
         return (f"{prefix}: the shaders never use {name}: implement the {item} (toLight = "
                 f"{light[1].format(name)}).")  # fmt: skip
     eye = _unused("eye", names, failed) if item == "specular" else None
@@ -405,6 +438,8 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
             status = statuses.most_common(1)[0][0]
             if top == f"missing-{item}" and status == "missing":  # the minority would say the same again
                 minority = ""
+            if status == "missing" and f"missing-{item}" in _PRESENT_BUT_UNSEEN:  # its coefficients are used here
+                return f"{prefix}: {_PRESENT_BUT_UNSEEN[f'missing-{item}'][1]}{minority or '.'}"
             return f"{prefix}: the {item} term is {status}{minority or '.'}"
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
     if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first, and where, when it is few

@@ -14,6 +14,7 @@ Teachers extend either list by adding a :class:`Variant` (``docs/grading.md``).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -71,6 +72,7 @@ class Variant:
     world_position: bool = True
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
+    flat_interpolated: bool = False  # the flat program interpolates its lighting (Gouraud's shaders, no flat qualifier)
     # output
     srgb: str = ""  # "gamma": pow(c, 1/2.2); "curve": the sRGB transfer function (IEC 61966-2-1)
     flipped: bool = False
@@ -82,6 +84,8 @@ class Variant:
     half_pixel_shift: bool = False  # pixels sampled at integer window coordinates (x, y), not (x + 0.5, y + 0.5)
     filter_swapped: bool = False  # the texture filtered with the other filter (nearest for linear, and back)
     output_8bit: bool = False  # the output rounded to 8 bits (an 8-bit framebuffer read back as floats)
+    # admissible ways whose image equals the lab's but whose own rounding is wider: (scene, exact) -> (H, W, 3)
+    extra_tolerance: Callable[[Scene, Expectation], np.ndarray] | None = None
 
     @property
     def in_glsl(self) -> bool:
@@ -149,6 +153,10 @@ MISTAKES = [
     Variant("gouraud-per-pixel", "the Gouraud program lights per pixel (it is the Phong program)",
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
+    Variant("flat-interpolated", "the flat shaders interpolate the lighting (no flat qualifier): it varies inside "
+            "each triangle", "declare the lighting varying flat in both shaders (flat out vec3 ... / flat in vec3 "
+            "...): the whole triangle then takes its last (provoking) vertex's colour", flat_interpolated=True,
+            terms=()),
     Variant("image-mirrored", "the image is mirrored left to right", "do not negate x of gl_Position; check the "
             "projection and the handedness (OpenGL's camera looks down -z, with +x to the right)", mirrored=True, terms=()),
     Variant("texture-v-flipped", "the texture is upside down: v is flipped", "use the texture coordinate as the "
@@ -170,6 +178,53 @@ MISTAKES = [
     Variant("matrix-transposed", "the transpose of MVP is applied (vector * matrix)", "multiply matrix * vector: MVP * vec4(vs_in_pos, 1)", transposed_mvp=True, terms=()),
 ]  # fmt: skip
 
+def derivative_normal_tolerance(scene: Scene, exact: Expectation) -> np.ndarray:
+    """What flat shading's face normal costs when a shader takes it per pixel as ``normalize(cross(dFdx(p),
+    dFdy(p)))`` (lighting still at the provoking vertex): the same value as the lab's in exact arithmetic.
+
+    ``a = dFdx(p)`` is the difference of two fragments' interpolated positions, each off by
+    ``(4u + eps_interp) |P|_max`` (:func:`reference_impl.tolerance.interpolation_error`; ``P`` the triangle's
+    corners), plus the subtraction's ``u |a|``: ``|da| <= (9u + 2 eps_interp) |P|_max``, and ``db`` alike.
+    A pixel step moves across the surface by at least ``w / f`` (``w`` the fragment's view depth, ``f``
+    the focal length in pixels) and ``|a x b| >= |a| |b| cos(psi)`` shrinks with the same ``cos(psi)`` that
+    stretches the longer of the two, so the normal turns by at most ``(|da| + |db|) f / w`` (times 1.5 for rays
+    off the axis). The colour then moves by ``Ld Kd dn`` (diffuse) and by ``Ls Ks`` times what ``pow`` does over
+    ``x = dot(e, r)`` moved by ``4 dn``; where ``|dot(l, n)| <= dn`` the ``ndl > 0`` guard may flip and the whole
+    specular term may come or go. The texture multiplies it (at most its brightest texel). A teacher's student
+    wrote this; llvmpipe's colours were 2-5 times the lab's tolerance off, 1e-4 at most.
+    """
+    from reference_impl.shading import vertex_shader
+    from reference_impl.tolerance import U, interpolation_error
+
+    H, W = scene.camera.height, scene.camera.width
+    widen = np.zeros((H * W, 3))
+    r = exact.raster
+    if scene.shading != "flat" or r is None or not len(r.pix):
+        return widen.reshape(H, W, 3)
+    mesh = drawn_mesh(scene)
+    corners = vertex_shader(mesh, scene.world).vs_out_pos[mesh.triangles[r.tri]]  # (N, 3, 3) world space
+    magnitude = np.linalg.norm(corners, axis=2).max(axis=1)
+    clip_w = (np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T)[:, 3]
+    w = np.maximum(np.einsum("nj,nj->n", r.bary, clip_w[mesh.triangles[r.tri]]), scene.camera.near)
+    focal = H / (2 * np.tan(np.radians(scene.camera.fov_y) / 2))
+    step = (9 * U + 2 * interpolation_error(r.inv_w_slope, W, H)) * magnitude
+    dn = np.minimum(1.5 * 2 * step * focal / w, 2.0)
+    # the model at the provoking vertex, with the face normal (the unwelded mesh carries it)
+    p = corners[:, 2]
+    n = normalize(vertex_shader(mesh, scene.world).vs_out_norm[mesh.triangles[r.tri, 2]])
+    light, m = scene.light, scene.material
+    l = (np.broadcast_to(-normalize(np.asarray(light.direction, float)), p.shape) if light.kind == "directional"
+         else normalize(np.asarray(light.position, float) - p))  # fmt: skip
+    ndl = np.sum(l * n, axis=1)
+    e = normalize(np.asarray(scene.camera.eye, float) - p)
+    x = np.clip(np.sum(e * reflect(-l, n), axis=1), 0.0, 1.0)
+    s = m.specular_power
+    spec = np.power(np.minimum(x + 4 * dn, 1.0), s) - np.where(np.abs(ndl) <= dn, 0.0, np.power(x, s))
+    brightest = 1.0 if scene.texture.is_white else float(np.max(scene.texture.texels))
+    widen[r.pix] = brightest * (np.asarray(light.Ld) * m.Kd * dn[:, None] + np.asarray(light.Ls) * m.Ks * spec[:, None])
+    return widen.reshape(H, W, 3)
+
+
 ADMISSIBLE = [
     Variant("vertex-normalized", "the normal is normalised in the vertex shader as well",
             why="interpolating unit normals moves the normal by ~1e-3 under non-uniform scale", vertex_normalize=True),
@@ -185,6 +240,10 @@ ADMISSIBLE = [
             why="worldIT's last column is (0, 0, 0, 1) for an affine world matrix: the translation lands in w"),
     Variant("vectors-in-vertex-shader", "toLight and toEye computed unnormalised in the vertex shader, normalised per pixel",
             changes_image=False, why="q - p and c - p are affine in p, so interpolating them is exact"),
+    Variant("flat-normal-from-derivatives", "flat shading whose face normal is normalize(cross(dFdx(p), dFdy(p))) "
+            "per pixel, lit at the provoking vertex", changes_image=False,
+            why="the same plane's normal; the derivatives' rounding turns it by up to 1e-4 (derivative_normal_tolerance)",
+            extra_tolerance=derivative_normal_tolerance),
 ]  # fmt: skip
 
 
@@ -280,6 +339,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     interp = lambda a: np.einsum("nj,njk->nk", bary, a[corners])
     mode = "gouraud" if v.per_vertex and scene.shading == "phong" else scene.shading
     mode = "phong" if v.per_pixel and mode == "gouraud" else mode
+    mode = "gouraud" if v.flat_interpolated and mode == "flat" else mode
     if mode == "phong":
         n = interp(norm)
         lighting, untextured = _lighting(scene, interp(pos), normalize(n) if v.renormalize else n, v)
@@ -321,8 +381,11 @@ def grading_expectation(scene: Scene, exact: Expectation) -> Expectation:
     """
     raster = exact.raster or mesh_raster(scene)
     lo = hi = np.clip(exact.image.astype(np.float64), 0.0, 1.0)
+    tolerance = exact.tolerance
     for v in ADMISSIBLE:
         if v.changes_image:
             img = np.clip(render_variant(scene, v, raster), 0.0, 1.0)
             lo, hi = np.minimum(lo, img), np.maximum(hi, img)
-    return replace(exact, image=(lo + hi) / 2, tolerance=exact.tolerance + (hi - lo) / 2)
+        if v.extra_tolerance is not None:
+            tolerance = np.maximum(tolerance, exact.tolerance + v.extra_tolerance(scene, replace(exact, raster=raster)))
+    return replace(exact, image=(lo + hi) / 2, tolerance=tolerance + (hi - lo) / 2)

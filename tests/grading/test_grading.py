@@ -412,3 +412,60 @@ def test_an_ambient_written_with_kd_is_charged_to_the_ambient_term_alone(tmp_pat
     assert record["status"] == "failed"
     assert record["diagnosis"]["terms"] == {"ambient": "wrong", "diffuse": "ok", "specular": "ok"}
     assert "The ambient light is La * Kd: it is La * Ka." in record["diagnosis"]["sentence"]
+
+
+def _edited(tmp_path, name, replacements: dict, mode="phong", keep=("phong",)):
+    """A submission of the reference's ``keep`` shaders with ``replacements`` made in ``mode``'s fragment shader."""
+    folder = tmp_path / name
+    folder.mkdir()
+    for m in keep:
+        for stage in ("vert", "frag"):
+            source = (ROOT / "shaders" / "reference" / f"{m}.{stage}").read_text()
+            if m == mode and stage == "frag":
+                for old, new in replacements.items():
+                    assert old in source, old
+                    source = source.replace(old, new)
+            (folder / f"{m}.{stage}").write_text(source)
+    return folder
+
+
+def test_a_diffuse_term_written_with_ks_is_charged_to_the_diffuse_term_alone(tmp_path):
+    """A teacher's Ld * Ks diffuse, specular right: named kd-ks-swapped (whose Kd the shaders never read), and the
+    specular item charged, because zeroing Ks took that diffuse light away with the highlight."""
+    folder = _edited(tmp_path, "diffuse-ks", {"Ld * Kd *": "Ld * Ks *"})
+    cases = [c for c in CASES if c.name == "05_sphere_phong"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "failed" and record["diagnosis"]["mistakes"] == []
+    assert record["diagnosis"]["terms"] == {"ambient": "ok", "diffuse": "wrong", "specular": "ok"}
+    assert "The diffuse light is Ld * Ks: it is Ld * Kd." in record["diagnosis"]["sentence"]
+
+
+def test_a_texture_mistake_one_case_shows_charges_no_term(tmp_path):
+    """A teacher's texture coordinate passed flat in the flat shaders spoilt case 16 alone, and was charged all three
+    terms; with a white texture the case passes, so the lighting is right and the texture is what differs."""
+    folder = _edited(tmp_path, "flat-uv", {}, mode="flat", keep=("flat",))
+    for stage, old, new in (("vert", "out vec2 vs_out_tex0;", "flat out vec2 vs_out_tex0;"),
+                            ("frag", "in vec2 vs_out_tex0;", "flat in vec2 vs_out_tex0;")):  # fmt: skip
+        path = folder / f"flat.{stage}"
+        assert old in path.read_text()
+        path.write_text(path.read_text().replace(old, new))
+    cases = [c for c in CASES if c.name == "16_mesh_torus_flat"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "failed"
+    assert set(record["diagnosis"]["terms"].values()) <= {"ok", "not in case"}
+    assert record["diagnosis"]["sentence"].startswith("With a white texture the case passes")
+
+
+def test_a_term_none_of_whose_coefficients_are_used_is_missing_and_the_template_does_no_lighting(tmp_path):
+    """A teacher's commented-out highlight was told to multiply the specular term by Ls * Ks, and the lab's template
+    (no lighting yet) that the point light was not implemented."""
+    folder = _edited(tmp_path, "no-specular", {"specular = Ls * Ks *": "// specular = Ls * Ks *"})
+    cases = [c for c in CASES if c.name in ("04_specular_plane", "05_sphere_phong")]
+    results = _grade(folder, tmp_path / "out", cases, terms=True)
+    feedback = rubric(results["records"])["specular"]["feedback"]
+    assert "the shaders never use Ks and Ls: the specular term is not written (or a constant 0" in feedback
+    template = _grade(ROOT / "shaders" / "template", tmp_path / "tpl", [c for c in CASES if c.name == "01_ambient_only"],
+                      terms=True)  # fmt: skip
+    (record,) = template["records"]
+    assert [m["id"] for m in record["diagnosis"]["mistakes"]] == ["no-lighting"]
+    assert "not implemented" not in record["diagnosis"]["sentence"]

@@ -347,7 +347,9 @@ def test_a_term_that_is_there_but_off_is_not_called_missing(monkeypatch):
     monkeypatch.setattr(diagnosis, "diagnose_terms", lambda *a: {"ambient": "ok", "diffuse": "ok", "specular": "wrong"})
     expected = type("E", (), {"coverage": np.ones((2, 2), bool), "mask": np.zeros((2, 2), np.uint8),
                               "image": np.full((2, 2, 3), 0.5)})()  # fmt: skip
-    case = type("C", (), {"scene": type("S", (), {"background": (0.0, 0.0, 0.0)})()})()
+    from reference_impl.scene import Texture
+
+    case = type("C", (), {"scene": type("S", (), {"background": (0.0, 0.0, 0.0), "texture": Texture(None)})()})()
     found = diagnosis.diagnose(case, np.full((2, 2, 3), 0.4), expected, rerender=lambda *a: None)
     assert found["mistakes"] == [] and found["sentence"] == "The specular term is wrong; the ambient and diffuse terms match."
 
@@ -793,8 +795,10 @@ def test_feedback_names_every_factor_the_exponent_and_the_light_the_shaders_leav
 
     unused = "phong.frag:12: uniform {} is declared but unused (the compiler removed it)"
     scores = rubric(failing(["specular"], unused.format("Ks"), unused.format("Ls")))
+    # none of the term's factors used: a teacher's commented-out highlight, not one left unscaled
     assert scores["specular"]["feedback"].startswith("1 of 1 specular cases fail: the shaders never use Ks and Ls: "
-                                                     "multiply the specular term by Ls * Ks (")  # fmt: skip
+                                                     "the specular term is not written (or a constant 0 multiplies "
+                                                     "it, such as the integer division 1 / 2); add the specular term")  # fmt: skip
     scores = rubric(failing(["specular"], unused.format("specular_power")))
     assert "never use specular_power: the highlight is pow(clamp(dot(e, r), 0, 1), specular_power)" in \
         scores["specular"]["feedback"]  # fmt: skip
@@ -828,7 +832,8 @@ def test_a_missing_term_whose_coefficient_is_used_is_told_where_to_look():
     both = {"warnings": [*ks_unused["warnings"], "phong.frag:17: uniform Ls is declared but unused (the compiler removed it)"]}
     unscaled = _what_the_shaders_use(case, {"mistakes": [], "terms": {"specular": "missing"}, "sentence": "old"},
                                      both, elte)  # fmt: skip
-    assert "The shaders never use Ks and Ls: multiply the specular term by Ls * Ks (" in unscaled["sentence"]
+    assert unscaled["terms"]["specular"] == "missing"  # none of its factors: not written (a teacher's commented out)
+    assert "The shaders never use Ks and Ls: the specular term is not written (or a constant 0" in unscaled["sentence"]
     # a reviewer's point-light-only solution, on a point case, is judged as it is; on a directional one it is told
     directional = load_case(ROOT / "cases" / "02_diffuse_directional_plane.toml")
     dir_unused = {"warnings": ["phong.frag:12: uniform light_dir is declared but unused (the compiler removed it)"]}
@@ -961,8 +966,9 @@ def test_a_term_that_shows_nowhere_though_its_coefficient_is_used_is_told_where_
     assert told["sentence"] == (
         "The diffuse and specular terms are missing; the ambient term matches. The shaders use Ks, but the highlight "
         "shows (almost) nowhere: check r = reflect(-l, n) (the incident direction first, then the normal), dot(e, r) "
-        "and the guard ndl > 0. The shaders use Kd, but the diffuse light shows (almost) nowhere: check "
-        "l = normalize(light_pos - position) and clamp(dot(l, n), 0, 1).")  # fmt: skip
+        "and the guard ndl > 0. The shaders use Kd, but the diffuse light shows (almost) nowhere: check the light "
+        "vector (l = normalize(light_pos - position) for a point light, -normalize(light_dir) for a directional one) "
+        "and clamp(dot(l, n), 0, 1).")  # fmt: skip
     eye_unused = {"warnings": ["phong.frag:14: uniform eye_pos is declared but unused (the compiler removed it)"]}
     wrong = {**diagnosis, "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}}
     assert _what_the_shaders_use(case, wrong, eye_unused, elte, {"eye_pos"})["sentence"].endswith(
