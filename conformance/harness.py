@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from conformance.backends.base import Availability, Backend, BackendError, BackendSkip
 from conformance.cases import Case
-from conformance.judge import SSIM_SETTINGS, cannot_judge, judge
+from conformance.judge import SSIM_SETTINGS, cannot_judge, judge, outside_tolerance
 from conformance.results import SCHEMA, base_environment, display_png, write_results
 from reference_impl.expectation import AnalyticUnavailable, ray_caster_expectation
 from reference_impl.expectation import expectation as compute_expectation
@@ -62,6 +62,8 @@ def _write_images(out_dir: Path, rec: dict, rendered, exp, extra_tolerance: floa
         expected=exp.image.astype(np.float32),
         tolerance=(exp.tolerance + extra_tolerance).astype(np.float32),  # as judged
         mask=exp.mask,
+        # the verdict's own pixels: float32 copies of a pixel at 0.997 of its tolerance may put it over
+        failing=outside_tolerance(np.nan_to_num(rendered), exp, exp.tolerance + extra_tolerance),
     )
     rec["images"]["data"] = str(data)
 

@@ -169,6 +169,14 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
     return None
 
 
+def outside_tolerance(rendered: np.ndarray, expected: Expectation, tolerance: np.ndarray) -> np.ndarray:
+    """(H, W) bool: judged pixels where a channel of ``rendered`` is off ``expected`` by more than ``tolerance``, both
+    clamped to [0, 1] and compared in float64 (SPEC §5). A render with NaN has no such pixels: it is an error."""
+    r = np.clip(rendered[..., :3].astype(np.float64), 0.0, 1.0)
+    e = np.clip(expected.image.astype(np.float64), 0.0, 1.0)
+    return np.any(np.abs(r - e) > tolerance, axis=-1) & (expected.mask == 0)
+
+
 def judge(
     rendered: np.ndarray,
     expected: Expectation,
@@ -204,7 +212,7 @@ def judge(
     e = np.clip(expected.image.astype(np.float64), 0.0, 1.0)
     abs_err = np.abs(r - e)
     judged = expected.mask == 0
-    failing = np.any(abs_err > tol, axis=-1) & judged
+    failing = outside_tolerance(rendered, expected, tol)
 
     H, W = expected.mask.shape
     masked = ~judged

@@ -207,6 +207,7 @@ def _diagnostics(npz: Path, assets: Path, stem: str, lut: np.ndarray) -> dict:
     try:
         with np.load(npz, allow_pickle=False) as z:
             rendered, expected, tolerance, mask = (z[k] for k in ("rendered", "expected", "tolerance", "mask"))
+            judged_failing = z["failing"] if "failing" in z.files else None  # older data files have none
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:  # damaged or foreign: say so
         return {"error": f"the data file could not be read: {exc}"}
     if not (
@@ -221,6 +222,8 @@ def _diagnostics(npz: Path, assets: Path, stem: str, lut: np.ndarray) -> dict:
     abs_err = np.abs(r - e)
     judged = mask == 0
     failing = np.any(abs_err > tol, axis=-1) & judged
+    if judged_failing is not None and judged_failing.shape == mask.shape:
+        failing = judged_failing.astype(bool) & judged
     err = abs_err.max(axis=-1)
     vmax = float(err[judged].max()) if judged.any() else float(err.max())
 
@@ -388,8 +391,8 @@ def _record_view(i: int, rec: dict, files: _Files, assets: Path, lut: np.ndarray
                 view["legend"].append({"name": name, "count": _g(by_reason.get(name, n)),
                                        "text": mask_text.get(name, text), "colour": f"#{r:02x}{g:02x}{b:02x}"})  # fmt: skip
             if m and diag["failing"] != m.get("failing_pixels"):
-                view["note"] = (f"Recomputed from the data file, {diag['failing']} pixels exceed their tolerance; "
-                                f"the verdict counted {m.get('failing_pixels')}.")  # fmt: skip
+                view["note"] = (f"Recomputed from the data file's float32 copies, {diag['failing']} pixels exceed "
+                                f"their tolerance; the verdict, in float64, counted {m.get('failing_pixels')}.")  # fmt: skip
             w = m.get("worst_pixel")
             if w:
                 view["marker"] = (100 * (w["col"] + 0.5) / diag["width"], 100 * (w["row"] + 0.5) / diag["height"])
