@@ -547,6 +547,8 @@ def render_report(results: dict, results_dir: Path, out_dir: Path) -> Path:
     if command and isinstance(results.get("working_dir"), str):  # relative paths in it are from there
         command = f"cd {shlex.quote(results['working_dir'])} && {command}"
     results_file = results_dir / "results.json"
+    if out_dir != results_dir and results_file.is_file():  # a shared folder rebuilds from itself
+        shutil.copy2(results_file, out_dir / "results.json")
     page = (
         _environment_jinja()
         .get_template("report.html.j2")
@@ -555,7 +557,7 @@ def render_report(results: dict, results_dir: Path, out_dir: Path) -> Path:
             created=str(results.get("created") or ""),
             schema=str(results.get("schema") or ""),
             command=command,
-            rebuild=shlex.join(["conformance", "report", str(results_file.resolve())]),  # right from any folder
+            rebuild="conformance report results.json  (in this page's folder)",
             counts=_counts(views),
             rows=rows,
             cases=ordered,

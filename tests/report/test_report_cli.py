@@ -32,6 +32,9 @@ def test_report_rebuilds_from_results_alone(fabricated, tmp_path, capsys):
     page = Page((other / "index.html").read_text())
     assert len(page.find("tr", "rec")) == len(results["records"])
     assert all((other / a["src"]).is_file() for a in page.find("img"))
+    # the shared folder is whole: it rebuilds from its own results.json (a reviewer's named the original's path)
+    assert (other / "results.json").read_text() == (copy / "results.json").read_text()
+    assert "conformance report results.json" in (other / "index.html").read_text()
     assert "junit:" in capsys.readouterr().out
 
 
