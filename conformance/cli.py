@@ -137,6 +137,8 @@ def _run(args) -> int:
             return 2
     if not args.backend:  # "every available backend"
         backends = [b for b in backends if availability[b.name].ok]
+    for warning in _ignored_options(args, {type(b).__name__ for b in backends}, [b.name for b in backends]):
+        print(f"conformance: {warning}", file=sys.stderr)
     results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=sys.argv, on_failure=_likely_mistake)
     _print_summary(results, Path(args.out))
     from conformance.report import write_reports
@@ -152,6 +154,21 @@ def _run(args) -> int:
         print("conformance: nothing was judged: every record was skipped (the reasons are above); exit status 1",
               file=sys.stderr)  # fmt: skip
     return 1 if missing else exit_status(results)
+
+
+def _ignored_options(args, classes: set[str], names: list[str]) -> list[str]:
+    """One line per option given for a backend that does not run (a typo'd --shaders would otherwise go unnoticed)."""
+    images = [o for o, given in (("--images", args.images), ("--images-expectation", args.images_expectation != "mesh"),
+                                 ("--images-world-coordinates", args.images_world_coordinates),
+                                 ("--images-cracks", args.images_cracks)) if given]  # fmt: skip
+    gl = [o for o, given in (("--shaders", args.shaders != str(DEFAULT_SHADERS)), ("--profile", args.profile != "elte"),
+                             ("--gl-renderer", args.gl_renderer != "any")) if given]  # fmt: skip
+    out = []
+    if images and "images" not in names:
+        out.append(f"{', '.join(images)} ignored: no images backend runs (--backend images)")
+    if gl and "GLBackend" not in classes:
+        out.append(f"{', '.join(gl)} ignored: no gl backend runs")
+    return out
 
 
 def _likely_mistake(case, backend, render, expectation, verdict) -> dict:

@@ -241,6 +241,14 @@ def test_a_bad_option_value_is_bad_input_before_any_work(tmp_path, args, message
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
 
 
+def test_an_option_for_a_backend_that_does_not_run_is_said_to_be_ignored(tmp_path):
+    proc = _cli("run", "--backend", "reference", "--case", "01_*", "--shaders", "/nonexistent", "--images", "x",
+                "--out", str(tmp_path), "--quiet")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "--images ignored: no images backend runs" in proc.stderr
+    assert "--shaders ignored: no gl backend runs" in proc.stderr
+
+
 @pytest.mark.parametrize("content, message", [
     ("[]", "not a results file (the top level is a JSON list"),
     ("{}", 'not a results file (no "schema" field'),
