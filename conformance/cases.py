@@ -258,7 +258,7 @@ def read_scene(path: Path, data: dict) -> tuple[Scene, list]:
     texture, tex_file = _texture(path, data)
     if not has_uvs and not texture.is_white:
         raise CaseError(path, "[texture]", f"the mesh {Path(surface.mesh_path).name} has no texture coordinates "
-                        "(its faces name no vt)", "export the mesh with uvs, or leave the texture out")  # fmt: skip
+                        "at every face corner (some name no vt)", "export the mesh with uvs, or leave the texture out")  # fmt: skip
     scene = Scene(camera, surface, world, material, light, texture, shading, background)
     _check_camera_outside(path, scene)
     return scene, referenced + tex_file

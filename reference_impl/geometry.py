@@ -253,6 +253,8 @@ def _read_obj_strict(path: Path, text: str) -> Mesh:
                     fields += [""] * (3 - len(fields))
                     face.append([_obj_index(int(f), n, tag) if f else -1
                                  for f, n, tag in zip(fields, (len(pos), len(tex), len(nrm)), ("v", "vt", "vn"))])  # fmt: skip
+                    if face[-1][2] >= 0 and not any(nrm[face[-1][2]]):
+                        raise ValueError(f"vn {face[-1][2] + 1}, which it uses, has length zero: no direction")
                 triples += face
                 corners_per_face.append(len(face))
         except (ValueError, IndexError) as exc:
@@ -273,9 +275,7 @@ def _read_record(tag: str, args: list[str], into: list) -> None:
     values = [float(a) for a in (args + ["0"])[:n]]
     if not all(map(math.isfinite, values)):
         raise ValueError(f"{tag} has a value that is not finite")
-    if tag == "vn" and not any(values):
-        raise ValueError("a normal of length zero has no direction")
-    into.append(values)
+    into.append(values)  # a normal of length zero is an error only where a face uses it (_read_obj_strict)
 
 
 def _obj_index(i: int, count: int, tag: str = "v") -> int:

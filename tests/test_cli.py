@@ -100,9 +100,9 @@ def test_random_cases_of_ones_own_mesh(tmp_path):
     names = {c.name: Path(c.scene.surface.mesh_path).name for c in cases}
     assert set(names.values()) == {"m0_big.obj", "m1_far.obj"}
     assert all(c.scene.camera.far >= 1e4 for c in cases if names[c.name] == "m0_big.obj")
-    (tmp_path / "bad.obj").write_text("v 0 0 0\nvn 0 0 0\n")
+    (tmp_path / "bad.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\nf 1//1 2//1 3//1\n")
     proc = _cli("random-cases", str(tmp_path / "b"), "--mesh", str(tmp_path / "bad.obj"))
-    assert proc.returncode == 2 and "bad.obj:2" in proc.stderr and "length zero" in proc.stderr
+    assert proc.returncode == 2 and "bad.obj:5" in proc.stderr and "length zero" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 

@@ -72,7 +72,8 @@ def test_obj_polygons_become_fans_with_the_last_vertex_provoking(tmp_path):
     ("v 0 0 0\nvt\n", 2, "vt needs 2 numbers"),
     ("v 0 nan 0\n", 1, "not finite"),
     ("v 0 0 0\nvn 0 0 inf\n", 2, "not finite"),
-    ("v 0 0 0\nvn 0 0 0\n", 2, "length zero"),
+    # a zero normal is an error where a face uses it (a reviewer's unused one had rejected the file)
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\nvn 0 0 1\nf 1//2 2//2 3//1\n", 6, "vn 1, which it uses, has length zero"),
 ])  # fmt: skip
 def test_load_obj_errors_name_the_file_and_the_line(tmp_path, text, line, message):
     path = tmp_path / "bad.obj"
@@ -206,3 +207,9 @@ def test_obj_corners_without_normals_or_uvs_get_smooth_normals_and_no_texture(tm
     mixed = geometry.load_obj(given)
     assert mixed.has_uvs is False and len(mixed.positions) == 6  # a vertex per distinct v/vt/vn triple
     np.testing.assert_allclose(mixed.normals, np.tile([0.0, 0.0, 1.0], (6, 1)))
+
+
+def test_an_unused_normal_of_length_zero_is_no_error(tmp_path):
+    path = tmp_path / "m.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\nvn 0 0 1\nf 1//2 2//2 3//2\n")
+    np.testing.assert_array_equal(geometry.load_obj(path).normals, [[0, 0, 1]] * 3)
