@@ -304,9 +304,9 @@ _CONFINEMENTS = [
       "-normalize(light_dir), the same at every pixel (light_dir is the direction the light travels, not a "
       "position).")),
     ("texture", _textured, lambda r: (r.get("shading"), _light(r)),
-     ("Every untextured case passes, so look at the texture: the lighting is multiplied by texture(tex, uv).rgb "
-     "once, with uv as the vertex attribute gives it (not swapped or flipped), and the texel as it is stored (no "
-     "gamma).")),
+     ("Every untextured case passes, so look at the texture: the lighting is multiplied by texture(texImage, uv).rgb "
+     "once, sampled in the fragment shader with uv as the vertex attribute gives it (not swapped or flipped), and "
+     "the texel as it is stored (no gamma).")),
     ("Gouraud", lambda r: r.get("shading") == "gouraud", lambda r: (_light(r), _textured(r)),
      ("Every case in the other shading modes passes, so look at the Gouraud shaders: their vertex shader should "
      "evaluate the formula the Phong fragment shader does (compare the two), with the normal normalised there, "
