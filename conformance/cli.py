@@ -139,7 +139,8 @@ def _run(args) -> int:
         backends = [b for b in backends if availability[b.name].ok]
     for warning in _ignored_options(args, {type(b).__name__ for b in backends}, [b.name for b in backends]):
         print(f"conformance: {warning}", file=sys.stderr)
-    results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=sys.argv, on_failure=_likely_mistake)
+    results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=_command_line(sys.argv),
+                        on_failure=_likely_mistake)  # fmt: skip
     _print_summary(results, Path(args.out))
     from conformance.report import write_reports
 
@@ -154,6 +155,13 @@ def _run(args) -> int:
         print("conformance: nothing was judged: every record was skipped (the reasons are above); exit status 1",
               file=sys.stderr)  # fmt: skip
     return 1 if missing else exit_status(results)
+
+
+def _command_line(argv: list[str]) -> list[str]:
+    """The command as a user would type it again: ``python -m conformance`` runs it as ``.../__main__.py``."""
+    if argv and Path(argv[0]).name in ("__main__.py", "cli.py"):
+        return [Path(sys.executable).name, "-m", "conformance", *argv[1:]]
+    return ["conformance", *argv[1:]] if argv and Path(argv[0]).name == "conformance" else list(argv)
 
 
 def _ignored_options(args, classes: set[str], names: list[str]) -> list[str]:
