@@ -16,10 +16,11 @@ What is timed (median of ``--repeats`` runs after two warm-up runs, one CPU core
 
 Each figure is given as wall time (what the issue's aims are about), CPU time of the process (the
 better figure on a machine that other jobs load) and minor page faults per call. Fresh memory costs
-one page fault per 4 KiB, which on a virtual machine is about 1 us: glibc hands large freed blocks
+one page fault per 4 KiB, 1-5 us each on a virtual machine: glibc hands large freed blocks
 back to the system, so a NumPy pipeline pays for its temporaries again on every call. ``--malloc keep``
-(and the second half of ``both``, the default) sets ``mallopt`` so that freed memory is kept and
-reused, which shows how much of each figure is page faults rather than arithmetic.
+(and the second half of ``both``, the default) keeps freed memory for reuse
+(:func:`conformance.memory.keep_freed_memory`), as ``conformance`` itself runs: ``default`` is the
+reference called from a process that leaves glibc's defaults, ``keep`` is a ``conformance run``.
 
 It also prints and records the CPU model and what a few NumPy operations cost per element on this
 machine in the same run (:func:`element_costs`): figures from two machines compare only through those.
@@ -37,8 +38,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import argparse
-import ctypes
-import ctypes.util
 import json
 import platform
 import resource
@@ -50,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from conformance.memory import keep_freed_memory
 from conformance.results import cpu_name
 from reference_impl import geometry
 from reference_impl.expectation import analytic_expectation, mesh_expectation, scene_plan
@@ -140,17 +140,6 @@ def measure(fns: list, repeats: int) -> list[dict]:
             faults.append(_minor_faults() - f0)
     return [{"wall_ms": 1e3 * statistics.median(w), "cpu_ms": 1e3 * statistics.median(c),
              "page_faults": statistics.median(f)} for w, c, f in samples]  # fmt: skip
-
-
-def keep_freed_memory() -> bool:
-    """Ask glibc to keep freed memory for reuse instead of returning it to the system (``mallopt``)."""
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c"))
-        M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3
-        return bool(libc.mallopt(M_MMAP_THRESHOLD, 32 << 20) and libc.mallopt(M_TRIM_THRESHOLD, 1 << 30)
-                    and libc.mallopt(M_TOP_PAD, 64 << 20))  # fmt: skip
-    except (OSError, AttributeError, TypeError):
-        return False
 
 
 AIMS_MS = {("sphere 64x32", "512x512", "mesh"): 100.0, ("sphere 64x32", "512x512", "analytic"): 15.0}

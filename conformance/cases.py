@@ -476,21 +476,27 @@ def derived_tags(scene: Scene) -> set[str]:
 
 
 def _tags(path, tags, scene) -> tuple[str, ...]:
+    """The case's tags in vocabulary order; every problem with them in one error (an unknown tag, a missing one, ...)."""
     if not all(isinstance(t, str) for t in tags):
         raise CaseError(path, "tags", "must be a list of strings", 'write tags = ["plane", "phong"]')
-    unknown = [t for t in tags if t not in TAGS]
-    if unknown:
-        raise CaseError(path, "tags", f"unknown tag {unknown[0]!r}", f"use tags from: {', '.join(TAGS)}")
-    declared = set(tags)
+    problems, fixes = [], []
+    for tag in (t for t in tags if t not in TAGS):
+        near = difflib.get_close_matches(tag, TAGS, n=1)
+        problems.append(f"unknown tag {tag!r}")
+        fixes.append(f"write {near[0]!r} for {tag!r}" if near else f"remove {tag!r}")
+    declared = set(tags) & set(TAGS)
     derived = derived_tags(scene)
     missing = sorted(derived - declared)
     if missing:
-        raise CaseError(path, "tags", f"missing {', '.join(missing)} (they follow from the parameters)",
-                        f"add {', '.join(repr(t) for t in missing)} to tags")  # fmt: skip
+        problems.append(f"missing {', '.join(missing)} (they follow from the parameters)")
+        fixes.append(f"add {', '.join(repr(t) for t in missing)} to tags")
     extra = sorted(declared - derived - set(DECLARED_ONLY_TAGS))
     if extra:
-        raise CaseError(path, "tags", f"{', '.join(extra)} do not apply to these parameters",
-                        f"remove {', '.join(repr(t) for t in extra)} or change the scene")  # fmt: skip
+        problems.append(f"{', '.join(extra)} do not apply to these parameters")
+        fixes.append(f"remove {', '.join(repr(t) for t in extra)} or change the scene")
+    if problems:
+        fixes.append(f"tags are from: {', '.join(TAGS)}")
+        raise CaseError(path, "tags", "; ".join(problems), "; ".join(fixes))
     return tuple(t for t in TAGS if t in declared)
 
 

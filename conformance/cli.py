@@ -7,6 +7,8 @@ import os
 import sys
 from pathlib import Path
 
+from conformance.memory import keep_freed_memory
+
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CASES = PROJECT_ROOT / "cases"
 DEFAULT_SHADERS = PROJECT_ROOT / "shaders" / "reference"
@@ -434,6 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    keep_freed_memory()  # 10-25 % of a reference run is page faults otherwise (conformance/memory.py)
     return args.func(args)
 
 

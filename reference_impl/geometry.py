@@ -6,6 +6,7 @@ unchanged and the `mesh` expectation rasterises them.
 
 from __future__ import annotations
 
+import difflib
 import math
 import warnings
 from dataclasses import dataclass
@@ -136,12 +137,17 @@ def _read_obj_plain(text: str) -> Mesh | None:
     if any(brk in text for brk in _OTHER_LINE_BREAKS):  # where str.splitlines (the strict reader) breaks a line too
         return None
     rows = {"v ": [], "vt": [], "vn": [], "f ": []}
+    other_tags = set()
     for line in text.split("\n"):
         records = rows.get(line[:2])
         if records is not None:
             records.append(line)
         elif line[:1] in ("v", "f") or line[:1].isspace():  # white space first (a no-break space too), a tag alone, ...
             return None
+        elif line[:1] != "#":
+            other_tags.add(line.split("#", 1)[0].split(" ", 1)[0])
+    if not other_tags <= {"", *_OBJ_IGNORED}:  # "x 1 2", "o\tname", ...: the strict reader names the line
+        return None
     if any(r[2:3] != " " for tag in ("vt", "vn") for r in rows[tag]):  # "vt\t", "vtx", ...: for the strict reader
         return None
     rows = {tag.strip(): [r[len(tag.strip()) + 1 :] for r in records] for tag, records in rows.items()}
@@ -257,6 +263,8 @@ def _read_obj_strict(path: Path, text: str) -> Mesh:
                         raise ValueError(f"vn {face[-1][2] + 1}, which it uses, has length zero: no direction")
                 triples += face
                 corners_per_face.append(len(face))
+            elif tag not in _OBJ_IGNORED:
+                raise ValueError(_unknown_record(tag))
         except (ValueError, IndexError) as exc:
             raise ValueError(f"{path}:{line_no}: cannot read {raw.strip()!r}: {exc}") from None
     if not any(n >= 3 for n in corners_per_face):
@@ -266,6 +274,19 @@ def _read_obj_strict(path: Path, text: str) -> Mesh:
 
 
 _OBJ_RECORDS = {"v": 3, "vt": 2, "vn": 3}  # numbers each record holds (more are ignored: w, a 3rd uv)
+# The other keywords of the OBJ format (Wavefront, "Object Files (.obj)", appendix B1 of the Advanced
+# Visualizer manual): legal, and ignored here. Any other first word is an error, not silently
+# skipped: a typo such as "vnn" or "ff" would drop records and draw another mesh.
+_OBJ_IGNORED = ("vp", "cstype", "deg", "bmat", "step", "p", "l", "curv", "curv2", "surf", "parm", "trim", "hole",
+                "scrv", "sp", "end", "con", "g", "s", "mg", "o", "bevel", "c_interp", "d_interp", "lod", "usemtl",
+                "mtllib", "shadow_obj", "trace_obj", "ctech", "stech", "maplib", "usemap")  # fmt: skip
+
+
+def _unknown_record(tag: str) -> str:
+    near = difflib.get_close_matches(tag.lower(), [*_OBJ_RECORDS, "f", *_OBJ_IGNORED], n=1)  # keywords are lower case
+    hint = f" (did you mean {near[0]!r}?)" if near else ""
+    return (f"{tag!r} is not an OBJ record{hint}; this reader takes v, vt, vn and f, and skips the format's "
+            "other records (o, g, s, usemtl, mtllib, l, p, ...)")  # fmt: skip
 
 
 def _read_record(tag: str, args: list[str], into: list) -> None:

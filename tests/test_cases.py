@@ -68,7 +68,10 @@ def test_the_good_file_loads(tmp_path):
     (edited("Kd = [0.6, 0.5, 0.4]\n", ""), r"\[material\] Kd", r"missing.*Fix: add Kd = "),
     (edited("width = 32", 'width = "32"'), r"\[camera\] width", r"must be a whole number.*Fix: write width = 256"),
     (edited("fov_y = 45.0", "fov_y = [45.0]"), r"\[camera\] fov_y", "must be a finite number"),
-    (edited('"phong"]', '"phong", "cube"]'), "tags", r"unknown tag 'cube'.*Fix: use tags from"),
+    (edited('"phong"]', '"phong", "cube"]'), "tags", r"unknown tag 'cube'.*Fix: remove 'cube'; tags are from: plane"),
+    (edited('"specular", "point"', '"speculr", "point", "textur"'), "tags",
+     (r"unknown tag 'speculr'; unknown tag 'textur'; missing specular .*"
+      r"Fix: write 'specular' for 'speculr'; write 'texture' for 'textur'; add 'specular' to tags")),
     (edited('"specular", ', ""), "tags", r"missing specular \(they follow from the parameters\).*Fix: add 'specular'"),
     (edited('"point", ', '"point", "texture", '), "tags", r"texture do not apply.*Fix: remove 'texture'"),
     (edited("position = [2.0, 2.0, 3.0]", "position = [2.0, 2.0, 3.0]\ndirection = [0.0, -1.0, 0.0]"),

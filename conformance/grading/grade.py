@@ -21,6 +21,7 @@ from conformance.grading.diagnosis import blamed_terms, diagnose
 from conformance.grading.glsl import declarations
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import Run
+from conformance.memory import keep_freed_memory
 from conformance.results import reason_headline, write_results
 from reference_impl.expectation import expectation as strict_expectation
 
@@ -505,6 +506,7 @@ def main(argv=None) -> int:
     parser.add_argument("--profile", default="elte")
     parser.add_argument("--timeout", type=float, default=20.0)
     args = parser.parse_args(argv)
+    keep_freed_memory()  # as conformance run does (conformance/memory.py)
     cases = load_cases(args.cases, args.case)
     # what regrades this one submission into this folder, runnable as it stands (the summary is left alone)
     command = [sys.executable, "-P", "-m", "conformance.grading.grade", *(sys.argv[1:] if argv is None else argv)]

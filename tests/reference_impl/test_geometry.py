@@ -61,6 +61,10 @@ def test_obj_polygons_become_fans_with_the_last_vertex_provoking(tmp_path):
     np.testing.assert_array_equal(mesh.triangles, [[0, 1, 2], [0, 2, 3]])
 
 
+_QUAD_AND_PENTAGON = ("# two faces\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 2 0.25\nvt 0 0\nvt 1 1\nvn 0 0 1\n"
+                      "vn 0 0.5 3\no name\ns 1\nf 1/1/1 2/2/1 3/1/1 4/2/1\nf 3/1/2 5/2/2 4/1/2 2/1/2 1/2/1\n")
+
+
 @pytest.mark.parametrize("text, line, message", [
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1/ 2/ 3/\n", 5, "needs the form v, v/vt, v//vn or v/vt/vn"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1/1/1 2 3\n", 4, "needs the form v, v/vt, v//vn or v/vt/vn"),
@@ -74,6 +78,13 @@ def test_obj_polygons_become_fans_with_the_last_vertex_provoking(tmp_path):
     ("v 0 0 0\nvn 0 0 inf\n", 2, "not finite"),
     # a zero normal is an error where a face uses it (a reviewer's unused one had rejected the file)
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\nvn 0 0 1\nf 1//2 2//2 3//1\n", 6, "vn 1, which it uses, has length zero"),
+    # a record that is not OBJ is an error, not skipped: a typo drops records and draws another mesh
+    ("v 0 0 0\nvnn 0 0 1\n", 2, re.escape("'vnn' is not an OBJ record (did you mean 'vn'?)")),
+    ("V 0 0 0\n", 1, re.escape("'V' is not an OBJ record (did you mean 'v'?)")),
+    ("v 0 0 0\nxyz 1\n", 2, "'xyz' is not an OBJ record; this reader takes v, vt, vn and f"),
+    # a fuzzing reviewer's: a lone CR inside a face; the bulk reader had seen a quad, the record reader a triangle
+    (_QUAD_AND_PENTAGON.replace("3/1/1 4/2/1", "3/1/1\r4/2/1"), 14, "'4/2/1' is not an OBJ record"),
+    (_QUAD_AND_PENTAGON.replace("s 1", "usemt red"), 12, re.escape("'usemt' is not an OBJ record (did you mean 'usemtl'?)")),
 ])  # fmt: skip
 def test_load_obj_errors_name_the_file_and_the_line(tmp_path, text, line, message):
     path = tmp_path / "bad.obj"
@@ -91,10 +102,6 @@ def test_obj_texture_coordinate_with_u_only_has_v_zero(tmp_path):
     np.testing.assert_array_equal(mesh.normals, [[0, 0, 1]] * 3)  # normalised on reading
 
 
-_QUAD_AND_PENTAGON = ("# two faces\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 2 0.25\nvt 0 0\nvt 1 1\nvn 0 0 1\n"
-                      "vn 0 0.5 3\no name\ns 1\nf 1/1/1 2/2/1 3/1/1 4/2/1\nf 3/1/2 5/2/2 4/1/2 2/1/2 1/2/1\n")
-
-
 @pytest.mark.parametrize("text, plain", [
     (_QUAD_AND_PENTAGON, True),
     (_QUAD_AND_PENTAGON.replace("v 1 1 0", "v  1   1 0"), True),  # more spaces between numbers
@@ -107,7 +114,7 @@ _QUAD_AND_PENTAGON = ("# two faces\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 2 
     (_QUAD_AND_PENTAGON.replace("vn 0 0 1", "vn 0 0 1 # up"), False),  # a comment after a record
     (_QUAD_AND_PENTAGON + "vp 0.5\nl 1 2\n", False),  # records the model has no use for
     # a fuzzing reviewer's: the bulk reader saw a quad, the record reader a triangle and a line of its own
-    (_QUAD_AND_PENTAGON.replace("3/1/1 4/2/1", "3/1/1\r4/2/1"), False),  # a lone CR (an old Mac line end)
+    (_QUAD_AND_PENTAGON.replace("\nf 3/1/2", "\rf 3/1/2"), False),  # a lone CR (an old Mac line end)
     (_QUAD_AND_PENTAGON.replace("f 3/1/2", "\u00a0f 3/1/2"), False),  # a no-break space first: the face was lost
 ])  # fmt: skip
 def test_obj_read_in_bulk_equals_the_record_by_record_reader(tmp_path, text, plain):
