@@ -418,6 +418,13 @@ def _texture(path, data):
 _SIXTEEN_BIT_GREY = ("I;16", "I;16L", "I;16B", "I;16N")
 
 
+def _png_sixteen_bit_colour(image_path: Path) -> bool:
+    """True for a PNG of 16 bits per channel in colour or with alpha (IHDR bit depth 16, colour type 2, 4 or 6)."""
+    with open(image_path, "rb") as f:
+        header = f.read(26)  # signature (8), IHDR length and type (8), width, height (8), bit depth, colour type
+    return len(header) == 26 and header[24] == 16 and header[25] in (2, 4, 6)
+
+
 def _read_texels(path: Path, image_path: Path) -> np.ndarray:
     """(H, W, 3) texels in [0, 1] as stored (raw, linear: no sRGB decoding, as the GL backend uploads them).
 
@@ -435,6 +442,9 @@ def _read_texels(path: Path, image_path: Path) -> np.ndarray:
     except (UnidentifiedImageError, OSError) as exc:
         raise CaseError(path, "[texture] file", f"{image_path.name} is not an image that can be read ({exc})",
                         "give a PNG or JPEG file") from None  # fmt: skip
+    if image.format == "PNG" and _png_sixteen_bit_colour(image_path):
+        raise CaseError(path, "[texture] file", f"{image_path.name} is a 16-bit colour PNG, which Pillow can only read "
+                        "cut to 8 bits per channel", "save it as an 8-bit PNG (a grey one may keep 16 bits)")  # fmt: skip
     if image.mode in _SIXTEEN_BIT_GREY or (image.mode == "I" and image.format == "PNG"):  # Pillow's 16-bit grey PNG
         grey = np.asarray(image, dtype=np.float64) / 65535.0
         return np.repeat(grey[..., None], 3, axis=-1)

@@ -167,6 +167,20 @@ def test_a_16_bit_grey_png_texture_is_read_to_its_full_range(tmp_path):
     np.testing.assert_array_equal(case.scene.texture.texels, np.repeat(ramp[..., None] / 65535.0, 3, axis=-1))
 
 
+def _save_16_bit_rgb_png(path):
+    """A 1 x 2 PNG of 16 bits per channel in RGB, written by hand: Pillow writes none."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    row = b"\x00" + struct.pack(">6H", 65535, 971, 1000, 0, 32768, 257)  # filter 0, two texels
+    header = struct.pack(">IIBBBBB", 2, 1, 16, 2, 0, 0, 0)  # 2 x 1, bit depth 16, colour type 2 (RGB)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(row))
+                     + chunk(b"IEND", b""))  # fmt: skip
+
+
 @pytest.mark.parametrize("save, problem", [
     (lambda p: p.write_text("hello"), r"tex.img is not an image that can be read .*Fix: give a PNG or JPEG file"),
     (lambda p: __import__("PIL.Image").Image.fromarray(__import__("numpy").ones((4, 4), "f4")).save(p, format="TIFF"),
@@ -174,6 +188,8 @@ def test_a_16_bit_grey_png_texture_is_read_to_its_full_range(tmp_path):
     # wider than a GL driver need take: it rendered black on llvmpipe and was diagnosed as a shader's mistake
     (lambda p: __import__("PIL.Image").Image.new("1", (17000, 1)).save(p, format="PNG"),
      r"tex.img is 17000 x 1 texels, more than 16384 on a side.*Fix: scale the image down"),
+    # Pillow reads it as 8-bit RGB without a word: 971 and 1000 both became 3
+    (_save_16_bit_rgb_png, r"tex.img is a 16-bit colour PNG, .*cut to 8 bits per channel.*Fix: save it as an 8-bit PNG"),
 ])  # fmt: skip
 def test_a_texture_file_that_is_no_usable_image_is_a_case_error(tmp_path, save, problem):
     with pytest.raises(CaseError, match=r"\[texture\] file: " + problem):
