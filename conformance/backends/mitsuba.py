@@ -449,16 +449,16 @@ def sensor_dict(camera) -> dict:
 
 
 def mesh_shape(scene):
-    """``drawn_mesh(scene)`` in world space as an ``mi.Mesh``: the reference's vertex shader, whose normals go
-    through inverse(transpose(world)) and are not re-normalised, as the lab's."""
+    """``drawn_mesh(scene)`` in world space as an ``mi.Mesh`` (normals through inverse(transpose(world)))."""
     import mitsuba as mi
 
     from reference_impl.expectation import drawn_mesh
-    from reference_impl.shading import vertex_shader
+    from reference_impl.geometry import normal_matrix
 
     mesh = drawn_mesh(scene)
-    world_space = vertex_shader(mesh, scene.world)
-    positions, normals = world_space.vs_out_pos, world_space.vs_out_norm
+    world = np.asarray(scene.world, dtype=np.float64)
+    positions = mesh.positions @ world[:3, :3].T + world[:3, 3]
+    normals = mesh.normals @ normal_matrix(world)[:3, :3].T  # not re-normalised, as the lab's vertex shader
     shape = mi.Mesh("lab_mesh", len(positions), len(mesh.triangles), has_vertex_normals=True,
                     has_vertex_texcoords=True)  # fmt: skip
     params = mi.traverse(shape)
