@@ -64,37 +64,76 @@ def sample(texture: Texture, uv: np.ndarray) -> np.ndarray:
     return (sample_linear if texture.filter == "linear" else sample_nearest)(texture, uv)
 
 
+# Rectangles of texels up to this many on a side are searched texel by texel; a wider one takes the
+# range of the whole texture (a bound: only uv far off, many texels, makes one that wide).
+_SEARCHED_SIDE = 16
+
+
+def _index_span(lo: np.ndarray, hi: np.ndarray, size: int, wrap: str):
+    """First index and count of the texels ``floor(lo) .. floor(hi)`` along one axis, after wrapping."""
+    first, last = np.floor(lo).astype(np.int64), np.floor(hi).astype(np.int64)
+    if wrap == "repeat":
+        count = np.minimum(last - first + 1, size)  # every texel once the span is a whole period
+        return np.mod(first, size), count
+    first, last = np.clip(first, 0, size - 1), np.clip(last, 0, size - 1)  # clamp: out-of-range texels are the border's
+    return first, last - first + 1
+
+
+def texel_range(texture: Texture, x_lo, x_hi, y_lo, y_hi) -> np.ndarray:
+    """Per lookup and channel, ``max - min`` of the texels in columns ``floor(x_lo) .. floor(x_hi)`` and
+    rows ``floor(y_lo) .. floor(y_hi)`` (texel coordinates, wrapped as the texture wraps), shape (N, 3).
+
+    Exact for rectangles up to :data:`_SEARCHED_SIDE` texels on a side; a wider one gets the range
+    of the whole texture, which bounds it.
+    """
+    t = texture.texels
+    H, W = t.shape[:2]
+    col, ncol = _index_span(np.asarray(x_lo), np.asarray(x_hi), W, texture.wrap)
+    row, nrow = _index_span(np.asarray(y_lo), np.asarray(y_hi), H, texture.wrap)
+    out = np.empty((len(col), t.shape[-1]))
+    wide = (ncol > _SEARCHED_SIDE) | (nrow > _SEARCHED_SIDE)
+    out[wide] = t.max(axis=(0, 1)) - t.min(axis=(0, 1))
+    # Lookups in groups by the size of their rectangle, so that the common 2 x 2 one costs 4 lookups.
+    small = np.flatnonzero(~wide)
+    side = np.maximum(ncol[small], nrow[small])
+    for group in (small[side <= 2], small[(side > 2) & (side <= 4)], small[side > 4]):
+        if not len(group):
+            continue
+        c0, nc, r0, nr = col[group], ncol[group], row[group], nrow[group]
+        hi = lo = None
+        for dy in range(int(nr.max())):
+            r = _wrap(r0 + np.minimum(dy, nr - 1), H, texture.wrap)  # past its own rectangle: its last row again
+            for dx in range(int(nc.max())):
+                v = _lookup(t, r, _wrap(c0 + np.minimum(dx, nc - 1), W, texture.wrap))
+                hi, lo = (v, v) if hi is None else (np.maximum(hi, v), np.minimum(lo, v))
+        out[group] = hi - lo
+    return out
+
+
 def linear_footprint_range(texture: Texture, uv: np.ndarray, texel_fraction=0.0) -> np.ndarray:
     """Per channel, ``max - min`` of the texels a linear lookup blends, at ``uv`` or within ``texel_fraction``.
 
     A filter whose weights are off by ``w`` is off by at most ``w`` times this. With
     ``texel_fraction`` (a constant, or one per lookup), every lookup within that many
-    texels of ``uv`` along each axis counts: a lookup just across a texel-centre line
-    blends the next texel in. The 2 x 2 footprint only changes at those lines, so the
-    four corners of the box hold every footprint inside it.
+    texels of ``uv`` along each axis counts: a lookup at ``x`` blends columns
+    ``floor(x - 1/2)`` and the next, so those within the box blend columns
+    ``floor(x - f - 1/2) .. floor(x + f - 1/2) + 1`` (rows likewise): the range over that
+    rectangle, however many texels it spans (a stress review's sphere at x = 3000 had a box
+    44 texels wide on a checker of period 4, whose corners all fell on one colour).
     """
-    H, W = texture.texels.shape[:2]
-    step = np.asarray(texel_fraction, dtype=np.float64)[..., None] * np.array([1 / W, 1 / H])
-    shifts = ((0, 0),) if not np.any(texel_fraction) else ((-1, -1), (-1, 1), (1, -1), (1, 1))
-    hi = lo = None
-    for sx, sy in shifts:
-        t00, t01, t10, t11 = _linear_corners(texture, uv + step * np.array([sx, sy]))[:4]
-        top = np.maximum(np.maximum(t00, t01), np.maximum(t10, t11))
-        bottom = np.minimum(np.minimum(t00, t01), np.minimum(t10, t11))
-        hi, lo = (top, bottom) if hi is None else (np.maximum(hi, top), np.minimum(lo, bottom))
-    return hi - lo
+    x, y, W, H = _texel_coords(texture, uv)
+    f = np.broadcast_to(np.asarray(texel_fraction, dtype=np.float64), x.shape)
+    return texel_range(texture, x - f - 0.5, x + f + 0.5, y - f - 0.5, y + f + 0.5)
 
 
 def nearest_boundary_ambiguous(texture: Texture, uv: np.ndarray, texel_fraction) -> np.ndarray:
     """True where moving ``uv`` by ``texel_fraction`` of a texel (a constant, or one per lookup) picks another colour.
 
     Under GL_NEAREST a lookup within rounding of a texel boundary may legally land on
-    either side; such pixels are don't-care when the two texels differ.
+    either side; such pixels are don't-care when the texels the moved lookups can land on,
+    columns ``floor(x - f) .. floor(x + f)`` and rows likewise (diagonal ones included),
+    are not all one colour.
     """
-    H, W = texture.texels.shape[:2]
-    centre = sample_nearest(texture, uv)
-    ambiguous = np.zeros(len(uv), dtype=bool)
-    for du, dv in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-        shifted = uv + np.asarray(texel_fraction)[..., None] * np.array([du / W, dv / H])
-        ambiguous |= np.any(sample_nearest(texture, shifted) != centre, axis=-1)
-    return ambiguous
+    x, y, W, H = _texel_coords(texture, uv)
+    f = np.broadcast_to(np.asarray(texel_fraction, dtype=np.float64), x.shape)
+    return np.any(texel_range(texture, x - f, x + f, y - f, y + f) > 0, axis=-1)

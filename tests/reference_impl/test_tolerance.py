@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from refimpl_scenes import shipped_cases
 
 from reference_impl import geometry
@@ -200,6 +202,42 @@ def test_linear_footprint_counts_the_texel_across_a_centre_line():
     uv = np.array([[0.5, 0.25 - 1e-5]])
     np.testing.assert_array_equal(tex.linear_footprint_range(texture, uv), [[0.0, 0.0, 0.0]])
     np.testing.assert_allclose(tex.linear_footprint_range(texture, uv, 2.0**-8), [[0.1, 0.4, 0.2]], rtol=1e-12)
+
+
+def test_a_footprint_box_wider_than_a_texel_sees_every_texel_in_it():
+    """A stress review's sphere at x = 3000: a box 44 texels wide on a checker of period 4, whose corners all fell
+    on one colour; the range was 0 and the texture added nothing to the tolerance (Mitsuba failed at 657x)."""
+    from reference_impl import texture as tex
+    from reference_impl.scene import Texture
+
+    texels = tex.checker((200, 1), ((0.9, 0.5, 0.1), (0.5, 0.3, 0.8)), texels_per_cell=2)  # 400 x 2, period 4
+    for wrap in ("repeat", "clamp"):
+        texture = Texture(texels, "linear", wrap)
+        uv = np.array([[0.5 + 0.25 / 400, 0.5]])  # a texel centre, so that the corners x +- 44 are centres too
+        np.testing.assert_allclose(tex.linear_footprint_range(texture, uv, 44.0), [[0.4, 0.2, 0.7]], rtol=1e-12)
+        assert tex.nearest_boundary_ambiguous(Texture(texels, "nearest", wrap), uv, 44.0).all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**31), filt=st.sampled_from(["linear", "nearest"]), wrap=st.sampled_from(["repeat", "clamp"]),
+       fraction=st.floats(0.0, 40.0), shape=st.tuples(st.integers(1, 9), st.integers(1, 9)))  # fmt: skip
+def test_every_lookup_within_the_box_is_within_the_footprint_range(seed, filt, wrap, fraction, shape):
+    """A lookup moved by up to ``fraction`` texels along each axis lands within the range of the one at ``uv``
+    (nearest: on another colour only where the lookup is called ambiguous). Dense samples of the box, 2 per texel."""
+    from reference_impl import texture as tex
+    from reference_impl.scene import Texture
+
+    rng = np.random.default_rng(seed)
+    texture = Texture(rng.integers(0, 3, (*shape[::-1], 3)) / 2.0, filt, wrap)  # few levels: equal texels are common
+    uv = rng.uniform(-1.0, 2.0, (1, 2))
+    steps = np.linspace(-fraction, fraction, 2 * int(np.ceil(fraction)) + 3)
+    moved = uv + np.stack(np.meshgrid(steps, steps), axis=-1).reshape(-1, 2) / np.array(shape)
+    at_uv, there = tex.sample(texture, uv), tex.sample(texture, moved)
+    if filt == "linear":
+        reach = tex.linear_footprint_range(texture, uv, fraction)
+        assert np.all(np.abs(there - at_uv) <= reach + 1e-12)
+    elif np.any(there != at_uv):
+        assert tex.nearest_boundary_ambiguous(texture, uv, fraction).all()
 
 
 def cast_sphere_in_float32(o: np.ndarray, d: np.ndarray, radius: float) -> np.ndarray:
