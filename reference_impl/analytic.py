@@ -22,7 +22,7 @@ import numpy as np
 from .camera import pixel_ndc, ray_matrix
 from .geometry import normal_matrix, sphere_uv
 from .scene import Scene
-from .tolerance import EDGE_BAND, ray_cast_normal_error
+from .tolerance import EDGE_BAND, ray_cast_chord_error, ray_cast_normal_error
 
 BLOCK_PIXELS = 16384  # pixels cast at a time (see cast_blocks)
 
@@ -46,8 +46,9 @@ def _affine_grid(c, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return (c[0] * x + c[2])[None, :] + (c[1] * y)[:, None]
 
 
-def _outline_distance(f: np.ndarray, ahead: np.ndarray, out: np.ndarray, limit: float) -> None:
-    """Write ``|f| / |grad f|``, the distance in pixels to the curve ``f = 0``, where it is at most ``limit``.
+def _outline_distance(f: np.ndarray, ahead: np.ndarray, out: np.ndarray, limit: float, slack: float = 0.0) -> None:
+    """Write ``max(|f| - slack, 0) / |grad f|``, the distance in pixels to the band ``|f| <= slack`` around the
+    curve ``f = 0`` (``slack``: how far a caster's ``f`` may be off), where it is at most ``limit``.
 
     Parameters
     ----------
@@ -70,9 +71,9 @@ def _outline_distance(f: np.ndarray, ahead: np.ndarray, out: np.ndarray, limit: 
     np.abs(dx, out=dx)
     np.abs(dy, out=dy)
     with np.errstate(invalid="ignore"):
-        near = np.nonzero(ahead & (np.abs(centre) <= limit * (dx + dy)))
+        near = np.nonzero(ahead & (np.abs(centre) - slack <= limit * (dx + dy)))
     with np.errstate(invalid="ignore", divide="ignore"):
-        out[near] = np.abs(centre[near]) / np.hypot(0.5 * dx[near], 0.5 * dy[near])
+        out[near] = np.maximum(np.abs(centre[near]) - slack, 0.0) / np.hypot(0.5 * dx[near], 0.5 * dy[near])
 
 
 def _conic_extent(alpha: float, beta: float, gamma: float) -> tuple[float, float] | None:
@@ -164,10 +165,20 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     ray = ray_matrix(camera)  # world-space direction ray @ (x, y, 1), not unit
     Md = inv[:3, :3] @ ray  # object-space direction d = Md @ (x, y, 1)
     world_it = normal_matrix(world)[:3, :3]
+    chord_slack = 0.0  # how far a caster's h^2 may be off (sphere: item 7d)
+    if surface.kind == "sphere":
+        sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
+        cond, eye_distance = sigma[0] / sigma[-1], float(np.linalg.norm(o))
+        # the world coordinates the caster's ray origin is rounded in, in object units (item 7d)
+        origin_magnitude = float(np.linalg.norm(camera.eye) + np.linalg.norm(world[:3, 3])) / sigma[-1]
+        # over every direction: a unit world direction is 1 / sigma_max to 1 / sigma_min long in object space
+        chord_slack = float(np.max(ray_cast_chord_error(eye_distance, surface.radius, 1 / sigma[[0, -1]], cond,
+                                                        origin_magnitude)))  # fmt: skip
     if surface.kind == "plane":
         rows, cols = slice(0, H), slice(0, W)
-    elif surface.kind == "sphere":
-        rows, cols = sphere_window(o, Md, surface.radius, W, H, margin=max(2, int(np.ceil(edge_limit)) + 1))
+    elif surface.kind == "sphere":  # the window of the outline of h^2 = -chord_slack, which holds the uncertain band
+        rows, cols = sphere_window(o, Md, np.sqrt(surface.radius**2 + chord_slack), W, H,
+                                   margin=max(2, int(np.ceil(edge_limit)) + 1))  # fmt: skip
     else:
         raise ValueError(f"surface {surface.kind!r} has no closed form: the analytic expectation is for plane and sphere")
     # Each block is cast on a grid one pixel wider on every side, beyond the image where
@@ -176,10 +187,6 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
     xs, _ = pixel_ndc(camera, cols=range(cols.start - 1, cols.stop + 1), rows=range(0))
     w = cols.stop - cols.start
     if surface.kind == "sphere":  # what a float32 ray caster may get wrong (error model item 7d)
-        sigma = np.linalg.svd(world[:3, :3], compute_uv=False)
-        cond, eye_distance = sigma[0] / sigma[-1], float(np.linalg.norm(o))
-        # the world coordinates the caster's ray origin is rounded in, in object units (item 7d)
-        origin_magnitude = float(np.linalg.norm(camera.eye) + np.linalg.norm(world[:3, 3])) / sigma[-1]
         # |ray @ (x, y, 1)|^2 = q_x + (r_x + G11 y) y, with q_x and r_x per column: the world rays' lengths
         G = ray.T @ ray
         q_x, r_x = (G[0, 0] * xs + 2 * G[0, 2]) * xs + G[2, 2], 2 * (G[0, 1] * xs + G[1, 2])
@@ -201,7 +208,7 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
             b = _affine_grid(Md.T @ o, xs, ys)  # o . d is affine in (x, y) too
             disc = b * b - a * (o @ o - surface.radius**2)  # > 0 where the ray's line meets the sphere
             ahead = b[inner] < 0  # t = -b / a at the outline: a sphere behind the eye has none in the image
-            _outline_distance(disc / a, ahead, edge_distance[block, cols], edge_limit)
+            _outline_distance(disc / a, ahead, edge_distance[block, cols], edge_limit, chord_slack)  # disc / a = h^2
             covered = (disc[inner] > 0) & ahead
         i, j = np.nonzero(covered)
         k = (i + 1) * (w + 2) + (j + 1)  # flat indices into the grown grid

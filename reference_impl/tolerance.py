@@ -314,10 +314,35 @@ def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: f
     s = np.asarray(direction_scale, dtype=np.float64)
     o, r, w = eye_distance, radius, origin_magnitude
     a = np.abs(1.0 - s) * o
-    near_outline = U * ((7 + 6 * cond) * (o + r) + 2 * w + (6 * a * a + 2 * a * o + 2 * r * r) / r)
+    near_outline = _near_outline_turn(o, r, w, a, cond)
     everywhere = U * (o + a + r + 2 * w) / r
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.fmin(near_outline / np.asarray(half_chord, dtype=np.float64) + everywhere, 2.0)  # fmin: nan -> 2
+
+
+def _near_outline_turn(o, r, w, a, cond):
+    """``h`` times the normal's turn next to the outline (:func:`ray_cast_normal_error`): ``delta(h^2) / (2 r)``."""
+    return U * ((7 + 6 * cond) * (o + r) + 2 * w + (6 * a * a + 2 * a * o + 2 * r * r) / r)
+
+
+def ray_cast_chord_error(eye_distance: float, radius: float, direction_scale=1.0, cond: float = 1.0,
+                         origin_magnitude: float = 0.0) -> np.ndarray:  # fmt: skip
+    """How far a float32 ray caster's ``h^2`` (the squared half chord) may be off, object units squared (item 7d).
+
+    .. math:: |\\delta h^2| \\le u\\,\\big(2r(7 + 6\\kappa)(|o| + r) + 4rw + 12a^2 + 4a|o| + 4r^2\\big)
+
+    with the names of :func:`ray_cast_normal_error`, whose outline term is this over ``2 r h``:
+    the ray line's offset changes ``h^2`` by ``2 r delta_perp``, and under a scale the
+    discriminant ``4 s^2 h^2`` cancels with an error of ``u s^2 (48 a^2 + 16 a |o| + 16 r^2)``.
+    The ray hits where ``h^2 > 0``: where the exact ``|h^2|`` is below this bound it may hit
+    or miss, so the outline is uncertain by this over ``|grad h^2|`` pixels. It matters under
+    a scale far from 1 (``a`` grows as ``|1 - s| |o|``): a stress review's sphere under a scale
+    of 0.01 (``s = 100``) had Mitsuba's outline flip 0.013-0.057 px from the exact one, at
+    0.02-0.21 of this bound, against a band of 2^-7 px.
+    """
+    s = np.asarray(direction_scale, dtype=np.float64)
+    a = np.abs(1.0 - s) * eye_distance
+    return 2 * radius * _near_outline_turn(eye_distance, radius, origin_magnitude, a, cond)
 
 
 def _at(v, index):

@@ -19,6 +19,7 @@ from reference_impl.tolerance import (
     interpolation_error,
     pow_relative_error,
     projected_rounding,
+    ray_cast_chord_error,
     ray_cast_normal_error,
     specular_factor_error,
 )
@@ -296,6 +297,46 @@ def test_ray_cast_normal_error_covers_a_float32_sphere_intersection():
         worst_plain, worst = max(worst_plain, err[kept].max() / EPS_DIR), max(worst, np.max((err / bound)[kept]))
     assert worst_plain > 2, "no ray made the term matter: the test would not see it missing"
     assert worst <= 1, f"the emulated intersection exceeds the bound by {worst:.2f}x"
+
+
+def test_ray_cast_chord_error_covers_where_a_float32_sphere_hits_or_misses():
+    """Item 7d's bound on h^2 against the emulated float32 caster's hit-or-miss, rays either side of the outline.
+
+    Under an instance scale of 0.01 (a unit ray 100 long in the sphere's frame, a stress review's case) the
+    float32 discriminant cancels: rays flip up to a few 1e-3 of h^2 from the outline, far beyond the ray line's
+    own part of the bound, and within the whole of it.
+    """
+    rng = np.random.default_rng(5)
+    f32 = np.float32
+    worst, worst_line_only, flips = 0.0, 0.0, 0
+    for distance, scale in ((1.8, 100.0), (1.8, 1.0), (3.0, 1.6), (6.0, 0.6), (2.5, 30.0)):
+        o = np.array([0.0, 0.0, distance]) + rng.normal(scale=0.05, size=3)
+        r = 1.0
+        axis = -o / np.linalg.norm(o)
+        u = np.cross(axis, [1.0, 0.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(axis, u)
+        tan_max = r / np.sqrt(o @ o - r * r)
+        s = 1 + rng.uniform(-1, 1, 20000) * 10.0 ** rng.uniform(-8, -1, 20000)  # either side of the silhouette cone
+        phi = rng.uniform(0, 2 * np.pi, len(s))
+        d = axis + tan_max * s[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+        d *= (scale / np.linalg.norm(d, axis=1))[:, None]
+        h2 = r * r - (o @ o - (d @ o) ** 2 / np.sum(d * d, axis=1))  # exact, float64: hit where > 0
+        # the caster of cast_sphere_in_float32: origin moved to the centre's plane, then B^2 - 4AC
+        o32, d32 = o.astype(f32), d.astype(f32)
+        plane_t = -np.sum(o32 * d32, axis=1) / np.sqrt(np.sum(d32 * d32, axis=1))
+        o2 = o32 + plane_t[:, None] * d32
+        A, B, C = np.sum(d32 * d32, axis=1), f32(2) * np.sum(o2 * d32, axis=1), np.sum(o2 * o2, axis=1) - f32(r * r)
+        flipped = (B * B - f32(4) * A * C >= 0) != (h2 > 0)
+        flips += int(flipped.sum())
+        if flipped.any():
+            bound = ray_cast_chord_error(float(np.linalg.norm(o)), r, scale)
+            line_only = ray_cast_chord_error(float(np.linalg.norm(o)), r, 1.0)  # the ray line's part, no scale
+            worst = max(worst, np.abs(h2[flipped]).max() / bound)
+            worst_line_only = max(worst_line_only, np.abs(h2[flipped]).max() / line_only)
+    assert flips > 50, "no ray flipped: the test would not see the bound missing"
+    assert worst_line_only > 1, "without the scale's part the bound would hold: the test would not see it missing"
+    assert worst <= 1, f"a float32 hit-or-miss lies {worst:.2f}x beyond the bound"
 
 
 def test_degenerate_inputs_give_capped_bounds_not_infinite_or_nan_tolerances():
