@@ -308,7 +308,7 @@ def _random_cases(args) -> int:
         print(f"conformance: {problem}", file=sys.stderr)
         return 2
     try:
-        paths = write_random_cases(Path(args.out), args.count, args.seed, args.mesh or ())
+        paths = write_random_cases(Path(args.out), args.count, args.seed, args.mesh or (), args.extreme)
     except (OSError, ValueError, RuntimeError) as exc:  # a mesh that cannot be read, or never shows enough
         print(f"conformance: {exc}", file=sys.stderr)
         return 2
@@ -430,6 +430,10 @@ def build_parser() -> argparse.ArgumentParser:
     rand.add_argument("--mesh", action="append", type=Path, metavar="FILE",
                       help="an OBJ mesh that every case shows instead of the shipped objects, with the "
                       "camera and light around its centre, scaled to its size (repeatable)")  # fmt: skip
+    rand.add_argument("--extreme", action="store_true",
+                      help="wider ranges, where float32 runs out: each scene scaled by 0.01 to 1000 and moved up "
+                      "to 30 000 from the origin, exponents 0.05 to 1e5, checkers of a few hundred texels; "
+                      "many such cases cannot be judged and are skipped with the reason")  # fmt: skip
     rand.set_defaults(func=_random_cases)
     return parser
 

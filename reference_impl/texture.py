@@ -121,7 +121,7 @@ def linear_footprint_range(texture: Texture, uv: np.ndarray, texel_fraction=0.0)
     rectangle, however many texels it spans (a stress review's sphere at x = 3000 had a box
     44 texels wide on a checker of period 4, whose corners all fell on one colour).
     """
-    x, y, W, H = _texel_coords(texture, uv)
+    x, y, _, _ = _texel_coords(texture, uv)
     f = np.broadcast_to(np.asarray(texel_fraction, dtype=np.float64), x.shape)
     return texel_range(texture, x - f - 0.5, x + f + 0.5, y - f - 0.5, y + f + 0.5)
 
@@ -134,6 +134,6 @@ def nearest_boundary_ambiguous(texture: Texture, uv: np.ndarray, texel_fraction)
     columns ``floor(x - f) .. floor(x + f)`` and rows likewise (diagonal ones included),
     are not all one colour.
     """
-    x, y, W, H = _texel_coords(texture, uv)
+    x, y, _, _ = _texel_coords(texture, uv)
     f = np.broadcast_to(np.asarray(texel_fraction, dtype=np.float64), x.shape)
     return np.any(texel_range(texture, x - f, x + f, y - f, y + f) > 0, axis=-1)

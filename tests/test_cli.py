@@ -79,6 +79,21 @@ def test_random_cases_are_valid_reproducible_and_varied(tmp_path):
     assert _cli("random-cases", str(tmp_path / "c"), "--count", "0").returncode == 2
 
 
+def test_extreme_random_cases_reach_far_tiny_and_huge_scenes(tmp_path):
+    """--extreme scales each scene by 0.01-1000 and moves it up to 30 000 away; the files still validate."""
+    import numpy as np
+
+    from conformance.cases import load_cases
+    from conformance.random_cases import write_random_cases
+
+    write_random_cases(tmp_path / "x", 30, 7, extreme=True)
+    cases = load_cases(tmp_path / "x")
+    eye = np.array([np.linalg.norm(c.scene.camera.eye) for c in cases])
+    scale = np.array([np.abs(np.linalg.svd(np.asarray(c.scene.world)[:3, :3], compute_uv=False)).min() for c in cases])
+    assert eye.max() > 1000 and eye.min() < 100  # far from the origin, and not
+    assert scale.min() <= 0.01 * 1.8 and scale.max() >= 10 * 0.5  # tiny and huge
+
+
 def test_random_cases_of_ones_own_mesh(tmp_path):
     """``--mesh``: every case shows the given mesh, scaled to its size; a mesh that cannot be read is bad input."""
     from conformance.cases import load_cases
