@@ -444,7 +444,7 @@ def _read_texels(path: Path, image_path: Path) -> np.ndarray:
                         "give a PNG or JPEG file") from None  # fmt: skip
     if image.format == "PNG" and _png_sixteen_bit_colour(image_path):
         raise CaseError(path, "[texture] file", f"{image_path.name} is a 16-bit colour PNG, which Pillow can only read "
-                        "cut to 8 bits per channel", "save it as an 8-bit PNG (a grey one may keep 16 bits)")  # fmt: skip
+                        "cut to 8 bits per channel", "save it as an 8-bit PNG (a grey one without alpha may keep 16 bits)")  # fmt: skip
     if image.mode in _SIXTEEN_BIT_GREY or (image.mode == "I" and image.format == "PNG"):  # Pillow's 16-bit grey PNG
         grey = np.asarray(image, dtype=np.float64) / 65535.0
         return np.repeat(grey[..., None], 3, axis=-1)
@@ -489,17 +489,19 @@ def _tags(path, tags, scene) -> tuple[str, ...]:
     """The case's tags in vocabulary order; every problem with them in one error (an unknown tag, a missing one, ...)."""
     if not all(isinstance(t, str) for t in tags):
         raise CaseError(path, "tags", "must be a list of strings", 'write tags = ["plane", "phong"]')
-    problems, fixes = [], []
+    problems, fixes, suggested = [], [], set()
+    derived = derived_tags(scene)
     for tag in (t for t in tags if t not in TAGS):
-        near = difflib.get_close_matches(tag, TAGS, n=1)
+        near = difflib.get_close_matches(tag, sorted(derived | set(DECLARED_ONLY_TAGS)), n=1)  # tags that apply
         problems.append(f"unknown tag {tag!r}")
         fixes.append(f"write {near[0]!r} for {tag!r}" if near else f"remove {tag!r}")
+        suggested.update(near)
     declared = set(tags) & set(TAGS)
-    derived = derived_tags(scene)
     missing = sorted(derived - declared)
     if missing:
         problems.append(f"missing {', '.join(missing)} (they follow from the parameters)")
-        fixes.append(f"add {', '.join(repr(t) for t in missing)} to tags")
+        if set(missing) - suggested:  # a misspelt tag's suggestion is the fix for it already
+            fixes.append(f"add {', '.join(repr(t) for t in missing if t not in suggested)} to tags")
     extra = sorted(declared - derived - set(DECLARED_ONLY_TAGS))
     if extra:
         problems.append(f"{', '.join(extra)} do not apply to these parameters")

@@ -9,9 +9,11 @@ settings: on a 2-core EPYC VM the mesh expectation of the sphere at 512 x 512 to
 with glibc's defaults and 70 ms with freed memory kept; ``conformance run --backend reference``
 over the 21 shipped cases 9.0-10.9 s and 8.0-8.2 s (2026-12-16, ``docs/speed.md``).
 
-The price is that the process keeps its peak heap until it exits, which a command that exits
-after a run does not mind; so ``conformance`` and the grading worker set it, and the library
-(``reference_impl``, the pytest plugin) leaves the allocator of a process it is imported into alone.
+The price is that the process keeps its peak heap until it exits (each worker of
+``grade --jobs N`` its own), which a command that exits after a run does not mind; so the
+``conformance`` command (``cli.main``, also when called in-process) and the grading worker set
+it, and the library (``reference_impl``, the pytest plugin) leaves the allocator of a process it
+is imported into alone. An allocator put in with ``LD_PRELOAD`` (jemalloc, tcmalloc) ignores it.
 """
 
 from __future__ import annotations
@@ -26,7 +28,9 @@ def keep_freed_memory() -> bool:
     """Ask glibc (``mallopt``) to keep freed memory for reuse; False where that is not glibc or it refused."""
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c"))
-        return bool(libc.mallopt(_M_MMAP_THRESHOLD, 32 << 20) and libc.mallopt(_M_TRIM_THRESHOLD, 1 << 30)
-                    and libc.mallopt(_M_TOP_PAD, 64 << 20))  # fmt: skip
+        # each asked for even if one is refused (a 32-bit glibc caps the mmap threshold below 32 MiB)
+        accepted = [libc.mallopt(option, value) for option, value in
+                    ((_M_MMAP_THRESHOLD, 32 << 20), (_M_TRIM_THRESHOLD, 1 << 30), (_M_TOP_PAD, 64 << 20))]  # fmt: skip
+        return all(accepted)
     except (OSError, AttributeError, TypeError):
         return False

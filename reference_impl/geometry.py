@@ -115,7 +115,8 @@ def load_obj(path: str | Path) -> Mesh:
     path = Path(path)
     # Only comments and names may hold other than ASCII: undecodable bytes there do not matter,
     # and in a number they make the record unreadable, which names the line.
-    text = path.read_bytes().decode("utf-8", errors="replace")
+    text = path.read_bytes().decode("utf-8-sig", errors="replace")  # -sig: a byte-order mark is not a record
+    text = text.rstrip("\x1a")  # an old DOS editor's end-of-file byte
     mesh = _read_obj_plain(text)
     return mesh if mesh is not None else _read_obj_strict(path, text)
 
@@ -135,6 +136,8 @@ def _read_obj_plain(text: str) -> Mesh | None:
     """
     text = text.replace("\r\n", "\n")
     if any(brk in text for brk in _OTHER_LINE_BREAKS):  # where str.splitlines (the strict reader) breaks a line too
+        return None
+    if "\\" in text:  # a line continued with a backslash, perhaps: for the strict reader
         return None
     rows = {"v ": [], "vt": [], "vn": [], "f ": []}
     other_tags = set()
@@ -238,11 +241,27 @@ def _parse(numbers: str, dtype, count: int) -> np.ndarray | None:
     return values if len(values) == count else None
 
 
+def _logical_lines(text: str):
+    """``(number, line)`` of each line, a line that ends in a backslash joined with the next (the format's
+    continuation; not after a comment): the number is that of its first line."""
+    pending, first = "", 0
+    for line_no, raw in enumerate(text.splitlines(), 1):
+        if not pending:
+            first = line_no
+        if raw.rstrip().endswith("\\") and "#" not in raw:
+            pending += raw.rstrip()[:-1] + " "
+            continue
+        yield first, pending + raw
+        pending = ""
+    if pending:
+        yield first, pending
+
+
 def _read_obj_strict(path: Path, text: str) -> Mesh:
     """:func:`load_obj` record by record: any form the format allows, and an error that names the line."""
     pos, tex, nrm, triples, corners_per_face = [], [], [], [], []
     records = {"v": pos, "vt": tex, "vn": nrm}
-    for line_no, raw in enumerate(text.splitlines(), 1):
+    for line_no, raw in _logical_lines(text):
         parts = raw.split("#", 1)[0].split()
         if not parts:
             continue
@@ -279,7 +298,8 @@ _OBJ_RECORDS = {"v": 3, "vt": 2, "vn": 3}  # numbers each record holds (more are
 # skipped: a typo such as "vnn" or "ff" would drop records and draw another mesh.
 _OBJ_IGNORED = ("vp", "cstype", "deg", "bmat", "step", "p", "l", "curv", "curv2", "surf", "parm", "trim", "hole",
                 "scrv", "sp", "end", "con", "g", "s", "mg", "o", "bevel", "c_interp", "d_interp", "lod", "usemtl",
-                "mtllib", "shadow_obj", "trace_obj", "ctech", "stech", "maplib", "usemap")  # fmt: skip
+                "mtllib", "shadow_obj", "trace_obj", "ctech", "stech", "maplib", "usemap", "call", "csh",
+                "res", "bsp", "bzp", "cdc", "cdp")  # fmt: skip  (the last five: the format's older free-form statements)
 
 
 def _unknown_record(tag: str) -> str:

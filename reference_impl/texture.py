@@ -70,26 +70,35 @@ _SEARCHED_SIDE = 16
 
 
 def _index_span(lo: np.ndarray, hi: np.ndarray, size: int, wrap: str):
-    """First index and count of the texels ``floor(lo) .. floor(hi)`` along one axis, after wrapping."""
-    first, last = np.floor(lo).astype(np.int64), np.floor(hi).astype(np.int64)
+    """First index and count of the texels ``floor(lo) .. floor(hi)`` along one axis, after wrapping.
+
+    Worked in floating point before any cast to integers, so that a span beyond int64 (or not
+    finite) is every texel rather than a wrapped-around integer.
+    """
+    first, last = np.floor(lo), np.floor(hi)
     if wrap == "repeat":
-        count = np.minimum(last - first + 1, size)  # every texel once the span is a whole period
-        return np.mod(first, size), count
-    first, last = np.clip(first, 0, size - 1), np.clip(last, 0, size - 1)  # clamp: out-of-range texels are the border's
-    return first, last - first + 1
+        whole = ~(last - first + 1 < size)  # a whole period or more, or not finite: every texel once
+        first = np.where(whole, 0.0, np.mod(np.where(whole, 0.0, first), size))
+        return first.astype(np.int64), np.where(whole, size, last - np.floor(lo) + 1).astype(np.int64)
+    # clamp: out-of-range texels are the border's (nan: the whole texture)
+    first = np.nan_to_num(np.clip(first, 0, size - 1), nan=0.0)
+    last = np.nan_to_num(np.clip(last, 0, size - 1), nan=size - 1.0)
+    return first.astype(np.int64), (last - first + 1).astype(np.int64)
 
 
 def texel_range(texture: Texture, x_lo, x_hi, y_lo, y_hi) -> np.ndarray:
     """Per lookup and channel, ``max - min`` of the texels in columns ``floor(x_lo) .. floor(x_hi)`` and
-    rows ``floor(y_lo) .. floor(y_hi)`` (texel coordinates, wrapped as the texture wraps), shape (N, 3).
+    rows ``floor(y_lo) .. floor(y_hi)`` (texel coordinates, wrapped as the texture wraps).
 
+    The four bounds are arrays of one shape (lookups); the result has that shape plus the channels.
     Exact for rectangles up to :data:`_SEARCHED_SIDE` texels on a side; a wider one gets the range
     of the whole texture, which bounds it.
     """
     t = texture.texels
     H, W = t.shape[:2]
-    col, ncol = _index_span(np.asarray(x_lo), np.asarray(x_hi), W, texture.wrap)
-    row, nrow = _index_span(np.asarray(y_lo), np.asarray(y_hi), H, texture.wrap)
+    shape = np.shape(x_lo)
+    col, ncol = _index_span(np.ravel(x_lo), np.ravel(x_hi), W, texture.wrap)
+    row, nrow = _index_span(np.ravel(y_lo), np.ravel(y_hi), H, texture.wrap)
     out = np.empty((len(col), t.shape[-1]))
     wide = (ncol > _SEARCHED_SIDE) | (nrow > _SEARCHED_SIDE)
     out[wide] = t.max(axis=(0, 1)) - t.min(axis=(0, 1))
@@ -107,7 +116,7 @@ def texel_range(texture: Texture, x_lo, x_hi, y_lo, y_hi) -> np.ndarray:
                 v = _lookup(t, r, _wrap(c0 + np.minimum(dx, nc - 1), W, texture.wrap))
                 hi, lo = (v, v) if hi is None else (np.maximum(hi, v), np.minimum(lo, v))
         out[group] = hi - lo
-    return out
+    return out.reshape(*shape, t.shape[-1])
 
 
 def linear_footprint_range(texture: Texture, uv: np.ndarray, texel_fraction=0.0) -> np.ndarray:

@@ -1,5 +1,6 @@
 """conformance.memory: with freed memory kept, the reference faults no fresh pages in after its first call."""
 
+import os
 import platform
 import subprocess
 import sys
@@ -34,6 +35,7 @@ def _faults_per_call(mode: str) -> tuple[str, list[int]]:
 
 
 @pytest.mark.skipif(platform.system() != "Linux" or platform.libc_ver()[0] != "glibc", reason="mallopt is glibc's")
+@pytest.mark.skipif("LD_PRELOAD" in os.environ, reason="an allocator put in with LD_PRELOAD ignores glibc's mallopt")
 def test_keep_freed_memory_reuses_pages():
     kept, with_keep = _faults_per_call("keep")
     _, with_default = _faults_per_call("default")
@@ -41,7 +43,7 @@ def test_keep_freed_memory_reuses_pages():
     # glibc's defaults give the temporaries back and fault them in again on every call (about 2300
     # pages, 9 MiB, for this 256 x 256 case); kept, the later calls reuse them.
     assert min(with_default[1:]) > 500, with_default
-    assert max(with_keep[1:]) < 100, with_keep
+    assert max(with_keep[1:]) * 10 < min(with_default[1:]), (with_keep, with_default)
 
 
 def test_cli_keeps_freed_memory(monkeypatch, tmp_path):

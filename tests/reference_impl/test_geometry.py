@@ -116,17 +116,31 @@ def test_obj_texture_coordinate_with_u_only_has_v_zero(tmp_path):
     # a fuzzing reviewer's: the bulk reader saw a quad, the record reader a triangle and a line of its own
     (_QUAD_AND_PENTAGON.replace("\nf 3/1/2", "\rf 3/1/2"), False),  # a lone CR (an old Mac line end)
     (_QUAD_AND_PENTAGON.replace("f 3/1/2", "\u00a0f 3/1/2"), False),  # a no-break space first: the face was lost
+    # legal forms a diff reviewer found rejected once unknown records became errors:
+    ("\ufeff" + _QUAD_AND_PENTAGON, True),  # a UTF-8 byte-order mark
+    (_QUAD_AND_PENTAGON + "\x1a", True),  # an old DOS editor's end-of-file byte
+    (_QUAD_AND_PENTAGON.replace("o name", "call other.obj\ncsh echo\ng a \\\n  b"), False),  # and a continued line
+    (_QUAD_AND_PENTAGON.replace("f 3/1/2 5/2/2", "f 3/1/2 \\\n 5/2/2"), False),  # a continued face
 ])  # fmt: skip
 def test_obj_read_in_bulk_equals_the_record_by_record_reader(tmp_path, text, plain):
     """The bulk reader takes the plain form (and gives up on anything else): the same arrays either way."""
     path = tmp_path / "m.obj"
     path.write_bytes(text.encode())
-    text = path.read_bytes().decode()  # as load_obj reads it: no newline translation
+    text = path.read_bytes().decode("utf-8-sig").rstrip("\x1a")  # as load_obj reads it: no newline translation
     strict = geometry._read_obj_strict(path, text)
     assert (geometry._read_obj_plain(text) is not None) == plain
     mesh = geometry.load_obj(path)
     for name in ("positions", "normals", "uvs", "triangles"):
         np.testing.assert_array_equal(getattr(mesh, name), getattr(strict, name), err_msg=name)
+
+
+def test_a_continued_line_and_a_byte_order_mark_read_as_the_plain_file(tmp_path):
+    plain, odd = tmp_path / "plain.obj", tmp_path / "odd.obj"
+    plain.write_text(_QUAD_AND_PENTAGON)
+    odd.write_bytes(("\ufeff" + _QUAD_AND_PENTAGON.replace("f 3/1/2 5/2/2", "f 3/1/2 \\\n 5/2/2")).encode() + b"\x1a")
+    a, b = geometry.load_obj(plain), geometry.load_obj(odd)
+    for name in ("positions", "normals", "uvs", "triangles"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
 def test_the_shipped_torus_is_read_in_bulk_as_record_by_record():

@@ -222,23 +222,27 @@ def test_a_footprint_box_wider_than_a_texel_sees_every_texel_in_it():
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**31), filt=st.sampled_from(["linear", "nearest"]), wrap=st.sampled_from(["repeat", "clamp"]),
        fraction=st.floats(0.0, 40.0), shape=st.tuples(st.integers(1, 9), st.integers(1, 9)))  # fmt: skip
-def test_every_lookup_within_the_box_is_within_the_footprint_range(seed, filt, wrap, fraction, shape):
-    """A lookup moved by up to ``fraction`` texels along each axis lands within the range of the one at ``uv``
-    (nearest: on another colour only where the lookup is called ambiguous). Dense samples of the box, 2 per texel."""
+def test_every_texel_a_lookup_within_the_box_uses_is_within_the_footprint_range(seed, filt, wrap, fraction, shape):
+    """The texels a lookup moved by up to ``fraction`` texels along each axis blends (linear) or lands on (nearest),
+    listed by brute force on a grid finer than a texel, lie within the range at ``uv`` (nearest: differ only where
+    the lookup is called ambiguous)."""
     from reference_impl import texture as tex
     from reference_impl.scene import Texture
 
     rng = np.random.default_rng(seed)
     texture = Texture(rng.integers(0, 3, (*shape[::-1], 3)) / 2.0, filt, wrap)  # few levels: equal texels are common
     uv = rng.uniform(-1.0, 2.0, (1, 2))
-    steps = np.linspace(-fraction, fraction, 2 * int(np.ceil(fraction)) + 3)
+    # spaced under one texel, ends included (pulled in by 1e-9 so that rounding cannot step out of the box)
+    steps = np.linspace(-fraction, fraction, 2 * int(np.ceil(fraction)) + 3) * (1 - 1e-9)
     moved = uv + np.stack(np.meshgrid(steps, steps), axis=-1).reshape(-1, 2) / np.array(shape)
-    at_uv, there = tex.sample(texture, uv), tex.sample(texture, moved)
     if filt == "linear":
+        used = np.concatenate(tex._linear_corners(texture, moved)[:4])  # every texel every moved lookup blends
         reach = tex.linear_footprint_range(texture, uv, fraction)
-        assert np.all(np.abs(there - at_uv) <= reach + 1e-12)
-    elif np.any(there != at_uv):
-        assert tex.nearest_boundary_ambiguous(texture, uv, fraction).all()
+        assert np.all(used.max(axis=0) - used.min(axis=0) <= reach + 1e-12)
+    else:
+        landed = tex.sample_nearest(texture, moved)
+        if np.any(landed != landed[:1]):
+            assert tex.nearest_boundary_ambiguous(texture, uv, fraction).all()
 
 
 def cast_sphere_in_float32(o: np.ndarray, d: np.ndarray, radius: float) -> np.ndarray:
