@@ -110,6 +110,10 @@ def non_finite_error(rendered: np.ndarray) -> Verdict | None:
     return Verdict("error", f"NaN or infinite output at {int(bad.sum())} pixels, first at (row {r}, col {c})")
 
 
+# Cracks are not counted against a case's cap, but a verdict on under half of the object is none.
+CRACKED_SHARE_CAP = 0.5
+
+
 def masked_share(expected: Expectation) -> tuple[float, np.ndarray, int]:
     """The share of the object's pixels (covered or masked) that the cap is on, the pixels counted, and the object's.
 
@@ -142,7 +146,9 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
     wide that an all-black and an all-white image both pass on every judged pixel of the
     object (a backend could show anything there). A dark object on a dark background is
     not among them: it tests that nothing lights it. Cracks are left out, as in
-    :func:`judge`: they depend on the backend.
+    :func:`judge`: they depend on the backend; but where they and the case's own don't-care
+    pixels leave more than :data:`CRACKED_SHARE_CAP` of the object unjudged, the case cannot
+    be judged on that backend.
     """
     mask, coverage = expected.mask, expected.coverage
     share, capped, footprint = masked_share(expected)
@@ -154,6 +160,14 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
                 f"{footprint} pixels don't-care ({reasons}), above the cap of {100 * masked_share_cap:.0f}%, so "
                 f"every render would fail. Fix the case: {fix}; or, if that is what the case is for, raise "
                 "[tolerance] masked_share_cap and write down why")  # fmt: skip
+    cracks = int(np.count_nonzero(mask == MASK_CODES["crack"]))
+    if cracks and np.count_nonzero(mask != 0) > CRACKED_SHARE_CAP * footprint:
+        return (f"the case cannot be judged on this backend: with the {cracks} pixels where its rays may slip "
+                f"between triangles (crack), {100 * np.count_nonzero(mask != 0) / footprint:.1f}% of the object's "
+                f"{footprint} pixels are don't-care, more than {100 * CRACKED_SHARE_CAP:.0f}%: a verdict would be on "
+                "the rest alone. Cracks widen with the world coordinates' size over the view depth (error model "
+                "item 8b). Fix the case: larger triangles, or the scene nearer the origin; or judge the backend "
+                "on the analytic expectation")  # fmt: skip
     on_object = coverage & (mask == 0)
     if not on_object.any():
         where = ("no pixel centre lies on it: it is out of view, beyond the near or far plane, or smaller than a pixel"

@@ -291,12 +291,16 @@ def _nearest_drawn(r: Raster, corner_w: np.ndarray, near: float, beyond: float) 
 def with_cracks(exp: Expectation, background, raster: Raster | None = None) -> Expectation:
     """The ``mesh`` expectation for a ray caster that is not watertight.
 
-    Pixel centres within :data:`~reference_impl.tolerance.EDGE_BAND` of an edge
-    between two triangles (the rasteriser's alternatives) may show the background
-    there: don't-care (reason ``crack``) where that differs from the expected colour.
-    A rasteriser's fill rule rules this out, a float32 ray-triangle test need not.
-    ``raster`` is the one with that band, where ``exp`` has a wider one (item 8b): a shared
-    vertex is rounded alike for both its triangles, so the rounding moves an edge, not the gap.
+    Pixel centres within the edge band of an edge between two triangles (the rasteriser's
+    alternatives) may show the background there: don't-care (reason ``crack``) where that
+    differs from the expected colour. A rasteriser's fill rule rules this out, a float32
+    ray-triangle test need not. The band is ``exp``'s own: :data:`~reference_impl.tolerance.EDGE_BAND`,
+    or item 8b's wider one for a caster handed world coordinates. The test works on
+    ``v - o``, each corner's offset from the ray origin, off by ``u (|v| + |o|)``, which is
+    item 8b's ``u R``: each triangle's edge moves by up to ``K / w`` px on its own, whatever the
+    shared vertex's own rounding (a stress review's plane of 2.4e-4-unit quads 310 units from the
+    origin, seen from 0.04, let Mitsuba's rays through 0.03-0.06 px from edges, 0.08-0.15 of
+    ``K / w``; at 2^-7 px they failed). ``raster`` overrides ``exp.raster``.
     """
     raster = exp.raster if raster is None else raster
     pix = np.unique(raster.alt_pix[~raster.alt_tie])  # near an edge, not only a depth tie
@@ -316,12 +320,9 @@ def ray_caster_expectation(scene: Scene, exp: Expectation, world_coordinates: bo
     world_coordinates=True)``); one whose ray-triangle test is not watertight gets cracks
     (:func:`with_cracks`).
     """
-    narrow = exp.raster
     if world_coordinates:
         exp = mesh_expectation(scene, world_coordinates=True)
-    if watertight:
-        return exp
-    return with_cracks(exp, scene.background, narrow if narrow.band == EDGE_BAND else mesh_raster(scene))  # OpenGL's band
+    return exp if watertight else with_cracks(exp, scene.background)
 
 
 def _object_depths(scene: Scene):

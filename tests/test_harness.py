@@ -187,3 +187,19 @@ def test_results_name_the_suite_version_and_commit():
     release = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]["version"]
     suite = base_environment()["suite"]
     assert suite == release or suite.startswith(f"{release}+"), suite
+
+
+def test_cracks_take_the_world_coordinates_band_and_can_leave_a_case_unjudgeable():
+    """The two pixels a stress review's Mitsuba render showed as background, 0.03-0.06 px from an edge of its far,
+    finely tessellated plane, are cracks once the band is item 8b's (0.38-0.41 px there); with them 97 % of the
+    object is don't-care, and the case cannot be judged on such a backend rather than pass on the rest."""
+    from conformance.judge import cannot_judge
+
+    case = load_case(Path(__file__).resolve().parent / "reference_impl" / "data" / "far_tiny_quads.toml")
+    exp = ray_caster_expectation(case.scene, mesh_expectation(case.scene), world_coordinates=True, watertight=False)
+    assert exp.raster.band > 40 * 2.0**-7
+    for row, col in ((114, 158), (138, 76)):
+        assert exp.mask[row, col] == MASK_CODES["crack"]
+    assert "cannot be judged on this backend" in cannot_judge(exp, case.masked_share_cap)
+    assert cannot_judge(ray_caster_expectation(case.scene, mesh_expectation(case.scene), True, watertight=True),
+                        case.masked_share_cap) is None  # fmt: skip
