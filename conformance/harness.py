@@ -21,6 +21,7 @@ from conformance.judge import SSIM_SETTINGS, cannot_judge, judge, outside_tolera
 from conformance.results import SCHEMA, base_environment, display_png, write_results
 from reference_impl.expectation import AnalyticUnavailable, ray_caster_expectation
 from reference_impl.expectation import expectation as compute_expectation
+from reference_impl.raster import TooManyFragments
 from reference_impl.tolerance import MASK_REASONS
 
 
@@ -150,7 +151,7 @@ class Run:
                 cache[kind] = (exp if unjudgeable is None else unjudgeable, time.perf_counter() - t0)
                 if kind == "mesh":  # a ray caster's variant of an unjudgeable one may be judgeable
                     cache["mesh, computed"] = exp
-            except AnalyticUnavailable as exc:  # every backend skips it, for the same reason
+            except (AnalyticUnavailable, TooManyFragments) as exc:  # every backend skips it, for the same reason
                 cache[kind] = (str(exc), 0.0)
         exp, exp_seconds = cache[kind]
         if kind == "mesh" and "mesh, computed" in cache and (backend.world_coordinates or not backend.watertight):
@@ -197,7 +198,11 @@ class Run:
         key = f"mesh, world coordinates {backend.world_coordinates}, watertight {backend.watertight}"
         if key not in cache:
             t0 = time.perf_counter()
-            exp = ray_caster_expectation(case.scene, exp, backend.world_coordinates, backend.watertight)
+            try:
+                exp = ray_caster_expectation(case.scene, exp, backend.world_coordinates, backend.watertight)
+            except TooManyFragments as exc:  # world coordinates' band, far from the origin
+                cache[key] = (str(exc), 0.0)
+                return cache[key]
             unjudgeable = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
             cache[key] = (exp if unjudgeable is None else unjudgeable, cache["mesh"][1] + time.perf_counter() - t0)
         return cache[key]

@@ -41,6 +41,14 @@ _GUARD_BAND_PX = 2.0**21  # window coordinates beyond +-2^21 px are not drawn (f
 # float32 and stored in 24 bits: within this of ours. Two surfaces nearer than that tie.
 DEPTH_TIE = 2.0**-20
 _CHUNK_PAIRS = 1 << 14  # pairs per chunk: the temporaries stay in cache and their memory is reused
+# (triangle, pixel) pairs per pixel and triangle beyond which a raster is refused: ordinary scenes make about
+# one or two; only an edge band many pixels wide (item 8b, far from the origin) makes more, and it ran a stress
+# case out of memory (118 M pairs, 24 GB) where the case could not have been judged anyway.
+MAX_PAIRS_PER_ELEMENT = 16
+
+
+class TooManyFragments(Exception):
+    """A raster whose edge band is so wide that its (triangle, pixel) pairs would not fit in memory."""
 
 
 @dataclass
@@ -218,6 +226,12 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     # across interior edges, if those are clear too (see the depth test below).
     sp = _row_spans(c0, c1, ylo, yhi, A, B, C, inv_len, band_fx)
     counts = np.maximum(sp.last - sp.first + 1, 0)
+    limit = MAX_PAIRS_PER_ELEMENT * (width * height + len(triangles))
+    if counts.sum() > limit:
+        raise TooManyFragments(f"the case cannot be judged: its edge band of {band:.3g} px (the rounding of the "
+                               f"coordinates, error model item 8b) makes {counts.sum()} (triangle, pixel) pairs, more "
+                               f"than {limit} ({MAX_PAIRS_PER_ELEMENT} per pixel and triangle). Fix the case: the "
+                               "scene nearer the origin, or larger triangles")  # fmt: skip
     span_start = np.cumsum(counts) - counts  # index of each span's first pair
     Px0, Py = sp.first * SUBPIXEL + half, sp.row * SUBPIXEL + half  # the first pixel centre of each span
     pix0 = (height - 1 - sp.row) * width + sp.first  # its flat pixel index (rows counted from the top)

@@ -203,3 +203,18 @@ def test_cracks_take_the_world_coordinates_band_and_can_leave_a_case_unjudgeable
     assert "cannot be judged on this backend" in cannot_judge(exp, case.masked_share_cap)
     assert cannot_judge(ray_caster_expectation(case.scene, mesh_expectation(case.scene), True, watertight=True),
                         case.masked_share_cap) is None  # fmt: skip
+
+
+def test_a_raster_too_wide_to_fit_in_memory_is_skipped_as_unjudgeable(tmp_path):
+    """The same plane at 30 000 units: item 8b's band for world coordinates is 40 px and would make 118 M pairs.
+    The harness skips the case for such a backend with the reason; a GPU's expectation of it is computed."""
+    from reference_impl.raster import TooManyFragments
+
+    case = load_case(Path(__file__).resolve().parent / "reference_impl" / "data" / "far_tiny_quads_30000.toml")
+    with pytest.raises(TooManyFragments, match=r"edge band of [0-9.]+ px .* Fix the case"):
+        mesh_expectation(case.scene, world_coordinates=True)
+    caster = _RayCaster()
+    caster.world_coordinates = True
+    results = run_cases([case], [caster], tmp_path, quiet=True)
+    (record,) = results["records"]
+    assert record["status"] == "skipped" and "(triangle, pixel) pairs" in record["reason"]

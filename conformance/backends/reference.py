@@ -14,9 +14,10 @@ import time
 
 import numpy as np
 
-from conformance.backends.base import Availability, Backend, Render, register
+from conformance.backends.base import Availability, Backend, BackendSkip, Render, register
 from conformance.cases import Case
 from reference_impl.expectation import mesh_expectation
+from reference_impl.raster import TooManyFragments
 
 
 @register
@@ -36,10 +37,13 @@ class ReferenceBackend(Backend):
 
     def render(self, case: Case, expectation: str) -> Render:
         t0 = time.perf_counter()
-        if expectation == "mesh":
-            image = mesh_expectation(case.scene, dtype=np.float32).image
-            info = {"what": "mesh expectation evaluated in float32"}
-        else:
-            image = mesh_expectation(case.scene).image
-            info = {"what": "float64 mesh expectation: the tessellation error of the case"}
+        try:
+            if expectation == "mesh":
+                image = mesh_expectation(case.scene, dtype=np.float32).image
+                info = {"what": "mesh expectation evaluated in float32"}
+            else:
+                image = mesh_expectation(case.scene).image
+                info = {"what": "float64 mesh expectation: the tessellation error of the case"}
+        except TooManyFragments as exc:
+            raise BackendSkip(str(exc)) from None
         return Render(image, {"render": time.perf_counter() - t0}, info)

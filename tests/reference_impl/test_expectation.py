@@ -120,8 +120,8 @@ def test_a_point_light_at_a_vertex_makes_only_what_it_lights_dont_care(shading):
 def test_item_8b_leaves_the_shipped_cases_alone_and_grows_far_from_the_origin():
     """Item 8b widens the outline band only for a scene far from the origin (tests/backends/data/far_outline.toml:
     a sphere at x = 10 000 seen from 3.2 in 256 px): the silhouette there covers every pixel OpenGL's band
-    masks and more, while cracks stay on OpenGL's band (a shared vertex is rounded alike for its triangles);
-    the image is the same and the tolerance only wider (the barycentrics' error)."""
+    masks and more, and so do cracks (the ray-triangle test's v - o is off by u R, item 8b's: each edge moves on
+    its own); the image is the same and the tolerance only wider (the barycentrics' error)."""
     from conformance.cases import load_case
     from reference_impl.tolerance import EDGE_BAND, MASK_CODES
 
@@ -144,7 +144,9 @@ def test_item_8b_leaves_the_shipped_cases_alone_and_grows_far_from_the_origin():
     assert np.all(wide.tolerance[judged] >= narrow.tolerance[judged])
     cracked = E.ray_caster_expectation(scene, narrow, world_coordinates=True, watertight=False)
     crack = np.flatnonzero(cracked.mask.reshape(-1) == MASK_CODES["crack"])
-    assert len(crack) and set(crack) <= set(narrow.raster.alt_pix.tolist())
+    assert len(crack) and set(crack) <= set(cracked.raster.alt_pix.tolist())  # edges of the wider band
+    narrow_cracks = E.with_cracks(narrow, scene.background).mask == MASK_CODES["crack"]
+    assert len(crack) > np.count_nonzero(narrow_cracks)
     # The analytic expectation widens its silhouette alike
     analytic = E.analytic_expectation(scene)
     assert np.count_nonzero(analytic.mask == silhouette) > 4 * np.count_nonzero(narrow.mask == silhouette)
