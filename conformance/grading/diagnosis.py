@@ -253,17 +253,20 @@ def _term_status(submission_term: np.ndarray, reference_term: np.ndarray, expect
     return "wrong"
 
 
-def _ambient_from_kd(case, terms: dict, contributions: dict, references: dict, expected: Expectation) -> bool:
-    """Whether the ambient light is written ``La * Kd``: zeroing Ka changes nothing, and zeroing Kd takes that
-    ambient light away with the diffuse, which is right once it is counted (a teacher's was charged the diffuse
-    item too)."""
-    if terms.get("ambient") != "missing" or terms.get("diffuse") != "wrong" or "diffuse" not in contributions:
+def _written_with_the_next_coefficient(case, term: str, next_term: str, terms: dict, contributions: dict,
+                                       references: dict, expected: Expectation) -> bool:
+    """Whether ``term`` is written with ``next_term``'s coefficient (ambient ``La * Kd``, diffuse ``Ld * Ks``):
+    zeroing its own coefficient changes nothing, and zeroing the other takes that light away with ``next_term``'s,
+    which is right once it is counted (teachers' students were charged the other item too: the diffuse one for
+    ``La * Kd``; the specular one, as kd-ks-swapped, for ``Ld * Ks``)."""
+    if terms.get(term) != "missing" or terms.get(next_term) != "wrong" or next_term not in contributions:
         return False
-    Ka, Kd = (np.asarray(v, dtype=np.float64) for v in (case.scene.material.Ka, case.scene.material.Kd))
-    if references.get("ambient") is None or not np.all(Ka > 0) or np.allclose(Ka, Kd):
+    material = case.scene.material
+    own, other = (np.asarray(getattr(material, TERMS[t]), dtype=np.float64) for t in (term, next_term))
+    if references.get(term) is None or not np.all(own > 0) or np.allclose(own, other):
         return False
-    submission_term, reference_term = contributions["diffuse"]
-    return _term_status(submission_term, reference_term + references["ambient"] * (Kd / Ka), expected) == "ok"
+    submission_term, reference_term = contributions[next_term]
+    return _term_status(submission_term, reference_term + references[term] * (other / own), expected) == "ok"
 
 
 def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.ndarray, judged) -> float | None:
@@ -385,19 +388,6 @@ def _terms_contradict(case, mistake_id: str, expected: Expectation, observed: di
     return False
 
 
-def _diffuse_from_ks(case, terms: dict, contributions: dict, references: dict, expected: Expectation) -> bool:
-    """Whether the diffuse light is written ``Ld * Ks``: zeroing Kd changes nothing, and zeroing Ks takes that
-    diffuse light away with the specular, which is right once it is counted (a teacher's student was told Kd and Ks
-    were swapped, and charged the specular item it had right)."""
-    if terms.get("diffuse") != "missing" or terms.get("specular") != "wrong" or "specular" not in contributions:
-        return False
-    Kd, Ks = (np.asarray(v, dtype=np.float64) for v in (case.scene.material.Kd, case.scene.material.Ks))
-    if references.get("diffuse") is None or not np.all(Kd > 0) or np.allclose(Kd, Ks):
-        return False
-    submission_term, reference_term = contributions["specular"]
-    return _term_status(submission_term, reference_term + references["diffuse"] * (Ks / Kd), expected) == "ok"
-
-
 def _lighting_right_untextured(case, rerender) -> bool:
     """Whether the submission passes the case with its texture made white: then its lighting is right and the
     texture is what differs, whatever the term check of the textured render says (a teacher's flat uv spoilt one
@@ -430,7 +420,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     contributions, references = {}, {}
     terms = diagnose_terms(case, rendered, expected, rerender, contributions, references) if rerender is not None else {}
     notes = []
-    if _diffuse_from_ks(case, terms, contributions, references, expected):
+    if _written_with_the_next_coefficient(case, "diffuse", "specular", terms, contributions, references, expected):
         terms.update(diffuse="wrong", specular="ok")
         notes.append("The diffuse light is Ld * Ks: it is Ld * Kd.")
     # A term that is there but off is not missing, whatever image the "missing" mistake comes closest to.
@@ -440,7 +430,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         mistakes = [m for m in mistakes if not _terms_contradict(case, m["id"], expected, terms, references)]
     if curve and "ok" in terms.values():  # an output curve changes every term: one that matches rules it out
         mistakes = []
-    if _ambient_from_kd(case, terms, contributions, references, expected):
+    if _written_with_the_next_coefficient(case, "ambient", "diffuse", terms, contributions, references, expected):
         terms.update(ambient="wrong", diffuse="ok")
         notes.append("The ambient light is La * Kd: it is La * Ka.")
     texture_only = False
