@@ -183,12 +183,20 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
     return None
 
 
+def _clipped(rendered: np.ndarray, expected: Expectation) -> tuple[np.ndarray, np.ndarray]:
+    """``rendered`` and the expected image clamped to [0, 1] in float64, as they are compared (SPEC §5)."""
+    return np.clip(rendered[..., :3].astype(np.float64), 0.0, 1.0), np.clip(expected.image.astype(np.float64), 0.0, 1.0)
+
+
+def _outside(abs_err: np.ndarray, tolerance: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    return np.any(abs_err > tolerance, axis=-1) & (mask == 0)
+
+
 def outside_tolerance(rendered: np.ndarray, expected: Expectation, tolerance: np.ndarray) -> np.ndarray:
     """(H, W) bool: judged pixels where a channel of ``rendered`` is off ``expected`` by more than ``tolerance``, both
     clamped to [0, 1] and compared in float64 (SPEC §5). A render with NaN has no such pixels: it is an error."""
-    r = np.clip(rendered[..., :3].astype(np.float64), 0.0, 1.0)
-    e = np.clip(expected.image.astype(np.float64), 0.0, 1.0)
-    return np.any(np.abs(r - e) > tolerance, axis=-1) & (expected.mask == 0)
+    r, e = _clipped(rendered, expected)
+    return _outside(np.abs(r - e), tolerance, expected.mask)
 
 
 def judge(
@@ -222,11 +230,10 @@ def judge(
         n = int(np.count_nonzero(~np.all(np.isfinite(tol), axis=-1) & (expected.mask == 0)))
         return Verdict("error", f"the reference's tolerance is not finite at {n} judged pixels: "
                        "a bug of the error model, not of the render; please report it with the case")  # fmt: skip
-    r = np.clip(rendered.astype(np.float64), 0.0, 1.0)
-    e = np.clip(expected.image.astype(np.float64), 0.0, 1.0)
+    r, e = _clipped(rendered, expected)
     abs_err = np.abs(r - e)
     judged = expected.mask == 0
-    failing = outside_tolerance(rendered, expected, tol)
+    failing = _outside(abs_err, tol, expected.mask)
 
     H, W = expected.mask.shape
     masked = ~judged

@@ -21,7 +21,7 @@ import numpy as np
 
 from reference_impl import texture as tex
 from reference_impl.camera import normalize
-from reference_impl.expectation import Expectation, drawn_mesh, mesh_raster, mvp_matrix
+from reference_impl.expectation import Expectation, clip_positions, drawn_mesh, mesh_raster, mvp_matrix
 from reference_impl.geometry import normal_matrix
 from reference_impl.lighting import ambient_term, diffuse_term, reflect, specular_term
 from reference_impl.raster import rasterize
@@ -202,16 +202,17 @@ def derivative_normal_tolerance(scene: Scene, exact: Expectation) -> np.ndarray:
     if scene.shading != "flat" or r is None or not len(r.pix):
         return widen.reshape(H, W, 3)
     mesh = drawn_mesh(scene)
-    corners = vertex_shader(mesh, scene.world).vs_out_pos[mesh.triangles[r.tri]]  # (N, 3, 3) world space
+    world_space = vertex_shader(mesh, scene.world)
+    corners = world_space.vs_out_pos[mesh.triangles[r.tri]]  # (N, 3, 3) world space
     magnitude = np.linalg.norm(corners, axis=2).max(axis=1)
-    clip_w = (np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene).T)[:, 3]
+    clip_w = clip_positions(scene)[:, 3]
     w = np.maximum(np.einsum("nj,nj->n", r.bary, clip_w[mesh.triangles[r.tri]]), scene.camera.near)
     focal = H / (2 * np.tan(np.radians(scene.camera.fov_y) / 2))
     step = (9 * U + 2 * interpolation_error(r.inv_w_slope, W, H)) * magnitude
     dn = np.minimum(1.5 * 2 * step * focal / w, 2.0)
     # the model at the provoking vertex, with the face normal (the unwelded mesh carries it)
     p = corners[:, 2]
-    n = normalize(vertex_shader(mesh, scene.world).vs_out_norm[mesh.triangles[r.tri, 2]])
+    n = normalize(world_space.vs_out_norm[mesh.triangles[r.tri, 2]])
     light, m = scene.light, scene.material
     l = (np.broadcast_to(-normalize(np.asarray(light.direction, float)), p.shape) if light.kind == "directional"
          else normalize(np.asarray(light.position, float) - p))  # fmt: skip
