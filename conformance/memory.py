@@ -14,6 +14,10 @@ The price is that the process keeps its peak heap until it exits (each worker of
 ``conformance`` command (``cli.main``, also when called in-process) and the grading worker set
 it, and the library (``reference_impl``, the pytest plugin) leaves the allocator of a process it
 is imported into alone. An allocator put in with ``LD_PRELOAD`` (jemalloc, tcmalloc) ignores it.
+
+Where glibc accepts, the reference also works in blocks four times as large
+(:data:`reference_impl.blocks.LARGE`): fewer NumPy calls, whose temporaries would have been
+fresh pages under glibc's defaults (10 % of the analytic sphere at 512, ``reference_impl/blocks.py``).
 """
 
 from __future__ import annotations
@@ -21,16 +25,21 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 
+from reference_impl import blocks
+
 _M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3  # glibc's malloc.h
 
 
 def keep_freed_memory() -> bool:
-    """Ask glibc (``mallopt``) to keep freed memory for reuse; False where that is not glibc or it refused."""
+    """Ask glibc (``mallopt``) to keep freed memory for reuse, and then use large blocks; False where that
+    is not glibc or it refused (the blocks stay small)."""
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c"))
         # each asked for even if one is refused (a 32-bit glibc caps the mmap threshold below 32 MiB)
         accepted = [libc.mallopt(option, value) for option, value in
                     ((_M_MMAP_THRESHOLD, 32 << 20), (_M_TRIM_THRESHOLD, 1 << 30), (_M_TOP_PAD, 64 << 20))]  # fmt: skip
-        return all(accepted)
     except (OSError, AttributeError, TypeError):
         return False
+    if all(accepted):
+        blocks.set_block_values(blocks.LARGE)
+    return all(accepted)

@@ -19,12 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .blocks import block_values
 from .camera import pixel_ndc, ray_matrix
 from .geometry import normal_matrix, sphere_uv
 from .scene import Scene
 from .tolerance import EDGE_BAND, ray_cast_chord_error, ray_cast_normal_error
-
-BLOCK_PIXELS = 16384  # pixels cast at a time (see cast_blocks)
 
 
 @dataclass
@@ -121,8 +120,8 @@ def sphere_window(o, Md, radius: float, width: int, height: int, margin: int = 2
 
 
 def _row_blocks(rows: slice, width: int):
-    """Consecutive blocks of ``rows`` of about :data:`BLOCK_PIXELS` pixels each."""
-    step = max(1, BLOCK_PIXELS // max(width, 1))
+    """Consecutive blocks of ``rows`` of about :func:`~reference_impl.blocks.block_values` pixels each."""
+    step = max(1, block_values() // max(width, 1))
     for start in range(rows.start, rows.stop, step):
         yield slice(start, min(start + step, rows.stop))
 

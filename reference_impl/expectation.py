@@ -18,6 +18,7 @@ import numpy as np
 
 from . import geometry
 from .analytic import cast_blocks
+from .blocks import block_values
 from .camera import projection_matrix, view_matrix
 from .lighting import TermPlan, plan_for
 from .raster import DEPTH_TIE, Raster, rasterize
@@ -35,9 +36,6 @@ from .tolerance import (
 )
 
 EXPECTATION_KINDS = ("mesh", "analytic")
-# Fragments shaded at a time: the temporaries stay in cache, and their memory is reused
-# from block to block instead of being fresh pages (a page fault per 4 KiB) every time.
-_BLOCK = 16384
 
 
 @dataclass
@@ -111,8 +109,9 @@ def _paint(image, tolerance, mask, pix, shade) -> None:
 
     ``shade(lo, hi)`` returns the :class:`~reference_impl.shading.Shaded` of fragments ``lo:hi``.
     """
-    for lo in range(0, len(pix), _BLOCK):
-        hi = min(lo + _BLOCK, len(pix))
+    step = block_values()  # the temporaries stay in cache, their memory reused (reference_impl.blocks)
+    for lo in range(0, len(pix), step):
+        hi = min(lo + step, len(pix))
         sh, p = shade(lo, hi), pix[lo:hi]
         for c in range(3):  # channel by channel: 2.5x faster from the channel-by-channel layout
             image[:, c][p], tolerance[:, c][p] = sh.colour[:, c], sh.tolerance[:, c]

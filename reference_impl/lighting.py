@@ -159,7 +159,42 @@ def specular_factor(toLight, normal, toEye, specular_power, ndl=None) -> tuple[n
         r = (2.0 * ndl)[..., None] * normal
         r -= toLight
     e_dot_r = dot(toEye, r)
-    return e_dot_r, np.power(np.clip(e_dot_r, 0.0, 1.0), specular_power)
+    return e_dot_r, clamped_power(e_dot_r, specular_power)
+
+
+SQUARING_MAX_EXPONENT = 1024  # beyond, squaring's bound (s - 1) 2^-53 grows past 1e-13 and pow is as fast
+
+
+def clamped_power(base, s) -> np.ndarray:
+    """``pow(clamp(base, 0, 1), s)``, the lab's specular factor of ``base = dot(e, r)``.
+
+    In float64, for an integer exponent ``1 <= s <= 1024``, the power is a product by
+    repeated squaring (Knuth, *TAOCP* vol. 2, §4.6.3): ``x^25 = x^16 x^8 x`` takes 6
+    multiplications where the C library's ``pow`` costs as much as 40 (NumPy has no
+    vectorised float64 ``pow`` without AVX-512). A product of ``s`` factors, in any order,
+    is within
+
+    .. math:: \\frac{|\\widehat{x^s} - x^s|}{x^s} \\le \\gamma_{s-1} = \\frac{(s - 1) u}{1 - (s - 1) u},
+       \\quad u = 2^{-53}
+
+    (Higham, *Accuracy and Stability of Numerical Algorithms*, §3.1): at most 1.1e-13 at
+    ``s = 1024``, where a GPU's ``pow`` may be off by 3.4e-4 relative
+    (:func:`~reference_impl.tolerance.pow_relative_error`; 8.6e-6 at ``s = 25``).
+    Once a partial power underflows, so does the result (every factor is at least ``x^s``).
+    Otherwise (float32, which emulates a GPU; another exponent; a scalar) ``np.power``.
+    """
+    x = np.clip(base, 0.0, 1.0)
+    n = float(s)
+    if np.ndim(x) == 0 or x.dtype != np.float64 or not (n.is_integer() and 1 <= n <= SQUARING_MAX_EXPONENT):
+        return np.power(x, np.asarray(s, dtype=x.dtype))
+    n, result, square = int(n), None, x
+    while True:  # the bits of n, lowest first; square = x^(2^k)
+        if n & 1:
+            result = square.copy() if result is None else np.multiply(result, square, out=result)
+        n >>= 1
+        if not n:
+            return result
+        square = square * square if square is x else np.multiply(square, square, out=square)
 
 
 def specular_term(si, Ls, Ks) -> np.ndarray:

@@ -35,12 +35,13 @@ from itertools import pairwise
 
 import numpy as np
 
+from .blocks import block_values
+
 SUBPIXEL = 256  # 1 / 2**GL_SUBPIXEL_BITS pixel
 _GUARD_BAND_PX = 2.0**21  # window coordinates beyond +-2^21 px are not drawn (fixed point < 2^29)
 # GL's window depth: z_c / w_c from float32 clip coordinates (~8u of |z_ndc| + 1), interpolated in
 # float32 and stored in 24 bits: within this of ours. Two surfaces nearer than that tie.
 DEPTH_TIE = 2.0**-20
-_CHUNK_PAIRS = 1 << 14  # pairs per chunk: the temporaries stay in cache and their memory is reused
 # (triangle, pixel) pairs per pixel and triangle beyond which a raster is refused: ordinary scenes make about
 # one or two; only an edge band many pixels wide (item 8b, far from the origin) makes more, and it ran a stress
 # case out of memory (118 M pairs, 24 GB) where the case could not have been judged anyway.
@@ -244,7 +245,8 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     inv_s = [inv_len[sp.tri, i] for i in range(3)]
     clear_reach = [np.where(outline[sp.tri, i], band_fx, -np.inf) for i in range(3)]
     zc_s = [zc[sp.tri, i] for i in range(3)]
-    chunk_ends = np.searchsorted(np.cumsum(counts), np.arange(1, counts.sum() // _CHUNK_PAIRS + 1) * _CHUNK_PAIRS)
+    chunk = block_values()  # pairs per chunk: the temporaries stay in cache, their memory reused
+    chunk_ends = np.searchsorted(np.cumsum(counts), np.arange(1, counts.sum() // chunk + 1) * chunk)
     bounds = np.unique(np.concatenate([[0], chunk_ends, [len(counts)]]))
     parts = []
     for lo, hi in pairwise(bounds):

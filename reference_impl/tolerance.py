@@ -153,6 +153,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .blocks import block_values
+from .lighting import clamped_power
+
 U = 2.0**-24
 EPS_DIR = 2.0**-18
 EPS_NDL = 2 * EPS_DIR + 3 * U
@@ -221,7 +224,7 @@ def specular_factor_error(e_dot_r: np.ndarray, s: float, si: np.ndarray | None =
     ``si``, when the caller has it (in float64), is ``pow(clamp(e_dot_r, 0, 1), s)``;
     ``eps_edotr`` bounds the error of ``e_dot_r`` (a constant, or one per value).
     """
-    f = lambda x: np.power(np.clip(x, 0.0, 1.0), s)
+    f = lambda x: clamped_power(x, s)
     if si is None:
         si = f(e_dot_r)
     propagated = np.maximum(f(e_dot_r + eps_edotr) - si, si - f(e_dot_r - eps_edotr))
@@ -390,7 +393,7 @@ def lighting_tolerance(terms, material, light, eps_dir=None) -> tuple[np.ndarray
     guard_specular = np.zeros((tol.shape[1], len(tol)), tol.dtype).T  # the layout of tol
     if np.any(guard_ambiguous):
         g = np.flatnonzero(guard_ambiguous)
-        si = np.power(np.clip(x[g], 0.0, 1.0), s) + specular_factor_error(x[g], s, eps_edotr=_at(eps_edotr, g))
+        si = clamped_power(x[g], s) + specular_factor_error(x[g], s, eps_edotr=_at(eps_edotr, g))
         guard_specular[g] = si[:, None] * Ls_Ks
     return tol, guard_ambiguous, guard_specular
 
@@ -408,15 +411,12 @@ def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None) 
     # Blocks of rows, each with a row of halo above and below: the temporaries stay in
     # cache and their memory is reused (fresh memory costs a page fault per 4 KiB).
     H = image.shape[0]
-    step = max(1, _BLOCK_VALUES // max(image[0].size, 1))
+    step = max(1, 3 * block_values() // max(image[0].size, 1))  # a block of pixels' channels
     for a in range(0, H, step):
         b = min(a + step, H)
         lo, hi = max(a - 1, 0), min(b + 1, H)
         out[a:b] += _sample_position_rows(image[lo:hi])[a - lo : b - lo]
     return out
-
-
-_BLOCK_VALUES = 49152  # values per block of sample_position_tolerance
 
 
 def _sample_position_rows(image: np.ndarray) -> np.ndarray:

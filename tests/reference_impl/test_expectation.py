@@ -11,6 +11,7 @@ import pytest
 from refimpl_digest import DIGESTS, KINDS, digest
 from refimpl_scenes import resized, shipped_cases
 
+from reference_impl import blocks
 from reference_impl import expectation as E
 from reference_impl.lighting import FULL_PLAN
 from reference_impl.tolerance import MASK_CODES, sample_position_tolerance
@@ -75,11 +76,12 @@ def test_sample_position_term_on_the_covered_box_equals_the_whole_image(case):
                                   base + sample_position_tolerance(image))  # fmt: skip
 
 
-def test_shading_in_blocks_changes_nothing(monkeypatch):
+def test_blocks_change_nothing(monkeypatch):
+    """Cast, raster chunks, shading and the sample-position term in blocks of 37 values against one block each."""
     case = next(c for c in CASES if "texture" in c.tags and c.scene.shading == "phong")
     scene = resized(case.scene, 40)
     whole = [E.mesh_expectation(scene), E.analytic_expectation(scene)]
-    monkeypatch.setattr(E, "_BLOCK", 37)
+    monkeypatch.setattr(blocks, "_values", 37)
     for a, b in zip(whole, [E.mesh_expectation(scene), E.analytic_expectation(scene)]):
         np.testing.assert_array_equal(a.image, b.image)
         np.testing.assert_array_equal(a.tolerance, b.tolerance)

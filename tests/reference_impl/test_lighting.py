@@ -10,8 +10,10 @@ from refimpl_scenes import directional, point, shading_points, unit, v
 
 from reference_impl.lighting import (
     FULL_PLAN,
+    SQUARING_MAX_EXPONENT,
     TermPlan,
     ambient_term,
+    clamped_power,
     diffuse_factor,
     diffuse_term,
     evaluate_lighting,
@@ -62,6 +64,29 @@ def test_specular_factor_by_hand():
     assert x == pytest.approx(R2, rel=1e-15) and si == pytest.approx(0.5, rel=1e-14)
     # eye along -r: e.r = -1 is clamped to 0 before pow
     assert specular_factor(l, n, v(R2, -R2, 0.0), 2.0)[1] == 0.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, SQUARING_MAX_EXPONENT), st.lists(st.floats(-0.5, 1.5), min_size=1, max_size=40))
+def test_clamped_power_by_squaring_is_within_its_bound_of_pow(s, base):
+    """Repeated squaring against libm's pow: within gamma_{s-1} (Higham §3.1) plus pow's own ulp (2u relative)
+    where the power is a normal number; where it underflows, both are below the smallest normal."""
+    x = np.array(base)
+    ours, libm = clamped_power(x, s), np.power(np.clip(x, 0.0, 1.0), float(s))
+    normal = libm >= np.finfo(np.float64).tiny
+    u = 2.0**-53
+    bound = (s - 1) * u / (1 - (s - 1) * u) + 2 * u
+    np.testing.assert_array_less(np.abs(ours - libm)[normal], bound * libm[normal] * (1 + 4 * u) + 1e-300)
+    assert np.all(ours[~normal] < np.finfo(np.float64).tiny)
+    assert np.all(ours[x >= 1.0] == 1.0) and np.all(ours[x <= 0.0] == 0.0)
+
+
+def test_clamped_power_takes_pow_where_squaring_does_not_apply():
+    x = np.linspace(-0.2, 1.2, 15)
+    for s in (0.0, 0.5, 2.5, SQUARING_MAX_EXPONENT + 1.0, 1e5):  # not an integer in [1, 1024]
+        np.testing.assert_array_equal(clamped_power(x, s), np.power(np.clip(x, 0, 1), s))
+    x32 = x.astype(np.float32)  # float32 emulates a GPU's pow, not squaring
+    np.testing.assert_array_equal(clamped_power(x32, 25.0), np.power(np.clip(x32, 0, 1), np.float32(25.0)))
 
 
 def test_light_vector_point_and_directional():
