@@ -12,7 +12,11 @@ What is timed (median of ``--repeats`` runs after two warm-up runs, one CPU core
 - the saving of the term plan: the same expectations of a case that needs no specular term and no
   texture (``Ks = 0``, white texture, directional light), computed with
   :data:`reference_impl.lighting.FULL_PLAN` (every term, a white texture sampled) and with the case's own
-  plan, in the same run.
+  plan, in the same run;
+- what two speed measures buy, on the sphere at 512 x 512, each against its own absence in the same run:
+  the specular ``pow`` by repeated squaring (:func:`reference_impl.lighting.clamped_power`) against the
+  C library's ``pow``, and the block size the allocator setting chose (:mod:`reference_impl.blocks`)
+  against the other one.
 
 Each figure is given as wall time (what the issue's aims are about), CPU time of the process (the
 better figure on a machine that other jobs load) and minor page faults per call. Fresh memory costs
@@ -51,7 +55,7 @@ import numpy as np
 
 from conformance.memory import keep_freed_memory
 from conformance.results import cpu_name
-from reference_impl import geometry
+from reference_impl import blocks, geometry, lighting
 from reference_impl.expectation import analytic_expectation, mesh_expectation, scene_plan
 from reference_impl.lighting import FULL_PLAN
 from reference_impl.scene import Camera, Light, Material, Scene, Surface, Texture
@@ -161,7 +165,36 @@ def run(repeats: int) -> dict:
                     "full_plan": full, "case_plan": own, "saved_wall_ms": full["wall_ms"] - own["wall_ms"],
                     "ratio_wall": full["wall_ms"] / own["wall_ms"], "ratio_cpu": full["cpu_ms"] / own["cpu_ms"],
                 })  # fmt: skip
-    return {"expectations": rows, "plan_savings": savings}
+    return {"expectations": rows, "plan_savings": savings, "measures": measures(repeats)}
+
+
+def _configured(fn, block: int, squaring: bool):
+    """``fn`` called with this block size and with the specular pow by squaring or by the C library."""
+
+    def call():
+        saved = blocks.block_values(), lighting.SQUARING_MAX_EXPONENT
+        blocks.set_block_values(block)
+        lighting.SQUARING_MAX_EXPONENT = saved[1] if squaring else 0  # no integer exponent in [1, 0]: pow
+        try:
+            fn()
+        finally:
+            blocks.set_block_values(saved[0])
+            lighting.SQUARING_MAX_EXPONENT = saved[1]
+
+    return call
+
+
+def measures(repeats: int) -> list[dict]:
+    """The sphere at 512: C library pow, then squaring, then squaring in the other block size, taking turns."""
+    scene, own = scenes(512)["sphere 64x32"], blocks.block_values()
+    other = blocks.LARGE if own == blocks.SMALL else blocks.SMALL
+    out = []
+    for kind, fn in EXPECTATIONS.items():
+        pow_, squaring, swapped = measure([_configured(partial(fn, scene), own, False), _configured(partial(fn, scene), own, True),
+                                           _configured(partial(fn, scene), other, True)], repeats)  # fmt: skip
+        out.append({"scene": "sphere 64x32", "size": "512x512", "expectation": kind, "blocks": own, "other_blocks": other,
+                    "libm_pow": pow_, "squaring": squaring, "squaring_other_blocks": swapped})  # fmt: skip
+    return out
 
 
 def print_tables(mode: str, result: dict) -> None:
@@ -178,6 +211,12 @@ def print_tables(mode: str, result: dict) -> None:
         print(f"{r['scene']:<30} {r['size']:>8} {r['expectation']:>11} {r['full_plan']['wall_ms']:>8.1f} "
               f"{r['case_plan']['wall_ms']:>8.1f} {r['saved_wall_ms']:>7.1f} {r['ratio_wall']:>6.2f} "
               f"{r['ratio_cpu']:>6.2f}")  # fmt: skip
+    print(f"\n{'speed measures, wall ms':<30} {'size':>8} {'expectation':>11} {'libm pow':>8} {'squaring':>8} "
+          f"{'blocks':>7} {'other blocks':>13}")  # fmt: skip
+    for r in result["measures"]:
+        print(f"{r['scene']:<30} {r['size']:>8} {r['expectation']:>11} {r['libm_pow']['wall_ms']:>8.1f} "
+              f"{r['squaring']['wall_ms']:>8.1f} {r['blocks']:>7} {r['squaring_other_blocks']['wall_ms']:>7.1f} "
+              f"({r['other_blocks']})")  # fmt: skip
 
 
 def main(argv=None) -> None:
