@@ -172,13 +172,13 @@ def _configured(fn, block: int, squaring: bool):
     """``fn`` called with this block size and with the specular pow by squaring or by the C library."""
 
     def call():
-        saved = blocks.block_values(), lighting.SQUARING_MAX_EXPONENT
-        blocks.set_block_values(block)
+        saved = blocks.block_items(), lighting.SQUARING_MAX_EXPONENT
+        blocks.set_block_items(block)
         lighting.SQUARING_MAX_EXPONENT = saved[1] if squaring else 0  # no integer exponent in [1, 0]: pow
         try:
             fn()
         finally:
-            blocks.set_block_values(saved[0])
+            blocks.set_block_items(saved[0])
             lighting.SQUARING_MAX_EXPONENT = saved[1]
 
     return call
@@ -186,12 +186,13 @@ def _configured(fn, block: int, squaring: bool):
 
 def measures(repeats: int) -> list[dict]:
     """The sphere at 512: C library pow, then squaring, then squaring in the other block size, taking turns."""
-    scene, own = scenes(512)["sphere 64x32"], blocks.block_values()
+    scene, own = scenes(512)["sphere 64x32"], blocks.block_items()
     other = blocks.LARGE if own == blocks.SMALL else blocks.SMALL
     out = []
     for kind, fn in EXPECTATIONS.items():
-        pow_, squaring, swapped = measure([_configured(partial(fn, scene), own, False), _configured(partial(fn, scene), own, True),
-                                           _configured(partial(fn, scene), other, True)], repeats)  # fmt: skip
+        call = partial(fn, scene)
+        pow_, squaring, swapped = measure([_configured(call, own, False), _configured(call, own, True),
+                                           _configured(call, other, True)], repeats)  # fmt: skip
         out.append({"scene": "sphere 64x32", "size": "512x512", "expectation": kind, "blocks": own, "other_blocks": other,
                     "libm_pow": pow_, "squaring": squaring, "squaring_other_blocks": swapped})  # fmt: skip
     return out

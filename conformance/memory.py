@@ -16,8 +16,8 @@ it, and the library (``reference_impl``, the pytest plugin) leaves the allocator
 is imported into alone. An allocator put in with ``LD_PRELOAD`` (jemalloc, tcmalloc) ignores it.
 
 Where glibc accepts, the reference also works in blocks four times as large
-(:data:`reference_impl.blocks.LARGE`): fewer NumPy calls, whose temporaries would have been
-fresh pages under glibc's defaults (10 % of the analytic sphere at 512, ``reference_impl/blocks.py``).
+(:data:`reference_impl.blocks.LARGE`): a quarter of the NumPy calls, 8.6 % of the analytic
+sphere at 512 (``reference_impl/blocks.py``). Under glibc's defaults the same blocks are slower.
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ def keep_freed_memory() -> bool:
                     ((_M_MMAP_THRESHOLD, 32 << 20), (_M_TRIM_THRESHOLD, 1 << 30), (_M_TOP_PAD, 64 << 20))]  # fmt: skip
     except (OSError, AttributeError, TypeError):
         return False
-    if all(accepted):
-        blocks.set_block_values(blocks.LARGE)
-    return all(accepted)
+    kept = all(accepted)
+    if kept:
+        blocks.set_block_items(blocks.LARGE)
+    return kept

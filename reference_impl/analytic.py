@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .blocks import block_values
+from .blocks import rows_per_block
 from .camera import pixel_ndc, ray_matrix
 from .geometry import normal_matrix, sphere_uv
 from .scene import Scene
@@ -120,8 +120,8 @@ def sphere_window(o, Md, radius: float, width: int, height: int, margin: int = 2
 
 
 def _row_blocks(rows: slice, width: int):
-    """Consecutive blocks of ``rows`` of about :func:`~reference_impl.blocks.block_values` pixels each."""
-    step = max(1, block_values() // max(width, 1))
+    """Consecutive blocks of ``rows`` of about :func:`~reference_impl.blocks.block_items` pixels each."""
+    step = rows_per_block(width)
     for start in range(rows.start, rows.stop, step):
         yield slice(start, min(start + step, rows.stop))
 

@@ -1,39 +1,51 @@
-"""How many values the reference puts in one NumPy call: the size of the blocks its work is cut into.
+"""How much the reference puts in one NumPy call: the size of the blocks its work is cut into.
 
-The expectations cast rays, rasterise and shade in blocks of about :func:`block_values`
-values per temporary array, for two reasons that pull opposite ways:
+The expectations cast rays, rasterise and shade in blocks of :func:`block_items` items
+(pixels cast, (triangle, pixel) pairs, fragments shaded, pixels of the sample-position
+term), each item one value per temporary array, or three for a position, a normal or a
+colour. Two costs pull opposite ways:
 
-- with glibc's default allocator a freed array larger than its mmap threshold
-  (128 KiB at first, 16 384 float64) goes back to the system, and the next block's
-  arrays come back as fresh pages, a page fault per 4 KiB: small blocks
-  (:data:`SMALL`) keep every temporary under it and in cache;
+- with glibc's default allocator a large freed array goes back to the system, and the
+  next block's arrays come back as fresh pages, a page fault per 4 KiB: blocks of
+  :data:`SMALL` items keep the temporaries within the sizes glibc reuses once its
+  (dynamic) mmap threshold has risen after the first frees;
 - a NumPy call costs 1-2 us whatever its size, and the shading of a block makes a few
   hundred of them: once freed memory is kept for reuse (:func:`conformance.memory.keep_freed_memory`,
-  as ``conformance`` runs) blocks four times as large (:data:`LARGE`) pay that overhead
-  a quarter as often.
+  as ``conformance`` runs) blocks of :data:`LARGE` items pay that a quarter as often.
 
-Measured on a 2-core EPYC VM (2026-12-17, one core, best of 21): the analytic sphere at
-512 x 512 took 30.5 ms in blocks of 16 384 and 27.2 ms in blocks of 65 536 with memory kept,
-but 39.4 and 50.6 ms with glibc's defaults (``docs/speed.md``). The blocks never change a
-value: ``tests/reference_impl/test_expectation.py`` shades in blocks of 37.
+Measured by ``benchmarks/bench_reference.py`` (2026-12-17, a 2-core EPYC VM, one core, median
+of 15; ``docs/speed.md``): the analytic sphere at 512 x 512 took 32.7 ms in small blocks and
+29.9 ms in large ones with memory kept, but 35.6 and 44.3 ms with glibc's defaults. The blocks
+never change a value: ``tests/reference_impl/test_expectation.py`` works in blocks of 37.
 """
 
 from __future__ import annotations
 
-SMALL = 1 << 14  # every temporary under glibc's default mmap threshold
+import operator
+
+SMALL = 1 << 14
 LARGE = 1 << 16  # for a process that keeps freed memory
+_MOST = 1 << 31  # the raster's pair indices are int64 products of this with a pair count
 
-_values = SMALL
-
-
-def block_values() -> int:
-    """The number of values (pixels, fragments, pairs) per block."""
-    return _values
+_items = SMALL
 
 
-def set_block_values(values: int) -> None:
-    """Set :func:`block_values` for this process (at least 1)."""
-    global _values
-    if int(values) < 1:
-        raise ValueError(f"a block holds at least one value, not {values}")
-    _values = int(values)
+def block_items() -> int:
+    """The number of items (pixels, pairs, fragments) per block."""
+    return _items
+
+
+def rows_per_block(row_items: int) -> int:
+    """How many rows of ``row_items`` items each make a block (at least one)."""
+    return max(1, _items // max(row_items, 1))
+
+
+def set_block_items(items: int) -> None:
+    """Set :func:`block_items` for this process: an integer from 1 to 2^31."""
+    global _items
+    if isinstance(items, bool):
+        raise TypeError("a block size is an integer number of items, not a bool")
+    n = operator.index(items)  # TypeError for 1.9 or "4096"
+    if not 1 <= n <= _MOST:
+        raise ValueError(f"a block holds 1 to 2^31 items, not {n}")
+    _items = n

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import geometry
 from .analytic import cast_blocks
-from .blocks import block_values
+from .blocks import block_items
 from .camera import projection_matrix, view_matrix
 from .lighting import TermPlan, plan_for
 from .raster import DEPTH_TIE, Raster, rasterize
@@ -109,7 +109,7 @@ def _paint(image, tolerance, mask, pix, shade) -> None:
 
     ``shade(lo, hi)`` returns the :class:`~reference_impl.shading.Shaded` of fragments ``lo:hi``.
     """
-    step = block_values()  # the temporaries stay in cache, their memory reused (reference_impl.blocks)
+    step = block_items()  # the temporaries stay in cache, their memory reused (reference_impl.blocks)
     for lo in range(0, len(pix), step):
         hi = min(lo + step, len(pix))
         sh, p = shade(lo, hi), pix[lo:hi]

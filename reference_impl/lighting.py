@@ -162,39 +162,48 @@ def specular_factor(toLight, normal, toEye, specular_power, ndl=None) -> tuple[n
     return e_dot_r, clamped_power(e_dot_r, specular_power)
 
 
-SQUARING_MAX_EXPONENT = 1024  # beyond, squaring's bound (s - 1) 2^-53 grows past 1e-13 and pow is as fast
+# Squaring's bound (s - 1) 2^-53 is 7.3e-12 here, far under the 1e-10 to which tests hold results to
+# earlier code; past it, the C library's pow.
+SQUARING_MAX_EXPONENT = 1 << 16
 
 
 def clamped_power(base, s) -> np.ndarray:
-    """``pow(clamp(base, 0, 1), s)``, the lab's specular factor of ``base = dot(e, r)``.
+    """``pow(clamp(base, 0, 1), s)``, the lab's specular factor of ``base = dot(e, r)``; ``s`` a scalar.
 
-    In float64, for an integer exponent ``1 <= s <= 1024``, the power is a product by
+    In float64, for an integer exponent ``1 <= s <= 65536``, the power is a product by
     repeated squaring (Knuth, *TAOCP* vol. 2, §4.6.3): ``x^25 = x^16 x^8 x`` takes 6
-    multiplications where the C library's ``pow`` costs as much as 40 (NumPy has no
-    vectorised float64 ``pow`` without AVX-512). A product of ``s`` factors, in any order,
-    is within
+    multiplications, against a C library ``pow`` that costs about 55 (25 ns against 0.46
+    per element on an EPYC: NumPy vectorises float64 ``pow`` only with AVX-512); 3-6x
+    faster over a block of fragments, for ``s`` from 25 to 65535. A product of ``s`` factors,
+    in any order, is within
 
     .. math:: \\frac{|\\widehat{x^s} - x^s|}{x^s} \\le \\gamma_{s-1} = \\frac{(s - 1) u}{1 - (s - 1) u},
        \\quad u = 2^{-53}
 
-    (Higham, *Accuracy and Stability of Numerical Algorithms*, §3.1): at most 1.1e-13 at
-    ``s = 1024``, where a GPU's ``pow`` may be off by 3.4e-4 relative
-    (:func:`~reference_impl.tolerance.pow_relative_error`; 8.6e-6 at ``s = 25``).
-    Once a partial power underflows, so does the result (every factor is at least ``x^s``).
-    Otherwise (float32, which emulates a GPU; another exponent; a scalar) ``np.power``.
+    (Higham, *Accuracy and Stability of Numerical Algorithms*, §3.1) where ``x^s`` is a
+    normal number: 1.1e-13 at ``s = 1024``, where a GPU's ``pow`` may be off by 3.4e-4
+    relative (:func:`~reference_impl.tolerance.pow_relative_error`; 8.6e-6 at ``s = 25``).
+    Below the smallest normal (2.2e-308) it holds in absolute terms only: once a partial
+    power underflows, so does the result (every factor is at least ``x^s``).
+    Otherwise (float32, which emulates a GPU; another exponent; a 0-d base) ``np.power``.
     """
-    x = np.clip(base, 0.0, 1.0)
+    x = np.clip(base, 0.0, 1.0)  # a new array: squared in place below
     n = float(s)
     if np.ndim(x) == 0 or x.dtype != np.float64 or not (n.is_integer() and 1 <= n <= SQUARING_MAX_EXPONENT):
-        return np.power(x, np.asarray(s, dtype=x.dtype))
-    n, result, square = int(n), None, x
-    while True:  # the bits of n, lowest first; square = x^(2^k)
+        return np.power(x, s)
+    n, result = int(n), None
+    while True:  # the bits of n, lowest first; x holds the base to the power 2^k
         if n & 1:
-            result = square.copy() if result is None else np.multiply(result, square, out=result)
+            if result is None:
+                if n == 1:
+                    return x  # the highest bit is the only one left: x^(2^k) is the power
+                result = x.copy()
+            else:
+                np.multiply(result, x, out=result)
         n >>= 1
         if not n:
             return result
-        square = square * square if square is x else np.multiply(square, square, out=square)
+        np.multiply(x, x, out=x)
 
 
 def specular_term(si, Ls, Ks) -> np.ndarray:

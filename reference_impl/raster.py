@@ -35,7 +35,7 @@ from itertools import pairwise
 
 import numpy as np
 
-from .blocks import block_values
+from .blocks import block_items
 
 SUBPIXEL = 256  # 1 / 2**GL_SUBPIXEL_BITS pixel
 _GUARD_BAND_PX = 2.0**21  # window coordinates beyond +-2^21 px are not drawn (fixed point < 2^29)
@@ -245,7 +245,7 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     inv_s = [inv_len[sp.tri, i] for i in range(3)]
     clear_reach = [np.where(outline[sp.tri, i], band_fx, -np.inf) for i in range(3)]
     zc_s = [zc[sp.tri, i] for i in range(3)]
-    chunk = block_values()  # pairs per chunk: the temporaries stay in cache, their memory reused
+    chunk = block_items()  # pairs per chunk: the temporaries stay in cache, their memory reused
     chunk_ends = np.searchsorted(np.cumsum(counts), np.arange(1, counts.sum() // chunk + 1) * chunk)
     bounds = np.unique(np.concatenate([[0], chunk_ends, [len(counts)]]))
     parts = []

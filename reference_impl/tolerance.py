@@ -153,7 +153,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .blocks import block_values
+from .blocks import rows_per_block
 from .lighting import clamped_power
 
 U = 2.0**-24
@@ -411,7 +411,7 @@ def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None) 
     # Blocks of rows, each with a row of halo above and below: the temporaries stay in
     # cache and their memory is reused (fresh memory costs a page fault per 4 KiB).
     H = image.shape[0]
-    step = max(1, 3 * block_values() // max(image[0].size, 1))  # a block of pixels' channels
+    step = rows_per_block(image.shape[1])  # a pixel of each row is an item, its channels its values
     for a in range(0, H, step):
         b = min(a + step, H)
         lo, hi = max(a - 1, 0), min(b + 1, H)

@@ -6,7 +6,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from reference_impl import blocks
+import numpy as np
+
+from reference_impl import blocks, lighting
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -25,3 +27,22 @@ def test_bench_reference_writes_every_table(tmp_path):
     for r in result["measures"]:  # glibc's defaults keep the small blocks; the other size is the large one
         assert (r["blocks"], r["other_blocks"]) == (blocks.SMALL, blocks.LARGE)
         assert all(r[k]["wall_ms"] > 0 for k in ("libm_pow", "squaring", "squaring_other_blocks"))
+
+
+def test_the_speed_measures_switch_what_they_say(monkeypatch):
+    """bench_reference's configurations: the C library's pow or squaring, and the block size, restored after."""
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
+    import bench_reference
+
+    x, seen = np.linspace(0.1, 0.9, 7), {}
+
+    def probe():
+        seen["block"], seen["power"] = blocks.block_items(), lighting.clamped_power(x, 25)
+
+    saved = blocks.block_items(), lighting.SQUARING_MAX_EXPONENT
+    bench_reference._configured(probe, blocks.LARGE, squaring=False)()
+    assert seen["block"] == blocks.LARGE
+    np.testing.assert_array_equal(seen["power"], np.power(x, 25.0))  # libm's pow, bit for bit
+    bench_reference._configured(probe, blocks.SMALL, squaring=True)()
+    assert seen["block"] == blocks.SMALL and not np.array_equal(seen["power"], np.power(x, 25.0))  # squaring
+    assert (blocks.block_items(), lighting.SQUARING_MAX_EXPONENT) == saved

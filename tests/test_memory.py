@@ -18,7 +18,7 @@ _FAULTS_PER_CALL = """
 import resource, sys
 from conformance.cases import load_case
 from conformance.memory import keep_freed_memory
-from reference_impl.blocks import block_values
+from reference_impl.blocks import block_items
 from reference_impl.expectation import mesh_expectation
 kept = keep_freed_memory() if sys.argv[2] == "keep" else None
 scene = load_case(sys.argv[1]).scene
@@ -27,7 +27,7 @@ for _ in range(3):
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     mesh_expectation(scene)
     counts.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
-print(kept, block_values(), *counts)
+print(kept, block_items(), *counts)
 """
 
 

@@ -76,16 +76,31 @@ def test_sample_position_term_on_the_covered_box_equals_the_whole_image(case):
                                   base + sample_position_tolerance(image))  # fmt: skip
 
 
-def test_blocks_change_nothing(monkeypatch):
-    """Cast, raster chunks, shading and the sample-position term in blocks of 37 values against one block each."""
+def test_blocks_change_nothing():
+    """Cast, raster chunks, shading and the sample-position term in blocks of 37 items (one row of the cast and
+    of the term) against one block each (the 40 x 40 image is under either block size)."""
     case = next(c for c in CASES if "texture" in c.tags and c.scene.shading == "phong")
     scene = resized(case.scene, 40)
     whole = [E.mesh_expectation(scene), E.analytic_expectation(scene)]
-    monkeypatch.setattr(blocks, "_values", 37)
-    for a, b in zip(whole, [E.mesh_expectation(scene), E.analytic_expectation(scene)]):
+    saved = blocks.block_items()
+    blocks.set_block_items(37)
+    try:
+        in_blocks = [E.mesh_expectation(scene), E.analytic_expectation(scene)]
+    finally:
+        blocks.set_block_items(saved)
+    for a, b in zip(whole, in_blocks):
         np.testing.assert_array_equal(a.image, b.image)
         np.testing.assert_array_equal(a.tolerance, b.tolerance)
         np.testing.assert_array_equal(a.mask, b.mask)
+
+
+@pytest.mark.parametrize("bad, error", [(0, ValueError), (2**31 + 1, ValueError), (1.9, TypeError), ("4096", TypeError),
+                                        (True, TypeError)])  # fmt: skip
+def test_a_block_size_is_a_whole_number_of_items(bad, error):
+    saved = blocks.block_items()
+    with pytest.raises(error, match="block|integer|index"):
+        blocks.set_block_items(bad)
+    assert blocks.block_items() == saved
 
 
 def test_mask_reasons_are_known_codes():
