@@ -253,20 +253,47 @@ def _term_status(submission_term: np.ndarray, reference_term: np.ndarray, expect
     return "wrong"
 
 
-def _written_with_the_next_coefficient(case, term: str, next_term: str, terms: dict, contributions: dict,
-                                       references: dict, expected: Expectation) -> bool:
-    """Whether ``term`` is written with ``next_term``'s coefficient (ambient ``La * Kd``, diffuse ``Ld * Ks``):
-    zeroing its own coefficient changes nothing, and zeroing the other takes that light away with ``next_term``'s,
-    which is right once it is counted (teachers' students were charged the other item too: the diffuse one for
-    ``La * Kd``; the specular one, as kd-ks-swapped, for ``Ld * Ks``)."""
-    if terms.get(term) != "missing" or terms.get(next_term) != "wrong" or next_term not in contributions:
-        return False
-    material = case.scene.material
-    own, other = (np.asarray(getattr(material, TERMS[t]), dtype=np.float64) for t in (term, next_term))
-    if references.get(term) is None or not np.all(own > 0) or np.allclose(own, other):
-        return False
-    submission_term, reference_term = contributions[next_term]
-    return _term_status(submission_term, reference_term + references[term] * (other / own), expected) == "ok"
+def _other_coefficient_note(case, term: str, other: str, terms: dict, contributions: dict, references: dict,
+                            expected: Expectation) -> str | None:  # fmt: skip
+    """The note where ``term``'s light is written with ``other``'s coefficient, instead of its own or as well.
+
+    Zeroing ``other``'s coefficient then takes ``term``'s light away too, and ``other`` is checked "wrong" when
+    it is right once that light is counted (teachers' students were charged both items: the diffuse one for an
+    ambient ``La * Kd`` or ``La * Ka * Kd``; the specular one, as kd-ks-swapped, for a diffuse ``Ld * Ks``):
+
+    - *instead*: zeroing its own coefficient changes nothing ("missing"), and ``other``'s contribution is its
+      own plus the reference's ``term`` light scaled by ``other``'s coefficient over its own;
+    - *as well*: ``term``'s contribution is wrong, and ``other``'s, less it, is right.
+    """
+    if terms.get(other) != "wrong" or other not in contributions or references.get(term) is None:
+        return None
+    own, coefficient = TERMS[term], TERMS[other]
+    light = "L" + own[1:]  # Ka -> La
+    K_own, K_other = (np.asarray(getattr(case.scene.material, k), dtype=np.float64) for k in (own, coefficient))
+    submission_other, reference_other = contributions[other]
+    if terms.get(term) == "missing":
+        if (np.all(K_own > 0) and not np.allclose(K_own, K_other)
+                and _term_status(submission_other, reference_other + references[term] * (K_other / K_own), expected)
+                == "ok"):  # fmt: skip
+            return f"The {term} light is {light} * {coefficient}: it is {light} * {own}."
+    elif terms.get(term) == "wrong" and term in contributions:
+        submission_term = contributions[term][0]
+        if _term_status(submission_other - submission_term, reference_other, expected) == "ok":
+            if _term_status(submission_term, references[term] * K_other, expected) == "ok":
+                return f"The {term} light is {light} * {own} * {coefficient}: it is {light} * {own}."
+            return f"The {term} light changes with {coefficient} too: it is {light} * {own}, without {coefficient}."
+    return None
+
+
+def _charge_the_term_written_with_another_coefficient(case, pairs, terms, contributions, references, expected,
+                                                      notes: list) -> None:  # fmt: skip
+    """For each ``(term, other)`` of ``pairs`` that :func:`_other_coefficient_note` explains: ``term`` wrong,
+    ``other`` ok, and the note added."""
+    for term, other in pairs:
+        note = _other_coefficient_note(case, term, other, terms, contributions, references, expected)
+        if note:
+            terms.update({term: "wrong", other: "ok"})
+            notes.append(note)
 
 
 def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.ndarray, judged) -> float | None:
@@ -420,9 +447,9 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     contributions, references = {}, {}
     terms = diagnose_terms(case, rendered, expected, rerender, contributions, references) if rerender is not None else {}
     notes = []
-    if _written_with_the_next_coefficient(case, "diffuse", "specular", terms, contributions, references, expected):
-        terms.update(diffuse="wrong", specular="ok")
-        notes.append("The diffuse light is Ld * Ks: it is Ld * Kd.")
+    # before the mistakes are filtered: a diffuse Ld * Ks is kd-ks-swapped, whose specular term would contradict it
+    _charge_the_term_written_with_another_coefficient(case, [("diffuse", "specular")], terms, contributions, references,
+                                                      expected, notes)  # fmt: skip
     # A term that is there but off is not missing, whatever image the "missing" mistake comes closest to.
     mistakes = [m for m in mistakes if not (m["id"].startswith("missing-") and terms.get(m["id"][8:]) == "wrong")]
     if any(not str(status).startswith("unknown") for status in terms.values()):
@@ -430,9 +457,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         mistakes = [m for m in mistakes if not _terms_contradict(case, m["id"], expected, terms, references)]
     if curve and "ok" in terms.values():  # an output curve changes every term: one that matches rules it out
         mistakes = []
-    if _written_with_the_next_coefficient(case, "ambient", "diffuse", terms, contributions, references, expected):
-        terms.update(ambient="wrong", diffuse="ok")
-        notes.append("The ambient light is La * Kd: it is La * Ka.")
+    others = [(t, o) for t in TERMS for o in TERMS if t != o and (t, o) != ("diffuse", "specular")]
+    _charge_the_term_written_with_another_coefficient(case, others, terms, contributions, references, expected, notes)
     texture_only = False
     if (not mistakes and not nothing_drawn and rerender is not None and not case.scene.texture.is_white
             and any(status in ("missing", "wrong") for status in terms.values())

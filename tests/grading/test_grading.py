@@ -440,6 +440,24 @@ def test_a_diffuse_term_written_with_ks_is_charged_to_the_diffuse_term_alone(tmp
     assert "The diffuse light is Ld * Ks: it is Ld * Kd." in record["diagnosis"]["sentence"]
 
 
+@pytest.mark.parametrize("edit, charged, note", [
+    ({"vec3 ambient = La * Ka;": "vec3 ambient = La * Ka * Kd;"}, "ambient", "The ambient light is La * Ka * Kd: it is La * Ka."),
+    ({"specular = Ls * Ks * si;": "specular = Ls * Ks * Kd * si;"}, "specular",
+     "The specular light is Ls * Ks * Kd: it is Ls * Ks."),
+    ({"vec3 ambient = La * Ka;": "vec3 ambient = La * Ka * sqrt(Kd);"}, "ambient",
+     "The ambient light changes with Kd too: it is La * Ka, without Kd."),
+])  # fmt: skip
+def test_a_term_multiplied_by_another_coefficient_as_well_is_charged_alone(tmp_path, edit, charged, note):
+    """A teacher reviewer's La * Ka * Kd ambient was charged the diffuse item too (1/12), because zeroing Kd took
+    that ambient light away with the diffuse light; so would a specular term multiplied by Kd."""
+    folder = _edited(tmp_path, "as-well", edit)
+    cases = [c for c in CASES if c.name == "05_sphere_phong"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "failed"
+    assert record["diagnosis"]["terms"] == {t: "wrong" if t == charged else "ok" for t in ("ambient", "diffuse", "specular")}
+    assert note in record["diagnosis"]["sentence"]
+
+
 def test_a_texture_mistake_one_case_shows_charges_no_term(tmp_path):
     """A teacher's texture coordinate passed flat in the flat shaders spoilt case 16 alone, and was charged all three
     terms; with a white texture the case passes, so the lighting is right and the texture is what differs."""
