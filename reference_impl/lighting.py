@@ -168,7 +168,12 @@ SQUARING_MAX_EXPONENT = 1 << 16
 
 
 def clamped_power(base, s) -> np.ndarray:
-    """``pow(clamp(base, 0, 1), s)``, the lab's specular factor of ``base = dot(e, r)``; ``s`` a scalar.
+    """``pow(clamp(base, 0, 1), s)``, the lab's specular factor of ``base = dot(e, r)``: :func:`power`."""
+    return _power_in_place(np.clip(base, 0.0, 1.0), s)
+
+
+def power(x, s) -> np.ndarray:
+    """``x^s`` for ``x >= 0`` (an array) and a scalar ``s``: GLSL's ``pow`` where it is defined.
 
     In float64, for an integer exponent ``1 <= s <= 65536``, the power is a product by
     repeated squaring (Knuth, *TAOCP* vol. 2, §4.6.3): ``x^25 = x^16 x^8 x`` takes 6
@@ -184,10 +189,15 @@ def clamped_power(base, s) -> np.ndarray:
     normal number: 1.1e-13 at ``s = 1024``, where a GPU's ``pow`` may be off by 3.4e-4
     relative (:func:`~reference_impl.tolerance.pow_relative_error`; 8.6e-6 at ``s = 25``).
     Below the smallest normal (2.2e-308) it holds in absolute terms only: once a partial
-    power underflows, so does the result (every factor is at least ``x^s``).
-    Otherwise (float32, which emulates a GPU; another exponent; a 0-d base) ``np.power``.
+    power underflows, so does the result (for ``x <= 1`` every factor is at least ``x^s``; above 1, a partial
+    power that overflows is below ``x^s``).
+    Otherwise (float32, which emulates a GPU; another exponent; a 0-d ``x``) ``np.power``.
     """
-    x = np.clip(base, 0.0, 1.0)  # a new array: squared in place below
+    return _power_in_place(np.array(x, copy=True), s)
+
+
+def _power_in_place(x: np.ndarray, s) -> np.ndarray:
+    """:func:`power` of an array of the caller's own, which it may overwrite."""
     n = float(s)
     if np.ndim(x) == 0 or x.dtype != np.float64 or not (n.is_integer() and 1 <= n <= SQUARING_MAX_EXPONENT):
         return np.power(x, s)

@@ -18,7 +18,14 @@ import traceback
 
 import numpy as np
 
-from conformance.grading.glsl import compile_messages, declarations, portability_warnings, strip_comments
+from conformance.grading.glsl import (
+    USED_BUT_REMOVED,
+    compile_messages,
+    declarations,
+    named_in_code,
+    portability_warnings,
+    strip_comments,
+)
 from conformance.grading.profiles import ATTRIBUTE_TYPES, UNIFORM_TYPES, Profile
 from reference_impl.camera import projection_matrix, view_matrix
 from reference_impl.expectation import drawn_mesh
@@ -204,9 +211,14 @@ class BoundProgram:
                     )
                     break
                 if name not in self.prog:
-                    self.warnings.append(
-                        f"{file}:{decl.line}: {storage} {name} is declared but unused (the compiler removed it)"
-                    )
+                    if named_in_code((self.pair.vertex_source, self.pair.fragment_source), name):
+                        # a student's endless loop let Mesa drop all the lighting after it
+                        self.warnings.append(f"{file}:{decl.line}: {storage} {name} {USED_BUT_REMOVED}: nothing "
+                                             "computed from it reaches the output")  # fmt: skip
+                    else:
+                        self.warnings.append(
+                            f"{file}:{decl.line}: {storage} {name} is declared but unused (the compiler removed it)"
+                        )
                     break
                 member = self.prog[name]
                 gl_type = GL_TYPE_NAMES.get(getattr(member, "gl_type", None), decl.type)

@@ -380,7 +380,8 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
     return "The image differs from the expected one, but no single known mistake or term explains it."
 
 
-def _listed(names: list[str]) -> str:
+def listed(names: list[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
 
 
@@ -389,11 +390,11 @@ def _terms_said(terms: dict) -> str:
     ambient term matches.'"""
     def group(status):
         names = [t for t, s in terms.items() if s == status]
-        return f"{_listed(names)} term{'s are' if len(names) > 1 else ' is'} {status}" if names else ""
+        return f"{listed(names)} term{'s are' if len(names) > 1 else ' is'} {status}" if names else ""
 
     said = "The " + " and the ".join(g for g in (group("missing"), group("wrong")) if g)
     ok = [t for t, s in terms.items() if s == "ok"]
-    return said + (f"; the {_listed(ok)} term{'s match' if len(ok) > 1 else ' matches'}." if ok else ".")
+    return said + (f"; the {listed(ok)} term{'s match' if len(ok) > 1 else ' matches'}." if ok else ".")
 
 
 def _terms_contradict(case, mistake_id: str, expected: Expectation, observed: dict, references: dict) -> bool:

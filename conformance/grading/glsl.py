@@ -20,6 +20,13 @@ _DECL = re.compile(r"(uniform|in|out)\s+" + _QUALIFIERS + r"(\w+)\s+(.+)", re.DO
 _DELIMITER = re.compile(r"[;{}]")
 _NAME = re.compile(r"\s*(\w+)(?:\s*(\[[^\]]*\]))?\s*")  # fullmatch; no two \s* side by side (quadratic)
 _LAYOUT = re.compile(r"\blayout\s*\(")
+_LAYOUT_QUALIFIER = re.compile(r"\blayout\s*\([^()]*\)")
+
+
+# The binding warning of a uniform or input that code names but the compiler removed: nothing computed from it
+# reaches the output (an endless loop before it, a return, a value overwritten), which grading tells apart from
+# one never used ("is declared but unused").
+USED_BUT_REMOVED = "is used in the code, but the compiler removed it"
 
 
 @dataclass(frozen=True)
@@ -168,3 +175,22 @@ def compile_messages(log: str, stage_files: dict[str, str]) -> list[str]:
             continue
         out.append(f"{current}: {line}" if current else line)
     return out
+
+
+def named_in_code(sources, name: str) -> bool:
+    """Whether code in any of ``sources`` names ``name``: not a comment, nor a declaration (a statement with
+    ``uniform``, ``in`` or ``out``, and an interface block's members). Linear in the source, statement by
+    statement, like :func:`declarations`."""
+    word = re.compile(rf"\b{re.escape(name)}\b")
+    for source in sources:
+        code = strip_comments(source)
+        parts, delimiters = _DELIMITER.split(code), [*_DELIMITER.findall(code), ""]  # statements between ; { }
+        block = 0  # depth inside an interface block
+        for statement, delimiter in zip(parts, delimiters):
+            if block:
+                block += {"{": 1, "}": -1}.get(delimiter, 0)
+            elif _KEYWORD.search(statement):  # a declaration, or a function's header with in/out parameters
+                block = 1 if delimiter == "{" and "(" not in _LAYOUT_QUALIFIER.sub("", statement) else 0
+            elif word.search(statement):
+                return True
+    return False

@@ -17,8 +17,8 @@ from pathlib import Path
 from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
-from conformance.grading.diagnosis import blamed_terms, diagnose
-from conformance.grading.glsl import declarations
+from conformance.grading.diagnosis import blamed_terms, diagnose, listed
+from conformance.grading.glsl import USED_BUT_REMOVED, declarations
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import Run
 from conformance.memory import keep_freed_memory
@@ -130,6 +130,10 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
 
     if diagnosis.get("nothing_drawn"):  # that is the diagnosis: the coefficients used and unused tell nothing more
         return diagnosis
+    said = _removed_code(diagnosis.get("terms", {}), profile.uniforms, info.get("warnings", []))
+    if said and not diagnosis.get("mistakes"):
+        # not "never used": the terms are written, and the compiler dropped them (a teacher reviewer's endless loop)
+        return {**diagnosis, "sentence": said, "removed_code": True}
 
     def unused(role, declared=False):
         return _unused_in(role, profile.uniforms, info.get("warnings", []), declared)
@@ -367,6 +371,27 @@ def _not_written(term: str, unused: list[str]) -> str:
             f"integer division 1 / 2); {add}")
 
 
+_REMOVED = re.compile(rf"\buniform (\w+) {re.escape(USED_BUT_REMOVED)}\b")
+
+
+def _removed_code(terms: dict, names: dict, warnings: list[str]) -> str | None:
+    """What to say where a term that fails has a coefficient or light the code uses but the compiler removed.
+
+    Nothing computed from them reaches the output: Mesa drops the code after a loop that never ends (a teacher
+    reviewer's ``for`` without ``++i``: every uniform was warned unused, and the student told to write the terms).
+    """
+    removed = list(dict.fromkeys(m.group(1) for w in warnings if (m := _REMOVED.search(w))))
+    failing = [t for t, roles in _FACTORS.items() if terms.get(t) in ("missing", "wrong")
+               and any(n in removed for role in roles for n in names[role])]  # fmt: skip
+    if not failing:
+        return None
+    it = "it" if len(removed) == 1 else "them"
+    lost = f"the {listed(failing)} term{'s' if len(failing) > 1 else ''} {'are' if len(failing) > 1 else 'is'} lost"
+    return (f"The shaders compute with {listed(removed)}, but the compiler removed that code: nothing computed from "
+            f"{it} reaches the colour output, so {lost}. Look for a loop that never ends (a counter that never "
+            "changes), a return before the output is written, or a value computed and then overwritten or left out.")
+
+
 def _unused(role: str, names: dict, records: list[dict]) -> str | None:
     """The GLSL name of a role the shaders leave out (declared and optimised away, or not declared), if any."""
     return _unused_in(role, names, [w for r in records for w in r.get("info", {}).get("warnings", [])])
@@ -379,7 +404,8 @@ def _unused_in(role: str, names: dict, warnings: list[str], declared: bool = Fal
         if not declared and w.startswith(f"no uniform for {role} ("):
             return names[role][0]
         for name in names[role]:
-            if re.search(rf"\buniform {re.escape(name)} is declared but unused\b", w):
+            # used in code the compiler removed counts as unused: what it computes never reaches the output
+            if re.search(rf"\buniform {re.escape(name)} (?:is declared but unused|{re.escape(USED_BUT_REMOVED)})\b", w):
                 return name
     return None
 
@@ -403,6 +429,11 @@ def _ruled_out(mistake_id: str, records: list[dict], shadings: set) -> bool:
 def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: list[dict] = (),
               texture_confined: bool = False) -> str:  # fmt: skip
     prefix = f"{len(failed)} of {judged} {item} cases fail"
+    warnings = [w for r in failed for w in r.get("info", {}).get("warnings", [])]
+    removed = [r for r in failed if r.get("diagnosis", {}).get("removed_code")]
+    if 2 * len(removed) >= len(failed) and removed:  # the code is there, and never reaches the output
+        said = removed[0]["diagnosis"]["sentence"]
+        return f"{prefix}: {said[0].lower()}{said[1:]}"
     # zeroing a coefficient the shaders never use changes nothing, and the term would look missing
     unused = [f for role in _FACTORS.get(item, ()) if (f := _unused(role, names, failed))]
     absent = {term for term, roles in _FACTORS.items() if all(_unused(role, names, failed) for role in roles)}
@@ -413,7 +444,6 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     if item == "specular" and (power := _unused("specular_power", names, failed)):
         return f"{prefix}: the shaders never use {power}: the highlight is pow(clamp(dot(e, r), 0, 1), {power})."
     light = _LIGHT_ROLES.get(item.removesuffix(" light"))  # the point light and directional light items
-    warnings = [w for r in failed for w in r.get("info", {}).get("warnings", [])]
     # a light's uniform goes unused where neither of its terms is written: that is what to say (the terms' items do)
     if light and not {"diffuse", "specular"} <= absent and (name := _unused_in(light[0], names, warnings, declared=True)):
         return (f"{prefix}: the shaders never use {name}: implement the {item} (toLight = "

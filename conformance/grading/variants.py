@@ -23,7 +23,7 @@ from reference_impl import texture as tex
 from reference_impl.camera import normalize
 from reference_impl.expectation import Expectation, clip_positions, drawn_mesh, mesh_raster, mvp_matrix
 from reference_impl.geometry import normal_matrix
-from reference_impl.lighting import ambient_term, diffuse_term, reflect, specular_term
+from reference_impl.lighting import ambient_term, diffuse_term, power, reflect, specular_term
 from reference_impl.raster import rasterize
 from reference_impl.scene import Scene
 from reference_impl.tolerance import EDGE_BAND
@@ -286,7 +286,7 @@ def _lighting(scene: Scene, p, n, v: Variant):
             x = np.sum(toEye * reflect(v.reflect_incident_sign * reflected, n), axis=-1)
         base = np.clip(x, 0.0, 1.0) if v.specular_clamp else x
         # GLSL's pow(x, y) = exp2(y log2 x) is undefined for x < 0: NaN on llvmpipe
-        si = np.where(base < 0, np.nan, np.power(np.abs(base), m.specular_power))
+        si = np.where(base < 0, np.nan, power(np.abs(base), m.specular_power))  # the reference's own power
         if v.ndl_guard:
             si = np.where(ndl > 0, si, 0.0)
         total = total + specular_term(si, light.Ls, Ks)

@@ -1,6 +1,6 @@
 """Reading GLSL without a GPU: declarations (as students write them) and compile logs."""
 
-from conformance.grading.glsl import compile_messages, declarations, portability_warnings
+from conformance.grading.glsl import compile_messages, declarations, named_in_code, portability_warnings
 
 SOURCE = """#version 330 core
 // uniform vec3 commented_out;
@@ -45,3 +45,21 @@ def test_built_ins_the_core_profile_removed_are_warned_of():
     assert portability_warnings(source.replace("330 core", "120"), "f") == []
     assert portability_warnings("#version 330 core\nvoid main() { gl_FragColor = c; }", "f")[0].startswith(
         "f:2: gl_FragColor is not in")
+
+
+def test_named_in_code_skips_comments_declarations_and_interface_blocks():
+    source = """
+uniform vec3 Ka; // Ka in a comment
+layout(std140) uniform Material { vec3 Kd; vec3 Ks; } material;
+in vec3 p;
+layout(location = 0) out vec4 colour;
+vec3 shade(in vec3 a) { return a * Ls; }  /* Ks */
+void main() { vec3 e = normalize(eye_pos - p); colour = vec4(material.Kd, 1); }
+"""
+    named = {name: named_in_code([source], name) for name in ("Ka", "Kd", "Ks", "Ls", "eye_pos", "p", "colour")}
+    assert named == {"Ka": False, "Kd": True, "Ks": False, "Ls": True, "eye_pos": True, "p": True, "colour": True}
+
+
+def test_named_in_code_is_linear_on_a_long_statement():
+    # the pattern that made a searched regular expression take a minute (see glsl._KEYWORD)
+    assert not named_in_code(["uniform flat " * 40_000 + "{" + "x " * 100_000], "Ka")

@@ -458,6 +458,25 @@ def test_a_term_multiplied_by_another_coefficient_as_well_is_charged_alone(tmp_p
     assert note in record["diagnosis"]["sentence"]
 
 
+def test_lighting_the_compiler_removed_after_an_endless_loop_is_told_so(tmp_path):
+    """A teacher reviewer's loop without ++i: Mesa dropped the code after it, every uniform was warned unused, and
+    the student was told to write the terms the shader writes. The binding warning and the sentence now say that
+    the code is there and never reaches the output, and where to look."""
+    # the lighting inside a loop over one light whose counter never changes, as the reviewer's was
+    folder = _edited(tmp_path, "endless", {
+        "vec3 diffuse = Ld * Kd * di;": "vec3 diffuse = vec3(0);\n\tfor (int i = 0; i < 1; ) {\n"
+                                        "\t\tif (di <= 0.0) { continue; }\n\t\tdiffuse += Ld * Kd * di;\n\t}"})  # fmt: skip
+    cases = [c for c in CASES if c.name == "05_sphere_phong"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "failed"
+    warnings = record["info"]["warnings"]
+    assert any("uniform Ka is used in the code, but the compiler removed it" in w for w in warnings), warnings
+    assert not any("uniform Ka is declared but unused" in w for w in warnings)
+    sentence = record["diagnosis"]["sentence"]
+    assert "but the compiler removed that code" in sentence and "a loop that never ends" in sentence, sentence
+    assert "never use" not in sentence and record["diagnosis"]["mistakes"] == []
+
+
 def test_a_texture_mistake_one_case_shows_charges_no_term(tmp_path):
     """A teacher's texture coordinate passed flat in the flat shaders spoilt case 16 alone, and was charged all three
     terms; with a white texture the case passes, so the lighting is right and the texture is what differs."""
