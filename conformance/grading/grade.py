@@ -195,10 +195,12 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         term = mistake_id.removeprefix("missing-")
         if terms.get(term) == "missing" and mistake_id not in named and term not in explained and not unused(role):
             notes.append(f"{where[0].upper()}{where[1:]}.")
+    # the rubric's items read it: they must not ask view-space shaders for eye_pos either
+    seen = {**diagnosis, "view_space": True} if view_space else diagnosis
     if not notes and terms == diagnosis.get("terms", {}) and mistakes == diagnosis.get("mistakes", []):
-        return diagnosis
+        return seen
     said = sentence(mistakes, terms, specular_power=diagnosis.get("specular_power"))
-    return {**diagnosis, "mistakes": mistakes, "terms": terms,
+    return {**seen, "mistakes": mistakes, "terms": terms,
             "sentence": " ".join([said, *diagnosis.get("notes", []), *notes])}
 
 
@@ -322,7 +324,8 @@ _CONFINEMENTS = [
     ("Phong", lambda r: r.get("shading") == "phong", lambda r: (_light(r), _textured(r)),
      ("Every case in the other shading modes passes, so look at the Phong shaders: their fragment shader should evaluate "
      "the formula the Gouraud vertex shader does (compare the two), from the position and normal interpolated in "
-     "world space, with the normal normalised again per fragment.")),
+     "one space (world space, or view space for both and for the light), with the normal normalised again per "
+     "fragment.")),
 ]
 
 
@@ -448,7 +451,8 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     if light and not {"diffuse", "specular"} <= absent and (name := _unused_in(light[0], names, warnings, declared=True)):
         return (f"{prefix}: the shaders never use {name}: implement the {item} (toLight = "
                 f"{light[1].format(name)}).")  # fmt: skip
-    eye = _unused("eye", names, failed) if item == "specular" else None
+    view_space = any(r.get("diagnosis", {}).get("view_space") for r in failed)  # such shaders need no eye_pos
+    eye = _unused("eye", names, failed) if item == "specular" and not view_space else None
     if eye and not any(w.startswith("no uniform for eye") for r in failed for w in r.get("info", {}).get("warnings", [])):
         return f"{prefix}: the shaders never use the eye position {eye}: the view vector is normalize({eye} - position)."
     mistakes = Counter(m["id"] for r in failed for m in r.get("diagnosis", {}).get("mistakes", [])[:1])

@@ -154,9 +154,10 @@ MISTAKES = [
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
     Variant("flat-interpolated", "the flat shaders interpolate the lighting (no flat qualifier): it varies inside "
-            "each triangle", "declare the lighting varying flat in both shaders (flat out vec3 ... / flat in vec3 "
-            "...): the whole triangle then takes its last (provoking) vertex's colour", flat_interpolated=True,
-            terms=()),
+            "each triangle", "light once per triangle: compute the lighting in the vertex shader and declare its "
+            "varying flat in both shaders (flat out vec3 ... / flat in vec3 ...), so that the whole triangle takes "
+            "its last (provoking) vertex's colour (a face normal from dFdx/dFdy lit per fragment still varies)",
+            flat_interpolated=True, terms=()),
     Variant("image-mirrored", "the image is mirrored left to right", "do not negate x of gl_Position; check the "
             "projection and the handedness (OpenGL's camera looks down -z, with +x to the right)", mirrored=True, terms=()),
     Variant("texture-v-flipped", "the texture is upside down: v is flipped", "use the texture coordinate as the "
