@@ -59,6 +59,7 @@ class Variant:
     view_sign: float = 1.0  # e = normalize(c - p); -1: normalize(p - c)
     view_normalize: bool = True  # False: e = c - p
     blinn: bool = False
+    blinn_power_scale: float = 1.0  # Blinn-Phong's exponent as a multiple of specular_power
     light_direction_sign: float = -1.0  # l = -normalize(d); +1: normalize(d)
     light_direction_normalize: bool = True  # False: l = -d, as long as d is
     light_vector_normalize: bool = True  # point light, False: l = q - p, as long as the distance
@@ -113,6 +114,8 @@ MISTAKES = [
     Variant("reflect-sign", "the reflection is reflect(l, n)", "reflect the incoming direction: r = reflect(-l, n)", reflect_incident_sign=1.0, terms=('specular',)),
     Variant("view-vector-sign", "the view vector points from the eye to the surface", "e = normalize(eye_pos - position), from the surface to the eye", view_sign=-1.0, terms=('specular',)),
     Variant("blinn-phong", "Blinn-Phong's half vector instead of the reflection vector", "use the reflection vector r = reflect(-l, n) and dot(e, r), not the half vector", blinn=True, terms=('specular',)),
+    # the exponent tutorials give Blinn-Phong to match Phong's highlight (a teacher reviewer's student)
+    Variant("blinn-phong-4x", "Blinn-Phong's half vector with 4 times the exponent instead of the reflection vector", "use the reflection vector r = reflect(-l, n) and pow(clamp(dot(e, r), 0, 1), specular_power), not the half vector with a larger exponent", blinn=True, blinn_power_scale=4.0, terms=('specular',)),
     Variant("vertex-lighting", "lighting is computed per vertex (Gouraud) where per-pixel lighting is asked", "compute the lighting in the fragment shader from interpolated position and normal", per_vertex=True,
             terms=('diffuse', 'specular')),  # the ambient term is constant: per vertex is per pixel
     Variant("no-texture", "the texture is not multiplied in", "multiply the lighting by texture(texImage, uv)", texture=False, terms=()),
@@ -287,7 +290,8 @@ def _lighting(scene: Scene, p, n, v: Variant):
             x = np.sum(toEye * reflect(v.reflect_incident_sign * reflected, n), axis=-1)
         base = np.clip(x, 0.0, 1.0) if v.specular_clamp else x
         # GLSL's pow(x, y) = exp2(y log2 x) is undefined for x < 0: NaN on llvmpipe
-        si = np.where(base < 0, np.nan, power(np.abs(base), m.specular_power))  # the reference's own power
+        exponent = m.specular_power * (v.blinn_power_scale if v.blinn else 1.0)
+        si = np.where(base < 0, np.nan, power(np.abs(base), exponent))  # the reference's own power
         if v.ndl_guard:
             si = np.where(ndl > 0, si, 0.0)
         total = total + specular_term(si, light.Ls, Ks)
