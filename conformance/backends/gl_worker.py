@@ -140,9 +140,16 @@ class BoundProgram:
         self.attributes = self._bind("in", profile.attributes, ATTRIBUTE_TYPES, declared, errors, only_file=vname)
         self.uniforms = self._bind("uniform", profile.uniforms, UNIFORM_TYPES, declared, errors)
         if "position" not in self.attributes:
+            known = {n for names in profile.attributes.values() for n in names}
+            # a course's own names (LearnOpenGL's aPos): said, with the two fixes (a teacher reviewer's student)
+            own = [d.name for d in vdecl if d.storage == "in" and d.type == "vec3" and d.name not in known]
+            which = "if that is the position, name it" if len(own) == 1 else "name the position among them"
+            also = (f"; it declares {', '.join(f'in vec3 {n}' for n in own)}: {which} "
+                    f"{profile.attributes['position'][0]}, or grade with a --profile that maps it (docs/grading.md)"
+                    if own else "")  # fmt: skip
             errors.append(
                 f"{vname}: no active vertex position attribute ({' or '.join(profile.attributes['position'])}). "
-                f"Fix: declare `in vec3 {profile.attributes['position'][0]};` and use it for gl_Position"
+                f"Fix: declare `in vec3 {profile.attributes['position'][0]};` and use it for gl_Position{also}"
             )
         unnamed = []
         for role in ("La", "Ld", "Ls", "Ka", "Kd", "Ks", "specular_power", "eye"):

@@ -129,8 +129,23 @@ def _missing_half(root: Path, toml_path: Path, mode: str, entry: dict, missing: 
         listed = ", ".join(others[:10]) + (f" and {len(others) - 10} more" if len(others) > 10 else "")
         return (f"{toml_path}: [{mode}] {key} = {entry[key]!r}, but the folder has no such file (its files: "
                 f"{listed or 'none'}); name the file as it is")  # fmt: skip
-    return f"{missing}: missing; the {mode} shaders come as a pair ({vert.name} + {frag.name})" + _other_case(
-        root, {missing.name})
+    return (f"{missing}: missing; the {mode} shaders come as a pair ({vert.name} + {frag.name})"
+            + (_other_case(root, {missing.name}) or _other_name(root, mode, key, {vert.name, frag.name})))
+
+
+def _other_name(root: Path, mode: str, key: str, pair: set[str]) -> str:
+    """Files named for the mode under another extension (``phong.fs``, ``phong_frag.glsl``, ``phong.frag.txt``):
+    rename them, or map them in ``shaders.toml`` (a teacher reviewer's student was told only "missing")."""
+    found = sorted(p.name for p in root.iterdir() if p.is_file() and p.name.lower().startswith(mode)
+                   and p.name.lower() not in pair and p.suffix.lower() not in _NOT_SHADERS)  # fmt: skip
+    if not found:
+        return ""
+    expected = f"{mode}.{'vert' if key == 'vertex' else 'frag'}"
+    return (f"; found {', '.join(found)}: rename the {key} shader {expected}, or name it in shaders.toml "
+            f'([{mode}] {key} = "{found[0]}")')
+
+
+_NOT_SHADERS = (".toml", ".md", ".pdf", ".png", ".jpg", ".jpeg", ".zip", ".exe", ".o", ".spv")
 
 
 def _mapping_entry(toml_path: Path, mode: str, entry) -> dict:

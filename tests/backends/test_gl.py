@@ -272,6 +272,8 @@ def test_missing_position_attribute(tmp_path):
     vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("vs_in_pos", "position")
     message = _render_error(_submission(tmp_path, vert=vert))
     assert "no active vertex position attribute" in message and "in vec3 vs_in_pos" in message
+    # the name it does declare, and the two fixes (a teacher reviewer's LearnOpenGL aPos was not pointed at)
+    assert "it declares in vec3 position: if that is the position, name it vs_in_pos, or grade with a --profile" in message
 
 
 def test_declared_but_unused_uniform_warns(tmp_path):

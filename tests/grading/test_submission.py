@@ -84,6 +84,20 @@ def test_shaders_in_a_folder_inside_the_submission_are_pointed_at(tmp_path):
         load_submission(tmp_path / "dave")
 
 
+@pytest.mark.parametrize("name, key", [("phong.fs", "fragment"), ("phong.frag.txt", "fragment"), ("phong_vs.glsl", "vertex")])
+def test_half_a_pair_under_another_extension_is_pointed_at(tmp_path, name, key):
+    """A teacher reviewer's phong.fs was told "phong.frag: missing" and no more."""
+    folder = tmp_path / "other"
+    folder.mkdir()
+    kept = "phong.vert" if key == "fragment" else "phong.frag"
+    for file in (kept, name, "gouraud.vert", "gouraud.frag", "notes.md"):
+        (folder / file).write_text("void main() {}\n")
+    expected = "phong.frag" if key == "fragment" else "phong.vert"
+    broken = load_submission(folder).broken
+    assert broken["phong"].endswith(f"found {name}: rename the {key} shader {expected}, or name it in shaders.toml "
+                                    f'([phong] {key} = "{name}")'), broken  # fmt: skip
+
+
 def test_half_a_pair_named_in_another_case_is_pointed_at(tmp_path):
     """phong.vert with Phong.frag was told "phong.frag: missing" and no more (a diff review)."""
     folder = tmp_path / "half"
