@@ -20,7 +20,7 @@ _DECL = re.compile(r"(uniform|in|out)\s+" + _QUALIFIERS + r"(\w+)\s+(.+)", re.DO
 _DELIMITER = re.compile(r"[;{}]")
 _NAME = re.compile(r"\s*(\w+)(?:\s*(\[[^\]]*\]))?\s*")  # fullmatch; no two \s* side by side (quadratic)
 _LAYOUT = re.compile(r"\blayout\s*\(")
-_LAYOUT_QUALIFIER = re.compile(r"\blayout\s*\([^()]*\)")
+_STRUCT = re.compile(r"^\s*struct\s+\w+\s*$")
 
 
 # The binding warning of a uniform or input that code names but the compiler removed: nothing computed from it
@@ -178,19 +178,22 @@ def compile_messages(log: str, stage_files: dict[str, str]) -> list[str]:
 
 
 def named_in_code(sources, name: str) -> bool:
-    """Whether code in any of ``sources`` names ``name``: not a comment, nor a declaration (a statement with
-    ``uniform``, ``in`` or ``out``, and an interface block's members). Linear in the source, statement by
-    statement, like :func:`declarations`."""
-    word = re.compile(rf"\b{re.escape(name)}\b")
+    """Whether code in any of ``sources`` names ``name``: not a comment or a preprocessor line, not a declaration
+    (a statement whose storage keyword has only qualifiers before it), not the members of an interface block or a
+    struct, not a member access (``material.Ka``). Linear in the source, statement by statement, like
+    :func:`declarations`. A name used only through a macro, or in an ``#if 0`` block, is not told apart."""
+    word = re.compile(rf"(?<![.\w]){re.escape(name)}\b")
     for source in sources:
-        code = strip_comments(source)
+        code = _without_directives(strip_comments(source))
         parts, delimiters = _DELIMITER.split(code), [*_DELIMITER.findall(code), ""]  # statements between ; { }
-        block = 0  # depth inside an interface block
+        block = 0  # depth inside an interface block or a struct
         for statement, delimiter in zip(parts, delimiters):
             if block:
                 block += {"{": 1, "}": -1}.get(delimiter, 0)
-            elif _KEYWORD.search(statement):  # a declaration, or a function's header with in/out parameters
-                block = 1 if delimiter == "{" and "(" not in _LAYOUT_QUALIFIER.sub("", statement) else 0
+                continue
+            keyword = _KEYWORD.search(statement)
+            if (keyword and _qualifier_prefix(statement[: keyword.start()])) or _STRUCT.search(statement):
+                block = 1 if delimiter == "{" else 0  # a block's or a struct's members follow
             elif word.search(statement):
                 return True
     return False

@@ -130,13 +130,19 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
 
     if diagnosis.get("nothing_drawn"):  # that is the diagnosis: the coefficients used and unused tell nothing more
         return diagnosis
-    said = _removed_code(diagnosis.get("terms", {}), profile.uniforms, info.get("warnings", []))
-    if said and not diagnosis.get("mistakes"):
-        # not "never used": the terms are written, and the compiler dropped them (a teacher reviewer's endless loop)
-        return {**diagnosis, "sentence": said, "removed_code": True}
+    warnings = info.get("warnings", [])
 
     def unused(role, declared=False):
-        return _unused_in(role, profile.uniforms, info.get("warnings", []), declared)
+        return _unused_in(role, profile.uniforms, warnings, declared)
+
+    # the rubric's items read it: they must not ask view-space shaders for eye_pos either
+    view_space = any(n in declared for n in profile.uniforms["view"]) and unused("view", declared=True) is None
+    seen = {**diagnosis, "view_space": True} if view_space else diagnosis
+    removed = _removed_code(diagnosis.get("terms", {}), profile.uniforms, warnings)
+    if removed and not diagnosis.get("mistakes"):
+        # not "never used": the terms are written, and the compiler dropped them (a teacher reviewer's endless loop)
+        said, lost = removed
+        return {**seen, "sentence": said, "removed_code": lost}
 
     kind = case.scene.light.kind
     light_role, to_light = _LIGHT_ROLES[kind]
@@ -148,7 +154,7 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     # with the ambient term alone uses no light position either (a teacher's were told to implement the light).
     if (name := unused(light_role, declared=True)) is not None and "no-lighting" not in named and not (
             {"diffuse", "specular"} <= absent):  # fmt: skip
-        return {**diagnosis, "mistakes": [],
+        return {**seen, "mistakes": [],
                 "sentence": f"The shaders never use {name}: the {kind} light is not implemented (toLight = "
                             f"{to_light.format(name)})."}  # fmt: skip
     terms, notes = dict(diagnosis.get("terms", {})), []
@@ -156,7 +162,7 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         if terms.get(term) == "missing" and (names := [n for role in roles if (n := unused(role))]):
             if term in absent:
                 if "no-lighting" not in named:  # which says to compute all three
-                    notes.append(f"The shaders never use {_not_written(term, names)}.")
+                    notes.append(f"The shaders {_not_written(term, names, warnings)}.")
             else:
                 terms[term] = "wrong"
                 notes.append(f"The shaders never use {_multiply_by(term, names)}.")
@@ -170,7 +176,6 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         role, fix = _PRESENT_BUT_UNSEEN.get(m["id"], (None, None))
         if role and not unused(role):
             m["fix"] = fix
-    view_space = any(n in declared for n in profile.uniforms["view"]) and unused("view", declared=True) is None
     # the eye position goes unused where no specular term is written: that says nothing of a view vector
     eye = None if view_space or "specular" in absent else unused("eye", declared=True)
     specular_only = {m.id for m in MISTAKES if m.terms == ("specular",)}
@@ -195,8 +200,6 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         term = mistake_id.removeprefix("missing-")
         if terms.get(term) == "missing" and mistake_id not in named and term not in explained and not unused(role):
             notes.append(f"{where[0].upper()}{where[1:]}.")
-    # the rubric's items read it: they must not ask view-space shaders for eye_pos either
-    seen = {**diagnosis, "view_space": True} if view_space else diagnosis
     if not notes and terms == diagnosis.get("terms", {}) and mistakes == diagnosis.get("mistakes", []):
         return seen
     said = sentence(mistakes, terms, specular_power=diagnosis.get("specular_power"))
@@ -324,8 +327,8 @@ _CONFINEMENTS = [
     ("Phong", lambda r: r.get("shading") == "phong", lambda r: (_light(r), _textured(r)),
      ("Every case in the other shading modes passes, so look at the Phong shaders: their fragment shader should evaluate "
      "the formula the Gouraud vertex shader does (compare the two), from the position and normal interpolated in "
-     "one space (world space, or view space for both and for the light), with the normal normalised again per "
-     "fragment.")),
+     "one space (world space, or view space with the light and the eye, at the origin, there too), with the normal "
+     "normalised again per fragment.")),
 ]
 
 
@@ -366,33 +369,45 @@ def _multiply_by(term: str, unused: list[str]) -> str:
             "multiplies it by a constant 0, such as the integer division 1 / 2)")
 
 
-def _not_written(term: str, unused: list[str]) -> str:
-    """Every factor of a term left out, and the fix: ``Ks and Ls: the specular term is not written (...); add ...``.
-    The compiler removes them too where a constant 0 multiplies the term (see :func:`_multiply_by`)."""
+def _not_written(term: str, unused: list[str], warnings: list[str]) -> str:
+    """Every factor of a term left out, and the fix, after "the shaders": ``never use Ks and Ls: the specular term
+    is not written (...); add ...``. The compiler removes them too where a constant 0 multiplies the term (see
+    :func:`_multiply_by`), or where the term is computed and left out of the sum (then its binding warnings say
+    the code uses them: a diff reviewer's missing-ambient was told it never used La and Ka it had multiplied)."""
     add = next(m.fix for m in MISTAKES if m.id == f"missing-{term}")
-    return (f"{' and '.join(unused)}: the {term} term is not written (or a constant 0 multiplies it, such as the "
+    names = " and ".join(unused)
+    if set(unused) <= _removed_names(warnings):
+        return (f"compute with {names}, but nothing computed from them reaches the colour output: the {term} term is "
+                f"left out (or a constant 0 multiplies it, such as the integer division 1 / 2); {add}")
+    return (f"never use {names}: the {term} term is not written (or a constant 0 multiplies it, such as the "
             f"integer division 1 / 2); {add}")
 
 
 _REMOVED = re.compile(rf"\buniform (\w+) {re.escape(USED_BUT_REMOVED)}\b")
 
 
-def _removed_code(terms: dict, names: dict, warnings: list[str]) -> str | None:
-    """What to say where a term that fails has a coefficient or light the code uses but the compiler removed.
+def _removed_names(warnings: list[str]) -> set[str]:
+    """The uniforms the code uses but the compiler removed (their binding warnings say so)."""
+    return {m.group(1) for w in warnings if (m := _REMOVED.search(w))}
 
-    Nothing computed from them reaches the output: Mesa drops the code after a loop that never ends (a teacher
-    reviewer's ``for`` without ``++i``: every uniform was warned unused, and the student told to write the terms).
-    """
-    removed = list(dict.fromkeys(m.group(1) for w in warnings if (m := _REMOVED.search(w))))
-    failing = [t for t, roles in _FACTORS.items() if terms.get(t) in ("missing", "wrong")
-               and any(n in removed for role in roles for n in names[role])]  # fmt: skip
-    if not failing:
+
+def _removed_code(terms: dict, names: dict, warnings: list[str]) -> tuple[str, list[str]] | None:
+    """What to say, and the terms lost, where every term that fails has factors the code uses but the compiler
+    removed: nothing computed from them reaches the output. Mesa drops the code after a loop that never ends (a
+    teacher reviewer's ``for`` without ``++i``: every uniform was warned unused, and the student told to write the
+    terms). A failing term with no such factor is another fault, which the terms' own sentence tells."""
+    removed = _removed_names(warnings)
+    failing = [t for t in _FACTORS if terms.get(t) in ("missing", "wrong")]
+    factors = {t: [n for role in _FACTORS[t] for n in names[role] if n in removed] for t in failing}
+    if not failing or not all(factors.values()):
         return None
-    it = "it" if len(removed) == 1 else "them"
+    used = list(dict.fromkeys(n for t in failing for n in factors[t]))
+    it = "it" if len(used) == 1 else "them"
     lost = f"the {listed(failing)} term{'s' if len(failing) > 1 else ''} {'are' if len(failing) > 1 else 'is'} lost"
-    return (f"The shaders compute with {listed(removed)}, but the compiler removed that code: nothing computed from "
+    said = (f"The shaders compute with {listed(used)}, but the compiler removed that code: nothing computed from "
             f"{it} reaches the colour output, so {lost}. Look for a loop that never ends (a counter that never "
             "changes), a return before the output is written, or a value computed and then overwritten or left out.")
+    return said, failing
 
 
 def _unused(role: str, names: dict, records: list[dict]) -> str | None:
@@ -433,15 +448,18 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
               texture_confined: bool = False) -> str:  # fmt: skip
     prefix = f"{len(failed)} of {judged} {item} cases fail"
     warnings = [w for r in failed for w in r.get("info", {}).get("warnings", [])]
-    removed = [r for r in failed if r.get("diagnosis", {}).get("removed_code")]
-    if 2 * len(removed) >= len(failed) and removed:  # the code is there, and never reaches the output
+    # the code is there, and never reaches the output: said where it loses this item's term (or, for the other
+    # items, where it explains most of their failures)
+    removed = [r for r in failed if (lost := r.get("diagnosis", {}).get("removed_code"))
+               and (item in lost if item in _FACTORS else True)]  # fmt: skip
+    if removed and 2 * len(removed) >= len(failed):
         said = removed[0]["diagnosis"]["sentence"]
         return f"{prefix}: {said[0].lower()}{said[1:]}"
     # zeroing a coefficient the shaders never use changes nothing, and the term would look missing
     unused = [f for role in _FACTORS.get(item, ()) if (f := _unused(role, names, failed))]
     absent = {term for term, roles in _FACTORS.items() if all(_unused(role, names, failed) for role in roles)}
     if unused and item in absent:  # none of its coefficients: the term is not written (a teacher's commented out)
-        return f"{prefix}: the shaders never use {_not_written(item, unused)}."
+        return f"{prefix}: the shaders {_not_written(item, unused, warnings)}."
     if unused:
         return f"{prefix}: the shaders never use {_multiply_by(item, unused)}."
     if item == "specular" and (power := _unused("specular_power", names, failed)):

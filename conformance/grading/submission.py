@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -134,10 +135,19 @@ def _missing_half(root: Path, toml_path: Path, mode: str, entry: dict, missing: 
 
 
 def _other_name(root: Path, mode: str, key: str, pair: set[str]) -> str:
-    """Files named for the mode under another extension (``phong.fs``, ``phong_frag.glsl``, ``phong.frag.txt``):
-    rename them, or map them in ``shaders.toml`` (a teacher reviewer's student was told only "missing")."""
+    """Files named for the mode and the missing stage under another name (``phong.fs``, ``phong_frag.glsl``,
+    ``phong.frag.txt``): rename one, or map it in ``shaders.toml`` (a teacher reviewer's student was told only
+    "missing"). A name must carry the stage (``vs``/``vert``/``vertex``, ``fs``/``frag``/``fragment``/``pixel``)
+    and not the other one; backups and notes are left out."""
+    want, other = (_STAGE_WORDS["vertex"], _STAGE_WORDS["fragment"]) if key == "vertex" else (
+        _STAGE_WORDS["fragment"], _STAGE_WORDS["vertex"])  # fmt: skip
+
+    def words(name):
+        return set(re.split(r"[^a-z0-9]+", name.lower()))
+
     found = sorted(p.name for p in root.iterdir() if p.is_file() and p.name.lower().startswith(mode)
-                   and p.name.lower() not in pair and p.suffix.lower() not in _NOT_SHADERS)  # fmt: skip
+                   and p.name.lower() not in pair and not p.name.lower().endswith(_NOT_SHADERS)
+                   and words(p.name) & want and not words(p.name) & other)  # fmt: skip
     if not found:
         return ""
     expected = f"{mode}.{'vert' if key == 'vertex' else 'frag'}"
@@ -145,7 +155,9 @@ def _other_name(root: Path, mode: str, key: str, pair: set[str]) -> str:
             f'([{mode}] {key} = "{found[0]}")')
 
 
-_NOT_SHADERS = (".toml", ".md", ".pdf", ".png", ".jpg", ".jpeg", ".zip", ".exe", ".o", ".spv")
+_STAGE_WORDS = {"vertex": {"vs", "vsh", "vert", "vertex"}, "fragment": {"fs", "fsh", "frag", "fragment", "pixel"}}
+_NOT_SHADERS = (".toml", ".md", ".pdf", ".png", ".jpg", ".jpeg", ".zip", ".exe", ".o", ".spv", ".py", ".bak", ".orig",
+                "~", ".swp")
 
 
 def _mapping_entry(toml_path: Path, mode: str, entry) -> dict:

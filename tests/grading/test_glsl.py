@@ -47,17 +47,19 @@ def test_built_ins_the_core_profile_removed_are_warned_of():
         "f:2: gl_FragColor is not in")
 
 
-def test_named_in_code_skips_comments_declarations_and_interface_blocks():
-    source = """
+def test_named_in_code_skips_comments_declarations_blocks_structs_and_members():
+    source = """#define SHININESS 1
 uniform vec3 Ka; // Ka in a comment
-layout(std140) uniform Material { vec3 Kd; vec3 Ks; } material;
+layout(binding = (1)) uniform Material { vec3 Kd; vec3 Ks; } material;
+struct Light { vec3 La; };
 in vec3 p;
 layout(location = 0) out vec4 colour;
 vec3 shade(in vec3 a) { return a * Ls; }  /* Ks */
-void main() { vec3 e = normalize(eye_pos - p); colour = vec4(material.Kd, 1); }
+void main() { vec3 e = normalize(eye_pos - p); colour = vec4(material.Kd + light.Ka, 1); }
 """
-    named = {name: named_in_code([source], name) for name in ("Ka", "Kd", "Ks", "Ls", "eye_pos", "p", "colour")}
-    assert named == {"Ka": False, "Kd": True, "Ks": False, "Ls": True, "eye_pos": True, "p": True, "colour": True}
+    names = ("Ka", "Kd", "Ks", "La", "Ls", "eye_pos", "p", "colour", "SHININESS")
+    named = {name for name in names if named_in_code([source], name)}
+    assert named == {"Ls", "eye_pos", "p", "colour"}  # Kd and Ka only as members of something else
 
 
 def test_named_in_code_is_linear_on_a_long_statement():

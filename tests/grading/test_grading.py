@@ -477,6 +477,21 @@ def test_lighting_the_compiler_removed_after_an_endless_loop_is_told_so(tmp_path
     assert "never use" not in sentence and record["diagnosis"]["mistakes"] == []
 
 
+def test_removed_code_is_said_only_where_it_explains_every_failing_term(tmp_path):
+    """A diff reviewer's ambient left out of the sum with reflect(l, n): the removed-code sentence had replaced the
+    diagnosis and gone to every item, the specular one too. The ambient term, computed and left out, is told so
+    ("compute with"), not "never use"."""
+    folder = _edited(tmp_path, "combo", {"vec4(ambient + diffuse + specular, 1)": "vec4(diffuse + specular, 1)",
+                                         "reflect(-toLight, normal)": "reflect(toLight, normal)"})  # fmt: skip
+    cases = [c for c in CASES if c.name == "05_sphere_phong"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    diagnosis = record["diagnosis"]
+    assert record["status"] == "failed" and "removed_code" not in diagnosis
+    assert diagnosis["terms"]["ambient"] == "missing" and diagnosis["terms"]["specular"] == "wrong", diagnosis["terms"]
+    assert "a loop that never ends" not in diagnosis["sentence"] and "never use" not in diagnosis["sentence"]
+    assert "compute with Ka and La, but nothing computed from them reaches the colour output" in diagnosis["sentence"]
+
+
 def test_a_texture_mistake_one_case_shows_charges_no_term(tmp_path):
     """A teacher's texture coordinate passed flat in the flat shaders spoilt case 16 alone, and was charged all three
     terms; with a white texture the case passes, so the lighting is right and the texture is what differs."""

@@ -90,7 +90,9 @@ def test_half_a_pair_under_another_extension_is_pointed_at(tmp_path, name, key):
     folder = tmp_path / "other"
     folder.mkdir()
     kept = "phong.vert" if key == "fragment" else "phong.frag"
-    for file in (kept, name, "gouraud.vert", "gouraud.frag", "notes.md"):
+    # with decoys that are not the missing stage: notes, a backup, a script, the other stage under another name
+    decoys = ("notes.md", "phong_notes.txt", "phong.frag.bak", "phong.py", "phong_fs.glsl" if key == "vertex" else "phong.vs")
+    for file in (kept, name, "gouraud.vert", "gouraud.frag", *decoys):
         (folder / file).write_text("void main() {}\n")
     expected = "phong.frag" if key == "fragment" else "phong.vert"
     broken = load_submission(folder).broken
