@@ -355,8 +355,11 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
     fitted (:func:`fit_specular_power`).
     """
     if nothing_drawn:
-        return ("Nothing of the object was drawn (every pixel shows the background): check that the fragment "
-                "shader writes its colour output and does not discard, and that the vertex shader sets gl_Position.")
+        # the shipped backgrounds are black, so a lighting that comes out 0 everywhere looks the same (a reviewer's
+        # ambient-only case with the ambient term left out)
+        return ("Nothing of the object was drawn, or all of it came out in the background colour (every pixel shows "
+                "the background): check that the fragment shader writes its colour output and does not discard, "
+                "that the vertex shader sets gl_Position, and that the lighting is not 0 everywhere.")
     if mistakes:
         if len(mistakes) == 1:
             m = mistakes[0]
