@@ -16,7 +16,7 @@ it, and the library (``reference_impl``, the pytest plugin) leaves the allocator
 is imported into alone. An allocator put in with ``LD_PRELOAD`` (jemalloc, tcmalloc) ignores it.
 
 Where glibc accepts, the reference also works in blocks four times as large
-(:data:`reference_impl.blocks.LARGE`): a quarter of the NumPy calls, 8.6 % of the analytic
+(:data:`reference_impl.blocks.LARGE`): a quarter of the NumPy calls, 11 % of the analytic
 sphere at 512 (``reference_impl/blocks.py``). Under glibc's defaults the same blocks are slower.
 """
 

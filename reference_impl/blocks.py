@@ -14,8 +14,8 @@ colour. Two costs pull opposite ways:
   as ``conformance`` runs) blocks of :data:`LARGE` items pay that a quarter as often.
 
 Measured by ``benchmarks/bench_reference.py`` (2026-12-17, a 2-core EPYC VM, one core, median
-of 15; ``docs/speed.md``): the analytic sphere at 512 x 512 took 32.7 ms in small blocks and
-29.9 ms in large ones with memory kept, but 35.6 and 44.3 ms with glibc's defaults. The blocks
+of 15; ``docs/speed.md``): the analytic sphere at 512 x 512 took 29.5 ms in small blocks and
+26.3 ms in large ones with memory kept, but 32.9 and 46.7 ms with glibc's defaults. The blocks
 never change a value: ``tests/reference_impl/test_expectation.py`` works in blocks of 37.
 """
 
