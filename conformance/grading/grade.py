@@ -493,7 +493,12 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
                 minority = ""
             if status == "missing" and f"missing-{item}" in _PRESENT_BUT_UNSEEN:  # its coefficients are used here
                 return f"{prefix}: {_PRESENT_BUT_UNSEEN[f'missing-{item}'][1]}{minority or '.'}"
-            return f"{prefix}: the {item} term is {status}{minority or '.'}"
+            # how it is written wrong, where the term check found it (a teacher reviewer's La * Ka * Kd: "The
+            # ambient light is La * Ka * Kd: it is La * Ka." was in every other item, not in the ambient one)
+            how = Counter(n for r in failed for n in r.get("diagnosis", {}).get("notes", [])
+                          if n.startswith(f"The {item} light "))  # fmt: skip
+            said = f" {how.most_common(1)[0][0]}" if how and not minority else ""
+            return f"{prefix}: the {item} term is {status}{minority or '.'}{said}"
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
     if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first, and where, when it is few
         headline = reason_headline(errors[0]["reason"])

@@ -452,10 +452,13 @@ def test_a_term_multiplied_by_another_coefficient_as_well_is_charged_alone(tmp_p
     that ambient light away with the diffuse light; so would a specular term multiplied by Kd."""
     folder = _edited(tmp_path, "as-well", edit)
     cases = [c for c in CASES if c.name == "05_sphere_phong"]
-    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    records = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    (record,) = records
     assert record["status"] == "failed"
     assert record["diagnosis"]["terms"] == {t: "wrong" if t == charged else "ok" for t in ("ambient", "diffuse", "specular")}
     assert note in record["diagnosis"]["sentence"]
+    # the term's own item says how it is written, too (it had said only "the ambient term is wrong")
+    assert rubric(records)[charged]["feedback"].endswith(f"the {charged} term is wrong. {note}")
 
 
 def test_lighting_the_compiler_removed_after_an_endless_loop_is_told_so(tmp_path):
