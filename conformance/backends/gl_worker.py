@@ -22,7 +22,7 @@ from conformance.grading.glsl import (
     USED_BUT_REMOVED,
     compile_messages,
     declarations,
-    named_in_code,
+    names_in_code,
     portability_warnings,
     strip_comments,
 )
@@ -135,6 +135,7 @@ class BoundProgram:
         declared = {}
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))
+        self._names_in_code = names_in_code((pair.vertex_source, pair.fragment_source))  # read once, for _bind
         # Every binding problem at once, not one per attempt: a student fixes them together.
         errors: list[str] = []
         self.attributes = self._bind("in", profile.attributes, ATTRIBUTE_TYPES, declared, errors, only_file=vname)
@@ -218,7 +219,7 @@ class BoundProgram:
                     )
                     break
                 if name not in self.prog:
-                    if named_in_code((self.pair.vertex_source, self.pair.fragment_source), name):
+                    if name in self._names_in_code:
                         # a student's endless loop let Mesa drop all the lighting after it
                         self.warnings.append(f"{file}:{decl.line}: {storage} {name} {USED_BUT_REMOVED}: nothing "
                                              "computed from it reaches the output")  # fmt: skip

@@ -21,6 +21,7 @@ _DELIMITER = re.compile(r"[;{}]")
 _NAME = re.compile(r"\s*(\w+)(?:\s*(\[[^\]]*\]))?\s*")  # fullmatch; no two \s* side by side (quadratic)
 _LAYOUT = re.compile(r"\blayout\s*\(")
 _STRUCT = re.compile(r"^\s*struct\s+\w+\s*$")
+_USED_NAME = re.compile(r"(?<![.\w])[A-Za-z_]\w*")  # not a member access
 
 
 # The binding warning of a uniform or input that code names but the compiler removed: nothing computed from it
@@ -177,12 +178,12 @@ def compile_messages(log: str, stage_files: dict[str, str]) -> list[str]:
     return out
 
 
-def named_in_code(sources, name: str) -> bool:
-    """Whether code in any of ``sources`` names ``name``: not a comment or a preprocessor line, not a declaration
-    (a statement whose storage keyword has only qualifiers before it), not the members of an interface block or a
-    struct, not a member access (``material.Ka``). Linear in the source, statement by statement, like
+def names_in_code(sources) -> set[str]:
+    """The names code in ``sources`` uses: not in a comment or a preprocessor line, not in a declaration (a
+    statement whose storage keyword has only qualifiers before it), not the members of an interface block or a
+    struct, not a member access (``material.Ka``). One pass, linear in the source, statement by statement, like
     :func:`declarations`. A name used only through a macro, or in an ``#if 0`` block, is not told apart."""
-    word = re.compile(rf"(?<![.\w]){re.escape(name)}\b")
+    names = set()
     for source in sources:
         code = _without_directives(strip_comments(source))
         parts, delimiters = _DELIMITER.split(code), [*_DELIMITER.findall(code), ""]  # statements between ; { }
@@ -194,6 +195,6 @@ def named_in_code(sources, name: str) -> bool:
             keyword = _KEYWORD.search(statement)
             if (keyword and _qualifier_prefix(statement[: keyword.start()])) or _STRUCT.search(statement):
                 block = 1 if delimiter == "{" else 0  # a block's or a struct's members follow
-            elif word.search(statement):
-                return True
-    return False
+            else:
+                names.update(_USED_NAME.findall(statement))
+    return names

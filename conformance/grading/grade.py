@@ -451,7 +451,7 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     # the code is there, and never reaches the output: said where it loses this item's term (or, for the other
     # items, where it explains most of their failures)
     removed = [r for r in failed if (lost := r.get("diagnosis", {}).get("removed_code"))
-               and (item in lost if item in _FACTORS else True)]  # fmt: skip
+               and (item not in _FACTORS or item in lost)]  # fmt: skip
     if removed and 2 * len(removed) >= len(failed):
         said = removed[0]["diagnosis"]["sentence"]
         return f"{prefix}: {said[0].lower()}{said[1:]}"

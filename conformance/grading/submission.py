@@ -139,8 +139,7 @@ def _other_name(root: Path, mode: str, key: str, pair: set[str]) -> str:
     ``phong.frag.txt``): rename one, or map it in ``shaders.toml`` (a teacher reviewer's student was told only
     "missing"). A name must carry the stage (``vs``/``vert``/``vertex``, ``fs``/``frag``/``fragment``/``pixel``)
     and not the other one; backups and notes are left out."""
-    want, other = (_STAGE_WORDS["vertex"], _STAGE_WORDS["fragment"]) if key == "vertex" else (
-        _STAGE_WORDS["fragment"], _STAGE_WORDS["vertex"])  # fmt: skip
+    want, other = _STAGE_WORDS[key], _STAGE_WORDS["fragment" if key == "vertex" else "vertex"]
 
     def words(name):
         return set(re.split(r"[^a-z0-9]+", name.lower()))

@@ -1,6 +1,6 @@
 """Reading GLSL without a GPU: declarations (as students write them) and compile logs."""
 
-from conformance.grading.glsl import compile_messages, declarations, named_in_code, portability_warnings
+from conformance.grading.glsl import compile_messages, declarations, names_in_code, portability_warnings
 
 SOURCE = """#version 330 core
 // uniform vec3 commented_out;
@@ -47,7 +47,7 @@ def test_built_ins_the_core_profile_removed_are_warned_of():
         "f:2: gl_FragColor is not in")
 
 
-def test_named_in_code_skips_comments_declarations_blocks_structs_and_members():
+def test_names_in_code_skip_comments_declarations_blocks_structs_and_members():
     source = """#define SHININESS 1
 uniform vec3 Ka; // Ka in a comment
 layout(binding = (1)) uniform Material { vec3 Kd; vec3 Ks; } material;
@@ -58,10 +58,10 @@ vec3 shade(in vec3 a) { return a * Ls; }  /* Ks */
 void main() { vec3 e = normalize(eye_pos - p); colour = vec4(material.Kd + light.Ka, 1); }
 """
     names = ("Ka", "Kd", "Ks", "La", "Ls", "eye_pos", "p", "colour", "SHININESS")
-    named = {name for name in names if named_in_code([source], name)}
+    named = set(names) & names_in_code([source])
     assert named == {"Ls", "eye_pos", "p", "colour"}  # Kd and Ka only as members of something else
 
 
-def test_named_in_code_is_linear_on_a_long_statement():
+def test_names_in_code_is_linear_on_a_long_statement():
     # the pattern that made a searched regular expression take a minute (see glsl._KEYWORD)
-    assert not named_in_code(["uniform flat " * 40_000 + "{" + "x " * 100_000], "Ka")
+    assert "Ka" not in names_in_code(["uniform flat " * 40_000 + "{" + "x " * 100_000])
