@@ -210,12 +210,17 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
                                           None if bary_err is None else bary_err[lo:hi]))  # fmt: skip
     # Pixels that a legal rasteriser could give to another triangle or to the background.
     if len(r.alt_pix):
-        alt = shade_fragments(scene, vo, r.alt_tri, r.alt_bary, plan, dtype, vl, interpolation_error(r.alt_inv_w_slope, W, H),
-                              setup_error(r.alt_aspect) if gouraud else None, vertex_w, alt_bary_err)  # fmt: skip
         # The alternative's legal range, seen from the owner's colour: within the owner's tolerance, or up to
         # twice it (the tolerance is widened to cover it), the pixel stays judged; beyond, it is don't-care.
         # (Its triangle's interpolation may be worse conditioned than the owner's: a sliver at an edge.)
-        reach = np.abs(_display(alt.colour) - _display(image[r.alt_pix])) + alt.tolerance
+        reach = np.empty((len(r.alt_pix), 3))
+        for lo in range(0, len(r.alt_pix), block_items()):  # shaded by blocks, as _paint does: bounded memory
+            at = slice(lo, min(lo + block_items(), len(r.alt_pix)))
+            alt = shade_fragments(scene, vo, r.alt_tri[at], r.alt_bary[at], plan, dtype, vl,
+                                  interpolation_error(r.alt_inv_w_slope[at], W, H),
+                                  setup_error(r.alt_aspect[at]) if gouraud else None, vertex_w,
+                                  None if alt_bary_err is None else alt_bary_err[at])  # fmt: skip
+            reach[at] = np.abs(_display(alt.colour) - _display(image[r.alt_pix[at]])) + alt.tolerance
         differs = np.any(reach > 2 * tolerance[r.alt_pix], axis=1)
         on_background = r.owner[r.alt_pix] < 0
         _mark(mask, r.alt_pix[differs & r.alt_tie], "depth-tie")

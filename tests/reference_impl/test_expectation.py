@@ -76,14 +76,17 @@ def test_sample_position_term_on_the_covered_box_equals_the_whole_image(case):
                                   base + sample_position_tolerance(image))  # fmt: skip
 
 
-def test_blocks_change_nothing():
-    """Cast, raster chunks, shading and the sample-position term in blocks of 37 items (one row of the cast and
-    of the term) against one block each (the 40 x 40 image is under either block size)."""
-    case = next(c for c in CASES if "texture" in c.tags and c.scene.shading == "phong")
+@pytest.mark.parametrize("name", ["13_texture_modulation", "18_gouraud_texture_highlight"])
+def test_blocks_change_nothing(name):
+    """Cast, raster chunks, shading (of the owners and of the alternatives) and the sample-position term in
+    blocks of 7 items (one row of the cast and of the term) against one block each (the 40 x 40 image is
+    under either block size)."""
+    case = next(c for c in CASES if c.name == name)
     scene = resized(case.scene, 40)
     whole = [E.mesh_expectation(scene), E.analytic_expectation(scene)]
+    assert len(whole[0].raster.alt_pix) > 7  # the alternatives span blocks too
     saved = blocks.block_items()
-    blocks.set_block_items(37)
+    blocks.set_block_items(7)
     try:
         in_blocks = [E.mesh_expectation(scene), E.analytic_expectation(scene)]
     finally:
