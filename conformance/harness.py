@@ -89,13 +89,15 @@ class Run:
 
     ``expectation(case, kind)`` replaces the strict expectation (grading widens it
     to the admissible variants); ``on_failure(case, backend, render, expectation,
-    verdict)`` may return extra fields for a failed or broken record (the diagnosis).
+    verdict)`` may return extra fields for a failed or broken record (the diagnosis), and
+    ``on_pass(case, backend, render)`` for a passed one (grading's warning of a runaway loop).
     """
 
-    def __init__(self, backends: list[Backend], out_dir: Path, command=None, expectation=None, on_failure=None):
+    def __init__(self, backends: list[Backend], out_dir: Path, command=None, expectation=None, on_failure=None,
+                 on_pass=None):  # fmt: skip
         self.backends, self.out_dir = backends, Path(out_dir)
         self.expectation = expectation or (lambda case, kind: compute_expectation(case.scene, kind))
-        self.on_failure = on_failure
+        self.on_failure, self.on_pass = on_failure, on_pass
         self.availability = {b.name: availability_of(b) for b in backends}
         environment = base_environment()
         for b in backends:
@@ -191,6 +193,8 @@ class Run:
             t0 = time.perf_counter()
             rec.update(self.on_failure(case, backend, replace(render, image=image), exp, verdict))
             rec["seconds"]["diagnosis"] = time.perf_counter() - t0
+        elif self.on_pass and verdict.status == "passed":
+            rec.update(self.on_pass(case, backend, render))
 
     @staticmethod
     def _ray_caster_mesh(case, backend, exp, cache):

@@ -175,7 +175,7 @@ def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
     with csv_path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["submission", "status", "score", "cases_judged", "cases_skipped", *items, "mistakes", "headline",
-                    "feedback", "problem", "binding_warnings", "skipped_because"])  # fmt: skip
+                    "feedback", "problem", "warnings", "skipped_because"])  # fmt: skip
         for row in rows:
             rub = row.get("rubric", {})
             # Items with the same sentence (a compile error) named together; their counts are in the item columns.

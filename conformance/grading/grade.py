@@ -92,7 +92,16 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         except BackendError as exc:
             return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": f"diagnosis impossible: {exc}"}}
 
-    run = Run([backend], out_dir, command, expectation=expectation, on_failure=on_failure)
+    def on_pass(case, _backend, render):
+        """A right image drawn by a runaway loop (one in a term the case zeroes) is a warning: a GPU may hang on it."""
+        if runaway(case, render.seconds.get("render", 0.0)) is None:
+            return {}
+        warning = (f"the {case.scene.shading} shaders drew right images, but some took more than "
+                   f"{SLOW_RENDER_FACTOR:g} times the lab's shaders' time: a loop that runs far longer than it should "
+                   "(one whose counter never changes?), which llvmpipe stops after many iterations and a GPU may not")
+        return {"info": {**render.info, "warnings": [*render.info.get("warnings", []), warning]}}
+
+    run = Run([backend], out_dir, command, expectation=expectation, on_failure=on_failure, on_pass=on_pass)
     close = run.close
 
     def close_with_the_lab():

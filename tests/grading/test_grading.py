@@ -351,6 +351,25 @@ def test_a_runaway_loop_is_told_as_one(tmp_path):
     assert items["Phong"]["score"] == 0
 
 
+def test_a_runaway_loop_in_a_passing_case_is_a_warning(tmp_path):
+    """The same loop on a case with Ks = 0 draws the right image, slowly: the case passes, and the batch's warnings
+    say so (a GPU may hang where llvmpipe stops the loop). The lab's shaders on the same case get no warning."""
+    folder = tmp_path / "runaway"
+    folder.mkdir()
+    (folder / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
+    source = (ROOT / "shaders" / "reference" / "phong.frag").read_text()
+    highlight = "float si = pow(clamp(dot(e, r), 0.0f, 1.0f), specular_power);"
+    (folder / "phong.frag").write_text(source.replace(highlight, "float x = clamp(dot(e, r), 0.0f, 1.0f); float si = 1.0; "
+                                                      "int k = 0; while (k < int(specular_power)) { si *= x; si += 1e-7; }"))
+    (case,) = [c for c in CASES if c.name == "02_diffuse_directional_plane"]
+    assert not np.any(case.scene.material.Ks)
+    for shaders, warned in ((folder, True), (ROOT / "shaders" / "reference", False)):
+        (record,) = _grade(shaders, tmp_path / shaders.name, [case])["records"]
+        assert record["status"] == "passed"
+        runaway = [w for w in record["info"].get("warnings", []) if "runs far longer than it should" in w]
+        assert bool(runaway) == warned, record["info"]
+
+
 def test_one_slow_draw_is_not_taken_for_a_runaway_loop(tmp_path):
     """llvmpipe's first draw of a program compiles it, and a loaded machine stretches any draw: a teacher's loop-free
     shaders drawn in 0.1-0.3 s were told they had a runaway loop, on cases that changed with the load. Here the first

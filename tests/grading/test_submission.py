@@ -161,7 +161,7 @@ def test_summary_links_escape_the_folder_name_and_csv_cells_are_never_formulas(t
     table = {r["submission"]: r for r in csv.DictReader(csv_path.open())}
     assert set(table) == {"bob smith #2", "'=SUM(1+1)<b>"}
     assert table["bob smith #2"]["cases_judged"] == "2" and table["bob smith #2"]["cases_skipped"] == "1"
-    assert table["bob smith #2"]["score"] == "1.000" and "no uniform for eye" in table["bob smith #2"]["binding_warnings"]
+    assert table["bob smith #2"]["score"] == "1.000" and "no uniform for eye" in table["bob smith #2"]["warnings"]
 
 
 def test_a_shader_that_is_a_link_out_of_the_folder_is_refused(tmp_path):
