@@ -10,7 +10,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -63,8 +63,14 @@ class Case:
     hash: str  # sha256 (first 16 hex digits) of the file and every file it refers to
     masked_share_cap: float = DEFAULT_MASKED_SHARE_CAP
     extra_tolerance: float = 0.0
-    tolerance_reason: str = ""
-    data: dict = field(default_factory=dict, compare=False, repr=False)  # the parsed TOML
+    tolerance_reason: str = ""  # why masked_share_cap or extra_tolerance differ from the defaults
+
+    def tolerance_override(self) -> dict | None:
+        """The case's ``[tolerance]`` table with its written reason where it departs from the defaults, else None."""
+        if self.masked_share_cap == DEFAULT_MASKED_SHARE_CAP and not self.extra_tolerance:
+            return None
+        return {"masked_share_cap": self.masked_share_cap, "extra_abs": self.extra_tolerance,
+                "reason": self.tolerance_reason}  # fmt: skip
 
 
 _SCHEMA = {
@@ -243,7 +249,7 @@ def load_case(path: str | Path) -> Case:
     if not 0 <= cap <= 1 or extra < 0:
         raise CaseError(path, "[tolerance]", "masked_share_cap must be in [0, 1] and extra_abs >= 0",
                         "correct the override")  # fmt: skip
-    return Case(path.stem, path, description, tags, scene, _hash(path, referenced), cap, extra, reason, data)
+    return Case(path.stem, path, description, tags, scene, _hash(path, referenced), cap, extra, reason)
 
 
 def read_scene(path: Path, data: dict) -> tuple[Scene, list]:

@@ -32,6 +32,7 @@ def _record(case: Case, backend: Backend, kind: str) -> dict:
         "case_file": str(case.path),
         "description": case.description,
         "tags": list(case.tags),
+        "tolerance_override": case.tolerance_override(),
         "shading": case.scene.shading,
         "backend": backend.name,
         "expectation": kind,

@@ -244,3 +244,24 @@ def test_a_case_file_that_is_no_utf8_text_or_a_folder_is_a_case_error(tmp_path):
     (tmp_path / "folder.toml").mkdir()
     with pytest.raises(CaseError, match=r"folder.toml: file: is a folder"):
         load_case(tmp_path / "folder.toml")
+
+
+def test_a_tolerance_override_and_its_reason_reach_every_record(tmp_path):
+    from conformance.backends.reference import ReferenceBackend
+    from conformance.harness import Run
+
+    plain = load_case(write(tmp_path, GOOD))
+    text = GOOD + '\n[tolerance]\nextra_abs = 0.01\nreason = "a driver rounds its texture weights to 6 bits"\n'
+    widened = load_case(write(tmp_path, text, "widened.toml"))
+    assert plain.tolerance_override() is None
+    expected = {"masked_share_cap": 0.10, "extra_abs": 0.01, "reason": "a driver rounds its texture weights to 6 bits"}
+    assert widened.tolerance_override() == expected
+    run = Run([ReferenceBackend()], tmp_path / "out")
+    assert {r["tolerance_override"] == expected for r in run.case(widened)} == {True}
+    assert {r["tolerance_override"] for r in run.case(plain)} == {None}
+    from conformance.report import write_reports
+
+    html, _ = write_reports(run.close(), tmp_path / "out")
+    page = html.read_text()
+    assert page.count("Tolerance overridden by the case.") == 1
+    assert "masked share cap 0.1, extra 0.01: a driver rounds its texture weights to 6 bits" in page

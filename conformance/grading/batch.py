@@ -24,7 +24,10 @@ from tqdm import tqdm
 from conformance.grading.grade import RUBRIC, every_term_off
 from conformance.results import reason_headline
 
-RENDERS_PER_CASE = 4  # the render, and three re-renders for the term diagnosis of a failure
+# Renders a case may cost at most, each under --timeout: the render; where it is slow, a warm re-render and two
+# of the lab's shaders (grade.grading_run's runaway check); where it fails, three with a term zeroed and one with
+# the texture made white (diagnosis).
+RENDERS_PER_CASE = 8
 
 
 RESERVED = {"summary.html", "summary.csv"}  # the batch's own files in OUT

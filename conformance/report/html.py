@@ -189,6 +189,14 @@ def _case_parameters(case_file, results_dir: Path, working_dir=None) -> tuple[li
     return sections, ""
 
 
+def _override_text(override) -> str:
+    """A case's tolerance override as one line: what it widens, and the reason written for it."""
+    if not isinstance(override, dict):
+        return ""
+    parts = [f"masked share cap {_g(override.get('masked_share_cap'))}", f"extra {_g(override.get('extra_abs'))}"]
+    return f"{', '.join(parts)}: {override.get('reason') or 'no reason given'}"
+
+
 def _colourbar(cmap_lut: np.ndarray, vmax: float) -> dict:
     stops = []
     for i in range(11):
@@ -526,7 +534,8 @@ def render_report(results: dict, results_dir: Path, out_dir: Path) -> Path:
                                          "tags": [str(t) for t in rec.get("tags") or []],
                                          "shading": str(rec.get("shading") or ""),
                                          "hash": str(rec.get("case_hash") or ""),
-                                         "file": str(rec.get("case_file") or "")})  # fmt: skip
+                                         "file": str(rec.get("case_file") or ""),
+                                         "override": _override_text(rec.get("tolerance_override"))})  # fmt: skip
         c["records"].append(v)
         c["rank"] = min(c["rank"], v["rank"])
     for c in cases.values():

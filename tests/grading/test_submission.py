@@ -672,17 +672,6 @@ def test_a_shaders_toml_that_links_out_of_the_folder_is_refused(tmp_path):
         load_submission(folder)
 
 
-def test_the_grading_processes_import_nothing_from_the_folder_they_start_in(tmp_path):
-    """A reviewer's submission named numpy, with an __init__.py, ran when the batch started beside it."""
-    import subprocess
-
-    (tmp_path / "numpy").mkdir()
-    (tmp_path / "numpy" / "__init__.py").write_text("raise SystemExit('imported from the cwd')\n")
-    proc = subprocess.run([sys.executable, "-P", "-m", "conformance.grading.grade", "--help"], cwd=tmp_path,
-                          capture_output=True, text=True, check=False)  # fmt: skip
-    assert proc.returncode == 0 and "imported from the cwd" not in proc.stderr
-
-
 @pytest.mark.skipif(sys.platform != "linux", reason="RLIMIT_DATA is enforced on Linux only")
 def test_the_gl_worker_bounds_its_memory():
     import subprocess

@@ -56,7 +56,9 @@ def test_phong_fragment_equals_the_fragment_shader():
         np.testing.assert_allclose(colour, shaded.colour[i], rtol=0, atol=ATOL)
 
 
-@pytest.mark.parametrize("case", shipped_cases(), ids=lambda c: c.name)
+# a flat or Gouraud mesh from a file has neither an ideal surface nor interpolated Phong fragments to compare
+@pytest.mark.parametrize("case", [c for c in shipped_cases() if has_analytic(c.scene) or c.scene.shading == "phong"],
+                         ids=lambda c: c.name)  # fmt: skip
 def test_a_small_image_pixel_by_pixel(case):
     scene = resized(case.scene, 24)
     if has_analytic(scene):  # the ideal surface, shaded per pixel whatever the case's mode
