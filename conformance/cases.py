@@ -163,11 +163,10 @@ class _Reader:
                             f"write {key} = \"{options[0]}\"")  # fmt: skip
         return value
 
-    def positive(self, key: str, default=None, strict=True):
+    def positive(self, key: str, default=None):
         value = self.get(key, default)
-        if value is None or (value <= 0 if strict else value < 0):
-            raise CaseError(self.path, self.where(key), f"must be {'> 0' if strict else '>= 0'}, got {value!r}",
-                            f"give {key} a {'positive' if strict else 'non-negative'} value")  # fmt: skip
+        if value is None or value <= 0:
+            raise CaseError(self.path, self.where(key), f"must be > 0, got {value!r}", f"give {key} a positive value")
         return value
 
     def colour(self, key: str, default=None) -> np.ndarray:

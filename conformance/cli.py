@@ -202,6 +202,8 @@ def _ray_cast(case, image, verdict) -> list[dict]:
     from conformance.judge import judge
     from reference_impl.expectation import AnalyticUnavailable, analytic_expectation
 
+    if "failing_pixels" not in (verdict.metrics or {}):  # an error that judged no pixel (a non-finite tolerance)
+        return []
     try:
         ideal = judge(image, analytic_expectation(case.scene), case.masked_share_cap, case.extra_tolerance)
     except AnalyticUnavailable:  # a mesh case, or a clipped surface

@@ -201,7 +201,7 @@ def pytest_collection_modifyitems(session, config, items):
     name = f"conformance[{Path(shaders).name}]"
     # nodeid given: under the session it would start with "::"
     collector = ConformanceCollector.from_parent(session, name=name, nodeid=name, cases=cases, grader=grader)
-    # Collected through the public hooks, so that the terminal counts these items ("collected 18 items").
+    # Collected through the public hooks, so that the terminal counts these items ("collected 21 items" for the 21 shipped cases).
     report = config.hook.pytest_make_collect_report(collector=collector)
     config.hook.pytest_collectreport(report=report)
     items[:] = report.result

@@ -55,11 +55,11 @@ def _rgb(r: random.Random, p_zero: float) -> list[float]:
     return [0.0, 0.0, 0.0] if r.random() < p_zero else [r.uniform(0, 1) for _ in range(3)]
 
 
-def case_body(r: random.Random, mesh: tuple[str, np.ndarray, float] | None = None, extreme: bool = False) -> str:
+def case_body(r: random.Random, mesh: tuple[str, np.ndarray, float, bool] | None = None, extreme: bool = False) -> str:
     """Everything of a case file but its description and tags.
 
     ``mesh``: (file name in ``meshes/``, centre of its bounding box, largest distance of a
-    vertex from that centre); the case then shows that mesh, with the camera and the
+    vertex from that centre, whether it has texture coordinates); the case then shows that mesh, with the camera and the
     light placed around its centre and lengths scaled to its size. Otherwise a plane, a
     sphere or the shipped torus (centred on the origin, within 1 of it).
     ``extreme``: the ranges of ``--extreme`` (module docstring); the scene is drawn as

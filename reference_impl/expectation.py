@@ -292,7 +292,7 @@ def _nearest_drawn(r: Raster, corner_w: np.ndarray, near: float, beyond: float) 
     return max(min(float(w.min()), beyond), near)
 
 
-def with_cracks(exp: Expectation, background, raster: Raster | None = None) -> Expectation:
+def with_cracks(exp: Expectation, background) -> Expectation:
     """The ``mesh`` expectation for a ray caster that is not watertight.
 
     Pixel centres within the edge band of an edge between two triangles (the rasteriser's
@@ -304,10 +304,9 @@ def with_cracks(exp: Expectation, background, raster: Raster | None = None) -> E
     item 8b's ``u R``: each triangle's edge moves by up to ``K / w`` px on its own, whatever the
     shared vertex's own rounding (a stress review's plane of 2.4e-4-unit quads 310 units from the
     origin, seen from 0.04, let Mitsuba's rays through 0.03-0.06 px from edges, 0.08-0.15 of
-    ``K / w``; at 2^-7 px they failed). ``raster`` overrides ``exp.raster``.
+    ``K / w``; at 2^-7 px they failed).
     """
-    raster = exp.raster if raster is None else raster
-    pix = np.unique(raster.alt_pix[~raster.alt_tie])  # near an edge, not only a depth tie
+    pix = np.unique(exp.raster.alt_pix[~exp.raster.alt_tie])  # near an edge, not only a depth tie
     image, tolerance = exp.image.reshape(-1, 3), exp.tolerance.reshape(-1, 3)
     bg = np.asarray(background, dtype=np.float64)
     differs = np.any(np.abs(_display(image[pix]) - _display(bg)) > tolerance[pix], axis=1)

@@ -356,14 +356,13 @@ def make_torus(major: float = 0.7, minor: float = 0.3, slices: int = 48, rings: 
     return Mesh(positions, normals, np.stack([u.ravel(), v.ravel()], 1), triangles.astype(np.int64))
 
 
-def tessellate(surface: Surface, base_dir: Path | None = None) -> Mesh:
+def tessellate(surface: Surface) -> Mesh:
     """The triangle mesh of a case's surface (welded, smooth normals)."""
     if surface.kind == "plane":
         return make_plane(surface.size, surface.subdivisions)
     if surface.kind == "sphere":
         return make_uv_sphere(surface.radius, surface.slices, surface.stacks)
-    path = Path(surface.mesh_path)
-    return load_obj(path if path.is_absolute() or base_dir is None else base_dir / path)
+    return load_obj(Path(surface.mesh_path))
 
 
 def face_normals(mesh: Mesh) -> np.ndarray:

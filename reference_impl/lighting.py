@@ -5,7 +5,7 @@ the dtype it is given, so the same code evaluates the model in float64 (the trut
 and in float32 (what a GPU does). The GLSL names of the lab are reused: ``toLight``
 is ``l``, ``toEye`` is ``e``, ``di`` and ``si`` are the diffuse and specular factors.
 
-Source: the lab text, ``shared/seeds/000_6f18883b916d1e2d.txt`` ("8. Gyakorlat -
+Source: the lab text, ``../shared/seeds/000_6f18883b916d1e2d.txt`` ("8. Gyakorlat -
 01_Lights"), sections *Ambiens / Diffúz / Spekuláris fény számítása* and *Végső
 intenzitás számítása*.
 

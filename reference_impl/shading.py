@@ -7,9 +7,11 @@
 - ``flat``: one lighting value per triangle, from its provoking (last) vertex, of the
   unwelded mesh whose vertex normals are face normals.
 
-Each function returns the colour together with its tolerance (see
-:mod:`reference_impl.tolerance`), because the error model needs the intermediate
-values of the evaluation.
+The shaders (:func:`fragment_shader`, :func:`shade_fragments`, :func:`vertex_lighting`) return
+the colour or the lighting together with its tolerance (see :mod:`reference_impl.tolerance`),
+because the error model needs the intermediate values of the evaluation. The other functions
+are their steps (:func:`vertex_shader`, :func:`interpolate`, :func:`apply_texture`) and the
+error bounds of their inputs (:func:`position_rounding`, :func:`direction_error`).
 """
 
 from __future__ import annotations

@@ -154,7 +154,7 @@ from __future__ import annotations
 import numpy as np
 
 from .blocks import rows_per_block
-from .lighting import clamped_power
+from .lighting import clamped_power, rgb_scaled
 
 U = 2.0**-24
 EPS_DIR = 2.0**-18
@@ -261,11 +261,6 @@ def setup_error(aspect: np.ndarray) -> np.ndarray:
     :func:`interpolation_error`: a degenerate triangle must not make the tolerance infinite.
     """
     return np.fmin(4 * U * np.asarray(aspect, dtype=np.float64), 1.0)  # fmin: nan -> 1
-
-
-def _rgb(factor, rgb):
-    """``factor[:, None] * rgb`` with each channel contiguous (faster for the per-channel sums that follow)."""
-    return np.moveaxis(np.multiply.outer(rgb, factor), 0, -1)
 
 
 def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: float, direction_scale=1.0,
@@ -379,7 +374,7 @@ def lighting_tolerance(terms, material, light, eps_dir=None) -> tuple[np.ndarray
         if eps_dir is None:
             np.add(tol, EPS_NDL * Ld_Kd, out=tol, where=(ndl > -EPS_NDL)[:, None])
         else:
-            tol += _rgb(np.where(ndl > -eps_ndl, eps_ndl, 0.0), Ld_Kd)
+            tol += rgb_scaled(np.where(ndl > -eps_ndl, eps_ndl, 0.0), Ld_Kd)
     x = terms.e_dot_r.astype(np.float64, copy=False)
     has_spec = bool(np.any(Ls_Ks))
     if has_spec:
@@ -388,7 +383,7 @@ def lighting_tolerance(terms, material, light, eps_dir=None) -> tuple[np.ndarray
         err = np.zeros(len(x))
         si = terms.si[lit] if terms.si.dtype == np.float64 else None
         err[lit] = specular_factor_error(x[lit], s, si, _at(eps_edotr, lit))
-        tol += _rgb(err, Ls_Ks)
+        tol += rgb_scaled(err, Ls_Ks)
     guard_ambiguous = np.abs(ndl) <= eps_ndl if has_spec else np.zeros(len(ndl), dtype=bool)
     guard_specular = np.zeros((tol.shape[1], len(tol)), tol.dtype).T  # the layout of tol
     if np.any(guard_ambiguous):

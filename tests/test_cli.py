@@ -501,3 +501,15 @@ def test_a_zipped_submission_gets_a_row_that_says_to_unpack_it(tmp_path):
     (tmp_path / "dave.tar.gz").write_bytes(b"")
     assert "mkdir dave && tar -xf dave.tar.gz -C dave" in archive_problem(tmp_path / "dave.tar.gz")
     assert archive_problem(tmp_path / "typo.zip") is None  # no such file: not called an archive
+
+
+def test_a_render_judged_an_error_without_pixels_is_not_taken_for_a_ray_caster():
+    """An error verdict that judged no pixel (a non-finite tolerance) has no failing pixels to compare: the
+    ray-caster check says nothing rather than crash the run."""
+    from conformance.cases import load_case
+    from conformance.cli import _ray_cast
+    from conformance.judge import Verdict
+    from reference_impl.expectation import analytic_expectation
+
+    case = load_case(ROOT / "cases" / "02_diffuse_directional_plane.toml")
+    assert _ray_cast(case, analytic_expectation(case.scene).image, Verdict("error", "the tolerance is not finite")) == []

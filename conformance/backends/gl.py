@@ -29,7 +29,7 @@ class GLBackend(Backend):
     name = "gl"
     expectations = ("mesh",)
 
-    def __init__(self, shaders=None, gl_renderer: str = "any", timeout: float | None = None, profile="elte", **_):
+    def __init__(self, shaders=None, gl_renderer: str = "any", timeout: float | None = None, profile="elte"):
         from conformance.cli import DEFAULT_SHADERS
 
         self.shaders_dir = Path(shaders or DEFAULT_SHADERS)
@@ -141,7 +141,9 @@ class GLBackend(Backend):
         point = set(self.profile.uniforms["light_position"]) & names
         directional = set(self.profile.uniforms["light_direction"]) & names
         # Skip only when the shader is written for the other light type; with neither
-        # declared it is judged (and fails), so skipping can never make it pass.
+        # declared it is judged (and fails), so skipping can never make it pass. One declared but
+        # unused is judged too: the lab's starting point declares both, and a solution that left the
+        # directional light out scored 100 % against 67 % for one that tried it.
         if case.scene.light.kind == "point" and directional and not point:
             return f"the shader declares no uniform for point lights ({', '.join(self.profile.uniforms['light_position'])})"
         if case.scene.light.kind == "directional" and point and not directional:

@@ -26,7 +26,7 @@ from conformance.grading.glsl import (
     portability_warnings,
     strip_comments,
 )
-from conformance.grading.profiles import ATTRIBUTE_TYPES, UNIFORM_TYPES, Profile
+from conformance.grading.profiles import ATTRIBUTE_TYPES, OUTPUT_TYPES, UNIFORM_TYPES, Profile
 from reference_impl.camera import projection_matrix, view_matrix
 from reference_impl.expectation import drawn_mesh
 from reference_impl.geometry import normal_matrix
@@ -104,7 +104,7 @@ class BoundProgram:
                                                                                                 fname)  # fmt: skip
         out_names = [d.name for d in fdecl if d.storage == "out"]
         colour = next((n for n in profile.outputs["colour"] if n in out_names), None)
-        vec4_outs = [d for d in fdecl if d.storage == "out" and d.type == "vec4"]
+        vec4_outs = [d for d in fdecl if d.storage == "out" and d.type in OUTPUT_TYPES["colour"]]
         if colour is None and len(vec4_outs) == 1:  # one colour output under another name: use it
             colour = vec4_outs[0].name
             self.warnings.append(
@@ -306,8 +306,6 @@ class Renderer:
         if isinstance(bound, ShaderError):
             raise bound
         scene = case.scene
-        # A light uniform declared but unused is judged, not skipped: the lab's starting point declares both, and
-        # a solution that leaves the directional light out scored 100 % against 67 % for one that tried it.
         W, H = scene.camera.width, scene.camera.height
         mesh = drawn_mesh(scene)
         t0 = time.perf_counter()
@@ -365,7 +363,8 @@ def receive_message(stream):
     return pickle.loads(data)
 
 
-WORKER_MEMORY = 4 << 30  # bytes of data a worker may allocate (the 18 cases need about 0.2 GiB)
+# Bytes of data a worker may allocate: over the shipped cases it peaked at about 0.2 GiB (measured when there were 18).
+WORKER_MEMORY = 4 << 30
 
 
 def limit_memory(limit: int = WORKER_MEMORY) -> None:

@@ -266,7 +266,7 @@ class MitsubaBackend(Backend):
     watertight = False  # measured: a ray can slip between two triangles within ~1e-3 px of their edge
     world_coordinates = True  # the mesh's vertices, the eye and the instance's to_world, in float32
 
-    def __init__(self, variant: str | None = None, **_options):
+    def __init__(self, variant: str | None = None):
         if variant:
             self._requested, self._source = variant, f"the option variant={variant!r}"
         elif os.environ.get(VARIANT_ENV):

@@ -26,9 +26,6 @@ class ReferenceBackend(Backend):
     expectations = ("mesh", "analytic")
     informational = ("analytic",)
 
-    def __init__(self, **_options):
-        pass
-
     def availability(self) -> Availability:
         return Availability(True)
 

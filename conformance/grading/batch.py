@@ -64,8 +64,8 @@ def _printable(text: str) -> str:
     return "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
 
 
-def _row(name: str, sub: Path, folder: Path, problem: str | None) -> dict:
-    row = {"submission": name, "path": str(sub), "report": f"{quote(name)}/index.html", "status": "graded", "problem": "",
+def _row(name: str, folder: Path, problem: str | None) -> dict:
+    row = {"submission": name, "report": f"{quote(name)}/index.html", "status": "graded", "problem": "",
            "score": None, "cases_judged": 0, "cases_skipped": 0, "rubric": {}, "mistakes": [], "warnings": [],
            "names": "", "names_differ": False, "headline": "", "skipped_because": ""}  # what the summary reads, whatever went wrong
     results_file = folder / "results.json"
@@ -116,10 +116,10 @@ def _earlier_rows(out_dir: Path, graded: set[str]) -> list[dict]:
     rows = []
     for folder in sorted(p for p in out_dir.iterdir() if p.is_dir() and p.name not in graded):
         try:
-            path = json.loads((folder / "results.json").read_text())["submission"]["path"]
+            json.loads((folder / "results.json").read_text())["submission"]["path"]  # a submission's results have it
         except (OSError, ValueError, KeyError, TypeError):
             continue  # not a submission's folder
-        rows.append({**_row(folder.name, Path(str(path)), folder, None), "earlier": True})
+        rows.append({**_row(folder.name, folder, None), "earlier": True})
     return rows
 
 
@@ -241,7 +241,7 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
     pending = list(zip(names, submissions))
     running, rows = {}, {}
     for name, packed in zip(names[len(submissions):], archives):  # in the summary, not only on the terminal
-        rows[name] = _row(name, packed, out_dir / name, archive_problem(packed))
+        rows[name] = _row(name, out_dir / name, archive_problem(packed))
     with tqdm(total=len(pending), disable=quiet, unit="submission", desc="grading") as bar:
         while pending or running:
             while pending and len(running) < max(1, jobs):
@@ -252,9 +252,9 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
                 for g in case_globs or ():
                     cmd += ["--case", g]
                 log = (out_dir / f".{name}.log").open("w")
-                running[name] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), time.monotonic(), sub, log)
+                running[name] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), time.monotonic(), log)
             time.sleep(0.1)
-            for name, (proc, started, sub, log) in list(running.items()):
+            for name, (proc, started, log) in list(running.items()):
                 problem = None
                 if proc.poll() is None:
                     if time.monotonic() - started <= limit:
@@ -268,7 +268,7 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
                     problem = f"grading crashed (exit code {proc.returncode}): {' '.join(tail)}"
                 log.close()
                 del running[name]
-                rows[name] = _row(name, sub, out_dir / name, problem)
+                rows[name] = _row(name, out_dir / name, problem)
                 write_summary([rows[n] for n in names if n in rows], out_dir)
                 bar.update(1)
     ordered = [rows[n] for n in names]

@@ -326,8 +326,6 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     A mistake outside the lighting (a flipped image, a wrong texture lookup, an output curve) blames none: the
     terms may be right, and a student whose mistake is named loses no more than one whose mistake is not.
     """
-    from conformance.grading.variants import MISTAKES
-
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
     named += [() for m in diagnosis.get("mistakes", []) if m["id"] == "output-curve"]

@@ -260,7 +260,6 @@ def _diagnostics(npz: Path, assets: Path, stem: str, lut: np.ndarray) -> dict:
         "error": "",
         "width": W,
         "height": H,
-        "vmax": vmax,
         "colourbar": _colourbar(lut, vmax),
         "tolerance_range": (
             (_g(float(tol_judged.min())), _g(float(np.median(tol_judged))), _g(float(tol_judged.max())))
@@ -351,7 +350,6 @@ def _record_view(i: int, rec: dict, files: _Files, assets: Path, lut: np.ndarray
         "reason": str(rec.get("reason") or ""),
         "headline": reason_headline(str(rec.get("reason") or "")),
         "summary": str(rec.get("summary") or ""),
-        "has_metrics": bool(m),
         "ssim": _metric_text("ssim", m["ssim"]) if "ssim" in m else "–",
         "max_err": _g(m.get("max_abs_error")) if m else "–",
         "ratio": _g(m.get("max_error_over_tolerance")) if m else "–",

@@ -116,8 +116,11 @@ def test_unknown_variant_is_unavailable_with_the_fix():
     assert not availability.ok and availability.fatal and "llvm_ad_rgb or scalar_rgb" in availability.reason
 
 
-def test_unknown_options_are_ignored():
-    mb.MitsubaBackend(shaders="x", gl_renderer="any")  # what the CLI passes to every backend
+def test_a_backend_is_made_with_the_command_line_options_it_takes():
+    from conformance.backends.base import create_backend
+
+    backend = create_backend("mitsuba", shaders="x", gl_renderer="any", variant="scalar_rgb")  # what the CLI passes
+    assert isinstance(backend, mb.MitsubaBackend) and backend._requested == "scalar_rgb"
 
 
 # --------------------------------------------------------------------------------------

@@ -153,7 +153,7 @@ def test_summary_links_escape_the_folder_name_and_csv_cells_are_never_formulas(t
         folder = tmp_path / name
         folder.mkdir()
         (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-        rows.append(_row(name, folder, folder, None))
+        rows.append(_row(name, folder, None))
     html_path, csv_path = write_summary(rows, tmp_path)
     page = html_path.read_text()
     assert 'href="bob%20smith%20%232/index.html"' in page and "=SUM(1+1)&lt;b&gt;" in page
@@ -178,7 +178,7 @@ def test_summary_of_a_submission_that_does_not_compile_heads_with_the_message(tm
     folder = tmp_path / "broken"
     folder.mkdir()
     (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-    row = _row("broken", folder, folder, None)
+    row = _row("broken", folder, None)
     assert row["headline"] == "compile error: phong.frag:35:2: error: syntax error" and row["score"] == 0
     page_path, csv_path = write_summary([row], tmp_path)
     assert page_path.read_text().count("phong.frag:35:2") == 1  # the headline, not once per rubric item
@@ -237,7 +237,7 @@ def test_where_the_failures_are_confined_heads_the_summary(tmp_path):
     folder = tmp_path / "bgr"
     folder.mkdir()
     (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-    row = _row("bgr", folder, folder, None)
+    row = _row("bgr", folder, None)
     assert row["headline"].startswith("Every untextured case passes, so look at the texture")
     from conformance.grading.batch import _item_lines
 
@@ -638,7 +638,7 @@ def test_folder_names_in_out_are_unique_and_never_the_batchs_own_files():
 def test_a_summary_row_without_results_is_shown(tmp_path):
     """A submission whose grading was killed has no results.json: its row crashed the summary (a reviewer's
     batch lost every later submission)."""
-    row = _row("stalled", tmp_path / "stalled", tmp_path / "stalled", "timeout: grading took longer than 200 s")
+    row = _row("stalled", tmp_path / "stalled", "timeout: grading took longer than 200 s")
     page_path, csv_path = write_summary([row], tmp_path)
     assert "timeout: grading took longer than 200 s" in page_path.read_text()
     (csv_row,) = csv.DictReader(csv_path.open())
@@ -652,7 +652,7 @@ def test_the_summary_says_why_cases_were_left_out_of_the_score(tmp_path):
     folder = tmp_path / "sub"
     folder.mkdir()
     (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-    row = _row("sub", folder, folder, None)
+    row = _row("sub", folder, None)
     assert row["score"] == 1.0
     page_path, csv_path = write_summary([row], tmp_path)
     said = "1 case: the shader declares no uniform for directional lights (light_dir)"
