@@ -190,12 +190,18 @@ class Run:
         usable = isinstance(image, np.ndarray) and np.issubdtype(image.dtype, np.floating)
         shown = image if usable and image.shape == exp.image.shape else None  # else the verdict says what is wrong
         _write_images(self.out_dir, rec, shown, exp, case.extra_tolerance)
-        if self.on_failure and verdict.status != "passed" and shown is not None:
-            t0 = time.perf_counter()
-            rec.update(self.on_failure(case, backend, replace(render, image=image), exp, verdict))
-            rec["seconds"]["diagnosis"] = time.perf_counter() - t0
-        elif self.on_pass and verdict.status == "passed":
-            rec.update(self.on_pass(case, backend, render))
+        try:
+            if self.on_failure and verdict.status != "passed" and shown is not None:
+                t0 = time.perf_counter()
+                rec.update(self.on_failure(case, backend, replace(render, image=image), exp, verdict))
+                rec["seconds"]["diagnosis"] = time.perf_counter() - t0
+            elif self.on_pass and verdict.status == "passed":
+                rec.update(self.on_pass(case, backend, render))
+        except Exception as exc:  # noqa: BLE001 - the suite's own bug in a diagnosis: the verdict stands, the run goes on
+            where = traceback.extract_tb(exc.__traceback__)[-1]
+            rec["diagnosis"] = {"mistakes": [], "terms": {}, "sentence": (
+                f"diagnosis impossible: it raised {type(exc).__name__}: {exc} (at {Path(where.filename).name}:"
+                f"{where.lineno}), a bug of the suite's; the verdict stands")}  # fmt: skip
 
     @staticmethod
     def _ray_caster_mesh(case, backend, exp, cache):

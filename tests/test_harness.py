@@ -218,3 +218,18 @@ def test_a_raster_too_wide_to_fit_in_memory_is_skipped_as_unjudgeable(tmp_path):
     results = run_cases([case], [caster], tmp_path, quiet=True)
     (record,) = results["records"]
     assert record["status"] == "skipped" and "(triangle, pixel) pairs" in record["reason"]
+
+
+def test_a_diagnosis_that_breaks_leaves_the_verdict_and_the_run_goes_on(tmp_path):
+    """A bug of the suite's own diagnosis (the ray-caster check read metrics an error verdict lacks) crashed the
+    whole run; now the record keeps its verdict and says what broke, and the next case is judged."""
+    from conformance.harness import Run
+
+    def diagnose(*_):
+        raise KeyError("failing_pixels")
+
+    run = Run([_Port(lambda image: image + 0.2)], tmp_path, on_failure=diagnose)
+    records = run.case(CASE) + run.case(CASE)
+    assert [r["status"] for r in records] == ["failed", "failed"]
+    assert records[0]["diagnosis"]["sentence"].startswith("diagnosis impossible: it raised KeyError: 'failing_pixels' "
+                                                          "(at test_harness.py:")  # fmt: skip
