@@ -40,6 +40,14 @@ SLOW_RENDER_FACTOR = 50.0
 SUSPECT_RENDER_S = 0.1
 
 
+def _runaway_diagnosis(seconds: float) -> dict:
+    """The diagnosis of a render that ran away: no term is blamed, the case counts against its mode and its light."""
+    return {"mistakes": [], "terms": {}, "runaway_seconds": seconds, "sentence": (
+        f"The render took more than {SLOW_RENDER_FACTOR:g} times the lab's shaders' time: a loop that runs far longer "
+        "than it should (one whose counter never changes?). llvmpipe stops such a loop after many iterations, so what "
+        "it drew, right or wrong, is not what the shader means; on a GPU the draw may never end.")}  # fmt: skip
+
+
 def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
     """A :class:`Run` that judges against the admissible range and diagnoses failures."""
 
@@ -83,23 +91,20 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         try:
             seconds = runaway(case, render.seconds.get("render", 0.0))
             if seconds is not None:  # its image is wherever the driver stopped the loop: it tells nothing of the terms
-                return {"diagnosis": {"mistakes": [], "terms": {}, "runaway_seconds": seconds, "sentence": (
-                    f"The render took more than {SLOW_RENDER_FACTOR:g} times the lab's shaders' time: a loop that runs "
-                    "far longer than it should (one whose counter never changes?); llvmpipe stops such a loop after "
-                    "many iterations, so what it drew is not what the shader means.")}}  # fmt: skip
+                return {"diagnosis": _runaway_diagnosis(seconds)}
             return {"diagnosis": _what_the_shaders_use(case, diagnose(case, render.image, exp, rerender), render.info,
                                                        backend.profile, declared)}  # fmt: skip
         except BackendError as exc:
             return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": f"diagnosis impossible: {exc}"}}
 
     def on_pass(case, _backend, render):
-        """A right image drawn by a runaway loop (one in a term the case zeroes) is a warning: a GPU may hang on it."""
-        if runaway(case, render.seconds.get("render", 0.0)) is None:
+        """A right image drawn by a runaway loop (one in a term the case zeroes, or whose result is not used) fails
+        like a wrong one: on a GPU the same draw may never end (a teacher's loop scored 100 % with a warning)."""
+        seconds = runaway(case, render.seconds.get("render", 0.0))
+        if seconds is None:
             return {}
-        warning = (f"the {case.scene.shading} shaders drew right images, but some took more than "
-                   f"{SLOW_RENDER_FACTOR:g} times the lab's shaders' time: a loop that runs far longer than it should "
-                   "(one whose counter never changes?), which llvmpipe stops after many iterations and a GPU may not")
-        return {"info": {**render.info, "warnings": [*render.info.get("warnings", []), warning]}}
+        diagnosis = _runaway_diagnosis(seconds)
+        return {"status": "failed", "reason": f"runaway loop: {diagnosis['sentence']}", "diagnosis": diagnosis}
 
     run = Run([backend], out_dir, command, expectation=expectation, on_failure=on_failure, on_pass=on_pass)
     close = run.close

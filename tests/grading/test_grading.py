@@ -351,9 +351,9 @@ def test_a_runaway_loop_is_told_as_one(tmp_path):
     assert items["Phong"]["score"] == 0
 
 
-def test_a_runaway_loop_in_a_passing_case_is_a_warning(tmp_path):
-    """The same loop on a case with Ks = 0 draws the right image, slowly: the case passes, and the batch's warnings
-    say so (a GPU may hang where llvmpipe stops the loop). The lab's shaders on the same case get no warning."""
+def test_a_runaway_loop_whose_image_comes_out_right_fails_as_one(tmp_path):
+    """The same loop on a case with Ks = 0 draws the right image, slowly: a teacher's endless loop scored 100 % (with
+    a warning) where a GPU may never finish the draw. It fails like the runaway above; the lab's shaders pass."""
     folder = tmp_path / "runaway"
     folder.mkdir()
     (folder / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
@@ -363,11 +363,14 @@ def test_a_runaway_loop_in_a_passing_case_is_a_warning(tmp_path):
                                                       "int k = 0; while (k < int(specular_power)) { si *= x; si += 1e-7; }"))
     (case,) = [c for c in CASES if c.name == "02_diffuse_directional_plane"]
     assert not np.any(case.scene.material.Ks)
-    for shaders, warned in ((folder, True), (ROOT / "shaders" / "reference", False)):
-        (record,) = _grade(shaders, tmp_path / shaders.name, [case])["records"]
-        assert record["status"] == "passed"
-        runaway = [w for w in record["info"].get("warnings", []) if "runs far longer than it should" in w]
-        assert bool(runaway) == warned, record["info"]
+    (lab,) = _grade(ROOT / "shaders" / "reference", tmp_path / "lab", [case])["records"]
+    assert lab["status"] == "passed" and "diagnosis" not in lab
+    (record,) = _grade(folder, tmp_path / "out", [case])["records"]
+    assert record["status"] == "failed" and record["metrics"]["failing_pixels"] == 0  # the image itself conforms
+    assert record["reason"].startswith("runaway loop: The render took ") and record["diagnosis"]["runaway_seconds"] > 0
+    items = rubric([record])
+    assert items["diffuse"]["score"] is None and "ran away" in items["diffuse"]["feedback"]
+    assert items["Phong"]["score"] == 0 and items["directional light"]["score"] == 0
 
 
 def test_one_slow_draw_is_not_taken_for_a_runaway_loop(tmp_path):
