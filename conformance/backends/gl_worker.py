@@ -87,7 +87,7 @@ def _written(source: str, name: str) -> bool:
     if re.search(rf"(?m)^[ \t]*#.*\b{re.escape(name)}\b", code):
         return True
     code = re.sub(r"\bout\b[^;{}]*;", ";", code)  # out vec4 fs_out_col, other;
-    return re.search(rf"\b{re.escape(name)}\b\s*(?:\.\w+|\[[^\]]*\])?\s*(?:[-+*/]?=(?!=)|[,)])", code) is not None
+    return re.search(rf"\b{re.escape(name)}\b(?:\s*(?:\.\s*\w+|\[[^\]]*\]))*\s*(?:[-+*/]?=(?!=)|[,)])", code) is not None
 
 
 class BoundProgram:
@@ -116,11 +116,11 @@ class BoundProgram:
                 f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}. "
                 f"Fix: declare `out vec4 {profile.outputs['colour'][0]};` and write the colour to it"
             )
-        if not _written(pair.fragment_source, colour):
+        if not _written(pair.fragment_source, colour):  # GLSL leaves the output undefined: no image to judge
             line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
-            self.warnings.append(f"{fname}:{line}: out {colour} is declared but never written: the image is whatever "
-                                 "the driver reads there (Mesa: another output the shader writes; a strict driver: "
-                                 f"nothing). Fix: write the colour to {colour}")  # fmt: skip
+            raise ShaderError(f"{fname}:{line}: out {colour} is declared but never written: the image would be "
+                              "whatever the driver reads there (Mesa: another output the shader writes; a strict "
+                              f"driver: nothing). Fix: write the colour to {colour}")  # fmt: skip
         try:
             self.prog = ctx.program(
                 vertex_shader=pair.vertex_source,

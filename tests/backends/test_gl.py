@@ -404,23 +404,26 @@ def test_a_built_in_the_core_profile_removed_is_warned_of(tmp_path):
     assert any(w.startswith("phong.frag:") and "texture2D is not in GLSL 330 core profile" in w for w in warnings)
 
 
-def test_a_colour_output_never_written_is_warned_of(tmp_path, reference_gl):
+def test_a_colour_output_never_written_is_an_error(tmp_path, reference_gl):
     """A teacher's shader declared fs_out_col and wrote outColor: Mesa put outColor where fs_out_col was, and it
-    scored 100 %; a strict driver draws nothing."""
+    scored 100 %; a strict driver draws nothing. Warned of, another teacher's (the colour left in a local) was
+    diagnosed as code the compiler removed, or as NaN output: GLSL leaves the output undefined, so nothing is judged."""
     frag = REF_FRAG.replace("out vec4 fs_out_col;", "out vec4 fs_out_col;\nout vec4 outColor;").replace(
         "fs_out_col = vec4(", "outColor = vec4(")
     backend = _backend(_submission(tmp_path, frag=frag))
     try:
-        warned = backend.render(CASE, "mesh").info["warnings"]
+        with pytest.raises(BackendError, match=r"phong.frag:8: out fs_out_col is declared but never written.* Fix: "
+                                               r"write the colour to fs_out_col"):  # fmt: skip
+            backend.render(CASE, "mesh")
         lab = reference_gl.render(CASE, "mesh").info.get("warnings", [])
     finally:
         backend.close()
-    assert any(w.startswith("phong.frag:8: out fs_out_col is declared but never written") for w in warned), warned
     assert not any("never written" in w for w in lab)
 
 
 @pytest.mark.parametrize("body, written", [
     ("fs_out_col = vec4(1);", True), ("fs_out_col.rgb *= 2.0;", True), ("shade(fs_out_col);", True),
+    ("fs_out_col.rgb.r = 1.0;", True), ("fs_out_col . a = 1.0;", True), ("fs_out_col[3] = 1.0;", True),
     ("outColor = vec4(1);", False), ("vec4 c = vec4(1); outColor = c == fs_out_col ? c : c;", False),
 ])  # fmt: skip
 def test_whether_the_colour_output_is_written_is_read_from_the_source(body, written):
