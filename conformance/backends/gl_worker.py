@@ -162,10 +162,13 @@ class BoundProgram:
                     f"no uniform for {role} ({' or '.join(profile.uniforms[role])}): the harness cannot set it{aside}"
                 )
         if "MVP" not in self.uniforms and not {"proj", "view", "world"} <= set(self.uniforms):
-            errors.append(
-                f"{vname}: no active transform: declare `uniform mat4 {profile.uniforms['MVP'][0]};` "
-                "(or proj, view and world) and set gl_Position = MVP * vec4(position, 1)"
-            )
+            mvp = profile.uniforms["MVP"][0]
+            if not _written(pair.vertex_source, "gl_Position"):  # a teacher's was told to declare the MVP it had
+                errors.append(f"{vname}: gl_Position is never written, so nothing is drawn. Fix: set gl_Position = "
+                              f"{mvp} * vec4(position, 1)")  # fmt: skip
+            else:
+                errors.append(f"{vname}: no active transform: declare `uniform mat4 {mvp};` (or proj, view and "
+                              f"world) and set gl_Position = {mvp} * vec4(position, 1)")  # fmt: skip
         if errors:
             if len(unnamed) > 4:  # most of them: first, so that it heads the report
                 errors.insert(0, f"The shaders declare hardly any of the {profile.name} profile's names (none of "

@@ -421,6 +421,23 @@ def test_a_colour_output_never_written_is_an_error(tmp_path, reference_gl):
     assert not any("never written" in w for w in lab)
 
 
+@pytest.mark.parametrize("line, error", [
+    ("", r"phong.vert: gl_Position is never written, so nothing is drawn. Fix: set gl_Position = MVP \* vec4"),
+    ("gl_Position = vec4(vs_in_pos, 1);", r"phong.vert: no active transform: declare `uniform mat4 MVP;`"),
+])  # fmt: skip
+def test_a_vertex_shader_without_a_transform_is_told_what_it_lacks(tmp_path, line, error):
+    """A teacher's vertex shader that never wrote gl_Position was told to declare the MVP it declared."""
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text()
+    transform = "gl_Position = MVP * vec4(vs_in_pos, 1);"
+    assert transform in vert
+    backend = _backend(_submission(tmp_path, vert=vert.replace(transform, line)))
+    try:
+        with pytest.raises(BackendError, match=error):
+            backend.render(CASE, "mesh")
+    finally:
+        backend.close()
+
+
 @pytest.mark.parametrize("body, written", [
     ("fs_out_col = vec4(1);", True), ("fs_out_col.rgb *= 2.0;", True), ("shade(fs_out_col);", True),
     ("fs_out_col.rgb.r = 1.0;", True), ("fs_out_col . a = 1.0;", True), ("fs_out_col[3] = 1.0;", True),
