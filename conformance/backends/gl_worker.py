@@ -25,6 +25,7 @@ from conformance.grading.glsl import (
     names_in_code,
     portability_warnings,
     strip_comments,
+    uniform_block_members,
 )
 from conformance.grading.profiles import ATTRIBUTE_TYPES, OUTPUT_TYPES, UNIFORM_TYPES, Profile
 from reference_impl.camera import projection_matrix, view_matrix
@@ -152,15 +153,23 @@ class BoundProgram:
                 f"{vname}: no active vertex position attribute ({' or '.join(profile.attributes['position'])}). "
                 f"Fix: declare `in vec3 {profile.attributes['position'][0]};` and use it for gl_Position{also}"
             )
-        unnamed = []
+        unnamed, in_blocks = [], {}
+        blocks = {**uniform_block_members(pair.vertex_source), **uniform_block_members(pair.fragment_source)}
         for role in ("La", "Ld", "Ls", "Ka", "Kd", "Ks", "specular_power", "eye"):
-            if role not in self.uniforms and not any(("uniform", n) in declared for n in profile.uniforms[role]):
+            if role not in self.uniforms and (member := next((n for n in profile.uniforms[role] if n in blocks), None)):
+                in_blocks[member] = blocks[member]
+            elif role not in self.uniforms and not any(("uniform", n) in declared for n in profile.uniforms[role]):
                 unnamed.append(profile.uniforms[role][0])
                 # shaders that light in view space need no eye position: say so rather than alarm
                 aside = " (fine if the shaders light in view space)" if role == "eye" else ""
                 self.warnings.append(
                     f"no uniform for {role} ({' or '.join(profile.uniforms[role])}): the harness cannot set it{aside}"
                 )
+        for block in sorted({b for b, _ in in_blocks.values()}):  # a teacher's std140 block was told "no uniform"
+            names = [n for n, (b, _) in in_blocks.items() if b == block]
+            errors.append(f"the uniform block {block} (line {in_blocks[names[0]][1]}) holds {', '.join(names)}: the "
+                          "harness sets plain uniforms and binds no uniform buffer, so they would stay 0. Fix: "
+                          f"declare them as plain uniforms (uniform vec3 {names[0]}; ...)")  # fmt: skip
         if "MVP" not in self.uniforms and not {"proj", "view", "world"} <= set(self.uniforms):
             mvp = profile.uniforms["MVP"][0]
             if not _written(pair.vertex_source, "gl_Position"):  # a teacher's was told to declare the MVP it had

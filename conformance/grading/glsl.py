@@ -178,6 +178,28 @@ def compile_messages(log: str, stage_files: dict[str, str]) -> list[str]:
     return out
 
 
+_UNIFORM_BLOCK = re.compile(r"\buniform\s+(\w+)\s*\{([^{}]*)\}")  # no nested braces: linear
+
+
+def uniform_block_members(source: str) -> dict[str, tuple[str, int]]:
+    """The members of the uniform blocks (``uniform Lighting { vec3 La; ... };``): name -> (block, line).
+
+    Their values live in a uniform buffer, which the harness does not bind (it sets plain uniforms), so a role
+    played by one is never set.
+    """
+    code = _without_directives(strip_comments(source))
+    members = {}
+    for block in _UNIFORM_BLOCK.finditer(code):
+        line = code.count("\n", 0, block.start()) + 1
+        for statement in block.group(2).split(";"):
+            declarators = re.sub(r"\[[^\]]*\]", "", statement).split(",")
+            words = re.findall(r"\w+", declarators[0])
+            for name in (words[-1:] if len(words) > 1 else []) + [d.strip() for d in declarators[1:]]:
+                if re.fullmatch(r"\w+", name):
+                    members[name] = (block.group(1), line)
+    return members
+
+
 def names_in_code(sources) -> set[str]:
     """The names code in ``sources`` uses: not in a comment or a preprocessor line, not in a declaration (a
     statement whose storage keyword has only qualifiers before it), not the members of an interface block or a

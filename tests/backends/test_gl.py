@@ -438,6 +438,20 @@ def test_a_vertex_shader_without_a_transform_is_told_what_it_lacks(tmp_path, lin
         backend.close()
 
 
+def test_colours_in_a_uniform_block_are_an_error_that_says_so(tmp_path):
+    """A teacher's std140 block of the colours was told "no uniform for Ka" (and "nothing was drawn")."""
+    plain = "uniform vec3 La;\nuniform vec3 Ld;"
+    assert plain in REF_FRAG
+    frag = REF_FRAG.replace(plain, "layout(std140) uniform Lighting {\n\tvec3 La;\n\tvec3 Ld;\n};")
+    backend = _backend(_submission(tmp_path, frag=frag))
+    try:
+        with pytest.raises(BackendError, match=r"the uniform block Lighting \(line \d+\) holds La, Ld: the harness "
+                                               r"sets plain uniforms .* Fix: declare them as plain uniforms"):  # fmt: skip
+            backend.render(CASE, "mesh")
+    finally:
+        backend.close()
+
+
 @pytest.mark.parametrize("body, written", [
     ("fs_out_col = vec4(1);", True), ("fs_out_col.rgb *= 2.0;", True), ("shade(fs_out_col);", True),
     ("fs_out_col.rgb.r = 1.0;", True), ("fs_out_col . a = 1.0;", True), ("fs_out_col[3] = 1.0;", True),

@@ -1,6 +1,12 @@
 """Reading GLSL without a GPU: declarations (as students write them) and compile logs."""
 
-from conformance.grading.glsl import compile_messages, declarations, names_in_code, portability_warnings
+from conformance.grading.glsl import (
+    compile_messages,
+    declarations,
+    names_in_code,
+    portability_warnings,
+    uniform_block_members,
+)
 
 SOURCE = """#version 330 core
 // uniform vec3 commented_out;
@@ -65,3 +71,10 @@ void main() { vec3 e = normalize(eye_pos - p); colour = vec4(material.Kd + light
 def test_names_in_code_is_linear_on_a_long_statement():
     # the pattern that made a searched regular expression take a minute (see glsl._KEYWORD)
     assert "Ka" not in names_in_code(["uniform flat " * 40_000 + "{" + "x " * 100_000])
+
+
+def test_the_members_of_uniform_blocks_are_read_with_their_block_and_line():
+    source = ("#version 330 core\n// uniform Fake { vec3 X; };\nuniform vec3 eye_pos;\nlayout(std140) uniform Lighting {\n"
+              "  vec3 La; vec3 Ld, Ls;\n  float shininess[2];\n} lighting;\nuniform mat4 MVP;\n")  # fmt: skip
+    assert uniform_block_members(source) == {name: ("Lighting", 4) for name in ("La", "Ld", "Ls", "shininess")}
+    assert uniform_block_members("uniform vec3 La;\nstruct Light { vec3 La; };\n") == {}
