@@ -235,6 +235,7 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
     # One failing case has every property of its own: two are the least that show a pattern (a teacher's exponent
     # capped at 128 failed case 11 alone, and was told to look at the directional light).
     confined = {dimension for (dimension, *_), n in zip(_CONFINEMENTS, evidence) if n >= 2 and n == max(evidence)}
+    pervasive = _outside_the_lighting_on_most(records)
     out = {}
     for item, tag in RUBRIC:
         # A render that broke undiagnosed (a compile error, a timeout), or drew nothing, says nothing of the lighting
@@ -255,8 +256,12 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
             continue
         # Failures confined to textured cases that spoil every lit term alike are the texture's, not the lighting
         # terms' (swapped uv cost all three); one that spoils one term (specular added after the texture) is its.
+        # Likewise the failures that name nothing and spoil every term of a submission whose failures mostly name a
+        # mistake outside the lighting (a teacher's sqrt() output went unnamed on the 5 cases of narrow colour range,
+        # and those charged all three terms).
         failed = [r for r in judged if _fails_item(r, tag)
-                  and not (tag in _TERM_TAGS and "texture" in confined and _textured(r) and every_term_off(r))]  # fmt: skip
+                  and not (tag in _TERM_TAGS and every_term_off(r) and (("texture" in confined and _textured(r))
+                                                                         or (pervasive and not _diagnosed(r))))]  # fmt: skip
         passed = len(judged) - len(failed)
         entry = {"judged": len(judged), "passed": passed, "score": passed / len(judged), "feedback": ""}
         if failed:
@@ -301,6 +306,15 @@ def _shows_no_term(record: dict) -> bool:
     undiagnosed_error = record["status"] == "error" and not _diagnosed(record)
     diagnosis = record.get("diagnosis", {})
     return undiagnosed_error or bool(diagnosis.get("nothing_drawn")) or "runaway_seconds" in diagnosis
+
+
+def _outside_the_lighting_on_most(records: list[dict]) -> bool:
+    """Whether more than half of the failed cases (two at least) name a mistake outside the lighting (the geometry,
+    the texture, the output: :attr:`Variant.terms` ``()``, or the output curve)."""
+    outside = {m.id for m in MISTAKES if m.terms == ()} | {"output-curve"}
+    failed = [r for r in records if r["status"] in ("failed", "error") and not _shows_no_term(r)]
+    named = [r for r in failed if any(m["id"] in outside for m in r.get("diagnosis", {}).get("mistakes", []))]
+    return len(named) >= 2 and 2 * len(named) > len(failed)
 
 
 def _diagnosed(record: dict) -> bool:

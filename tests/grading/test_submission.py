@@ -995,3 +995,20 @@ def test_a_render_that_broke_in_one_case_of_an_item_names_the_case():
                _record("02_diffuse_directional_plane", "passed", ["directional"])]  # fmt: skip
     assert rubric(records)["directional light"]["feedback"] == (
         "1 of 2 directional light cases fail: NaN or infinite output at 3 pixels (case 11_high_exponent_sphere)")
+
+
+@pytest.mark.parametrize("curved, charged", [(3, False), (1, True)])
+def test_an_output_curve_named_on_most_failures_stands_for_the_unnamed_ones(curved, charged):
+    """A teacher's sqrt() output was named output-curve on 16 of 21 cases; the 5 of narrow colour range named
+    nothing, their term check found every term wrong, and ambient, diffuse and specular were charged. Where the
+    curve is named on most failures, such cases count against the mode and the light only; where it is not, the
+    terms are charged as before."""
+    every_term_wrong = {"ambient": "wrong", "diffuse": "wrong", "specular": "not in case"}
+    records = [_record(f"c{i}", "failed", ["ambient", "diffuse", "point", "phong"], mistakes=[{"id": "output-curve"}])
+               for i in range(curved)]  # fmt: skip
+    records += [_record(f"u{i}", "failed", ["ambient", "diffuse", "point", "phong"], mistakes=[]) for i in range(2)]
+    for r in records[curved:]:
+        r["diagnosis"]["terms"] = every_term_wrong
+    items = rubric(records)
+    assert (items["ambient"]["score"] < 1) is charged and (items["diffuse"]["score"] < 1) is charged
+    assert items["point light"]["score"] == 0 and items["Phong"]["score"] == 0
