@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from reference_impl import texture as tex
-from reference_impl.camera import normalize
+from reference_impl.camera import normalize, view_matrix
 from reference_impl.expectation import Expectation, clip_positions, drawn_mesh, mesh_raster, mvp_matrix
 from reference_impl.geometry import normal_matrix
 from reference_impl.lighting import ambient_term, diffuse_term, power, reflect, specular_term
@@ -58,6 +58,7 @@ class Variant:
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
     view_sign: float = 1.0  # e = normalize(c - p); -1: normalize(p - c)
     view_normalize: bool = True  # False: e = c - p
+    eye_from_view: bool = False  # c = view[3].xyz, the view matrix's translation (-R c), not the eye
     blinn: bool = False
     blinn_power_scale: float = 1.0  # Blinn-Phong's exponent as a multiple of specular_power
     light_direction_sign: float = -1.0  # l = -normalize(d); +1: normalize(d)
@@ -70,6 +71,7 @@ class Variant:
     vertex_normalize: bool = False  # normalise it in the vertex shader too
     lit_normal_normalize: bool = True  # Gouraud and flat: normalise the transformed normal before lighting
     normal_through: str = "worldIT"  # worldIT | world | world_w1 | model (not transformed)
+    normal_sign: float = 1.0  # -1: the normal points into the surface
     world_position: bool = True
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
@@ -133,6 +135,16 @@ MISTAKES = [
     Variant("reflect-light-not-normalized", "the light vector reflected for the highlight is not normalised "
             "(light_pos - position, or -light_dir)", "reflect the normalised light vector: r = reflect(-toLight, n) "
             "with toLight = normalize(light_pos - position)", reflect_light_normalize=False, terms=('specular',)),
+    # a teacher reviewer's student: the translation column of the view matrix is not the camera's position
+    Variant("eye-from-view-matrix", "the eye position is taken from the view matrix's translation, view[3].xyz, "
+            "which is -R * eye (the world origin seen from the camera), not the eye",
+            "use eye_pos, the eye's world position (the eye is inverse(view)[3].xyz, not view[3].xyz)",
+            eye_from_view=True, terms=('specular',)),
+    # a teacher reviewer's flat shader: normalize(cross(dFdy(p), dFdx(p))), the operands the other way round
+    Variant("normal-inward", "the normal points into the surface: lit from behind, dark where the light falls",
+            "make the normal point out of the surface (a face normal from derivatives is "
+            "normalize(cross(dFdx(p), dFdy(p))); the other operand order points in)", normal_sign=-1.0,
+            terms=('diffuse', 'specular')),
     Variant("view-vector-not-normalized", "the view vector eye_pos - position is used without normalising it",
             "normalise the view vector: e = normalize(eye_pos - position)", view_normalize=False, terms=('specular',)),
     Variant("light-position-world", "the light position goes through world, like the object's vertices",
@@ -281,7 +293,8 @@ def _lighting(scene: Scene, p, n, v: Variant):
     if v.diffuse:
         total = total + diffuse_term(di, light.Ld, Kd)
     if v.specular:  # computed even with Ks = 0: NaN * 0 is still NaN, as on a GPU
-        toEye = v.view_sign * (np.asarray(scene.camera.eye) - p)
+        eye = view_matrix(scene.camera)[:3, 3] if v.eye_from_view else np.asarray(scene.camera.eye)
+        toEye = v.view_sign * (eye - p)
         toEye = normalize(toEye) if v.view_normalize else toEye
         if v.blinn:
             x = np.sum(n * normalize(toLight + toEye), axis=-1)
@@ -313,6 +326,7 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
         norm = mesh.normals
     else:  # world with w = 1
         norm = mesh.normals @ world[:3, :3].T + world[:3, 3]
+    norm = v.normal_sign * norm
     if v.vertex_normalize:
         norm = normalize(norm)
     return pos, norm
