@@ -91,7 +91,7 @@ class Run:
     ``expectation(case, kind)`` replaces the strict expectation (grading widens it
     to the admissible variants); ``on_failure(case, backend, render, expectation,
     verdict)`` may return extra fields for a failed or broken record (the diagnosis), and
-    ``on_pass(case, backend, render)`` for a passed one (grading fails a runaway loop's right image).
+    ``on_pass(case, backend, render)`` for a passed one (grading's warning of a runaway loop).
     """
 
     def __init__(self, backends: list[Backend], out_dir: Path, command=None, expectation=None, on_failure=None,

@@ -88,7 +88,9 @@ def _written(source: str, name: str) -> bool:
     if re.search(rf"(?m)^[ \t]*#.*\b{re.escape(name)}\b", code):
         return True
     code = re.sub(r"\bout\b[^;{}]*;", ";", code)  # out vec4 fs_out_col, other;
-    return re.search(rf"\b{re.escape(name)}\b(?:\s*(?:\.\s*\w+|\[[^\]]*\]))*\s*(?:[-+*/]?=(?!=)|[,)])", code) is not None
+    access = r"(?:\s*(?:\.\s*\w+|\[(?:[^\[\]]|\[[^\]]*\])*\]))*"  # .rgb, [i], [k[0]]
+    written = rf"\b{re.escape(name)}\b{access}\s*(?:[-+*/]?=(?!=)|\+\+|--|[,)])|(?:\+\+|--)\s*{re.escape(name)}\b"
+    return re.search(written, code) is not None
 
 
 class BoundProgram:
@@ -117,11 +119,6 @@ class BoundProgram:
                 f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}. "
                 f"Fix: declare `out vec4 {profile.outputs['colour'][0]};` and write the colour to it"
             )
-        if not _written(pair.fragment_source, colour):  # GLSL leaves the output undefined: no image to judge
-            line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
-            raise ShaderError(f"{fname}:{line}: out {colour} is declared but never written: the image would be "
-                              "whatever the driver reads there (Mesa: another output the shader writes; a strict "
-                              f"driver: nothing). Fix: write the colour to {colour}")  # fmt: skip
         try:
             self.prog = ctx.program(
                 vertex_shader=pair.vertex_source,
@@ -133,6 +130,12 @@ class BoundProgram:
             lines += _non_ascii_hints(lines, {vname: pair.vertex_source, fname: pair.fragment_source})
             kind = "link" if "Linker" in str(exc) else "compile"
             raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given (or the line before: a missing ; is reported where the next statement starts)") from None
+        # After the compiler (a typo in the output's name is its error): GLSL leaves an unwritten output undefined
+        if not _written(pair.fragment_source, colour):
+            line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
+            raise ShaderError(f"{fname}:{line}: out {colour} is declared but never written: the image would be "
+                              "whatever the driver reads there (Mesa: another output the shader writes; a strict "
+                              f"driver: nothing). Fix: write the colour to {colour}")  # fmt: skip
         declared = {}
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))
@@ -153,24 +156,34 @@ class BoundProgram:
                 f"{vname}: no active vertex position attribute ({' or '.join(profile.attributes['position'])}). "
                 f"Fix: declare `in vec3 {profile.attributes['position'][0]};` and use it for gl_Position{also}"
             )
-        unnamed, in_blocks = [], {}
-        blocks = {**uniform_block_members(pair.vertex_source), **uniform_block_members(pair.fragment_source)}
+        # Roles the code reads from a uniform block (a UBO), which the harness does not bind: a teacher's std140 block
+        # of the colours was told "no uniform for Ka"; a member the code never reads is only a leftover.
+        blocks = {name: (file, block, line) for file, source in ((vname, pair.vertex_source), (fname, pair.fragment_source))
+                  for name, (block, line, instance) in uniform_block_members(source).items()
+                  if (instance or name) in self._names_in_code}  # fmt: skip
+        in_blocks = {}  # role -> the block member that plays it
+        for role, names in profile.uniforms.items():
+            member = next((n for n in names if n in blocks), None)
+            if role not in self.uniforms and member:
+                in_blocks[role] = member
+        for file, block, line in sorted({blocks[member] for member in in_blocks.values()}):
+            held = {role: member for role, member in in_blocks.items() if blocks[member][:2] == (file, block)}
+            plain = "; ".join(f"uniform {UNIFORM_TYPES[role][0]} {member}" for role, member in held.items())
+            errors.append(f"{file}:{line}: the uniform block {block} holds {', '.join(held.values())}: the harness "
+                          "sets plain uniforms and binds no uniform buffer, so they would stay 0. Fix: declare them "
+                          f"as plain uniforms ({plain};)")  # fmt: skip
+        unnamed = []
         for role in ("La", "Ld", "Ls", "Ka", "Kd", "Ks", "specular_power", "eye"):
-            if role not in self.uniforms and (member := next((n for n in profile.uniforms[role] if n in blocks), None)):
-                in_blocks[member] = blocks[member]
-            elif role not in self.uniforms and not any(("uniform", n) in declared for n in profile.uniforms[role]):
+            if role not in self.uniforms and role not in in_blocks and not any(("uniform", n) in declared
+                                                                                 for n in profile.uniforms[role]):
                 unnamed.append(profile.uniforms[role][0])
                 # shaders that light in view space need no eye position: say so rather than alarm
                 aside = " (fine if the shaders light in view space)" if role == "eye" else ""
                 self.warnings.append(
                     f"no uniform for {role} ({' or '.join(profile.uniforms[role])}): the harness cannot set it{aside}"
                 )
-        for block in sorted({b for b, _ in in_blocks.values()}):  # a teacher's std140 block was told "no uniform"
-            names = [n for n, (b, _) in in_blocks.items() if b == block]
-            errors.append(f"the uniform block {block} (line {in_blocks[names[0]][1]}) holds {', '.join(names)}: the "
-                          "harness sets plain uniforms and binds no uniform buffer, so they would stay 0. Fix: "
-                          f"declare them as plain uniforms (uniform vec3 {names[0]}; ...)")  # fmt: skip
-        if "MVP" not in self.uniforms and not {"proj", "view", "world"} <= set(self.uniforms):
+        transform_in_a_block = {"MVP", "proj", "view", "world"} & set(in_blocks)
+        if "MVP" not in self.uniforms and not {"proj", "view", "world"} <= set(self.uniforms) and not transform_in_a_block:
             mvp = profile.uniforms["MVP"][0]
             if not _written(pair.vertex_source, "gl_Position"):  # a teacher's was told to declare the MVP it had
                 errors.append(f"{vname}: gl_Position is never written, so nothing is drawn. Fix: set gl_Position = "

@@ -21,7 +21,7 @@ from urllib.parse import quote
 from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
 
-from conformance.grading.grade import RUBRIC, every_term_off
+from conformance.grading.grade import RUBRIC, RUNAWAY_WARNING, every_term_off
 from conformance.results import reason_headline
 
 # Renders a case may cost at most, each under --timeout: the render; where it is slow, a warm re-render and two
@@ -107,6 +107,8 @@ def _row(name: str, folder: Path, problem: str | None) -> dict:
         if hints and all(every_term_off(r) and not r["diagnosis"].get("nothing_drawn")
                          for r in told if r["diagnosis"]["sentence"] == top):  # fmt: skip
             sentences = hints
+    if not sentences:  # a right image drawn as slowly as a runaway loop's: the warning heads the row
+        sentences = Counter(w for w in row["warnings"] if w.startswith(RUNAWAY_WARNING))
     row["headline"] = sentences.most_common(1)[0][0] if sentences else ""
     return row
 

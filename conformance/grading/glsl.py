@@ -178,11 +178,12 @@ def compile_messages(log: str, stage_files: dict[str, str]) -> list[str]:
     return out
 
 
-_UNIFORM_BLOCK = re.compile(r"\buniform\s+(\w+)\s*\{([^{}]*)\}")  # no nested braces: linear
+_UNIFORM_BLOCK = re.compile(r"\buniform\s+(\w+)\s*\{([^{}]*)\}\s*(\w*)")  # no nested braces: linear
 
 
-def uniform_block_members(source: str) -> dict[str, tuple[str, int]]:
-    """The members of the uniform blocks (``uniform Lighting { vec3 La; ... };``): name -> (block, line).
+def uniform_block_members(source: str) -> dict[str, tuple[str, int, str]]:
+    """The members of the uniform blocks (``uniform Lighting { vec3 La; ... } lighting;``): name -> (block, line,
+    instance name or "").
 
     Their values live in a uniform buffer, which the harness does not bind (it sets plain uniforms), so a role
     played by one is never set.
@@ -196,7 +197,7 @@ def uniform_block_members(source: str) -> dict[str, tuple[str, int]]:
             words = re.findall(r"\w+", declarators[0])
             for name in (words[-1:] if len(words) > 1 else []) + [d.strip() for d in declarators[1:]]:
                 if re.fullmatch(r"\w+", name):
-                    members[name] = (block.group(1), line)
+                    members[name] = (block.group(1), line, block.group(3))
     return members
 
 

@@ -38,6 +38,7 @@ RUBRIC = (  # item, case tag
 # it (0.1-0.4 s), which a teacher's loop-free shaders were told as a loop, at random with the machine's load.
 SLOW_RENDER_FACTOR = 50.0
 SUSPECT_RENDER_S = 0.1
+RUNAWAY_WARNING = "runaway loop?"  # how the warning of a right image drawn that slowly starts
 
 
 def _runaway_diagnosis(seconds: float) -> dict:
@@ -98,13 +99,15 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
             return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": f"diagnosis impossible: {exc}"}}
 
     def on_pass(case, _backend, render):
-        """A right image drawn by a runaway loop (one in a term the case zeroes, or whose result is not used) fails
-        like a wrong one: on a GPU the same draw may never end (a teacher's loop scored 100 % with a warning)."""
-        seconds = runaway(case, render.seconds.get("render", 0.0))
-        if seconds is None:
+        """A right image drawn as slowly as a runaway loop's (one in a term the case zeroes, or whose result is not
+        used) is a warning, and the grade stands: a correct loop of 20 000 iterations (pow written as a loop, on an
+        exponent of 20 001) takes as long as one llvmpipe cut short, so time alone does not prove a hang."""
+        if runaway(case, render.seconds.get("render", 0.0)) is None:
             return {}
-        diagnosis = _runaway_diagnosis(seconds)
-        return {"status": "failed", "reason": f"runaway loop: {diagnosis['sentence']}", "diagnosis": diagnosis}
+        warning = (f"{RUNAWAY_WARNING}: the {case.scene.shading} shaders drew right images, but some took more than "
+                   f"{SLOW_RENDER_FACTOR:g} times the lab's shaders' time: a loop that runs far longer than it should "
+                   "(one whose counter never changes?), which llvmpipe stops after many iterations and a GPU may not")
+        return {"info": {**render.info, "warnings": [*render.info.get("warnings", []), warning]}}
 
     run = Run([backend], out_dir, command, expectation=expectation, on_failure=on_failure, on_pass=on_pass)
     close = run.close
@@ -235,7 +238,7 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
     # One failing case has every property of its own: two are the least that show a pattern (a teacher's exponent
     # capped at 128 failed case 11 alone, and was told to look at the directional light).
     confined = {dimension for (dimension, *_), n in zip(_CONFINEMENTS, evidence) if n >= 2 and n == max(evidence)}
-    pervasive = _outside_the_lighting_on_most(records)
+    pervasive = _output_mistake_on_most(records)
     out = {}
     for item, tag in RUBRIC:
         # A render that broke undiagnosed (a compile error, a timeout), or drew nothing, says nothing of the lighting
@@ -257,8 +260,8 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
         # Failures confined to textured cases that spoil every lit term alike are the texture's, not the lighting
         # terms' (swapped uv cost all three); one that spoils one term (specular added after the texture) is its.
         # Likewise the failures that name nothing and spoil every term of a submission whose failures mostly name a
-        # mistake outside the lighting (a teacher's sqrt() output went unnamed on the 5 cases of narrow colour range,
-        # and those charged all three terms).
+        # mistake of the output (a teacher's sqrt() output went unnamed on the 5 cases of narrow colour range, and
+        # those charged all three terms).
         failed = [r for r in judged if _fails_item(r, tag)
                   and not (tag in _TERM_TAGS and every_term_off(r) and (("texture" in confined and _textured(r))
                                                                          or (pervasive and not _diagnosed(r))))]  # fmt: skip
@@ -308,10 +311,10 @@ def _shows_no_term(record: dict) -> bool:
     return undiagnosed_error or bool(diagnosis.get("nothing_drawn")) or "runaway_seconds" in diagnosis
 
 
-def _outside_the_lighting_on_most(records: list[dict]) -> bool:
-    """Whether more than half of the failed cases (two at least) name a mistake outside the lighting (the geometry,
-    the texture, the output: :attr:`Variant.terms` ``()``, or the output curve)."""
-    outside = {m.id for m in MISTAKES if m.terms == ()} | {"output-curve"}
+def _output_mistake_on_most(records: list[dict]) -> bool:
+    """Whether more than half of the failed cases (two at least) name a mistake of the output (a curve, gamma, the
+    sRGB encoding, 8 bits), which spoils every case: not one of the texture or the geometry, which can spare some."""
+    outside = {m.id for m in MISTAKES if m.srgb or m.output_8bit} | {"output-curve"}
     failed = [r for r in records if r["status"] in ("failed", "error") and not _shows_no_term(r)]
     named = [r for r in failed if any(m["id"] in outside for m in r.get("diagnosis", {}).get("mistakes", []))]
     return len(named) >= 2 and 2 * len(named) > len(failed)

@@ -8,6 +8,7 @@ Everything here skips, with the reason, where no EGL context can be created.
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -438,16 +439,36 @@ def test_a_vertex_shader_without_a_transform_is_told_what_it_lacks(tmp_path, lin
         backend.close()
 
 
-def test_colours_in_a_uniform_block_are_an_error_that_says_so(tmp_path):
+@pytest.mark.parametrize("stage, plain, block, error", [
+    ("frag", "uniform vec3 La;\nuniform vec3 Ld;", "layout(std140) uniform Lighting {\n\tvec3 La;\n\tvec3 Ld;\n};",
+     (r"phong.frag:\d+: the uniform block Lighting holds La, Ld: the harness sets plain uniforms .* Fix: declare them "
+     r"as plain uniforms \(uniform vec3 La; uniform vec3 Ld;\)")),
+    ("frag", "uniform float specular_power;", "uniform Shine { float specular_power; } shine;",
+     r"the uniform block Shine holds specular_power: .*\(uniform float specular_power;\)$"),
+    ("vert", "uniform mat4 MVP;", "uniform Transform { mat4 MVP; };",
+     r"^phong.vert:\d+: the uniform block Transform holds MVP: [^\n]*\(uniform mat4 MVP;\)$"),  # not "declare MVP"
+])  # fmt: skip
+def test_roles_in_a_uniform_block_are_an_error_that_says_so(tmp_path, stage, plain, block, error):
     """A teacher's std140 block of the colours was told "no uniform for Ka" (and "nothing was drawn")."""
-    plain = "uniform vec3 La;\nuniform vec3 Ld;"
-    assert plain in REF_FRAG
-    frag = REF_FRAG.replace(plain, "layout(std140) uniform Lighting {\n\tvec3 La;\n\tvec3 Ld;\n};")
+    sources = {"frag": REF_FRAG, "vert": (ROOT / "shaders" / "reference" / "phong.vert").read_text()}
+    assert plain in sources[stage]
+    sources[stage] = sources[stage].replace(plain, block)
+    if "shine" in block:
+        sources[stage] = sources[stage].replace("specular_power)", "shine.specular_power)")
+    backend = _backend(_submission(tmp_path, frag=sources["frag"], vert=sources["vert"]))
+    try:
+        with pytest.raises(BackendError, match=re.compile(error, re.MULTILINE)):
+            backend.render(CASE, "mesh")
+    finally:
+        backend.close()
+
+
+def test_a_uniform_block_the_code_never_reads_is_no_error(tmp_path):
+    """A leftover block with the eye in it, in shaders that never read it, is the same as an unused declaration."""
+    frag = REF_FRAG.replace("void main()", "layout(std140) uniform Camera { vec3 eye; };\nvoid main()", 1)
     backend = _backend(_submission(tmp_path, frag=frag))
     try:
-        with pytest.raises(BackendError, match=r"the uniform block Lighting \(line \d+\) holds La, Ld: the harness "
-                                               r"sets plain uniforms .* Fix: declare them as plain uniforms"):  # fmt: skip
-            backend.render(CASE, "mesh")
+        assert backend.render(CASE, "mesh").image.shape[:2] == (CASE.scene.camera.height, CASE.scene.camera.width)
     finally:
         backend.close()
 
@@ -455,6 +476,7 @@ def test_colours_in_a_uniform_block_are_an_error_that_says_so(tmp_path):
 @pytest.mark.parametrize("body, written", [
     ("fs_out_col = vec4(1);", True), ("fs_out_col.rgb *= 2.0;", True), ("shade(fs_out_col);", True),
     ("fs_out_col.rgb.r = 1.0;", True), ("fs_out_col . a = 1.0;", True), ("fs_out_col[3] = 1.0;", True),
+    ("fs_out_col[k[0]] = 1.0;", True), ("fs_out_col++;", True), ("--fs_out_col;", True), ("x = -fs_out_col;", False),
     ("outColor = vec4(1);", False), ("vec4 c = vec4(1); outColor = c == fs_out_col ? c : c;", False),
 ])  # fmt: skip
 def test_whether_the_colour_output_is_written_is_read_from_the_source(body, written):

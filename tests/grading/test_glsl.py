@@ -76,5 +76,5 @@ def test_names_in_code_is_linear_on_a_long_statement():
 def test_the_members_of_uniform_blocks_are_read_with_their_block_and_line():
     source = ("#version 330 core\n// uniform Fake { vec3 X; };\nuniform vec3 eye_pos;\nlayout(std140) uniform Lighting {\n"
               "  vec3 La; vec3 Ld, Ls;\n  float shininess[2];\n} lighting;\nuniform mat4 MVP;\n")  # fmt: skip
-    assert uniform_block_members(source) == {name: ("Lighting", 4) for name in ("La", "Ld", "Ls", "shininess")}
+    assert uniform_block_members(source) == {name: ("Lighting", 4, "lighting") for name in ("La", "Ld", "Ls", "shininess")}
     assert uniform_block_members("uniform vec3 La;\nstruct Light { vec3 La; };\n") == {}

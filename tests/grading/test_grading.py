@@ -351,9 +351,14 @@ def test_a_runaway_loop_is_told_as_one(tmp_path):
     assert items["Phong"]["score"] == 0
 
 
-def test_a_runaway_loop_whose_image_comes_out_right_fails_as_one(tmp_path):
-    """The same loop on a case with Ks = 0 draws the right image, slowly: a teacher's endless loop scored 100 % (with
-    a warning) where a GPU may never finish the draw. It fails like the runaway above; the lab's shaders pass."""
+def test_a_runaway_loop_whose_image_comes_out_right_is_a_warning_at_the_head_of_its_row(tmp_path):
+    """The same loop on a case with Ks = 0 draws the right image, slowly. Time alone cannot tell it from a correct
+    long loop (pow as a loop of 20 000 iterations takes as long), so the case passes; the warning says what it may
+    be and heads the summary's row, where a teacher's endless loop had shown only among the warnings."""
+    import json
+
+    from conformance.grading.batch import _row
+
     folder = tmp_path / "runaway"
     folder.mkdir()
     (folder / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
@@ -363,14 +368,15 @@ def test_a_runaway_loop_whose_image_comes_out_right_fails_as_one(tmp_path):
                                                       "int k = 0; while (k < int(specular_power)) { si *= x; si += 1e-7; }"))
     (case,) = [c for c in CASES if c.name == "02_diffuse_directional_plane"]
     assert not np.any(case.scene.material.Ks)
-    (lab,) = _grade(ROOT / "shaders" / "reference", tmp_path / "lab", [case])["records"]
-    assert lab["status"] == "passed" and "diagnosis" not in lab
-    (record,) = _grade(folder, tmp_path / "out", [case])["records"]
-    assert record["status"] == "failed" and record["metrics"]["failing_pixels"] == 0  # the image itself conforms
-    assert record["reason"].startswith("runaway loop: The render took ") and record["diagnosis"]["runaway_seconds"] > 0
-    items = rubric([record])
-    assert items["diffuse"]["score"] is None and "ran away" in items["diffuse"]["feedback"]
-    assert items["Phong"]["score"] == 0 and items["directional light"]["score"] == 0
+    for shaders, warned in ((folder, True), (ROOT / "shaders" / "reference", False)):
+        results = _grade(shaders, tmp_path / shaders.name, [case])
+        (record,) = results["records"]
+        assert record["status"] == "passed"
+        runaway = [w for w in record["info"].get("warnings", []) if w.startswith("runaway loop?")]
+        assert bool(runaway) == warned, record["info"]
+        (tmp_path / shaders.name / "results.json").write_text(json.dumps(results))
+        row = _row(shaders.name, tmp_path / shaders.name, None)
+        assert row["score"] == 1.0 and row["headline"].startswith("runaway loop?") == warned, row["headline"]
 
 
 def test_one_slow_draw_is_not_taken_for_a_runaway_loop(tmp_path):
@@ -493,7 +499,7 @@ def test_lighting_the_compiler_removed_after_an_endless_loop_is_told_so(tmp_path
                                         "\t\tif (di <= 0.0) { continue; }\n\t\tdiffuse += Ld * Kd * di;\n\t}"})  # fmt: skip
     cases = [c for c in CASES if c.name == "05_sphere_phong"]
     (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
-    assert record["status"] == "failed"
+    assert record["status"] == "failed", record["reason"]
     warnings = record["info"]["warnings"]
     assert any("uniform Ka is used in the code, but the compiler removed it" in w for w in warnings), warnings
     assert not any("uniform Ka is declared but unused" in w for w in warnings)

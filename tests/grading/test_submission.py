@@ -997,18 +997,25 @@ def test_a_render_that_broke_in_one_case_of_an_item_names_the_case():
         "1 of 2 directional light cases fail: NaN or infinite output at 3 pixels (case 11_high_exponent_sphere)")
 
 
-@pytest.mark.parametrize("curved, charged", [(3, False), (1, True)])
-def test_an_output_curve_named_on_most_failures_stands_for_the_unnamed_ones(curved, charged):
+@pytest.mark.parametrize("named, mistake, charged", [(3, "output-curve", False), (3, "srgb-output", False),
+                                                     (2, "output-curve", True), (3, "texture-v-flipped", True)])  # fmt: skip
+def test_an_output_curve_named_on_most_failures_stands_for_the_unnamed_ones(named, mistake, charged):
     """A teacher's sqrt() output was named output-curve on 16 of 21 cases; the 5 of narrow colour range named
-    nothing, their term check found every term wrong, and ambient, diffuse and specular were charged. Where the
-    curve is named on most failures, such cases count against the mode and the light only; where it is not, the
-    terms are charged as before."""
+    nothing, their term check found every term wrong, and ambient, diffuse and specular were charged. Where a
+    mistake of the output is named on more than half of the failures, such cases count against the mode and the
+    light only. Where it is named on half (2 of 4), or the mistake is the texture's (which spares untextured cases),
+    the terms are charged as before; and a case that names a lighting mistake is charged whatever the others say."""
     every_term_wrong = {"ambient": "wrong", "diffuse": "wrong", "specular": "not in case"}
-    records = [_record(f"c{i}", "failed", ["ambient", "diffuse", "point", "phong"], mistakes=[{"id": "output-curve"}])
-               for i in range(curved)]  # fmt: skip
-    records += [_record(f"u{i}", "failed", ["ambient", "diffuse", "point", "phong"], mistakes=[]) for i in range(2)]
-    for r in records[curved:]:
+    tags = ["ambient", "diffuse", "point", "phong"]
+    records = [_record(f"c{i}", "failed", tags, mistakes=[{"id": mistake}]) for i in range(named)]
+    records += [_record(f"u{i}", "failed", tags, mistakes=[]) for i in range(2)]
+    for r in records[named:]:
         r["diagnosis"]["terms"] = every_term_wrong
     items = rubric(records)
     assert (items["ambient"]["score"] < 1) is charged and (items["diffuse"]["score"] < 1) is charged
     assert items["point light"]["score"] == 0 and items["Phong"]["score"] == 0
+    if not charged:  # one more curve keeps the majority: the lighting mistake is charged, the unnamed ones are not
+        more = [_record("c", "failed", tags, mistakes=[{"id": mistake}]), _record("m", "failed", tags, mistakes=[
+            {"id": "missing-diffuse"}])]  # fmt: skip
+        diffuse = rubric([*records, *more])["diffuse"]
+        assert (diffuse["passed"], diffuse["judged"]) == (named + 3, named + 4)
