@@ -357,7 +357,7 @@ def test_a_runaway_loop_whose_image_comes_out_right_is_a_warning_at_the_head_of_
     be and heads the summary's row, where a teacher's endless loop had shown only among the warnings."""
     import json
 
-    from conformance.grading.batch import _row
+    from conformance.grading.batch import _row, write_summary
 
     folder = tmp_path / "runaway"
     folder.mkdir()
@@ -377,6 +377,8 @@ def test_a_runaway_loop_whose_image_comes_out_right_is_a_warning_at_the_head_of_
         (tmp_path / shaders.name / "results.json").write_text(json.dumps(results))
         row = _row(shaders.name, tmp_path / shaders.name, None)
         assert row["score"] == 1.0 and row["headline"].startswith("runaway loop?") == warned, row["headline"]
+        page, _ = write_summary([row], tmp_path / shaders.name)
+        assert page.read_text().count("runaway loop?") == warned  # once: as the headline, not again as a warning
 
 
 def test_one_slow_draw_is_not_taken_for_a_runaway_loop(tmp_path):
