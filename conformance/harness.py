@@ -78,11 +78,15 @@ def availability_of(backend: Backend) -> Availability:
         return Availability(False, _backend_bug(backend, "availability", exc))
 
 
-def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
+def _raised_at(exc: Exception) -> str:
+    """``file.py:LINE`` where ``exc`` was raised."""
     where = traceback.extract_tb(exc.__traceback__)[-1]
-    return (f"the {backend.name} backend raised {type(exc).__name__}: {exc} (in {call}, at "
-            f"{Path(where.filename).name}:{where.lineno}); a backend reports a render that cannot be made with "
-            "BackendError")  # fmt: skip
+    return f"{Path(where.filename).name}:{where.lineno}"
+
+
+def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
+    return (f"the {backend.name} backend raised {type(exc).__name__}: {exc} (in {call}, at {_raised_at(exc)}); a "
+            "backend reports a render that cannot be made with BackendError")  # fmt: skip
 
 
 class Run:
@@ -198,10 +202,9 @@ class Run:
             elif self.on_pass and verdict.status == "passed":
                 rec.update(self.on_pass(case, backend, render))
         except Exception as exc:  # noqa: BLE001 - the suite's own bug in a diagnosis: the verdict stands, the run goes on
-            where = traceback.extract_tb(exc.__traceback__)[-1]
             rec["diagnosis"] = {"mistakes": [], "terms": {}, "sentence": (
-                f"diagnosis impossible: it raised {type(exc).__name__}: {exc} (at {Path(where.filename).name}:"
-                f"{where.lineno}), a bug of the suite's; the verdict stands")}  # fmt: skip
+                f"diagnosis impossible: it raised {type(exc).__name__}: {exc} (at {_raised_at(exc)}), a bug of the "
+                "suite's; the verdict stands")}  # fmt: skip
 
     @staticmethod
     def _ray_caster_mesh(case, backend, exp, cache):

@@ -16,7 +16,7 @@ colour. Two costs pull opposite ways:
 Measured by ``benchmarks/bench_reference.py`` (2026-12-17, a 2-core EPYC VM, one core, median
 of 15; ``docs/speed.md``): the analytic sphere at 512 x 512 took 29.5 ms in small blocks and
 26.3 ms in large ones with memory kept, but 32.9 and 46.7 ms with glibc's defaults. The blocks
-never change a value: ``tests/reference_impl/test_expectation.py`` works in blocks of 37.
+never change a value: ``tests/reference_impl/test_expectation.py`` works in blocks of 7.
 """
 
 from __future__ import annotations
@@ -33,6 +33,13 @@ _items = SMALL
 def block_items() -> int:
     """The number of items (pixels, pairs, fragments) per block."""
     return _items
+
+
+def item_blocks(n: int):
+    """Consecutive slices of ``range(n)`` of :func:`block_items` items each (the last may be shorter)."""
+    step = _items
+    for lo in range(0, n, step):
+        yield slice(lo, min(lo + step, n))
 
 
 def rows_per_block(row_items: int) -> int:

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import geometry
 from .analytic import cast_blocks
-from .blocks import block_items
+from .blocks import item_blocks
 from .camera import projection_matrix, view_matrix
 from .lighting import TermPlan, plan_for
 from .raster import DEPTH_TIE, Raster, rasterize
@@ -109,10 +109,8 @@ def _paint(image, tolerance, mask, pix, shade) -> None:
 
     ``shade(lo, hi)`` returns the :class:`~reference_impl.shading.Shaded` of fragments ``lo:hi``.
     """
-    step = block_items()  # the temporaries stay in cache, their memory reused (reference_impl.blocks)
-    for lo in range(0, len(pix), step):
-        hi = min(lo + step, len(pix))
-        sh, p = shade(lo, hi), pix[lo:hi]
+    for at in item_blocks(len(pix)):  # the temporaries stay in cache, their memory reused (reference_impl.blocks)
+        sh, p = shade(at.start, at.stop), pix[at]
         for c in range(3):  # channel by channel: 2.5x faster from the channel-by-channel layout
             image[:, c][p], tolerance[:, c][p] = sh.colour[:, c], sh.tolerance[:, c]
         # Reasons are written lowest priority first, so the most telling one stays.
@@ -214,8 +212,7 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         # twice it (the tolerance is widened to cover it), the pixel stays judged; beyond, it is don't-care.
         # (Its triangle's interpolation may be worse conditioned than the owner's: a sliver at an edge.)
         reach = np.empty((len(r.alt_pix), 3))
-        for lo in range(0, len(r.alt_pix), block_items()):  # shaded by blocks, as _paint does: bounded memory
-            at = slice(lo, min(lo + block_items(), len(r.alt_pix)))
+        for at in item_blocks(len(r.alt_pix)):  # shaded by blocks, as _paint does: bounded memory
             alt = shade_fragments(scene, vo, r.alt_tri[at], r.alt_bary[at], plan, dtype, vl,
                                   interpolation_error(r.alt_inv_w_slope[at], W, H),
                                   setup_error(r.alt_aspect[at]) if gouraud else None, vertex_w,

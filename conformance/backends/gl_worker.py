@@ -167,7 +167,7 @@ class BoundProgram:
             if role not in self.uniforms and member:
                 in_blocks[role] = member
         for file, block, line in sorted({blocks[member] for member in in_blocks.values()}):
-            held = {role: member for role, member in in_blocks.items() if blocks[member][:2] == (file, block)}
+            held = {role: member for role, member in in_blocks.items() if blocks[member] == (file, block, line)}
             plain = "; ".join(f"uniform {UNIFORM_TYPES[role][0]} {member}" for role, member in held.items())
             errors.append(f"{file}:{line}: the uniform block {block} holds {', '.join(held.values())}: the harness "
                           "sets plain uniforms and binds no uniform buffer, so they would stay 0. Fix: declare them "

@@ -118,9 +118,11 @@ def _earlier_rows(out_dir: Path, graded: set[str]) -> list[dict]:
     rows = []
     for folder in sorted(p for p in out_dir.iterdir() if p.is_dir() and p.name not in graded):
         try:
-            json.loads((folder / "results.json").read_text())["submission"]["path"]  # a submission's results have it
+            is_submission = "path" in json.loads((folder / "results.json").read_text())["submission"]
         except (OSError, ValueError, KeyError, TypeError):
-            continue  # not a submission's folder
+            is_submission = False
+        if not is_submission:  # another folder in OUT
+            continue
         rows.append({**_row(folder.name, folder, None), "earlier": True})
     return rows
 
