@@ -84,6 +84,10 @@ def _raised_at(exc: Exception) -> str:
     return f"{Path(where.filename).name}:{where.lineno}"
 
 
+def _hook_bug(exc: Exception) -> str:
+    return f"it raised {type(exc).__name__}: {exc} (at {_raised_at(exc)}), a bug of the suite's; the verdict stands"
+
+
 def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
     return (f"the {backend.name} backend raised {type(exc).__name__}: {exc} (in {call}, at {_raised_at(exc)}); a "
             "backend reports a render that cannot be made with BackendError")  # fmt: skip
@@ -194,17 +198,20 @@ class Run:
         usable = isinstance(image, np.ndarray) and np.issubdtype(image.dtype, np.floating)
         shown = image if usable and image.shape == exp.image.shape else None  # else the verdict says what is wrong
         _write_images(self.out_dir, rec, shown, exp, case.extra_tolerance)
-        try:
-            if self.on_failure and verdict.status != "passed" and shown is not None:
-                t0 = time.perf_counter()
+        # A hook that raises is the suite's own bug: the verdict stands, the run goes on, and the record says so.
+        if self.on_failure and verdict.status != "passed" and shown is not None:
+            t0 = time.perf_counter()
+            try:
                 rec.update(self.on_failure(case, backend, replace(render, image=image), exp, verdict))
-                rec["seconds"]["diagnosis"] = time.perf_counter() - t0
-            elif self.on_pass and verdict.status == "passed":
+            except Exception as exc:  # noqa: BLE001
+                rec["diagnosis"] = {"mistakes": [], "terms": {}, "sentence": f"diagnosis impossible: {_hook_bug(exc)}"}
+            rec["seconds"]["diagnosis"] = time.perf_counter() - t0
+        elif self.on_pass and verdict.status == "passed":
+            try:
                 rec.update(self.on_pass(case, backend, render))
-        except Exception as exc:  # noqa: BLE001 - the suite's own bug in a diagnosis: the verdict stands, the run goes on
-            rec["diagnosis"] = {"mistakes": [], "terms": {}, "sentence": (
-                f"diagnosis impossible: it raised {type(exc).__name__}: {exc} (at {_raised_at(exc)}), a bug of the "
-                "suite's; the verdict stands")}  # fmt: skip
+            except Exception as exc:  # noqa: BLE001 - a passed record has no diagnosis: a warning says it
+                rec["info"] = {**rec["info"], "warnings": [*rec["info"].get("warnings", []),
+                                                          f"the suite's check of this passed render failed: {_hook_bug(exc)}"]}  # fmt: skip
 
     @staticmethod
     def _ray_caster_mesh(case, backend, exp, cache):

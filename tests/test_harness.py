@@ -233,3 +233,19 @@ def test_a_diagnosis_that_breaks_leaves_the_verdict_and_the_run_goes_on(tmp_path
     assert [r["status"] for r in records] == ["failed", "failed"]
     assert records[0]["diagnosis"]["sentence"].startswith("diagnosis impossible: it raised KeyError: 'failing_pixels' "
                                                           "(at test_harness.py:")  # fmt: skip
+
+
+def test_a_check_of_a_passed_render_that_breaks_is_a_warning_not_a_diagnosis(tmp_path):
+    """A passed record has no diagnosis: the suite's own bug in its check of a pass (grading's runaway-loop check)
+    is said among the record's warnings, and the verdict stands."""
+    from conformance.harness import Run
+
+    def check(*_):
+        raise ValueError("no render seconds")
+
+    run = Run([_Port(lambda image: image)], tmp_path, on_pass=check)
+    (record,) = run.case(CASE)
+    assert record["status"] == "passed" and "diagnosis" not in record
+    (warning,) = record["info"]["warnings"]
+    assert warning.startswith("the suite's check of this passed render failed: it raised ValueError: no render seconds "
+                              "(at test_harness.py:")  # fmt: skip

@@ -193,7 +193,8 @@ def uniform_block_members(source: str) -> dict[str, tuple[str, int, str]]:
     for block in _UNIFORM_BLOCK.finditer(code):
         line = code.count("\n", 0, block.start()) + 1
         for statement in block.group(2).split(";"):
-            declarators = re.sub(r"\[[^\]]*\]", "", statement).split(",")
+            # layout(offset = 16, align = 16) and array sizes hold commas and numbers that are no member names
+            declarators = re.sub(r"\([^()]*\)|\[[^\]]*\]", "", statement).split(",")
             words = re.findall(r"\w+", declarators[0])
             for name in (words[-1:] if len(words) > 1 else []) + [d.strip() for d in declarators[1:]]:
                 if re.fullmatch(r"\w+", name):

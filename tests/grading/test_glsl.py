@@ -78,3 +78,6 @@ def test_the_members_of_uniform_blocks_are_read_with_their_block_and_line():
               "  vec3 La; vec3 Ld, Ls;\n  float shininess[2];\n} lighting;\nuniform mat4 MVP;\n")  # fmt: skip
     assert uniform_block_members(source) == {name: ("Lighting", 4, "lighting") for name in ("La", "Ld", "Ls", "shininess")}
     assert uniform_block_members("uniform vec3 La;\nstruct Light { vec3 La; };\n") == {}
+    # GLSL 4.40 member layouts: the qualifier's commas and numbers are no members
+    source = "uniform Lighting {\n layout(offset = 0, align = 16) vec3 La;\n layout(offset = 32) vec3 Ld, Ls;\n};\n"
+    assert uniform_block_members(source) == {name: ("Lighting", 1, "") for name in ("La", "Ld", "Ls")}
