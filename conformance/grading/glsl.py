@@ -222,3 +222,51 @@ def names_in_code(sources) -> set[str]:
             else:
                 names.update(_USED_NAME.findall(statement))
     return names
+
+
+_ASSIGNED = re.compile(r"(?<!\w)(\w+)(?:\s*\[[^\]]*\]|\s*\.\s*\w+)*\s*(?:[-+*/%&|^]|<<|>>)?=(?!=)")  # x, x.xyz, x[i] op=
+_FUNCTION = re.compile(r"^\s*\w+\s+(\w+)\s*\([^()]*\)\s*$")  # the header of a function definition before its {
+_LOCAL = re.compile(r"^\s*(?:(?:const|highp|mediump|lowp|precise)\s+)*\w+\s+(\w+)\s*(?:\[[^\]]*\]\s*)?(?:=|$)")
+
+
+def only_places_vertices(name: str, vertex_source: str, fragment_source: str) -> bool:
+    """Whether what ``name`` (a uniform: the view matrix) computes reaches ``gl_Position`` and no other output.
+
+    ``gl_Position = proj * view * world * vec4(p, 1)`` places the vertices; lighting in view space also brings
+    the position, the normal or the light through ``view``. Read in ``main`` of the vertex shader: the names
+    assigned from ``name``, from those, and so on, must be ``gl_Position`` or locals of ``main``. Anything this
+    cannot follow counts as more than placing the vertices: ``name`` in the fragment shader, in a macro, in another
+    function, in a statement that assigns nothing (a condition, a call with out parameters, a return).
+    """
+    if name in names_in_code([fragment_source]):
+        return False
+    code = strip_comments(vertex_source)
+    if any(re.search(rf"\b{re.escape(name)}\b", line) for line in re.findall(r"(?m)^[ \t]*#.*$", code)):
+        return False
+    code = _without_directives(code)
+    parts, delimiters = _DELIMITER.split(code), [*_DELIMITER.findall(code), ""]
+    statements, locals_, depth, function = [], set(), 0, None  # statements: (function, text)
+    for statement, delimiter in zip(parts, delimiters):
+        if depth == 0 and delimiter == "{":
+            header = _FUNCTION.match(statement)
+            function = header.group(1) if header else None
+        elif depth:
+            statements.append((function, statement))
+            if function == "main" and (local := _LOCAL.match(statement)):
+                locals_.add(local.group(1))
+        depth = max(depth + {"{": 1, "}": -1}.get(delimiter, 0), 0)
+    read = [(function, set(_USED_NAME.findall(statement)), statement) for function, statement in statements]
+    tainted = {name}
+    for _ in range(4):  # passes in statement order; a chain written backwards further than that counts as more
+        grew = False
+        for function, names, statement in read:
+            if tainted.isdisjoint(names):
+                continue
+            assigned = set(_ASSIGNED.findall(statement))
+            if function != "main" or not assigned:
+                return False
+            grew = grew or not assigned <= tainted
+            tainted |= assigned
+        if not grew:
+            return tainted - {name} <= locals_ | {"gl_Position"}
+    return False

@@ -18,7 +18,7 @@ from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
 from conformance.grading.diagnosis import blamed_terms, diagnose, listed
-from conformance.grading.glsl import USED_BUT_REMOVED, declarations
+from conformance.grading.glsl import USED_BUT_REMOVED, declarations, only_places_vertices
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import Run
 from conformance.memory import keep_freed_memory
@@ -87,7 +87,11 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         if mode not in declared_by_mode:
             pair = backend.submission.programs.get(mode)
             sources = (pair.vertex_source, pair.fragment_source) if pair else ()
-            declared_by_mode[mode] = {d.name for source in sources for d in declarations(source) if d.storage == "uniform"}
+            declared = {d.name for source in sources for d in declarations(source) if d.storage == "uniform"}
+            # a view matrix that only places the vertices (gl_Position = proj * view * world * p) is no sign of
+            # lighting in view space: such shaders need the eye position
+            declared_by_mode[mode] = declared - {n for n in backend.profile.uniforms["view"]
+                                                 if pair and only_places_vertices(n, *sources)}  # fmt: skip
         declared = declared_by_mode[mode]
         try:
             seconds = runaway(case, render.seconds.get("render", 0.0))
@@ -140,7 +144,8 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     - A "missing" mistake whose coefficient is used is a term that shows (almost) nowhere: where to look (a
       reviewer's reflect(n, -l) and guard ndl > 0.1 were told to add the specular term they had written).
     - The eye position declared and unused, by shaders that do not light in view space (``declared``: the
-      uniforms they declare): no highlight mistake explains them, the view vector is the diagnosis.
+      uniforms they declare, less a view matrix that only places the vertices): no highlight mistake explains
+      them, the view vector is the diagnosis.
     - The normal matrix declared and unused where the diffuse term is off: said, beside any mistake named.
     """
     from conformance.grading.diagnosis import sentence

@@ -4,6 +4,7 @@ from conformance.grading.glsl import (
     compile_messages,
     declarations,
     names_in_code,
+    only_places_vertices,
     portability_warnings,
     uniform_block_members,
 )
@@ -81,3 +82,24 @@ def test_the_members_of_uniform_blocks_are_read_with_their_block_and_line():
     # GLSL 4.40 member layouts: the qualifier's commas and numbers are no members
     source = "uniform Lighting {\n layout(offset = 0, align = 16) vec3 La;\n layout(offset = 32) vec3 Ld, Ls;\n};\n"
     assert uniform_block_members(source) == {name: ("Lighting", 1, "") for name in ("La", "Ld", "Ls")}
+
+
+def test_a_view_matrix_that_only_places_the_vertices_is_told_from_view_space_lighting():
+    fragment = "uniform vec3 eye_pos;\nout vec4 fs_out_col;\nvoid main() { fs_out_col = vec4(eye_pos, 1); }\n"
+    world = ("uniform mat4 proj; uniform mat4 view; uniform mat4 world;\nin vec3 vs_in_pos; out vec3 vs_out_pos;\n"
+             "void main() {\n  vec4 w = world * vec4(vs_in_pos, 1);\n  mat4 vp = proj * view;\n  gl_Position = vp * w;\n"
+             "  vs_out_pos = w.xyz;\n}\n")  # fmt: skip
+    assert only_places_vertices("view", world, fragment)
+    # in view space the position (or the light) is brought through view too, or view is used where this cannot follow
+    elsewhere = {
+        "an output": world.replace("vs_out_pos = w.xyz;", "vs_out_pos = (view * w).xyz;"),
+        "a local into an output": world.replace("mat4 vp = proj * view;", "mat4 vp = proj * view; vec4 v = view * w; "
+                                                "vs_out_pos.xyz = v.xyz;"),
+        "a helper function": world.replace("void main() {", "vec3 eye(vec3 p) { return (view * vec4(p, 1)).xyz; }\n"
+                                           "void main() {"),
+        "a macro": "#define VIEW view\n" + world,
+        "a condition": world.replace("mat4 vp", "if (view[3][3] > 0.0) vs_out_pos = vec3(1);\n  mat4 vp"),
+    }  # fmt: skip
+    for where, vertex in elsewhere.items():
+        assert not only_places_vertices("view", vertex, fragment), where
+    assert not only_places_vertices("view", world, fragment.replace("vec4(eye_pos, 1)", "view * vec4(eye_pos, 1)"))

@@ -554,3 +554,17 @@ def test_a_term_none_of_whose_coefficients_are_used_is_missing_and_the_template_
     (record,) = template["records"]
     assert [m["id"] for m in record["diagnosis"]["mistakes"]] == ["no-lighting"]
     assert "not implemented" not in record["diagnosis"]["sentence"]
+
+
+def test_a_view_matrix_that_only_places_the_vertices_still_asks_for_the_eye_position(tmp_path):
+    """A teacher's world-space shaders drew with gl_Position = proj * view * world * p and took the view vector as
+    normalize(-p): the view matrix they use had them taken for view-space lighting, which needs no eye_pos, so
+    the unused eye position was not pointed out."""
+    folder = _edited(tmp_path, "eye-at-origin", {"normalize(eye_pos - vs_out_pos)": "normalize(-vs_out_pos)"})
+    vertex = (folder / "phong.vert").read_text()
+    (folder / "phong.vert").write_text(vertex.replace("uniform mat4 MVP;", "uniform mat4 proj;\nuniform mat4 view;")
+                                       .replace("gl_Position = MVP *", "gl_Position = proj * view * world *"))  # fmt: skip
+    cases = [c for c in CASES if c.name == "05_sphere_phong"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "failed" and not record["diagnosis"].get("view_space")
+    assert "The shaders never use the eye position eye_pos" in record["diagnosis"]["sentence"], record["diagnosis"]
