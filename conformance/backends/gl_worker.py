@@ -147,9 +147,10 @@ class BoundProgram:
         if "position" not in self.attributes:
             known = {n for names in profile.attributes.values() for n in names}
             # a course's own names (LearnOpenGL's aPos): said, with the two fixes (a teacher reviewer's student)
-            own = [d.name for d in vdecl if d.storage == "in" and d.type == "vec3" and d.name not in known]
+            own = [d.name for d in vdecl if d.storage == "in" and d.type in ATTRIBUTE_TYPES["position"] and d.name not in known]
             which = "if that is the position, name it" if len(own) == 1 else "rename the one that is the position to"
-            also = (f"; it declares {', '.join(f'in vec3 {n}' for n in own)}: {which} "
+            types = {d.name: d.type for d in vdecl}
+            also = (f"; it declares {', '.join(f'in {types[n]} {n}' for n in own)}: {which} "
                     f"{profile.attributes['position'][0]}, or grade with a --profile that maps it (docs/grading.md)"
                     if own else "")  # fmt: skip
             errors.append(

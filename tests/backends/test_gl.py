@@ -269,6 +269,24 @@ def test_every_binding_problem_is_named_at_once(tmp_path):
     assert "Not declared under the elte profile's names either: specular_power" in message
 
 
+@pytest.mark.parametrize("name", ["05_sphere_phong", "13_texture_modulation"])
+def test_vec4_attributes_get_w_from_gl(tmp_path, name):
+    """A teacher's `in vec4 vs_in_pos` (MVP * vs_in_pos) and `in vec4 vs_in_norm` were errors; GL fills the
+    missing w of a 3-component attribute with 1, and w = 1 through worldIT changes no normal."""
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text()
+    for old, new in {"in vec3 vs_in_pos;": "in vec4 vs_in_pos;", "in vec3 vs_in_norm;": "in vec4 vs_in_norm;",
+                     "vec4(vs_in_pos, 1)": "vs_in_pos", "vec4(vs_in_norm, 0)": "vs_in_norm"}.items():  # fmt: skip
+        assert old in vert, old
+        vert = vert.replace(old, new)
+    backend = _backend(_submission(tmp_path, vert=vert))
+    case = next(c for c in CASES if c.name == name)
+    try:
+        render = backend.render(case, "mesh")
+    finally:
+        backend.close()
+    assert judge(render.image, mesh_expectation(case.scene)).status == "passed"
+
+
 def test_missing_position_attribute(tmp_path):
     vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("vs_in_pos", "position")
     message = _render_error(_submission(tmp_path, vert=vert))
