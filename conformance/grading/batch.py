@@ -21,7 +21,7 @@ from urllib.parse import quote
 from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
 
-from conformance.grading.grade import RUBRIC, RUNAWAY_WARNING, every_term_off
+from conformance.grading.grade import RUBRIC, RUNAWAY_WARNING, every_term_off, ruled_out
 from conformance.results import reason_headline
 
 # Renders a case may cost at most, each under --timeout: the render; where it is slow, a warm re-render and two
@@ -131,11 +131,13 @@ def likely_mistakes(records: list[dict]) -> list[str]:
     """The mistake ids named in the most failing cases (ties all named), where that is at least half of the cases
     that fail or break: a mistake one case of thirteen names is not the submission's (a reviewer's half vector
     left unnormalised was summed up as missing-specular). A render that broke without a diagnosis (a compile error)
-    is not counted."""
-    counts = {}
+    is not counted. Nor is one that more cases of its shading modes rule out than name (:func:`ruled_out`)."""
+    counts, modes = {}, {}
     for r in records:
         for m in r.get("diagnosis", {}).get("mistakes", []):
             counts[m["id"]] = counts.get(m["id"], 0) + 1
+            modes.setdefault(m["id"], set()).add(r.get("shading"))
+    counts = {i: n for i, n in counts.items() if not ruled_out(i, records, modes[i])}
     top = max(counts.values(), default=0)
     # failures a mistake could explain: a compile error or a timeout is diagnosed as nothing
     failing = sum(r["status"] == "failed" or (r["status"] == "error" and bool(r.get("diagnosis"))) for r in records)

@@ -40,6 +40,18 @@ def _nan_pixels(image) -> np.ndarray:
     return ~np.all(np.isfinite(image), axis=-1)
 
 
+def _fails(M: np.ndarray, E: np.ndarray, expected: Expectation) -> bool:
+    """Whether the clipped image ``M`` fails against the clipped expected image ``E`` on a judged pixel."""
+    return bool(np.any(np.abs(M - E) > expected.tolerance, axis=-1)[expected.mask == 0].any())
+
+
+def mistake_shows(case, mistake, expected: Expectation) -> bool:
+    """Whether ``mistake``'s image fails the case: a passing submission does not make it there."""
+    image = render_variant(case.scene, mistake, expected.raster or mesh_raster(case.scene))
+    nan = _nan_pixels(image)[expected.mask == 0].any()  # an error verdict, not a pass
+    return bool(nan) or _fails(_clip(image), np.clip(expected.image, 0.0, 1.0), expected)
+
+
 def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_tell: list | None = None) -> list[dict]:
     """The known mistakes that explain ``rendered``, best first, each with its evidence.
 
@@ -64,7 +76,7 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
             if overlap >= 0.5:
                 candidates.append((1.0 - overlap, mistake, {"nan_pixels": int(broken.sum()), "nan_overlap": overlap}, M))
             continue
-        if could_tell is not None and np.any(np.abs(M - E) > expected.tolerance, axis=-1)[judged].any():
+        if could_tell is not None and _fails(M, E, expected):
             could_tell.append(mistake.id)
         diff = np.abs(R - M)
         err_m = float(diff[judged].mean())

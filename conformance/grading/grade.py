@@ -17,7 +17,7 @@ from pathlib import Path
 from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
-from conformance.grading.diagnosis import blamed_terms, diagnose, listed
+from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows
 from conformance.grading.glsl import USED_BUT_REMOVED, declarations, only_places_vertices
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import Run
@@ -471,13 +471,30 @@ def _sentence_naming(mistake_id: str, failed: list[dict]) -> str:
     return min(naming, key=lambda r: len(r["diagnosis"]["mistakes"]))["diagnosis"]["sentence"]
 
 
-def _ruled_out(mistake_id: str, records: list[dict], shadings: set) -> bool:
-    """Whether more of the submission's failing cases in these shading modes (the same shaders) that could show
-    ``mistake_id`` rule it out than name it (a teacher's clip-space position looked like reflect-sign on 3
-    directional cases, not on the 7 others that could tell)."""
+def _rule_out_by_passes(records: list[dict], cases: list[Case]) -> None:
+    """Give each passed record ``ruled_out``: the mistakes named first on failures in its shading mode whose image
+    would fail its case (a teacher's directional light lit as a point at light_dir was named normal-inward on the 7
+    directional cases, and every point-light case, which that mistake fails, passed)."""
+    named = {}  # mistake id -> the shading modes of the failures that name it first
+    for r in records:
+        if r["status"] == "failed" and (mistakes := r.get("diagnosis", {}).get("mistakes")):
+            named.setdefault(mistakes[0]["id"], set()).add(r.get("shading"))
+    by_case, by_id = {c.name: c for c in cases}, {m.id: m for m in MISTAKES}
+    for r in records:
+        ids = [m for m, modes in named.items() if m in by_id and r.get("shading") in modes]
+        if r["status"] == "passed" and ids and (case := by_case.get(r["case"])):
+            expected = grading_expectation(case.scene, strict_expectation(case.scene, "mesh"))
+            r["ruled_out"] = [m for m in ids if mistake_shows(case, by_id[m], expected)]
+
+
+def ruled_out(mistake_id: str, records: list[dict], shadings: set) -> bool:
+    """Whether more of the submission's cases in these shading modes (the same shaders) that could show
+    ``mistake_id`` rule it out than name it: failing ones that do not name it (a teacher's clip-space position
+    looked like reflect-sign on 3 directional cases, not on the 7 others that could tell), and passing ones
+    (:func:`_rule_out_by_passes`)."""
     same = [r for r in records if r.get("shading") in shadings]
     named = sum(any(m["id"] == mistake_id for m in r.get("diagnosis", {}).get("mistakes", [])) for r in same)
-    return sum(mistake_id in r.get("diagnosis", {}).get("ruled_out", []) for r in same) > named
+    return sum(mistake_id in r.get("diagnosis", {}).get("ruled_out", r.get("ruled_out", [])) for r in same) > named
 
 
 def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: list[dict] = (),
@@ -511,7 +528,7 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
         return f"{prefix}: the shaders never use the eye position {eye}: the view vector is normalize({eye} - position)."
     mistakes = Counter(m["id"] for r in failed for m in r.get("diagnosis", {}).get("mistakes", [])[:1])
     top, named = mistakes.most_common(1)[0] if mistakes else (None, 0)
-    ruled = top if top and _ruled_out(top, records, {r.get("shading") for r in failed}) else None
+    ruled = top if top and ruled_out(top, records, {r.get("shading") for r in failed}) else None
     if ruled:
         top, named = None, 0
     # A mistake one case names is the item's explanation only where it explains at least half of its failures
@@ -580,6 +597,7 @@ def grade_submission(folder: Path, cases: list[Case], out_dir: Path, profile="el
     for case in cases:
         run.case(case)
     results = run.close()
+    _rule_out_by_passes(results["records"], cases)
     results["submission"] = {"path": str(folder), **results.get("submission", {})}
     glossary = course_names(profile)
     if glossary:

@@ -1019,3 +1019,28 @@ def test_an_output_curve_named_on_most_failures_stands_for_the_unnamed_ones(name
             {"id": "missing-diffuse"}])]  # fmt: skip
         diffuse = rubric([*records, *more])["diffuse"]
         assert (diffuse["passed"], diffuse["judged"]) == (named + 3, named + 4)
+
+
+def test_a_mistake_the_passing_cases_rule_out_is_not_the_submissions():
+    """A teacher's directional light lit as a point at light_dir was named normal-inward on every directional case,
+    and that headed the row, though every point-light case passed, which an inward normal fails."""
+    from conformance.cases import load_cases
+    from conformance.grading.batch import likely_mistakes
+    from conformance.grading.grade import _rule_out_by_passes
+
+    cases = load_cases(ROOT / "cases", ["02_*", "05_*", "08_*"])  # directional, point, directional
+    inward = [{"id": "normal-inward"}]
+    records = [_record("02_diffuse_directional_plane", "failed", ["directional"], mistakes=inward),
+               _record("05_sphere_phong", "passed", ["point"]),
+               _record("08_grazing_light", "failed", ["directional"], mistakes=inward)]  # fmt: skip
+    assert likely_mistakes(records) == ["normal-inward"]
+    _rule_out_by_passes(records, cases)
+    assert records[1]["ruled_out"] == ["normal-inward"]  # an inward normal fails case 05
+    assert likely_mistakes(records) == ["normal-inward"]  # 2 name it, 1 rules it out
+    records += [dict(records[1]), dict(records[1])]  # two more passing cases that would show it
+    assert likely_mistakes(records) == []  # ruled out by more cases (3) than name it (2)
+    # a mistake a passing case cannot show is not ruled out by it: a wrong directional light on a point-light case
+    sign = [dict(r, diagnosis={**r["diagnosis"], "mistakes": [{"id": "light-direction-sign"}]}) if r["status"] == "failed"
+            else {k: v for k, v in r.items() if k != "ruled_out"} for r in records]  # fmt: skip
+    _rule_out_by_passes(sign, cases)
+    assert sign[1]["ruled_out"] == [] and likely_mistakes(sign) == ["light-direction-sign"]
