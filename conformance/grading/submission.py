@@ -58,7 +58,8 @@ def _read(path: Path) -> str:
         except UnicodeDecodeError as exc:
             raise SubmissionError(f"{path}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
                                   "save it as UTF-8") from None  # fmt: skip
-    return data.decode("utf-8", errors="replace")
+    # GLSL ends a line at CR, LF or CRLF: one form for the readers of the source (a // comment ends at the line)
+    return data.decode("utf-8", errors="replace").replace("\r\n", "\n").replace("\r", "\n")
 
 
 def load_submission(folder: str | Path) -> Submission:
@@ -78,9 +79,9 @@ def load_submission(folder: str | Path) -> Submission:
     programs, broken = {}, {}
     for mode in SHADING_MODES:
         entry = _mapping_entry(toml_path, mode, mapping.get(mode, {}))
-        vert = _inside(root, entry.get("vertex", f"{mode}.vert"))
-        frag = _inside(root, entry.get("fragment", f"{mode}.frag"))
         try:
+            vert = _inside(root, entry.get("vertex", f"{mode}.vert"))
+            frag = _inside(root, entry.get("fragment", f"{mode}.frag"))
             if vert.is_file() and frag.is_file():
                 programs[mode] = ShaderPair(vert, frag, _read(vert), _read(frag))
             elif vert.is_file() != frag.is_file() or entry:
@@ -169,13 +170,25 @@ def _mapping_entry(toml_path: Path, mode: str, entry) -> dict:
             raise SubmissionError(f"{toml_path}: [{mode}] {key} is not known; use vertex and fragment, e.g.\n{example}")
         if not isinstance(value, str):
             raise SubmissionError(f"{toml_path}: [{mode}] {key} must be a file name in quotes, e.g.\n{example}")
+        if "\0" in value or not value.strip():
+            raise SubmissionError(f"{toml_path}: [{mode}] {key} = {value!r} is no file name (empty, or a NUL "
+                                  f"character in it), e.g.\n{example}")  # fmt: skip
     return entry
 
 
 def _inside(root: Path, name: str) -> Path:
-    """``root / name``, refused when it leads out of the submission folder (the grader would show that file)."""
+    """``root / name``, refused when it leads out of the submission folder (the grader would show that file), or
+    when the file system cannot say what it is (a link to itself, a name too long)."""
     path = root / name
-    if not path.resolve().is_relative_to(root.resolve()):
+    try:
+        path.is_file()
+        resolved = path.resolve()
+    except RuntimeError:  # pathlib's "symlink loop"
+        raise SubmissionError(f"{path}: a link that leads back to itself; put the shader in the folder") from None
+    except OSError as exc:
+        raise SubmissionError(f"{path}: cannot be read ({exc.strerror or exc}); name the shader as a file in the "
+                              "folder") from None  # fmt: skip
+    if not resolved.is_relative_to(root.resolve()):
         raise SubmissionError(f"{path}: outside the submission folder (a link, or a name in shaders.toml that "
                               "leads out); put the shader in the folder")  # fmt: skip
     return path

@@ -7,6 +7,7 @@ import json
 import os
 import re
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -1044,3 +1045,33 @@ def test_a_mistake_the_passing_cases_rule_out_is_not_the_submissions():
             else {k: v for k, v in r.items() if k != "ruled_out"} for r in records]  # fmt: skip
     _rule_out_by_passes(sign, cases)
     assert sign[1]["ruled_out"] == [] and likely_mistakes(sign) == ["light-direction-sign"]
+
+
+def test_files_the_file_system_cannot_resolve_are_told_not_raised(tmp_path):
+    """A teacher's gouraud.vert linked to itself and a 300-character name in shaders.toml ended in tracebacks, and a
+    NUL in a name said only "embedded null byte"."""
+    folder = _submission(tmp_path)
+    (folder / "gouraud.vert").symlink_to("gouraud.vert")
+    (folder / "gouraud.frag").write_text((REFERENCE / "phong.frag").read_text())
+    sub = load_submission(folder)
+    assert "phong" in sub.programs and "a link that leads back to itself" in sub.broken["gouraud"]
+    (folder / "shaders.toml").write_text(f'[phong]\nvertex = "{"v" * 300}.vert"\nfragment = "phong.frag"\n')
+    with pytest.raises(SubmissionError, match=r"cannot be read \(File name too long\)"):
+        load_submission(folder)
+    (folder / "shaders.toml").write_text('[phong]\nvertex = "phong.vert\\u0000"\nfragment = "phong.frag"\n')
+    with pytest.raises(SubmissionError, match=r"\[phong\] vertex = 'phong.vert\\x00' is no file name"):
+        load_submission(folder)
+
+
+def test_lines_ended_by_a_carriage_return_alone_are_lines():
+    """GLSL ends a line at CR too: a teacher's CR-only file was read as one comment line (no output declared), and
+    one stray CR hid the uniform eye_pos in the comment before it."""
+    from conformance.grading.glsl import declarations
+
+    source = (REFERENCE / "phong.frag").read_text()
+    for text in (source.replace("\n", "\r"), source.replace("uniform vec3 eye_pos;", "// the eye\runiform vec3 eye_pos;")):
+        folder = Path(tempfile.mkdtemp())
+        (folder / "phong.vert").write_text((REFERENCE / "phong.vert").read_text())
+        (folder / "phong.frag").write_bytes(text.encode())
+        read = load_submission(folder).programs["phong"].fragment_source
+        assert "\r" not in read and {"eye_pos", "fs_out_col"} <= {d.name for d in declarations(read)}
