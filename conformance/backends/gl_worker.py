@@ -23,6 +23,7 @@ from conformance.grading.glsl import (
     compile_messages,
     declarations,
     names_in_code,
+    output_location,
     portability_warnings,
     strip_comments,
     uniform_block_members,
@@ -136,6 +137,11 @@ class BoundProgram:
             raise ShaderError(f"{fname}:{line}: out {colour} is declared but never written: the image would be "
                               "whatever the driver reads there (Mesa: another output the shader writes; a strict "
                               f"driver: nothing). Fix: write the colour to {colour}")  # fmt: skip
+        if (location := output_location(pair.fragment_source, colour)) not in (None, 0):
+            line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
+            raise ShaderError(f"{fname}:{line}: out {colour} is at location {location}, and the harness reads the "
+                              f"colour at location 0 (where nothing is written). Fix: layout(location = 0) out vec4 "
+                              f"{colour};")  # fmt: skip
         declared = {}
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))

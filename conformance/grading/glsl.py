@@ -270,3 +270,11 @@ def only_places_vertices(name: str, vertex_source: str, fragment_source: str) ->
         if not grew:
             return tainted - {name} <= locals_ | {"gl_Position"}
     return False
+
+
+def output_location(source: str, name: str) -> int | None:
+    """The ``layout(location = N)`` an ``out`` variable ``name`` declares, or None where it declares none."""
+    code = _without_directives(strip_comments(source))
+    found = re.search(rf"\blayout\s*\(([^()]*)\)[^;{{}}]*\bout\s+(?:\w+\s+)*?{re.escape(name)}\s*[;\[,]", code)
+    location = re.search(r"\blocation\s*=\s*(\d+)", found.group(1)) if found else None
+    return int(location.group(1)) if location else None

@@ -423,6 +423,25 @@ def test_a_built_in_the_core_profile_removed_is_warned_of(tmp_path):
     assert any(w.startswith("phong.frag:") and "texture2D is not in GLSL 330 core profile" in w for w in warnings)
 
 
+def test_a_colour_output_at_another_location_is_an_error(tmp_path):
+    """A teacher's layout(location = 1) out vec4 fs_out_col overrode the harness's location 0, whose attachment then
+    showed stripes, diagnosed as every lighting term wrong."""
+    frag = REF_FRAG.replace("out vec4 fs_out_col;", "layout(location = 1) out vec4 fs_out_col;")
+    assert frag != REF_FRAG
+    backend = _backend(_submission(tmp_path, frag=frag))
+    try:
+        with pytest.raises(BackendError, match=r"phong.frag:8: out fs_out_col is at location 1, and the harness reads "
+                                               r"the colour at location 0"):  # fmt: skip
+            backend.render(CASE, "mesh")
+    finally:
+        backend.close()
+    at_zero = _backend(_submission(tmp_path, frag=frag.replace("location = 1", "location = 0"), name="at-zero"))
+    try:
+        assert judge(at_zero.render(CASE, "mesh").image, mesh_expectation(CASE.scene)).status == "passed"
+    finally:
+        at_zero.close()
+
+
 def test_a_colour_output_never_written_is_an_error(tmp_path, reference_gl):
     """A teacher's shader declared fs_out_col and wrote outColor: Mesa put outColor where fs_out_col was, and it
     scored 100 %; a strict driver draws nothing. Warned of, another teacher's (the colour left in a local) was
