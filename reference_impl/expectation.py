@@ -28,8 +28,11 @@ from .tolerance import (
     ABS_FLOOR,
     EDGE_BAND,
     MASK_CODES,
+    SAMPLE_POSITION_ERR,
     U,
+    clip_slivers,
     interpolation_error,
+    pixels_in_triangle,
     projected_rounding,
     sample_position_tolerance,
     setup_error,
@@ -231,15 +234,42 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         _mark(mask, r.bg_alt_pix[differs], "silhouette")
     if near_a_clip_plane(cam, corner_w, rounding.depth):
         _mark(mask, r.pix[at_clip_plane(cam, depth(r.tri, r.bary), rounding.depth)], "clip-plane")
-    image, coverage = image.reshape(H, W, 3), (r.owner >= 0).reshape(H, W)
+    coverage = r.owner >= 0
+    sliver_pix, sliver_err = _clip_sliver_pixels(clip, mesh.triangles, W, H, band, coverage)
+    before = tolerance[sliver_pix]  # a copy: the sample-position term is what is added next
+    image = image.reshape(H, W, 3)
+    tolerance = _with_sample_position(tolerance.reshape(H, W, 3), image, coverage.reshape(H, W)).reshape(-1, 3)
+    # item 7f: a sliver's interpolation is off by sliver_err px, where the term assumed SAMPLE_POSITION_ERR
+    tolerance[sliver_pix] += (tolerance[sliver_pix] - before) * (sliver_err / SAMPLE_POSITION_ERR)[:, None]
     return Expectation(
         "mesh",
         image.astype(dtype, copy=False),
-        _with_sample_position(tolerance.reshape(H, W, 3), image, coverage),
+        tolerance.reshape(H, W, 3),
         mask.reshape(H, W),
-        coverage,
+        coverage.reshape(H, W),
         r,
     )
+
+
+def _clip_sliver_pixels(clip: np.ndarray, triangles: np.ndarray, W: int, H: int, band: float, coverage: np.ndarray):
+    """The covered pixels in the slivers a clipper may draw (error model item 7f, :func:`clip_slivers`), each with
+    the largest interpolation error of those it lies in, px: (N,) flat indices and (N,) errors."""
+    corner = clip[triangles]  # (T, 3, 4)
+    w = corner[..., 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xw, yw = (corner[..., 0] / w + 1.0) * (0.5 * W), (corner[..., 1] / w + 1.0) * (0.5 * H)
+    pix, err = [np.zeros(0, np.int64)], [np.zeros(0)]
+    for corners, e in clip_slivers(xw, yw, w, W, H):
+        inside = pixels_in_triangle(corners, band, W, H)
+        inside = inside[coverage[inside]]
+        pix.append(inside)
+        err.append(np.full(len(inside), e))
+    pix, err = np.concatenate(pix), np.concatenate(err)
+    if not len(pix):
+        return pix, err
+    order = np.lexsort((-err, pix))  # each pixel once, with its largest error
+    first = np.r_[True, pix[order][1:] != pix[order][:-1]]
+    return pix[order][first], err[order][first]
 
 
 def _clip_plane_gaps(camera, w, depth_rounding: float):

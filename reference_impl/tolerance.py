@@ -97,6 +97,14 @@ correctly rounded in GLSL (relative error ``u``).
    1.5e-5 off). Not applied to the normals, positions and ``uv`` that Phong
    interpolates: as it stands it would widen case 08's tolerance 57 times through the
    ``ndl`` guard band, where an emulation shows nothing of it (``docs/error-model.md``).
+7f. **The clipper's slivers.** A triangle reaching beyond the viewport is clipped to it
+   (llvmpipe does), and the clipped polygon drawn as a fan. Where one of the polygon's
+   sides is short, an edge passing within a pixel of a viewport corner, every fan
+   triangle on that side is a sliver the rasteriser never saw, whose plane set-up cancels
+   as in 7e: :func:`clip_slivers` gives each one's interpolation error in pixels,
+   ``u L^2 (L + D) / A``, and the sample-position term (item 7b) of the pixels in it is
+   scaled by that over ``SAMPLE_POSITION_ERR`` (a case reviewer's plane seen from above,
+   its diagonal 0.0085 px from two corners, was interpolated 0.13 px off along it).
 8. **Coverage.** Vertices are snapped to 1/256 pixel; float32 vertex transforms move
    window positions by ~1e-4 px, which can move a snapped vertex by one step. Pixel
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
@@ -438,3 +446,133 @@ def _sample_position_rows(image: np.ndarray) -> np.ndarray:
         out += np.nan_to_num(smooth_slope(1, np.empty(image.shape)), nan=0.0, posinf=0.0)
     out *= SAMPLE_POSITION_ERR
     return out
+
+
+# Error model item 7f: a polygon side shorter than this (px) makes the clipper's triangulation a sliver.
+CLIP_SLIVER_SIDE = 1.0
+
+
+def _cross2(a, b) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+def _clip_to_viewport(polygon: list, width: int, height: int) -> list:
+    """Sutherland–Hodgman clipping of a convex polygon [(x, y), ...] to the rectangle [0, W] x [0, H]."""
+    for axis, bound, side in ((0, 0.0, 1.0), (0, float(width), -1.0), (1, 0.0, 1.0), (1, float(height), -1.0)):
+
+        def inside(p, axis=axis, bound=bound, side=side):
+            return side * (p[axis] - bound) >= 0
+
+        out = []
+        for a, b in zip(polygon, polygon[1:] + polygon[:1]):
+            if inside(a):
+                out.append(a)
+            if inside(a) != inside(b):
+                t = (bound - a[axis]) / (b[axis] - a[axis])
+                out.append((a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])))
+        polygon = out
+        if not polygon:
+            break
+    return polygon
+
+
+def clip_slivers(xw: np.ndarray, yw: np.ndarray, w: np.ndarray, width: int, height: int) -> list[tuple[np.ndarray, float]]:
+    """Error model item 7f: the thin triangles a clipper's triangulation may draw, and how far (px) their attributes
+    may be interpolated from the right place.
+
+    .. math:: e = \\min\\left(\\frac{u L^2 (L + D)}{A}, L + D\\right)
+
+    A triangle reaching beyond the viewport is clipped (llvmpipe clips to it), and the clipped polygon is drawn as
+    a fan of triangles. Where one of its sides is short (an edge passing within :data:`CLIP_SLIVER_SIDE` px of a
+    viewport corner, or a corner of the triangle that close to the viewport's side), each fan triangle on that side
+    is a sliver: sides up to ``L``, area ``A``. The float32 set-up of its attribute planes cancels terms of size
+    ``L^2`` to an area ``A``, so a plane is off by ``u L^2 / A`` relative, evaluated up to ``L + D`` px from where it
+    is set up (``D`` the viewport's diagonal: llvmpipe sets up from the window origin). Which vertex the fan
+    starts from is the clipper's, so every vertex of the polygon is taken as the apex. A reviewer's plane seen from
+    above, whose diagonal passed 0.0085 px from two viewport corners, was interpolated 0.13 px off along it on
+    llvmpipe (the bound: 1.9 px for its ``L = 362``, ``A = 1.5``); moved one pixel from the corners, it was exact.
+
+    Parameters
+    ----------
+    xw, yw, w : (T, 3) ndarray
+        Window coordinates (y up) and clip ``w`` of each drawn triangle's corners.
+
+    Returns
+    -------
+    list of ((3, 2) ndarray, float)
+        Each sliver's corners in window coordinates and its ``e`` in px.
+    """
+    xw, yw, w = (np.asarray(a, dtype=np.float64) for a in (xw, yw, w))
+    s = CLIP_SLIVER_SIDE
+    with np.errstate(invalid="ignore"):
+        ahead = np.all(w > 0, axis=1) & np.all(np.isfinite(xw) & np.isfinite(yw), axis=1)  # near clipping: not here
+        beyond = np.any((xw < 0) | (xw > width) | (yw < 0) | (yw > height), axis=1)
+        # a corner near the viewport's sides, or an edge near one of its corners: only these clip to a short side
+        near_side = np.any((np.abs(xw) < s) | (np.abs(xw - width) < s) | (np.abs(yw) < s) | (np.abs(yw - height) < s),
+                           axis=1)  # fmt: skip
+        ex, ey = np.roll(xw, -1, axis=1) - xw, np.roll(yw, -1, axis=1) - yw
+        length = np.hypot(ex, ey)
+        near_corner = np.zeros(len(xw), dtype=bool)
+        for cx, cy in ((0, 0), (width, 0), (0, height), (width, height)):
+            distance = np.abs(ex * (cy - yw) - ey * (cx - xw)) / length
+            near_corner |= np.any(distance < s, axis=1)
+    slivers, diagonal = [], float(np.hypot(width, height))
+    for t in np.flatnonzero(ahead & beyond & (near_side | near_corner)):
+        polygon = _clip_to_viewport(list(zip(xw[t], yw[t])), width, height)
+        n = len(polygon)
+        for i in range(n):
+            p, q = np.array(polygon[i]), np.array(polygon[(i + 1) % n])
+            if not 0 < np.hypot(*(q - p)) < s:
+                continue
+            for j in range(n):
+                if j in (i, (i + 1) % n):
+                    continue
+                v = np.array(polygon[j])
+                corners = np.array([v, p, q])
+                area = abs(_cross2(p - v, q - v)) / 2
+                if area == 0:  # nothing to draw
+                    continue
+                L = float(max(np.hypot(*(p - v)), np.hypot(*(q - v)), np.hypot(*(q - p))))
+                slivers.append((corners, min(U * L * L * (L + diagonal) / area, L + diagonal)))
+    return slivers
+
+
+def pixels_in_triangle(corners: np.ndarray, margin: float, width: int, height: int) -> np.ndarray:
+    """Flat indices (row 0 at the top) of the pixels whose centres lie in a triangle given in window coordinates
+    (y up), or within ``margin`` px of it. Work in proportion to its area, walking its longest side (a sliver: few pixels)."""
+    v = np.asarray(corners, dtype=np.float64)
+    sides = [(v[k], v[(k + 1) % 3]) for k in range(3)]
+    a, b = max(sides, key=lambda ab: np.hypot(*(ab[1] - ab[0])))
+    if not np.hypot(*(b - a)) > 0:  # a point: the corners coincide
+        b = a + [1.0, 0.0]
+    major = int(abs(b[0] - a[0]) < abs(b[1] - a[1]))  # walk along x (0) or y (1)
+    minor = 1 - major
+    size = (width, height)
+    lo = max(int(np.floor(v[:, major].min() - margin)), 0)
+    hi = min(int(np.ceil(v[:, major].max() + margin)), size[major])
+    if hi <= lo:
+        return np.zeros(0, dtype=np.int64)
+    centres = np.arange(lo, hi) + 0.5
+    span = float(np.ptp(v[:, minor])) + 2 * margin + 2
+    # the triangle's extent across the walk: at most its height over the longest side, times the side's slope
+    t = np.clip((centres - a[major]) / (b[major] - a[major]), 0.0, 1.0)
+    along = a[minor] + t * (b[minor] - a[minor])
+    height_across = abs(_cross2(v[1] - v[0], v[2] - v[0])) / max(np.hypot(*(b - a)), 1e-300)
+    reach = min(span, height_across * (np.hypot(*(b - a)) / max(abs(b[major] - a[major]), 1e-300) + 1) + margin + 1)
+    offsets = np.arange(-int(np.ceil(reach)) - 1, int(np.ceil(reach)) + 2)
+    m_idx = np.repeat(np.arange(lo, hi), len(offsets))
+    n_idx = (np.floor(along)[:, None] + offsets[None, :]).astype(np.int64).ravel()
+    keep = (n_idx >= 0) & (n_idx < size[minor])
+    m_idx, n_idx = m_idx[keep], n_idx[keep]
+    point = np.empty((len(m_idx), 2))
+    point[:, major], point[:, minor] = m_idx + 0.5, n_idx + 0.5
+    orient = np.sign(_cross2(v[1] - v[0], v[2] - v[0]))
+    inside, near = np.full(len(point), orient != 0), np.zeros(len(point), dtype=bool)  # a flat one: its margin only
+    for p, q in sides:  # inside every edge, or within the margin of one (of the segment, not of its line)
+        edge = q - p
+        inside &= orient * (edge[0] * (point[:, 1] - p[1]) - edge[1] * (point[:, 0] - p[0])) >= 0
+        t = np.clip(((point - p) @ edge) / max(float(edge @ edge), 1e-300), 0.0, 1.0)
+        near |= np.hypot(*(point - p - t[:, None] * edge).T) <= margin
+    inside |= near
+    x, y = (point[inside, 0] - 0.5).astype(np.int64), (point[inside, 1] - 0.5).astype(np.int64)
+    return (height - 1 - y) * width + x

@@ -81,6 +81,17 @@ def test_gouraud_on_triangles_seen_edge_on_conforms(reference_gl, monkeypatch):
         assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
 
 
+def test_a_plane_whose_diagonal_passes_the_viewport_corners_conforms(reference_gl, monkeypatch):
+    """A case reviewer's plane seen from above failed the lab's shaders on its diagonal: llvmpipe's clipper drew a
+    sliver there (error model item 7f)."""
+    case = load_case(Path(__file__).parent / "data" / "plane_diagonal_through_corners.toml")
+    image = reference_gl.render(case, "mesh").image
+    assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "passed"
+    if "llvmpipe" in reference_gl.environment()["GL_RENDERER"]:  # measured there; a GPU's clipper may differ
+        monkeypatch.setattr(expectation_module, "clip_slivers", lambda *args: [])
+        assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
+
+
 STRESS_CASES = sorted((Path(__file__).parent / "data").glob("*.toml"))
 
 

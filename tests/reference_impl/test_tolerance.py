@@ -347,3 +347,43 @@ def test_degenerate_inputs_give_capped_bounds_not_infinite_or_nan_tolerances():
     # an infinite or nan tolerance would leave the pixel unjudged without saying so
     np.testing.assert_array_equal(interpolation_error(np.array([np.nan, np.inf, 1.0]), 256, 128), [1.0, 1.0, 4 * U * 256])
     np.testing.assert_array_equal(ray_cast_normal_error(np.array([0.0, np.nan]), 3.0, 1.0), [2.0, 2.0])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-20, 80), min_size=6, max_size=6), st.sampled_from([0.0, 2.0**-7, 0.5]), st.booleans())
+def test_pixels_in_a_triangle_are_those_a_test_of_every_pixel_finds(xy, margin, sliver):
+    from reference_impl.tolerance import pixels_in_triangle
+
+    v = np.array(xy).reshape(3, 2)
+    if sliver:
+        v[2] = v[1] + (v[0] - v[1]) * 1e-3 + 1e-4
+    W, H = 40, 30
+    ys, xs = np.mgrid[0:H, 0:W]
+    P = np.stack([xs.ravel() + 0.5, ys.ravel() + 0.5], axis=1)
+    orient = np.sign((v[1, 0] - v[0, 0]) * (v[2, 1] - v[0, 1]) - (v[1, 1] - v[0, 1]) * (v[2, 0] - v[0, 0]))
+    inside, near = np.full(len(P), orient != 0), np.zeros(len(P), dtype=bool)  # a flat triangle: its margin only
+    for p, q in ((v[0], v[1]), (v[1], v[2]), (v[2], v[0])):
+        e = q - p
+        inside &= orient * (e[0] * (P[:, 1] - p[1]) - e[1] * (P[:, 0] - p[0])) >= 0
+        t = np.clip(((P - p) @ e) / max(float(e @ e), 1e-300), 0, 1)
+        near |= np.hypot(*(P - p - t[:, None] * e).T) <= margin
+    want = (H - 1 - ys.ravel()) * W + xs.ravel()
+    assert sorted(pixels_in_triangle(v, margin, W, H)) == sorted(want[inside | near])
+
+
+def test_a_clipper_sliver_is_found_where_an_edge_passes_a_viewport_corner():
+    """Item 7f: a triangle reaching beyond the viewport that holds its corner (0, 0), and whose edge passes
+    0.006 px from it, clips to a polygon with a side that short, and every fan triangle on it is a sliver; where
+    the corner lies outside it, or the edge passes a pixel away, there is none."""
+    from reference_impl.tolerance import clip_slivers
+
+    w = np.ones((1, 3))
+    for offset, expected in ((-0.0085, True), (0.0085, False), (-1.5, False)):
+        # the edge from (-12, -12 + offset) to (270, 270 + offset): it passes offset / sqrt(2) from (0, 0)
+        xw, yw = np.array([[-12.0, 270.0, -14.0]]), np.array([[-12.0 + offset, 270.0 + offset, 270.0]])
+        slivers = clip_slivers(xw, yw, w, 256, 256)
+        assert bool(slivers) == expected, offset
+        for corners, error in slivers:
+            assert error > 2.0**-12  # beyond what the sample-position term allows
+    inside = np.array([[10.0, 200.0, 12.0]]), np.array([[10.0, 200.0, 200.0]])  # nothing clipped
+    assert clip_slivers(*inside, w, 256, 256) == []
