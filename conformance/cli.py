@@ -193,6 +193,10 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     # Then what no fixed image names: an output curve, a port's own coverage, a ray caster judged as a rasteriser.
     found = mistakes or [diagnose_output_curve(render.image, expectation) or diagnose_coverage(render.image, expectation)]
     mistakes = [m for m in found if m] or _ray_cast(case, render.image, verdict)
+    if backend.name == "gl":  # the driver is OpenGL: edge pixels it draws otherwise are the model's to explain
+        mistakes = [{**m, "fix": "the GL driver draws the pixels on these edges otherwise than the reference models "
+                     "it (docs/backends.md); with the lab's shaders that is a gap in the error model: report it, "
+                     "with this case"} if m["id"] == "coverage" else m for m in mistakes]  # fmt: skip
     return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": sentence(mistakes, {})}} if mistakes else {}
 
 

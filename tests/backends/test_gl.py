@@ -89,7 +89,15 @@ def test_a_plane_whose_diagonal_passes_the_viewport_corners_conforms(reference_g
     assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "passed"
     if "llvmpipe" in reference_gl.environment()["GL_RENDERER"]:  # measured there; a GPU's clipper may differ
         monkeypatch.setattr(expectation_module, "clip_slivers", lambda *args: [])
-        assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
+        exp = mesh_expectation(case.scene)
+        verdict = judge(image, exp, case.masked_share_cap)
+        assert verdict.status == "failed"
+        # the report's diagnosis: pixels on an edge, which the driver, being OpenGL, is not told to rasterise as
+        from conformance.cli import _likely_mistake
+
+        render = reference_gl.render(case, "mesh")
+        (mistake,) = _likely_mistake(case, reference_gl, render, exp, verdict)["diagnosis"]["mistakes"]
+        assert mistake["id"] == "coverage" and "a gap in the error model" in mistake["fix"]
 
 
 STRESS_CASES = sorted((Path(__file__).parent / "data").glob("*.toml"))
