@@ -186,7 +186,8 @@ MISTAKES = [
     Variant("half-pixel-shift", "pixels are sampled at integer window coordinates, half a pixel off their centres",
             "sample at pixel centres (x + 0.5, y + 0.5), as OpenGL does", half_pixel_shift=True, terms=()),
     Variant("texture-filter-swapped", "the texture is filtered with the other filter (nearest for linear, or "
-            "linear for nearest)", "filter as the case says (texture.filter): GL_NEAREST or GL_LINEAR, no mipmaps",
+            "linear for nearest)", "filter as the case says (texture.filter): GL_NEAREST or GL_LINEAR, no mipmaps; a shader samples "
+            "with texture(texImage, uv), since texelFetch reads one texel, unfiltered",
             filter_swapped=True, terms=()),
     Variant("output-8bit", "the output is rounded to 8 bits (an 8-bit framebuffer or image, written out as floats)",
             "render into a float framebuffer and write the float values: 8 bits cannot hold the precision judged",
