@@ -205,8 +205,9 @@ def _mesh_from_records(pos, tex, nrm, triples: np.ndarray, n: np.ndarray) -> Mes
         for corner in (start, start + k, start + k + 1):
             np.add.at(smooth, triples[corner, 0], face)
         missing = np.unique(triples[triples[:, 2] < 0, 0])
-        if not np.all(np.any(smooth[missing] != 0, axis=1)):
-            raise ValueError("a vertex without a normal lies only on faces of zero area: no normal can be derived")
+        # a vertex on faces of zero area alone is on no face that draws a pixel: any normal will do
+        unlit = missing[~np.any(smooth[missing] != 0, axis=1)]
+        smooth[unlit] = (0.0, 0.0, 1.0)
         triples = triples.copy()
         triples[triples[:, 2] < 0, 2] = len(nrm) + triples[triples[:, 2] < 0, 0]
         nrm = np.vstack([nrm, smooth])

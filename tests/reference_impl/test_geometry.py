@@ -234,3 +234,14 @@ def test_an_unused_normal_of_length_zero_is_no_error(tmp_path):
     path = tmp_path / "m.obj"
     path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\nvn 0 0 1\nf 1//2 2//2 3//2\n")
     np.testing.assert_array_equal(geometry.load_obj(path).normals, [[0, 0, 1]] * 3)
+
+
+def test_a_vertex_on_faces_of_zero_area_alone_needs_no_normal(tmp_path):
+    """A case reviewer's sheet had an extra vertex used by one collinear face only, and was refused for its missing
+    normal; that face draws nothing, so any unit normal will do, and the other vertices keep their own."""
+    path = tmp_path / "sheet.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 0 -1\nv 0.5 0 0\nf 1 2 3\nf 1 4 2\n")
+    mesh = geometry.load_obj(path)
+    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0)
+    lit = np.flatnonzero(np.any(mesh.positions != [0.5, 0, 0], axis=1))
+    np.testing.assert_allclose(mesh.normals[lit], np.tile([0.0, 1.0, 0.0], (len(lit), 1)))
