@@ -263,7 +263,9 @@ def _cases(args):
     try:
         return load_cases(args.cases, args.case)
     except CaseError as exc:
-        print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}", file=sys.stderr)
+        print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}\n"
+              "Nothing was run: fix the file, or leave it out with --case GLOB (the cases whose names match)",
+              file=sys.stderr)  # fmt: skip
         return None
 
 

@@ -49,6 +49,7 @@ def test_bad_case_file_is_a_clear_error(tmp_path):
     proc = _cli("run", "--backend", "reference", "--cases", str(tmp_path), "--out", str(tmp_path / "out"))
     assert proc.returncode == 2
     assert "bad.toml: [camera] target: missing. Fix: add target = [0.0, 0.0, 0.0]" in proc.stderr
+    assert "Nothing was run: fix the file, or leave it out with --case" in proc.stderr  # a case reviewer's question
     assert "Traceback" not in proc.stderr
 
 
