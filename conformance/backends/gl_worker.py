@@ -214,8 +214,12 @@ class BoundProgram:
             if d.storage != "in":
                 continue
             if d.name not in outs:
+                stages = sorted(p.name for p in self.pair.vertex.parent.glob(f"{self.pair.vertex.stem}.*")
+                                if p.suffix in (".geom", ".tesc", ".tese"))  # fmt: skip
+                between = (f" ({', '.join(stages)} {'is' if len(stages) == 1 else 'are'} not used: the harness links {vname} and {fname} alone, so the "
+                           f"fragment shader reads what {vname} writes)" if stages else "")  # fmt: skip
                 raise ShaderError(
-                    f"{fname}:{d.line}: reads `in {d.type} {d.name}` but {vname} never declares it. "
+                    f"{fname}:{d.line}: reads `in {d.type} {d.name}` but {vname} never declares it{between}. "
                     f"Fix: declare `out {d.type} {d.name};` in {vname} and write it"
                 )
             if outs[d.name].type != d.type:

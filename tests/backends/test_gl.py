@@ -240,7 +240,12 @@ def test_input_never_written_by_the_vertex_shader(tmp_path):
         "fs_out_col = vec4(", "fs_out_col = vec4(vs_out_colour + "
     )
     message = _render_error(_submission(tmp_path, frag=frag))
-    assert "reads `in vec3 vs_out_colour` but phong.vert never declares it" in message
+    assert "reads `in vec3 vs_out_colour` but phong.vert never declares it. Fix: declare" in message
+    # a teacher's geometry shader between the two, which the harness does not link, is named
+    folder = _submission(tmp_path, frag=frag, name="with-geometry")
+    (folder / "phong.geom").write_text("#version 330 core\nlayout(triangles) in;\nvoid main() {}\n")
+    assert "never declares it (phong.geom is not used: the harness links phong.vert and phong.frag alone" in (
+        _render_error(folder))
 
 
 def test_a_character_glsl_does_not_allow_is_pointed_at(tmp_path):
