@@ -116,8 +116,10 @@ class BoundProgram:
                 f"the {profile.name} profile expects {profile.outputs['colour'][0]}"
             )
         if colour is None:
+            legacy = ("; it writes gl_FragColor, which the core profile removed (GLSL 1.x)"
+                      if "gl_FragColor" in names_in_code([pair.fragment_source]) else "")  # fmt: skip
             raise ShaderError(
-                f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}. "
+                f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}{legacy}. "
                 f"Fix: declare `out vec4 {profile.outputs['colour'][0]};` and write the colour to it"
             )
         try:

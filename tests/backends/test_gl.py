@@ -248,6 +248,14 @@ def test_input_never_written_by_the_vertex_shader(tmp_path):
         _render_error(folder))
 
 
+def test_a_shader_without_a_colour_output_is_told_to_declare_one(tmp_path):
+    frag = REF_FRAG.replace("out vec4 fs_out_col;", "").replace("fs_out_col = vec4(", "gl_FragColor = vec4(")
+    message = _render_error(_submission(tmp_path, frag=frag))
+    # a teacher's GLSL 1.x student wrote gl_FragColor, and was told only that no output is declared
+    assert ("phong.frag: declares no colour output fs_out_col; it writes gl_FragColor, which the core profile removed "
+            "(GLSL 1.x). Fix: declare `out vec4 fs_out_col;`") in message  # fmt: skip
+
+
 def test_a_character_glsl_does_not_allow_is_pointed_at(tmp_path):
     """The compiler says only "syntax error" at a non-ASCII character (a reviewer's Latin-2 byte in code)."""
     frag = REF_FRAG.replace("vec3 ambient = La * Ka;", "vec3 ambiént = La * Ka;")
