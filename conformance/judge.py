@@ -134,6 +134,7 @@ _UNJUDGEABLE_FIXES = {
     "depth-tie": "move coincident or intersecting surfaces apart, or the near plane farther",
     "light-at-surface": "move the point light off the surface",
     "clip-plane": "move the near or the far plane away from the object",
+    "clip-sliver": "move the camera a little, so that no edge passes a corner of the image",
 }
 
 

@@ -235,12 +235,17 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     if near_a_clip_plane(cam, corner_w, rounding.depth):
         _mark(mask, r.pix[at_clip_plane(cam, depth(r.tri, r.bary), rounding.depth)], "clip-plane")
     coverage = r.owner >= 0
-    sliver_pix, sliver_err = _clip_sliver_pixels(clip, mesh.triangles, W, H, band, coverage)
+    # item 7f, for a rasteriser (a ray tracer handed world coordinates clips nothing)
+    sliver_pix, sliver_err = (_clip_sliver_pixels(clip, mesh.triangles, W, H, band, coverage) if not world_coordinates
+                              else (np.zeros(0, np.int64), np.zeros(0)))  # fmt: skip
+    # a pixel further off than the sample-position term can stand for (its slope over a pixel) is don't-care
+    _mark(mask, sliver_pix[sliver_err >= 1.0], "clip-sliver")
+    sliver_pix, sliver_err = sliver_pix[sliver_err < 1.0], sliver_err[sliver_err < 1.0]
     before = tolerance[sliver_pix]  # a copy: the sample-position term is what is added next
     image = image.reshape(H, W, 3)
     tolerance = _with_sample_position(tolerance.reshape(H, W, 3), image, coverage.reshape(H, W)).reshape(-1, 3)
-    # item 7f: a sliver's interpolation is off by sliver_err px, where the term assumed SAMPLE_POSITION_ERR
-    tolerance[sliver_pix] += (tolerance[sliver_pix] - before) * (sliver_err / SAMPLE_POSITION_ERR)[:, None]
+    # item 7f: a thin triangle's interpolation is off by sliver_err px, where the term assumed SAMPLE_POSITION_ERR
+    tolerance[sliver_pix] += (tolerance[sliver_pix] - before) * (sliver_err / SAMPLE_POSITION_ERR - 1.0)[:, None]
     return Expectation(
         "mesh",
         image.astype(dtype, copy=False),
@@ -252,8 +257,8 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
 
 
 def _clip_sliver_pixels(clip: np.ndarray, triangles: np.ndarray, W: int, H: int, band: float, coverage: np.ndarray):
-    """The covered pixels in the slivers a clipper may draw (error model item 7f, :func:`clip_slivers`), each with
-    the largest interpolation error of those it lies in, px: (N,) flat indices and (N,) errors."""
+    """The covered pixels in the thin triangles a clipper may draw (error model item 7f, :func:`clip_slivers`), each
+    with the largest interpolation error of those it lies in, px: (N,) flat indices and (N,) errors."""
     corner = clip[triangles]  # (T, 3, 4)
     w = corner[..., 3]
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -201,13 +201,17 @@ def _mesh_from_records(pos, tex, nrm, triples: np.ndarray, n: np.ndarray) -> Mes
     if np.any(triples[:, 2] < 0):  # the smooth normal of each position, as records after the file's own
         p = pos[triples[:, 0]]
         face = np.cross(p[start + k] - p[start], p[start + k + 1] - p[start])  # twice the area, outward
-        smooth = np.zeros_like(pos)
+        smooth, area = np.zeros_like(pos), np.zeros(len(pos))
         for corner in (start, start + k, start + k + 1):
             np.add.at(smooth, triples[corner, 0], face)
+            np.add.at(area, triples[corner, 0], np.linalg.norm(face, axis=1))
         missing = np.unique(triples[triples[:, 2] < 0, 0])
         # a vertex on faces of zero area alone is on no face that draws a pixel: any normal will do
-        unlit = missing[~np.any(smooth[missing] != 0, axis=1)]
-        smooth[unlit] = (0.0, 0.0, 1.0)
+        smooth[missing[area[missing] == 0]] = (0.0, 0.0, 1.0)
+        cancel = missing[np.all(smooth[missing] == 0, axis=1)]
+        if len(cancel):  # faces that draw, whose normals cancel: a face and its reverse
+            raise ValueError(f"the vertex at {pos[cancel[0]].tolist()} has no normal (vn), and the faces around it "
+                             "face opposite ways (a face and its reverse), so none can be derived: give it a normal")
         triples = triples.copy()
         triples[triples[:, 2] < 0, 2] = len(nrm) + triples[triples[:, 2] < 0, 0]
         nrm = np.vstack([nrm, smooth])

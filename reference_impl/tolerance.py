@@ -98,13 +98,14 @@ correctly rounded in GLSL (relative error ``u``).
    interpolates: as it stands it would widen case 08's tolerance 57 times through the
    ``ndl`` guard band, where an emulation shows nothing of it (``docs/error-model.md``).
 7f. **The clipper's slivers.** A triangle reaching beyond the viewport is clipped to it
-   (llvmpipe does), and the clipped polygon drawn as a fan. Where one of the polygon's
-   sides is short, an edge passing within a pixel of a viewport corner, every fan
-   triangle on that side is a sliver the rasteriser never saw, whose plane set-up cancels
-   as in 7e: :func:`clip_slivers` gives each one's interpolation error in pixels,
-   ``u L^2 (L + D) / A``, and the sample-position term (item 7b) of the pixels in it is
-   scaled by that over ``SAMPLE_POSITION_ERR`` (a case reviewer's plane seen from above,
-   its diagonal 0.0085 px from two corners, was interpolated 0.13 px off along it).
+   (llvmpipe does), and the clipped polygon drawn as a fan. Where the polygon has a short
+   side (an edge passing a viewport corner) or a vertex next to a side, fan triangles are
+   slivers the rasteriser never saw, whose plane set-up cancels as in 7e:
+   :func:`clip_slivers` gives each one's interpolation error in pixels,
+   ``2u c (L + D)``; past a pixel its pixels are don't-care (``clip-sliver``), below it the
+   sample-position term (item 7b) of its pixels is scaled to it (a case reviewer's plane
+   seen from above, its diagonal 0.0085 px from two corners, was interpolated 0.13 px off
+   along it).
 8. **Coverage.** Vertices are snapped to 1/256 pixel; float32 vertex transforms move
    window positions by ~1e-4 px, which can move a snapped vertex by one step. Pixel
    centres within :data:`EDGE_BAND` ``= 2^{-7}`` px (two steps) of an edge may be
@@ -159,6 +160,8 @@ only needed below 1; it is reported unclamped.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .blocks import rows_per_block
@@ -188,6 +191,8 @@ MASK_REASONS = {
                              "vector normalize(q - p) has no direction (GLSL leaves normalize(0) undefined)")),
     8: ("clip-plane", ("the surface lies within rounding of the near or the far plane: clipped (or discarded by "
                        "the depth test against the cleared depth) or drawn is legal either way")),
+    9: ("clip-sliver", ("in a sliver a clipper may cut from a triangle reaching beyond the viewport, whose float32 "
+                        "interpolation may be more than a pixel off")),
 }
 MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
 
@@ -448,10 +453,6 @@ def _sample_position_rows(image: np.ndarray) -> np.ndarray:
     return out
 
 
-# Error model item 7f: a polygon side shorter than this (px) makes the clipper's triangulation a sliver.
-CLIP_SLIVER_SIDE = 1.0
-
-
 def _cross2(a, b) -> float:
     return float(a[0] * b[1] - a[1] * b[0])
 
@@ -476,21 +477,42 @@ def _clip_to_viewport(polygon: list, width: int, height: int) -> list:
     return polygon
 
 
+# Error model item 7f: a fan triangle whose set-up cancels more than this (6 bits) is a sliver.
+SLIVER_CANCELLATION = 64.0
+
+
+def _setup_cancellation(v, p, q) -> float:
+    """``max over corners of (|a_x b_y| + |a_y b_x|) / |a x b|``, ``a``, ``b`` the edges from the corner a float32
+    plane set-up starts from: how many times the determinant's terms exceed it (1 to 2 on a well-shaped triangle,
+    ``L^2 / (2 A)`` on a sliver); 0 for one of zero area, which draws nothing."""
+    worst = 0.0
+    for (ox, oy), (ax, ay), (bx, by) in ((v, p, q), (p, q, v), (q, v, p)):
+        ax, ay, bx, by = ax - ox, ay - oy, bx - ox, by - oy
+        det = abs(ax * by - ay * bx)
+        if det == 0:
+            return 0.0
+        worst = max(worst, (abs(ax * by) + abs(ay * bx)) / det)
+    return worst
+
+
 def clip_slivers(xw: np.ndarray, yw: np.ndarray, w: np.ndarray, width: int, height: int) -> list[tuple[np.ndarray, float]]:
-    """Error model item 7f: the thin triangles a clipper's triangulation may draw, and how far (px) their attributes
-    may be interpolated from the right place.
+    """Error model item 7f: the slivers a clipper's triangulation may draw, each with how far off (px) its
+    attributes may be interpolated.
 
-    .. math:: e = \\min\\left(\\frac{u L^2 (L + D)}{A}, L + D\\right)
+    .. math:: e = 2u\\, c\\, (L + D), \\qquad c = \\max \\frac{|a_x b_y| + |a_y b_x|}{|a \\times b|} \\ge 64
 
-    A triangle reaching beyond the viewport is clipped (llvmpipe clips to it), and the clipped polygon is drawn as
-    a fan of triangles. Where one of its sides is short (an edge passing within :data:`CLIP_SLIVER_SIDE` px of a
-    viewport corner, or a corner of the triangle that close to the viewport's side), each fan triangle on that side
-    is a sliver: sides up to ``L``, area ``A``. The float32 set-up of its attribute planes cancels terms of size
-    ``L^2`` to an area ``A``, so a plane is off by ``u L^2 / A`` relative, evaluated up to ``L + D`` px from where it
-    is set up (``D`` the viewport's diagonal: llvmpipe sets up from the window origin). Which vertex the fan
-    starts from is the clipper's, so every vertex of the polygon is taken as the apex. A reviewer's plane seen from
-    above, whose diagonal passed 0.0085 px from two viewport corners, was interpolated 0.13 px off along it on
-    llvmpipe (the bound: 1.9 px for its ``L = 362``, ``A = 1.5``); moved one pixel from the corners, it was exact.
+    A triangle reaching beyond the viewport is clipped to it (llvmpipe does) and the clipped polygon drawn as a
+    fan, from a vertex the clipper chooses: every triangle of a polygon side and another of its vertices is taken.
+    Where one is a sliver (a polygon side cut short where an edge passes a viewport corner, or a vertex next to
+    a side), the float32 set-up of its attribute planes cancels: the products of its edges ``a``, ``b`` (from the
+    corner it is set up from) to their difference, twice its area (:func:`_setup_cancellation`), as much again in
+    the numerators, and a plane so far off relative is evaluated up to ``L + D`` px from where it is set up (``L``
+    its longest side, ``D`` the viewport's diagonal: llvmpipe sets up from the window origin). Only where ``c``
+    exceeds :data:`SLIVER_CANCELLATION`: on triangles no thinner, as the rasteriser's own are, item 7b's
+    measured term stands (the same bound would exceed it on every large triangle, which llvmpipe interpolates
+    within it). A case reviewer's plane seen from above, whose diagonal passed 0.0085 px from two viewport corners,
+    was interpolated 0.13 px off along it on llvmpipe (this bound: 3.7 px, ``c = 4.3e4``). Triangles with a corner
+    behind the eye (``w <= 0``) are clipped by the near plane first, which is not modelled here.
 
     Parameters
     ----------
@@ -503,38 +525,26 @@ def clip_slivers(xw: np.ndarray, yw: np.ndarray, w: np.ndarray, width: int, heig
         Each sliver's corners in window coordinates and its ``e`` in px.
     """
     xw, yw, w = (np.asarray(a, dtype=np.float64) for a in (xw, yw, w))
-    s = CLIP_SLIVER_SIDE
     with np.errstate(invalid="ignore"):
-        ahead = np.all(w > 0, axis=1) & np.all(np.isfinite(xw) & np.isfinite(yw), axis=1)  # near clipping: not here
+        ahead = np.all(w > 0, axis=1) & np.all(np.isfinite(xw) & np.isfinite(yw), axis=1)
         beyond = np.any((xw < 0) | (xw > width) | (yw < 0) | (yw > height), axis=1)
-        # a corner near the viewport's sides, or an edge near one of its corners: only these clip to a short side
-        near_side = np.any((np.abs(xw) < s) | (np.abs(xw - width) < s) | (np.abs(yw) < s) | (np.abs(yw - height) < s),
-                           axis=1)  # fmt: skip
-        ex, ey = np.roll(xw, -1, axis=1) - xw, np.roll(yw, -1, axis=1) - yw
-        length = np.hypot(ex, ey)
-        near_corner = np.zeros(len(xw), dtype=bool)
-        for cx, cy in ((0, 0), (width, 0), (0, height), (width, height)):
-            distance = np.abs(ex * (cy - yw) - ey * (cx - xw)) / length
-            near_corner |= np.any(distance < s, axis=1)
-    slivers, diagonal = [], float(np.hypot(width, height))
-    for t in np.flatnonzero(ahead & beyond & (near_side | near_corner)):
-        polygon = _clip_to_viewport(list(zip(xw[t], yw[t])), width, height)
+        meets = (xw.max(axis=1) > 0) & (xw.min(axis=1) < width) & (yw.max(axis=1) > 0) & (yw.min(axis=1) < height)
+    found, diagonal = [], float(np.hypot(width, height))
+    for t in np.flatnonzero(ahead & beyond & meets):
+        polygon = _clip_to_viewport([(float(x), float(y)) for x, y in zip(xw[t], yw[t])], width, height)
         n = len(polygon)
         for i in range(n):
-            p, q = np.array(polygon[i]), np.array(polygon[(i + 1) % n])
-            if not 0 < np.hypot(*(q - p)) < s:
-                continue
+            p, q = polygon[i], polygon[(i + 1) % n]
             for j in range(n):
                 if j in (i, (i + 1) % n):
                     continue
-                v = np.array(polygon[j])
-                corners = np.array([v, p, q])
-                area = abs(_cross2(p - v, q - v)) / 2
-                if area == 0:  # nothing to draw
+                v = polygon[j]
+                c = _setup_cancellation(v, p, q)
+                if c < SLIVER_CANCELLATION:
                     continue
-                L = float(max(np.hypot(*(p - v)), np.hypot(*(q - v)), np.hypot(*(q - p))))
-                slivers.append((corners, min(U * L * L * (L + diagonal) / area, L + diagonal)))
-    return slivers
+                L = max(math.dist(v, p), math.dist(p, q), math.dist(q, v))
+                found.append((np.array([v, p, q]), 2 * U * c * (L + diagonal)))
+    return found
 
 
 def pixels_in_triangle(corners: np.ndarray, margin: float, width: int, height: int) -> np.ndarray:

@@ -142,8 +142,7 @@ class BoundProgram:
         if (location := output_location(pair.fragment_source, colour)) not in (None, 0):
             line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
             raise ShaderError(f"{fname}:{line}: out {colour} is at location {location}, and the harness reads the "
-                              f"colour at location 0 (where nothing is written). Fix: layout(location = 0) out vec4 "
-                              f"{colour};")  # fmt: skip
+                              f"colour at location 0. Fix: layout(location = 0) out vec4 {colour};")  # fmt: skip
         declared = {}
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))

@@ -224,9 +224,11 @@ def names_in_code(sources) -> set[str]:
     return names
 
 
-_ASSIGNED = re.compile(r"(?<!\w)(\w+)(?:\s*\[[^\]]*\]|\s*\.\s*\w+)*\s*(?:[-+*/%&|^]|<<|>>)?=(?!=)")  # x, x.xyz, x[i] op=
+# x, x.xyz, x[i] op= : a match starts at a name that follows no . or [ (else every member of a chain would start one)
+_ASSIGNED = re.compile(r"(?<![\w.\[])(\w+)(?:\s*\[[^\[\]]*\]|\s*\.\s*\w+)*\s*(?:[-+*/%&|^]|<<|>>)?=(?!=)")
 _FUNCTION = re.compile(r"^\s*\w+\s+(\w+)\s*\([^()]*\)\s*$")  # the header of a function definition before its {
-_LOCAL = re.compile(r"^\s*(?:(?:const|highp|mediump|lowp|precise)\s+)*\w+\s+(\w+)\s*(?:\[[^\]]*\]\s*)?(?:=|$)")
+_LOCAL = re.compile(r"^\s*(?:(?:const|highp|mediump|lowp|precise)\s+)*(?!(?:else|return|case|do)\b)\w+\s+(\w+)\s*"
+                    r"(?:\[[^\]]*\]\s*)?(?:=|$)")
 
 
 def only_places_vertices(name: str, vertex_source: str, fragment_source: str) -> bool:
@@ -273,8 +275,15 @@ def only_places_vertices(name: str, vertex_source: str, fragment_source: str) ->
 
 
 def output_location(source: str, name: str) -> int | None:
-    """The ``layout(location = N)`` an ``out`` variable ``name`` declares, or None where it declares none."""
+    """The ``layout(location = N)`` an ``out`` variable ``name`` declares, or None where it declares none (or one
+    this cannot read: a macro). Statement by statement, like :func:`declarations`: linear in the source."""
     code = _without_directives(strip_comments(source))
-    found = re.search(rf"\blayout\s*\(([^()]*)\)[^;{{}}]*\bout\s+(?:\w+\s+)*?{re.escape(name)}\s*[;\[,]", code)
-    location = re.search(r"\blocation\s*=\s*(\d+)", found.group(1)) if found else None
-    return int(location.group(1)) if location else None
+    declared = re.compile(rf"\b{re.escape(name)}\s*(?:\[[^\[\]]*\]\s*)?$")
+    for statement in _DELIMITER.split(code):
+        if "layout" in statement and re.search(r"\bout\b", statement) and declared.search(statement):
+            for qualifiers in re.findall(r"\blayout\s*\(([^()]*)\)", statement):
+                location = re.search(r"\blocation\s*=\s*(0[xX][0-9a-fA-F]+|\d+)[uU]?\b", qualifiers)
+                if location:  # GLSL's integer literals: 0x1 hexadecimal, 010 octal
+                    text = location.group(1)
+                    return int(text, 8) if re.fullmatch(r"0\d+", text) else int(text, 0)
+    return None

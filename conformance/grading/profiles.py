@@ -13,10 +13,11 @@ from pathlib import Path
 
 PROFILE_DIR = Path(__file__).resolve().parent.parent.parent / "shaders" / "profiles"
 
-# role -> GLSL types the harness can set for it (a vec4 gets w = 1, or w = 0 for a direction)
-# a wider attribute than the buffer is filled from (0, 0, 0, 1) by GL: vec4 position and normal get w = 1
+# role -> GLSL types the harness can bind it to. An attribute wider than the 3 (or 2) floats per vertex it is fed
+# gets the rest from (0, 0, 0, 1), as GL fills it: a vec4 position or normal has w = 1.
 ATTRIBUTE_TYPES = {"position": ("vec3", "vec4"), "normal": ("vec3", "vec4"), "texcoord": ("vec2", "vec3", "vec4")}
 OUTPUT_TYPES = {"colour": ("vec4",)}
+# a vec4 uniform gets w = 1, or w = 0 for a direction
 UNIFORM_TYPES = {
     "MVP": ("mat4",), "world": ("mat4",), "worldIT": ("mat4", "mat3"), "view": ("mat4",), "proj": ("mat4",),
     "eye": ("vec3", "vec4"), "light_position": ("vec3", "vec4"), "light_direction": ("vec3", "vec4"),

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import errno
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -180,12 +181,16 @@ def _inside(root: Path, name: str) -> Path:
     """``root / name``, refused when it leads out of the submission folder (the grader would show that file), or
     when the file system cannot say what it is (a link to itself, a name too long)."""
     path = root / name
+    loop = f"{path}: a link that leads back to itself; put the shader in the folder"
     try:
-        path.is_file()
+        resolved = path.resolve(strict=True)
+    except FileNotFoundError:  # missing: said as such by the caller
         resolved = path.resolve()
-    except RuntimeError:  # pathlib's "symlink loop"
-        raise SubmissionError(f"{path}: a link that leads back to itself; put the shader in the folder") from None
-    except OSError as exc:
+    except RuntimeError:  # a link loop, up to Python 3.12
+        raise SubmissionError(loop) from None
+    except OSError as exc:  # a link loop from Python 3.13 on (ELOOP), a name too long
+        if exc.errno == errno.ELOOP:
+            raise SubmissionError(loop) from None
         raise SubmissionError(f"{path}: cannot be read ({exc.strerror or exc}); name the shader as a file in the "
                               "folder") from None  # fmt: skip
     if not resolved.is_relative_to(root.resolve()):

@@ -5,6 +5,7 @@ from conformance.grading.glsl import (
     declarations,
     names_in_code,
     only_places_vertices,
+    output_location,
     portability_warnings,
     uniform_block_members,
 )
@@ -99,7 +100,24 @@ def test_a_view_matrix_that_only_places_the_vertices_is_told_from_view_space_lig
                                            "void main() {"),
         "a macro": "#define VIEW view\n" + world,
         "a condition": world.replace("mat4 vp", "if (view[3][3] > 0.0) vs_out_pos = vec3(1);\n  mat4 vp"),
+        "an else branch": world.replace("vs_out_pos = w.xyz;", "if (w.w < 0.0) vs_out_pos = vec3(0);\n"
+                                        "  else vs_out_pos = (view * w).xyz;"),
     }  # fmt: skip
     for where, vertex in elsewhere.items():
         assert not only_places_vertices("view", vertex, fragment), where
     assert not only_places_vertices("view", world, fragment.replace("vec4(eye_pos, 1)", "view * vec4(eye_pos, 1)"))
+
+
+def test_following_the_view_matrix_is_linear_on_long_member_chains():
+    """A diff reviewer's `view.a.a.a...` of 64 KiB took 329 s: every member of the chain started a match."""
+    main = "uniform mat4 view;\nvoid main() {\n  vec4 x = view" + ".a" * 32_000 + ";\n  gl_Position = x;\n}\n"
+    assert only_places_vertices("view", main, "void main() {}")
+
+
+def test_the_location_of_an_output_is_read_in_either_qualifier_order():
+    cases = {"layout(location = 1) out vec4 c;": 1, "out layout(location = 0x2) vec4 c;": 2, "out vec4 c;": None,
+             "layout(location = 3, index = 0) out highp vec4 c;": 3, "layout(location = 2) out vec4 d;\nout vec4 c;": None,
+             "#define L 1\nlayout(location = L) out vec4 c;": None}  # fmt: skip
+    for source, location in cases.items():
+        assert output_location(source, "c") == location, source
+    assert output_location("layout(x) out " + "out " * 20_000 + "vec4 c;", "c") is None  # linear, not 35 s

@@ -372,18 +372,37 @@ def test_pixels_in_a_triangle_are_those_a_test_of_every_pixel_finds(xy, margin, 
 
 
 def test_a_clipper_sliver_is_found_where_an_edge_passes_a_viewport_corner():
-    """Item 7f: a triangle reaching beyond the viewport that holds its corner (0, 0), and whose edge passes
-    0.006 px from it, clips to a polygon with a side that short, and every fan triangle on it is a sliver; where
-    the corner lies outside it, or the edge passes a pixel away, there is none."""
+    """Item 7f: a triangle reaching beyond the viewport that holds its corner (0, 0), and whose edge passes near
+    it, clips to a polygon with a short side, and the fan triangles on it are slivers: the nearer, the thinner
+    and the worse. Where the corner lies outside the triangle, or the edge passes far from it, there is none."""
     from reference_impl.tolerance import clip_slivers
 
     w = np.ones((1, 3))
-    for offset, expected in ((-0.0085, True), (0.0085, False), (-1.5, False)):
-        # the edge from (-12, -12 + offset) to (270, 270 + offset): it passes offset / sqrt(2) from (0, 0)
-        xw, yw = np.array([[-12.0, 270.0, -14.0]]), np.array([[-12.0 + offset, 270.0 + offset, 270.0]])
-        slivers = clip_slivers(xw, yw, w, 256, 256)
-        assert bool(slivers) == expected, offset
-        for corners, error in slivers:
-            assert error > 2.0**-12  # beyond what the sample-position term allows
+
+    def worst(offset):  # the edge from (-12, -12 + offset) to (270, 270 + offset): offset / sqrt(2) from (0, 0)
+        found = clip_slivers(np.array([[-12.0, 270.0, -14.0]]), np.array([[-12.0 + offset, 270.0 + offset, 270.0]]),
+                             w, 256, 256)  # fmt: skip
+        return max((e for _, e in found), default=None)
+
+    assert worst(-0.0085) > 1.0  # more than a pixel off: don't-care
+    assert 2.0**-12 < worst(-1.5) < 1.0  # widened
+    assert worst(0.0085) is None and worst(-100.0) is None
     inside = np.array([[10.0, 200.0, 12.0]]), np.array([[10.0, 200.0, 200.0]])  # nothing clipped
     assert clip_slivers(*inside, w, 256, 256) == []
+
+
+def test_the_clipper_slivers_of_the_plane_seen_from_above_lie_on_its_diagonal():
+    """The case reviewer's plane whose diagonal passes 0.0085 px from two viewport corners: its slivers' pixels are
+    the diagonal's (llvmpipe's were off there alone), don't-care at this bound (3.7 px against 0.13 measured)."""
+    from conformance.cases import load_case
+    from reference_impl.expectation import mesh_expectation
+    from reference_impl.tolerance import MASK_CODES, clip_slivers
+
+    case = load_case(Path(__file__).resolve().parents[1] / "backends" / "data" / "plane_diagonal_through_corners.toml")
+    exp = mesh_expectation(case.scene)
+    rows, cols = np.nonzero(exp.mask == MASK_CODES["clip-sliver"])
+    assert len(rows) == 256 and np.array_equal(rows, cols)
+    clip = np.c_[drawn_mesh(case.scene).positions, np.ones(4)] @ mvp_matrix(case.scene).T
+    corner = clip[drawn_mesh(case.scene).triangles]
+    xw, yw = (corner[..., 0] / corner[..., 3] + 1) * 128, (corner[..., 1] / corner[..., 3] + 1) * 128
+    assert 3.5 < max(e for _, e in clip_slivers(xw, yw, corner[..., 3], 256, 256)) < 4.0
