@@ -350,7 +350,10 @@ def test_degenerate_inputs_give_capped_bounds_not_infinite_or_nan_tolerances():
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.floats(-20, 80), min_size=6, max_size=6), st.sampled_from([0.0, 2.0**-7, 0.5]), st.booleans())
+# corners on a grid of 1/64 px: the test of every pixel is exact there (3e-23 px off a line, its own rounding
+# put a line of pixels far beyond the triangle inside it)
+@given(st.lists(st.integers(-20 * 64, 80 * 64).map(lambda k: k / 64), min_size=6, max_size=6),
+       st.sampled_from([0.0, 2.0**-7, 0.5]), st.booleans())  # fmt: skip
 def test_pixels_in_a_triangle_are_those_a_test_of_every_pixel_finds(xy, margin, sliver):
     from reference_impl.tolerance import pixels_in_triangle
 
