@@ -138,7 +138,7 @@ class _Reader:
             return default
         value, kind = self.data[key], _SCHEMA[self.section][key]
         fail = lambda what: CaseError(self.path, self.where(key), f"{what}, got {value!r}",
-                                      f"write {key} = {_example(kind, key)}")  # fmt: skip
+                                      f"write {key} = {_unquoted(value, kind) or _example(kind, key)}")  # fmt: skip
         if kind in ("vec3", "vec2"):
             n = int(kind[-1])
             if not (isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)):
@@ -173,7 +173,7 @@ class _Reader:
         value = self.get(key, default)
         if np.any(value < 0):
             raise CaseError(self.path, self.where(key), f"colours must be >= 0, got {[float(v) for v in value]}",
-                            "use linear RGB values in [0, 1] (a little above 1 is allowed)")  # fmt: skip
+                            "use linear RGB values, usually in [0, 1]")  # fmt: skip
         return value
 
 
@@ -203,6 +203,20 @@ _FIELD_EXAMPLES = {"eye": "[0.0, 1.0, 3.0]", "target": "[0.0, 0.0, 0.0]", "fov_y
                    "Ld": "[0.8, 0.8, 0.8]", "Ls": "[0.8, 0.8, 0.8]", "description": '"what mistake this case catches"',
                    "tags": '["sphere", "diffuse"]', "shading": '"phong"', "kind": '"..."',
                    "background": "[0.0, 0.0, 0.0]"}  # fmt: skip
+
+
+def _unquoted(value, kind) -> str | None:
+    """The value a field was given in quotes, as it should be written (``width = "128"``: 128), if it is one."""
+    if not isinstance(value, str):
+        return None
+    try:
+        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+    except (tomllib.TOMLDecodeError, ValueError):
+        return None
+    fits = {int: lambda v: isinstance(v, int) and not isinstance(v, bool), float: _is_number,
+            "vec3": lambda v: isinstance(v, list) and len(v) == 3 and all(map(_is_number, v)),
+            "vec2": lambda v: isinstance(v, list) and len(v) == 2 and all(map(_is_number, v))}.get(kind)  # fmt: skip
+    return value.strip() if fits and fits(parsed) else None
 
 
 def _example(kind, key: str = "") -> str:
