@@ -264,12 +264,8 @@ def _clip_sliver_pixels(clip: np.ndarray, triangles: np.ndarray, W: int, H: int,
         x, y = np.abs(clip[:, 0] / clip[:, 3]), np.abs(clip[:, 1] / clip[:, 3])
     if np.all(clip[:, 3] > 0) and x.max(initial=0) <= 1 and y.max(initial=0) <= 1:
         return none
-    corner = clip[triangles]  # (T, 3, 4)
-    w = corner[..., 3]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xw, yw = (corner[..., 0] / w + 1.0) * (0.5 * W), (corner[..., 1] / w + 1.0) * (0.5 * H)
     pix, err = [none[0]], [none[1]]
-    for corners, e in clip_slivers(xw, yw, w, W, H):
+    for corners, e in clip_slivers(clip[triangles], W, H):
         inside = pixels_in_triangle(corners, band, W, H)
         inside = inside[coverage[inside]]
         pix.append(inside)

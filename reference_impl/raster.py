@@ -119,26 +119,30 @@ def clip_to_volume(clip: np.ndarray, triangles: np.ndarray, guard_ndc: tuple[flo
         return corners[keep], keep, None
     out_corners, out_source, out_weights = [corners[keep]], [keep], [np.broadcast_to(np.eye(3), (len(keep), 3, 3))]
     for t in partial:  # rare: only triangles that cross the near or far plane, or the guard band
-        poly = [(corners[t, k], np.eye(3)[k]) for k in range(3)]
-        for k_plane in range(len(planes)):
-            if np.all(inside[k_plane, t] >= 0):
-                continue  # this plane cuts nothing of the original triangle
-            dist = [float(planes[k_plane] @ p) for p, _ in poly]
-            new = []
-            for k in range(len(poly)):
-                (p0, b0), (p1, b1), d0, d1 = poly[k], poly[(k + 1) % len(poly)], dist[k], dist[(k + 1) % len(poly)]
-                if d0 >= 0:
-                    new.append((p0, b0))
-                if (d0 >= 0) != (d1 >= 0):
-                    s = d0 / (d0 - d1)
-                    new.append((p0 + s * (p1 - p0), b0 + s * (b1 - b0)))
-            poly = new
+        poly = clip_polygon(np.hstack([corners[t], np.eye(3)]), planes[np.any(inside[:, t] < 0, axis=1)])
         for k in range(1, len(poly) - 1):
-            fan = (poly[0], poly[k], poly[k + 1])
-            out_corners.append(np.array([[p for p, _ in fan]]))
-            out_weights.append(np.array([[b for _, b in fan]]))
+            fan = poly[[0, k, k + 1]]
+            out_corners.append(fan[None, :, :4])
+            out_weights.append(fan[None, :, 4:])
             out_source.append(np.array([t]))
     return np.concatenate(out_corners), np.concatenate(out_source), np.concatenate(out_weights)
+
+
+def clip_polygon(points: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """Sutherland–Hodgman: the convex polygon ``points`` (n, 4 + k), clip coordinates then any attributes carried
+    along linearly, clipped in turn to each plane ``p . (x, y, z, w) >= 0`` of ``planes`` (m, 4)."""
+    poly = list(points)
+    for plane in planes:
+        dist = [float(plane @ p[:4]) for p in poly]
+        new = []
+        for k in range(len(poly)):
+            p0, p1, d0, d1 = poly[k], poly[(k + 1) % len(poly)], dist[k], dist[(k + 1) % len(poly)]
+            if d0 >= 0:
+                new.append(p0)
+            if (d0 >= 0) != (d1 >= 0):
+                new.append(p0 + d0 / (d0 - d1) * (p1 - p0))
+        poly = new
+    return np.array(poly).reshape(-1, points.shape[1])
 
 
 def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, band: float = 1 / 128,

@@ -457,26 +457,6 @@ def _cross2(a, b) -> float:
     return float(a[0] * b[1] - a[1] * b[0])
 
 
-def _clip_to_viewport(polygon: list, width: int, height: int) -> list:
-    """Sutherland–Hodgman clipping of a convex polygon [(x, y), ...] to the rectangle [0, W] x [0, H]."""
-    for axis, bound, side in ((0, 0.0, 1.0), (0, float(width), -1.0), (1, 0.0, 1.0), (1, float(height), -1.0)):
-
-        def inside(p, axis=axis, bound=bound, side=side):
-            return side * (p[axis] - bound) >= 0
-
-        out = []
-        for a, b in zip(polygon, polygon[1:] + polygon[:1]):
-            if inside(a):
-                out.append(a)
-            if inside(a) != inside(b):
-                t = (bound - a[axis]) / (b[axis] - a[axis])
-                out.append((a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])))
-        polygon = out
-        if not polygon:
-            break
-    return polygon
-
-
 # Error model item 7f: a fan triangle whose set-up cancels more than this (6 bits) is a sliver.
 SLIVER_CANCELLATION = 64.0
 
@@ -495,7 +475,7 @@ def _setup_cancellation(v, p, q) -> float:
     return worst
 
 
-def clip_slivers(xw: np.ndarray, yw: np.ndarray, w: np.ndarray, width: int, height: int) -> list[tuple[np.ndarray, float]]:
+def clip_slivers(corners: np.ndarray, width: int, height: int) -> list[tuple[np.ndarray, float]]:
     """Error model item 7f: the slivers a clipper's triangulation may draw, each with how far off (px) its
     attributes may be interpolated.
 
@@ -516,22 +496,28 @@ def clip_slivers(xw: np.ndarray, yw: np.ndarray, w: np.ndarray, width: int, heig
 
     Parameters
     ----------
-    xw, yw, w : (T, 3) ndarray
-        Window coordinates (y up) and clip ``w`` of each drawn triangle's corners.
+    corners : (T, 3, 4) ndarray
+        Clip coordinates (``gl_Position``) of each drawn triangle's corners.
 
     Returns
     -------
     list of ((3, 2) ndarray, float)
-        Each sliver's corners in window coordinates and its ``e`` in px.
+        Each sliver's corners in window coordinates (y up) and its ``e`` in px.
     """
-    xw, yw, w = (np.asarray(a, dtype=np.float64) for a in (xw, yw, w))
-    with np.errstate(invalid="ignore"):
+    from .raster import clip_polygon  # the rasteriser's own clipping, to the viewport's four planes here
+
+    corners = np.asarray(corners, dtype=np.float64)
+    w = corners[..., 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xw, yw = (corners[..., 0] / w + 1) * (width / 2), (corners[..., 1] / w + 1) * (height / 2)
         ahead = np.all(w > 0, axis=1) & np.all(np.isfinite(xw) & np.isfinite(yw), axis=1)
         beyond = np.any((xw < 0) | (xw > width) | (yw < 0) | (yw > height), axis=1)
         meets = (xw.max(axis=1) > 0) & (xw.min(axis=1) < width) & (yw.max(axis=1) > 0) & (yw.min(axis=1) < height)
+    viewport = np.array([[1, 0, 0, 1], [-1, 0, 0, 1], [0, 1, 0, 1], [0, -1, 0, 1]], dtype=np.float64)  # |x|, |y| <= w
     found, diagonal = [], float(np.hypot(width, height))
     for t in np.flatnonzero(ahead & beyond & meets):
-        polygon = _clip_to_viewport([(float(x), float(y)) for x, y in zip(xw[t], yw[t])], width, height)
+        clipped = clip_polygon(corners[t], viewport)
+        polygon = [((x / w + 1) * (width / 2), (y / w + 1) * (height / 2)) for x, y, _, w in clipped.tolist()]
         n = len(polygon)
         for i in range(n):
             p, q = polygon[i], polygon[(i + 1) % n]

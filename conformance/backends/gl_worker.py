@@ -134,13 +134,12 @@ class BoundProgram:
             kind = "link" if "Linker" in str(exc) else "compile"
             raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given (or the line before: a missing ; is reported where the next statement starts)") from None
         # After the compiler (a typo in the output's name is its error): GLSL leaves an unwritten output undefined
+        line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
         if not _written(pair.fragment_source, colour):
-            line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
             raise ShaderError(f"{fname}:{line}: out {colour} is declared but never written: the image would be "
                               "whatever the driver reads there (Mesa: another output the shader writes; a strict "
                               f"driver: nothing). Fix: write the colour to {colour}")  # fmt: skip
         if (location := output_location(pair.fragment_source, colour)) not in (None, 0):
-            line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
             raise ShaderError(f"{fname}:{line}: out {colour} is at location {location}, and the harness reads the "
                               f"colour at location 0. Fix: layout(location = 0) out vec4 {colour};")  # fmt: skip
         declared = {}

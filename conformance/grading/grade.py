@@ -49,11 +49,13 @@ def _runaway_diagnosis(seconds: float) -> dict:
         "it drew, right or wrong, is not what the shader means; on a GPU the draw may never end.")}  # fmt: skip
 
 
+def _expectation(case: Case, kind: str):
+    """What grading judges against: the case's expectation widened to the admissible variants."""
+    return grading_expectation(case.scene, strict_expectation(case.scene, kind))
+
+
 def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
     """A :class:`Run` that judges against the admissible range and diagnoses failures."""
-
-    def expectation(case: Case, kind: str):
-        return grading_expectation(case.scene, strict_expectation(case.scene, kind))
 
     lab = []  # the lab's shaders, started when a render is slow enough to be timed against them
 
@@ -113,7 +115,7 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
                    "(one whose counter never changes?), which llvmpipe stops after many iterations and a GPU may not")
         return {"info": {**render.info, "warnings": [*render.info.get("warnings", []), warning]}}
 
-    run = Run([backend], out_dir, command, expectation=expectation, on_failure=on_failure, on_pass=on_pass)
+    run = Run([backend], out_dir, command, expectation=_expectation, on_failure=on_failure, on_pass=on_pass)
     close = run.close
 
     def close_with_the_lab():
@@ -483,7 +485,7 @@ def _rule_out_by_passes(records: list[dict], cases: list[Case]) -> None:
     for r in records:
         ids = [m for m, modes in named.items() if m in by_id and r.get("shading") in modes]
         if r["status"] == "passed" and ids and (case := by_case.get(r["case"])):
-            expected = grading_expectation(case.scene, strict_expectation(case.scene, "mesh"))
+            expected = _expectation(case, "mesh")
             r["ruled_out"] = [m for m in ids if mistake_shows(case, by_id[m], expected)]
 
 

@@ -380,18 +380,17 @@ def test_a_clipper_sliver_is_found_where_an_edge_passes_a_viewport_corner():
     and the worse. Where the corner lies outside the triangle, or the edge passes far from it, there is none."""
     from reference_impl.tolerance import clip_slivers
 
-    w = np.ones((1, 3))
+    def in_clip_space(xw, yw):  # window coordinates of a 256 x 256 image, at w = 1
+        return np.stack([np.array(xw) / 128 - 1, np.array(yw) / 128 - 1, np.zeros(3), np.ones(3)], axis=-1)[None]
 
     def worst(offset):  # the edge from (-12, -12 + offset) to (270, 270 + offset): offset / sqrt(2) from (0, 0)
-        found = clip_slivers(np.array([[-12.0, 270.0, -14.0]]), np.array([[-12.0 + offset, 270.0 + offset, 270.0]]),
-                             w, 256, 256)  # fmt: skip
+        found = clip_slivers(in_clip_space([-12.0, 270.0, -14.0], [-12.0 + offset, 270.0 + offset, 270.0]), 256, 256)
         return max((e for _, e in found), default=None)
 
     assert worst(-0.0085) > 1.0  # more than a pixel off: don't-care
     assert 2.0**-12 < worst(-1.5) < 1.0  # widened
     assert worst(0.0085) is None and worst(-100.0) is None
-    inside = np.array([[10.0, 200.0, 12.0]]), np.array([[10.0, 200.0, 200.0]])  # nothing clipped
-    assert clip_slivers(*inside, w, 256, 256) == []
+    assert clip_slivers(in_clip_space([10.0, 200.0, 12.0], [10.0, 200.0, 200.0]), 256, 256) == []  # nothing clipped
 
 
 def test_the_clipper_slivers_of_the_plane_seen_from_above_lie_on_its_diagonal():
@@ -406,6 +405,4 @@ def test_the_clipper_slivers_of_the_plane_seen_from_above_lie_on_its_diagonal():
     rows, cols = np.nonzero(exp.mask == MASK_CODES["clip-sliver"])
     assert len(rows) == 256 and np.array_equal(rows, cols)
     clip = np.c_[drawn_mesh(case.scene).positions, np.ones(4)] @ mvp_matrix(case.scene).T
-    corner = clip[drawn_mesh(case.scene).triangles]
-    xw, yw = (corner[..., 0] / corner[..., 3] + 1) * 128, (corner[..., 1] / corner[..., 3] + 1) * 128
-    assert 3.5 < max(e for _, e in clip_slivers(xw, yw, corner[..., 3], 256, 256)) < 4.0
+    assert 3.5 < max(e for _, e in clip_slivers(clip[drawn_mesh(case.scene).triangles], 256, 256)) < 4.0
