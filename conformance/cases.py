@@ -509,6 +509,10 @@ def _tags(path, tags, scene) -> tuple[str, ...]:
     if not all(isinstance(t, str) for t in tags):
         raise CaseError(path, "tags", "must be a list of strings", 'write tags = ["plane", "phong"]')
     problems, fixes, suggested = [], [], set()
+    twice = sorted({t for t in tags if tags.count(t) > 1})
+    if twice:
+        problems.append(f"{', '.join(repr(t) for t in twice)} listed more than once")
+        fixes.append(f"list {', '.join(repr(t) for t in twice)} once")
     derived = derived_tags(scene)
     for tag in (t for t in tags if t not in TAGS):
         near = difflib.get_close_matches(tag, sorted(derived | set(DECLARED_ONLY_TAGS)), n=1)  # tags that apply

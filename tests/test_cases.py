@@ -72,6 +72,7 @@ def test_the_good_file_loads(tmp_path):
     (edited('"specular", "point"', '"speculr", "point", "textur"'), "tags",
      (r"unknown tag 'speculr'; unknown tag 'textur'; missing specular .*"
       r"Fix: write 'specular' for 'speculr'; remove 'textur'; tags are from: ")),  # texture does not apply here
+    (edited('"phong"]', '"phong", "sphere"]'), "tags", r"'sphere' listed more than once.*Fix: list 'sphere' once"),
     (edited('"specular", ', ""), "tags", r"missing specular \(they follow from the parameters\).*Fix: add 'specular'"),
     (edited('"point", ', '"point", "texture", '), "tags", r"texture do not apply.*Fix: remove 'texture'"),
     (edited("position = [2.0, 2.0, 3.0]", "position = [2.0, 2.0, 3.0]\ndirection = [0.0, -1.0, 0.0]"),
