@@ -76,6 +76,7 @@ class Variant:
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
     flat_interpolated: bool = False  # the flat program interpolates its lighting (Gouraud's shaders, no flat qualifier)
+    noperspective: bool = False  # the varyings are interpolated linearly in window space, not perspective-correctly
     # output
     srgb: str = ""  # "gamma": pow(c, 1/2.2); "curve": the sRGB transfer function (IEC 61966-2-1)
     flipped: bool = False
@@ -173,6 +174,10 @@ MISTAKES = [
             "varying flat in both shaders (flat out vec3 ... / flat in vec3 ...), so that the whole triangle takes "
             "its last (provoking) vertex's colour (a face normal from dFdx/dFdy lit per fragment still varies)",
             flat_interpolated=True, terms=()),
+    # a teacher reviewer's student: noperspective on every varying, which only a scene seen in perspective shows
+    Variant("noperspective-varyings", "the varyings are declared noperspective: they are interpolated linearly on "
+            "the screen, not perspective-correctly", "remove the noperspective qualifier from the in and out "
+            "variables: OpenGL's default (smooth) interpolation is perspective-correct", noperspective=True, terms=()),
     Variant("image-mirrored", "the image is mirrored left to right", "do not negate x of gl_Position; check the "
             "projection and the handedness (OpenGL's camera looks down -z, with +x to the right)", mirrored=True, terms=()),
     Variant("texture-v-flipped", "the texture is upside down: v is flipped", "use the texture coordinate as the "
@@ -357,6 +362,9 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     pos, norm = _vertex_stage(scene, mesh, v)
     corners = mesh.triangles[raster.tri]
     bary = raster.bary
+    if v.noperspective:  # window-space weights from the perspective-correct ones: lambda_i ~ b_i w_i
+        w = (np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene)[3])[corners]
+        bary = bary * w / np.sum(bary * w, axis=1, keepdims=True)
     interp = lambda a: np.einsum("nj,njk->nk", bary, a[corners])
     mode = "gouraud" if v.per_vertex and scene.shading == "phong" else scene.shading
     mode = "phong" if v.per_pixel and mode == "gouraud" else mode

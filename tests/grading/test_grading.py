@@ -89,6 +89,24 @@ def test_strict_run_keeps_exactness(tmp_path):
     assert verdict.status == "failed" and 1e-4 < verdict.metrics["max_abs_error"] < 1e-2
 
 
+def _corner_clipped_pixels(scene) -> np.ndarray:
+    """(H, W) bool: the pixels of triangles reaching beyond two or more of the viewport's sides.
+
+    llvmpipe clips such a triangle to the viewport, and the clipped polygon's vertex at the viewport's corner
+    gets its noperspective varyings off: the clipper's screen-space ``t`` divides along a side where the
+    screen coordinate it divides is constant (Mesa's draw module; GL 4.6 section 13.7 asks for values linear
+    in screen space). Measured on the shipped planes: every pixel off is on such a triangle, and every pixel of
+    the others is exact. A driver with a guard band (a GPU) does not clip there."""
+    from reference_impl.expectation import clip_positions, drawn_mesh, mesh_raster
+
+    x, y, _, w = np.moveaxis(clip_positions(scene)[drawn_mesh(scene).triangles], -1, 0)
+    sides = (x < -w).any(1).astype(int) + (x > w).any(1) + (y < -w).any(1) + (y > w).any(1)
+    raster, H, W = mesh_raster(scene), scene.camera.height, scene.camera.width
+    out = np.zeros(H * W, bool)
+    out[raster.pix[sides[raster.tri] >= 2]] = True
+    return out.reshape(H, W)
+
+
 @pytest.mark.parametrize("folder", MISTAKE_DIRS, ids=[p.name for p in MISTAKE_DIRS])
 def test_each_mistakes_model_renders_what_its_glsl_does(folder):
     """The diagnosis names a mistake by rendering its model (:func:`render_variant`); that model must be the
@@ -108,6 +126,8 @@ def test_each_mistakes_model_renders_what_its_glsl_does(folder):
             model = np.clip(render_variant(case.scene, mistake), 0, 1)
             assert np.array_equal(np.isnan(drawn), np.isnan(model)), f"{case.name}: NaN in one image only"
             diff = np.nan_to_num(np.abs(drawn - model)).max(axis=-1)
+            if mistake.noperspective:  # the driver's own deviation there, not the model's (see the helper)
+                diff[_corner_clipped_pixels(case.scene)] = 0.0
             far = int((diff > 1e-3).sum())
             assert far <= 1e-3 * diff.size and np.quantile(diff, 0.999) <= 1e-4, (
                 f"{case.name}: {far} pixels differ by more than 1e-3 (at most {diff.max():.2g})")
