@@ -387,9 +387,11 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
         return said
     if max_error is not None and max_error < DISPLAY_STEP / 2:
         return (f"The image differs from the expected one by at most {max_error:.1e}, less than half a step of an "
-                "8-bit display, and no known mistake or term explains it: a formula that is equal in exact "
+                "8-bit display, and no known mistake or term explains it. A formula that is equal in exact "
                 "arithmetic but loses precision in float32 does this (a difference of nearby values; a "
-                "trigonometric function, which GLSL lets be off by 2^-11); write it as the lab does.")  # fmt: skip
+                "trigonometric function, which GLSL lets be off by 2^-11), and so does a small change of the "
+                "model that this case barely shows (a vector interpolated where the lab computes it per "
+                "fragment): compare the shaders with the lab's, and look at the other failing cases.")  # fmt: skip
     return "The image differs from the expected one, but no single known mistake or term explains it."
 
 

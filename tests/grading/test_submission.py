@@ -322,7 +322,10 @@ def test_a_difference_no_display_shows_is_said_to_be_one():
     from conformance.grading.diagnosis import sentence
 
     ok = {"ambient": "ok", "diffuse": "ok", "specular": "ok"}
-    assert "less than half a step of an 8-bit display" in sentence([], ok, max_error=5.7e-5)
+    small = sentence([], ok, max_error=5.7e-5)
+    assert "less than half a step of an 8-bit display" in small
+    # not only rounding: a teacher's light vector interpolated from the vertices came within it on one case
+    assert "a small change of the model that this case barely shows" in small
     assert sentence([], ok, max_error=0.05).startswith("The image differs from the expected one, but no single")
 
 
