@@ -129,8 +129,10 @@ class BoundProgram:
                 fragment_outputs={colour: 0},
             )
         except moderngl.Error as exc:
-            lines = compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname})
-            lines += _non_ascii_hints(lines, {vname: pair.vertex_source, fname: pair.fragment_source})
+            sources = {vname: pair.vertex_source, fname: pair.fragment_source}
+            lines = _recursion_located(compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname}),
+                                       sources)  # fmt: skip
+            lines += _non_ascii_hints(lines, sources)
             kind = "link" if "Linker" in str(exc) else "compile"
             raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given (or the line before: a missing ; is reported where the next statement starts)") from None
         # After the compiler (a typo in the output's name is its error): GLSL leaves an unwritten output undefined
@@ -290,6 +292,22 @@ class BoundProgram:
                 v = np.asarray(value, dtype="f4")
                 w = np.float32(0.0 if role == "light_direction" else 1.0)  # a direction has w = 0
                 member.write(np.append(v, w).tobytes() if member.dimension == 4 else v.tobytes())
+
+
+def _recursion_located(messages: list[str], sources: dict[str, str]) -> list[str]:
+    """Mesa reports static recursion at 0:0 (a teacher's unused ``float fact(float)``): put it at the function's
+    definition, and say what GLSL has instead."""
+    out = []
+    for message in messages:
+        found = re.match(r"(\S+?):0:0: (error: function `[^`']*?(\w+)\([^`']*' has static recursion)", message)
+        if found and found.group(1) in sources:
+            file, said, name = found.groups()
+            code = strip_comments(sources[file])
+            where = re.search(rf"\b\w+\s+{name}\s*\([^;{{}}]*\)\s*\{{", code)
+            at = f"{code.count(chr(10), 0, where.start()) + 1}:1" if where else "0:0"
+            message = f"{file}:{at}: {said}: GLSL has no recursion; write it as a loop"
+        out.append(message)
+    return out
 
 
 def _non_ascii_hints(messages: list[str], sources: dict[str, str]) -> list[str]:

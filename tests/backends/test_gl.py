@@ -226,6 +226,16 @@ def test_compile_error_names_file_line_and_fix(tmp_path):
     assert f"phong.frag:{line}:" in message and "Kx" in message
 
 
+def test_recursion_is_placed_at_its_function(tmp_path):
+    """Mesa reports static recursion at 0:0; a teacher's student could not tell where."""
+    frag = REF_FRAG.replace("void main()", "float fact(float n) { return n <= 1.0 ? 1.0 : n * fact(n - 1.0); }\n\n"
+                            "void main()")  # fmt: skip
+    message = _render_error(_submission(tmp_path, frag=frag))
+    line = next(i for i, text in enumerate(frag.splitlines(), 1) if text.startswith("float fact"))
+    assert (f"phong.frag:{line}:1: error: function `float fact(float)' has static recursion: GLSL has no recursion; "
+            "write it as a loop") in message  # fmt: skip
+
+
 def test_link_error_is_an_error(tmp_path):
     vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace(
         "uniform mat4 world;", "uniform mat4 world;\nuniform vec3 La;\nout vec3 dummy;"
