@@ -27,6 +27,7 @@ from conformance.grading.glsl import (
     portability_warnings,
     strip_comments,
     uniform_block_members,
+    unset_local_warnings,
 )
 from conformance.grading.profiles import ATTRIBUTE_TYPES, OUTPUT_TYPES, UNIFORM_TYPES, Profile
 from reference_impl.camera import projection_matrix, view_matrix
@@ -104,8 +105,8 @@ class BoundProgram:
         vname, fname = pair.vertex.name, pair.fragment.name
         vdecl, fdecl = declarations(pair.vertex_source), declarations(pair.fragment_source)
         self._check_interface(vdecl, fdecl, vname, fname)
-        self.warnings += portability_warnings(pair.vertex_source, vname) + portability_warnings(pair.fragment_source,
-                                                                                                fname)  # fmt: skip
+        for source, file in ((pair.vertex_source, vname), (pair.fragment_source, fname)):
+            self.warnings += portability_warnings(source, file) + unset_local_warnings(source, file)
         out_names = [d.name for d in fdecl if d.storage == "out"]
         colour = next((n for n in profile.outputs["colour"] if n in out_names), None)
         vec4_outs = [d for d in fdecl if d.storage == "out" and d.type in OUTPUT_TYPES["colour"]]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from itertools import accumulate
 
 _QUALIFIERS = (r"(?:(?:highp|mediump|lowp|flat|smooth|noperspective|centroid|invariant|precise|sample|patch)"
                r"\s+)*")
@@ -87,6 +88,55 @@ def portability_warnings(source: str, file: str) -> list[str]:
             line = code.count("\n", 0, found.start()) + 1
             warnings.append(f"{file}:{line}: {name} is not in GLSL {version.group(1)} {profile}: Mesa accepts it, "
                             f"stricter drivers refuse to compile it; use {instead}")  # fmt: skip
+    return warnings
+
+
+_LOCAL_WITHOUT_VALUE = re.compile(r"(?<![\w.])(?:float|int|uint|bool|[biu]?vec[234]|mat[234])\s+(\w+)\s*;")
+
+
+def unset_local_warnings(source: str, file: str) -> list[str]:
+    """A local variable read where no value may have been given to it: declared without one, then read before
+    any assignment, or assigned only inside a block (``vec3 specular; if (ndl > 0.0) specular = ...;``) and
+    read after it with no ``else`` in between. GLSL leaves it undefined: Mesa gives 0, so a teacher's such shader
+    passed on llvmpipe, and another driver draws garbage. Conservative: a file with a function taking an
+    ``out`` or ``inout`` parameter, or a variable written in part (``s.x = ...``), is not judged."""
+    code = _without_directives(strip_comments(source))
+    if re.search(r"[(,]\s*(?:in)?out\s+\w+\s+\w+", code):
+        return []
+    depth = list(accumulate({"{": 1, "}": -1}.get(ch, 0) for ch in code))  # after each character
+    warnings = []
+    for decl in _LOCAL_WITHOUT_VALUE.finditer(code):
+        at = decl.start()
+        level = depth[at]
+        opening = code.rfind("{", 0, at)
+        while opening >= 0 and depth[opening] > 1:  # the outermost block: a function's body follows a ")"
+            opening = code.rfind("{", 0, opening)
+        if level < 1 or opening < 0 or not code[:opening].rstrip().endswith(")"):
+            continue  # a global, a struct's or an interface block's member
+        name, end = decl.group(1), decl.end()
+        close = next((i for i in range(end, len(code)) if depth[i] < level), len(code))
+        written_inside = False
+        for use in re.finditer(rf"(?<![\w.])\b{name}\b", code[:close]):
+            if use.start() < end:
+                continue
+            after = code[use.end() :]
+            if re.match(r"\s*(\.|\[)", after) and re.match(r"\s*[.\[][^;=]*=(?!=)", after):
+                break  # written in part: not judged
+            if re.match(r"\s*=(?!=)", after):
+                if depth[use.start()] == level:
+                    break  # given a value in its own block: set from here on
+                written_inside = True
+                continue
+            if written_inside and re.search(r"\belse\b", code[end : use.start()]):
+                break  # if ... else: perhaps set on every path
+            line = code.count("\n", 0, use.start()) + 1
+            how = ("is read here but given a value only inside a block above it (an if without else): where that "
+                   "block does not run, it" if written_inside else "is read here before it is given a value: it")
+            gtype = decl.group(0).split()[0]
+            zero = {"float": "0.0", "int": "0", "uint": "0u", "bool": "false"}.get(gtype, f"{gtype}(0)")
+            warnings.append(f"{file}:{line}: {name} {how} is undefined (Mesa reads 0, another driver anything). "
+                            f"Fix: give it a value where it is declared: {gtype} {name} = {zero};")  # fmt: skip
+            break
     return warnings
 
 

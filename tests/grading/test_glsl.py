@@ -8,6 +8,7 @@ from conformance.grading.glsl import (
     output_location,
     portability_warnings,
     uniform_block_members,
+    unset_local_warnings,
 )
 
 SOURCE = """#version 330 core
@@ -121,3 +122,28 @@ def test_the_location_of_an_output_is_read_in_either_qualifier_order():
     for source, location in cases.items():
         assert output_location(source, "c") == location, source
     assert output_location("layout(x) out " + "out " * 20_000 + "vec4 c;", "c") is None  # linear, not 35 s
+
+
+def test_a_local_read_where_it_may_have_no_value_is_warned_of():
+    """A teacher's `vec3 specular;` set only under `if (ndl > 0.0)` passed on llvmpipe (Mesa reads 0)."""
+    body = "#version 330 core\nout vec4 c;\nvoid main()\n{{\n{}\n}}\n"
+    branch = "vec3 s;\nif (k > 0.0) {\n  s = vec3(1);\n}\nc = vec4(s, 1);"
+    assert unset_local_warnings(body.format(branch), "p.frag") == [(
+        "p.frag:9: s is read here but given a value only inside a block above it (an if without else): where that "
+        "block does not run, it is undefined (Mesa reads 0, another driver anything). Fix: give it a value where it "
+        "is declared: vec3 s = vec3(0);")]  # fmt: skip
+    accumulated = "float d;\nfor (int i = 0; i < 2; i++) d += 1.0;\nc = vec4(d);"
+    assert "p.frag:6: d is read here before it is given a value" in unset_local_warnings(body.format(accumulated), "p.frag")[0]
+    assert "float d = 0.0;" in unset_local_warnings(body.format(accumulated), "p.frag")[0]
+    fine = [
+        "vec3 s;\ns = vec3(1);\nc = vec4(s, 1);",  # given a value in its own block
+        "vec3 s;\nif (k > 0.0) s = vec3(1); else s = vec3(0);\nc = vec4(s, 1);",  # perhaps on every path
+        "vec3 s;\ns.x = 1.0; s.yz = vec2(0);\nc = vec4(s, 1);",  # written in part: not judged
+        "vec3 s = vec3(0);\nif (k > 0.0) s = vec3(1);\nc = vec4(s, 1);",
+    ]
+    for text in fine:
+        assert unset_local_warnings(body.format(text), "p.frag") == [], text
+    struct = "#version 330 core\nstruct L { vec3 p; float k; };\nuniform L l;\nvoid main() { float k = l.k; }\n"
+    assert unset_local_warnings(struct, "p.frag") == []  # a member, not a local
+    out_param = "void f(out vec3 v) { v = vec3(1); }\nvoid main() { vec3 s; f(s); c = vec4(s, 1); }"
+    assert unset_local_warnings(out_param, "p.frag") == []  # set by the call: not judged
