@@ -326,14 +326,20 @@ def only_places_vertices(name: str, vertex_source: str, fragment_source: str) ->
 
 def output_location(source: str, name: str) -> int | None:
     """The ``layout(location = N)`` an ``out`` variable ``name`` declares, or None where it declares none (or one
-    this cannot read: a macro). Statement by statement, like :func:`declarations`: linear in the source."""
-    code = _without_directives(strip_comments(source))
+    this cannot read: an expression). ``N`` may be a macro ``#define`` gives an integer. Statement by statement,
+    like :func:`declarations`: linear in the source."""
+    comments_out = strip_comments(source)
+    integer = r"(0[xX][0-9a-fA-F]+|\d+)[uU]?\b"  # GLSL's integer literals: 0x1 hexadecimal, 010 octal
+    macros = dict(re.findall(rf"(?m)^[ \t]*#[ \t]*define[ \t]+(\w+)[ \t]+{integer}[ \t]*$", comments_out))
+    code = _without_directives(comments_out)
     declared = re.compile(rf"\b{re.escape(name)}\s*(?:\[[^\[\]]*\]\s*)?$")
     for statement in _DELIMITER.split(code):
         if "layout" in statement and re.search(r"\bout\b", statement) and declared.search(statement):
             for qualifiers in re.findall(r"\blayout\s*\(([^()]*)\)", statement):
-                location = re.search(r"\blocation\s*=\s*(0[xX][0-9a-fA-F]+|\d+)[uU]?\b", qualifiers)
-                if location:  # GLSL's integer literals: 0x1 hexadecimal, 010 octal
-                    text = location.group(1)
+                location = re.search(rf"\blocation\s*=\s*(?:{integer}|(\w+))", qualifiers)
+                if location:
+                    text = location.group(1) or macros.get(location.group(2))
+                    if text is None:
+                        return None
                     return int(text, 8) if re.fullmatch(r"0\d+", text) else int(text, 0)
     return None
