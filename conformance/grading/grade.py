@@ -474,13 +474,13 @@ def _sentence_naming(mistake_id: str, failed: list[dict]) -> str:
 
 
 def _rule_out_by_passes(records: list[dict], cases: list[Case]) -> None:
-    """Give each passed record ``ruled_out``: the mistakes named first on failures in its shading mode whose image
+    """Give each passed record ``ruled_out``: the mistakes named on failures in its shading mode whose image
     would fail its case (a teacher's directional light lit as a point at light_dir was named normal-inward on the 7
     directional cases, and every point-light case, which that mistake fails, passed)."""
-    named = {}  # mistake id -> the shading modes of the failures that name it first
+    named = {}  # mistake id -> the shading modes of the failures that name it (beside others: the same image)
     for r in records:
-        if r["status"] == "failed" and (mistakes := r.get("diagnosis", {}).get("mistakes")):
-            named.setdefault(mistakes[0]["id"], set()).add(r.get("shading"))
+        for m in r.get("diagnosis", {}).get("mistakes", []) if r["status"] == "failed" else ():
+            named.setdefault(m["id"], set()).add(r.get("shading"))
     by_case, by_id = {c.name: c for c in cases}, {m.id: m for m in MISTAKES}
     for r in records:
         ids = [m for m, modes in named.items() if m in by_id and r.get("shading") in modes]

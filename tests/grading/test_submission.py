@@ -1048,6 +1048,11 @@ def test_a_mistake_the_passing_cases_rule_out_is_not_the_submissions():
             else {k: v for k, v in r.items() if k != "ruled_out"} for r in records]  # fmt: skip
     _rule_out_by_passes(sign, cases)
     assert sign[1]["ruled_out"] == [] and likely_mistakes(sign) == ["light-direction-sign"]
+    # a mistake named second, beside one with the same image there, is ruled out too (a diff reviewer's finding)
+    both = [dict(r, diagnosis={**r["diagnosis"], "mistakes": [{"id": "light-direction-sign"}, {"id": "normal-inward"}]})
+            if r["status"] == "failed" else r for r in sign]  # fmt: skip
+    _rule_out_by_passes(both, cases)
+    assert both[1]["ruled_out"] == ["normal-inward"]
 
 
 def test_files_the_file_system_cannot_resolve_are_told_not_raised(tmp_path):
