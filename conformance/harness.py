@@ -19,7 +19,7 @@ from conformance.backends.base import Availability, Backend, BackendError, Backe
 from conformance.cases import Case
 from conformance.judge import SSIM_SETTINGS, cannot_judge, judge, outside_tolerance
 from conformance.results import SCHEMA, base_environment, display_png, write_results
-from reference_impl.expectation import AnalyticUnavailable, ray_caster_expectation
+from reference_impl.expectation import AnalyticUnavailable, drawn_mesh, ray_caster_expectation
 from reference_impl.expectation import expectation as compute_expectation
 from reference_impl.raster import TooManyFragments
 from reference_impl.tolerance import MASK_REASONS
@@ -93,6 +93,23 @@ def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
             "backend reports a render that cannot be made with BackendError")  # fmt: skip
 
 
+def _cannot_judge(exp, case: Case) -> str | None:
+    """:func:`~conformance.judge.cannot_judge`, and where the case's mesh lies far from its coordinates' origin,
+    that cause (a case author's OBJ at x = 10000, moved back by its transform, was told to move coincident
+    surfaces apart, and with the near plane moved, to show the object larger)."""
+    reason = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
+    if reason is None or case.scene.surface.kind != "mesh":
+        return reason
+    positions = drawn_mesh(case.scene).positions
+    size = float(np.ptp(positions, axis=0).max())
+    far = float(np.abs(positions).max()) / size if size > 0 else 0.0
+    if far < 64:  # float32's rounding is then within 2^-18 of the mesh's size: no more than any case's
+        return reason
+    return (f"{reason}. The mesh's vertices lie {far:.0f} times its size from their origin: float32 rounds them "
+            "by that much more, which widens its edges and depth ties (error model item 8b). Fix the mesh: "
+            "recentre its vertices in the file, and place it with the case's transform")
+
+
 class Run:
     """One run: backends, the results it accumulates, and where it writes them.
 
@@ -158,7 +175,7 @@ class Run:
             t0 = time.perf_counter()
             try:
                 exp = self.expectation(case, kind)
-                unjudgeable = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
+                unjudgeable = _cannot_judge(exp, case)
                 cache[kind] = (exp if unjudgeable is None else unjudgeable, time.perf_counter() - t0)
                 if kind == "mesh":  # a ray caster's variant of an unjudgeable one may be judgeable
                     cache["mesh, computed"] = exp
@@ -224,7 +241,7 @@ class Run:
             except TooManyFragments as exc:  # world coordinates' band, far from the origin
                 cache[key] = (str(exc), 0.0)
                 return cache[key]
-            unjudgeable = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
+            unjudgeable = _cannot_judge(exp, case)
             cache[key] = (exp if unjudgeable is None else unjudgeable, cache["mesh"][1] + time.perf_counter() - t0)
         return cache[key]
 

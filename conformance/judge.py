@@ -167,8 +167,9 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
                 f"between triangles (crack), {100 * np.count_nonzero(mask != 0) / footprint:.1f}% of the object's "
                 f"{footprint} pixels are don't-care, more than {100 * CRACKED_SHARE_CAP:.0f}%: a verdict would be on "
                 "the rest alone. Cracks widen with the world coordinates' size over the view depth (error model "
-                "item 8b). Fix the case: larger triangles, or the scene nearer the origin; or judge the backend "
-                "on the analytic expectation")  # fmt: skip
+                "item 8b), and cover an image whose pixels lie along the triangles' edges (a one-pixel column "
+                "on a meridian). Fix the case: larger triangles, the scene nearer the origin, or another image "
+                "size; or judge the backend on the analytic expectation")  # fmt: skip
     on_object = coverage & (mask == 0)
     if not on_object.any():
         where = ("no pixel centre lies on it: it is out of view, beyond the near or far plane, or smaller than a pixel"

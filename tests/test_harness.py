@@ -249,3 +249,52 @@ def test_a_check_of_a_passed_render_that_breaks_is_a_warning_not_a_diagnosis(tmp
     (warning,) = record["info"]["warnings"]
     assert warning.startswith("the suite's check of this passed render failed: it raised ValueError: no render seconds "
                               "(at test_harness.py:")  # fmt: skip
+
+
+def test_a_mesh_far_from_its_coordinates_origin_is_told_as_the_cause(tmp_path):
+    """A case author's cube at x = 10000 in its OBJ, moved back by translate, was told to move coincident surfaces
+    apart (there were none); the skip now names the coordinates, and a recentred cube is judged."""
+    from conformance.backends.reference import ReferenceBackend
+
+    corners = [(x, y, z) for z in (-0.5, 0.5) for y in (-0.5, 0.5) for x in (-0.5, 0.5)]
+    faces = ["1 3 4 2", "5 6 8 7", "1 2 6 5", "3 7 8 4", "1 5 7 3", "2 4 8 6"]  # outward, counter-clockwise
+
+    def cube(name, offset):
+        (tmp_path / f"{name}.obj").write_text("".join(f"v {x + offset} {y} {z}\n" for x, y, z in corners)
+                                              + "".join(f"f {f}\n" for f in faces))  # fmt: skip
+        case = (tmp_path / f"{name}.toml")
+        case.write_text(f'''description = "A cube at x = {offset} in its file."
+tags = ["mesh", "ambient", "diffuse", "point", "flat"]
+shading = "flat"
+[camera]
+eye = [1.8, 1.5, 2.6]
+target = [0.0, 0.0, 0.0]
+fov_y = 45.0
+width = 96
+height = 96
+[object]
+kind = "mesh"
+file = "{name}.obj"
+translate = [{-offset:.1f}, 0.0, 0.0]
+[material]
+Ka = [0.15, 0.1, 0.1]
+Kd = [0.7, 0.35, 0.25]
+Ks = [0.0, 0.0, 0.0]
+specular_power = 25.0
+[light]
+kind = "point"
+position = [2.0, 2.5, 1.5]
+La = [0.6, 0.6, 0.6]
+Ld = [0.9, 0.9, 0.9]
+Ls = [0.9, 0.9, 0.9]
+''')
+        return load_case(case)
+
+    records = run_cases([cube("far", 10000.0), cube("near", 0.0)], [ReferenceBackend()], tmp_path / "out",
+                        quiet=True)["records"]  # fmt: skip
+    far, near = (next(r for r in records if r["case"] == n and r["expectation"] == "mesh") for n in ("far", "near"))
+    assert far["status"] == "skipped" and far["reason"].endswith(
+        "The mesh's vertices lie 10000 times its size from their origin: float32 rounds them by that much more, "
+        "which widens its edges and depth ties (error model item 8b). Fix the mesh: recentre its vertices in the "
+        "file, and place it with the case's transform")  # fmt: skip
+    assert near["status"] == "passed"
