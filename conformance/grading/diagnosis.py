@@ -160,6 +160,40 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
                          "explained_pixels": int((within & failing).sum()), "exponent": float(median)}}  # fmt: skip
 
 
+def diagnose_outline(rendered: np.ndarray, expected: Expectation, background: np.ndarray) -> dict | None:
+    """The pseudo-mistake "outline": the object is drawn where the background is expected.
+
+    A shader cannot colour a pixel that no triangle covers, so judged background pixels that show
+    something else (16 at least, and a tenth of the outline's length: a rasteriser's ties lie in the
+    don't-care band along the outline) mean the vertices are placed otherwise. Then
+    no lighting term can be judged from the image. Pixels of the object that show the background are
+    counted too, as evidence only: lighting that comes out 0 on a black background shows the same.
+    A known mistake of the geometry (``matrix-transposed``, ``image-flipped``, ...) is named before this.
+    """
+    if _nan_pixels(rendered).any():
+        return None
+    shown = _clip(rendered)
+    bg = np.all(np.abs(shown - background) <= 1e-6, axis=-1)
+    judged = expected.mask == 0
+    outside = judged & ~expected.coverage & ~bg
+    missing = judged & expected.coverage & bg & np.any(np.abs(np.clip(expected.image, 0, 1) - background)
+                                                        > expected.tolerance, axis=-1)  # fmt: skip
+    c = expected.coverage
+    rim = np.zeros_like(c)  # the object's pixels next to a background one: the outline's length in pixels
+    rim[:, 1:] |= c[:, 1:] & ~c[:, :-1]
+    rim[:, :-1] |= c[:, :-1] & ~c[:, 1:]
+    rim[1:] |= c[1:] & ~c[:-1]
+    rim[:-1] |= c[:-1] & ~c[1:]
+    n = int(outside.sum())
+    if n < max(16, 0.1 * int(rim.sum())):
+        return None
+    return {"id": "outline", "description": "the object is drawn elsewhere or in another shape: pixels where the "
+            "background is expected show it",
+            "fix": "place the vertices as the lab does, gl_Position = MVP * vec4(vs_in_pos, 1.0), with nothing "
+            "added to the position; the lighting cannot be judged until the object is where it should be",
+            "evidence": {"drawn_outside": n, "background_inside": int(missing.sum())}}  # fmt: skip
+
+
 def _with_zeroed(case, term: str):
     """The case with the term's coefficient (Ka, Kd or Ks) set to 0."""
     return replace(case, scene=replace(case.scene, material=replace(case.scene.material, **{TERMS[term]: np.zeros(3)})))
@@ -340,7 +374,7 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     """
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
-    named += [() for m in diagnosis.get("mistakes", []) if m["id"] == "output-curve"]
+    named += [() for m in diagnosis.get("mistakes", []) if m["id"] in ("output-curve", "outline")]
     if named:
         # Named together means the same image: the term-specific explanation is the one to act on.
         specific = [terms for terms in named if terms is not None]
@@ -460,6 +494,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected, could_tell)
     curve = None if mistakes or nothing_drawn else diagnose_output_curve(rendered, expected)
     mistakes = [curve] if curve else mistakes
+    outline = None if mistakes or nothing_drawn else diagnose_outline(rendered, expected, background)
+    mistakes = [outline] if outline else mistakes
     contributions, references = {}, {}
     terms = diagnose_terms(case, rendered, expected, rerender, contributions, references) if rerender is not None else {}
     notes = []

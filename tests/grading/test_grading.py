@@ -432,7 +432,7 @@ def test_a_port_that_covers_other_pixels_is_told_so(case_name, monkeypatch):
     """A port-checker's rasteriser with 4 sub-pixel bits failed 1-62 outline pixels per case with no cause given.
     Here the reference rasterises with 4 bits (its shading unchanged): the failure is named coverage, and no known
     mistake's image that fails the case is taken for coverage before the mistake itself is named."""
-    from conformance.grading.diagnosis import diagnose_coverage
+    from conformance.grading.diagnosis import diagnose_coverage, diagnose_outline
     from reference_impl import raster
 
     case = next(c for c in CASES if c.name == case_name)
@@ -442,10 +442,30 @@ def test_a_port_that_covers_other_pixels_is_told_so(case_name, monkeypatch):
     monkeypatch.undo()
     assert judge(image, exp).status == "failed"
     assert diagnose_mistakes(case, image, exp) == [] and diagnose_coverage(image, exp)["id"] == "coverage"
+    assert diagnose_outline(image, exp, np.zeros(3)) is None  # a tie decided otherwise is not a moved object
     for mistake in MISTAKES:
         shown = render_variant(case.scene, mistake, exp.raster).astype(np.float32)
         if judge(shown, exp).status == "failed" and diagnose_coverage(shown, exp):
             assert mistake.id in [m["id"] for m in diagnose_mistakes(case, shown, exp)], mistake.id
+
+
+def test_an_object_drawn_elsewhere_is_told_so_not_charged_to_the_terms():
+    """A teacher's vertices moved by gl_VertexID were told every term is wrong: pixels outside the outline show the
+    object, which no lighting can do. Right geometry with wrong lighting, and a port's coverage, are not told so."""
+    from conformance.grading.diagnosis import blamed_terms, diagnose_outline
+
+    case = next(c for c in CASES if c.name == "05_sphere_phong")
+    exp = mesh_expectation(case.scene)
+    black = np.zeros(3)
+    moved = np.roll(exp.image, 2, axis=1)  # two pixels to the right
+    found = diagnose_outline(moved, exp, black)
+    assert found["id"] == "outline" and found["evidence"]["drawn_outside"] > 100
+    assert blamed_terms({"mistakes": [found]}) == set()
+    assert diagnose_outline(exp.image * 0.5, exp, black) is None  # the lighting, not the geometry
+    assert diagnose_outline(exp.image, exp, black) is None
+    for mistake in MISTAKES:  # a known mistake of the lighting or the texture leaves the outline where it is
+        if mistake.terms != () or mistake.id in ("no-texture", "texture-v-flipped", "texture-uv-swapped"):
+            assert diagnose_outline(render_variant(case.scene, mistake, exp.raster), exp, black) is None, mistake.id
 
 
 def test_an_ambient_written_with_kd_is_charged_to_the_ambient_term_alone(tmp_path):
