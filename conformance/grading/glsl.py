@@ -8,6 +8,7 @@ unused" from "not declared", and checking the interface, needs the source itself
 from __future__ import annotations
 
 import re
+from bisect import bisect_right
 from dataclasses import dataclass
 from itertools import accumulate
 
@@ -94,48 +95,85 @@ def portability_warnings(source: str, file: str) -> list[str]:
 _LOCAL_WITHOUT_VALUE = re.compile(r"(?<![\w.])(?:float|int|uint|bool|[biu]?vec[234]|mat[234])\s+(\w+)\s*;")
 
 
-def unset_local_warnings(source: str, file: str) -> list[str]:
+_IDENTIFIER = re.compile(r"(?<![\w.])[A-Za-z_]\w*")
+_WRITTEN = re.compile(r"\s*=(?!=)")
+_WRITTEN_IN_PART = re.compile(r"\s*[.\[][^;=]*=(?!=)")
+
+
+def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
     """A local variable read where no value may have been given to it: declared without one, then read before
     any assignment, or assigned only inside a block (``vec3 specular; if (ndl > 0.0) specular = ...;``) and
     read after it with no ``else`` in between. GLSL leaves it undefined: Mesa gives 0, so a teacher's such shader
     passed on llvmpipe, and another driver draws garbage. Conservative: a file with a function taking an
-    ``out`` or ``inout`` parameter, or a variable written in part (``s.x = ...``), is not judged."""
+    ``out`` or ``inout`` parameter, or a variable written in part (``s.x = ...``), is not judged. One pass over
+    the braces and one over the names: linear in the source. At most ``most`` warnings."""
     code = _without_directives(strip_comments(source))
     if re.search(r"[(,]\s*(?:in)?out\s+\w+\s+\w+", code):
         return []
-    depth = list(accumulate({"{": 1, "}": -1}.get(ch, 0) for ch in code))  # after each character
+    decls = list(_LOCAL_WITHOUT_VALUE.finditer(code))
+    if not decls:
+        return []
+    # each declaration's own block (its innermost "{") and the outermost one, with where each closes; the
+    # braces alone are visited
+    braces = [(m.start(), m.group(0)) for m in re.finditer(r"[{}]", code)]
+    brace_at = [at for at, _ in braces]
+    depth_after = list(accumulate(1 if ch == "{" else -1 for _, ch in braces))  # after each brace
+
+    def depth(at: int) -> int:
+        k = bisect_right(brace_at, at)
+        return depth_after[k - 1] if k else 0
+
+    blocks, stack, close, k = [], [], {}, 0
+    for at, ch in [*braces, (len(code), "")]:
+        while k < len(decls) and decls[k].start() < at:
+            blocks.append((stack[-1], stack[0]) if stack else None)
+            k += 1
+        if ch == "{":
+            stack.append(at)
+        elif ch == "}" and stack:
+            close[stack.pop()] = at
+    wanted = {d.group(1) for d in decls}
+    uses = {}
+    for m in _IDENTIFIER.finditer(code):
+        if m.group(0) in wanted:
+            uses.setdefault(m.group(0), []).append(m.start())
+    elses = [m.start() for m in re.finditer(r"\belse\b", code)]
     warnings = []
-    for decl in _LOCAL_WITHOUT_VALUE.finditer(code):
-        at = decl.start()
-        level = depth[at]
-        opening = code.rfind("{", 0, at)
-        while opening >= 0 and depth[opening] > 1:  # the outermost block: a function's body follows a ")"
-            opening = code.rfind("{", 0, opening)
-        if level < 1 or opening < 0 or not code[:opening].rstrip().endswith(")"):
-            continue  # a global, a struct's or an interface block's member
-        name, end = decl.group(1), decl.end()
-        close = next((i for i in range(end, len(code)) if depth[i] < level), len(code))
+    for decl, block in zip(decls, blocks):
+        if block is None:
+            continue  # a global
+        own, outer = block
+        level = depth(decl.start())
+        before = code[max(0, outer - 200) : outer].rstrip()  # a function's body follows its ")"
+        if not before.endswith(")"):
+            continue  # a struct's or an interface block's member
+        name, end, stop = decl.group(1), decl.end(), close.get(own, len(code))
         written_inside = False
-        for use in re.finditer(rf"(?<![\w.])\b{name}\b", code[:close]):
-            if use.start() < end:
+        seen = uses[name]
+        for j in range(bisect_right(seen, decl.start()), len(seen)):  # no slice: a name may be declared often
+            at = seen[j]
+            if at >= stop:
+                break
+            if at < end:
                 continue
-            after = code[use.end() :]
-            if re.match(r"\s*(\.|\[)", after) and re.match(r"\s*[.\[][^;=]*=(?!=)", after):
+            if _WRITTEN_IN_PART.match(code, at + len(name)):
                 break  # written in part: not judged
-            if re.match(r"\s*=(?!=)", after):
-                if depth[use.start()] == level:
+            if _WRITTEN.match(code, at + len(name)):
+                if depth(at) == level:
                     break  # given a value in its own block: set from here on
                 written_inside = True
                 continue
-            if written_inside and re.search(r"\belse\b", code[end : use.start()]):
+            if written_inside and bisect_right(elses, at) > bisect_right(elses, end):
                 break  # if ... else: perhaps set on every path
-            line = code.count("\n", 0, use.start()) + 1
+            line = code.count("\n", 0, at) + 1
             how = ("is read here but given a value only inside a block above it (an if without else): where that "
                    "block does not run, it" if written_inside else "is read here before it is given a value: it")
             gtype = decl.group(0).split()[0]
             zero = {"float": "0.0", "int": "0", "uint": "0u", "bool": "false"}.get(gtype, f"{gtype}(0)")
             warnings.append(f"{file}:{line}: {name} {how} is undefined (Mesa reads 0, another driver anything). "
                             f"Fix: give it a value where it is declared: {gtype} {name} = {zero};")  # fmt: skip
+            break
+        if len(warnings) >= most:
             break
     return warnings
 
