@@ -167,6 +167,18 @@ class BlinnPort(Port):
         return Render(render_variant(case.scene, blinn).astype(np.float32))
 
 
+class NarrowFovPort(Port):
+    """A port whose projection takes fov_y 10 % narrower: the object comes out larger."""
+
+    name = "narrow-fov-port"
+
+    def render(self, case, expectation):
+        from dataclasses import replace
+
+        camera = replace(case.scene.camera, fov_y=case.scene.camera.fov_y * 0.9)
+        return Render(mesh_expectation(replace(case.scene, camera=camera)).image.astype(np.float32))
+
+
 class OffPort(Port):
     """A port whose image is off by a constant no known mistake explains."""
 
@@ -301,6 +313,18 @@ def test_run_names_the_likely_mistake_of_a_failed_render(tmp_path):
     assert proc.returncode == 1
     (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
     assert [m["id"] for m in record["diagnosis"]["mistakes"]] == ["blinn-phong"]
+
+
+def test_run_tells_a_port_whose_object_is_drawn_elsewhere_to_place_its_vertices(tmp_path):
+    """Pixels outside the object's outline show it: the projection, not the lighting, is what differs."""
+    import json
+
+    (tmp_path / "port.py").write_text(PORT)
+    _cli("run", "--backend", f"{tmp_path / 'port.py'}:NarrowFovPort", "--case", "05_*", "--out", str(tmp_path / "o"),
+         "--quiet")  # fmt: skip
+    (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
+    (mistake,) = record["diagnosis"]["mistakes"]
+    assert mistake["id"] == "outline" and mistake["fix"].startswith("place the vertices as OpenGL does")
 
 
 def test_a_port_outside_python_is_judged_on_the_images_it_renders_from_an_export(tmp_path):
