@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from conformance.backends.base import Availability, Backend, BackendError, BackendSkip
+from conformance.backends.base import Availability, Backend, BackendError, BackendSkip, Render
 from conformance.cases import Case
 from conformance.judge import SSIM_SETTINGS, cannot_judge, judge, outside_tolerance
 from conformance.results import SCHEMA, base_environment, display_png, write_results
@@ -91,6 +91,40 @@ def _hook_bug(exc: Exception) -> str:
 def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
     return (f"the {backend.name} backend raised {type(exc).__name__}: {exc} (in {call}, at {_raised_at(exc)}); a "
             "backend reports a render that cannot be made with BackendError")  # fmt: skip
+
+
+def _json_value(value, where: str):
+    """``value`` as JSON holds it: NumPy scalars and arrays (a GPU timer's float32) become numbers and lists."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {str(k): _json_value(v, f"{where}[{k!r}]") for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_value(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if value is None or isinstance(value, str | int | float | bool):
+        return value
+    raise BackendError(f"{where} is a {type(value).__module__}.{type(value).__qualname__}; results.json holds "
+                       "only JSON values: give str, int, float, bool, None, or lists and dicts of them")  # fmt: skip
+
+
+def _render_parts(backend: Backend, render) -> tuple[dict, dict]:
+    """The seconds and info of what ``backend.render`` returned, checked against the contract (a reviewer's port
+    returned the array itself, and the whole run ended in a traceback with nothing written)."""
+    if not isinstance(render, Render):
+        kind = f"{type(render).__module__}.{type(render).__qualname__}".removeprefix("builtins.")
+        raise BackendError(f"the {backend.name} backend's render returned {kind}, not a Render. Fix: return "
+                           "conformance.backends.base.Render(image, seconds={'render': ...}, info={...})")  # fmt: skip
+    if not isinstance(render.seconds, dict) or not isinstance(render.info, dict):
+        wrong = "seconds" if not isinstance(render.seconds, dict) else "info"
+        raise BackendError(f"Render.{wrong} is a {type(getattr(render, wrong)).__name__}; it is a dict (seconds: "
+                           "phase name -> seconds, e.g. {'render': 0.1}; info: name -> JSON value)")  # fmt: skip
+    seconds = _json_value(render.seconds, "Render.seconds")
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in seconds.values()):
+        raise BackendError("Render.seconds maps each phase's name to its seconds, a number: "
+                           f"got {seconds!r}")  # fmt: skip
+    return seconds, _json_value(render.info, "Render.info")
 
 
 def _cannot_judge(exp, case: Case) -> str | None:
@@ -201,8 +235,14 @@ class Run:
             rec["status"], rec["reason"] = "error", _backend_bug(backend, "render", exc)
             _write_images(self.out_dir, rec, None, exp)
             return
-        rec["seconds"].update(render.seconds)
-        rec["info"] = render.info
+        try:
+            seconds, info = _render_parts(backend, render)
+        except BackendError as exc:  # the port's slip of the contract: this record breaks, the run goes on
+            rec["status"], rec["reason"] = "error", str(exc)
+            _write_images(self.out_dir, rec, None, exp)
+            return
+        rec["seconds"].update(seconds)
+        rec["info"] = info
         image = render.image
         if isinstance(image, np.ndarray) and image.ndim == 3 and image.shape[-1] == 4:
             image = image[..., :3]  # alpha is never judged (SPEC §5)

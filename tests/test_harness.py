@@ -172,6 +172,38 @@ def test_a_port_that_breaks_makes_an_error_record_and_the_run_goes_on(tmp_path, 
     assert results["records"][0]["reason"].startswith(reason)
 
 
+class _Returns(_Port):
+    """A port whose render returns ``make(exact image)`` itself, not necessarily a Render."""
+
+    def render(self, case, expectation):
+        return self.make(mesh_expectation(case.scene).image.astype(np.float32))
+
+
+@pytest.mark.parametrize("make, reason", [
+    (lambda image: image, ("the test-port backend's render returned numpy.ndarray, not a Render. Fix: return "
+                           "conformance.backends.base.Render(image, seconds={'render': ...}, info={...})")),
+    (lambda image: (image, {}), "the test-port backend's render returned tuple, not a Render"),
+    (lambda image: Render(image, seconds=0.1), "Render.seconds is a float; it is a dict"),
+    (lambda image: Render(image, seconds={"render": "fast"}), "Render.seconds maps each phase's name to its seconds"),
+    (lambda image: Render(image, info={"device": object()}), ("Render.info['device'] is a builtins.object; "
+                                                              "results.json holds only JSON values")),
+])  # fmt: skip
+def test_a_render_that_is_not_a_render_is_an_error_and_the_run_goes_on(tmp_path, make, reason):
+    """A port engineer's render returned the array itself: the whole run ended in a traceback, nothing written."""
+    results = run_cases([CASE, CASE], [_Returns(make)], tmp_path, quiet=True)
+    assert [r["status"] for r in results["records"]] == ["error", "error"]
+    assert results["records"][0]["reason"].startswith(reason)
+    assert (tmp_path / "results.json").exists()
+
+
+def test_numpy_values_a_render_reports_are_written_as_json(tmp_path):
+    """A GPU timer's float32 in seconds, an array in info: results.json could not be written."""
+    make = lambda image: Render(image, seconds={"render": np.float32(0.25)}, info={"light": np.array([1.0, 2.0])})
+    (record,) = run_cases([CASE], [_Returns(make)], tmp_path, quiet=True)["records"]
+    assert record["status"] == "passed" and record["seconds"]["render"] == 0.25 and record["info"]["light"] == [1.0, 2.0]
+    assert (tmp_path / "results.json").exists()
+
+
 def test_an_rgba_image_is_judged_on_its_rgb(tmp_path):
     rgba = lambda image: np.concatenate([image, np.zeros(image.shape[:2] + (1,), np.float32)], axis=-1)
     results = run_cases([CASE], [_Port(rgba)], tmp_path, quiet=True)
