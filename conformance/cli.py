@@ -12,6 +12,7 @@ from conformance.memory import keep_freed_memory
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CASES = PROJECT_ROOT / "cases"
 DEFAULT_SHADERS = PROJECT_ROOT / "shaders" / "reference"
+DEFAULT_TIMEOUT = 20.0  # seconds per render
 
 DESCRIPTION = """\
 Shading conformance suite: render canonical lighting cases (ambient, diffuse and
@@ -139,7 +140,7 @@ def _run(args) -> int:
             return 2
     if not args.backend:  # "every available backend"
         backends = [b for b in backends if availability[b.name].ok]
-    for warning in _ignored_options(args, {type(b).__name__ for b in backends}, [b.name for b in backends]):
+    for warning in _ignored_options(args, backends):
         print(f"conformance: {warning}", file=sys.stderr)
     results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=_command_line(sys.argv),
                         on_failure=_likely_mistake)  # fmt: skip
@@ -166,8 +167,12 @@ def _command_line(argv: list[str]) -> list[str]:
     return ["conformance", *argv[1:]] if argv and Path(argv[0]).name == "conformance" else list(argv)
 
 
-def _ignored_options(args, classes: set[str], names: list[str]) -> list[str]:
-    """One line per option given for a backend that does not run (a typo'd --shaders would otherwise go unnoticed)."""
+def _ignored_options(args, backends) -> list[str]:
+    """One line per option given for a backend that does not run (a typo'd --shaders would otherwise go unnoticed),
+    and for a --timeout a backend's constructor does not take (a port engineer's hung render ran on unbounded)."""
+    import inspect
+
+    classes, names = {type(b).__name__ for b in backends}, [b.name for b in backends]
     images = [o for o, given in (("--images", args.images), ("--images-expectation", args.images_expectation != "mesh"),
                                  ("--images-world-coordinates", args.images_world_coordinates),
                                  ("--images-cracks", args.images_cracks)) if given]  # fmt: skip
@@ -178,6 +183,12 @@ def _ignored_options(args, classes: set[str], names: list[str]) -> list[str]:
         out.append(f"{', '.join(images)} ignored: no images backend runs (--backend images)")
     if gl and "GLBackend" not in classes:
         out.append(f"{', '.join(gl)} ignored: no gl backend runs")
+    if args.timeout != DEFAULT_TIMEOUT:  # given: the default is the gl backend's own
+        for b in (b for b in backends if not type(b).__module__.startswith("conformance.backends.")):  # ports
+            params = inspect.signature(type(b)).parameters.values()
+            if not any(p.name == "timeout" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+                out.append(f"--timeout ignored by the {b.name} backend: its constructor takes no timeout, so its "
+                           "renders are not bounded (take timeout=... and stop a render that runs longer)")  # fmt: skip
     return out
 
 
@@ -384,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="refuse to run unless GL_RENDERER contains this (e.g. llvmpipe, NVIDIA); default: any")  # fmt: skip
     run.add_argument("--profile", default="elte", metavar="NAME_OR_FILE",
                      help="binding profile: GLSL names for each role (default: %(default)s; see shaders/profiles/)")  # fmt: skip
-    run.add_argument("--timeout", type=positive_seconds, default=20.0, metavar="S",
+    run.add_argument("--timeout", type=positive_seconds, default=DEFAULT_TIMEOUT, metavar="S",
                      help="wall-clock limit per render in seconds (gl backend; default: %(default)s)")  # fmt: skip
     run.add_argument("--images", metavar="DIR",
                      help="images backend: the folder `conformance export` wrote, with the port's renders in "
@@ -431,7 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     grade.add_argument("submissions", nargs="+", metavar="SUBMISSION_DIR")
     grade.add_argument("--out", default="reports/grades", metavar="DIR", help="output folder (default: %(default)s)")
     grade.add_argument("--jobs", type=at_least_one, default=2, metavar="N", help="submissions graded at once (default: %(default)s)")
-    grade.add_argument("--timeout", type=positive_seconds, default=20.0, metavar="S", help="limit per render, seconds (default: %(default)s)")
+    grade.add_argument("--timeout", type=positive_seconds, default=DEFAULT_TIMEOUT, metavar="S", help="limit per render, seconds (default: %(default)s)")
     grade.add_argument("--profile", default="elte", metavar="NAME_OR_FILE", help="binding profile (default: %(default)s)")
     grade.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR",
                        help="folder of case files (default: %(default)s)")  # fmt: skip

@@ -275,6 +275,12 @@ def test_an_option_for_a_backend_that_does_not_run_is_said_to_be_ignored(tmp_pat
     assert proc.returncode == 0, proc.stderr
     assert "--images ignored: no images backend runs" in proc.stderr
     assert "--shaders ignored: no gl backend runs" in proc.stderr
+    # a port engineer's hung render ran on under --timeout 5: a port's constructor that takes none is told
+    (tmp_path / "port.py").write_text(PORT)
+    proc = _cli("run", "--backend", f"{tmp_path / 'port.py'}:Port", "--backend", "reference", "--case", "01_*",
+                "--timeout", "5", "--out", str(tmp_path / "t"), "--quiet")  # fmt: skip
+    assert proc.stderr.count("--timeout ignored") == 1 and ("--timeout ignored by the port backend: its constructor "
+                                                           "takes no timeout, so its renders are not bounded") in proc.stderr
 
 
 @pytest.mark.parametrize("content, message", [
