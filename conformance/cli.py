@@ -118,14 +118,17 @@ def _run(args) -> int:
     options = {"shaders": args.shaders, "gl_renderer": args.gl_renderer, "timeout": args.timeout, "profile": args.profile,
                "images": args.images, "images_expectation": args.images_expectation,
                "images_world_coordinates": args.images_world_coordinates, "images_cracks": args.images_cracks}  # fmt: skip
-    try:
-        backends = [create_backend(n, **options) for n in names]
-    except KeyError as exc:
-        print(f"conformance: {exc.args[0]}", file=sys.stderr)
-        return 2
-    except Exception as exc:  # noqa: BLE001 - a port's constructor: whatever it raises, say which and why
-        print(f"conformance: a backend cannot be made: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
+    backends = []
+    for n in names:
+        try:
+            backends.append(create_backend(n, **options))
+        except KeyError as exc:
+            print(f"conformance: {exc.args[0]}", file=sys.stderr)
+            return 2
+        except Exception as exc:  # noqa: BLE001 - a port's constructor: whatever it raises, say which and why
+            # it cannot run here (a device that does not open), as an unavailable backend cannot: exit 1, not 2
+            print(f"conformance: backend {n} cannot be made: {type(exc).__name__}: {exc}", file=sys.stderr)
+            return 1
     seen = [b.name for b in backends]
     twice = sorted({n for n in seen if seen.count(n) > 1})
     if twice or not all(seen):  # records, images and the report are keyed by name

@@ -489,7 +489,7 @@ def test_a_ports_odd_behaviour_never_costs_the_run(tmp_path):
     (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
     assert record["status"] == "failed"
     proc = _cli("run", "--backend", f"{port}:NeedsArg", "--case", "05_*", "--out", str(tmp_path / "p"), "--quiet")
-    assert proc.returncode == 2 and "a backend cannot be made: TypeError" in proc.stderr
+    assert proc.returncode == 1 and f"backend {port}:NeedsArg cannot be made: TypeError" in proc.stderr
     proc = _cli("run", "--backend", f"{port}:Flaky", "--case", "05_*", "--out", str(tmp_path / "q"), "--quiet")
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
     assert "the flaky backend raised OSError: no such device (in availability" in proc.stderr
