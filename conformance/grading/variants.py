@@ -79,22 +79,28 @@ class Variant:
     noperspective: bool = False  # the varyings are interpolated linearly in window space, not perspective-correctly
     # output
     srgb: str = ""  # "gamma": pow(c, 1/2.2); "curve": the sRGB transfer function (IEC 61966-2-1)
+    channels_reversed: bool = False  # blue, green, red
     flipped: bool = False
     mirrored: bool = False  # left and right swapped (x of gl_Position negated: a handedness flip)
     uv_change: str = ""  # "v-flipped": (u, 1 - v); "swapped": (v, u)
     transposed_mvp: bool = False
     # a port's rasteriser (no GLSL shader can make these: shaders/mistakes/ has no folder for them)
     provoking_first: bool = False  # flat shading from the first vertex (Direct3D's, Vulkan's default)
-    half_pixel_shift: bool = False  # pixels sampled at integer window coordinates (x, y), not (x + 0.5, y + 0.5)
+    # where pixels are sampled, off their centres, in px of window coordinates (y up): (-0.5, -0.5) is at integer
+    # window coordinates (x, y), Direct3D 9's convention; (-0.5, 0.5) a ray caster's (col, row) from the top left
+    sample_offset: tuple[float, float] = (0.0, 0.0)
     filter_swapped: bool = False  # the texture filtered with the other filter (nearest for linear, and back)
+    wrap_swapped: bool = False  # the texture wrapped the other way (clamp to edge for repeat, and back)
     output_8bit: bool = False  # the output rounded to 8 bits (an 8-bit framebuffer read back as floats)
+    image_transposed: bool = False  # rows and columns swapped (a square image: another shape is an error already)
     # admissible ways whose image equals the lab's but whose own rounding is wider: (scene, exact) -> (H, W, 3)
     extra_tolerance: Callable[[Scene, Expectation], np.ndarray] | None = None
 
     @property
     def in_glsl(self) -> bool:
         """Whether a GLSL shader can make this mistake (then shaders/mistakes/ID holds one)."""
-        return not (self.provoking_first or self.half_pixel_shift or self.filter_swapped or self.output_8bit)
+        return not (self.provoking_first or self.sample_offset != (0.0, 0.0) or self.filter_swapped
+                    or self.wrap_swapped or self.output_8bit or self.image_transposed)  # fmt: skip
 
 
 MISTAKES = [
@@ -189,7 +195,22 @@ MISTAKES = [
             "flat shading uses the last (provoking) vertex, as OpenGL does: pass its lighting, or set the provoking "
             "vertex to the last", provoking_first=True, terms=('diffuse', 'specular')),
     Variant("half-pixel-shift", "pixels are sampled at integer window coordinates, half a pixel off their centres",
-            "sample at pixel centres (x + 0.5, y + 0.5), as OpenGL does", half_pixel_shift=True, terms=()),
+            "sample at pixel centres (x + 0.5, y + 0.5), as OpenGL does", sample_offset=(-0.5, -0.5), terms=()),
+    # a port engineer's ray caster: rays through (col, row), y down, or x alone off
+    Variant("half-pixel-shift-top-left", "pixels are sampled at their top-left corners, (col, row) with row 0 at "
+            "the top, half a pixel off their centres", "sample at pixel centres: (col + 0.5, row + 0.5) in image "
+            "coordinates, (x + 0.5, y + 0.5) in window ones", sample_offset=(-0.5, 0.5), terms=()),
+    Variant("half-pixel-shift-x", "pixels are sampled half a pixel off their centres in x alone",
+            "sample at pixel centres, x + 0.5 as well as y + 0.5", sample_offset=(-0.5, 0.0), terms=()),
+    Variant("channels-swapped", "the colour channels come out in the other order (blue, green, red)",
+            "write red, green, blue in that order (an image made with OpenCV is BGR: convert it)",
+            channels_reversed=True, terms=()),
+    Variant("image-transposed", "the image is transposed: its rows are the expected columns",
+            "index the image [row, col], row 0 at the top (a NumPy image is (height, width, 3))",
+            image_transposed=True, terms=()),
+    Variant("texture-wrap-swapped", "the texture is wrapped the other way (repeat for clamp, or clamp for repeat)",
+            "wrap as the case says (texture.wrap): repeat is GL_REPEAT, clamp is GL_CLAMP_TO_EDGE",
+            wrap_swapped=True, terms=()),
     Variant("texture-filter-swapped", "the texture is filtered with the other filter (nearest for linear, or "
             "linear for nearest)", "filter as the case says (texture.filter): GL_NEAREST or GL_LINEAR, no mipmaps; a shader samples "
             "with texture(texImage, uv), since texelFetch reads one texel, unfiltered",
@@ -340,14 +361,15 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
 
 def _variant_raster(scene: Scene, v: Variant):
     """The rasterisation of a variant whose vertex positions differ from the reference's, else None."""
-    if not (v.transposed_mvp or v.half_pixel_shift):
+    if not (v.transposed_mvp or v.sample_offset != (0.0, 0.0)):
         return None
     mesh = drawn_mesh(scene)
     homogeneous = np.c_[mesh.positions, np.ones(len(mesh.positions))]
     clip = homogeneous @ mvp_matrix(scene) if v.transposed_mvp else homogeneous @ mvp_matrix(scene).T  # v^T MVP
-    if v.half_pixel_shift:  # sampling at (x, y) sees what (x + 0.5, y + 0.5) would: the image moves by half a pixel
+    if v.sample_offset != (0.0, 0.0):  # sampling at centre + d sees the image moved by -d
         W, H = scene.camera.width, scene.camera.height
-        clip = clip + np.outer(clip[:, 3], [1.0 / W, 1.0 / H, 0.0, 0.0])  # window y runs up, as in GL
+        dx, dy = v.sample_offset
+        clip = clip + np.outer(clip[:, 3], [-2.0 * dx / W, -2.0 * dy / H, 0.0, 0.0])  # window y runs up, as in GL
     return rasterize(clip, mesh.triangles, scene.camera.width, scene.camera.height, EDGE_BAND)
 
 
@@ -386,6 +408,8 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         texture = scene.texture
         if v.filter_swapped:
             texture = replace(texture, filter="nearest" if texture.filter == "linear" else "linear")
+        if v.wrap_swapped:
+            texture = replace(texture, wrap="clamp" if texture.wrap == "repeat" else "repeat")
         texel = tex.sample(texture, uv)
         colour = (lighting - untextured) * texel + untextured
     if v.srgb == "gamma":
@@ -398,6 +422,10 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     image = image.reshape(H, W, 3)
     if v.output_8bit:
         image = np.round(np.clip(image, 0.0, 1.0) * 255.0) / 255.0
+    if v.channels_reversed:
+        image = image[..., ::-1]
+    if v.image_transposed and H == W:
+        image = image.transpose(1, 0, 2)
     image = image[:, ::-1] if v.mirrored else image
     return np.ascontiguousarray(image[::-1] if v.flipped else image)
 

@@ -313,10 +313,15 @@ def test_pytest_plugin_stays_out_of_the_way(tmp_path):
 
 
 @pytest.mark.parametrize("mistake, case_name", [("provoking-first", "07_sphere_flat"),
-                                                ("half-pixel-shift", "05_sphere_phong")])  # fmt: skip
+                                                ("half-pixel-shift", "05_sphere_phong"),
+                                                ("half-pixel-shift-top-left", "02_diffuse_directional_plane"),
+                                                ("half-pixel-shift-x", "13_texture_modulation"),
+                                                ("image-transposed", "05_sphere_phong"),
+                                                ("texture-wrap-swapped", "14_mesh_torus")])  # fmt: skip
 def test_a_ports_own_mistakes_are_diagnosed(mistake, case_name):
     """Mistakes of a port's rasteriser that no GLSL shader can make (a reviewer's port: flat shading from the first
-    vertex, Direct3D 9's pixel centres) are named from the image alone."""
+    vertex, Direct3D 9's pixel centres; a port engineer's ray caster through (col, row), its x alone off, a
+    transposed image, the other wrap) are named from the image alone."""
     case = next(c for c in CASES if c.name == case_name)
     variant = next(m for m in MISTAKES if m.id == mistake)
     assert not variant.in_glsl
