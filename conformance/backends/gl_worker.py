@@ -123,17 +123,26 @@ class BoundProgram:
                 f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}{legacy}. "
                 f"Fix: declare `out vec4 {profile.outputs['colour'][0]};` and write the colour to it"
             )
+        lowered = []  # what was said of a #version newer than the driver's, for the error too
         try:
-            self.prog = ctx.program(
-                vertex_shader=pair.vertex_source,
-                fragment_shader=pair.fragment_source,
-                fragment_outputs={colour: 0},
-            )
+            try:
+                self.prog = ctx.program(vertex_shader=pair.vertex_source, fragment_shader=pair.fragment_source,
+                                        fragment_outputs={colour: 0})  # fmt: skip
+            except moderngl.Error as exc:
+                sources = _within_supported_version(str(exc), {vname: pair.vertex_source, fname: pair.fragment_source})
+                if sources is None:
+                    raise
+                (vertex, fragment), lowered = sources
+                self.prog = ctx.program(vertex_shader=vertex, fragment_shader=fragment, fragment_outputs={colour: 0})
+                self.warnings += lowered
         except moderngl.Error as exc:
             sources = {vname: pair.vertex_source, fname: pair.fragment_source}
             lines = _recursion_located(compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname}),
                                        sources)  # fmt: skip
-            lines += _non_ascii_hints(lines, sources)
+            lines = lowered + lines + _non_ascii_hints(lines, sources)
+            lines += [f"{file}: has no #version line, so it is read as GLSL 1.10 (no in, out or layout); begin it "
+                      "with #version 330 core, as the lab does" for file, source in sources.items()
+                      if not re.search(r"(?m)^[ \t]*#[ \t]*version\b", strip_comments(source))]  # fmt: skip
             kind = "link" if "Linker" in str(exc) else "compile"
             raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given (or the line before: a missing ; is reported where the next statement starts)") from None
         # After the compiler (a typo in the output's name is its error): GLSL leaves an unwritten output undefined
@@ -293,6 +302,32 @@ class BoundProgram:
                 v = np.asarray(value, dtype="f4")
                 w = np.float32(0.0 if role == "light_direction" else 1.0)  # a direction has w = 0
                 member.write(np.append(v, w).tobytes() if member.dimension == 4 else v.tobytes())
+
+
+_UNSUPPORTED_VERSION = re.compile(r"GLSL (\d)\.(\d\d) is not supported\. Supported versions are: ([^\n]*)")
+
+
+def _within_supported_version(log: str, sources: dict[str, str]):
+    """A valid ``#version`` newer than the driver's (a teacher's correct ``#version 460 core`` scored 0 % on Mesa
+    llvmpipe, which stops at 4.50): the sources with every such line lowered to the newest desktop version the
+    driver lists, and a warning per file; None where the log says no such thing."""
+    found = _UNSUPPORTED_VERSION.search(log)
+    if found is None:
+        return None
+    listed = [int(a + b) for a, b in re.findall(r"\b(\d)\.(\d\d)\b(?! ES)", found.group(3))]
+    newest = max((v for v in listed if v >= 330), default=None)
+    if newest is None:
+        return None
+    lowered, said = [], []
+    for file, source in sources.items():
+        line = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)", source)
+        if line and int(line.group(1)) > newest:
+            source = source[: line.start(1)] + str(newest) + source[line.end(1) :]
+            said.append(f"{file}:{source.count(chr(10), 0, line.start()) + 1}: #version {line.group(1)} is newer than "
+                        f"this grader's OpenGL supports (GLSL {newest // 100}.{newest % 100:02d}): graded as #version "
+                        f"{newest}; write #version {newest} or 330 core, as the lab does")  # fmt: skip
+        lowered.append(source)
+    return (tuple(lowered), said) if said else None
 
 
 def _recursion_located(messages: list[str], sources: dict[str, str]) -> list[str]:

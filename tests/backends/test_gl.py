@@ -236,6 +236,28 @@ def test_recursion_is_placed_at_its_function(tmp_path):
             "write it as a loop") in message  # fmt: skip
 
 
+def test_a_version_newer_than_the_drivers_is_graded_as_its_newest(tmp_path):
+    """A teacher's correct #version 460 core scored 0 %: Mesa llvmpipe compiles GLSL up to 4.50."""
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("#version 330 core", "#version 460 core")
+    frag = REF_FRAG.replace("#version 330 core", "#version 460 core")
+    backend = _backend(_submission(tmp_path, frag=frag, vert=vert))
+    try:
+        render = backend.render(CASE, "mesh")
+    finally:
+        backend.close()
+    warnings = render.info.get("warnings", [])
+    if not any("#version 460 is newer than this grader's OpenGL supports" in w for w in warnings):
+        pytest.skip("this driver compiles GLSL 4.60")  # a newer Mesa: nothing to lower
+    assert any(w.startswith("phong.vert:1: #version 460") and "graded as #version 450" in w for w in warnings)
+    assert judge(render.image, mesh_expectation(CASE.scene)).status == "passed"
+
+
+def test_a_shader_without_a_version_line_is_told_to_begin_with_one(tmp_path):
+    frag = REF_FRAG.replace("#version 330 core\n", "")
+    message = _render_error(_submission(tmp_path, frag=frag))
+    assert "phong.frag: has no #version line, so it is read as GLSL 1.10" in message and "phong.vert: has" not in message
+
+
 def test_link_error_is_an_error(tmp_path):
     vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace(
         "uniform mat4 world;", "uniform mat4 world;\nuniform vec3 La;\nout vec3 dummy;"
