@@ -124,6 +124,12 @@ class BoundProgram:
                 f"Fix: declare `out vec4 {profile.outputs['colour'][0]};` and write the colour to it"
             )
         lowered = []  # what was said of a #version newer than the driver's, for the error too
+        for file, source in ((vname, pair.vertex_source), (fname, pair.fragment_source)):
+            # moderngl reads #include itself, from files it was given, and raises KeyError for any other
+            if found := re.search(r"(?m)^[ \t]*#[ \t]*include[ \t]*([^\n]*)", strip_comments(source)):
+                raise ShaderError(f"{file}:{source.count(chr(10), 0, found.start()) + 1}: #include "
+                                  f"{found.group(1).strip()}: GLSL has no #include, and the harness compiles "
+                                  f"{vname} and {fname} alone. Fix: put the included code into the shader")  # fmt: skip
         try:
             try:
                 self.prog = ctx.program(vertex_shader=pair.vertex_source, fragment_shader=pair.fragment_source,

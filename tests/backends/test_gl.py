@@ -252,6 +252,15 @@ def test_a_version_newer_than_the_drivers_is_graded_as_its_newest(tmp_path):
     assert judge(render.image, mesh_expectation(CASE.scene)).status == "passed"
 
 
+def test_an_include_is_told_not_raised(tmp_path):
+    """A teacher's #include "common.glsl" ended every case in moderngl's KeyError and a traceback."""
+    frag = REF_FRAG.replace("void main()", '#include "common.glsl"\nvoid main()')
+    (folder := _submission(tmp_path, frag=frag)).joinpath("common.glsl").write_text("float unused;\n")
+    line = next(i for i, text in enumerate(frag.splitlines(), 1) if text.startswith("#include"))
+    message = _render_error(folder)
+    assert message.startswith(f'phong.frag:{line}: #include "common.glsl": GLSL has no #include') and "Traceback" not in message
+
+
 def test_a_shader_without_a_version_line_is_told_to_begin_with_one(tmp_path):
     frag = REF_FRAG.replace("#version 330 core\n", "")
     message = _render_error(_submission(tmp_path, frag=frag))
