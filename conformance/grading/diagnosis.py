@@ -251,7 +251,9 @@ def diagnose_coverage(rendered: np.ndarray, expected: Expectation) -> dict | Non
 
 def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, contributions=None,
                    references: dict | None = None) -> dict:  # fmt: skip
-    """``{"ambient": ..., "diffuse": ..., "specular": ...}``: each ``ok``, ``missing``, ``wrong`` or ``not in case``.
+    """``{"ambient": ..., "diffuse": ..., "specular": ...}``: each ``ok``, ``missing``, ``wrong`` or ``not in case``
+    (its coefficient is 0). A term the case lights nowhere (a light behind the surface) is ``ok`` where the
+    submission's stays dark too, and ``wrong`` where it does not.
 
     ``rerender(case)`` renders a modified case with the submission. ``contributions``, a dict, receives
     ``term -> (submission's, reference's)`` contribution images of the terms compared. ``references``, a dict,
@@ -264,11 +266,13 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, 
     if not references:
         references.update(reference_terms(case, expected))
     out = {}
-    for term in TERMS:
+    for term, coefficient in TERMS.items():
         modified, reference_term = _with_zeroed(case, term), references[term]
-        if reference_term is None:
+        if reference_term is None and not np.any(np.asarray(getattr(case.scene.material, coefficient)) > 0):
             out[term] = "not in case"
             continue
+        if reference_term is None:  # the case lights the term nowhere, and checks that it stays dark (case 09's
+            reference_term = np.zeros_like(R)  # light behind: a teacher's unguarded highlight passed its item)
         try:
             submission_term = R - np.nan_to_num(rerender(modified).astype(np.float64))
         except Exception as exc:  # noqa: BLE001  the re-render broke: say so, do not guess
