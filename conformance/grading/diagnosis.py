@@ -469,6 +469,19 @@ def _terms_contradict(case, mistake_id: str, expected: Expectation, observed: di
     return False
 
 
+def _drawn_in_background_colour(case, expected: Expectation, rerender) -> bool:
+    """Whether an object that shows the background everywhere is drawn after all, in the background's colour:
+    re-rendered on another background, its pixels keep their colour (a missing ambient term on an ambient-only
+    case draws the object black on black; the suite's own mutant was told to check discard and gl_Position)."""
+    other = np.array([1.0, 0.0, 1.0]) if np.asarray(case.scene.background).max() < 0.5 else np.zeros(3)
+    try:
+        image = _clip(np.asarray(rerender(replace(case, scene=replace(case.scene, background=other))), float))
+    except Exception:  # noqa: BLE001  the re-render broke: no conclusion
+        return False
+    shown = image[expected.coverage & (expected.mask == 0)]
+    return bool(shown.size) and not np.allclose(shown, other, rtol=0, atol=1e-6)
+
+
 def _lighting_right_untextured(case, rerender) -> bool:
     """Whether the submission passes the case with its texture made white: then its lighting is right and the
     texture is what differs, whatever the term check of the textured render says (a teacher's flat uv spoilt one
@@ -492,6 +505,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     background = np.clip(np.asarray(case.scene.background, dtype=np.float64), 0.0, 1.0)
     # the background as a float32 framebuffer holds it (0.2 reads back as 0.2000000030)
     nothing_drawn = bool(judged.any()) and bool(np.allclose(shown[expected.coverage], background, rtol=0, atol=1e-6))
+    if nothing_drawn and rerender is not None and _drawn_in_background_colour(case, expected, rerender):
+        nothing_drawn = False  # drawn, and lit to the background's colour: the lighting is what to look at
     max_error = float(np.abs(shown - np.clip(expected.image, 0.0, 1.0))[judged].max(initial=0.0))
     # A mistake never explains an empty image better than "nothing was drawn" does.
     could_tell = []

@@ -613,3 +613,19 @@ def test_a_view_matrix_that_only_places_the_vertices_still_asks_for_the_eye_posi
     (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
     assert record["status"] == "failed" and not record["diagnosis"].get("view_space")
     assert "The shaders never use the eye position eye_pos" in record["diagnosis"]["sentence"], record["diagnosis"]
+
+
+def test_an_object_lit_to_the_background_colour_is_drawn_not_missing(tmp_path):
+    """The suite's own missing-ambient mutant on the ambient-only case draws the object black on black: it was told
+    nothing was drawn (check discard and gl_Position), and the ambient item went ungraded. Re-rendered on another
+    background, its pixels stay black, so it is diagnosed; a shader that discards everything is still told so."""
+    ambient_only = [c for c in CASES if c.name == "01_ambient_only"]
+    (record,) = _grade(ROOT / "shaders" / "mistakes" / "missing-ambient", tmp_path, ambient_only, terms=True)["records"]
+    assert not record["diagnosis"].get("nothing_drawn") and record["diagnosis"]["mistakes"][0]["id"] == "missing-ambient"
+    discarding = tmp_path / "discarding"
+    discarding.mkdir()
+    (discarding / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
+    source = (ROOT / "shaders" / "reference" / "phong.frag").read_text()
+    (discarding / "phong.frag").write_text(source.replace("void main()\n{", "void main()\n{\n\tdiscard;", 1))
+    (record,) = _grade(discarding, tmp_path, ambient_only, terms=True)["records"]
+    assert record["diagnosis"].get("nothing_drawn")
