@@ -21,6 +21,7 @@ from urllib.parse import quote
 from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
 
+from conformance.grading.diagnosis import sentence
 from conformance.grading.grade import RUBRIC, RUNAWAY_WARNING, every_term_off, ruled_out
 from conformance.results import reason_headline
 
@@ -99,13 +100,13 @@ def _row(name: str, folder: Path, problem: str | None) -> dict:
         sentences = Counter(reason_headline(r["reason"]) for r in records if r["status"] == "error")
     if not sentences:  # then what the diagnosis said most often ("nothing was drawn", a term that is off)
         told = [r for r in records if r["status"] == "failed" and r.get("diagnosis", {}).get("sentence")]
-        sentences = Counter(r["diagnosis"]["sentence"] for r in told)
+        sentences = Counter(_told(r, records) for r in told)
         hints = Counter(e["hint"] for e in row["rubric"].values() if e.get("hint"))
         top = sentences.most_common(1)[0][0] if sentences else None
         # where the failures are confined says more than a sentence that blames every term (a teacher's .bgr
         # texture was headed "The ambient, diffuse and specular terms are wrong.")
         if hints and all(every_term_off(r) and not r["diagnosis"].get("nothing_drawn")
-                         for r in told if r["diagnosis"]["sentence"] == top):  # fmt: skip
+                         for r in told if _told(r, records) == top):  # fmt: skip
             sentences = hints
     if not sentences:  # a right image drawn as slowly as a runaway loop's: the warning heads the row
         sentences = Counter(w for w in row["warnings"] if w.startswith(RUNAWAY_WARNING))
@@ -125,6 +126,21 @@ def _earlier_rows(out_dir: Path, graded: set[str]) -> list[dict]:
             continue
         rows.append({**_row(folder.name, folder, None), "earlier": True})
     return rows
+
+
+def _told(record: dict, records: list[dict]) -> str:
+    """The record's sentence, or where every mistake it names is ruled out by the submission's other cases
+    (:func:`ruled_out`), what its terms say: a teacher's gl_FragCoord position was headed normal-inward, which
+    the mistakes column had already dropped."""
+    diagnosis = record["diagnosis"]
+    named = {m["id"] for m in diagnosis.get("mistakes", [])}
+    def modes(mistake_id):  # of the cases that name it, as likely_mistakes weighs it
+        return {r.get("shading") for r in records
+                if mistake_id in {m["id"] for m in r.get("diagnosis", {}).get("mistakes", [])}}  # fmt: skip
+
+    if named and all(ruled_out(m, records, modes(m)) for m in named):
+        return sentence([], diagnosis.get("terms", {}))
+    return diagnosis["sentence"]
 
 
 def likely_mistakes(records: list[dict]) -> list[str]:

@@ -1055,6 +1055,22 @@ def test_a_mistake_the_passing_cases_rule_out_is_not_the_submissions():
     assert both[1]["ruled_out"] == ["normal-inward"]
 
 
+def test_a_ruled_out_mistake_does_not_head_the_summary_row(tmp_path):
+    """A teacher's gl_FragCoord position: normal-inward was dropped from the mistakes column (more cases rule it out
+    than name it) and still headed the row, through the fallback to the commonest sentence."""
+    import json
+
+    from conformance.grading.batch import _row
+
+    inward = [{"id": "normal-inward"}]
+    records = [_record("a", "failed", ["point"], mistakes=inward)] + [
+        {**_record(c, "passed", ["point"]), "ruled_out": ["normal-inward"]} for c in "bc"]
+    records[0]["diagnosis"]["terms"] = {"ambient": "ok", "diffuse": "wrong", "specular": "ok"}
+    (tmp_path / "results.json").write_text(json.dumps({"records": records}))
+    row = _row("sub", tmp_path, None)
+    assert row["mistakes"] == [] and row["headline"] == "The diffuse term is wrong; the ambient and specular terms match."
+
+
 def test_files_the_file_system_cannot_resolve_are_told_not_raised(tmp_path):
     """A teacher's gouraud.vert linked to itself and a 300-character name in shaders.toml ended in tracebacks, and a
     NUL in a name said only "embedded null byte"."""
