@@ -94,7 +94,7 @@ def load_submission(folder: str | Path) -> Submission:
         if broken:
             raise SubmissionError(next(iter(broken.values())))
         raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)"
-                              + (_other_case(root) or _nested(root)))
+                              + (_other_case(root) or _other_extension(root) or _nested(root)))
     return Submission(root, programs, broken)
 
 
@@ -104,6 +104,16 @@ def _other_case(root: Path, expected: set[str] | None = None) -> str:
     found = sorted(p.name for p in root.iterdir() if p.name.lower() in expected and p.name not in expected)
     return (f"; found {', '.join(found)}: file names are case-sensitive, rename {'them' if len(found) > 1 else 'it'} "
             f"{', '.join(n.lower() for n in found)}") if found else ""
+
+
+def _other_extension(root: Path) -> str:
+    """A shader pair named as another tool names them (a teacher's student handed in phong.vs and phong.fs), told
+    as :func:`_other_name` tells one half: the first mode with both halves."""
+    for mode in SHADING_MODES:
+        vertex, fragment = (_other_name(root, mode, key, set()) for key in ("vertex", "fragment"))
+        if vertex and fragment:
+            return vertex + fragment
+    return ""
 
 
 def _nested(root: Path, depth: int = 3) -> str:

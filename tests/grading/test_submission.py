@@ -69,6 +69,18 @@ def test_shader_files_named_in_another_case_are_pointed_at(tmp_path):
         load_submission(folder)
 
 
+def test_a_pair_named_as_another_tool_names_it_is_pointed_at(tmp_path):
+    """A teacher's student handed in phong.vs and phong.fs: "no shaders found" said no more."""
+    folder = tmp_path / "vsfs"
+    folder.mkdir()
+    for name in ("phong.vs", "phong.fs", "notes.md"):
+        (folder / name).write_text("void main() {}\n")
+    with pytest.raises(SubmissionError, match=re.escape('found phong.vs: rename the vertex shader phong.vert, or name '
+                                                        'it in shaders.toml ([phong] vertex = "phong.vs"); found '
+                                                        "phong.fs: rename the fragment shader phong.frag")):  # fmt: skip
+        load_submission(folder)
+
+
 def test_shaders_in_a_folder_inside_the_submission_are_pointed_at(tmp_path):
     """A teacher's student handed in Lab08_Lights/phong.vert ...: "no shaders found" said no more."""
     inner = tmp_path / "dave" / "Lab08_Lights"
