@@ -50,6 +50,9 @@ def _read(path: Path) -> str:
     data = path.read_bytes()
     if not data.strip() and path.suffix != ".toml":
         raise SubmissionError(f"{path}: empty; a shader needs at least a main()")
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")) or (b"\0" in data and _utf16(data)):
+        raise SubmissionError(f"{path}: UTF-16 text (as some Windows editors save it), which no GLSL compiler "
+                              "reads; save it as UTF-8")  # fmt: skip
     if b"\0" in data:
         raise SubmissionError(f"{path}: not text (it holds NUL bytes); is this really a GLSL file?")
     data = data.removeprefix(b"\xef\xbb\xbf")  # a byte order mark, as Windows editors save UTF-8: no GLSL compiles it
@@ -61,6 +64,14 @@ def _read(path: Path) -> str:
                                   "save it as UTF-8") from None  # fmt: skip
     # GLSL ends a line at CR, LF or CRLF: one form for the readers of the source (a // comment ends at the line)
     return data.decode("utf-8", errors="replace").replace("\r\n", "\n").replace("\r", "\n")
+
+
+def _utf16(data: bytes) -> bool:
+    """Whether ``data`` without a byte order mark reads as UTF-16 text: every other byte NUL, the rest printable."""
+    for start in (0, 1):
+        if data[1 - start :: 2].count(0) == len(data) // 2 and data[start::2].isascii() and data[start::2].strip():
+            return True
+    return False
 
 
 def load_submission(folder: str | Path) -> Submission:

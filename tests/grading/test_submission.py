@@ -201,8 +201,13 @@ def test_summary_of_a_submission_that_does_not_compile_heads_with_the_message(tm
     assert csv_row["ambient"] == ""  # not graded: a compile error shows nothing of the terms
 
 
-@pytest.mark.parametrize("content, message", [(b"  \n", "empty; a shader needs at least a main()"),
-                                              (b"\x7fELF\x00\x01", "not text (it holds NUL bytes)")])
+@pytest.mark.parametrize("content, message", [
+    (b"  \n", "empty; a shader needs at least a main()"),
+    (b"\x7fELF\x00\x01", "not text (it holds NUL bytes)"),
+    ("#version 330 core\nvoid main() {}\n".encode("utf-16"), ("UTF-16 text (as some Windows editors save it), which "
+                                                             "no GLSL compiler reads; save it as UTF-8")),
+    ("#version 330 core\nvoid main() {}\n".encode("utf-16-le"), "UTF-16 text"),  # a teacher's, without a mark
+])  # fmt: skip
 def test_an_empty_or_binary_shader_file_is_named(tmp_path, content, message):
     folder = _submission(tmp_path)
     (folder / "phong.frag").write_bytes(content)
