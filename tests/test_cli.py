@@ -179,6 +179,17 @@ class NarrowFovPort(Port):
         return Render(mesh_expectation(replace(case.scene, camera=camera)).image.astype(np.float32))
 
 
+class BlackBackgroundPort(Port):
+    """A port that clears to black whatever the case's background."""
+
+    name = "black-background-port"
+
+    def render(self, case, expectation):
+        from dataclasses import replace
+
+        return Render(mesh_expectation(replace(case.scene, background=np.zeros(3))).image.astype(np.float32))
+
+
 class OffPort(Port):
     """A port whose image is off by a constant no known mistake explains."""
 
@@ -331,6 +342,19 @@ def test_run_tells_a_port_whose_object_is_drawn_elsewhere_to_place_its_vertices(
     (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
     (mistake,) = record["diagnosis"]["mistakes"]
     assert mistake["id"] == "outline" and mistake["fix"].startswith("place the vertices as OpenGL does")
+
+
+def test_run_tells_a_port_that_ignores_the_background(tmp_path):
+    """A port engineer's port cleared to black: no case had another background, and then no cause was named."""
+    import json
+
+    (tmp_path / "port.py").write_text(PORT)
+    _cli("run", "--backend", f"{tmp_path / 'port.py'}:BlackBackgroundPort", "--case", "22_*", "--out",
+         str(tmp_path / "o"), "--quiet")  # fmt: skip
+    (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
+    (mistake,) = record["diagnosis"]["mistakes"]
+    assert mistake["id"] == "background" and "shows (0, 0, 0), where the case's background is (0.25, 0.3, 0.35)" in (
+        mistake["description"])
 
 
 def test_a_port_outside_python_is_judged_on_the_images_it_renders_from_an_export(tmp_path):

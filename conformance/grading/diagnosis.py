@@ -160,6 +160,28 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
                          "explained_pixels": int((within & failing).sum()), "exponent": float(median)}}  # fmt: skip
 
 
+def diagnose_background(rendered: np.ndarray, expected: Expectation, background: np.ndarray) -> dict | None:
+    """The port's mistake "background": the pixels off the object show one colour, not the case's background.
+
+    Named where nine in ten of the judged pixels the object does not cover fail, all within 1e-3 of one colour
+    (a port engineer's port cleared to black whatever the case said). Ask it before :func:`diagnose_outline`,
+    which would take every such pixel for the object drawn there.
+    """
+    off = ~expected.coverage & (expected.mask == 0)
+    if _nan_pixels(rendered).any() or off.sum() < 16:
+        return None
+    shown, bg = _clip(rendered)[off], np.clip(background, 0.0, 1.0)
+    failing = np.any(np.abs(shown - bg) > expected.tolerance[off], axis=-1)
+    colour = np.median(shown, axis=0)
+    if failing.mean() < 0.9 or np.abs(shown - colour).max() > 1e-3:
+        return None
+    said = lambda c: "(" + ", ".join(f"{x:.3g}" for x in c) + ")"
+    return {"id": "background", "description": f"every pixel off the object shows {said(colour)}, where the "
+            f"case's background is {said(bg)}", "fix": "clear the image to the case's background colour "
+            "(case.scene.background) before drawing", "evidence": {"failing_pixels": int(failing.sum()),
+                                                                   "colour": colour.tolist()}}  # fmt: skip
+
+
 def diagnose_outline(rendered: np.ndarray, expected: Expectation, background: np.ndarray) -> dict | None:
     """The pseudo-mistake "outline": the object is drawn where the background is expected.
 
