@@ -70,7 +70,22 @@ def read_pfm(path: Path) -> np.ndarray:
         raise ValueError(f"holds {len(data) - offset} bytes of pixels, its header says {w} x {h} x 3 float32 "
                          f"({4 * w * h * 3} bytes)")  # fmt: skip
     values = np.frombuffer(data, dtype="<f4" if s < 0 else ">f4", offset=offset)
+    swapped = values.view(values.dtype.newbyteorder())  # the same bytes read the other way
+    if _looks_like_colours(swapped) and not _looks_like_colours(values):  # a port engineer's mismatched scale sign
+        order, sign = ("big", "1.0") if s < 0 else ("little", "-1.0")
+        raise ValueError(f"its values read as {order}-endian, but its scale {scale.decode()} says otherwise: write "
+                         f"the scale as {sign} for {order}-endian float32 (negative: little-endian, positive: big)")  # fmt: skip
     return values.reshape(h, w, 3)[::-1].astype(np.float32)
+
+
+def _looks_like_colours(values: np.ndarray) -> bool:
+    """Whether float32 values look like a linear image: all finite, none beyond +-1e4, not all tiny (a float
+    read with the wrong byte order is NaN, huge or denormal-small for most bit patterns)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        v = values.astype(np.float64)
+    finite = np.isfinite(v)
+    return bool(finite.all() and np.abs(v).max(initial=0.0) <= 1e4 and
+                ((np.abs(v) >= 1e-30) | (v == 0)).mean() > 0.99)  # fmt: skip
 
 
 def export_cases(cases: list[Case], out: Path) -> Path:

@@ -530,6 +530,13 @@ def test_pfm_files_from_other_writers(tmp_path):
     (tmp_path / "long.pfm").write_bytes(b"PF\n3 2\n-1.0\n" + pixels.tobytes() + b"\0")
     with pytest.raises(ValueError, match="holds 73 bytes of pixels, its header says 3 x 2 x 3 float32"):
         read_pfm(tmp_path / "long.pfm")
+    # a port engineer's byte order against the scale's sign was told "NaN output at 312 pixels", blaming the render
+    colours = np.linspace(0.05, 0.95, 18, dtype=np.float32).reshape(2, 3, 3)
+    (tmp_path / "swapped.pfm").write_bytes(b"PF\n3 2\n-1.0\n" + colours.astype(">f4").tobytes())
+    with pytest.raises(ValueError, match=r"read as big-endian, but its scale -1.0 says otherwise: write the scale as 1.0"):
+        read_pfm(tmp_path / "swapped.pfm")
+    (tmp_path / "big.pfm").write_bytes(b"PF\n3 2\n1.0\n" + colours.astype(">f4").tobytes())  # big-endian, said so
+    np.testing.assert_array_equal(read_pfm(tmp_path / "big.pfm"), colours[::-1])
 
 
 def test_a_zipped_submission_gets_a_row_that_says_to_unpack_it(tmp_path):
