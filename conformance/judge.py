@@ -93,8 +93,14 @@ def image_problem(rendered, shape: tuple[int, ...] | None = None) -> str | None:
     if rendered.ndim == 2:
         return (f"the image has shape {rendered.shape}, with no colour axis: give (H, W, 3) linear RGB (a grey "
                 "image repeated in the three channels)")  # fmt: skip
+    if rendered.ndim == 3 and rendered.shape[0] in (3, 4) and rendered.shape[-1] not in (3, 4):
+        return (f"the image has shape {rendered.shape}, channels first: give (H, W, 3), channels last "
+                "(np.moveaxis(image, 0, -1))")  # fmt: skip
     if rendered.ndim == 3 and rendered.shape[-1] not in (3, 4):
         return f"the image has {rendered.shape[-1]} channels: give 3 (RGB) or 4 (RGBA, the alpha is not judged)"
+    if shape is not None and rendered.ndim == 3 and rendered.shape[:2] == tuple(shape[1::-1]) != tuple(shape[:2]):
+        return (f"image has shape {rendered.shape}, expected {tuple(shape)} (H, W, 3): it is transposed, width "
+                "first; index the image [row, col] (np.swapaxes(image, 0, 1))")  # fmt: skip
     if shape is not None and (rendered.ndim != 3 or rendered.shape[:2] != tuple(shape[:2])):
         return (f"image has shape {rendered.shape}, expected {tuple(shape)} (H, W, 3): render at the case's width "
                 "and height")  # fmt: skip

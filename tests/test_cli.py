@@ -427,7 +427,7 @@ def test_the_images_backend_refuses_what_it_cannot_judge_truly(tmp_path):
             backend.render(c, "mesh")
         return str(info.value)
 
-    assert "is older than the export of this version" in error()
+    assert "was written before this version of 05_sphere_phong was exported, so it may be of an earlier" in error()
     np.save(renders / f"{case.name}.npy", np.zeros((256, 256, 3), np.float32))
     assert "both 05_sphere_phong.pfm and 05_sphere_phong.npy" in error()
     for suffix in (".pfm", ".npy"):
@@ -451,6 +451,7 @@ def test_the_images_backend_refuses_what_it_cannot_judge_truly(tmp_path):
                            (np.zeros((256, 256, 3), np.uint8), "an array of uint8"),
                            (np.zeros((256, 256, 3), np.float16), "float16, whose 11 significant bits"),
                            (np.zeros((256, 256, 2), np.float32), "2 channels: give 3 (RGB) or 4"),
+                           (np.zeros((3, 256, 256), np.float32), "channels first: give (H, W, 3), channels last"),
                            (np.zeros((128, 256, 3), np.float32), "render at the case's width and height")):  # fmt: skip
         np.save(npy, array)
         said = error()

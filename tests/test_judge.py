@@ -83,6 +83,10 @@ def test_small_images_have_no_ssim():
 def test_wrong_shape_is_an_error():
     v = judge(np.zeros((2, 2, 3)), _expectation())
     assert v.status == "error" and "render at the case's width and height" in v.reason
+    # a port engineer's width-first image: said to be transposed
+    wide = Expectation("mesh", np.zeros((4, 6, 3)), np.full((4, 6, 3), 1e-3), np.zeros((4, 6), np.uint8), np.ones((4, 6), bool))
+    v = judge(np.zeros((6, 4, 3)), wide)
+    assert v.status == "error" and "it is transposed, width first; index the image [row, col]" in v.reason
 
 
 def test_a_tolerance_that_is_not_finite_is_an_error_of_the_reference():

@@ -86,8 +86,9 @@ class ImagesBackend(Backend):
         path = found[0]
         exported = float(exported.get("exported", 0.0))
         if path.stat().st_mtime + STALE_SLACK < exported:
-            raise BackendError(f"{path} is older than the export of this version of {case.name} (the case changed "
-                               "since it was rendered): render it again")  # fmt: skip
+            raise BackendError(f"{path} was written before this version of {case.name} was exported, so it may "
+                               "be of an earlier version of the case: render it again (a render copied with its "
+                               "old file time looks the same)")  # fmt: skip
         try:
             image = read_pfm(path) if path.suffix == ".pfm" else np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:
