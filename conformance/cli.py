@@ -99,7 +99,7 @@ def _out_problem(out: str, option: str = "--out") -> str | None:
 
 
 def _run(args) -> int:
-    from conformance.backends.base import backend_names, create_backend
+    from conformance.backends.base import BUILTIN, backend_names, create_backend
     from conformance.harness import availability_of, run_cases
     from conformance.results import counted, exit_status
 
@@ -129,6 +129,12 @@ def _run(args) -> int:
             # it cannot run here (a device that does not open), as an unavailable backend cannot: exit 1, not 2
             print(f"conformance: backend {n} cannot be made: {type(exc).__name__}: {exc}", file=sys.stderr)
             return 1
+
+    for n, b in zip(names, backends):
+        if ":" in n and b.name in BUILTIN:  # its records would read as the built-in's (gl/mesh)
+            print(f"conformance: backend {n} calls itself {b.name!r}, a built-in backend's name: give it a name of "
+                  'its own (name = "myport")', file=sys.stderr)  # fmt: skip
+            return 2
     seen = [b.name for b in backends]
     twice = sorted({n for n in seen if seen.count(n) > 1})
     if twice or not all(seen):  # records, images and the report are keyed by name

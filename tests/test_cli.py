@@ -190,6 +190,10 @@ class BlackBackgroundPort(Port):
         return Render(mesh_expectation(replace(case.scene, background=np.zeros(3))).image.astype(np.float32))
 
 
+class Impostor(Port):
+    name = "gl"
+
+
 class OffPort(Port):
     """A port whose image is off by a constant no known mistake explains."""
 
@@ -342,6 +346,13 @@ def test_run_tells_a_port_whose_object_is_drawn_elsewhere_to_place_its_vertices(
     (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
     (mistake,) = record["diagnosis"]["mistakes"]
     assert mistake["id"] == "outline" and mistake["fix"].startswith("place the vertices as OpenGL does")
+
+
+def test_a_port_may_not_take_a_built_in_backends_name(tmp_path):
+    """A port engineer's class called itself gl: its records read gl/mesh, as the lab's shaders' do."""
+    (tmp_path / "port.py").write_text(PORT)
+    proc = _cli("run", "--backend", f"{tmp_path / 'port.py'}:Impostor", "--case", "05_*", "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2 and "calls itself 'gl', a built-in backend's name: give it a name of its own" in proc.stderr
 
 
 def test_run_tells_a_port_that_ignores_the_background(tmp_path):
