@@ -125,6 +125,8 @@ def case_body(r: random.Random, mesh: tuple[str, np.ndarray, float, bool] | None
             f"texels_per_cell = {r.choice([1, 1, 2, 4])}", f'filter = "{r.choice(["nearest", "linear"])}"',
             f'wrap = "{r.choice(["repeat", "clamp"])}"',
         ]))  # fmt: skip
+    if r.random() < 0.3:  # drawn last, so every earlier draw of a seed is as before; a port engineer's ignored it
+        sections[0] += f"\nbackground = {_vec([r.uniform(0, 1) for _ in range(3)])}"
     return "\n\n".join(sections) + "\n"
 
 
