@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import statistics
 import sys
 from collections import Counter
 from pathlib import Path
@@ -553,6 +554,13 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
             how = Counter(n for r in failed for n in r.get("diagnosis", {}).get("notes", [])
                           if n.startswith(f"The {item} light "))  # fmt: skip
             said = f" {how.most_common(1)[0][0]}" if how and not minority else ""
+            fits = [f for r in failed if (f := r.get("diagnosis", {}).get("specular_power"))]
+            if item == "specular" and not said and not minority and 2 * len(fits) >= len(failed):
+                # a teacher's halved exponent was told so in the Phong and light items, not in the specular one
+                ratio = statistics.median(f["fitted"] / f["case"] for f in fits)
+                said = (f" The highlights look like pow(..., {ratio:.2g} x specular_power) (pow(..., "
+                        f"{fits[0]['fitted']:.3g}) where specular_power is {fits[0]['case']:g}): use the exponent as "
+                        "it is given.")  # fmt: skip
             return f"{prefix}: the {item} term is {status}{minority or '.'}{said}"
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
     if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first, and where, when it is few

@@ -1072,6 +1072,19 @@ def test_a_mistake_the_passing_cases_rule_out_is_not_the_submissions():
     assert both[1]["ruled_out"] == ["normal-inward"]
 
 
+def test_the_fitted_exponent_is_said_in_the_specular_item():
+    """A teacher's halved exponent: the fit was said in the Phong and light items, not in the specular one."""
+    records = []
+    for case, power in (("a", 25.0), ("b", 7.5)):
+        r = _record(case, "failed", ["point", "specular"], mistakes=[])
+        r["diagnosis"].update(terms={"ambient": "ok", "diffuse": "ok", "specular": "wrong"},
+                              specular_power={"case": power, "fitted": power / 2})  # fmt: skip
+        records.append(r)
+    assert rubric(records)["specular"]["feedback"] == (
+        "2 of 2 specular cases fail: the specular term is wrong. The highlights look like pow(..., 0.5 x "
+        "specular_power) (pow(..., 12.5) where specular_power is 25): use the exponent as it is given.")  # fmt: skip
+
+
 def test_a_ruled_out_mistake_does_not_head_the_summary_row(tmp_path):
     """A teacher's gl_FragCoord position: normal-inward was dropped from the mistakes column (more cases rule it out
     than name it) and still headed the row, through the fallback to the commonest sentence."""
