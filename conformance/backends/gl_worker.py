@@ -145,10 +145,11 @@ class BoundProgram:
             sources = {vname: pair.vertex_source, fname: pair.fragment_source}
             lines = _recursion_located(compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname}),
                                        sources)  # fmt: skip
-            lines = lowered + lines + _non_ascii_hints(lines, sources)
-            lines += [f"{file}: has no #version line, so it is read as GLSL 1.10 (no in, out or layout); begin it "
-                      "with #version 330 core, as the lab does" for file, source in sources.items()
-                      if not re.search(r"(?m)^[ \t]*#[ \t]*version\b", strip_comments(source))]  # fmt: skip
+            causes = _non_ascii_hints(lines, sources) + [
+                f"{file}: has no #version line, so it is read as GLSL 1.10 (no in, out or layout); begin it with "
+                "#version 330 core, as the lab does" for file, source in sources.items()
+                if not re.search(r"(?m)^[ \t]*#[ \t]*version\b", strip_comments(source))]  # fmt: skip
+            lines = lowered + causes + lines  # the cause first: the summary's headline is the first line
             kind = "link" if "Linker" in str(exc) else "compile"
             raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given (or the line before: a missing ; is reported where the next statement starts)") from None
         # After the compiler (a typo in the output's name is its error): GLSL leaves an unwritten output undefined

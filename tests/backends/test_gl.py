@@ -21,6 +21,7 @@ from conformance.backends.gl import GLBackend
 from conformance.cases import load_case, load_cases
 from conformance.harness import run_cases
 from conformance.judge import judge
+from conformance.results import reason_headline
 from reference_impl import expectation as expectation_module
 from reference_impl.expectation import mesh_expectation, mesh_raster, mvp_matrix
 
@@ -302,6 +303,8 @@ def test_a_character_glsl_does_not_allow_is_pointed_at(tmp_path):
     frag = REF_FRAG.replace("vec3 ambient = La * Ka;", "vec3 ambiént = La * Ka;")
     message = _render_error(_submission(tmp_path, frag=frag))
     assert "compile error" in message and "holds 'é': GLSL allows only ASCII outside comments" in message
+    # the cause first, before the compiler's "syntax error": the summary's headline is the first line (a teacher's)
+    assert reason_headline(message).startswith("compile error: phong.frag:") and "holds 'é'" in reason_headline(message)
     commented = REF_FRAG.replace("vec3 ambient = La * Ka;", "vec3 ambient = La * Ka oops; // ambiens fény")
     message = _render_error(_submission(tmp_path, frag=commented, name="commented"))
     assert "compile error" in message and "holds" not in message  # a Hungarian comment is not the cause
