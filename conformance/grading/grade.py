@@ -211,6 +211,12 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
             terms["specular"] = "wrong"
         mistakes = []
         notes.append(f"The shaders never use the eye position {eye}: the view vector is e = normalize({eye} - position).")
+    eye_name = profile.uniforms["eye"][0] if profile.uniforms.get("eye") else "eye_pos"
+    if view_space and terms.get("specular") == "wrong" and not mistakes and unused("eye", declared=True) is None:
+        # a teacher's view-space shader kept the world eye position: only "the specular term is wrong" was said
+        notes.append(f"The shaders light in view space and read {eye_name}, which is in world space: in view space "
+                     "the eye is at the origin, e = normalize(-position) (or move the eye too: "
+                     f"(view * vec4({eye_name}, 1)).xyz).")  # fmt: skip
     normal_matrix = unused("worldIT", declared=True)
     if normal_matrix and terms.get("diffuse") in ("missing", "wrong") and "diffuse" not in absent:
         # a reviewer's normal through inverse(transpose(view * world)) was told to check the light vector

@@ -323,8 +323,11 @@ def test_nothing_drawn_stays_the_diagnosis_when_the_terms_are_checked():
 
     case = load_case(Path(__file__).resolve().parents[2] / "cases" / "05_sphere_phong.toml")
     expected = mesh_expectation(case.scene)
-    empty = np.broadcast_to(np.asarray(case.scene.background, np.float32), expected.image.shape)
-    found = diagnose(case, empty, expected, rerender=lambda modified: empty)
+    def drawn(modified):  # what a shader that discards everything draws: the clear colour
+        return np.broadcast_to(np.asarray(modified.scene.background, np.float32), expected.image.shape)
+
+    empty = drawn(case)
+    found = diagnose(case, empty, expected, rerender=drawn)
     assert set(found["terms"].values()) == {"missing"}
     told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "eye_pos"})
     assert told["sentence"].startswith("Nothing of the object was drawn")
@@ -1070,6 +1073,19 @@ def test_a_mistake_the_passing_cases_rule_out_is_not_the_submissions():
             if r["status"] == "failed" else r for r in sign]  # fmt: skip
     _rule_out_by_passes(both, cases)
     assert both[1]["ruled_out"] == ["normal-inward"]
+
+
+def test_view_space_shaders_reading_the_world_eye_are_told_where_the_eye_is():
+    """A teacher's view-space shader kept eye_pos, a world position: only "the specular term is wrong" was said."""
+    from conformance.cases import load_case
+    from conformance.grading.grade import _what_the_shaders_use
+    from conformance.grading.profiles import load_profile
+
+    case = load_case(Path(__file__).resolve().parents[2] / "cases" / "05_sphere_phong.toml")
+    found = {"mistakes": [], "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}, "sentence": "x"}
+    told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "view", "eye_pos"})
+    assert told["view_space"] and ("The shaders light in view space and read eye_pos, which is in world space: in view "
+                                   "space the eye is at the origin, e = normalize(-position)") in told["sentence"]
 
 
 def test_the_fitted_exponent_is_said_in_the_specular_item():
