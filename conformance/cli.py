@@ -153,6 +153,10 @@ def _run(args) -> int:
         print(f"conformance: {warning}", file=sys.stderr)
     results = run_cases(cases, backends, Path(args.out), quiet=args.quiet, command=_command_line(sys.argv),
                         on_failure=_likely_mistake)  # fmt: skip
+    if _rule_out_by_passes(results["records"], cases):
+        from conformance.results import write_results
+
+        write_results(results, Path(args.out))
     _print_summary(results, Path(args.out))
     from conformance.report import write_reports
 
@@ -218,6 +222,29 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
                      "it (docs/backends.md); with the lab's shaders that is a gap in the error model: report it, "
                      "with this case"} if m["id"] == "coverage" else m for m in mistakes]  # fmt: skip
     return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": sentence(mistakes, {})}} if mistakes else {}
+
+
+def _rule_out_by_passes(records: list[dict], cases) -> bool:
+    """Drop from each failed ``mesh`` record's likely mistakes those a case the same backend passed would have
+    failed, where another stays named (a port engineer's directional light taken the wrong way was told "the
+    diffuse term is missing, or the light direction's sign, or ...", though every point-light case passed); the
+    grader's own rule-out (:func:`conformance.grading.grade._rule_out_by_passes`) per backend. Whether any changed."""
+    from conformance.grading.diagnosis import sentence
+    from conformance.grading.grade import _rule_out_by_passes as rule_out
+
+    changed = False
+    for name in sorted({r["backend"] for r in records if r["expectation"] == "mesh" and r.get("diagnosis")}):
+        own = [r for r in records if r["backend"] == name and r["expectation"] == "mesh" and not r.get("informational")]
+        rule_out(own, cases)
+        passed_out = {m for r in own if r["status"] == "passed" for m in r.pop("ruled_out", [])}
+        for r in own:
+            named = r.get("diagnosis", {}).get("mistakes", [])
+            kept = [m for m in named if m["id"] not in passed_out]
+            if named and kept and len(kept) < len(named):
+                r["diagnosis"].update(mistakes=kept, sentence=sentence(kept, {}),
+                                      ruled_out=sorted({m["id"] for m in named} - {m["id"] for m in kept}))  # fmt: skip
+                changed = True
+    return changed
 
 
 def _geometry(case, render, expectation) -> list[dict]:

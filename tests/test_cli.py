@@ -190,6 +190,16 @@ class BlackBackgroundPort(Port):
         return Render(mesh_expectation(replace(case.scene, background=np.zeros(3))).image.astype(np.float32))
 
 
+class DirSignPort(Port):
+    """A port whose directional light is taken the wrong way."""
+
+    name = "dirsign-port"
+
+    def render(self, case, expectation):
+        sign = next(m for m in MISTAKES if m.id == "light-direction-sign")
+        return Render(render_variant(case.scene, sign).astype(np.float32))
+
+
 class Impostor(Port):
     name = "gl"
 
@@ -346,6 +356,21 @@ def test_run_tells_a_port_whose_object_is_drawn_elsewhere_to_place_its_vertices(
     (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
     (mistake,) = record["diagnosis"]["mistakes"]
     assert mistake["id"] == "outline" and mistake["fix"].startswith("place the vertices as OpenGL does")
+
+
+def test_run_drops_the_mistakes_a_passing_case_rules_out(tmp_path):
+    """A port engineer's directional light taken the wrong way was told "the diffuse term is missing, or ..." on the
+    directional plane, though the point-light cases, which a missing diffuse term fails, passed."""
+    import json
+
+    (tmp_path / "port.py").write_text(PORT)
+    _cli("run", "--backend", f"{tmp_path / 'port.py'}:DirSignPort", "--case", "02_*", "--case", "03_*", "--out",
+         str(tmp_path / "o"), "--quiet")  # fmt: skip
+    records = {r["case"]: r for r in json.loads((tmp_path / "o" / "results.json").read_text())["records"]}
+    assert records["03_diffuse_point_plane"]["status"] == "passed"
+    directional = records["02_diffuse_directional_plane"]["diagnosis"]
+    assert [m["id"] for m in directional["mistakes"]] == ["light-direction-sign"], directional
+    assert "missing-diffuse" in directional["ruled_out"] and "missing-diffuse" not in directional["sentence"]
 
 
 def test_a_port_may_not_take_a_built_in_backends_name(tmp_path):
