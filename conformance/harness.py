@@ -7,6 +7,7 @@ judged against it.
 
 from __future__ import annotations
 
+import math
 import time
 import traceback
 from dataclasses import replace
@@ -95,14 +96,14 @@ def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
 
 def _json_value(value, where: str):
     """``value`` as JSON holds it: NumPy scalars and arrays (a GPU timer's float32) become numbers and lists."""
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
+    if isinstance(value, np.generic | np.ndarray):
+        return _json_value(value.tolist(), where)  # numbers and lists, each checked as the rest are
     if isinstance(value, dict):
         return {str(k): _json_value(v, f"{where}[{k!r}]") for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_json_value(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, float) and not math.isfinite(value):  # JSON has no NaN (a GPU timer's first frame)
+        raise BackendError(f"{where} is {value}; results.json holds only finite numbers: give a number or None")
     if value is None or isinstance(value, str | int | float | bool):
         return value
     raise BackendError(f"{where} is a {type(value).__module__}.{type(value).__qualname__}; results.json holds "

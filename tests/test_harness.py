@@ -185,6 +185,8 @@ class _Returns(_Port):
     (lambda image: (image, {}), "the test-port backend's render returned tuple, not a Render"),
     (lambda image: Render(image, seconds=0.1), "Render.seconds is a float; it is a dict"),
     (lambda image: Render(image, seconds={"render": "fast"}), "Render.seconds maps each phase's name to its seconds"),
+    (lambda image: Render(image, seconds={"render": np.float32("nan")}), "Render.seconds['render'] is nan; results"),
+    (lambda image: Render(image, info={"fps": [float("inf")]}), "Render.info['fps'][0] is inf; results.json holds"),
     (lambda image: Render(image, info={"device": object()}), ("Render.info['device'] is a builtins.object; "
                                                               "results.json holds only JSON values")),
 ])  # fmt: skip
