@@ -216,7 +216,8 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     mistakes = diagnose_mistakes(case, render.image, expectation)
     # Then what no fixed image names: an output curve, a port's own coverage, a ray caster judged as a rasteriser.
     found = mistakes or [diagnose_output_curve(render.image, expectation) or diagnose_coverage(render.image, expectation)]
-    mistakes = [m for m in found if m] or _ray_cast(case, render.image, verdict) or _geometry(case, render, expectation)
+    mistakes = ([m for m in found if m] or _ray_cast(case, render.image, verdict)
+                or _geometry(case, render, expectation, port=backend.name != "gl"))  # fmt: skip
     if backend.name == "gl":  # the driver is OpenGL: edge pixels it draws otherwise are the model's to explain
         mistakes = [{**m, "fix": "the GL driver draws the pixels on these edges otherwise than the reference models "
                      "it (docs/backends.md); with the lab's shaders that is a gap in the error model: report it, "
@@ -247,9 +248,9 @@ def _rule_out_by_passes(records: list[dict], cases) -> bool:
     return changed
 
 
-def _geometry(case, render, expectation) -> list[dict]:
-    """A background of another colour, or else the object drawn elsewhere (with a port's fix): no known mistake's
-    image shows either (:func:`~conformance.grading.diagnosis.diagnose_background`, ``diagnose_outline``)."""
+def _geometry(case, render, expectation, port: bool = True) -> list[dict]:
+    """A background of another colour, or else the object drawn elsewhere (with a port's fix, for a port): no known
+    mistake's image shows either (:func:`~conformance.grading.diagnosis.diagnose_background`, ``diagnose_outline``)."""
     import numpy as np
 
     from conformance.grading.diagnosis import diagnose_background, diagnose_outline
@@ -258,6 +259,8 @@ def _geometry(case, render, expectation) -> list[dict]:
     if wrong := diagnose_background(render.image, expectation, background):
         return [wrong]
     found = diagnose_outline(render.image, expectation, background)
+    if found and not port:  # shaders: gl_Position, as the grader says
+        return [found]
     return [{**found, "fix": "place the vertices as OpenGL does: gl_Position = proj * view * world * (x, y, z, 1) "
              "with the case's camera (lookAt, a perspective of fov_y and width / height, near, far), then the "
              "viewport; draw the triangles of drawn_mesh(case.scene) (docs/backends.md)"}] if found else []  # fmt: skip

@@ -195,7 +195,8 @@ def diagnose_outline(rendered: np.ndarray, expected: Expectation, background: np
     if _nan_pixels(rendered).any():
         return None
     shown = _clip(rendered)
-    bg = np.all(np.abs(shown - background) <= 1e-6, axis=-1)
+    # within half a display step of the background: a port's half-float target (0.1 reads 0.0999755) draws no object
+    bg = np.all(np.abs(shown - background) <= np.maximum(expected.tolerance, DISPLAY_STEP / 2), axis=-1)
     judged = expected.mask == 0
     outside = judged & ~expected.coverage & ~bg
     missing = judged & expected.coverage & bg & np.any(np.abs(np.clip(expected.image, 0, 1) - background)
@@ -500,8 +501,9 @@ def _drawn_in_background_colour(case, expected: Expectation, rerender) -> bool:
         image = _clip(np.asarray(rerender(replace(case, scene=replace(case.scene, background=other))), float))
     except Exception:  # noqa: BLE001  the re-render broke: no conclusion
         return False
-    shown = image[expected.coverage & (expected.mask == 0)]
-    return bool(shown.size) and not np.allclose(shown, other, rtol=0, atol=1e-6)
+    shown, around = image[expected.coverage & (expected.mask == 0)], image[~expected.coverage & (expected.mask == 0)]
+    honoured = bool(around.size) and np.allclose(around, other, rtol=0, atol=1e-6)  # else the re-render tells nothing
+    return honoured and bool(shown.size) and not np.allclose(shown, other, rtol=0, atol=1e-6)
 
 
 def _lighting_right_untextured(case, rerender) -> bool:

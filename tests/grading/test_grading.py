@@ -468,6 +468,10 @@ def test_an_object_drawn_elsewhere_is_told_so_not_charged_to_the_terms():
     assert blamed_terms({"mistakes": [found]}) == set()
     assert diagnose_outline(exp.image * 0.5, exp, black) is None  # the lighting, not the geometry
     assert diagnose_outline(exp.image, exp, black) is None
+    coloured = next(c for c in CASES if c.name == "22_background_clamped_texture")
+    exp22 = mesh_expectation(coloured.scene)  # a port's half-float target, on a coloured background (a diff review)
+    half = exp22.image.astype(np.float16).astype(np.float32)
+    assert diagnose_outline(half, exp22, np.asarray(coloured.scene.background)) is None
     for mistake in MISTAKES:  # a known mistake of the lighting or the texture leaves the outline where it is
         if mistake.terms != () or mistake.id in ("no-texture", "texture-v-flipped", "texture-uv-swapped"):
             assert diagnose_outline(render_variant(case.scene, mistake, exp.raster), exp, black) is None, mistake.id

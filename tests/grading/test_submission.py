@@ -328,6 +328,8 @@ def test_nothing_drawn_stays_the_diagnosis_when_the_terms_are_checked():
 
     empty = drawn(case)
     found = diagnose(case, empty, expected, rerender=drawn)
+    # a re-render that ignores the background it is given tells nothing: still nothing drawn (a diff review)
+    assert diagnose(case, empty, expected, rerender=lambda modified: empty)["sentence"].startswith("Nothing of the")
     assert set(found["terms"].values()) == {"missing"}
     told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "eye_pos"})
     assert told["sentence"].startswith("Nothing of the object was drawn")
