@@ -10,7 +10,6 @@ from __future__ import annotations
 import re
 from bisect import bisect_right
 from dataclasses import dataclass
-from itertools import accumulate
 
 _QUALIFIERS = (r"(?:(?:highp|mediump|lowp|flat|smooth|noperspective|centroid|invariant|precise|sample|patch)"
                r"\s+)*")
@@ -100,30 +99,30 @@ _WRITTEN = re.compile(r"\s*=(?!=)")
 _WRITTEN_IN_PART = re.compile(r"\s*[.\[][^;=]*=(?!=)")
 
 
+# built-ins that write an argument (GLSL's out parameters), and a switch: a file with either is not judged
+_NOT_JUDGED = re.compile(r"\b(?:modf|frexp|uaddCarry|usubBorrow|umulExtended|imulExtended|switch)\b")
+_CONDITIONAL = re.compile(r"\s*(?:else\b|(?:if|for|while)\s*\()")  # a statement that may not run its body
+
+
 def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
     """A local variable read where no value may have been given to it: declared without one, then read before
-    any assignment, or assigned only inside a block (``vec3 specular; if (ndl > 0.0) specular = ...;``) and
-    read after it with no ``else`` in between. GLSL leaves it undefined: Mesa gives 0, so a teacher's such shader
-    passed on llvmpipe, and another driver draws garbage. Conservative: a file with a function taking an
-    ``out`` or ``inout`` parameter, or a variable written in part (``s.x = ...``), is not judged. One pass over
-    the braces and one over the names: linear in the source. At most ``most`` warnings."""
+    any assignment, or assigned only inside a block (``vec3 specular; if (ndl > 0.0) specular = ...;``, braces
+    or none) and read after that block, with no ``else`` in between. GLSL leaves it undefined: Mesa gives 0, so a
+    teacher's such shader passed on llvmpipe, and another driver draws garbage. A read inside the block that set
+    it is set. Conservative: a file with a function taking an ``out`` or ``inout`` parameter (its own, or a
+    built-in's such as ``modf``) or a ``switch``, or a variable written in part (``s.x = ...``), is not judged.
+    One pass over the braces and one over the names: linear in the source. At most ``most`` warnings."""
     code = _without_directives(strip_comments(source))
-    if re.search(r"[(,]\s*(?:in)?out\s+\w+\s+\w+", code):
+    if re.search(r"[(,]\s*(?:in)?out\s+\w+\s+\w+", code) or _NOT_JUDGED.search(code):
         return []
     decls = list(_LOCAL_WITHOUT_VALUE.finditer(code))
     if not decls:
         return []
-    # each declaration's own block (its innermost "{") and the outermost one, with where each closes; the
-    # braces alone are visited
+    # the braces alone are visited: each declaration's own block (its innermost "{") and the outermost one,
+    # where each block closes, and the innermost block open after each brace
     braces = [(m.start(), m.group(0)) for m in re.finditer(r"[{}]", code)]
     brace_at = [at for at, _ in braces]
-    depth_after = list(accumulate(1 if ch == "{" else -1 for _, ch in braces))  # after each brace
-
-    def depth(at: int) -> int:
-        k = bisect_right(brace_at, at)
-        return depth_after[k - 1] if k else 0
-
-    blocks, stack, close, k = [], [], {}, 0
+    blocks, stack, close, inside, k = [], [], {}, [], 0
     for at, ch in [*braces, (len(code), "")]:
         while k < len(decls) and decls[k].start() < at:
             blocks.append((stack[-1], stack[0]) if stack else None)
@@ -132,6 +131,19 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
             stack.append(at)
         elif ch == "}" and stack:
             close[stack.pop()] = at
+        inside.append(stack[-1] if stack else -1)
+    statement_ends = [m.start() for m in re.finditer(r"[;{}]", code)]
+
+    def block_of(at: int) -> tuple[int, int]:
+        """The span of the innermost block around ``at``: braces, or a statement an if/else/for/while runs."""
+        k = bisect_right(statement_ends, at)
+        begin = statement_ends[k - 1] + 1 if k else 0
+        if _CONDITIONAL.match(code, begin):  # if (c) s = x; without braces: that statement is its block
+            return begin, statement_ends[k] if k < len(statement_ends) else len(code)
+        k = bisect_right(brace_at, at)
+        opening = inside[k - 1] if k else -1
+        return (opening, close.get(opening, len(code))) if opening >= 0 else (0, len(code))
+
     wanted = {d.group(1) for d in decls}
     uses = {}
     for m in _IDENTIFIER.finditer(code):
@@ -143,12 +155,11 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
         if block is None:
             continue  # a global
         own, outer = block
-        level = depth(decl.start())
         before = code[max(0, outer - 200) : outer].rstrip()  # a function's body follows its ")"
         if not before.endswith(")"):
             continue  # a struct's or an interface block's member
         name, end, stop = decl.group(1), decl.end(), close.get(own, len(code))
-        written_inside = False
+        set_in = []  # the blocks a value was given in, below the declaration's own
         seen = uses[name]
         for j in range(bisect_right(seen, decl.start()), len(seen)):  # no slice: a name may be declared often
             at = seen[j]
@@ -159,15 +170,18 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
             if _WRITTEN_IN_PART.match(code, at + len(name)):
                 break  # written in part: not judged
             if _WRITTEN.match(code, at + len(name)):
-                if depth(at) == level:
+                span = block_of(at)
+                if span[0] <= own:
                     break  # given a value in its own block: set from here on
-                written_inside = True
+                set_in.append(span)
                 continue
-            if written_inside and bisect_right(elses, at) > bisect_right(elses, end):
+            if any(a < at < b for a, b in set_in):
+                continue  # read inside a block that gave it a value
+            if set_in and bisect_right(elses, at) > bisect_right(elses, end):
                 break  # if ... else: perhaps set on every path
             line = code.count("\n", 0, at) + 1
-            how = ("is read here but given a value only inside a block above it (an if without else): where that "
-                   "block does not run, it" if written_inside else "is read here before it is given a value: it")
+            how = ("is read here but given a value only inside a block above it (an if without else, or a loop): "
+                   "where that block does not run, it" if set_in else "is read here before it is given a value: it")
             gtype = decl.group(0).split()[0]
             zero = {"float": "0.0", "int": "0", "uint": "0u", "bool": "false"}.get(gtype, f"{gtype}(0)")
             warnings.append(f"{file}:{line}: {name} {how} is undefined (Mesa reads 0, another driver anything). "

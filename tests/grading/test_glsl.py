@@ -130,9 +130,12 @@ def test_a_local_read_where_it_may_have_no_value_is_warned_of():
     body = "#version 330 core\nout vec4 c;\nvoid main()\n{{\n{}\n}}\n"
     branch = "vec3 s;\nif (k > 0.0) {\n  s = vec3(1);\n}\nc = vec4(s, 1);"
     assert unset_local_warnings(body.format(branch), "p.frag") == [(
-        "p.frag:9: s is read here but given a value only inside a block above it (an if without else): where that "
-        "block does not run, it is undefined (Mesa reads 0, another driver anything). Fix: give it a value where it "
-        "is declared: vec3 s = vec3(0);")]  # fmt: skip
+        "p.frag:9: s is read here but given a value only inside a block above it (an if without else, or a loop): "
+        "where that block does not run, it is undefined (Mesa reads 0, another driver anything). Fix: give it a "
+        "value where it is declared: vec3 s = vec3(0);")]  # fmt: skip
+    braceless = "vec3 s;\nif (k > 0.0) s = vec3(1);\nc = vec4(s, 1);"  # the teacher's own pattern, without braces
+    assert "p.frag:7: s is read here but given a value only inside a block" in unset_local_warnings(
+        body.format(braceless), "p.frag")[0]
     accumulated = "float d;\nfor (int i = 0; i < 2; i++) d += 1.0;\nc = vec4(d);"
     assert "p.frag:6: d is read here before it is given a value" in unset_local_warnings(body.format(accumulated), "p.frag")[0]
     assert "float d = 0.0;" in unset_local_warnings(body.format(accumulated), "p.frag")[0]
@@ -141,6 +144,12 @@ def test_a_local_read_where_it_may_have_no_value_is_warned_of():
         "vec3 s;\nif (k > 0.0) s = vec3(1); else s = vec3(0);\nc = vec4(s, 1);",  # perhaps on every path
         "vec3 s;\ns.x = 1.0; s.yz = vec2(0);\nc = vec4(s, 1);",  # written in part: not judged
         "vec3 s = vec3(0);\nif (k > 0.0) s = vec3(1);\nc = vec4(s, 1);",
+        # a diff reviewer's correct ones: read inside the block that set it, in a loop, below it; a switch; modf
+        "vec3 s;\nif (k > 0.0) {\n  s = vec3(1);\n  c += vec4(s, 1);\n}",
+        "float m;\nfor (int i = 0; i < 2; i++) {\n  m = float(i);\n  c.x += m;\n}",
+        "vec3 r;\nif (k > 0.0) {\n  r = vec3(1);\n  if (k > 1.0) { c.x = r.x; }\n}",
+        "float s;\nswitch (n) { case 0: s = 1.0; break; default: s = 2.0; }\nc = vec4(s);",
+        "float ip;\nfloat f = modf(k, ip);\nc = vec4(ip);",
     ]
     for text in fine:
         assert unset_local_warnings(body.format(text), "p.frag") == [], text
