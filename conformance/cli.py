@@ -99,7 +99,7 @@ def _out_problem(out: str, option: str = "--out") -> str | None:
 
 
 def _run(args) -> int:
-    from conformance.backends.base import BUILTIN, backend_names, create_backend
+    from conformance.backends.base import BUILTIN, backend_class, backend_names, create_backend
     from conformance.harness import availability_of, run_cases
     from conformance.results import counted, exit_status
 
@@ -115,16 +115,20 @@ def _run(args) -> int:
         print("conformance: --backend images needs --images DIR, the folder `conformance export` wrote",
               file=sys.stderr)  # fmt: skip
         return 2
+    args.timeout_given = args.timeout is not None  # a port that takes none is told so only then
+    args.timeout = DEFAULT_TIMEOUT if args.timeout is None else args.timeout
     options = {"shaders": args.shaders, "gl_renderer": args.gl_renderer, "timeout": args.timeout, "profile": args.profile,
                "images": args.images, "images_expectation": args.images_expectation,
                "images_world_coordinates": args.images_world_coordinates, "images_cracks": args.images_cracks}  # fmt: skip
     backends = []
     for n in names:
         try:
-            backends.append(create_backend(n, **options))
-        except KeyError as exc:
+            backend_class(n)
+        except KeyError as exc:  # no such backend: bad input
             print(f"conformance: {exc.args[0]}", file=sys.stderr)
             return 2
+        try:
+            backends.append(create_backend(n, **options))
         except Exception as exc:  # noqa: BLE001 - a port's constructor: whatever it raises, say which and why
             # it cannot run here (a device that does not open), as an unavailable backend cannot: exit 1, not 2
             print(f"conformance: backend {n} cannot be made: {type(exc).__name__}: {exc}", file=sys.stderr)
@@ -196,7 +200,7 @@ def _ignored_options(args, backends) -> list[str]:
         out.append(f"{', '.join(images)} ignored: no images backend runs (--backend images)")
     if gl and "GLBackend" not in classes:
         out.append(f"{', '.join(gl)} ignored: no gl backend runs")
-    if args.timeout != DEFAULT_TIMEOUT:  # given: the default is the gl backend's own
+    if args.timeout_given:  # the default is the gl backend's own
         for b in (b for b in backends if not type(b).__module__.startswith("conformance.backends.")):  # ports
             params = inspect.signature(type(b)).parameters.values()
             if not any(p.name == "timeout" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
@@ -438,8 +442,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="refuse to run unless GL_RENDERER contains this (e.g. llvmpipe, NVIDIA); default: any")  # fmt: skip
     run.add_argument("--profile", default="elte", metavar="NAME_OR_FILE",
                      help="binding profile: GLSL names for each role (default: %(default)s; see shaders/profiles/)")  # fmt: skip
-    run.add_argument("--timeout", type=positive_seconds, default=DEFAULT_TIMEOUT, metavar="S",
-                     help="wall-clock limit per render in seconds (gl backend; default: %(default)s)")  # fmt: skip
+    run.add_argument("--timeout", type=positive_seconds, default=None, metavar="S",  # None: not given (_run)
+                     help=f"wall-clock limit per render in seconds (gl backend, and a port whose constructor "
+                          f"takes timeout; default: {DEFAULT_TIMEOUT:g})")  # fmt: skip
     run.add_argument("--images", metavar="DIR",
                      help="images backend: the folder `conformance export` wrote, with the port's renders in "
                           "DIR/renders/CASE.pfm (or .npy)")  # fmt: skip

@@ -200,6 +200,15 @@ class DirSignPort(Port):
         return Render(render_variant(case.scene, sign).astype(np.float32))
 
 
+class NoDevice(Port):
+    name = "no-device"
+
+    def __init__(self):
+        import os
+
+        os.environ["MYPORT_DEVICE_XYZ"]  # raises KeyError: not a lookup of the backend's name
+
+
 class Impostor(Port):
     name = "gl"
 
@@ -306,6 +315,9 @@ def test_an_option_for_a_backend_that_does_not_run_is_said_to_be_ignored(tmp_pat
                 "--timeout", "5", "--out", str(tmp_path / "t"), "--quiet")  # fmt: skip
     assert proc.stderr.count("--timeout ignored") == 1 and ("--timeout ignored by the port backend: its constructor "
                                                            "takes no timeout, so its renders are not bounded") in proc.stderr
+    proc = _cli("run", "--backend", f"{tmp_path / 'port.py'}:Port", "--case", "01_*", "--timeout", "20", "--out",
+                str(tmp_path / "u"), "--quiet")  # fmt: skip
+    assert "--timeout ignored" in proc.stderr  # the default's value, given: told too (a diff review)
 
 
 @pytest.mark.parametrize("content, message", [
@@ -371,6 +383,13 @@ def test_run_drops_the_mistakes_a_passing_case_rules_out(tmp_path):
     directional = records["02_diffuse_directional_plane"]["diagnosis"]
     assert [m["id"] for m in directional["mistakes"]] == ["light-direction-sign"], directional
     assert "missing-diffuse" in directional["ruled_out"] and "missing-diffuse" not in directional["sentence"]
+
+
+def test_a_port_whose_constructor_raises_key_error_is_named(tmp_path):
+    """A diff reviewer's: a constructor's KeyError was taken for an unknown backend's (no name, exit 2)."""
+    (tmp_path / "port.py").write_text(PORT)
+    proc = _cli("run", "--backend", f"{tmp_path / 'port.py'}:NoDevice", "--case", "05_*", "--out", str(tmp_path / "o"))
+    assert proc.returncode == 1 and "NoDevice cannot be made: KeyError: 'MYPORT_DEVICE_XYZ'" in proc.stderr
 
 
 def test_a_port_may_not_take_a_built_in_backends_name(tmp_path):
