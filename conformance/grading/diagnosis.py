@@ -52,10 +52,12 @@ def mistake_shows(case, mistake, expected: Expectation) -> bool:
     return bool(nan) or _fails(_clip(image), np.clip(expected.image, 0.0, 1.0), expected)
 
 
-def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_tell: list | None = None) -> list[dict]:
+def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_tell: list | None = None,
+                      graded: bool = False) -> list[dict]:  # fmt: skip
     """The known mistakes that explain ``rendered``, best first, each with its evidence.
 
     ``could_tell``, if given, receives the id of every mistake whose image fails the case: one the case can tell.
+    ``graded``: a student's render, for which a port's own mistakes (``Variant.graded`` False) are not tried.
     """
     scene = case.scene
     judged = expected.mask == 0
@@ -66,7 +68,7 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
     err_correct = float(np.abs(R - E)[judged].mean())
     failing = np.any(np.abs(R - E) > expected.tolerance, axis=-1) & judged
     candidates = []
-    for mistake in MISTAKES:
+    for mistake in (m for m in MISTAKES if m.graded or not graded):
         image = render_variant(scene, mistake, raster)
         M = _clip(image)  # clipped once: the candidates keep it
         if broken.any():
@@ -534,7 +536,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     max_error = float(np.abs(shown - np.clip(expected.image, 0.0, 1.0))[judged].max(initial=0.0))
     # A mistake never explains an empty image better than "nothing was drawn" does.
     could_tell = []
-    mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected, could_tell)
+    mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected, could_tell, graded=True)
     curve = None if mistakes or nothing_drawn else diagnose_output_curve(rendered, expected)
     mistakes = [curve] if curve else mistakes
     outline = None if mistakes or nothing_drawn else diagnose_outline(rendered, expected, background)

@@ -93,6 +93,7 @@ class Variant:
     wrap_swapped: bool = False  # the texture wrapped the other way (clamp to edge for repeat, and back)
     output_8bit: bool = False  # the output rounded to 8 bits (an 8-bit framebuffer read back as floats)
     image_transposed: bool = False  # rows and columns swapped (a square image: another shape is an error already)
+    graded: bool = True  # False: named for a port only (a student's render never shows it, and its fix is a port's)
     # admissible ways whose image equals the lab's but whose own rounding is wider: (scene, exact) -> (H, W, 3)
     extra_tolerance: Callable[[Scene, Expectation], np.ndarray] | None = None
 
@@ -199,17 +200,18 @@ MISTAKES = [
     # a port engineer's ray caster: rays through (col, row), y down, or x alone off
     Variant("half-pixel-shift-top-left", "pixels are sampled at their top-left corners, (col, row) with row 0 at "
             "the top, half a pixel off their centres", "sample at pixel centres: (col + 0.5, row + 0.5) in image "
-            "coordinates, (x + 0.5, y + 0.5) in window ones", sample_offset=(-0.5, 0.5), terms=()),
+            "coordinates, (x + 0.5, y + 0.5) in window ones", sample_offset=(-0.5, 0.5), terms=(), graded=False),
     Variant("half-pixel-shift-x", "pixels are sampled half a pixel off their centres in x alone",
-            "sample at pixel centres, x + 0.5 as well as y + 0.5", sample_offset=(-0.5, 0.0), terms=()),
+            "sample at pixel centres, x + 0.5 as well as y + 0.5", sample_offset=(-0.5, 0.0), terms=(), graded=False),
     Variant("channels-swapped", "the colour channels come out in the other order (blue, green, red)",
             "write red, green, blue in that order (an image made with OpenCV is BGR: convert it)",
             channels_reversed=True, terms=()),
     Variant("image-transposed", "the image is transposed: its rows are the expected columns",
             "index the image [row, col], row 0 at the top (a NumPy image is (height, width, 3))",
-            image_transposed=True, terms=()),
+            image_transposed=True, terms=(), graded=False),
     Variant("texture-wrap-swapped", "the texture is wrapped the other way (repeat for clamp, or clamp for repeat)",
-            "wrap as the case says (texture.wrap): repeat is GL_REPEAT, clamp is GL_CLAMP_TO_EDGE",
+            "wrap as the case says (texture.wrap): repeat is GL_REPEAT, clamp is GL_CLAMP_TO_EDGE (a shader samples "
+            "texture(texImage, uv) with the uv as given: no fract() or clamp() of it)",
             wrap_swapped=True, terms=()),
     Variant("texture-filter-swapped", "the texture is filtered with the other filter (nearest for linear, or "
             "linear for nearest)", "filter as the case says (texture.filter): GL_NEAREST or GL_LINEAR, no mipmaps; a shader samples "

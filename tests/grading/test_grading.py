@@ -329,6 +329,8 @@ def test_a_ports_own_mistakes_are_diagnosed(mistake, case_name):
     exp = mesh_expectation(case.scene)
     assert judge(image, exp).status == "failed"
     assert mistake in [m["id"] for m in diagnose_mistakes(case, image, exp)]
+    # a student is not told a port's fix ("index the image [row, col]") for what no render of theirs shows
+    assert (mistake in [m["id"] for m in diagnose_mistakes(case, image, exp, graded=True)]) == variant.graded
 
 
 def _swapped_filter(scene):
