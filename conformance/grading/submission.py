@@ -67,10 +67,14 @@ def _read(path: Path) -> str:
 
 
 def _utf16(data: bytes) -> bool:
-    """Whether ``data`` without a byte order mark reads as UTF-16 text: every other byte NUL, the rest printable."""
-    for start in (0, 1):
-        if data[1 - start :: 2].count(0) == len(data) // 2 and data[start::2].isascii() and data[start::2].strip():
-            return True
+    """Whether ``data`` without a byte order mark reads as UTF-16 text: nine in ten of its odd (or even) bytes NUL,
+    as Latin text has them (an accented letter's high byte is not: ő is 0x51 0x01), and it decodes."""
+    for high, codec in ((1, "utf-16-le"), (0, "utf-16-be")):
+        if len(data) % 2 == 0 and data[high::2].count(0) >= 0.9 * (len(data) // 2):
+            try:
+                return bool(data.decode(codec).strip())
+            except UnicodeDecodeError:
+                pass
     return False
 
 

@@ -207,6 +207,7 @@ def test_summary_of_a_submission_that_does_not_compile_heads_with_the_message(tm
     ("#version 330 core\nvoid main() {}\n".encode("utf-16"), ("UTF-16 text (as some Windows editors save it), which "
                                                              "no GLSL compiler reads; save it as UTF-8")),
     ("#version 330 core\nvoid main() {}\n".encode("utf-16-le"), "UTF-16 text"),  # a teacher's, without a mark
+    ("#version 330 core\n// fényerő\nvoid main() {}\n".encode("utf-16-le"), "UTF-16 text"),  # accented: a diff review
 ])  # fmt: skip
 def test_an_empty_or_binary_shader_file_is_named(tmp_path, content, message):
     folder = _submission(tmp_path)
