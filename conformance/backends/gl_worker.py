@@ -342,11 +342,14 @@ def _recursion_located(messages: list[str], sources: dict[str, str]) -> list[str
     definition, and say what GLSL has instead."""
     out = []
     for message in messages:
-        found = re.match(r"(\S+?):0:0: (error: function `[^`']*?(\w+)\([^`']*' has static recursion)", message)
+        found = re.match(r"(\S+?):0:0: (error: function `(\w+) (\w+)\(([^`']*)\)' has static recursion)", message)
         if found and found.group(1) in sources:
-            file, said, name = found.groups()
+            file, said, returns, name, params = found.groups()
             code = strip_comments(sources[file])
-            where = re.search(rf"\b\w+\s+{name}\s*\([^;{{}}]*\)\s*\{{", code)
+            # this overload: its return type and its parameters' types, in order (Mesa names them so)
+            types = r"\s*,\s*".join(rf"(?:\w+\s+)*{re.escape(t.strip())}\b[^,)]*" for t in params.split(",") if t.strip())
+            where = (re.search(rf"\b{returns}\s+{name}\s*\(\s*{types}\s*\)\s*\{{", code)
+                     or re.search(rf"\b\w+\s+{name}\s*\([^;{{}}]*\)\s*\{{", code))  # fmt: skip
             at = f"{code.count(chr(10), 0, where.start()) + 1}:1" if where else "0:0"
             message = f"{file}:{at}: {said}: GLSL has no recursion; write it as a loop"
         out.append(message)

@@ -157,3 +157,13 @@ def test_a_local_read_where_it_may_have_no_value_is_warned_of():
     assert unset_local_warnings(struct, "p.frag") == []  # a member, not a local
     out_param = "void f(out vec3 v) { v = vec3(1); }\nvoid main() { vec3 s; f(s); c = vec4(s, 1); }"
     assert unset_local_warnings(out_param, "p.frag") == []  # set by the call: not judged
+
+
+def test_recursion_is_placed_at_the_recursive_overload():
+    """Mesa says static recursion at 0:0 with the function's signature; a diff reviewer's overloads were placed at
+    the first function of the name."""
+    from conformance.backends.gl_worker import _recursion_located
+
+    src = "#version 330 core\nfloat twice(float x) { return 2.0 * x; }\nvec3 twice(vec3 v) { return twice(v); }\n"
+    (said,) = _recursion_located(["p.frag:0:0: error: function `vec3 twice(vec3)' has static recursion"], {"p.frag": src})
+    assert said.startswith("p.frag:3:1: error: function `vec3 twice(vec3)' has static recursion: GLSL has no recursion")
