@@ -382,15 +382,26 @@ def output_location(source: str, name: str) -> int | None:
     like :func:`declarations`: linear in the source."""
     comments_out = strip_comments(source)
     integer = r"(0[xX][0-9a-fA-F]+|\d+)[uU]?\b"  # GLSL's integer literals: 0x1 hexadecimal, 010 octal
-    macros = dict(re.findall(rf"(?m)^[ \t]*#[ \t]*define[ \t]+(\w+)[ \t]+{integer}[ \t]*$", comments_out))
+    macros = dict(re.findall(r"(?m)^[ \t]*#[ \t]*define[ \t]+(\w+)[ \t]+([^\n]*?)[ \t]*$", comments_out))
+
+    def value(text: str | None, steps: int = 8) -> str | None:  # through parentheses and macros of macros
+        while text is not None and steps:
+            text, steps = text.strip(), steps - 1
+            while text.startswith("(") and text.endswith(")"):
+                text = text[1:-1].strip()
+            if re.fullmatch(integer, text):
+                return re.fullmatch(integer, text).group(1)
+            text = macros.get(text)
+        return None
+
     code = _without_directives(comments_out)
     declared = re.compile(rf"\b{re.escape(name)}\s*(?:\[[^\[\]]*\]\s*)?$")
     for statement in _DELIMITER.split(code):
         if "layout" in statement and re.search(r"\bout\b", statement) and declared.search(statement):
             for qualifiers in re.findall(r"\blayout\s*\(([^()]*)\)", statement):
-                location = re.search(rf"\blocation\s*=\s*(?:{integer}|(\w+))", qualifiers)
+                location = re.search(r"\blocation\s*=\s*([^,]*)", qualifiers)
                 if location:
-                    text = location.group(1) or macros.get(location.group(2))
+                    text = value(location.group(1))
                     if text is None:
                         return None
                     return int(text, 8) if re.fullmatch(r"0\d+", text) else int(text, 0)

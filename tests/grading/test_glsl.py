@@ -119,7 +119,9 @@ def test_the_location_of_an_output_is_read_in_either_qualifier_order():
     cases = {"layout(location = 1) out vec4 c;": 1, "out layout(location = 0x2) vec4 c;": 2, "out vec4 c;": None,
              "layout(location = 3, index = 0) out highp vec4 c;": 3, "layout(location = 2) out vec4 d;\nout vec4 c;": None,
              "#define L 1\nlayout(location = L) out vec4 c;": 1, "#define L 0x0\nlayout(location=L) out vec4 c;": 0,
-             "layout(location = L) out vec4 c;": None, "#define L (1)\nlayout(location = L) out vec4 c;": None}  # fmt: skip
+             "layout(location = L) out vec4 c;": None, "#define L (1)\nlayout(location = L) out vec4 c;": 1,
+             "#define M 2\n#define L M\nlayout(location = L) out vec4 c;": 2,  # a diff reviewer's
+             "#define L M\n#define M L\nlayout(location = L) out vec4 c;": None}  # fmt: skip
     for source, location in cases.items():
         assert output_location(source, "c") == location, source
     assert output_location("layout(x) out " + "out " * 20_000 + "vec4 c;", "c") is None  # linear, not 35 s
