@@ -138,8 +138,9 @@ def _told(record: dict, records: list[dict]) -> str:
         return {r.get("shading") for r in records
                 if mistake_id in {m["id"] for m in r.get("diagnosis", {}).get("mistakes", [])}}  # fmt: skip
 
-    if named and all(ruled_out(m, records, modes(m)) for m in named):
-        return sentence([], diagnosis.get("terms", {}))
+    if named and all(ruled_out(m, records, modes(m)) for m in named):  # the notes still hold (a fitted exponent)
+        said = sentence([], diagnosis.get("terms", {}), specular_power=diagnosis.get("specular_power"))
+        return " ".join([said, *diagnosis.get("notes", [])])
     return diagnosis["sentence"]
 
 
