@@ -20,6 +20,7 @@ from conformance.backends.base import Availability, Backend, BackendError, Backe
 from conformance.cases import Case
 from conformance.judge import SSIM_SETTINGS, cannot_judge, judge, outside_tolerance
 from conformance.results import SCHEMA, base_environment, display_png, write_results
+from reference_impl.camera import view_matrix
 from reference_impl.expectation import AnalyticUnavailable, drawn_mesh, ray_caster_expectation
 from reference_impl.expectation import expectation as compute_expectation
 from reference_impl.raster import TooManyFragments
@@ -133,16 +134,22 @@ def _cannot_judge(exp, case: Case) -> str | None:
     that cause (a case author's OBJ at x = 10000, moved back by its transform, was told to move coincident
     surfaces apart, and with the near plane moved, to show the object larger)."""
     reason = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
-    if reason is None or case.scene.surface.kind != "mesh":
-        return reason
+    if reason is None or case.scene.surface.kind != "mesh" or not reason.startswith("the case cannot be judged"):
+        return reason  # (not "tests nothing": a mesh out of view or smaller than a pixel is not rounding's doing)
+    # error model item 8b's R: the vertices as handed over (sigma |p|) and the model origin seen from the eye (|t|)
     positions = drawn_mesh(case.scene).positions
-    size = float(np.ptp(positions, axis=0).max())
-    far = float(np.abs(positions).max()) / size if size > 0 else 0.0
+    world = np.asarray(case.scene.world, dtype=np.float64)
+    placed = positions @ world[:3, :3].T + world[:3, 3]
+    size = float(np.ptp(placed, axis=0).max())
+    sigma = float(np.linalg.svd(world[:3, :3], compute_uv=False).max())
+    origin = (view_matrix(case.scene.camera) @ world)[:3, 3]
+    far = max(sigma * float(np.abs(positions).max()), float(np.linalg.norm(origin))) / size if size > 0 else 0.0
     if far < 64:  # float32's rounding is then within 2^-18 of the mesh's size: no more than any case's
         return reason
-    return (f"{reason}. The mesh's vertices lie {far:.0f} times its size from their origin: float32 rounds them "
-            "by that much more, which widens its edges and depth ties (error model item 8b). Fix the mesh: "
-            "recentre its vertices in the file, and place it with the case's transform")
+    return (f"{reason}. The mesh lies {far:.0f} times its size from its coordinates' origin or from the eye: "
+            "float32 rounds it by that much more, which widens its edges and depth ties (error model item 8b). Fix "
+            "the case: recentre the mesh's vertices in the file and place it with the case's transform, near the "
+            "origin, with the camera")
 
 
 class Run:

@@ -1,6 +1,7 @@
 """The harness's judgement of backends by what they are: a ray caster that is not watertight may see cracks,
 one handed float32 world coordinates may move a far object's outline by their rounding."""
 
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -327,8 +328,9 @@ Ls = [0.9, 0.9, 0.9]
     records = run_cases([cube("far", 10000.0), cube("near", 0.0)], [ReferenceBackend()], tmp_path / "out",
                         quiet=True)["records"]  # fmt: skip
     far, near = (next(r for r in records if r["case"] == n and r["expectation"] == "mesh") for n in ("far", "near"))
-    assert far["status"] == "skipped" and far["reason"].endswith(
-        "The mesh's vertices lie 10000 times its size from their origin: float32 rounds them by that much more, "
-        "which widens its edges and depth ties (error model item 8b). Fix the mesh: recentre its vertices in the "
-        "file, and place it with the case's transform")  # fmt: skip
+    assert far["status"] == "skipped" and re.search(
+        r"The mesh lies 100\d\d times its size from its coordinates' origin or from the eye: float32 rounds it by "
+        r"that much more, which widens its edges and depth ties \(error model item 8b\)\. Fix the case: recentre "
+        r"the mesh's vertices in the file and place it with the case's transform, near the origin, with the camera$",
+        far["reason"])  # fmt: skip
     assert near["status"] == "passed"
