@@ -79,7 +79,7 @@ class Variant:
     noperspective: bool = False  # the varyings are interpolated linearly in window space, not perspective-correctly
     # output
     srgb: str = ""  # "gamma": pow(c, 1/2.2); "curve": the sRGB transfer function (IEC 61966-2-1)
-    channels_reversed: bool = False  # blue, green, red
+    channels_reversed: bool = False  # the object's colour written blue, green, red (the background is the harness's)
     flipped: bool = False
     mirrored: bool = False  # left and right swapped (x of gl_Position negated: a handedness flip)
     uv_change: str = ""  # "v-flipped": (u, 1 - v); "swapped": (v, u)
@@ -419,13 +419,13 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     elif v.srgb == "curve":
         c = np.clip(colour, 0.0, None)
         colour = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+    if v.channels_reversed:  # the shader's colour: the harness clears the background itself
+        colour = colour[:, ::-1]
     image = np.tile(np.asarray(scene.background, float), (H * W, 1))
     image[raster.pix] = colour
     image = image.reshape(H, W, 3)
     if v.output_8bit:
         image = np.round(np.clip(image, 0.0, 1.0) * 255.0) / 255.0
-    if v.channels_reversed:
-        image = image[..., ::-1]
     if v.image_transposed and H == W:
         image = image.transpose(1, 0, 2)
     image = image[:, ::-1] if v.mirrored else image
