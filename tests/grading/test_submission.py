@@ -385,7 +385,7 @@ def test_a_term_that_is_there_but_off_is_not_called_missing(monkeypatch):
 
     from conformance.grading import diagnosis
 
-    monkeypatch.setattr(diagnosis, "diagnose_mistakes", lambda *a: [{"id": "missing-specular", "description": "d",
+    monkeypatch.setattr(diagnosis, "diagnose_mistakes", lambda *a, **kw: [{"id": "missing-specular", "description": "d",
                                                                      "fix": "f"}])  # fmt: skip
     monkeypatch.setattr(diagnosis, "diagnose_terms", lambda *a: {"ambient": "ok", "diffuse": "ok", "specular": "wrong"})
     expected = type("E", (), {"coverage": np.ones((2, 2), bool), "mask": np.zeros((2, 2), np.uint8),
