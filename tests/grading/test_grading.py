@@ -552,10 +552,15 @@ def test_lighting_the_compiler_removed_after_an_endless_loop_is_told_so(tmp_path
                                         "\t\tif (di <= 0.0) { continue; }\n\t\tdiffuse += Ld * Kd * di;\n\t}"})  # fmt: skip
     cases = [c for c in CASES if c.name == "05_sphere_phong"]
     (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
-    assert record["status"] == "failed", record["reason"]
+    assert record["status"] in ("failed", "error"), record["reason"]
     warnings = record["info"]["warnings"]
     assert any("uniform Ka is used in the code, but the compiler removed it" in w for w in warnings), warnings
     assert not any("uniform Ka is declared but unused" in w for w in warnings)
+    if record["status"] == "error":
+        # An endless loop is undefined behaviour: one CI run of 2026-12-17 got NaN at 22 of 30 970 pixels from
+        # llvmpipe (every other run: none). Then the render is an error, and its diagnosis is the NaN's.
+        assert record["reason"].startswith("NaN or infinite output"), record["reason"]
+        return
     sentence = record["diagnosis"]["sentence"]
     assert "but the compiler removed that code" in sentence and "a loop that never ends" in sentence, sentence
     assert "never use" not in sentence and record["diagnosis"]["mistakes"] == []
