@@ -133,15 +133,20 @@ def _told(record: dict, records: list[dict]) -> str:
     (:func:`ruled_out`), what its terms say: a teacher's gl_FragCoord position was headed normal-inward, which
     the mistakes column had already dropped."""
     diagnosis = record["diagnosis"]
-    named = {m["id"] for m in diagnosis.get("mistakes", [])}
-    def modes(mistake_id):  # of the cases that name it, as likely_mistakes weighs it
-        return {r.get("shading") for r in records
-                if mistake_id in {m["id"] for m in r.get("diagnosis", {}).get("mistakes", [])}}  # fmt: skip
-
-    if named and all(ruled_out(m, records, modes(m)) for m in named):  # the notes still hold (a fitted exponent)
+    named, modes = {m["id"] for m in diagnosis.get("mistakes", [])}, _naming_modes(records)
+    if named and all(ruled_out(m, records, modes[m]) for m in named):  # the notes still hold (a fitted exponent)
         said = sentence([], diagnosis.get("terms", {}), specular_power=diagnosis.get("specular_power"))
         return " ".join([said, *diagnosis.get("notes", [])])
     return diagnosis["sentence"]
+
+
+def _naming_modes(records: list[dict]) -> dict[str, set]:
+    """Mistake id -> the shading modes of the records that name it: the cases :func:`ruled_out` weighs it over."""
+    modes = {}
+    for r in records:
+        for m in r.get("diagnosis", {}).get("mistakes", []):
+            modes.setdefault(m["id"], set()).add(r.get("shading"))
+    return modes
 
 
 def likely_mistakes(records: list[dict]) -> list[str]:
@@ -149,11 +154,7 @@ def likely_mistakes(records: list[dict]) -> list[str]:
     that fail or break: a mistake one case of thirteen names is not the submission's (a reviewer's half vector
     left unnormalised was summed up as missing-specular). A render that broke without a diagnosis (a compile error)
     is not counted. Nor is one that more cases of its shading modes rule out than name (:func:`ruled_out`)."""
-    counts, modes = {}, {}
-    for r in records:
-        for m in r.get("diagnosis", {}).get("mistakes", []):
-            counts[m["id"]] = counts.get(m["id"], 0) + 1
-            modes.setdefault(m["id"], set()).add(r.get("shading"))
+    counts, modes = Counter(m["id"] for r in records for m in r.get("diagnosis", {}).get("mistakes", [])), _naming_modes(records)
     counts = {i: n for i, n in counts.items() if not ruled_out(i, records, modes[i])}
     top = max(counts.values(), default=0)
     # failures a mistake could explain: a compile error or a timeout is diagnosed as nothing

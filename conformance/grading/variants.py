@@ -98,9 +98,14 @@ class Variant:
     extra_tolerance: Callable[[Scene, Expectation], np.ndarray] | None = None
 
     @property
+    def shifts_samples(self) -> bool:
+        """Whether pixels are sampled off their centres."""
+        return self.sample_offset != (0.0, 0.0)
+
+    @property
     def in_glsl(self) -> bool:
         """Whether a GLSL shader can make this mistake (then shaders/mistakes/ID holds one)."""
-        return not (self.provoking_first or self.sample_offset != (0.0, 0.0) or self.filter_swapped
+        return not (self.provoking_first or self.shifts_samples or self.filter_swapped
                     or self.wrap_swapped or self.output_8bit or self.image_transposed)  # fmt: skip
 
 
@@ -363,12 +368,12 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
 
 def _variant_raster(scene: Scene, v: Variant):
     """The rasterisation of a variant whose vertex positions differ from the reference's, else None."""
-    if not (v.transposed_mvp or v.sample_offset != (0.0, 0.0)):
+    if not (v.transposed_mvp or v.shifts_samples):
         return None
     mesh = drawn_mesh(scene)
     homogeneous = np.c_[mesh.positions, np.ones(len(mesh.positions))]
     clip = homogeneous @ mvp_matrix(scene) if v.transposed_mvp else homogeneous @ mvp_matrix(scene).T  # v^T MVP
-    if v.sample_offset != (0.0, 0.0):  # sampling at centre + d sees the image moved by -d
+    if v.shifts_samples:  # sampling at centre + d sees the image moved by -d
         W, H = scene.camera.width, scene.camera.height
         dx, dy = v.sample_offset
         clip = clip + np.outer(clip[:, 3], [-2.0 * dx / W, -2.0 * dy / H, 0.0, 0.0])  # window y runs up, as in GL
