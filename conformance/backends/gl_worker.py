@@ -123,7 +123,7 @@ class BoundProgram:
                 f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}{legacy}. "
                 f"Fix: declare `out vec4 {profile.outputs['colour'][0]};` and write the colour to it"
             )
-        lowered = []  # what was said of a #version newer than the driver's, for the error too
+        lowered = []  # what was said of a #version the driver refused, for the error too
         for file, source in ((vname, pair.vertex_source), (fname, pair.fragment_source)):
             # moderngl reads #include itself, from files it was given, and raises KeyError for any other
             if found := re.search(r"(?m)^[ \t]*#[ \t]*include[ \t]*([^\n]*)", strip_comments(source)):
@@ -131,16 +131,19 @@ class BoundProgram:
                                   f"{found.group(1).strip()}: GLSL has no #include, and the harness compiles "
                                   f"{vname} and {fname} alone. Fix: put the included code into the shader")  # fmt: skip
         try:
-            try:
-                self.prog = ctx.program(vertex_shader=pair.vertex_source, fragment_shader=pair.fragment_source,
-                                        fragment_outputs={colour: 0})  # fmt: skip
-            except moderngl.Error as exc:
-                sources = _within_supported_version(str(exc), {vname: pair.vertex_source, fname: pair.fragment_source})
-                if sources is None:
-                    raise
-                (vertex, fragment), lowered = sources
-                self.prog = ctx.program(vertex_shader=vertex, fragment_shader=fragment, fragment_outputs={colour: 0})
-                self.warnings += lowered
+            graded = {vname: pair.vertex_source, fname: pair.fragment_source}
+            while True:  # each retry rewrites a #version line the driver refused: a finite number
+                try:
+                    self.prog = ctx.program(vertex_shader=graded[vname], fragment_shader=graded[fname],
+                                            fragment_outputs={colour: 0})  # fmt: skip
+                    break
+                except moderngl.Error as exc:
+                    rewritten = _within_supported_version(str(exc), graded)
+                    if rewritten is None:
+                        raise
+                    graded, said = rewritten
+                    lowered += said
+            self.warnings += lowered
         except moderngl.Error as exc:
             sources = {vname: pair.vertex_source, fname: pair.fragment_source}
             lines = _recursion_located(compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname}),
@@ -312,12 +315,27 @@ class BoundProgram:
 
 
 _UNSUPPORTED_VERSION = re.compile(r"GLSL (\d)\.(\d\d) is not supported\. Supported versions are: ([^\n]*)")
+_UNSUPPORTED_PROFILE = "the compatibility profile is not supported"  # Mesa's words
 
 
 def _within_supported_version(log: str, sources: dict[str, str]):
-    """A valid ``#version`` newer than the driver's (a teacher's correct ``#version 460 core`` scored 0 % on Mesa
-    llvmpipe, which stops at 4.50): the sources with every such line lowered to the newest desktop version the
-    driver lists, and a warning per file; None where the log says no such thing."""
+    """A valid ``#version`` the driver refuses: newer than its own (a teacher's correct ``#version 460 core``
+    scored 0 % on Mesa llvmpipe, which stops at 4.50), or of the compatibility profile (``#version 330
+    compatibility``, correct, scored 0 %: Mesa has core contexts only). The sources with every such line
+    rewritten, to the newest desktop version the driver lists or to the core profile, and a warning per file;
+    None where the log says no such thing."""
+    if _UNSUPPORTED_PROFILE in log:
+        said, rewritten = [], {}
+        for file, source in sources.items():
+            line = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)[ \t]+(compatibility)\b", source)
+            if line:
+                source = source[: line.start(2)] + "core" + source[line.end(2) :]
+                said.append(f"{file}:{source.count(chr(10), 0, line.start()) + 1}: #version {line.group(1)} "
+                            "compatibility: this grader's OpenGL has no compatibility profile; graded as "
+                            f"#version {line.group(1)} core (which has no gl_ModelViewMatrix, ftransform or "
+                            "gl_FragColor); write #version 330 core, as the lab does")  # fmt: skip
+            rewritten[file] = source
+        return (rewritten, said) if said else None
     found = _UNSUPPORTED_VERSION.search(log)
     if found is None:
         return None
@@ -325,7 +343,7 @@ def _within_supported_version(log: str, sources: dict[str, str]):
     newest = max((v for v in listed if v >= 330), default=None)
     if newest is None:
         return None
-    lowered, said = [], []
+    lowered, said = {}, []
     for file, source in sources.items():
         line = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)", source)
         if line and int(line.group(1)) > newest:
@@ -333,8 +351,8 @@ def _within_supported_version(log: str, sources: dict[str, str]):
             said.append(f"{file}:{source.count(chr(10), 0, line.start()) + 1}: #version {line.group(1)} is newer than "
                         f"this grader's OpenGL supports (GLSL {newest // 100}.{newest % 100:02d}): graded as #version "
                         f"{newest}; write #version {newest} or 330 core, as the lab does")  # fmt: skip
-        lowered.append(source)
-    return (tuple(lowered), said) if said else None
+        lowered[file] = source
+    return (lowered, said) if said else None
 
 
 def _recursion_located(messages: list[str], sources: dict[str, str]) -> list[str]:

@@ -253,6 +253,32 @@ def test_a_version_newer_than_the_drivers_is_graded_as_its_newest(tmp_path):
     assert judge(render.image, mesh_expectation(CASE.scene)).status == "passed"
 
 
+@pytest.mark.parametrize("version", ["330", "460"])
+def test_the_compatibility_profile_is_graded_as_core(tmp_path, version):
+    """A teacher's correct #version 330 compatibility scored 0 %: Mesa's contexts are core only. 460 compatibility
+    needs both rewrites, one after the other."""
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text()
+    vert = vert.replace("#version 330 core", f"#version {version} compatibility")
+    frag = REF_FRAG.replace("#version 330 core", f"#version {version} compatibility")
+    backend = _backend(_submission(tmp_path, frag=frag, vert=vert))
+    try:
+        render = backend.render(CASE, "mesh")
+    finally:
+        backend.close()
+    warnings = render.info.get("warnings", [])
+    if not any("has no compatibility profile" in w for w in warnings):
+        pytest.skip("this driver has a compatibility profile")
+    assert any(w.startswith(f"phong.frag:1: #version {version} compatibility") and "graded as" in w
+               and "core" in w for w in warnings)  # fmt: skip
+    assert judge(render.image, mesh_expectation(CASE.scene)).status == "passed"
+
+
+def test_a_compatibility_shader_that_needs_the_profile_is_told_why(tmp_path):
+    frag = REF_FRAG.replace("#version 330 core", "#version 330 compatibility").replace("fs_out_col =", "gl_FragColor =")
+    frag = frag.replace("out vec4 fs_out_col;", "")
+    message = _render_error(_submission(tmp_path, frag=frag))
+    assert "gl_FragColor" in message, message
+
 def test_an_include_is_told_not_raised(tmp_path):
     """A teacher's #include "common.glsl" ended every case in moderngl's KeyError and a traceback."""
     frag = REF_FRAG.replace("void main()", '#include "common.glsl"\nvoid main()')
