@@ -94,6 +94,24 @@ _REQUIRED = {
 }
 
 
+# OpenGL's names an author may write for an option: GL_CLAMP_TO_EDGE is clamp, bilinear filtering linear
+_GL_NAMES = {"clamp_to_edge": "clamp", "gl_clamp_to_edge": "clamp", "gl_repeat": "repeat", "gl_linear": "linear",
+             "gl_nearest": "nearest"}
+
+
+def _closest(value, options) -> str:
+    """The option ``value`` most likely meant (a case-insensitive match, OpenGL's name, the closest spelling),
+    else the first option: a Fix that keeps what the author wrote where it can."""
+    text = str(value).strip().lower()
+    by_lower = {o.lower(): o for o in options}
+    if text in by_lower:
+        return by_lower[text]
+    if _GL_NAMES.get(text) in options:
+        return _GL_NAMES[text]
+    near = difflib.get_close_matches(text, list(by_lower), n=1, cutoff=0.6)
+    return by_lower[near[0]] if near else options[0]
+
+
 class _Reader:
     """Reads typed fields out of one section, raising :class:`CaseError` with the fix."""
 
@@ -138,7 +156,7 @@ class _Reader:
             return default
         value, kind = self.data[key], _SCHEMA[self.section][key]
         fail = lambda what: CaseError(self.path, self.where(key), f"{what}, got {value!r}",
-                                      f"write {key} = {_unquoted(value, kind) or _example(kind, key)}")  # fmt: skip
+                                      f"write {key} = {_unquoted(value, kind) or _reshaped(value, kind) or _example(kind, key)}")  # fmt: skip
         if kind in ("vec3", "vec2"):
             n = int(kind[-1])
             if not (isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)):
@@ -160,7 +178,7 @@ class _Reader:
         value = self.get(key, default)
         if value not in options:
             raise CaseError(self.path, self.where(key), f"{value!r} is not one of {', '.join(options)}",
-                            f"write {key} = \"{options[0]}\"")  # fmt: skip
+                            f"write {key} = \"{_closest(value, options)}\"")  # fmt: skip
         return value
 
     def positive(self, key: str, default=None):
@@ -178,7 +196,9 @@ class _Reader:
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
-FLOAT32_SQUARABLE = 1e18  # |v|^2 of a longer vector overflows float32 (3.4e38); of a shorter direction, it underflows
+# far / near beyond this: float32 depth resolves nothing (2^24 already), and the float64 projection nears singular
+MAX_DEPTH_RANGE = 1e12
+FLOAT32_SQUARABLE = geometry.FLOAT32_SQUARABLE
 
 
 def _check_magnitude(path, where: str, v: np.ndarray, direction: bool = False) -> np.ndarray:
@@ -217,6 +237,19 @@ def _unquoted(value, kind) -> str | None:
             "vec3": lambda v: isinstance(v, list) and len(v) == 3 and all(map(_is_number, v)),
             "vec2": lambda v: isinstance(v, list) and len(v) == 2 and all(map(_is_number, v))}.get(kind)  # fmt: skip
     return value.strip() if fits and fits(parsed) else None
+
+
+def _reshaped(value, kind) -> str | None:
+    """A vector field's value in the shape it needs, where the author's intent is plain: one number for all three
+    (``Ld = 0.9``: [0.9, 0.9, 0.9]), or RGBA for RGB (the alpha dropped)."""
+    if kind not in ("vec3", "vec2"):
+        return None
+    n = int(kind[-1])
+    if _is_number(value):
+        return "[" + ", ".join([repr(float(value))] * n) + "]"
+    if isinstance(value, list) and len(value) > n and all(map(_is_number, value)):
+        return "[" + ", ".join(repr(float(v)) for v in value[:n]) + "]"
+    return None
 
 
 def _example(kind, key: str = "") -> str:
@@ -259,9 +292,12 @@ def load_case(path: str | Path) -> Case:
     if (cap != DEFAULT_MASKED_SHARE_CAP or extra) and not reason.strip():
         raise CaseError(path, "[tolerance] reason", "an override needs a written reason",
                         "add reason = \"why the error model does not cover this case\"")  # fmt: skip
-    if not 0 <= cap <= 1 or extra < 0:
-        raise CaseError(path, "[tolerance]", "masked_share_cap must be in [0, 1] and extra_abs >= 0",
-                        "correct the override")  # fmt: skip
+    if not 0 <= cap <= 1:
+        raise CaseError(path, "[tolerance] masked_share_cap", f"must be a share in [0, 1], got {cap!r}",
+                        "write a share of the pixels, such as 0.3")  # fmt: skip
+    if extra < 0:
+        raise CaseError(path, "[tolerance] extra_abs", f"must be >= 0, got {extra!r}",
+                        "write the absolute widening, such as 0.002")  # fmt: skip
     return Case(path.stem, path, description, tags, scene, _hash(path, referenced), cap, extra, reason)
 
 
@@ -305,6 +341,13 @@ def _camera(path, data) -> Camera:
     near, far = r.positive("near", 0.1), r.positive("far", 100.0)
     if far <= near:
         raise CaseError(path, "[camera] far", f"must be greater than near ({near})", "increase far")
+    if far > FLOAT32_MAX:  # Mitsuba drew nothing with far = 1e40
+        raise CaseError(path, "[camera] far", f"{far:g} is beyond float32 (3.4e38): a renderer gets infinity",
+                        "write a far plane just beyond the scene")  # fmt: skip
+    if far / near > MAX_DEPTH_RANGE:
+        raise CaseError(path, "[camera] near", f"far / near is {far / near:.3g}, beyond {MAX_DEPTH_RANGE:g}: no depth "
+                        "buffer resolves such a range, and the projection cannot be inverted",
+                        f"raise near to at least {far / MAX_DEPTH_RANGE:g}, or lower far")  # fmt: skip
     return Camera(eye, target, up, fov, width, height, near, far)
 
 

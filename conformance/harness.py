@@ -90,6 +90,10 @@ def _hook_bug(exc: Exception) -> str:
     return f"it raised {type(exc).__name__}: {exc} (at {_raised_at(exc)}), a bug of the suite's; the verdict stands"
 
 
+class ReferenceFailure(str):
+    """Why the reference raised on a case (a record with it is an ``error``, not a skip)."""
+
+
 def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
     return (f"the {backend.name} backend raised {type(exc).__name__}: {exc} (in {call}, at {_raised_at(exc)}); a "
             "backend reports a render that cannot be made with BackendError")  # fmt: skip
@@ -223,11 +227,17 @@ class Run:
                     cache["mesh, computed"] = exp
             except (AnalyticUnavailable, TooManyFragments) as exc:  # every backend skips it, for the same reason
                 cache[kind] = (str(exc), 0.0)
+            except Exception as exc:  # noqa: BLE001 - the suite's own bug: this case's records break, the run goes on
+                cache[kind] = (ReferenceFailure(f"the reference could not compute the {kind} expectation: "
+                                                f"{type(exc).__name__}: {exc} (at {_raised_at(exc)}); a bug in the "
+                                                "suite: please report it with the case file"), 0.0)  # fmt: skip
         exp, exp_seconds = cache[kind]
         if kind == "mesh" and "mesh, computed" in cache and (backend.world_coordinates or not backend.watertight):
             exp, exp_seconds = self._ray_caster_mesh(case, backend, cache["mesh, computed"], cache)
         if isinstance(exp, str):  # the case has no such expectation, or one that cannot tell renders apart
             rec["reason"] = exp
+            if isinstance(exp, ReferenceFailure):
+                rec["status"] = "error"
             return
         rec["seconds"]["expectation"] = exp_seconds
         try:

@@ -159,6 +159,8 @@ def _read_obj_plain(text: str) -> Mesh | None:
     pos, tex, nrm = (_plain_numbers(rows[tag], n) for tag, n in _OBJ_RECORDS.items())
     if pos is None or tex is None or nrm is None or not np.all(np.any(nrm != 0, axis=1)):
         return None
+    if pos.size and np.abs(pos).max() > FLOAT32_SQUARABLE:  # the strict reader names the line
+        return None
     faces = [f.split() for f in rows["f"]]
     corners = " ".join(" ".join(f) for f in faces)
     # every corner a/b/c with three fields (none empty): two slashes, none doubled, none at either end
@@ -281,7 +283,7 @@ def _read_obj_strict(path: Path, text: str) -> Mesh:
                     if len(fields) > 3 or not fields[0] or (len(fields) == 2 and not fields[1]):
                         raise ValueError(f"face corner {corner!r} needs the form v, v/vt, v//vn or v/vt/vn")
                     fields += [""] * (3 - len(fields))
-                    face.append([_obj_index(int(f), n, tag) if f else -1
+                    face.append([_obj_index(_obj_whole(f, corner), n, tag) if f else -1
                                  for f, n, tag in zip(fields, (len(pos), len(tex), len(nrm)), ("v", "vt", "vn"))])  # fmt: skip
                     if face[-1][2] >= 0 and not any(nrm[face[-1][2]]):
                         raise ValueError(f"vn {face[-1][2] + 1}, which it uses, has length zero: no direction")
@@ -297,6 +299,7 @@ def _read_obj_strict(path: Path, text: str) -> Mesh:
     return _mesh_from_records(pos, tex, nrm, np.array(triples, dtype=np.int64), np.array(corners_per_face))
 
 
+FLOAT32_SQUARABLE = 1e18  # |v|^2 of a longer vector overflows float32 (3.4e38); of a shorter direction, it underflows
 _OBJ_RECORDS = {"v": 3, "vt": 2, "vn": 3}  # numbers each record holds (more are ignored: w, a 3rd uv)
 # The other keywords of the OBJ format (Wavefront, "Object Files (.obj)", appendix B1 of the Advanced
 # Visualizer manual): legal, and ignored here. Any other first word is an error, not silently
@@ -318,10 +321,28 @@ def _read_record(tag: str, args: list[str], into: list) -> None:
     n = _OBJ_RECORDS[tag]
     if len(args) < n and not (tag == "vt" and args):  # "vt u" means v = 0 (the OBJ format's default)
         raise ValueError(f"{tag} needs {n} numbers")
-    values = [float(a) for a in (args + ["0"])[:n]]
+    values = [_obj_number(a) for a in (args + ["0"])[:n]]
     if not all(map(math.isfinite, values)):
         raise ValueError(f"{tag} has a value that is not finite")
+    if tag == "v" and max(map(abs, values)) > FLOAT32_SQUARABLE:  # drawn as "out of view" by every backend
+        raise ValueError(f"v has a value beyond {FLOAT32_SQUARABLE:g}, which float32 cannot square (a renderer's "
+                         "lengths overflow); scale the mesh down")  # fmt: skip
     into.append(values)  # a normal of length zero is an error only where a face uses it (_read_obj_strict)
+
+
+def _obj_number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        comma = "; a decimal comma? write it with a point" if "," in text else ""
+        raise ValueError(f"{text!r} is not a number{comma}") from None
+
+
+def _obj_whole(text: str, corner: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"face corner {corner!r}: indices are whole numbers (1 is the first record)") from None
 
 
 def _obj_index(i: int, count: int, tag: str = "v") -> int:

@@ -115,6 +115,17 @@ def test_the_good_file_loads(tmp_path):
      r"makes 199800000 triangles, more than the 1048576 a case may have"),
     (GOOD + '\n[texture]\nkind = "checker"\ncells = [1000, 1]\ntexels_per_cell = 20\n', r"\[texture\] cells/texels_per_cell",
      r"make 20000 x 20 texels, more than 16384 on a side"),
+    # a case reviewer's: near = 1e-30 ended the whole run (a singular projection), Mitsuba drew nothing at far = 1e40
+    (edited("height = 32", "height = 32\nnear = 1e-30"), r"\[camera\] near",
+     r"far / near is 1e\+32, beyond 1e\+12.*Fix: raise near to at least 1e-10, or lower far"),
+    (edited("height = 32", "height = 32\nfar = 1e40"), r"\[camera\] far", r"1e\+40 is beyond float32 \(3\.4e38\)"),
+    # the Fix keeps what the author meant: not the first option, not the example's values
+    (edited('shading = "phong"', 'shading = "Gouraud"'), "shading", r"'Gouraud' is not one of.*Fix: write shading = \"gouraud\""),
+    (GOOD + '\n[texture]\nkind = "checker"\nwrap = "clamp_to_edge"\n', r"\[texture\] wrap", r"Fix: write wrap = \"clamp\""),
+    (edited("Ld = [0.8, 0.8, 0.8]", "Ld = 0.9"), r"\[light\] Ld", r"Fix: write Ld = \[0\.9, 0\.9, 0\.9\]"),
+    (edited('shading = "phong"', 'shading = "phong"\nbackground = [0.5, 0.5, 0.5, 1.0]'), "background",
+     r"Fix: write background = \[0\.5, 0\.5, 0\.5\]"),
+    (GOOD + '\n[tolerance]\nmasked_share_cap = 1.5\nreason = "r"\n', r"\[tolerance\] masked_share_cap", r"got 1\.5"),
 ])  # fmt: skip
 def test_bad_files_name_the_file_the_field_and_the_fix(tmp_path, text, where, problem):
     path = write(tmp_path, text)

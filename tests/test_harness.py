@@ -334,3 +334,21 @@ Ls = [0.9, 0.9, 0.9]
         r"the mesh's vertices in the file and place it with the case's transform, near the origin, with the camera$",
         far["reason"])  # fmt: skip
     assert near["status"] == "passed"
+
+
+def test_an_expectation_that_breaks_is_an_error_record_and_the_run_goes_on(tmp_path):
+    """A case reviewer's near = 1e-30 made the reference's projection singular: the traceback ended the whole run and
+    no results.json was written. A reference that raises now breaks that case's records, named, and no other."""
+    from conformance.backends.reference import ReferenceBackend
+    from conformance.harness import Run
+
+    def expectation(case, kind):
+        if case.name == "broken":
+            raise np.linalg.LinAlgError("Singular matrix")
+        return mesh_expectation(case.scene)
+
+    run = Run([ReferenceBackend()], tmp_path, expectation=expectation)
+    broken, judged = run.case(replace(CASE, name="broken")), run.case(CASE)
+    assert {r["status"] for r in broken} == {"error"} and {r["status"] for r in judged} == {"passed"}
+    assert broken[0]["reason"].startswith("the reference could not compute the")
+    assert "LinAlgError: Singular matrix (at test_harness.py:" in broken[0]["reason"]

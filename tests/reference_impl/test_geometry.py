@@ -76,6 +76,10 @@ _QUAD_AND_PENTAGON = ("# two faces\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 2 
     ("v 0 0 0\nvt\n", 2, "vt needs 2 numbers"),
     ("v 0 nan 0\n", 1, "not finite"),
     ("v 0 0 0\nvn 0 0 inf\n", 2, "not finite"),
+    # a case reviewer's: every backend saw nothing and said "out of view"; float32 cannot square it
+    ("v 0 0 0\nv 1e39 0 0\nv 0 1 0\nf 1 2 3\n", 2, re.escape("v has a value beyond 1e+18, which float32 cannot square")),
+    ("v 1,5 0 0\n", 1, re.escape("'1,5' is not a number; a decimal comma?")),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1.0 2 3\n", 4, re.escape("face corner '1.0': indices are whole numbers")),
     # a zero normal is an error where a face uses it (a reviewer's unused one had rejected the file)
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 0\nvn 0 0 1\nf 1//2 2//2 3//1\n", 6, "vn 1, which it uses, has length zero"),
     # a record that is not OBJ is an error, not skipped: a typo drops records and draws another mesh
