@@ -63,14 +63,16 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
     judged = expected.mask == 0
     raster = expected.raster or mesh_raster(scene)  # the grading expectation carries it
     broken = _nan_pixels(rendered)
-    R = _clip(rendered)
-    E = np.clip(expected.image, 0.0, 1.0)
-    err_correct = float(np.abs(R - E)[judged].mean())
-    failing = np.any(np.abs(R - E) > expected.tolerance, axis=-1) & judged
+    # Every measure below is over the judged pixels: taken out once, (n, 3), in the images' order.
+    R = _clip(rendered[judged])
+    E = np.clip(expected.image[judged], 0.0, 1.0)
+    tolerance = expected.tolerance[judged]
+    err_correct = float(np.abs(R - E).mean())
+    failing = np.any(np.abs(R - E) > tolerance, axis=-1)
     candidates = []
     for mistake in (m for m in MISTAKES if m.graded or not graded):
         image = render_variant(scene, mistake, raster)
-        M = _clip(image)  # clipped once: the candidates keep it
+        M = _clip(image[judged])  # clipped once: the candidates keep it
         if broken.any():
             # NaN output: which mistake makes NaN at the same pixels?
             nan_m = _nan_pixels(image)
@@ -78,11 +80,11 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
             if overlap >= 0.5:
                 candidates.append((1.0 - overlap, mistake, {"nan_pixels": int(broken.sum()), "nan_overlap": overlap}, M))
             continue
-        if could_tell is not None and _fails(M, E, expected):
+        if could_tell is not None and np.any(np.abs(M - E) > tolerance):
             could_tell.append(mistake.id)
         diff = np.abs(R - M)
-        err_m = float(diff[judged].mean())
-        within = np.all(diff <= expected.tolerance + 1e-6, axis=-1)
+        err_m = float(diff.mean())
+        within = np.all(diff <= tolerance + 1e-6, axis=-1)
         explained = float(within[failing].mean()) if failing.any() else 0.0
         if err_m <= CLEARLY_BETTER * err_correct and explained >= EXPLAINED_SHARE:
             evidence = {
@@ -98,7 +100,7 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
     best_image = candidates[0][3]
     named = []
     for score, mistake, evidence, M in candidates:
-        same = np.all(np.abs(M - best_image) <= expected.tolerance + 1e-6, axis=-1)[judged].mean() >= 0.99
+        same = np.all(np.abs(M - best_image) <= tolerance + 1e-6, axis=-1).mean() >= 0.99
         if same or score <= 1.1 * candidates[0][0]:
             named.append({"id": mistake.id, "description": mistake.description, "fix": mistake.fix, "evidence": evidence})
     return named

@@ -380,6 +380,30 @@ def _variant_raster(scene: Scene, v: Variant):
     return rasterize(clip, mesh.triangles, scene.camera.width, scene.camera.height, EDGE_BAND)
 
 
+class _Shared:
+    """What the variants of one case have in common, computed once: the diagnosis renders a failing case under
+    every mistake, and most of them interpolate the same attributes and sample the same texels.
+
+    Keyed by the identity of the scene and the raster, both held here so that neither id can be reused while
+    cached; a scene is frozen and a raster is never written to. The values are read-only.
+    """
+
+    def __init__(self):
+        self._owners, self._values = None, {}
+
+    def get(self, scene: Scene, raster, key, compute: Callable[[], np.ndarray]) -> np.ndarray:
+        if self._owners is None or self._owners[0] is not scene or self._owners[1] is not raster:
+            self._owners, self._values = (scene, raster), {}
+        if key not in self._values:
+            value = compute()
+            value.flags.writeable = False
+            self._values[key] = value
+        return self._values[key]
+
+
+_shared = _Shared()
+
+
 def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     """The image a shader written as ``v`` renders, rasterised exactly like the reference.
 
@@ -387,37 +411,54 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     """
     H, W = scene.camera.height, scene.camera.width
     mesh = drawn_mesh(scene)
-    raster = _variant_raster(scene, v) or raster or mesh_raster(scene)
+    own_raster = _variant_raster(scene, v)
+    raster = own_raster or raster or mesh_raster(scene)
     pos, norm = _vertex_stage(scene, mesh, v)
     corners = mesh.triangles[raster.tri]
     bary = raster.bary
     if v.noperspective:  # window-space weights from the perspective-correct ones: lambda_i ~ b_i w_i
         w = (np.c_[mesh.positions, np.ones(len(mesh.positions))] @ mvp_matrix(scene)[3])[corners]
         bary = bary * w / np.sum(bary * w, axis=1, keepdims=True)
-    interp = lambda a: np.einsum("nj,njk->nk", bary, a[corners])
+
+    def shared(key, compute: Callable[[], np.ndarray]) -> np.ndarray:  # key: what it depends on besides the case
+        if own_raster is not None:  # a raster of this variant's own: nothing to share
+            return compute()
+        return _shared.get(scene, raster, (key, v.noperspective), compute)
+
+    def interp(a: np.ndarray, key) -> np.ndarray:
+        return shared(key, lambda: np.einsum("nj,njk->nk", bary, a[corners]))
+
+    normal_key = ("normal", v.normal_through, v.normal_sign, v.vertex_normalize)
     mode = "gouraud" if v.per_vertex and scene.shading == "phong" else scene.shading
     mode = "phong" if v.per_pixel and mode == "gouraud" else mode
     mode = "gouraud" if v.flat_interpolated and mode == "flat" else mode
     if mode == "phong":
-        n = interp(norm)
-        lighting, untextured = _lighting(scene, interp(pos), normalize(n) if v.renormalize else n, v)
+        n = interp(norm, normal_key)
+        if v.renormalize:
+            n = shared(("unit", normal_key), lambda: normalize(n))
+        lighting, untextured = _lighting(scene, interp(pos, ("position", v.world_position)), n, v)
     else:
         vertex = _lighting(scene, pos, normalize(norm) if v.lit_normal_normalize else norm, v)
         provoking = corners[:, 0 if v.provoking_first else 2]
-        lighting, untextured = (interp(a) if mode == "gouraud" else a[provoking] for a in vertex)
+        lighting, untextured = (np.einsum("nj,njk->nk", bary, a[corners]) if mode == "gouraud" else a[provoking]
+                                for a in vertex)  # fmt: skip
     colour = lighting
     if v.texture and not scene.texture.is_white:
-        uv = interp(mesh.uvs)
-        if v.uv_change == "v-flipped":
-            uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
-        elif v.uv_change == "swapped":
-            uv = uv[:, ::-1]
         texture = scene.texture
         if v.filter_swapped:
             texture = replace(texture, filter="nearest" if texture.filter == "linear" else "linear")
         if v.wrap_swapped:
             texture = replace(texture, wrap="clamp" if texture.wrap == "repeat" else "repeat")
-        texel = tex.sample(texture, uv)
+
+        def texels():
+            uv = interp(mesh.uvs, "uv")
+            if v.uv_change == "v-flipped":
+                uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
+            elif v.uv_change == "swapped":
+                uv = uv[:, ::-1]
+            return tex.sample(texture, uv)
+
+        texel = shared(("texel", v.uv_change, texture.filter, texture.wrap), texels)
         colour = (lighting - untextured) * texel + untextured
     if v.srgb == "gamma":
         colour = np.power(np.clip(colour, 0.0, None), 1 / 2.2)
