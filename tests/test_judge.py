@@ -74,6 +74,18 @@ def test_nan_is_an_error_not_a_failure():
     assert v.summary() == "Error: " + v.reason
 
 
+def test_an_output_no_lighting_reaches_is_an_error_like_infinity():
+    """A teacher's x / (s - s) wrote 1.3e36 on llvmpipe, and was told its ambient term was wrong; a GPU gives
+    infinity. An output a million times the brightest expected colour is an error; a wrong factor is a failure."""
+    exp = _expectation()
+    rendered = exp.image.copy()
+    rendered[2, 5, 0] = 1.3e36
+    v = judge(rendered, exp)
+    assert v.status == "error" and v.reason.startswith("output values up to 1.3e+36 at 1 pixels, first at (row 2, col 5)")
+    rendered[2, 5, 0] = 1e5  # an unnormalised light vector in a large scene: wrong, not broken
+    assert judge(rendered, exp).status == "failed"
+
+
 def test_small_images_have_no_ssim():
     exp = Expectation("mesh", np.zeros((4, 4, 3)), np.full((4, 4, 3), 1e-3), np.zeros((4, 4), np.uint8), np.ones((4, 4), bool))
     v = judge(np.zeros((4, 4, 3)), exp)

@@ -15,6 +15,8 @@ import sys
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
+
 from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
@@ -22,6 +24,7 @@ from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistak
 from conformance.grading.glsl import USED_BUT_REMOVED, declarations, only_places_vertices
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import Run
+from conformance.judge import absurd_output
 from conformance.memory import keep_freed_memory
 from conformance.results import reason_headline, write_results
 from reference_impl.expectation import expectation as strict_expectation
@@ -100,6 +103,11 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
             seconds = runaway(case, render.seconds.get("render", 0.0))
             if seconds is not None:  # its image is wherever the driver stopped the loop: it tells nothing of the terms
                 return {"diagnosis": _runaway_diagnosis(seconds)}
+            image = np.asarray(render.image)[..., :3]
+            if np.all(np.isfinite(image)) and absurd_output(image, float(np.max(exp.image, initial=0.0))) is not None:
+                return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": (
+                    "The output is no lighting: a division by (almost) zero, finite on this driver, infinite on "
+                    "others. No term is blamed; the case counts against its mode and its light.")}}  # fmt: skip
             return {"diagnosis": _what_the_shaders_use(case, diagnose(case, render.image, exp, rerender), render.info,
                                                        backend.profile, declared)}  # fmt: skip
         except BackendError as exc:

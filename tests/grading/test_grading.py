@@ -566,6 +566,19 @@ def test_lighting_the_compiler_removed_after_an_endless_loop_is_told_so(tmp_path
     assert "never use" not in sentence and record["diagnosis"]["mistakes"] == []
 
 
+def test_a_division_by_zero_is_an_error_whose_terms_are_not_blamed(tmp_path):
+    """A teacher's x / (s - s) wrote finite values up to 1.3e36 on llvmpipe, and the student was told the ambient
+    term was wrong. It is an error now, as infinity is, with no term blamed."""
+    folder = _edited(tmp_path, "by-zero", {"vs_out_tex0.st);": "vs_out_tex0.st) / (specular_power - specular_power);"})
+    cases = [c for c in CASES if c.name == "04_specular_plane"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "error", record["reason"]
+    if record["reason"].startswith("NaN or infinite output"):
+        return  # a driver that gives infinity, as a GPU does
+    assert record["reason"].startswith("output values up to") and "a division by (almost) zero?" in record["reason"]
+    assert record["diagnosis"]["terms"] == {} and record["diagnosis"]["sentence"].startswith("The output is no lighting")
+
+
 def test_removed_code_is_said_only_where_it_explains_every_failing_term(tmp_path):
     """A diff reviewer's ambient left out of the sum with reflect(l, n): the removed-code sentence had replaced the
     diagnosis and gone to every item, the specular one too. The ambient term, computed and left out, is told so
