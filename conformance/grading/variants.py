@@ -52,6 +52,7 @@ class Variant:
     swap_kd_ks: bool = False  # Kd in the specular product, Ks in the diffuse one
     texture_ambient: bool = True  # False: the texture multiplies diffuse + specular only
     texture_specular: bool = True  # False: the specular light is added after the texture
+    texture_added: bool = False  # True: lighting + texel, not lighting * texel
     lighting_clamp: bool = False  # True: clamp(ambient + diffuse + specular, 0, 1) before the texture multiplies it
     ndl_guard: bool = True
     specular_clamp: bool = True
@@ -175,6 +176,10 @@ MISTAKES = [
     Variant("texture-diffuse-only", "the texture multiplies the diffuse light only, as a diffuse map would",
             "multiply the whole lighting by the texel: (ambient + diffuse + specular) * texture(texImage, uv)",
             texture_ambient=False, texture_specular=False, terms=('ambient', 'specular')),
+    # a teacher reviewer's student; case 13 is there to catch it, and was told "no lighting: the texture only"
+    Variant("texture-added", "the texture is added to the lighting instead of multiplying it",
+            "multiply the lighting by the texel: (ambient + diffuse + specular) * texture(texImage, uv), not +",
+            texture_added=True, terms=()),
     Variant("lighting-clamped-before-texture", "the lighting is clamped to 1 before the texture multiplies it",
             "multiply first, then let the output clamp: (ambient + diffuse + specular) * texture(texImage, uv), no "
             "clamp (or min) of the lighting sum", lighting_clamp=True, terms=()),
@@ -442,7 +447,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         provoking = corners[:, 0 if v.provoking_first else 2]
         lighting, untextured = (np.einsum("nj,njk->nk", bary, a[corners]) if mode == "gouraud" else a[provoking]
                                 for a in vertex)  # fmt: skip
-    colour = lighting
+    colour = lighting + 1.0 if v.texture_added and scene.texture.is_white else lighting  # a white texel is 1
     if v.texture and not scene.texture.is_white:
         texture = scene.texture
         if v.filter_swapped:
@@ -459,7 +464,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
             return tex.sample(texture, uv)
 
         texel = shared(("texel", v.uv_change, texture.filter, texture.wrap), texels)
-        colour = (lighting - untextured) * texel + untextured
+        colour = lighting + texel if v.texture_added else (lighting - untextured) * texel + untextured
     if v.srgb == "gamma":
         colour = np.power(np.clip(colour, 0.0, None), 1 / 2.2)
     elif v.srgb == "curve":
