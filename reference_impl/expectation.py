@@ -201,10 +201,10 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     vl = vertex_lighting(scene, vo, plan, dtype) if scene.shading != "phong" else None
     image, tolerance, mask = _new_images(scene)
     interp_err = interpolation_error(r.inv_w_slope, W, H)
-    # Item 7e (thin triangles' plane set-up) is modelled for Gouraud colours only: nothing to compute otherwise.
-    gouraud = scene.shading == "gouraud"
-    setup_err = setup_error(r.aspect) if gouraud else None
-    vertex_w = clip[:, 3] if gouraud else None
+    # Item 7e (thin triangles' plane set-up) is modelled for Gouraud colours and Phong normals: flat interpolates nothing.
+    interpolated = scene.shading != "flat"
+    setup_err = setup_error(r.aspect) if interpolated else None
+    vertex_w = clip[:, 3] if interpolated else None
     _paint(image, tolerance, mask, r.pix,
            lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl, interp_err[lo:hi],
                                           None if setup_err is None else setup_err[lo:hi], vertex_w,
@@ -218,7 +218,7 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         for at in item_blocks(len(r.alt_pix)):  # shaded by blocks, as _paint does: bounded memory
             alt = shade_fragments(scene, vo, r.alt_tri[at], r.alt_bary[at], plan, dtype, vl,
                                   interpolation_error(r.alt_inv_w_slope[at], W, H),
-                                  setup_error(r.alt_aspect[at]) if gouraud else None, vertex_w,
+                                  setup_error(r.alt_aspect[at]) if interpolated else None, vertex_w,
                                   None if alt_bary_err is None else alt_bary_err[at])  # fmt: skip
             reach[at] = np.abs(_display(alt.colour) - _display(image[r.alt_pix[at]])) + alt.tolerance
         differs = np.any(reach > 2 * tolerance[r.alt_pix], axis=1)

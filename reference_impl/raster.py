@@ -71,7 +71,7 @@ class Raster:
     bg_alt_pix: np.ndarray  # covered pixels that could legally be background (silhouette)
     inv_w_slope: np.ndarray  # (N,) |grad(1/w)|_1 / (1/w) at each covered pixel centre, per pixel
     alt_inv_w_slope: np.ndarray  # (M,) the same for the alternatives
-    aspect: np.ndarray  # (N,) L_max / h_min of the triangle drawn at each covered pixel, in window coordinates
+    aspect: np.ndarray  # (N,) (L_max + max(W, H)) / h_min of the triangle drawn at each covered pixel (item 7e)
     alt_aspect: np.ndarray  # (M,) the same for the alternatives
     alt_tie: np.ndarray  # (M,) bool: an alternative only because its depth ties with the owner's, away from edges
     # Only when asked for (rasterize(..., bary_gradient=True)): the largest |grad b_i|_2 (per px) of the
@@ -313,7 +313,8 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     alt = np.concatenate([alt, only_tie])
     alt_tie = np.r_[np.zeros(len(alt) - len(only_tie), bool), np.ones(len(only_tie), bool)]
 
-    setup = _InterpolationSetup(xw[live], yw[live], w[live], source[live], None if weights is None else weights[live])
+    setup = _InterpolationSetup(xw[live], yw[live], w[live], source[live], None if weights is None else weights[live],
+                                max(width, height))
     pix = np.flatnonzero(owner_rt >= 0)
     tri, bary, slope, gradient = setup.barycentrics(owner_rt[pix], pix, width, height, bary_gradient)
     alt_tri, alt_bary, alt_slope, alt_gradient = setup.barycentrics(t_local[alt], pix_all[alt], width, height,
@@ -387,7 +388,7 @@ def _outline_edges(Xc: np.ndarray, Yc: np.ndarray) -> np.ndarray:
 class _InterpolationSetup:
     """Per raster triangle, the screen-space planes of ``lambda_i / w_i`` from the unsnapped positions."""
 
-    def __init__(self, xw, yw, w, source, weights):
+    def __init__(self, xw, yw, w, source, weights, window_size):
         self.source, self.weights = source, weights  # weights: (R, 3, 3) clipped corners, or None
         self.planes = []
         for i in range(3):
@@ -398,11 +399,12 @@ class _InterpolationSetup:
             self.planes.append((a / w[:, i], b / w[:, i], c / w[:, i]))
         # Their sum is the plane of 1/w (times twice the signed area): its gradient, |.|_1.
         self.inv_w_gradient = np.abs(sum(p[0] for p in self.planes)) + np.abs(sum(p[1] for p in self.planes))
-        # How thin each triangle is: L_max / h_min = L_max^2 / |2 area| (error model item 7e).
+        # How thin each triangle is, for error model item 7e: (L_max + max(W, H)) / h_min, h_min = |2 area| / L_max.
         dx, dy = xw[:, [1, 2, 0]] - xw, yw[:, [1, 2, 0]] - yw  # the three edges
         twice_area = dx[:, 0] * dy[:, 1] - dx[:, 1] * dy[:, 0]
         with np.errstate(divide="ignore"):
-            self.aspect = np.max(dx * dx + dy * dy, axis=1) / np.abs(twice_area)
+            longest = np.sqrt(np.max(dx * dx + dy * dy, axis=1))
+            self.aspect = longest * (longest + window_size) / np.abs(twice_area)
 
     def barycentrics(self, rt: np.ndarray, pix: np.ndarray, width: int, height: int, gradient: bool = False):
         """Perspective-correct barycentrics of the original triangle at pixel centres.

@@ -242,12 +242,25 @@ def shade_fragments(
         position = interpolate(vo.vs_out_pos, corners, bary)
         normal = interpolate(vo.vs_out_norm, corners, bary)
         size = np.sqrt(dot(vo.vs_out_pos, vo.vs_out_pos))  # |v_j| per vertex: the weighted sum's rounding is theirs
-        magnitude = np.maximum(np.maximum(size[corners[0]], size[corners[1]]), size[corners[2]])
-        normal_err, position_err = interp_err, interp_err * magnitude
+        magnitude = _corner_max(size, corners)
+        position_err = interp_err * magnitude
+        n64 = np.asarray(normal, dtype=np.float64)
+        n_length = np.sqrt(dot(n64, n64))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # The interpolation's error is relative to the corners it weighs, |n_j|; normalize() divides it by |n|,
+            # which is far shorter where the corners' normals diverge (a case reviewer's mesh with normals tilted
+            # 85 degrees, a sphere squashed to 0.02: the lab's shaders failed at 6x the tolerance).
+            stretch = _corner_max(np.sqrt(dot(vo.vs_out_norm, vo.vs_out_norm)), corners) / n_length
+            normal_err = (EPS_DIR + interp_err) * stretch - EPS_DIR
+            if setup_err is not None:  # item 7e: w |range_j((n_j - n) / w_j)| / |n|; n's own part is item 7c's
+                w = vertex_w[corners]
+                spread = np.ptp([(take_rows(vo.vs_out_norm, c) - n64) / wc[:, None] for c, wc in zip(corners, w)], axis=0)
+                w_pixel = np.einsum("ni,in->n", bary, w)
+                normal_err = normal_err + setup_err * w_pixel * np.sqrt(np.sum(spread * spread, axis=1)) / n_length
+            if bary_err is not None:
+                normal_err = normal_err + 1.5 * bary_err * _corner_spread(vo.vs_out_norm, corners) / n_length
+        normal_err = np.where(n_length > 0, normal_err, np.inf)  # no direction at all: direction_error caps it at 2
         if bary_err is not None:
-            n64 = np.asarray(normal, dtype=np.float64)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                normal_err = normal_err + 1.5 * bary_err * _corner_spread(vo.vs_out_norm, corners) / np.sqrt(dot(n64, n64))
             position_err = position_err + 1.5 * bary_err * _corner_spread(vo.vs_out_pos, corners)
         eps_dir, undefined = direction_error(scene, position, normal_err, position_err, magnitude)
         return fragment_shader(scene, position, normal, uv, plan, dtype, eps_dir, uv_err, undefined)
@@ -276,6 +289,11 @@ def shade_fragments(
         undefined = vl.light_undefined[prov]
     colour, tol, texel_amb = apply_texture(scene, plan, uv, lighting, lighting_tol, dtype, uv_err)
     return Shaded(colour, tol, np.zeros(n, dtype=bool), texel_amb, undefined)
+
+
+def _corner_max(per_vertex: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """``max_j v_j`` over each fragment's three corners of a (V,) value, (N,)."""
+    return np.maximum(np.maximum(per_vertex[corners[0]], per_vertex[corners[1]]), per_vertex[corners[2]])
 
 
 def _corner_range(attr: np.ndarray, corners: np.ndarray) -> np.ndarray:

@@ -267,9 +267,11 @@ def interpolation_error(inv_w_slope: np.ndarray, width: int, height: int) -> np.
 def setup_error(aspect: np.ndarray) -> np.ndarray:
     """Error of an interpolated value, relative to the range of ``a/w`` over its triangle (item 7e).
 
-    .. math:: \\epsilon_{setup} = 4 u \\frac{L_{max}}{h_{min}}
+    .. math:: \\epsilon_{setup} = 4 u \\frac{L_{max} + \\max(W, H)}{h_{min}}
 
-    ``aspect = L_max / h_min`` of the triangle in window coordinates
+    the plane set-up's cancellation (``L_max``) and the rounding of the window positions
+    themselves (up to ``max(W, H)`` in magnitude), each over the triangle's least height.
+    ``aspect = (L_max + max(W, H)) / h_min`` of the triangle in window coordinates
     (:attr:`reference_impl.raster.Raster.aspect`). Capped at 1, like
     :func:`interpolation_error`: a degenerate triangle must not make the tolerance infinite.
     """

@@ -72,13 +72,28 @@ def test_reference_shaders_conform(reference_gl, expectations, case):
 
 
 def test_gouraud_on_triangles_seen_edge_on_conforms(reference_gl, monkeypatch):
-    """A case from a stress run that failed before error model item 7c (interpolation on edge-on triangles)."""
+    """A case from a stress run that failed before error model item 7c (interpolation on edge-on triangles). Since
+    item 7e counts the window positions' rounding over a triangle's height, which is small edge-on, it covers this
+    case too: without both it fails."""
     case = load_case(Path(__file__).parent / "data" / "gouraud_edge_on.toml")
     image = reference_gl.render(case, "mesh").image
     verdict = judge(image, mesh_expectation(case.scene), case.masked_share_cap)
     assert verdict.status == "passed", verdict.summary()
     if "llvmpipe" in reference_gl.environment()["GL_RENDERER"]:  # measured there; a GPU may interpolate better
         monkeypatch.setattr(expectation_module, "interpolation_error", lambda slope, width, height: np.zeros(len(slope)))
+        monkeypatch.setattr(expectation_module, "setup_error", lambda aspect: np.zeros(len(aspect)))
+        assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
+
+
+@pytest.mark.parametrize("name", ["phong_tilted_normals", "gouraud_flattened_sphere_slivers"])
+def test_thin_and_divergent_triangles_need_item_7e(reference_gl, monkeypatch, name):
+    """A case reviewer's cases: they conform, and without item 7e (a thin triangle's plane set-up, the window
+    positions' rounding included; for Phong, on the normal) the lab's shaders fail them on llvmpipe."""
+    case = load_case(Path(__file__).parent / "data" / f"{name}.toml")
+    image = reference_gl.render(case, "mesh").image
+    assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "passed"
+    if "llvmpipe" in reference_gl.environment()["GL_RENDERER"]:  # measured there; a GPU may interpolate better
+        monkeypatch.setattr(expectation_module, "setup_error", lambda aspect: np.zeros(len(aspect)))
         assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
 
 

@@ -21,7 +21,7 @@ import pytest
 
 from conformance.backends import mitsuba as mb
 from conformance.cases import load_case, load_cases
-from conformance.judge import judge
+from conformance.judge import cannot_judge, judge
 from reference_impl import geometry
 from reference_impl import texture as tex
 from reference_impl.expectation import analytic_expectation, has_analytic, mesh_expectation
@@ -271,11 +271,13 @@ def test_cases_found_by_stress_runs_conform(auto, case, kind):
     and the outline moves by the rounding of the world coordinates it is handed."""
     from reference_impl.expectation import ray_caster_expectation
 
-    render = auto.render(case, kind)
     exp = expected(case, kind)
     if kind == "mesh":
         exp = ray_caster_expectation(case.scene, exp, auto.world_coordinates, auto.watertight)
-    verdict = judge(render.image, exp, case.masked_share_cap, case.extra_tolerance)
+    unjudgeable = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
+    if unjudgeable:  # the harness skips it too (a squashed sphere's analytic outline is all of it)
+        pytest.skip(unjudgeable)
+    verdict = judge(auto.render(case, kind).image, exp, case.masked_share_cap, case.extra_tolerance)
     assert verdict.status == "passed", verdict.summary()
 
 
