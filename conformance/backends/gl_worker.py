@@ -103,6 +103,8 @@ class BoundProgram:
 
         self.pair, self.profile, self.warnings = pair, profile, []
         vname, fname = pair.vertex.name, pair.fragment.name
+        for source, file in ((pair.vertex_source, vname), (pair.fragment_source, fname)):
+            _check_main(source, file)  # before the interface: a file of comments also declares nothing
         vdecl, fdecl = declarations(pair.vertex_source), declarations(pair.fragment_source)
         self._check_interface(vdecl, fdecl, vname, fname)
         for source, file in ((pair.vertex_source, vname), (pair.fragment_source, fname)):
@@ -148,7 +150,7 @@ class BoundProgram:
             sources = {vname: pair.vertex_source, fname: pair.fragment_source}
             lines = _recursion_located(compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname}),
                                        sources)  # fmt: skip
-            causes = _non_ascii_hints(lines, sources) + [
+            causes = _non_ascii_hints(lines, sources) + _version_hints(str(exc), sources) + [
                 f"{file}: has no #version line, so it is read as GLSL 1.10 (no in, out or layout); begin it with "
                 "#version 330 core, as the lab does" for file, source in sources.items()
                 if not re.search(r"(?m)^[ \t]*#[ \t]*version\b", strip_comments(source))]  # fmt: skip
@@ -353,6 +355,36 @@ def _within_supported_version(log: str, sources: dict[str, str]):
                         f"{newest}; write #version {newest} or 330 core, as the lab does")  # fmt: skip
         lowered[file] = source
     return (lowered, said) if said else None
+
+
+def _check_main(source: str, file: str) -> None:
+    """A shader without ``void main()`` (a teacher's student renamed it mainImage and was told "link error:
+    Program"; a file of comments only was told about a varying): said as such, with the function that looks meant."""
+    code = strip_comments(source)
+    if re.search(r"\bmain\s*\(", code) or re.search(r"(?m)^[ \t]*#.*\bmain\b", code):  # a macro may name it
+        return
+    defined = sorted(set(re.findall(r"\bvoid\s+(\w+)\s*\(\s*(?:void\s*)?\)\s*\{", code)))
+    hint = (f" (it defines {', '.join(f'{n}()' for n in defined)}: is that the entry point?)" if defined
+            else " (it holds only comments, declarations or a #version line)")  # fmt: skip
+    raise ShaderError(f"{file}: has no void main(){hint}. Fix: write the shader's work in void main() {{ ... }}, "
+                      "which the GPU runs for each vertex or fragment")  # fmt: skip
+
+
+def _version_hints(log: str, sources: dict[str, str]) -> list[str]:
+    """What to write for a ``#version`` line the preprocessor refused (``#version 3.30 core``; one after a
+    ``#define``), which Mesa tells in its own terms."""
+    hints = []
+    for file, source in sources.items():
+        code = strip_comments(source)
+        dotted = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d)\.(\d+)", code)
+        if dotted:
+            number = dotted.group(1) + dotted.group(2).ljust(2, "0")[:2]
+            hints.append(f"{file}:{code.count(chr(10), 0, dotted.start()) + 1}: #version takes {number}, not "
+                         f"{dotted.group(1)}.{dotted.group(2)}: write #version {number} core")  # fmt: skip
+    if "#version must" in log:
+        hints.append("#version must be the first line of the shader (only comments and blank lines may come "
+                     "before it): move #version 330 core above every #define and declaration")  # fmt: skip
+    return hints
 
 
 def _recursion_located(messages: list[str], sources: dict[str, str]) -> list[str]:

@@ -62,8 +62,15 @@ def _read(path: Path) -> str:
         except UnicodeDecodeError as exc:
             raise SubmissionError(f"{path}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
                                   "save it as UTF-8") from None  # fmt: skip
+    text = data.decode("utf-8", errors="replace")
+    # A stray byte (a Latin-2 comment) is for the compiler to name; a file that is mostly not text is no shader
+    # (a teacher's 4 KiB of random bytes was told it declares no colour output).
+    unreadable = text.count("\ufffd") + sum(1 for c in text if c < " " and c not in "\t\n\r\f\v")
+    if unreadable > max(16, len(text) // 4):  # a Latin-2 file of Hungarian comments has a few per cent
+        raise SubmissionError(f"{path}: not text ({unreadable} of its {len(text)} characters are not UTF-8 text or "
+                              "are control characters); is this really a GLSL file?")  # fmt: skip
     # GLSL ends a line at CR, LF or CRLF: one form for the readers of the source (a // comment ends at the line)
-    return data.decode("utf-8", errors="replace").replace("\r\n", "\n").replace("\r", "\n")
+    return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
 def _utf16(data: bytes) -> bool:
@@ -109,7 +116,7 @@ def load_submission(folder: str | Path) -> Submission:
         if broken:
             raise SubmissionError(next(iter(broken.values())))
         raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)"
-                              + (_other_case(root) or _other_extension(root) or _nested(root)))
+                              + (_other_case(root) or _other_extension(root) or _nested(root) or _packed(root)))
     return Submission(root, programs, broken)
 
 
@@ -131,7 +138,19 @@ def _other_extension(root: Path) -> str:
     return ""
 
 
-def _nested(root: Path, depth: int = 3) -> str:
+def _packed(root: Path) -> str:
+    """An archive in the folder (what a learning platform's "download all" gives: a folder per student holding the
+    zip they uploaded), told how to unpack."""
+    from conformance.grading.batch import archive_problem
+
+    for path in sorted(root.iterdir()):
+        problem = archive_problem(path)
+        if problem:
+            return f"; in the folder, {problem}"
+    return ""
+
+
+def _nested(root: Path, depth: int = 8) -> str:
     """Where below ``root`` the shaders are, when a student handed in a folder around them (``Lab08/phong.vert``)."""
     inside = root.resolve()
     # not a Mac zip's __MACOSX/ copies (._phong.vert), nor any hidden file or folder

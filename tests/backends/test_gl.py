@@ -294,6 +294,18 @@ def test_a_compatibility_shader_that_needs_the_profile_is_told_why(tmp_path):
     message = _render_error(_submission(tmp_path, frag=frag))
     assert "gl_FragColor" in message, message
 
+@pytest.mark.parametrize("frag, said", [
+    # a teacher's renamed entry point had been headed "link error: Program"
+    (REF_FRAG.replace("void main()", "void mainImage()"), "phong.frag: has no void main() (it defines mainImage(): "),
+    ("#version 330 core\n// only a comment\n", "phong.frag: has no void main() (it holds only comments"),
+    (REF_FRAG.replace("#version 330 core", "#version 3.30 core"), "phong.frag:1: #version takes 330, not 3.30"),
+    (REF_FRAG.replace("#version 330 core", "#define LAB 8\n#version 330 core"), "#version must be the first line"),
+])  # fmt: skip
+def test_a_missing_main_and_a_misplaced_version_are_told_what_to_write(tmp_path, frag, said):
+    message = _render_error(_submission(tmp_path, frag=frag))
+    assert said in message, message
+
+
 def test_an_include_is_told_not_raised(tmp_path):
     """A teacher's #include "common.glsl" ended every case in moderngl's KeyError and a traceback."""
     frag = REF_FRAG.replace("void main()", '#include "common.glsl"\nvoid main()')

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import random
 import re
 import sys
 import tempfile
@@ -95,6 +96,36 @@ def test_shaders_in_a_folder_inside_the_submission_are_pointed_at(tmp_path):
     (junk / "._phong.vert").write_bytes(b"\x00\x05")
     with pytest.raises(SubmissionError, match=re.escape("found shaders in Lab08_Lights/: grade that folder")):
         load_submission(tmp_path / "dave")
+
+
+def test_shaders_deep_in_a_project_tree_and_a_zip_in_the_folder_are_pointed_at(tmp_path):
+    """A teacher's Kovacs_Anna/Lab08/src/shaders/phong.vert (a Visual Studio tree) and a folder holding the student's
+    zip (a learning platform's download) were told "no shaders found" and no more."""
+    inner = tmp_path / "anna" / "Kovacs_Anna" / "Lab08" / "src" / "shaders"
+    inner.mkdir(parents=True)
+    for name in ("phong.vert", "phong.frag"):
+        (inner / name).write_text("void main() {}\n")
+    with pytest.raises(SubmissionError, match=re.escape("found shaders in Kovacs_Anna/Lab08/src/shaders/: grade that")):
+        load_submission(tmp_path / "anna")
+    (zipped := tmp_path / "bela").mkdir()
+    (zipped / "lab08_megoldas.zip").write_bytes(b"PK\x03\x04")
+    with pytest.raises(SubmissionError, match=re.escape("in the folder, lab08_megoldas.zip is an archive, not a folder: "
+                                                        "unpack it (e.g. unzip lab08_megoldas.zip -d lab08_megoldas)")):
+        load_submission(zipped)
+
+
+def test_a_file_of_random_bytes_is_not_text_but_a_latin2_comment_is_for_the_compiler(tmp_path):
+    """A teacher's 4 KiB of random bytes as phong.frag was told it declares no colour output."""
+    folder = tmp_path / "bytes"
+    folder.mkdir()
+    (folder / "phong.vert").write_text("void main() {}\n")
+    rng = random.Random(5)
+    (folder / "phong.frag").write_bytes(bytes(rng.randrange(1, 256) for _ in range(4096)))
+    with pytest.raises(SubmissionError, match=r"phong\.frag: not text \(\d+ of its \d+ characters are not UTF-8 text"):
+        load_submission(folder)
+    comment = "// Gouraud-árnyalás: a fény a csúcsokban számolódik, ő és ű is\n".encode("iso-8859-2") * 20
+    (folder / "phong.frag").write_bytes(comment + b"void main() {}\n")
+    assert load_submission(folder).programs["phong"].fragment_source.endswith("void main() {}\n")
 
 
 @pytest.mark.parametrize("name, key", [("phong.fs", "fragment"), ("phong.frag.txt", "fragment"), ("phong_vs.glsl", "vertex")])
