@@ -397,6 +397,39 @@ def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.nd
     return float(scene.material.specular_power * fit[1])
 
 
+FACTOR_SPREAD = 0.01  # a term's ratio to the model's: the middle 90 % within this share of its median
+
+
+def fit_term_factor(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged) -> float | None:
+    """The factor the submission's term is of the model's, where it is one factor everywhere and not 1.
+
+    A teacher's student divided the diffuse light by pi, another multiplied the highlight by (s + 2) / (2 pi), as
+    physically based shading does; both were told only that the term is wrong. Over the judged channels where the
+    model's term is above 1e-3 and the render is not clipped, the middle 90 % of ``sub / ref`` must lie within
+    :data:`FACTOR_SPREAD` of their median, on at least 50 values.
+    """
+    clipped = np.any(np.asarray(rendered, dtype=np.float64) >= 0.999, axis=-1)
+    use = judged & ~clipped
+    ref, sub = reference_term[use], submission_term[use]
+    keep = ref > 1e-3
+    if keep.sum() < 50:
+        return None
+    ratio = sub[keep] / ref[keep]
+    low, median, high = np.percentile(ratio, [5, 50, 95])
+    if median <= 0 or high - low > 2 * FACTOR_SPREAD * median or abs(median - 1) < 0.02:
+        return None
+    return float(median)
+
+
+def _factor_said(term: str, factor: float, specular_power: float) -> str:
+    known = {1 / np.pi: "1/pi: physically based shading divides diffuse light by pi",
+             (specular_power + 2) / (2 * np.pi): "(s + 2) / (2 pi): the normalisation of physically based Phong",
+             np.pi: "pi"}  # fmt: skip
+    name = next((said for value, said in known.items() if abs(factor / value - 1) < FACTOR_SPREAD), None)
+    what = f" ({name}; the lab's model has no such factor)" if name else ""
+    return f"The {term} light is {factor:.3g} times the model's everywhere{what}: drop the factor."
+
+
 def blamed_terms(diagnosis: dict) -> set[str] | None:
     """The lighting terms a failure is attributed to, or ``None`` when it spoils every one.
 
@@ -575,6 +608,16 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         power = fit_specular_power(case.scene, *contributions["specular"], judged)
         if power is not None:
             found["specular_power"] = {"case": float(case.scene.material.specular_power), "fitted": power}
+    factors = {}
+    for term, status in terms.items() if not mistakes and not texture_only else ():
+        if status == "wrong" and term in contributions and not (term == "specular" and "specular_power" in found):
+            factor = fit_term_factor(*contributions[term], rendered, judged)
+            if factor is not None:
+                factors[term] = factor
+    if factors:
+        found["term_factors"] = factors
+        notes += [_factor_said(t, f, float(case.scene.material.specular_power)) for t, f in factors.items()]
+        found["notes"] = notes
     said = [] if texture_only else [sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))]
     found["sentence"] = " ".join([*said, *notes])
     return found

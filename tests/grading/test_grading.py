@@ -566,6 +566,23 @@ def test_lighting_the_compiler_removed_after_an_endless_loop_is_told_so(tmp_path
     assert "never use" not in sentence and record["diagnosis"]["mistakes"] == []
 
 
+def test_a_term_off_by_one_factor_everywhere_is_told_the_factor(tmp_path):
+    """A teacher's diffuse / pi and (s + 2) / (2 pi) times the highlight were told only "the term is wrong"."""
+    folder = _edited(tmp_path, "pbr", {"vec3 diffuse = Ld * Kd * di;": "vec3 diffuse = Ld * Kd * di / 3.14159265;",
+                                       "specular = Ls * Ks * si;":
+                                       "specular = Ls * Ks * si * (specular_power + 2.0) / 6.2831853;"})
+    cases = [c for c in CASES if c.name == "05_sphere_phong"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    said = record["diagnosis"]["sentence"]
+    assert "The diffuse light is 0.318 times the model's everywhere (1/pi: physically based shading" in said, said
+    s = cases[0].scene.material.specular_power
+    assert f"The specular light is {(s + 2) / (2 * np.pi):.3g} times the model's everywhere ((s + 2) / (2 pi)" in said
+    # a term that is wrong in another way is given no factor
+    folder = _edited(tmp_path, "abs", {"vec3 diffuse = Ld * Kd * di;": "vec3 diffuse = Ld * Kd * abs(dot(toLight, normal));"})
+    (record,) = _grade(folder, tmp_path / "out2", [c for c in CASES if c.name == "10_light_behind_sphere"], terms=True)["records"]
+    assert "times the model's everywhere" not in record["diagnosis"]["sentence"]
+
+
 def test_a_division_by_zero_is_an_error_whose_terms_are_not_blamed(tmp_path):
     """A teacher's x / (s - s) wrote finite values up to 1.3e36 on llvmpipe, and the student was told the ambient
     term was wrong. It is an error now, as infinity is, with no term blamed."""
