@@ -393,7 +393,13 @@ def _confined_to(records: list[dict], has, twin, named_too: bool = False) -> int
     passing = {twin(r) for r in records if r["status"] == "passed" and not has(r)}
     if not failing or not all(has(r) for r in failing):
         return 0
-    if not named_too and 2 * sum(map(_diagnosed, failing)) >= len(failing):
+
+    def explained(r):  # by a mistake the other cases do not rule out (a teacher's light vector from the eye looked
+        # like normal-inward on 5 point-light cases, which 8 passing cases rule out, and lost the hint to look there)
+        mistakes = r.get("diagnosis", {}).get("mistakes") or []
+        return bool(mistakes) and not ruled_out(mistakes[0]["id"], records, {r.get("shading")})
+
+    if not named_too and 2 * sum(map(explained, failing)) >= len(failing):
         return 0
     return sum(twin(r) in passing for r in failing)
 

@@ -456,6 +456,20 @@ def test_failures_confined_to_textured_or_one_mode_point_there():
     assert "look at" not in rubric(flat)["flat"]["feedback"]
 
 
+def test_a_mistake_the_passing_cases_rule_out_does_not_hide_where_the_failures_are():
+    """A teacher's light vector from the eye looked like normal-inward on the point-light cases, and the directional
+    cases, which that mistake would fail, all passed: the hint to look at the point light had been left out, since
+    "a mistake explains them"."""
+    records = [_record("a", "failed", ["point", "diffuse"], mistakes=[{"id": "normal-inward"}]),
+               _record("b", "passed", ["directional", "diffuse"]), _record("c", "passed", ["directional", "diffuse"])]
+    records = _twice(records)
+    assert "Every directional-light case passes, so look" not in rubric(records)["point light"]["feedback"]
+    for r in records[1:3]:
+        r["ruled_out"] = ["normal-inward"]  # both passes would fail under it; two failures name it
+    records.append({**_record("d", "passed", ["directional", "diffuse"]), "ruled_out": ["normal-inward"]})
+    assert "Every directional-light case passes, so look" in rubric(records)["point light"]["feedback"]
+
+
 def test_an_eye_position_the_shaders_never_use_is_named():
     """A reviewer's e = normalize(-position) was told to add the specular term; the unused eye_pos says why."""
     unused = ["phong.frag:13: uniform eye_pos is declared but unused (the compiler removed it)"]
