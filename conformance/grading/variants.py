@@ -67,6 +67,7 @@ class Variant:
     light_vector_normalize: bool = True  # point light, False: l = q - p, as long as the distance
     reflect_light_normalize: bool = True  # False: reflect(-L, n) with L = q - p or -d unnormalised, ndl from l
     light_world: bool = False  # the light position goes through world as if it were the object's
+    light_direction_world: bool = False  # the light direction goes through world as if it were a normal
     # vertex stage
     renormalize: bool = True  # normalise the interpolated normal
     vertex_normalize: bool = False  # normalise it in the vertex shader too
@@ -163,6 +164,10 @@ MISTAKES = [
             "normalise the view vector: e = normalize(eye_pos - position)", view_normalize=False, terms=('specular',)),
     Variant("light-position-world", "the light position goes through world, like the object's vertices",
             "light_pos is already in world space: use it as it is", light_world=True, terms=('diffuse', 'specular')),
+    # a teacher reviewer's student; under a rotation alone its image is normal-not-transformed's, named together
+    Variant("light-direction-world", "the light direction goes through world, like a normal",
+            "light_dir is already in world space: use it as it is, toLight = -normalize(light_dir)",
+            light_direction_world=True, terms=('diffuse', 'specular')),
     Variant("diffuse-abs", "the diffuse factor is abs(dot(l, n)): light from behind lights the surface",
             "clamp the diffuse factor: clamp(dot(l, n), 0, 1), not abs", diffuse_abs=True, terms=('diffuse',)),
     Variant("kd-ks-swapped", "Kd and Ks are swapped: Ks in the diffuse term, Kd in the specular one",
@@ -186,8 +191,8 @@ MISTAKES = [
     Variant("gouraud-per-pixel", "the Gouraud program lights per pixel (it is the Phong program)",
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
-    Variant("flat-interpolated", "the flat shaders interpolate the lighting (no flat qualifier): it varies inside "
-            "each triangle", "light once per triangle: compute the lighting in the vertex shader and declare its "
+    Variant("flat-interpolated", "the flat shaders' lighting varies inside each triangle (interpolated without "
+            "the flat qualifier, or lit per fragment)", "light once per triangle: compute the lighting in the vertex shader and declare its "
             "varying flat in both shaders (flat out vec3 ... / flat in vec3 ...), so that the whole triangle takes "
             "its last (provoking) vertex's colour (a face normal from dFdx/dFdy lit per fragment still varies)",
             flat_interpolated=True, terms=()),
@@ -316,7 +321,9 @@ def _lighting(scene: Scene, p, n, v: Variant):
         return np.ones((N, 3)), untextured
     Kd, Ks = (m.Ks, m.Kd) if v.swap_kd_ks else (m.Kd, m.Ks)
     if light.kind == "directional":
-        unnormalized = np.broadcast_to(v.light_direction_sign * np.asarray(light.direction, float), (N, 3))
+        d = np.asarray(light.direction, float)
+        d = scene.world[:3, :3] @ d if v.light_direction_world else d
+        unnormalized = np.broadcast_to(v.light_direction_sign * d, (N, 3))
         toLight = normalize(unnormalized) if v.light_direction_normalize else unnormalized
     else:
         q = np.asarray(light.position, float)
