@@ -91,7 +91,9 @@ def _hook_bug(exc: Exception) -> str:
 
 
 class ReferenceFailure(str):
-    """Why the reference raised on a case (a record with it is an ``error``, not a skip)."""
+    """Why the reference raised on a case (a record with it is an ``error``, not a skip; grading skips it)."""
+
+    PREFIX = "the reference could not compute the"
 
 
 def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
@@ -228,7 +230,7 @@ class Run:
             except (AnalyticUnavailable, TooManyFragments) as exc:  # every backend skips it, for the same reason
                 cache[kind] = (str(exc), 0.0)
             except Exception as exc:  # noqa: BLE001 - the suite's own bug: this case's records break, the run goes on
-                cache[kind] = (ReferenceFailure(f"the reference could not compute the {kind} expectation: "
+                cache[kind] = (ReferenceFailure(f"{ReferenceFailure.PREFIX} {kind} expectation: "
                                                 f"{type(exc).__name__}: {exc} (at {_raised_at(exc)}); a bug in the "
                                                 "suite: please report it with the case file"), 0.0)  # fmt: skip
         exp, exp_seconds = cache[kind]

@@ -107,31 +107,25 @@ def image_problem(rendered, shape: tuple[int, ...] | None = None) -> str | None:
     return None
 
 
-# Beyond this many times the case's brightest expected colour (and 1), an output is no lighting but a division by
-# (almost) zero: finite on one driver (llvmpipe wrote 1.3e36 for x / (s - s)), infinite on another.
+# Beyond this many times the case's brightest expected colour (and 1), an output is no lighting of the model: a
+# division by (almost) zero (llvmpipe wrote 1.3e36 for x / (s - s), where a GPU gives infinity), or a vector left
+# unnormalised under pow (pow(3, 25) = 8e11). It is a wrong render, judged as one; the diagnosis says so first.
 ABSURD_OUTPUT = 1e6
 
 
 def absurd_output(rendered: np.ndarray, brightest: float = 1.0) -> np.ndarray | None:
-    """The (H, W) pixels of a finite image beyond ``ABSURD_OUTPUT`` times ``max(brightest, 1)``, or None if none."""
+    """The (H, W) pixels of an image beyond ``ABSURD_OUTPUT`` times ``max(brightest, 1)``, or None if none."""
     huge = np.any(np.abs(rendered) > ABSURD_OUTPUT * max(float(brightest), 1.0), axis=-1)
     return huge if huge.any() else None
 
 
-def non_finite_error(rendered: np.ndarray, brightest: float = 1.0) -> Verdict | None:
-    """An ``error`` verdict when the image holds NaN or infinity, or values beyond ``ABSURD_OUTPUT`` times
-    ``max(brightest, 1)`` (a broken shader, not a wrong one)."""
+def non_finite_error(rendered: np.ndarray) -> Verdict | None:
+    """An ``error`` verdict when the image holds NaN or infinity (a broken shader, not a wrong one)."""
     bad = ~np.all(np.isfinite(rendered), axis=-1)
-    if bad.any():
-        r, c = np.argwhere(bad)[0]
-        return Verdict("error", f"NaN or infinite output at {int(bad.sum())} pixels, first at (row {r}, col {c})")
-    huge = absurd_output(rendered, brightest)
-    if huge is None:
+    if not bad.any():
         return None
-    r, c = np.argwhere(huge)[0]
-    return Verdict("error", f"output values up to {float(np.abs(rendered).max()):.3g} at {int(huge.sum())} pixels, "
-                   f"first at (row {r}, col {c}), beyond any lighting of this case (its expected colours reach "
-                   f"{float(brightest):.3g}): a division by (almost) zero? A GPU may give infinity there")  # fmt: skip
+    r, c = np.argwhere(bad)[0]
+    return Verdict("error", f"NaN or infinite output at {int(bad.sum())} pixels, first at (row {r}, col {c})")
 
 
 # Cracks are not counted against a case's cap, but a verdict on under half of the object is none.
@@ -248,7 +242,7 @@ def judge(
     if problem:
         return Verdict("error", problem)
     rendered = rendered[..., :3]  # alpha: never judged (SPEC §5)
-    broken = non_finite_error(rendered, float(np.max(expected.image, initial=0.0)))
+    broken = non_finite_error(rendered)
     if broken:
         return broken
     tol = expected.tolerance + extra_tolerance

@@ -204,7 +204,10 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     # Item 7e (thin triangles' plane set-up) is modelled for Gouraud colours and Phong normals: flat interpolates nothing.
     interpolated = scene.shading != "flat"
     setup_err = setup_error(r.aspect) if interpolated else None
-    vertex_w = clip[:, 3] if interpolated else None
+    # The GPU sets up the triangles its clipper cut at the near plane, whose corners there have w = near: a vertex
+    # behind it (w near 0 or below) is no corner of what is interpolated (a diff reviewer's w = 1e-6 made 360
+    # pixels' tolerance 2.6, any colour).
+    vertex_w = np.maximum(clip[:, 3], scene.camera.near) if interpolated else None
     _paint(image, tolerance, mask, r.pix,
            lambda lo, hi: shade_fragments(scene, vo, r.tri[lo:hi], r.bary[lo:hi], plan, dtype, vl, interp_err[lo:hi],
                                           None if setup_err is None else setup_err[lo:hi], vertex_w,

@@ -159,7 +159,7 @@ def _read_obj_plain(text: str) -> Mesh | None:
     pos, tex, nrm = (_plain_numbers(rows[tag], n) for tag, n in _OBJ_RECORDS.items())
     if pos is None or tex is None or nrm is None or not np.all(np.any(nrm != 0, axis=1)):
         return None
-    if pos.size and np.abs(pos).max() > FLOAT32_SQUARABLE:  # the strict reader names the line
+    if max(np.abs(pos).max(initial=0.0), np.abs(nrm).max(initial=0.0)) > FLOAT32_SQUARABLE:  # the strict reader says
         return None
     faces = [f.split() for f in rows["f"]]
     corners = " ".join(" ".join(f) for f in faces)
@@ -324,9 +324,9 @@ def _read_record(tag: str, args: list[str], into: list) -> None:
     values = [_obj_number(a) for a in (args + ["0"])[:n]]
     if not all(map(math.isfinite, values)):
         raise ValueError(f"{tag} has a value that is not finite")
-    if tag == "v" and max(map(abs, values)) > FLOAT32_SQUARABLE:  # drawn as "out of view" by every backend
-        raise ValueError(f"v has a value beyond {FLOAT32_SQUARABLE:g}, which float32 cannot square (a renderer's "
-                         "lengths overflow); scale the mesh down")  # fmt: skip
+    if tag in ("v", "vn") and max(map(abs, values)) > FLOAT32_SQUARABLE:  # "v": drawn as "out of view" everywhere
+        raise ValueError(f"{tag} has a value beyond {FLOAT32_SQUARABLE:g}, which float32 cannot square (a "
+                         f"renderer's lengths overflow); {'scale the mesh down' if tag == 'v' else 'write unit normals'}")  # fmt: skip
     into.append(values)  # a normal of length zero is an error only where a face uses it (_read_obj_strict)
 
 

@@ -250,16 +250,20 @@ def shade_fragments(
             # The interpolation's error is relative to the corners it weighs, |n_j|; normalize() divides it by |n|,
             # which is far shorter where the corners' normals diverge (a case reviewer's mesh with normals tilted
             # 85 degrees, a sphere squashed to 0.02: the lab's shaders failed at 6x the tolerance).
-            stretch = _corner_max(np.sqrt(dot(vo.vs_out_norm, vo.vs_out_norm)), corners) / n_length
+            lengths = np.sqrt(dot(vo.vs_out_norm, vo.vs_out_norm))
+            weighed = sum(np.abs(b) * lengths[c] for b, c in zip(np.asarray(bary, dtype=np.float64).T, corners))
+            # at least 1: a fragment just outside its triangle (an alternative's) weighs its corners by |b| > 1
+            stretch = np.maximum(_corner_max(lengths, corners), weighed) / n_length
             normal_err = (EPS_DIR + interp_err) * stretch - EPS_DIR
-            if setup_err is not None:  # item 7e: w |range_j((n_j - n) / w_j)| / |n|; n's own part is item 7c's
+            if setup_err is not None:  # item 7e: w |range_j((n_j - n) / w_j)| / |n|; n's own part is left to 7c
                 w = vertex_w[corners]
                 spread = np.ptp([(take_rows(vo.vs_out_norm, c) - n64) / wc[:, None] for c, wc in zip(corners, w)], axis=0)
                 w_pixel = np.einsum("ni,in->n", bary, w)
                 normal_err = normal_err + setup_err * w_pixel * np.sqrt(np.sum(spread * spread, axis=1)) / n_length
             if bary_err is not None:
                 normal_err = normal_err + 1.5 * bary_err * _corner_spread(vo.vs_out_norm, corners) / n_length
-        normal_err = np.where(n_length > 0, normal_err, np.inf)  # no direction at all: direction_error caps it at 2
+        # no direction at all, or a bound that is not finite: direction_error caps it at 2 (its fmax would drop NaN)
+        normal_err = np.where((n_length > 0) & ~np.isnan(normal_err), normal_err, np.inf)
         if bary_err is not None:
             position_err = position_err + 1.5 * bary_err * _corner_spread(vo.vs_out_pos, corners)
         eps_dir, undefined = direction_error(scene, position, normal_err, position_err, magnitude)

@@ -89,14 +89,19 @@ correctly rounded in GLSL (relative error ``u``).
    on a sliver the two products are large and cancel, so the gradient is off by
    ``u (|da01| |dy20| + |dy01| |da20|) / |2 area| <= 2u range(a/w) L_max / |2 area|``,
    and the value at a pixel, at most ``L_max`` from the plane's vertex, by
-   :func:`setup_error` ``= 4u L_max / h_min`` times ``range(a/w)`` (the area's own
-   cancellation adds as much again). ``L_max / h_min = L_max^2 / |2 area|`` comes from the
-   rasteriser, in window coordinates: 1-3 on tessellations seen face-on, above 1000 on a
-   fan of slivers. It widens Gouraud colours by ``w * range_i(C_i / w_i)`` times it
-   (found by a stress run on a disc of 1024 slivers, 0.044 px thin, where llvmpipe was
-   1.5e-5 off). Not applied to the normals, positions and ``uv`` that Phong
-   interpolates: as it stands it would widen case 08's tolerance 57 times through the
-   ``ndl`` guard band, where an emulation shows nothing of it (``docs/error-model.md``).
+   ``4u L_max / h_min`` times ``range(a/w)`` (the area's own cancellation adds as much
+   again); the window positions themselves are rounded by about ``u max(W, H)``, which
+   moves the plane by that over ``h_min``: :func:`setup_error` ``= 4u (L_max + max(W, H))
+   / h_min``, from the rasteriser in window coordinates (``h_min = |2 area| / L_max``). It
+   widens Gouraud colours by ``w * range_i(C_i / w_i)`` times it (found by a stress run on
+   a disc of 1024 slivers, 0.044 px thin, where llvmpipe was 1.5e-5 off), and the Phong
+   normal's direction by ``w |range_i((n_i - n) / w_i)| / |n|`` times it: the part common
+   to the corners, ``n``, is left out, which is exact for the window positions' rounding
+   and, for the set-up's cancellation, measured and not derived (on case 08 an emulation
+   of llvmpipe stays within 0.13 of item 7c alone, where the whole range widened the
+   tolerance 57 times). Positions and ``uv`` get none (``docs/error-model.md``). The clip
+   ``w`` of each corner is taken at least ``near``: a vertex behind the near plane is no
+   corner of the triangle the clipper hands on.
 7f. **The clipper's slivers.** A triangle reaching beyond the viewport is clipped to it
    (llvmpipe does), and the clipped polygon drawn as a fan. Where the polygon has a short
    side (an edge passing a viewport corner) or a vertex next to a side, fan triangles are

@@ -4,7 +4,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from conformance.judge import cannot_judge, judge
+from conformance.judge import absurd_output, cannot_judge, judge
 from reference_impl.expectation import Expectation
 
 
@@ -74,16 +74,17 @@ def test_nan_is_an_error_not_a_failure():
     assert v.summary() == "Error: " + v.reason
 
 
-def test_an_output_no_lighting_reaches_is_an_error_like_infinity():
-    """A teacher's x / (s - s) wrote 1.3e36 on llvmpipe, and was told its ambient term was wrong; a GPU gives
-    infinity. An output a million times the brightest expected colour is an error; a wrong factor is a failure."""
+def test_an_output_no_lighting_reaches_is_a_failure_that_absurd_output_finds():
+    """A teacher's x / (s - s) wrote 1.3e36 on llvmpipe (a GPU gives infinity); an unnormalised view vector under
+    pow writes 1e12, and is merely wrong. Both are failures, judged as such; absurd_output finds them for the
+    diagnosis to say first."""
     exp = _expectation()
     rendered = exp.image.copy()
     rendered[2, 5, 0] = 1.3e36
-    v = judge(rendered, exp)
-    assert v.status == "error" and v.reason.startswith("output values up to 1.3e+36 at 1 pixels, first at (row 2, col 5)")
-    rendered[2, 5, 0] = 1e5  # an unnormalised light vector in a large scene: wrong, not broken
     assert judge(rendered, exp).status == "failed"
+    assert np.argwhere(absurd_output(rendered, float(exp.image.max()))).tolist() == [[2, 5]]
+    rendered[2, 5, 0] = 1e5  # an unnormalised light vector in a large scene: within a million times
+    assert absurd_output(rendered, float(exp.image.max())) is None
 
 
 def test_small_images_have_no_ssim():

@@ -329,7 +329,8 @@ def _within_supported_version(log: str, sources: dict[str, str]):
     if _UNSUPPORTED_PROFILE in log:
         said, rewritten = [], {}
         for file, source in sources.items():
-            line = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)[ \t]+(compatibility)\b", source)
+            # found in the source with its comments blanked (same offsets): not a #version inside a comment
+            line = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)[ \t]+(compatibility)\b", strip_comments(source))
             if line:
                 source = source[: line.start(2)] + "core" + source[line.end(2) :]
                 said.append(f"{file}:{source.count(chr(10), 0, line.start()) + 1}: #version {line.group(1)} "
@@ -347,7 +348,7 @@ def _within_supported_version(log: str, sources: dict[str, str]):
         return None
     lowered, said = {}, []
     for file, source in sources.items():
-        line = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)", source)
+        line = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)", strip_comments(source))
         if line and int(line.group(1)) > newest:
             source = source[: line.start(1)] + str(newest) + source[line.end(1) :]
             said.append(f"{file}:{source.count(chr(10), 0, line.start()) + 1}: #version {line.group(1)} is newer than "

@@ -21,6 +21,7 @@ from dataclasses import replace
 import numpy as np
 
 from conformance.grading.variants import MISTAKES, render_variant
+from conformance.judge import absurd_output
 from reference_impl.expectation import Expectation, mesh_expectation, mesh_raster
 
 CLEARLY_BETTER = 0.5  # a mistake's error must be at most this share of the correct model's
@@ -406,13 +407,19 @@ def fit_term_factor(submission_term: np.ndarray, reference_term: np.ndarray, ren
     A teacher's student divided the diffuse light by pi, another multiplied the highlight by (s + 2) / (2 pi), as
     physically based shading does; both were told only that the term is wrong. Over the judged channels where the
     model's term is above 1e-3 and the render is not clipped, the middle 90 % of ``sub / ref`` must lie within
-    :data:`FACTOR_SPREAD` of their median, on at least 50 values.
+    :data:`FACTOR_SPREAD` of their median, on at least 50 values, and the model's term must vary by 1.5x over them
+    (on a plane under a directional light it is one value, and any wrong term would fit: a diff reviewer's). The
+    caller fits untextured cases only, where that variation is the lighting's.
     """
     clipped = np.any(np.asarray(rendered, dtype=np.float64) >= 0.999, axis=-1)
     use = judged & ~clipped
     ref, sub = reference_term[use], submission_term[use]
     keep = ref > 1e-3
     if keep.sum() < 50:
+        return None
+    per_pixel = ref.sum(axis=-1)  # over the pixels, not the channels (whose Kd differ)
+    low_ref, high_ref = np.percentile(per_pixel[per_pixel > 3e-3], [5, 95]) if (per_pixel > 3e-3).any() else (0, 0)
+    if high_ref < 1.5 * low_ref or high_ref <= 0:  # a term the same everywhere (a plane under a directional light)
         return None
     ratio = sub[keep] / ref[keep]
     low, median, high = np.percentile(ratio, [5, 50, 95])
@@ -426,8 +433,10 @@ def _factor_said(term: str, factor: float, specular_power: float) -> str:
              (specular_power + 2) / (2 * np.pi): "(s + 2) / (2 pi): the normalisation of physically based Phong",
              np.pi: "pi"}  # fmt: skip
     name = next((said for value, said in known.items() if abs(factor / value - 1) < FACTOR_SPREAD), None)
-    what = f" ({name}; the lab's model has no such factor)" if name else ""
-    return f"The {term} light is {factor:.3g} times the model's everywhere{what}: drop the factor."
+    if name:
+        return f"The {term} light is {factor:.3g} times the model's everywhere ({name}; the lab's model has no such factor): drop it."
+    return (f"The {term} light is {factor:.3g} times the model's everywhere: look for what scales it (a factor the "
+            "lab's model does not have, a vector that is not of unit length).")  # fmt: skip
 
 
 def blamed_terms(diagnosis: dict) -> set[str] | None:
@@ -609,7 +618,9 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         if power is not None:
             found["specular_power"] = {"case": float(case.scene.material.specular_power), "fitted": power}
     factors = {}
-    for term, status in terms.items() if not mistakes and not texture_only else ():
+    # untextured cases only: a texture varies a term that is the same everywhere without it (a plane under a
+    # directional light), and any wrong value of it would fit
+    for term, status in terms.items() if not mistakes and not texture_only and case.scene.texture.is_white else ():
         if status == "wrong" and term in contributions and not (term == "specular" and "specular_power" in found):
             factor = fit_term_factor(*contributions[term], rendered, judged)
             if factor is not None:
@@ -619,5 +630,13 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         notes += [_factor_said(t, f, float(case.scene.material.specular_power)) for t, f in factors.items()]
         found["notes"] = notes
     said = [] if texture_only else [sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))]
-    found["sentence"] = " ".join([*said, *notes])
+    lead = []
+    image = np.asarray(rendered)[..., :3]
+    huge = absurd_output(image, float(np.max(expected.image, initial=0.0))) if np.all(np.isfinite(image)) else None
+    if huge is not None:  # what to look at first (a teacher's x / (s - s) was told only that the ambient term is off)
+        found["absurd_output"] = float(np.abs(image).max())
+        lead = [(f"The output reaches {found['absurd_output']:.3g} at {int(huge.sum())} pixels, a million times "
+                 "more than any lighting of this case: a division by (almost) zero (on a GPU often infinity), or a "
+                 "vector left unnormalised under pow?")]  # fmt: skip
+    found["sentence"] = " ".join([*lead, *said, *notes])
     return found

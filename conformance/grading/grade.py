@@ -15,16 +15,13 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
-
 from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
 from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows
 from conformance.grading.glsl import USED_BUT_REMOVED, declarations, only_places_vertices
 from conformance.grading.variants import MISTAKES, grading_expectation
-from conformance.harness import Run
-from conformance.judge import absurd_output
+from conformance.harness import ReferenceFailure, Run
 from conformance.memory import keep_freed_memory
 from conformance.results import reason_headline, write_results
 from reference_impl.expectation import expectation as strict_expectation
@@ -103,11 +100,6 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
             seconds = runaway(case, render.seconds.get("render", 0.0))
             if seconds is not None:  # its image is wherever the driver stopped the loop: it tells nothing of the terms
                 return {"diagnosis": _runaway_diagnosis(seconds)}
-            image = np.asarray(render.image)[..., :3]
-            if np.all(np.isfinite(image)) and absurd_output(image, float(np.max(exp.image, initial=0.0))) is not None:
-                return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": (
-                    "The output is no lighting: a division by (almost) zero, finite on this driver, infinite on "
-                    "others. No term is blamed; the case counts against its mode and its light.")}}  # fmt: skip
             return {"diagnosis": _what_the_shaders_use(case, diagnose(case, render.image, exp, rerender), render.info,
                                                        backend.profile, declared)}  # fmt: skip
         except BackendError as exc:
@@ -627,6 +619,9 @@ def grade_submission(folder: Path, cases: list[Case], out_dir: Path, profile="el
     for case in cases:
         run.case(case)
     results = run.close()
+    for r in results["records"]:  # the suite's own bug costs the student nothing (said in the record all the same)
+        if r["status"] == "error" and r["reason"].startswith(ReferenceFailure.PREFIX):
+            r["status"] = "skipped"
     _rule_out_by_passes(results["records"], cases)
     results["submission"] = {"path": str(folder), **results.get("submission", {})}
     glossary = course_names(profile)

@@ -63,12 +63,13 @@ def _read(path: Path) -> str:
             raise SubmissionError(f"{path}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
                                   "save it as UTF-8") from None  # fmt: skip
     text = data.decode("utf-8", errors="replace")
-    # A stray byte (a Latin-2 comment) is for the compiler to name; a file that is mostly not text is no shader
-    # (a teacher's 4 KiB of random bytes was told it declares no colour output).
-    unreadable = text.count("\ufffd") + sum(1 for c in text if c < " " and c not in "\t\n\r\f\v")
-    if unreadable > max(16, len(text) // 4):  # a Latin-2 file of Hungarian comments has a few per cent
-        raise SubmissionError(f"{path}: not text ({unreadable} of its {len(text)} characters are not UTF-8 text or "
-                              "are control characters); is this really a GLSL file?")  # fmt: skip
+    # A stray byte (a comment in Latin-2 or cp1251, any share of them) is for the compiler to name; control
+    # characters, which no text holds, make a file no shader (a teacher's 4 KiB of random bytes, a tenth of them
+    # controls, was told it declares no colour output).
+    controls = sum(1 for c in text if (c < " " and c not in "\t\n\r\f\v") or c == "\x7f")
+    if controls > max(16, len(text) // 50):
+        raise SubmissionError(f"{path}: not text ({controls} of its {len(text)} characters are control characters); "
+                              "is this really a GLSL file?")  # fmt: skip
     # GLSL ends a line at CR, LF or CRLF: one form for the readers of the source (a // comment ends at the line)
     return text.replace("\r\n", "\n").replace("\r", "\n")
 

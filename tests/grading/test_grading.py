@@ -581,19 +581,43 @@ def test_a_term_off_by_one_factor_everywhere_is_told_the_factor(tmp_path):
     folder = _edited(tmp_path, "abs", {"vec3 diffuse = Ld * Kd * di;": "vec3 diffuse = Ld * Kd * abs(dot(toLight, normal));"})
     (record,) = _grade(folder, tmp_path / "out2", [c for c in CASES if c.name == "10_light_behind_sphere"], terms=True)["records"]
     assert "times the model's everywhere" not in record["diagnosis"]["sentence"]
+    # nor one the model lights alike everywhere (a plane under a directional light: any wrong term is one factor;
+    # a diff reviewer's normal through MVP was told to drop a factor of 0.859)
+    folder = _edited(tmp_path, "tilted", {"vec3 normal = normalize(vs_out_norm);": "vec3 normal = normalize(vs_out_norm + vec3(0.3, 0.0, 0.0));"})
+    (record,) = _grade(folder, tmp_path / "out3", [c for c in CASES if c.name == "02_diffuse_directional_plane"], terms=True)["records"]
+    assert record["status"] == "failed" and "times the model's everywhere" not in record["diagnosis"]["sentence"]
 
 
-def test_a_division_by_zero_is_an_error_whose_terms_are_not_blamed(tmp_path):
-    """A teacher's x / (s - s) wrote finite values up to 1.3e36 on llvmpipe, and the student was told the ambient
-    term was wrong. It is an error now, as infinity is, with no term blamed."""
-    folder = _edited(tmp_path, "by-zero", {"vs_out_tex0.st);": "vs_out_tex0.st) / (specular_power - specular_power);"})
+def test_a_reference_that_breaks_costs_the_student_nothing(tmp_path, monkeypatch):
+    """A diff reviewer's: the suite's own failure on a case made an error record, which counted against the
+    submission's mode and light. In grading it is a skip, with the reason."""
+    from conformance.grading import grade
+
+    real = grade._expectation
+
+    def expectation(case, kind):
+        if case.name == "03_diffuse_point_plane":
+            raise np.linalg.LinAlgError("Singular matrix")
+        return real(case, kind)
+
+    monkeypatch.setattr(grade, "_expectation", expectation)
+    cases = [c for c in CASES if c.name in ("02_diffuse_directional_plane", "03_diffuse_point_plane")]
+    records = grade.grade_submission(ROOT / "shaders" / "reference", cases, tmp_path / "out")["records"]
+    broken = next(r for r in records if r["case"] == "03_diffuse_point_plane")
+    assert broken["status"] == "skipped" and "LinAlgError: Singular matrix" in broken["reason"]
+    assert {r["status"] for r in records if r is not broken} == {"passed"}
+
+
+def test_a_division_by_zero_is_told_first(tmp_path):
+    """A teacher's x / (s - s) wrote finite values up to 1.3e36 on llvmpipe, and the student was told only that the
+    ambient term was wrong. The diagnosis says first that the output is no lighting at all."""
+    # by almost zero: 1e30 on every driver (by exactly zero, llvmpipe's values vary from run to run)
+    folder = _edited(tmp_path, "by-zero", {"vs_out_tex0.st);": "vs_out_tex0.st) / (specular_power - specular_power + 1e-30);"})
     cases = [c for c in CASES if c.name == "04_specular_plane"]
     (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
-    assert record["status"] == "error", record["reason"]
-    if record["reason"].startswith("NaN or infinite output"):
-        return  # a driver that gives infinity, as a GPU does
-    assert record["reason"].startswith("output values up to") and "a division by (almost) zero?" in record["reason"]
-    assert record["diagnosis"]["terms"] == {} and record["diagnosis"]["sentence"].startswith("The output is no lighting")
+    assert record["status"] == "failed" and record["diagnosis"]["absurd_output"] > 1e6, record["reason"]
+    assert record["diagnosis"]["sentence"].startswith("The output reaches "), record["diagnosis"]["sentence"]
+    assert "a division by (almost) zero" in record["diagnosis"]["sentence"]
 
 
 def test_removed_code_is_said_only_where_it_explains_every_failing_term(tmp_path):

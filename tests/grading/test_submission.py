@@ -121,11 +121,13 @@ def test_a_file_of_random_bytes_is_not_text_but_a_latin2_comment_is_for_the_comp
     (folder / "phong.vert").write_text("void main() {}\n")
     rng = random.Random(5)
     (folder / "phong.frag").write_bytes(bytes(rng.randrange(1, 256) for _ in range(4096)))
-    with pytest.raises(SubmissionError, match=r"phong\.frag: not text \(\d+ of its \d+ characters are not UTF-8 text"):
+    with pytest.raises(SubmissionError, match=r"phong\.frag: not text \(\d+ of its \d+ characters are control"):
         load_submission(folder)
-    comment = "// Gouraud-árnyalás: a fény a csúcsokban számolódik, ő és ű is\n".encode("iso-8859-2") * 20
-    (folder / "phong.frag").write_bytes(comment + b"void main() {}\n")
-    assert load_submission(folder).programs["phong"].fragment_source.endswith("void main() {}\n")
+    # a diff reviewer's: a header comment in a single-byte code page, every letter of it no UTF-8
+    for comment, codec in (("// Gouraud-árnyalás: a fény a csúcsokban számolódik, ő és ű is\n", "iso-8859-2"),
+                           ("// Затенение по Фонгу: вычисляется в каждом пикселе\n", "cp1251")):
+        (folder / "phong.frag").write_bytes(comment.encode(codec) * 20 + b"void main() {}\n")
+        assert load_submission(folder).programs["phong"].fragment_source.endswith("void main() {}\n")
 
 
 @pytest.mark.parametrize("name, key", [("phong.fs", "fragment"), ("phong.frag.txt", "fragment"), ("phong_vs.glsl", "vertex")])
