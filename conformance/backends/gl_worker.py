@@ -121,6 +121,9 @@ class BoundProgram:
         if colour is None:
             legacy = ("; it writes gl_FragColor, which the core profile removed (GLSL 1.x)"
                       if "gl_FragColor" in names_in_code([pair.fragment_source]) else "")  # fmt: skip
+            if len(vec4_outs) > 1:  # a teacher's fragColor and brightColor: which one is the colour?
+                legacy = (f"; it declares {len(vec4_outs)} vec4 outputs ({', '.join(d.name for d in vec4_outs)}), "
+                          "and the harness reads one")  # fmt: skip
             raise ShaderError(
                 f"{fname}: declares no colour output {' or '.join(profile.outputs['colour'])}{legacy}. "
                 f"Fix: declare `out vec4 {profile.outputs['colour'][0]};` and write the colour to it"

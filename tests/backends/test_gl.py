@@ -300,8 +300,10 @@ def test_a_compatibility_shader_that_needs_the_profile_is_told_why(tmp_path):
     ("#version 330 core\n// only a comment\n", "phong.frag: has no void main() (it holds only comments"),
     (REF_FRAG.replace("#version 330 core", "#version 3.30 core"), "phong.frag:1: #version takes 330, not 3.30"),
     (REF_FRAG.replace("#version 330 core", "#define LAB 8\n#version 330 core"), "#version must be the first line"),
+    (REF_FRAG.replace("fs_out_col", "fragColor").replace("out vec4 fragColor;", "out vec4 fragColor;\nout vec4 bright;"),
+     "phong.frag: declares no colour output fs_out_col; it declares 2 vec4 outputs (fragColor, bright)"),
 ])  # fmt: skip
-def test_a_missing_main_and_a_misplaced_version_are_told_what_to_write(tmp_path, frag, said):
+def test_a_missing_main_a_misplaced_version_and_two_outputs_are_told_what_to_write(tmp_path, frag, said):
     message = _render_error(_submission(tmp_path, frag=frag))
     assert said in message, message
 
