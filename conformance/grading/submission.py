@@ -14,9 +14,11 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from conformance.grading.glsl import strip_comments
 from reference_impl.scene import SHADING_MODES
 
-MAX_SOURCE_BYTES = 256 * 1024
+MAX_SOURCE_BYTES = 256 * 1024  # of code: what is left without comments and white space
+MAX_FILE_BYTES = 1024 * 1024  # of the file: its comments are read past in linear time (about 1.5 s per MiB)
 
 
 class SubmissionError(ValueError):
@@ -45,8 +47,9 @@ class Submission:
 
 
 def _read(path: Path) -> str:
-    if path.stat().st_size > MAX_SOURCE_BYTES:
-        raise SubmissionError(f"{path}: larger than {MAX_SOURCE_BYTES // 1024} KiB; is this really a shader?")
+    if path.stat().st_size > (MAX_SOURCE_BYTES if path.suffix == ".toml" else MAX_FILE_BYTES):
+        limit = MAX_SOURCE_BYTES // 1024 if path.suffix == ".toml" else MAX_FILE_BYTES // 1024
+        raise SubmissionError(f"{path}: larger than {limit} KiB; is this really a shader?")
     data = path.read_bytes()
     if not data.strip() and path.suffix != ".toml":
         raise SubmissionError(f"{path}: empty; a shader needs at least a main()")
@@ -71,7 +74,14 @@ def _read(path: Path) -> str:
         raise SubmissionError(f"{path}: not text ({controls} of its {len(text)} characters are control characters); "
                               "is this really a GLSL file?")  # fmt: skip
     # GLSL ends a line at CR, LF or CRLF: one form for the readers of the source (a // comment ends at the line)
-    return text.replace("\r\n", "\n").replace("\r", "\n")
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    # a teacher's correct shader padded past 256 KiB with comments (a generated header) was refused
+    stripped = strip_comments(text)
+    code = len(stripped) - sum(stripped.count(c) for c in " \t\n\f\v")
+    if code > MAX_SOURCE_BYTES:
+        raise SubmissionError(f"{path}: more than {MAX_SOURCE_BYTES // 1024} KiB of code without its comments; is "
+                              "this really a shader?")  # fmt: skip
+    return text
 
 
 def _utf16(data: bytes) -> bool:

@@ -114,6 +114,22 @@ def test_shaders_deep_in_a_project_tree_and_a_zip_in_the_folder_are_pointed_at(t
         load_submission(zipped)
 
 
+def test_the_size_limit_is_on_the_code_not_on_its_comments(tmp_path):
+    """A teacher's correct phong.frag padded with comments to 283 KB was refused as "larger than 256 KiB"."""
+    folder = tmp_path / "long"
+    folder.mkdir()
+    frag = (ROOT / "shaders" / "reference" / "phong.frag").read_text()
+    (folder / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
+    (folder / "phong.frag").write_text(frag + "// a generated header line of no consequence\n" * 7000)  # 320 KB
+    assert load_submission(folder).programs["phong"].fragment_source.startswith(frag)
+    (folder / "phong.frag").write_text(frag + "const float unused_constant = 1.0;\n" * 9000)  # 320 KB of code
+    with pytest.raises(SubmissionError, match=r"phong\.frag: more than 256 KiB of code without its comments"):
+        load_submission(folder)
+    (folder / "phong.frag").write_text("//" + "x" * (2 << 20))
+    with pytest.raises(SubmissionError, match=r"phong\.frag: larger than 1024 KiB"):
+        load_submission(folder)
+
+
 def test_a_file_of_random_bytes_is_not_text_but_a_latin2_comment_is_for_the_compiler(tmp_path):
     """A teacher's 4 KiB of random bytes as phong.frag was told it declares no colour output."""
     folder = tmp_path / "bytes"
