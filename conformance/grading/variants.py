@@ -470,6 +470,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
                 uv = uv[:, ::-1]
             return tex.sample(texture, uv)
 
+        # every field of the Texture but its texels, which are the scene's (a variant that changed those would key them)
         texel = shared(("texel", v.uv_change, texture.filter, texture.wrap), texels)
         colour = lighting + texel if v.texture_added else (lighting - untextured) * texel + untextured
     if v.srgb == "gamma":
