@@ -257,7 +257,9 @@ def shade_fragments(
             normal_err = (EPS_DIR + interp_err) * stretch - EPS_DIR
             if setup_err is not None:  # item 7e: w |range_j((n_j - n) / w_j)| / |n|; n's own part is left to 7c
                 w = vertex_w[corners]
-                spread = np.ptp([(take_rows(vo.vs_out_norm, c) - n64) / wc[:, None] for c, wc in zip(corners, w)], axis=0)
+                a0, a1, a2 = ((take_rows(vo.vs_out_norm, c) - n64) / wc[:, None] for c, wc in zip(corners, w))
+                spread = np.maximum(np.maximum(a0, a1), a2)
+                spread -= np.minimum(np.minimum(a0, a1), a2)
                 w_pixel = np.einsum("ni,in->n", bary, w)
                 normal_err = normal_err + setup_err * w_pixel * np.sqrt(np.sum(spread * spread, axis=1)) / n_length
             if bary_err is not None:
@@ -279,7 +281,9 @@ def shade_fragments(
         lighting_tol = v_tol + (EPS_DIR + interp_err)[:, None] * v_max  # interpolation weights' error
         if setup_err is not None:  # item 7e: w * range_i(C_i / w_i) times the set-up error
             w = vertex_w[corners]  # (3, N)
-            spread = np.ptp([take_rows(vl.total, c) / wc[:, None] for c, wc in zip(corners, w)], axis=0)
+            a0, a1, a2 = (take_rows(vl.total, c) / wc[:, None] for c, wc in zip(corners, w))
+            spread = np.maximum(np.maximum(a0, a1), a2)
+            spread -= np.minimum(np.minimum(a0, a1), a2)
             w_pixel = np.einsum("ni,in->n", bary, w)  # w is affine in the position: exact
             lighting_tol = lighting_tol + (setup_err * w_pixel)[:, None] * spread
         if bary_err is not None:  # item 8b
