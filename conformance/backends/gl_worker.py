@@ -332,14 +332,13 @@ def _within_supported_version(log: str, sources: dict[str, str]):
     if _UNSUPPORTED_PROFILE in log:
         said, rewritten = [], {}
         for file, source in sources.items():
-            # found in the source with its comments blanked (same offsets): not a #version inside a comment
-            line = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)[ \t]+(compatibility)\b", strip_comments(source))
+            line = _version_line(source, r"(\d+)[ \t]+(compatibility)\b")
             if line:
                 source = source[: line.start(2)] + "core" + source[line.end(2) :]
-                said.append(f"{file}:{source.count(chr(10), 0, line.start()) + 1}: #version {line.group(1)} "
-                            "compatibility: this grader's OpenGL has no compatibility profile; graded as "
-                            f"#version {line.group(1)} core (which has no gl_ModelViewMatrix, ftransform or "
-                            "gl_FragColor); write #version 330 core, as the lab does")  # fmt: skip
+                said.append(f"{file}:{_line_number(source, line)}: #version {line.group(1)} compatibility: this "
+                            f"grader's OpenGL has no compatibility profile; graded as #version {line.group(1)} core "
+                            "(which has no gl_ModelViewMatrix, ftransform or gl_FragColor); write #version 330 core, "
+                            "as the lab does")  # fmt: skip
             rewritten[file] = source
         return (rewritten, said) if said else None
     found = _UNSUPPORTED_VERSION.search(log)
@@ -351,14 +350,24 @@ def _within_supported_version(log: str, sources: dict[str, str]):
         return None
     lowered, said = {}, []
     for file, source in sources.items():
-        line = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d+)", strip_comments(source))
+        line = _version_line(source, r"(\d+)")
         if line and int(line.group(1)) > newest:
             source = source[: line.start(1)] + str(newest) + source[line.end(1) :]
-            said.append(f"{file}:{source.count(chr(10), 0, line.start()) + 1}: #version {line.group(1)} is newer than "
+            said.append(f"{file}:{_line_number(source, line)}: #version {line.group(1)} is newer than "
                         f"this grader's OpenGL supports (GLSL {newest // 100}.{newest % 100:02d}): graded as #version "
                         f"{newest}; write #version {newest} or 330 core, as the lab does")  # fmt: skip
         lowered[file] = source
     return (lowered, said) if said else None
+
+
+def _version_line(source: str, rest: str) -> re.Match | None:
+    """The ``#version`` line whose words after it match ``rest``, found with the comments blanked (the same
+    offsets, so the match's spans hold in ``source``): not one inside a comment."""
+    return re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+" + rest, strip_comments(source))
+
+
+def _line_number(source: str, match: re.Match) -> int:
+    return source.count("\n", 0, match.start()) + 1
 
 
 def _check_main(source: str, file: str) -> None:
@@ -379,11 +388,10 @@ def _version_hints(log: str, sources: dict[str, str]) -> list[str]:
     ``#define``), which Mesa tells in its own terms."""
     hints = []
     for file, source in sources.items():
-        code = strip_comments(source)
-        dotted = re.search(r"(?m)^[ \t]*#[ \t]*version[ \t]+(\d)\.(\d+)", code)
+        dotted = _version_line(source, r"(\d)\.(\d+)")
         if dotted:
             number = dotted.group(1) + dotted.group(2).ljust(2, "0")[:2]
-            hints.append(f"{file}:{code.count(chr(10), 0, dotted.start()) + 1}: #version takes {number}, not "
+            hints.append(f"{file}:{_line_number(source, dotted)}: #version takes {number}, not "
                          f"{dotted.group(1)}.{dotted.group(2)}: write #version {number} core")  # fmt: skip
     if "#version must" in log:
         hints.append("#version must be the first line of the shader (only comments and blank lines may come "

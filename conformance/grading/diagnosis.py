@@ -418,9 +418,9 @@ def fit_term_factor(submission_term: np.ndarray, reference_term: np.ndarray, ren
     if keep.sum() < 50:
         return None
     per_pixel = ref.sum(axis=-1)  # over the pixels, not the channels (whose Kd differ)
-    low_ref, high_ref = np.percentile(per_pixel[per_pixel > 3e-3], [5, 95]) if (per_pixel > 3e-3).any() else (0, 0)
-    if high_ref < 1.5 * low_ref or high_ref <= 0:  # a term the same everywhere (a plane under a directional light)
-        return None
+    lit = per_pixel[per_pixel > 3e-3]
+    if not lit.size or np.percentile(lit, 95) < 1.5 * np.percentile(lit, 5):  # the same everywhere (a plane under a
+        return None  # directional light)
     ratio = sub[keep] / ref[keep]
     low, median, high = np.percentile(ratio, [5, 50, 95])
     if median <= 0 or high - low > 2 * FACTOR_SPREAD * median or abs(median - 1) < 0.02:
@@ -434,7 +434,8 @@ def _factor_said(term: str, factor: float, specular_power: float) -> str:
              np.pi: "pi"}  # fmt: skip
     name = next((said for value, said in known.items() if abs(factor / value - 1) < FACTOR_SPREAD), None)
     if name:
-        return f"The {term} light is {factor:.3g} times the model's everywhere ({name}; the lab's model has no such factor): drop it."
+        return (f"The {term} light is {factor:.3g} times the model's everywhere ({name}; the lab's model has no "
+                "such factor): drop it.")  # fmt: skip
     return (f"The {term} light is {factor:.3g} times the model's everywhere: look for what scales it (a factor the "
             "lab's model does not have, a vector that is not of unit length).")  # fmt: skip
 

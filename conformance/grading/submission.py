@@ -47,9 +47,9 @@ class Submission:
 
 
 def _read(path: Path) -> str:
-    if path.stat().st_size > (MAX_SOURCE_BYTES if path.suffix == ".toml" else MAX_FILE_BYTES):
-        limit = MAX_SOURCE_BYTES // 1024 if path.suffix == ".toml" else MAX_FILE_BYTES // 1024
-        raise SubmissionError(f"{path}: larger than {limit} KiB; is this really a shader?")
+    limit = MAX_SOURCE_BYTES if path.suffix == ".toml" else MAX_FILE_BYTES
+    if path.stat().st_size > limit:
+        raise SubmissionError(f"{path}: larger than {limit // 1024} KiB; is this really a shader?")
     data = path.read_bytes()
     if not data.strip() and path.suffix != ".toml":
         raise SubmissionError(f"{path}: empty; a shader needs at least a main()")

@@ -192,8 +192,8 @@ MISTAKES = [
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
     Variant("flat-interpolated", "the flat shaders' lighting varies inside each triangle (interpolated without "
-            "the flat qualifier, or lit per fragment)", "light once per triangle: compute the lighting in the vertex shader and declare its "
-            "varying flat in both shaders (flat out vec3 ... / flat in vec3 ...), so that the whole triangle takes "
+            "the flat qualifier, or lit per fragment)", "light once per triangle: compute the lighting in the vertex "
+            "shader and declare its varying flat in both shaders (flat out vec3 ... / flat in vec3 ...), so that the whole triangle takes "
             "its last (provoking) vertex's colour (a face normal from dFdx/dFdy lit per fragment still varies)",
             flat_interpolated=True, terms=()),
     # a teacher reviewer's student: noperspective on every varying, which only a scene seen in perspective shows

@@ -252,16 +252,20 @@ def test_recursion_is_placed_at_its_function(tmp_path):
             "write it as a loop") in message  # fmt: skip
 
 
-def test_a_version_newer_than_the_drivers_is_graded_as_its_newest(tmp_path):
-    """A teacher's correct #version 460 core scored 0 %: Mesa llvmpipe compiles GLSL up to 4.50."""
-    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("#version 330 core", "#version 460 core")
-    frag = REF_FRAG.replace("#version 330 core", "#version 460 core")
-    backend = _backend(_submission(tmp_path, frag=frag, vert=vert))
+def _render_with_version(tmp_path, line: str):
+    """The lab's Phong shaders with ``#version 330 core`` rewritten as ``line``: the render and its warnings."""
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("#version 330 core", line)
+    backend = _backend(_submission(tmp_path, frag=REF_FRAG.replace("#version 330 core", line), vert=vert))
     try:
         render = backend.render(CASE, "mesh")
     finally:
         backend.close()
-    warnings = render.info.get("warnings", [])
+    return render, render.info.get("warnings", [])
+
+
+def test_a_version_newer_than_the_drivers_is_graded_as_its_newest(tmp_path):
+    """A teacher's correct #version 460 core scored 0 %: Mesa llvmpipe compiles GLSL up to 4.50."""
+    render, warnings = _render_with_version(tmp_path, "#version 460 core")
     if not any("#version 460 is newer than this grader's OpenGL supports" in w for w in warnings):
         pytest.skip("this driver compiles GLSL 4.60")  # a newer Mesa: nothing to lower
     assert any(w.startswith("phong.vert:1: #version 460") and "graded as #version 450" in w for w in warnings)
@@ -272,15 +276,7 @@ def test_a_version_newer_than_the_drivers_is_graded_as_its_newest(tmp_path):
 def test_the_compatibility_profile_is_graded_as_core(tmp_path, version):
     """A teacher's correct #version 330 compatibility scored 0 %: Mesa's contexts are core only. 460 compatibility
     needs both rewrites, one after the other."""
-    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text()
-    vert = vert.replace("#version 330 core", f"#version {version} compatibility")
-    frag = REF_FRAG.replace("#version 330 core", f"#version {version} compatibility")
-    backend = _backend(_submission(tmp_path, frag=frag, vert=vert))
-    try:
-        render = backend.render(CASE, "mesh")
-    finally:
-        backend.close()
-    warnings = render.info.get("warnings", [])
+    render, warnings = _render_with_version(tmp_path, f"#version {version} compatibility")
     if not any("has no compatibility profile" in w for w in warnings):
         pytest.skip("this driver has a compatibility profile")
     assert any(w.startswith(f"phong.frag:1: #version {version} compatibility") and "graded as" in w
