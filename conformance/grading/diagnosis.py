@@ -374,16 +374,20 @@ def _charge_the_term_written_with_another_coefficient(case, pairs, terms, contri
             notes.append(note)
 
 
-def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.ndarray, judged) -> float | None:
+def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.ndarray, judged,
+                       expected: Expectation | None = None) -> float | None:  # fmt: skip
     """The exponent the submission's highlight has, where it is one power of the reference's and another exponent.
 
     The specular term is ``Ls Ks x^s``; where the submission's is ``Ls Ks x^s'`` (an exponent off by one,
     truncated to an integer, halved), ``ln(sub) / ln(ref) = s' / s`` on every pixel. Fitted like
     :func:`diagnose_output_curve` (the middle 90 % within :data:`EXPONENT_SPREAD` of the median, over
-    values that span a factor of 3), on untextured Phong and flat cases: Gouraud interpolates the
-    powers, a texture multiplies them.
+    values that span a factor of 3), on untextured Phong and flat cases. Gouraud interpolates the powers
+    (and a texture multiplies them), so there the exponent is searched for (:func:`_search_gouraud_power`,
+    which needs the case's ``expected``).
     """
-    if not scene.texture.is_white or scene.shading == "gouraud":
+    if scene.shading == "gouraud":
+        return None if expected is None else _search_gouraud_power(scene, submission_term, judged, expected)
+    if not scene.texture.is_white:
         return None
     ls_ks = np.asarray(scene.light.Ls) * np.asarray(scene.material.Ks)
     channels = ls_ks > 1e-3
@@ -396,6 +400,50 @@ def fit_specular_power(scene, submission_term: np.ndarray, reference_term: np.nd
     if fit is None or abs(fit[1] - 1) < 0.005:
         return None
     return float(scene.material.specular_power * fit[1])
+
+
+def _search_gouraud_power(scene, submission_term: np.ndarray, judged, expected: Expectation) -> float | None:
+    """The exponent ``s'`` whose Gouraud highlight the submission's specular contribution is, if there is one.
+
+    The reference's contribution with exponent ``s'`` (the case with ``Ka = Kd = 0``) is, per pixel, a blend of
+    the corners' ``x_j^s'``, each of which falls as ``s'`` grows, so its squared distance on the ``judged``
+    pixels to a highlight made with one exponent has one minimum: golden-section search over ``ln s'`` from ``s / 64`` to ``64 s``, to
+    1e-4 relative. The exponent found is told only where its highlight then matches the submission's as
+    :func:`_term_status` asks of a term (a teacher's student changed the exponent in the Gouraud shader alone and
+    was told only that the specular term is wrong).
+    """
+    s = float(scene.material.specular_power)
+    if not judged.any() or s <= 0:
+        return None
+    # the specular light alone, on a black background: the contribution of the term, as diagnose_terms takes it
+    alone = replace(scene, material=replace(scene.material, Ka=np.zeros(3), Kd=np.zeros(3)), background=np.zeros(3))
+    sub = submission_term[judged]
+
+    def highlight(power: float) -> np.ndarray:
+        scaled = replace(alone, material=replace(alone.material, specular_power=power))
+        return mesh_expectation(scaled).image
+
+    def distance(log_power: float) -> float:
+        return float(np.sum((highlight(np.exp(log_power))[judged] - sub) ** 2))
+
+    lo, hi = np.log(s) - np.log(64.0), np.log(s) + np.log(64.0)
+    golden = (np.sqrt(5.0) - 1) / 2
+    a, b = hi - golden * (hi - lo), lo + golden * (hi - lo)
+    fa, fb = distance(a), distance(b)
+    while hi - lo > 1e-4:
+        if fa <= fb:
+            hi, b, fb = b, a, fa
+            a = hi - golden * (hi - lo)
+            fa = distance(a)
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + golden * (hi - lo)
+            fb = distance(b)
+    fitted = float(np.exp((lo + hi) / 2))
+    if abs(fitted / s - 1) < 0.005 or abs(np.log(fitted / s)) > np.log(64.0) - 1e-3:  # the model's, or no minimum
+        return None
+    fitted = float(np.round(fitted)) if abs(fitted - np.round(fitted)) < 1e-3 * fitted else fitted
+    return fitted if _term_status(submission_term, highlight(fitted), expected) == "ok" else None
 
 
 FACTOR_SPREAD = 0.01  # a term's ratio to the model's: the middle 90 % within this share of its median
@@ -615,7 +663,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     # the mistakes this case could tell and did not name: the rubric weighs a mistake over every case
     found["ruled_out"] = sorted(set(could_tell) - {m["id"] for m in mistakes})
     if not mistakes and terms.get("specular") == "wrong" and "specular" in contributions:
-        power = fit_specular_power(case.scene, *contributions["specular"], judged)
+        power = fit_specular_power(case.scene, *contributions["specular"], judged, expected)
         if power is not None:
             found["specular_power"] = {"case": float(case.scene.material.specular_power), "fitted": power}
     factors = {}

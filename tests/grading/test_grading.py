@@ -495,14 +495,15 @@ def test_an_ambient_written_with_kd_is_charged_to_the_ambient_term_alone(tmp_pat
     assert "The ambient light is La * Kd: it is La * Ka." in record["diagnosis"]["sentence"]
 
 
-def _edited(tmp_path, name, replacements: dict, mode="phong", keep=("phong",)):
-    """A submission of the reference's ``keep`` shaders with ``replacements`` made in ``mode``'s fragment shader."""
+def _edited(tmp_path, name, replacements: dict, mode="phong", keep=("phong",), edited_stage="frag"):
+    """A submission of the reference's ``keep`` shaders with ``replacements`` made in ``mode``'s ``edited_stage``
+    shader."""
     folder = tmp_path / name
     folder.mkdir()
     for m in keep:
         for stage in ("vert", "frag"):
             source = (ROOT / "shaders" / "reference" / f"{m}.{stage}").read_text()
-            if m == mode and stage == "frag":
+            if m == mode and stage == edited_stage:
                 for old, new in replacements.items():
                     assert old in source, old
                     source = source.replace(old, new)
@@ -586,6 +587,27 @@ def test_a_term_off_by_one_factor_everywhere_is_told_the_factor(tmp_path):
     folder = _edited(tmp_path, "tilted", {"vec3 normal = normalize(vs_out_norm);": "vec3 normal = normalize(vs_out_norm + vec3(0.3, 0.0, 0.0));"})
     (record,) = _grade(folder, tmp_path / "out3", [c for c in CASES if c.name == "02_diffuse_directional_plane"], terms=True)["records"]
     assert record["status"] == "failed" and "times the model's everywhere" not in record["diagnosis"]["sentence"]
+
+
+def test_a_gouraud_highlight_with_another_exponent_is_told_its_exponent(tmp_path):
+    """A teacher's student changed the exponent in the Gouraud vertex shader alone and was told only that the
+    specular term is wrong: the per-pixel fit of Phong does not hold where the powers are interpolated."""
+    cases = [c for c in CASES if c.name == "06_sphere_gouraud"]
+    s = cases[0].scene.material.specular_power
+    power = "pow(clamp(dot(e, r), 0.0f, 1.0f), specular_power)"
+    edits = {"plus-one": {power: power.replace("specular_power)", "specular_power + 1.0)")},
+             "hard-coded": {power: power.replace("specular_power)", "32.0)")},
+             "offset": {power: power.replace("dot(e, r)", "dot(e, r) + 0.05")}}  # fmt: skip
+    said = {}
+    for name, edit in edits.items():
+        folder = _edited(tmp_path, name, edit, mode="gouraud", keep=("gouraud",), edited_stage="vert")
+        (record,) = _grade(folder, tmp_path / f"out-{name}", cases, terms=True)["records"]
+        assert record["status"] == "failed" and record["diagnosis"]["terms"]["specular"] == "wrong", record
+        said[name] = record["diagnosis"]
+    assert said["plus-one"]["specular_power"] == {"case": s, "fitted": s + 1}
+    assert f"The highlight looks like pow(..., {s + 1:g}) where specular_power is {s:g}" in said["plus-one"]["sentence"]
+    assert said["hard-coded"]["specular_power"]["fitted"] == 32.0
+    assert "specular_power" not in said["offset"] and "looks like pow" not in said["offset"]["sentence"]
 
 
 def test_a_reference_that_breaks_costs_the_student_nothing(tmp_path, monkeypatch):
