@@ -246,12 +246,14 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
     from conformance.grading.profiles import load_profile
 
     names = load_profile(profile).uniforms
-    # Where the failures share more than one property (every one Gouraud and lit by a point light), the hint
-    # goes to the property with the most passing twins: the failures' own evidence of what differs.
+    # Where the failures share more than one property (every one textured and lit by a point light), the hint
+    # goes to the property with the most passing twins: the failures' own evidence of what differs. One light and
+    # one mode that both show are said together (below).
     evidence = [_confined_to(records, has, twin) for _, has, twin, _ in _CONFINEMENTS]
     # One failing case has every property of its own: two are the least that show a pattern (a teacher's exponent
     # capped at 128 failed case 11 alone, and was told to look at the directional light).
     confined = {dimension for (dimension, *_), n in zip(_CONFINEMENTS, evidence) if n >= 2 and n == max(evidence)}
+    shown = {dimension for (dimension, *_), n in zip(_CONFINEMENTS, evidence) if n >= 2}  # every pattern there is
     pervasive = _output_mistake_on_most(records)
     out = {}
     for item, tag in RUBRIC:
@@ -291,13 +293,37 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
         for (dimension, *_), n in zip(_CONFINEMENTS, evidence):
             if n >= 2 and n == max(evidence) and out.get(dimension, {}).get("feedback"):
                 out[dimension]["feedback"] += " " + _ONLY_THERE[dimension]
-    for dimension, _, _, hint in _CONFINEMENTS:
-        if dimension in confined:  # said on the dimension's own item, else on the first that fails
-            failing = [i for i, _ in RUBRIC if out[i]["score"] is not None and out[i]["score"] < 1]
-            for item in ([dimension] if dimension in out else failing[:1]):
+    hints = {dimension: hint for dimension, _, _, hint in _CONFINEMENTS if dimension in confined}
+    # Failures confined to one light and to one mode at once (a teacher's light vector from the eye in phong.frag
+    # alone was told only to look at the Phong shaders): one hint that says both, on both items.
+    light, mode = (next((d for d in group if d in shown), None) for group in (_LIGHT_HINT, _MODE_SHADERS))
+    if light and mode and (light in confined or mode in confined):
+        hints = {d: h for d, h in hints.items() if d not in (light, mode)}
+        hints[light] = hints[mode] = _joint_hint(light, mode)
+    for dimension, hint in hints.items():  # said on the dimension's own item, else on the first that fails
+        failing = [i for i, _ in RUBRIC if out[i]["score"] is not None and out[i]["score"] < 1]
+        for item in ([dimension] if dimension in out else failing[:1]):
+            if out[item].get("hint") != hint:
                 out[item]["feedback"] += " " + hint
                 out[item]["hint"] = hint  # the summary's headline where no mistake or error says more
     return out
+
+
+_LIGHT_HINT = {  # light -> (the other light, what only it does)
+    "point light": ("directional light", ("the light vector normalize(light_pos - position), with no fall-off with "
+                                          "distance (the lab's point light has no attenuation)")),
+    "directional light": ("point light", ("toLight = -normalize(light_dir), the same at every pixel (light_dir is the "
+                                          "direction the light travels, not a position)")),
+}  # fmt: skip
+_MODE_SHADERS = {"Phong": "fragment shader", "Gouraud": "vertex shader", "flat": "vertex shader"}
+
+
+def _joint_hint(light: str, mode: str) -> str:
+    """Where to look when only the cases of one shading mode lit by one kind of light fail."""
+    other, what = _LIGHT_HINT[light]
+    return (f"Only the {mode} cases with a {light} fail (the same cases in the other shading modes pass, and so do "
+            f"the {mode} cases with a {other}), so look at what the {mode} {_MODE_SHADERS[mode]} does with the "
+            f"{light}: {what}.")
 
 
 _TERM_TAGS = ("ambient", "diffuse", "specular")

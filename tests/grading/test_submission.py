@@ -474,6 +474,25 @@ def test_failures_confined_to_textured_or_one_mode_point_there():
     assert "look at" not in rubric(flat)["flat"]["feedback"]
 
 
+def test_failures_of_one_mode_and_one_light_say_both():
+    """A teacher's light vector from the eye in phong.frag alone failed the Phong point-light cases, and was told
+    only to look at the Phong shaders (more Gouraud and flat twins passed than Phong directional ones)."""
+    records = [_record("a", "failed", ["point", "diffuse"], mistakes=[]),
+               _record("b", "passed", ["directional", "diffuse"]),
+               *[{**_record(f"g{mode}", "passed", ["point", "diffuse"]), "shading": mode} for mode in ("gouraud", "flat")]]
+    records = _twice(records)
+    scores = rubric(records)
+    joint = ("Only the Phong cases with a point light fail (the same cases in the other shading modes pass, and so do "
+             "the Phong cases with a directional light), so look at what the Phong fragment shader does with the "
+             "point light: the light vector normalize(light_pos - position)")  # fmt: skip
+    assert scores["point light"]["hint"].startswith(joint) and scores["Phong"]["hint"] == scores["point light"]["hint"]
+    assert "look at the Phong shaders" not in scores["Phong"]["feedback"]
+    assert scores["Phong"]["feedback"].count(joint) == 1
+    records[1]["status"] = "failed"  # a directional case fails too: the Phong shaders, whatever the light
+    scores = rubric(_twice(records))
+    assert "look at the Phong shaders" in scores["Phong"]["feedback"] and "point light:" not in scores["Phong"]["feedback"]
+
+
 def test_a_mistake_the_passing_cases_rule_out_does_not_hide_where_the_failures_are():
     """A teacher's light vector from the eye looked like normal-inward on the point-light cases, and the directional
     cases, which that mistake would fail, all passed: the hint to look at the point light had been left out, since
