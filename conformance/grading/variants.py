@@ -72,7 +72,7 @@ class Variant:
     renormalize: bool = True  # normalise the interpolated normal
     vertex_normalize: bool = False  # normalise it in the vertex shader too
     lit_normal_normalize: bool = True  # Gouraud and flat: normalise the transformed normal before lighting
-    normal_through: str = "worldIT"  # worldIT | world | world_w1 | model (not transformed)
+    normal_through: str = "worldIT"  # worldIT | world | world_w1 | mvp | model (not transformed)
     normal_sign: float = 1.0  # -1: the normal points into the surface
     world_position: bool = True
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
@@ -127,6 +127,10 @@ MISTAKES = [
     Variant("normal-not-transformed", "the normal is used as the vertex gives it, in model space",
             "transform the normal to world space: (worldIT * vec4(vs_in_norm, 0)).xyz", normal_through="model",
             terms=('diffuse', 'specular')),
+    # a teacher reviewer's student: the normal through the matrix that places the vertices, into clip space
+    Variant("normal-through-mvp", "the normal goes through MVP, into clip space, like the position",
+            "transform the normal to world space, where the light and the eye are: (worldIT * vec4(vs_in_norm, 0)).xyz",
+            normal_through="mvp", terms=('diffuse', 'specular')),
     Variant("normal-translated", "the normal goes through world with w = 1 and picks up the translation", "transform the normal as a direction: (worldIT * vec4(n, 0)).xyz", normal_through="world_w1", terms=('diffuse', 'specular')),
     Variant("reflect-sign", "the reflection is reflect(l, n)", "reflect the incoming direction: r = reflect(-l, n)", reflect_incident_sign=1.0, terms=('specular',)),
     Variant("view-vector-sign", "the view vector points from the eye to the surface", "e = normalize(eye_pos - position), from the surface to the eye", view_sign=-1.0, terms=('specular',)),
@@ -370,6 +374,8 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
         norm = mesh.normals @ world[:3, :3].T
     elif v.normal_through == "model":
         norm = mesh.normals
+    elif v.normal_through == "mvp":  # the line above it, gl_Position's, with w = 0
+        norm = mesh.normals @ mvp_matrix(scene)[:3, :3].T
     else:  # world with w = 1
         norm = mesh.normals @ world[:3, :3].T + world[:3, 3]
     norm = v.normal_sign * norm
