@@ -537,7 +537,8 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
     if bad:
         said = _terms_said(terms)
         if specular_power:  # the fitted exponent of the highlight
-            fitted = f"{specular_power['fitted']:.1f}".removesuffix(".0")
+            relation = exponent_relation([specular_power])
+            fitted = f"{specular_power['fitted']:.3g}" + (f", which is {relation}" if relation else "")
             said += (f" The highlight looks like pow(..., {fitted}) where specular_power is "
                      f"{specular_power['case']:g}: use the exponent as it is given.")  # fmt: skip
         return said
@@ -549,6 +550,25 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
                 "model that this case barely shows (a vector interpolated where the lab computes it per "
                 "fragment): compare the shaders with the lab's, and look at the other failing cases.")  # fmt: skip
     return "The image differs from the expected one, but no single known mistake or term explains it."
+
+
+# What students write instead of specular_power, as a function of it (a hard-coded exponent is told apart where
+# cases of different exponents fit the same one).
+_EXPONENT_SLIPS = {"specular_power + 1": lambda s: s + 1, "specular_power - 1": lambda s: s - 1,
+                   "2 x specular_power": lambda s: 2 * s, "specular_power / 2": lambda s: s / 2,
+                   "1 / specular_power": lambda s: 1 / s}  # fmt: skip
+
+
+def exponent_relation(fits: list[dict]) -> str | None:
+    """How the fitted exponents (``{"case": s, "fitted": s'}`` of each case) follow from ``specular_power``, to 1 %:
+    ``"specular_power + 1"``, ``"1 / specular_power"``, ..., ``"32 whatever specular_power is"``; else None."""
+    for said, slip in _EXPONENT_SLIPS.items():
+        if all(abs(f["fitted"] - slip(f["case"])) <= 0.01 * abs(slip(f["case"])) for f in fits):
+            return said
+    first = fits[0]["fitted"]
+    if len({f["case"] for f in fits}) > 1 and all(abs(f["fitted"] - first) <= 0.01 * first for f in fits):
+        return f"{first:.3g} whatever specular_power is"
+    return None
 
 
 def listed(names: list[str]) -> str:

@@ -18,7 +18,7 @@ from pathlib import Path
 from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
-from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows
+from conformance.grading.diagnosis import blamed_terms, diagnose, exponent_relation, listed, mistake_shows
 from conformance.grading.glsl import USED_BUT_REMOVED, declarations, only_places_vertices
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import ReferenceFailure, Run
@@ -596,9 +596,9 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
             if item == "specular" and not said and not minority and 2 * len(fits) >= len(failed):
                 # a teacher's halved exponent was told so in the Phong and light items, not in the specular one
                 ratio = statistics.median(f["fitted"] / f["case"] for f in fits)
-                said = (f" The highlights look like pow(..., {ratio:.2g} x specular_power) (pow(..., "
-                        f"{fits[0]['fitted']:.3g}) where specular_power is {fits[0]['case']:g}): use the exponent as "
-                        "it is given.")  # fmt: skip
+                relation = exponent_relation(fits) or f"{ratio:.2g} x specular_power"
+                said = (f" The highlights look like pow(..., {relation}) (pow(..., {fits[0]['fitted']:.3g}) where "
+                        f"specular_power is {fits[0]['case']:g}): use the exponent as it is given.")  # fmt: skip
             return f"{prefix}: the {item} term is {status}{minority or '.'}{said}"
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]
     if 2 * len(errors) >= len(failed):  # mostly broken renders: what broke comes first, and where, when it is few

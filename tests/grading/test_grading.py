@@ -605,7 +605,8 @@ def test_a_gouraud_highlight_with_another_exponent_is_told_its_exponent(tmp_path
         assert record["status"] == "failed" and record["diagnosis"]["terms"]["specular"] == "wrong", record
         said[name] = record["diagnosis"]
     assert said["plus-one"]["specular_power"] == {"case": s, "fitted": s + 1}
-    assert f"The highlight looks like pow(..., {s + 1:g}) where specular_power is {s:g}" in said["plus-one"]["sentence"]
+    assert (f"The highlight looks like pow(..., {s + 1:g}, which is specular_power + 1) where specular_power is {s:g}"
+            in said["plus-one"]["sentence"])
     assert said["hard-coded"]["specular_power"]["fitted"] == 32.0
     assert "specular_power" not in said["offset"] and "looks like pow" not in said["offset"]["sentence"]
 

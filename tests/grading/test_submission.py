@@ -1174,16 +1174,28 @@ def test_view_space_shaders_reading_the_world_eye_are_told_where_the_eye_is():
 
 
 def test_the_fitted_exponent_is_said_in_the_specular_item():
-    """A teacher's halved exponent: the fit was said in the Phong and light items, not in the specular one."""
-    records = []
-    for case, power in (("a", 25.0), ("b", 7.5)):
-        r = _record(case, "failed", ["point", "specular"], mistakes=[])
-        r["diagnosis"].update(terms={"ambient": "ok", "diffuse": "ok", "specular": "wrong"},
-                              specular_power={"case": power, "fitted": power / 2})  # fmt: skip
-        records.append(r)
-    assert rubric(records)["specular"]["feedback"] == (
-        "2 of 2 specular cases fail: the specular term is wrong. The highlights look like pow(..., 0.5 x "
-        "specular_power) (pow(..., 12.5) where specular_power is 25): use the exponent as it is given.")  # fmt: skip
+    """A teacher's halved exponent: the fit was said in the Phong and light items, not in the specular one. Another's
+    1.0 / specular_power was told "pow(..., 0.0017 x specular_power)", and "pow(..., 0)" in a case's sentence."""
+
+    def fitted(slip):
+        records = []
+        for case, power in (("a", 25.0), ("b", 7.5)):
+            r = _record(case, "failed", ["point", "specular"], mistakes=[])
+            r["diagnosis"].update(terms={"ambient": "ok", "diffuse": "ok", "specular": "wrong"},
+                                  specular_power={"case": power, "fitted": slip(power)})  # fmt: skip
+            records.append(r)
+        return rubric(records)["specular"]["feedback"]
+
+    assert fitted(lambda s: s / 2) == (
+        "2 of 2 specular cases fail: the specular term is wrong. The highlights look like pow(..., specular_power / "
+        "2) (pow(..., 12.5) where specular_power is 25): use the exponent as it is given.")  # fmt: skip
+    assert "look like pow(..., 1 / specular_power) (pow(..., 0.04) where specular_power is 25)" in fitted(lambda s: 1 / s)
+    assert "look like pow(..., 32 whatever specular_power is) (pow(..., 32)" in fitted(lambda s: 32.0)
+    assert "look like pow(..., 0.3 x specular_power) (pow(..., 7.5)" in fitted(lambda s: 0.3 * s)
+    from conformance.grading.diagnosis import sentence
+
+    said = sentence([], {"specular": "wrong"}, specular_power={"case": 24.0, "fitted": 1 / 24})
+    assert "The highlight looks like pow(..., 0.0417, which is 1 / specular_power) where specular_power is 24" in said
 
 
 def test_a_ruled_out_mistake_does_not_head_the_summary_row(tmp_path):
