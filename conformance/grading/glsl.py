@@ -193,8 +193,66 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
 
 
 def _without_directives(code: str) -> str:
-    """Blank out preprocessor lines (``#version 330 core``, a ``#define`` continued with ``\\``), which end in no ``;``."""
+    """Blank out preprocessor lines (``#version 330 core``, a ``#define`` continued with ``\\``), which end in no ``;``,
+    and the code the preprocessor leaves out (:func:`_inactive_lines`)."""
+    lines = code.split("\n")
+    for i in _inactive_lines(lines):
+        lines[i] = " " * len(lines[i])
+    code = "\n".join(lines)
     return re.sub(r"(?m)^[ \t]*#(?:[^\n]*\\\r?\n)*[^\n]*", lambda m: re.sub(r"[^\n]", " ", m.group(0)), code)
+
+
+_CONDITIONAL_DIRECTIVE = re.compile(r"[ \t]*#[ \t]*(if|ifdef|ifndef|elif|else|endif|define|undef)\b[ \t]*(.*)")
+# what a desktop GL compiler defines before the first line (GL_ES is not: #ifdef GL_ES blocks are WebGL's)
+_PREDEFINED = {"__LINE__", "__FILE__", "__VERSION__", "GL_core_profile", "GL_compatibility_profile"}
+
+
+def _condition(kind: str, expression: str, defined: set[str]) -> bool | None:
+    """The value of an ``#if``/``#ifdef``/``#ifndef``/``#elif`` condition where it is a number or ``[!]defined``
+    of a name, else None (unknown: its code is read, as before)."""
+    expression = expression.strip()
+    if kind in ("ifdef", "ifndef"):
+        name = expression.split()[0] if expression.split() else ""
+        return (name in defined) == (kind == "ifdef") if name else None
+    if re.fullmatch(r"\d+[uU]?", expression):
+        return int(expression.rstrip("uU")) != 0
+    if m := re.fullmatch(r"(!?)\s*defined\s*(?:\(\s*(\w+)\s*\)|(\w+))", expression):
+        return ((m.group(2) or m.group(3)) in defined) != bool(m.group(1))
+    return None
+
+
+def _inactive_lines(lines: list[str]):
+    """The indices of the lines (of comment-free code) that conditional compilation leaves out: ``#if 0`` ...
+    ``#endif``, the other branch of ``#if 1`` ... ``#else``, ``#ifdef GL_ES``, ``#ifndef`` of a name the file
+    defines. A condition it cannot evaluate (``#if __VERSION__ >= 330``) keeps every branch (a teacher's
+    ``#if 0`` around a declaration had the directional-light cases judged, and failed, as "never used")."""
+    # stack: (enclosing active, this branch active, a branch was surely taken); an unknown branch may be taken or
+    # not, so the branches after it stay active until one surely is
+    defined, stack = set(_PREDEFINED), []
+    for i, line in enumerate(lines):
+        active = all(entry[1] for entry in stack)
+        m = _CONDITIONAL_DIRECTIVE.match(line)
+        if m is None:
+            if not active:
+                yield i
+            continue
+        kind, rest = m.groups()
+        if kind in ("if", "ifdef", "ifndef"):
+            value = _condition(kind, rest, defined) if active else False
+            stack.append((active, value is not False, value is True))
+        elif kind == "elif" and stack:
+            outer, _, taken = stack[-1]
+            value = None if not outer else (False if taken else _condition("if", rest, defined))
+            stack[-1] = (outer, outer and not taken and value is not False, taken or value is True)
+        elif kind == "else" and stack:
+            outer, _, taken = stack[-1]
+            stack[-1] = (outer, outer and not taken, True)
+        elif kind == "endif" and stack:
+            stack.pop()
+        elif active and kind in ("define", "undef") and rest.split():
+            name = re.match(r"\w+", rest)
+            if name:
+                (defined.add if kind == "define" else defined.discard)(name.group(0))
 
 
 def _qualifier_prefix(text: str) -> bool:
@@ -308,7 +366,7 @@ def names_in_code(sources) -> set[str]:
     """The names code in ``sources`` uses: not in a comment or a preprocessor line, not in a declaration (a
     statement whose storage keyword has only qualifiers before it), not the members of an interface block or a
     struct, not a member access (``material.Ka``). One pass, linear in the source, statement by statement, like
-    :func:`declarations`. A name used only through a macro, or in an ``#if 0`` block, is not told apart."""
+    :func:`declarations`. A name used only through a macro is not told apart."""
     names = set()
     for source in sources:
         code = _without_directives(strip_comments(source))

@@ -492,6 +492,12 @@ def test_skips_say_why(tmp_path):
     assert backend.supports(directional, "mesh").startswith("the shader declares no uniform for directional lights")
     assert backend.supports(CASE, "mesh") is None
     backend.close()
+    # the declaration in a block the preprocessor leaves out (a teacher's #if 0) is none
+    (folder / "phong.frag").write_text(REF_FRAG.replace("uniform vec3 light_dir;", "#if 0\nuniform vec3 light_dir;\n#endif")
+                                       .replace("light_dir != vec3(0) ? -normalize(light_dir) : ", ""))  # fmt: skip
+    backend = GLBackend(shaders=folder)
+    assert backend.supports(directional, "mesh").startswith("the shader declares no uniform for directional lights")
+    backend.close()
 
 
 def test_a_texture_beyond_the_drivers_largest_is_skipped_with_the_reason():

@@ -33,6 +33,23 @@ def test_declarations_with_initializers_layouts_and_lists():
     }
 
 
+def test_code_the_preprocessor_leaves_out_declares_nothing():
+    """A teacher's light_dir inside #if 0 was read as declared and unused, so the directional cases were judged and
+    failed ("never use light_dir"); with the lines deleted they are skipped. Conditions that are a number or
+    [!]defined(NAME) are evaluated, anything else keeps every branch."""
+    lines = ["#version 330 core", "#if 0", "uniform vec3 light_dir;", "#endif", "uniform vec3 light_pos;",
+             "#ifdef GL_ES", "uniform float es;", "#else", "uniform float desktop;", "#endif",
+             "#define USE_X", "#ifndef USE_X", "uniform float not_x;", "#elif 1", "uniform float elif_one;",
+             "#endif", "#if __VERSION__ >= 330", "uniform float unknown;", "#else",
+             "uniform float unknown_else;", "#endif", "#if 0", "#if 1", "uniform float nested;", "#endif",
+             "#else", "uniform float else_on;", "#endif", "#if 1", "uniform float one;", "#elif 1",
+             "uniform float never;", "#endif", "void main() {}"]  # fmt: skip
+    source = "\n".join(lines)
+    found = {d.name: d.line for d in declarations(source)}
+    assert found == {"light_pos": 5, "desktop": 9, "elif_one": 15, "unknown": 18, "unknown_else": 20, "else_on": 27,
+                     "one": 30}  # fmt: skip
+
+
 def test_compile_logs_name_the_file_and_line():
     mesa = "GLSL Compiler failed\n\nfragment_shader\n=============\n0:12(5): error: `Kx' undeclared\n"
     nvidia = "vertex_shader\n=====\n0(7) : error C1008: undefined variable \"Kx\"\n"
