@@ -122,8 +122,9 @@ def _paint(image, tolerance, mask, pix, shade) -> None:
         _mark(mask, p[sh.light_undefined], "light-at-surface")
 
 
-def _with_sample_position(tolerance: np.ndarray, image: np.ndarray, coverage: np.ndarray) -> np.ndarray:
-    """``tolerance + sample_position_tolerance(image)``, evaluated around the covered pixels only.
+def _with_sample_position(tolerance: np.ndarray, image: np.ndarray, coverage: np.ndarray,
+                          owner: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """``tolerance + sample_position_tolerance(image, owner=owner)``, evaluated around the covered pixels only.
 
     The term is built from differences between 4-neighbours, so it is 0 wherever a pixel
     and its neighbours are the constant background: farther than one pixel from the
@@ -139,7 +140,7 @@ def _with_sample_position(tolerance: np.ndarray, image: np.ndarray, coverage: np
         return slice(max(first - 2, 0), min(last + 3, size))
 
     box = grown(rows[0], rows[-1], coverage.shape[0]), grown(cols[0], cols[-1], coverage.shape[1])
-    sample_position_tolerance(image[box], out=tolerance[box])
+    sample_position_tolerance(image[box], out=tolerance[box], owner=None if owner is None else owner[box])
     return tolerance
 
 
@@ -246,7 +247,12 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     sliver_pix, sliver_err = sliver_pix[sliver_err < 1.0], sliver_err[sliver_err < 1.0]
     before = tolerance[sliver_pix]  # a copy: the sample-position term is what is added next
     image = image.reshape(H, W, 3)
-    tolerance = _with_sample_position(tolerance.reshape(H, W, 3), image, coverage.reshape(H, W)).reshape(-1, 3)
+    # Each pixel's slope from its own triangle, where its colour is smooth inside it: not in flat shading (each
+    # triangle one colour: the differences across edges are jumps that coverage decides), nor under a nearest-
+    # filtered texture (its texels' borders jump inside a triangle: item 6's mask reason, no slope).
+    smooth = scene.shading != "flat" and (scene.texture.is_white or scene.texture.filter != "nearest")
+    owner = r.owner.reshape(H, W) if smooth else None
+    tolerance = _with_sample_position(tolerance.reshape(H, W, 3), image, coverage.reshape(H, W), owner).reshape(-1, 3)
     # item 7f: a thin triangle's interpolation is off by sliver_err px, where the term assumed SAMPLE_POSITION_ERR
     tolerance[sliver_pix] += (tolerance[sliver_pix] - before) * (sliver_err / SAMPLE_POSITION_ERR - 1.0)[:, None]
     return Expectation(

@@ -413,13 +413,18 @@ def lighting_tolerance(terms, material, light, eps_dir=None) -> tuple[np.ndarray
     return tol, guard_ambiguous, guard_specular
 
 
-def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None, owner: np.ndarray | None = None
+                              ) -> np.ndarray:  # fmt: skip
     """``SAMPLE_POSITION_ERR * (|dC/dx| + |dC/dy|)`` per channel (item 7b of the model).
 
-    Each derivative is the smaller of the forward and backward differences, so a
-    pixel next to a discontinuity takes the slope of its smooth side; border pixels
-    take their one neighbour's. With ``out`` (the shape of ``image``), the term is
-    added to it and ``out`` returned.
+    Each derivative is the difference to a neighbour drawn by the same triangle (``owner``, (H, W): the
+    triangle of each pixel, -1 for the background), the smaller of the two where both are, so a pixel next to
+    an edge or the outline takes the slope of its own triangle; where neither is, the larger of the two (its own
+    slope is not in the image: a triangle a pixel across); without ``owner`` (the analytic surface, whose only
+    edge is the outline), the smaller of the two; border pixels take their one neighbour's. The smaller of the two alone took the gentler
+    side of an edge: a case reviewer's ray tracer sampling 2^-12 px off the centres, as docs/backends.md
+    allows, failed the Gouraud cases at triangle edges by 1.2-1.5x, where the pixel's own triangle is 4-25
+    times steeper. With ``out`` (the shape of ``image``), the term is added to it and ``out`` returned.
     """
     image = np.asarray(image, dtype=np.float64)
     out = np.zeros(image.shape) if out is None else out
@@ -430,15 +435,15 @@ def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None) 
     for a in range(0, H, step):
         b = min(a + step, H)
         lo, hi = max(a - 1, 0), min(b + 1, H)
-        out[a:b] += _sample_position_rows(image[lo:hi])[a - lo : b - lo]
+        out[a:b] += _sample_position_rows(image[lo:hi], None if owner is None else owner[lo:hi])[a - lo : b - lo]
     return out
 
 
-def _sample_position_rows(image: np.ndarray) -> np.ndarray:
+def _sample_position_rows(image: np.ndarray, owner: np.ndarray | None = None) -> np.ndarray:
     """:func:`sample_position_tolerance` of a whole (h, w, ...) array."""
 
-    def at(axis, sl):
-        return tuple(sl if a == axis else slice(None) for a in range(image.ndim))
+    def at(axis, sl, ndim=image.ndim):
+        return tuple(sl if a == axis else slice(None) for a in range(ndim))
 
     def smooth_slope(axis, out):
         if image.shape[axis] < 2:
@@ -446,7 +451,18 @@ def _sample_position_rows(image: np.ndarray) -> np.ndarray:
             return out
         d = np.subtract(image[at(axis, slice(1, None))], image[at(axis, slice(None, -1))])
         np.abs(d, out=d)
-        np.minimum(d[at(axis, slice(None, -1))], d[at(axis, slice(1, None))], out=out[at(axis, slice(1, -1))])
+        back, ahead, inner = d[at(axis, slice(None, -1))], d[at(axis, slice(1, None))], out[at(axis, slice(1, -1))]
+        np.minimum(back, ahead, out=inner)
+        if owner is not None:  # the neighbour in the pixel's own triangle, where only one of the two is
+            same = owner[at(axis, slice(1, None), 2)] == owner[at(axis, slice(None, -1), 2)]
+            same_back, same_ahead = same[at(axis, slice(None, -1), 2)], same[at(axis, slice(1, None), 2)]
+            only_back, only_ahead = same_back & ~same_ahead, same_ahead & ~same_back
+            inner[only_back] = back[only_back]
+            inner[only_ahead] = ahead[only_ahead]
+            # a pixel with neither (a triangle one pixel across, at the outline) shows no slope of its own: the
+            # larger difference, across its edge (the reviewer's last pixels, 1.2x over, were such)
+            alone = ~same_back & ~same_ahead
+            inner[alone] = np.maximum(back[alone], ahead[alone])
         out[at(axis, slice(0, 1))], out[at(axis, slice(-1, None))] = d[at(axis, slice(0, 1))], d[at(axis, slice(-1, None))]
         return out
 

@@ -406,3 +406,20 @@ def test_the_clipper_slivers_of_the_plane_seen_from_above_lie_on_its_diagonal():
     assert len(rows) == 256 and np.array_equal(rows, cols)
     clip = np.c_[drawn_mesh(case.scene).positions, np.ones(4)] @ mvp_matrix(case.scene).T
     assert 3.5 < max(e for _, e in clip_slivers(clip[drawn_mesh(case.scene).triangles], 256, 256)) < 4.0
+
+
+def test_the_sample_position_slope_is_that_of_the_pixels_own_triangle():
+    """A case reviewer's ray tracer sampling 2^-12 px off the centres (docs/backends.md allows it) failed the Gouraud
+    cases at triangle edges by 1.2-1.5x: the smaller difference to a neighbour took the gentler triangle's slope.
+    Computed by hand: each pixel of one row, u = 2^-12."""
+    from reference_impl.tolerance import SAMPLE_POSITION_ERR, sample_position_tolerance
+
+    row = np.array([0.0, 0.1, 0.2, 0.21, 0.22, 0.5, 0.9])[None, :, None]  # (1, 7, 1)
+    owner = np.array([[0, 0, 0, 1, 1, 2, 3]])
+    slope = sample_position_tolerance(row, owner=owner)[0, :, 0] / SAMPLE_POSITION_ERR
+    # pixel 2 takes 0.1 from its own triangle's side, not the 0.01 across the edge; pixel 5, alone in its triangle,
+    # the larger of its two differences (0.4, not 0.28)
+    np.testing.assert_allclose(slope, [0.1, 0.1, 0.1, 0.01, 0.01, 0.4, 0.4], atol=1e-12)
+    # without the triangles: the smaller difference everywhere, as for the analytic surface
+    np.testing.assert_allclose(sample_position_tolerance(row)[0, :, 0] / SAMPLE_POSITION_ERR,
+                               [0.1, 0.1, 0.01, 0.01, 0.01, 0.28, 0.4], atol=1e-12)  # fmt: skip
