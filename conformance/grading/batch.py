@@ -210,7 +210,8 @@ def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
             for i in items:
                 if rub.get(i, {}).get("feedback") and rub[i]["score"] is not None:
                     text = rub[i]["feedback"]
-                    said = text.split(" cases fail", 1)[-1].lstrip(":;. ")
+                    # what follows "N of M x cases fail": its ": " or "; " (not a path's "../")
+                    said = re.sub(r"^[:;.]? *", "", text.split(" cases fail", 1)[-1])
                     by_text.setdefault(said.removeprefix("each: "), []).append(i)
             feedback = " | ".join(f"{', '.join(names)}: {text}" for text, names in by_text.items())
             w.writerow([

@@ -192,11 +192,15 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
                 terms[term] = "wrong"
                 notes.append(f"The shaders never use {_multiply_by(term, names)}.")
     spoils = {m.id: m.terms for m in MISTAKES}
+    # nor the eye taken from a view matrix by shaders that read none for it (a teacher's Ks inside the pow and
+    # swapped reflect() arguments were named eye-from-view-matrix, with no view uniform declared)
+    no_view = not any(n in declared for n in profile.uniforms["view"])
     # A mistake in how a term is written cannot be made by shaders that do not write it (a teacher's ambient-only
     # shaders were told their directional light pointed the wrong way): only its being missing can.
     mistakes = [dict(m) for m in diagnosis.get("mistakes", [])
                 if not (spoils.get(m["id"]) and set(spoils[m["id"]]) <= absent
-                        and m["id"] not in {f"missing-{t}" for t in absent})]  # fmt: skip
+                        and m["id"] not in {f"missing-{t}" for t in absent})
+                and not (m["id"] == "eye-from-view-matrix" and no_view)]  # fmt: skip
     for m in mistakes:
         role, fix = _PRESENT_BUT_UNSEEN.get(m["id"], (None, None))
         if role and not unused(role):

@@ -121,6 +121,8 @@ def load_submission(folder: str | Path) -> Submission:
             elif vert.is_file() != frag.is_file() or entry:
                 missing = frag if vert.is_file() else vert
                 raise SubmissionError(_missing_half(root, toml_path, mode, entry, missing, vert, frag))
+            elif near := _misnamed_pair(root, mode):  # meant as the mode's shaders: told, not skipped in silence
+                raise SubmissionError(f"{root}: no {mode}.vert and {mode}.frag{near}")
         except SubmissionError as exc:
             broken[mode] = str(exc)
     if not programs:
@@ -137,6 +139,17 @@ def _other_case(root: Path, expected: set[str] | None = None) -> str:
     found = sorted(p.name for p in root.iterdir() if p.name.lower() in expected and p.name not in expected)
     return (f"; found {', '.join(found)}: file names are case-sensitive, rename {'them' if len(found) > 1 else 'it'} "
             f"{', '.join(n.lower() for n in found)}") if found else ""
+
+
+def _misnamed_pair(root: Path, mode: str) -> str:
+    """What looks meant as ``mode``'s shaders under other names (``Phong.vert``, ``phong.vs``, ``phong.vert `` with a
+    trailing space: a teacher's was graded 100 % on its other modes, the Phong cases skipped unsaid), or ""."""
+    names = {f"{mode}.vert", f"{mode}.frag"}
+    found = sorted(p.name for p in root.iterdir() if p.name.strip().lower() in names and p.name not in names)
+    if {n.strip().lower() for n in found} == names:  # both halves: a pair meant as this mode's (a leftover is not)
+        return f"; found {', '.join(repr(n) for n in found)}: rename them {', '.join(sorted(names))}"
+    vertex, fragment = (_other_name(root, mode, key, set()) for key in ("vertex", "fragment"))
+    return vertex + fragment if vertex and fragment else ""
 
 
 def _other_extension(root: Path) -> str:

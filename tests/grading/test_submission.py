@@ -250,6 +250,34 @@ def test_summary_of_a_submission_that_does_not_compile_heads_with_the_message(tm
     assert csv_row["ambient"] == ""  # not graded: a compile error shows nothing of the terms
 
 
+def test_the_csv_feedback_keeps_a_path_that_starts_with_dots(tmp_path):
+    """A teacher's feedback of a missing file read "/subs/b03/phong.frag" in summary.csv: ".." had been stripped."""
+    reason = "../subs/b03/phong.frag is missing"
+    records = [_record(c, "error", ["point", "ambient"], reason=reason) for c in "ab"]
+    folder = tmp_path / "b03"
+    folder.mkdir()
+    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
+    _, csv_path = write_summary([_row("b03", folder, None)], tmp_path)
+    (csv_row,) = csv.DictReader(csv_path.open())
+    assert csv_row["feedback"] == "point light: ../subs/b03/phong.frag is missing", csv_row["feedback"]
+
+
+def test_a_pair_meant_as_a_modes_shaders_under_other_names_is_told(tmp_path):
+    """A teacher's phong.vert and phong.frag with a trailing space were graded 100 % on Gouraud and flat, the Phong
+    cases skipped with no word why; a leftover file of one stage is no such pair."""
+    folder = _submission(tmp_path)
+    for name in ("gouraud.vert", "gouraud.frag"):
+        (folder / name).write_text((REFERENCE / name).read_text())
+    for name in ("phong.vert", "phong.frag"):
+        (folder / name).rename(folder / f"{name} ")
+    sub = load_submission(folder)
+    assert list(sub.programs) == ["gouraud"]
+    assert sub.broken["phong"].endswith("found 'phong.frag ', 'phong.vert ': rename them phong.frag, phong.vert")
+    (folder / "phong.frag ").unlink()
+    (folder / "phong.vert ").rename(folder / "phong_old.vert")
+    assert "phong" not in load_submission(folder).broken
+
+
 @pytest.mark.parametrize("content, message", [
     (b"  \n", "empty; a shader needs at least a main()"),
     (b"\x7fELF\x00\x01", "not text (it holds NUL bytes)"),
@@ -388,6 +416,23 @@ def test_nothing_drawn_stays_the_diagnosis_when_the_terms_are_checked():
     scores = rubric(records)  # like a render that broke: the terms are not graded, the light and mode are
     assert scores["ambient"]["score"] is None and scores["ambient"]["feedback"].startswith("not graded")
     assert scores["point light"]["score"] == scores["Phong"]["score"] == 0.0
+
+
+def test_the_eye_from_a_view_matrix_is_not_named_for_shaders_that_read_none():
+    """A teacher's Ks inside the pow, and swapped reflect() arguments, were named eye-from-view-matrix by shaders
+    that declare no view uniform."""
+    from conformance.cases import load_case
+    from conformance.grading.grade import _what_the_shaders_use
+    from conformance.grading.profiles import load_profile
+
+    case = load_case(Path(__file__).resolve().parents[2] / "cases" / "05_sphere_phong.toml")
+    named = {"id": "eye-from-view-matrix", "description": "the eye from view", "fix": "use eye_pos"}
+    found = {"mistakes": [named], "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}, "sentence": "old"}
+    uniforms = {"Ka", "Kd", "Ks", "La", "Ld", "Ls", "eye_pos", "light_pos", "specular_power", "world", "MVP"}
+    told = _what_the_shaders_use(case, found, {}, load_profile("elte"), uniforms)
+    assert told["mistakes"] == [] and told["sentence"].startswith("The specular term is wrong"), told
+    kept = _what_the_shaders_use(case, found, {}, load_profile("elte"), uniforms | {"view"})
+    assert [m["id"] for m in kept["mistakes"]] == ["eye-from-view-matrix"]
 
 
 def test_a_difference_no_display_shows_is_said_to_be_one():
