@@ -204,7 +204,8 @@ FLOAT32_SQUARABLE = geometry.FLOAT32_SQUARABLE
 def _check_magnitude(path, where: str, v: np.ndarray, direction: bool = False) -> np.ndarray:
     """Refuse a vector a GPU cannot ``dot`` with itself in float32 (``normalize`` then gives 0 or NaN on every
     backend, the reference's float32 included: a reviewer's light at 1e20 failed them all)."""
-    length = float(np.linalg.norm(v))
+    largest = float(np.max(np.abs(v), initial=0.0))
+    length = largest * float(np.linalg.norm(np.asarray(v) / largest)) if largest > 0 else 0.0  # |1e-200| squares to 0
     if length > FLOAT32_SQUARABLE:
         raise CaseError(path, where, f"has length {length:.3g}, beyond what float32 can square (1e18)",
                         "scale the scene down")  # fmt: skip
@@ -222,7 +223,8 @@ _FIELD_EXAMPLES = {"eye": "[0.0, 1.0, 3.0]", "target": "[0.0, 0.0, 0.0]", "fov_y
                    "Ka": "[0.1, 0.1, 0.1]", "Kd": "[0.7, 0.7, 0.7]", "Ks": "[0.5, 0.5, 0.5]", "La": "[0.2, 0.2, 0.2]",
                    "Ld": "[0.8, 0.8, 0.8]", "Ls": "[0.8, 0.8, 0.8]", "description": '"what mistake this case catches"',
                    "tags": '["sphere", "diffuse"]', "shading": '"phong"', "kind": '"..."',
-                   "background": "[0.0, 0.0, 0.0]"}  # fmt: skip
+                   "background": "[0.0, 0.0, 0.0]", "scale": "[1.0, 1.0, 1.0]", "translate": "[0.0, 0.0, 0.0]",
+                   "rotate_axis": "[0.0, 1.0, 0.0]", "extra_abs": "0.0", "masked_share_cap": "0.1"}  # fmt: skip
 
 
 def _unquoted(value, kind) -> str | None:
@@ -401,9 +403,17 @@ def _surface(path, data):
     scale = r.get("scale", np.ones(3))
     if np.any(scale == 0):
         raise CaseError(path, "[object] scale", "a zero scale flattens the object", "use non-zero factors")
+    # worldIT scales a unit normal by 1 / s: beyond 1e18 float32 cannot square it, and normalize gives 0 (a case
+    # reviewer's plane scaled by 1e-20 in y failed on every backend, the lab's shaders told normal-inward)
+    if (far := float(np.max(np.abs(scale)))) > FLOAT32_SQUARABLE or float(np.min(np.abs(scale))) < 1 / FLOAT32_SQUARABLE:
+        factor = far if far > FLOAT32_SQUARABLE else float(np.min(np.abs(scale)))
+        raise CaseError(path, "[object] scale", f"has a factor of {factor:.3g}: a GPU's float32 cannot square the "
+                        "positions or normals it makes (factors from 1e-18 to 1e18)",
+                        "use factors within 1e-18 to 1e18 (scale the scene instead)")  # fmt: skip
     axis = r.get("rotate_axis", np.array([0.0, 1.0, 0.0]))
     if not np.any(axis):
         raise CaseError(path, "[object] rotate_axis", "is the zero vector", "write rotate_axis = [0.0, 1.0, 0.0]")
+    _check_magnitude(path, "[object] rotate_axis", axis, direction=True)  # normalised to build the rotation
     translate = _check_magnitude(path, "[object] translate", r.get("translate", np.zeros(3)))
     world = geometry.model_matrix(translate, axis, r.get("rotate_deg", 0.0), scale)
     return surface, world, referenced, has_uvs

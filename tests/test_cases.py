@@ -123,6 +123,15 @@ def test_the_good_file_loads(tmp_path):
     (edited('shading = "phong"', 'shading = "Gouraud"'), "shading", r"'Gouraud' is not one of.*Fix: write shading = \"gouraud\""),
     (GOOD + '\n[texture]\nkind = "checker"\nwrap = "clamp_to_edge"\n', r"\[texture\] wrap", r"Fix: write wrap = \"clamp\""),
     (edited("Ld = [0.8, 0.8, 0.8]", "Ld = 0.9"), r"\[light\] Ld", r"Fix: write Ld = \[0\.9, 0\.9, 0\.9\]"),
+    # a case reviewer's: a plane scaled by 1e-20 failed on every backend (worldIT makes its normal 1e20 long), a
+    # rotation axis of 1e-200 made the world matrix NaN (its length had squared to 0), and NaN factors were told to
+    # write a zero scale
+    (edited("stacks = 8", "stacks = 8\nscale = [1.0, 1e-20, 1.0]").replace('"phong"]', '"phong", "nonuniform-scale"]'),
+     r"\[object\] scale", r"has a factor of 1e-20.*Fix: use factors within 1e-18 to 1e18"),
+    (edited("stacks = 8", "stacks = 8\nrotate_axis = [1e-200, 0.0, 0.0]\nrotate_deg = 30.0"), r"\[object\] rotate_axis",
+     r"has length 1e-200, too short for float32 to normalise"),
+    (edited("stacks = 8", "stacks = 8\nscale = [nan, 1.0, 1.0]"), r"\[object\] scale",
+     r"Fix: write scale = \[1\.0, 1\.0, 1\.0\]"),
     (edited('shading = "phong"', 'shading = "phong"\nbackground = [0.5, 0.5, 0.5, 1.0]'), "background",
      r"Fix: write background = \[0\.5, 0\.5, 0\.5\]"),
     (GOOD + '\n[tolerance]\nmasked_share_cap = 1.5\nreason = "r"\n', r"\[tolerance\] masked_share_cap", r"got 1\.5"),
