@@ -476,6 +476,45 @@ def fit_term_factor(submission_term: np.ndarray, reference_term: np.ndarray, ren
     return float(median)
 
 
+_LIGHT_COLOURS = {"ambient": ("La", "Ka"), "diffuse": ("Ld", "Kd"), "specular": ("Ls", "Ks")}
+
+
+def fit_light_channel(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged,
+                      light_colour) -> int | None:  # fmt: skip
+    """The channel ``k`` of a coloured light whose value the submission's term takes in every channel, if it does.
+
+    A term is linear in its light's colour ``L`` channel by channel, so one written with ``L.r`` (a float where
+    the lab multiplies by the vec3) is ``L[k] / L[c]`` times the model's in channel ``c``, whatever the texture
+    (a teacher's ``Ls.r * Ks`` passed every case while the lights were grey). As :func:`fit_term_factor`: per
+    channel, the middle 90 % of ``sub / ref`` within :data:`FACTOR_SPREAD` of its median, on 50 values at least,
+    the render not clipped; each median within 2 % of ``L[k] / L[c]``.
+    """
+    colour = np.asarray(light_colour, dtype=np.float64)
+    if colour.min() <= 0 or np.ptp(colour) < 0.05 * colour.max():  # grey: any channel is the colour
+        return None
+    use = judged & ~np.any(np.asarray(rendered, dtype=np.float64) >= 0.999, axis=-1)
+    medians = []
+    for c in range(3):
+        ref, sub = reference_term[use][:, c], submission_term[use][:, c]
+        keep = ref > 1e-3
+        if keep.sum() < 50:
+            return None
+        low, median, high = np.percentile(sub[keep] / ref[keep], [5, 50, 95])
+        if median <= 0 or high - low > 2 * FACTOR_SPREAD * median:
+            return None
+        medians.append(median)
+    for k in range(3):
+        if all(abs(m / (colour[k] / colour[c]) - 1) < 0.02 for c, m in enumerate(medians)):
+            return k
+    return None
+
+
+def _light_channel_said(term: str, channel: int) -> str:
+    light, coefficient = _LIGHT_COLOURS[term]
+    return (f"The {term} light is the same in every channel, {light}.{'rgb'[channel]}: {light} is a colour, "
+            f"multiply by the whole vec3 ({light} * {coefficient}).")
+
+
 def _factor_said(term: str, factor: float, specular_power: float) -> str:
     known = {1 / np.pi: "1/pi: physically based shading divides diffuse light by pi",
              (specular_power + 2) / (2 * np.pi): "(s + 2) / (2 pi): the normalisation of physically based Phong",
@@ -686,11 +725,22 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         power = fit_specular_power(case.scene, *contributions["specular"], judged, expected)
         if power is not None:
             found["specular_power"] = {"case": float(case.scene.material.specular_power), "fitted": power}
+    channels = {}
+    for term, status in terms.items() if not mistakes and not texture_only else ():
+        if status == "wrong" and term in contributions:
+            light = getattr(case.scene.light, _LIGHT_COLOURS[term][0])
+            if (channel := fit_light_channel(*contributions[term], rendered, judged, light)) is not None:
+                channels[term] = channel
+    if channels:
+        found["light_channel"] = {term: "rgb"[k] for term, k in channels.items()}
+        notes += [_light_channel_said(t, k) for t, k in channels.items()]
+        found["notes"] = notes
     factors = {}
     # untextured cases only: a texture varies a term that is the same everywhere without it (a plane under a
     # directional light), and any wrong value of it would fit
     for term, status in terms.items() if not mistakes and not texture_only and case.scene.texture.is_white else ():
-        if status == "wrong" and term in contributions and not (term == "specular" and "specular_power" in found):
+        if status == "wrong" and term in contributions and term not in channels and not (
+                term == "specular" and "specular_power" in found):  # fmt: skip
             factor = fit_term_factor(*contributions[term], rendered, judged)
             if factor is not None:
                 factors[term] = factor

@@ -611,6 +611,20 @@ def test_a_gouraud_highlight_with_another_exponent_is_told_its_exponent(tmp_path
     assert "specular_power" not in said["offset"] and "looks like pow" not in said["offset"]["sentence"]
 
 
+def test_a_light_colour_taken_as_one_channel_is_told_so(tmp_path):
+    """A teacher's Ls.r * Ks passed every case while the lights were grey; case 19's highlight is coloured, and the
+    submission is told which channel it took. A term off by one factor in every channel is no such thing."""
+    cases = [c for c in CASES if c.name == "19_wide_viewport"]
+    folder = _edited(tmp_path, "ls-r", {"specular = Ls * Ks * si;": "specular = Ls.r * Ks * si;"})
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "failed" and record["diagnosis"]["light_channel"] == {"specular": "r"}, record
+    assert ("The specular light is the same in every channel, Ls.r: Ls is a colour, multiply by the whole vec3 "
+            "(Ls * Ks).") in record["diagnosis"]["sentence"]
+    folder = _edited(tmp_path, "half", {"specular = Ls * Ks * si;": "specular = 0.5 * Ls * Ks * si;"})
+    (record,) = _grade(folder, tmp_path / "out2", cases, terms=True)["records"]
+    assert "light_channel" not in record["diagnosis"] and "times the model's everywhere" in record["diagnosis"]["sentence"]
+
+
 def test_a_reference_that_breaks_costs_the_student_nothing(tmp_path, monkeypatch):
     """A diff reviewer's: the suite's own failure on a case made an error record, which counted against the
     submission's mode and light. In grading it is a skip, with the reason."""
