@@ -64,6 +64,7 @@ class Case:
     masked_share_cap: float = DEFAULT_MASKED_SHARE_CAP
     extra_tolerance: float = 0.0
     tolerance_reason: str = ""  # why masked_share_cap or extra_tolerance differ from the defaults
+    files: tuple[Path, ...] = ()  # the files it refers to (a mesh, a texture image)
 
     def tolerance_override(self) -> dict | None:
         """The case's ``[tolerance]`` table with its written reason where it departs from the defaults, else None."""
@@ -300,7 +301,8 @@ def load_case(path: str | Path) -> Case:
     if extra < 0:
         raise CaseError(path, "[tolerance] extra_abs", f"must be >= 0, got {extra!r}",
                         "write the absolute widening, such as 0.002")  # fmt: skip
-    return Case(path.stem, path, description, tags, scene, _hash(path, referenced), cap, extra, reason)
+    return Case(path.stem, path, description, tags, scene, _hash(path, referenced), cap, extra, reason,
+                tuple(Path(f) for f in referenced))  # fmt: skip
 
 
 def read_scene(path: Path, data: dict) -> tuple[Scene, list]:

@@ -364,7 +364,7 @@ def _grade(args) -> int:
               f"{'is not' if given == 1 else 'is'} a submission folder (a folder with phong.vert and phong.frag)",
               file=sys.stderr)  # fmt: skip
         return 2
-    if _no_cases(args):
+    if _cases(args) is None:  # every bad case file said before any submission is graded
         return 2
     from conformance.grading.profiles import load_profile
 

@@ -247,6 +247,25 @@ def archive_problem(path: Path) -> str | None:
             "hold phong.vert and phong.frag")  # fmt: skip
 
 
+def _snapshot(cases_dir: Path, case_globs, snapshot: Path) -> Path:
+    """A copy of ``cases_dir`` in ``snapshot``, with the files its cases refer to outside it at the same place
+    relative to it (a case reviewer's mesh at ../../suite/cases/meshes/torus.obj ran in ``run`` and crashed every
+    submission of a batch); returns where the cases' copy is."""
+    from conformance.cases import load_cases
+
+    shutil.rmtree(snapshot, ignore_errors=True)
+    folder = cases_dir.resolve()
+    outside = sorted({f.resolve() for c in load_cases(cases_dir, case_globs) for f in c.files
+                      if not f.resolve().is_relative_to(folder)})  # fmt: skip
+    root = Path(os.path.commonpath([folder, *outside])) if outside else folder
+    copy = snapshot / folder.relative_to(root)
+    shutil.copytree(folder, copy, symlinks=False)
+    for f in outside:
+        (snapshot / f.relative_to(root)).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(f, snapshot / f.relative_to(root))
+    return copy
+
+
 def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, timeout=20.0, profile="elte", quiet=False,
                 archives=()) -> int:  # fmt: skip
     """Grade each submission folder in its own process; ``archives`` (packed submissions) get a row that says so."""
@@ -256,10 +275,7 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
     # Every submission is graded on the cases as they were when the batch began: a case edited meanwhile (a
     # reviewer's batch graded some submissions on 18 cases, the rest on 19) must not make two columns of one
     # summary mean different things.
-    snapshot = out_dir / ".cases"
-    shutil.rmtree(snapshot, ignore_errors=True)
-    shutil.copytree(cases_dir, snapshot, symlinks=False)
-    cases_dir = snapshot
+    cases_dir = _snapshot(Path(cases_dir), case_globs, out_dir / ".cases")
     n_cases = len(discover(cases_dir, case_globs))
     limit = timeout * RENDERS_PER_CASE * n_cases + 120  # a safety net around the per-render limits
     names = _unique_names(list(submissions) + list(archives))

@@ -1287,3 +1287,21 @@ def test_lines_ended_by_a_carriage_return_alone_are_lines():
         (folder / "phong.frag").write_bytes(text.encode())
         read = load_submission(folder).programs["phong"].fragment_source
         assert "\r" not in read and {"eye_pos", "fs_out_col"} <= {d.name for d in declarations(read)}
+
+
+def test_the_batchs_copy_of_the_cases_keeps_the_files_they_refer_to_outside_their_folder(tmp_path):
+    """A case reviewer's mesh at ../../suite/cases/meshes/torus.obj ran in `run`, and crashed every submission of a
+    batch: only the case folder had been copied."""
+    from conformance.cases import load_cases
+    from conformance.grading.batch import _snapshot
+
+    (tmp_path / "shared").mkdir()
+    (tmp_path / "shared" / "torus.obj").write_bytes((ROOT / "cases" / "meshes" / "torus.obj").read_bytes())
+    folder = tmp_path / "mine" / "cases"
+    folder.mkdir(parents=True)
+    text = (ROOT / "cases" / "14_mesh_torus.toml").read_text()
+    (folder / "torus.toml").write_text(text.replace('file = "meshes/torus.obj"', 'file = "../../shared/torus.obj"'))
+    copy = _snapshot(folder, None, tmp_path / "out" / ".cases")
+    (case,) = load_cases(copy)
+    assert copy.is_relative_to(tmp_path / "out" / ".cases") and case.files[0].is_relative_to(tmp_path / "out")
+    assert case.hash == load_cases(folder)[0].hash
