@@ -105,8 +105,9 @@ def _row(name: str, folder: Path, problem: str | None) -> dict:
         top = sentences.most_common(1)[0][0] if sentences else None
         # where the failures are confined says more than a sentence that blames every term (a teacher's .bgr
         # texture was headed "The ambient, diffuse and specular terms are wrong.")
+        # (not over an output a million times too bright, which is said first: a teacher's division by zero)
         if hints and all(every_term_off(r) and not r["diagnosis"].get("nothing_drawn")
-                         for r in told if _told(r, records) == top):  # fmt: skip
+                         and "absurd_output" not in r["diagnosis"] for r in told if _told(r, records) == top):  # fmt: skip
             sentences = hints
     if not sentences:  # a right image drawn as slowly as a runaway loop's: the warning heads the row
         sentences = Counter(w for w in row["warnings"] if w.startswith(RUNAWAY_WARNING))

@@ -338,6 +338,13 @@ def test_where_the_failures_are_confined_heads_the_summary(tmp_path):
     from conformance.grading.batch import _item_lines
 
     assert all(row["headline"] not in text for _, text in _item_lines(row, ["ambient", "point light", "Phong"]))
+    # an output a million times too bright is said first, the hint after it (a teacher's division by zero)
+    for r in records:
+        if r["status"] == "failed":
+            r["diagnosis"].update(absurd_output=5e7, sentence="The output reaches 5e+07 at 839 pixels. The ambient, "
+                                  "diffuse and specular terms are wrong.")  # fmt: skip
+    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
+    assert _row("bgr", folder, None)["headline"].startswith("The output reaches 5e+07")
 
 
 def test_a_failure_that_no_term_explains_counts_against_no_term():
