@@ -190,6 +190,15 @@ class BlackBackgroundPort(Port):
         return Render(mesh_expectation(replace(case.scene, background=np.zeros(3))).image.astype(np.float32))
 
 
+class HalfFloatPort(Port):
+    """A port that hands its image back in float16."""
+
+    name = "half-float-port"
+
+    def render(self, case, expectation):
+        return Render(mesh_expectation(case.scene).image.astype(np.float16).astype(np.float32))
+
+
 class DirSignPort(Port):
     """A port whose directional light is taken the wrong way."""
 
@@ -410,6 +419,12 @@ def test_run_tells_a_port_that_ignores_the_background(tmp_path):
     (mistake,) = record["diagnosis"]["mistakes"]
     assert mistake["id"] == "background" and "shows (0, 0, 0), where the case's background is (0.25, 0.3, 0.35)" in (
         mistake["description"])
+    # a background that is right but for its rounding is not told to be another colour (a case reviewer's float16)
+    _cli("run", "--backend", f"{tmp_path / 'port.py'}:HalfFloatPort", "--case", "22_*", "--out",
+         str(tmp_path / "h"), "--quiet")  # fmt: skip
+    (record,) = json.loads((tmp_path / "h" / "results.json").read_text())["records"]
+    assert [m["id"] for m in record["diagnosis"]["mistakes"]] == ["output-precision"], record["diagnosis"]
+    assert "shows the background (0.25, 0.3, 0.35) off by" in record["diagnosis"]["mistakes"][0]["description"]
 
 
 def test_a_port_outside_python_is_judged_on_the_images_it_renders_from_an_export(tmp_path):

@@ -181,6 +181,13 @@ def diagnose_background(rendered: np.ndarray, expected: Expectation, background:
     if failing.mean() < 0.9 or np.abs(shown - colour).max() > 1e-3:
         return None
     said = lambda c: "(" + ", ".join(f"{x:.3g}" for x in c) + ")"
+    off_by = float(np.abs(colour - bg).max())
+    if off_by < DISPLAY_STEP:  # the background, stored with less precision (a case reviewer's float16 port was
+        # told that (0.25, 0.3, 0.35) is not (0.25, 0.3, 0.35))
+        return {"id": "output-precision", "description": f"every pixel off the object shows the background "
+                f"{said(bg)} off by {off_by:.2g}, as a float16 or 8-bit image stores it",
+                "fix": "hand back the image in float32 (32-bit floats per channel), not rounded to fewer bits",
+                "evidence": {"failing_pixels": int(failing.sum()), "colour": colour.tolist()}}  # fmt: skip
     return {"id": "background", "description": f"every pixel off the object shows {said(colour)}, where the "
             f"case's background is {said(bg)}", "fix": "clear the image to the case's background colour "
             "(case.scene.background) before drawing", "evidence": {"failing_pixels": int(failing.sum()),
