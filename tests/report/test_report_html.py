@@ -221,3 +221,16 @@ def test_a_relative_case_file_is_found_from_the_runs_working_folder(fabricated, 
     assert "the case file is not available here" not in text and "specular_power" in text
     assert f"cd {case_file.parent.parent} &amp;&amp; conformance run" in text or \
         f"cd {case_file.parent.parent} && conformance run" in text
+
+
+def test_a_mistake_the_sentence_tells_is_not_told_twice(fabricated, tmp_path):
+    """A case reviewer's "Likely cause" box said the coverage sentence, then the same words again as the mistake's
+    line: where the sentence holds the mistake's description and fix, its line keeps the id and the evidence."""
+    out, results, _ = fabricated
+    told = copy.deepcopy(results)
+    rec = next(r for r in told["records"] if r.get("diagnosis", {}).get("mistakes"))
+    m = rec["diagnosis"]["mistakes"][0]
+    rec["diagnosis"]["mistakes"] = [m]
+    rec["diagnosis"]["sentence"] = f"It looks like {m['description']} ({m['id']}): {m['fix']}."
+    text = _page(render_report(told, out, tmp_path / "told")).text
+    assert text.count(m["fix"]) == 1 and m["id"] in text
