@@ -157,9 +157,16 @@ class BoundProgram:
                 f"{file}: has no #version line, so it is read as GLSL 1.10 (no in, out or layout); begin it with "
                 "#version 330 core, as the lab does" for file, source in sources.items()
                 if not re.search(r"(?m)^[ \t]*#[ \t]*version\b", strip_comments(source))]  # fmt: skip
-            lines = lowered + causes + lines  # the cause first: the summary's headline is the first line
             kind = "link" if "Linker" in str(exc) else "compile"
-            raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + "\nFix: correct the GLSL at the line given (or the line before: a missing ; is reported where the next statement starts)") from None
+            fix = "correct the GLSL at the line given (or the line before: a missing ; is reported where the next statement starts)"
+            if kind == "link":  # moderngl heads the log "Program", and Mesa runs its errors together on one line: a
+                # teacher's uniform array of 200 000 was headed "link error: Program", told to correct a line
+                lines = [part for line in lines for part in re.split(r"(?<=\S)(?=error: )", line)
+                         if part.strip() not in ("", "Program")]  # fmt: skip
+                fix = ("the linker checks the two shaders together (the vertex shader's outputs against the fragment "
+                       "shader's inputs, one main() in each, the resources both use): correct what it names")
+            lines = lowered + causes + lines  # the cause first: the summary's headline is the first line
+            raise ShaderError(f"{kind} error:\n" + "\n".join(lines) + f"\nFix: {fix}") from None
         # After the compiler (a typo in the output's name is its error): GLSL leaves an unwritten output undefined
         line = next(d.line for d in fdecl if d.storage == "out" and d.name == colour)
         if not _written(pair.fragment_source, colour):

@@ -326,6 +326,9 @@ def test_link_error_is_an_error(tmp_path):
     frag = REF_FRAG.replace("uniform vec3 La;", "uniform vec4 La;").replace("La * Ka", "La.rgb * Ka")
     message = _render_error(_submission(tmp_path, frag=frag, vert=vert))
     assert "link error" in message
+    # moderngl's "Program" title is no headline, and a link error has no line to correct (a teacher's)
+    assert not re.search(r"(?m)^Program$", message) and "the linker checks the two shaders together" in message
+    assert "at the line given" not in message
 
 
 def test_input_never_written_by_the_vertex_shader(tmp_path):
