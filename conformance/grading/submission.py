@@ -116,6 +116,10 @@ def load_submission(folder: str | Path) -> Submission:
         try:
             vert = _inside(root, entry.get("vertex", f"{mode}.vert"))
             frag = _inside(root, entry.get("fragment", f"{mode}.frag"))
+            for path in (vert, frag):  # a named pipe was told "missing" (a teacher's); reading one would block
+                if path.exists() and not path.is_file():
+                    what = "a folder" if path.is_dir() else "not a regular file (a named pipe, a socket or a device)"
+                    raise SubmissionError(f"{path}: {what}; a shader is a text file")
             if vert.is_file() and frag.is_file():
                 programs[mode] = ShaderPair(vert, frag, _read(vert), _read(frag))
             elif vert.is_file() != frag.is_file() or entry:

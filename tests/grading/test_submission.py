@@ -1312,3 +1312,12 @@ def test_the_batchs_copy_of_the_cases_keeps_the_files_they_refer_to_outside_thei
     (case,) = load_cases(copy)
     assert copy.is_relative_to(tmp_path / "out" / ".cases") and case.files[0].is_relative_to(tmp_path / "out")
     assert case.hash == load_cases(folder)[0].hash
+
+
+def test_a_shader_that_is_no_regular_file_is_told_so(tmp_path):
+    """A teacher's phong.frag made a named pipe was told "missing" (and reading it would block)."""
+    folder = _submission(tmp_path)
+    (folder / "phong.frag").unlink()
+    os.mkfifo(folder / "phong.frag")
+    with pytest.raises(SubmissionError, match=r"phong\.frag: not a regular file \(a named pipe"):
+        load_submission(folder)
