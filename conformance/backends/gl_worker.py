@@ -151,8 +151,8 @@ class BoundProgram:
             self.warnings += lowered
         except moderngl.Error as exc:
             sources = {vname: pair.vertex_source, fname: pair.fragment_source}
-            lines = _recursion_located(compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname}),
-                                       sources)  # fmt: skip
+            lines = _recursion_located(compile_messages(str(exc), {"vertex_shader": vname, "fragment_shader": fname},
+                                                        sources), sources)  # fmt: skip
             causes = _non_ascii_hints(lines, sources) + _version_hints(str(exc), sources) + [
                 f"{file}: has no #version line, so it is read as GLSL 1.10 (no in, out or layout); begin it with "
                 "#version 330 core, as the lab does" for file, source in sources.items()

@@ -308,15 +308,32 @@ def _top_level_split(text: str) -> list[str]:
     return parts + [text[start:]]
 
 
-_MESA = re.compile(r"^\s*\d+:(\d+)\((\d+)\):\s*(.*)$")  # 0:LINE(COL): error: ...
+_MESA = re.compile(r"^\s*(\d+):(\d+)\((\d+)\):\s*(.*)$")  # SOURCE:LINE(COL): error: ...
 _NVIDIA = re.compile(r"^\s*\d+\((\d+)\)\s*:\s*(.*)$")  # 0(LINE) : error C0000: ...
 
 
-def compile_messages(log: str, stage_files: dict[str, str]) -> list[str]:
+def _physical_line(source: str, string: int, line: int) -> int | None:
+    """The line of the file that a compiler reports as ``string:line`` after ``#line`` directives renumbered them
+    (``#line N [S]``: the next line is line N of source string S), if one is."""
+    number, current = 1, 0
+    for physical, text in enumerate(strip_comments(source).split("\n"), start=1):
+        if (number, current) == (line, string) and not re.match(r"[ \t]*#[ \t]*line\b", text):
+            return physical
+        directive = re.match(r"[ \t]*#[ \t]*line[ \t]+(\d+)(?:[ \t]+(\d+))?", text)
+        if directive:
+            number, current = int(directive.group(1)), int(directive.group(2) or current)
+        else:
+            number += 1
+    return None
+
+
+def compile_messages(log: str, stage_files: dict[str, str], sources: dict[str, str] | None = None) -> list[str]:
     """Turn a moderngl compile/link error into ``FILE:LINE:COL: message`` lines.
 
     ``stage_files`` maps moderngl's stage headers (``vertex_shader``,
-    ``fragment_shader``) to the file names the user knows.
+    ``fragment_shader``) to the file names the user knows. With ``sources`` (file name -> text), a line that a
+    ``#line`` directive renumbered is given as the file's own, with the compiler's number beside it (a teacher's
+    ``#line 9000 3`` had an error of a 49-line file reported at line 9008).
     """
     out, current = [], None
     for raw in log.splitlines():
@@ -328,7 +345,15 @@ def compile_messages(log: str, stage_files: dict[str, str]) -> list[str]:
             continue
         m = _MESA.match(line)
         if m:
-            out.append(f"{current or '?'}:{m.group(1)}:{m.group(2)}: {m.group(3)}")
+            string, number, column, message = m.groups()
+            source = (sources or {}).get(current or "")
+            if source and re.search(r"(?m)^[ \t]*#[ \t]*line\b", source):
+                physical = _physical_line(source, int(string), int(number))
+                if physical is not None and physical != int(number):
+                    said = f"line {number}" + (f" of source string {string}" if string != "0" else "")
+                    message += f" (the compiler's {said}: a #line directive renumbers the lines)"
+                    number = str(physical)
+            out.append(f"{current or '?'}:{number}:{column}: {message}")
             continue
         m = _NVIDIA.match(line)
         if m:

@@ -56,6 +56,12 @@ def test_compile_logs_name_the_file_and_line():
     files = {"vertex_shader": "phong.vert", "fragment_shader": "phong.frag"}
     assert compile_messages(mesa, files) == ["phong.frag:12:5: error: `Kx' undeclared"]
     assert compile_messages(nvidia, files) == ['phong.vert:7: error C1008: undefined variable "Kx"']
+    # a #line directive renumbers the lines: the file's own line is given (a teacher's #line 9000 3 on line 23)
+    source = "\n".join(["#version 330 core"] + ["// ..."] * 21 + ["#line 9000 3"] + ["float a = 1.0;"] * 10)
+    renumbered = "fragment_shader\n=====\n3:9008(2): error: syntax error\n"
+    said = ("phong.frag:32:2: error: syntax error (the compiler's line 9008 of source string 3: a #line directive "
+            "renumbers the lines)")
+    assert compile_messages(renumbered, files, {"phong.frag": source}) == [said]
 
 
 def test_built_ins_the_core_profile_removed_are_warned_of():
