@@ -646,3 +646,17 @@ def test_a_render_judged_an_error_without_pixels_is_not_taken_for_a_ray_caster()
 
     case = load_case(ROOT / "cases" / "02_diffuse_directional_plane.toml")
     assert _ray_cast(case, analytic_expectation(case.scene).image, Verdict("error", "the tolerance is not finite")) == []
+
+
+def test_run_tells_an_admissible_way_it_judges_strictly(tmp_path):
+    """A case reviewer's port normalised the normal per vertex too, which grading admits: run failed case 12 on
+    20 938 pixels and said nothing of why."""
+    import json
+
+    _cli("run", "--backend", "gl", "--shaders", str(ROOT / "shaders" / "admissible" / "vertex-normalized"), "--case",
+         "12_*", "--out", str(tmp_path / "o"), "--quiet")  # fmt: skip
+    (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
+    if record["status"] == "skipped":
+        pytest.skip(record["reason"])
+    (mistake,) = record["diagnosis"]["mistakes"]
+    assert mistake["id"] == "vertex-normalized" and "conformance grade accepts it" in mistake["fix"]

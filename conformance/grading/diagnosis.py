@@ -250,6 +250,32 @@ def reference_terms(case, expected: Expectation) -> dict:
 COVERAGE_SHARE = 0.01
 
 
+def diagnose_admissible(case, rendered: np.ndarray, expected: Expectation) -> dict | None:
+    """A port's image that is one of the lab's admissible ways (:data:`~conformance.grading.variants.ADMISSIBLE`
+    whose image differs: the normal normalised per vertex too), which ``run`` judges strictly: said as such.
+
+    Named where the variant's image holds all but :data:`TERM_OUTLIERS` of the judged pixels within tolerance and
+    the lab's model fails more of them (a case reviewer's port failed case 12 on 20 938 pixels, undiagnosed).
+    """
+    from conformance.grading.variants import ADMISSIBLE
+
+    if _nan_pixels(rendered).any():
+        return None
+    judged = expected.mask == 0
+    R, E, tolerance = _clip(rendered[judged]), np.clip(expected.image[judged], 0.0, 1.0), expected.tolerance[judged]
+    failing = int(np.any(np.abs(R - E) > tolerance, axis=-1).sum())
+    raster = expected.raster or mesh_raster(case.scene)
+    for variant in (v for v in ADMISSIBLE if v.changes_image):
+        image = np.clip(render_variant(case.scene, variant, raster)[judged], 0.0, 1.0)
+        off = int(np.any(np.abs(R - image) > tolerance, axis=-1).sum())
+        if off <= TERM_OUTLIERS * len(R) and off < failing:
+            return {"id": variant.id, "description": f"the image is one of the ways the lab admits: "
+                    f"{variant.description} ({variant.why})", "fix": "conformance grade accepts it; run judges "
+                    "a port against the lab's one model: to pass it, do as the lab's shaders do",
+                    "evidence": {"failing_pixels": failing, "off_the_variant": off}}  # fmt: skip
+    return None
+
+
 def diagnose_coverage(rendered: np.ndarray, expected: Expectation) -> dict | None:
     """The port's mistake "coverage": every failing pixel lies where the visible triangle changes.
 

@@ -56,6 +56,7 @@ class Variant:
     lighting_clamp: bool = False  # True: clamp(ambient + diffuse + specular, 0, 1) before the texture multiplies it
     ndl_guard: bool = True
     specular_clamp: bool = True
+    specular_abs: bool = False  # pow(abs(dot(e, r)), s): the highlight mirrored where e and r point apart
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
     view_sign: float = 1.0  # e = normalize(c - p); -1: normalize(p - c)
     view_normalize: bool = True  # False: e = c - p
@@ -174,6 +175,10 @@ MISTAKES = [
             light_direction_world=True, terms=('diffuse', 'specular')),
     Variant("diffuse-abs", "the diffuse factor is abs(dot(l, n)): light from behind lights the surface",
             "clamp the diffuse factor: clamp(dot(l, n), 0, 1), not abs", diffuse_abs=True, terms=('diffuse',)),
+    # a case reviewer's port: a second highlight where the view looks away from the reflection, at the outline
+    Variant("specular-abs", "the specular base is abs(dot(e, r)): a second highlight where e and r point apart",
+            "clamp the base: pow(clamp(dot(e, r), 0, 1), specular_power), not abs", specular_abs=True,
+            terms=('specular',)),
     Variant("kd-ks-swapped", "Kd and Ks are swapped: Ks in the diffuse term, Kd in the specular one",
             "diffuse = Ld * Kd * di and specular = Ls * Ks * si", swap_kd_ks=True, terms=('diffuse', 'specular')),
     Variant("ambient-not-textured", "the texture multiplies the diffuse and specular light but not the ambient",
@@ -351,7 +356,7 @@ def _lighting(scene: Scene, p, n, v: Variant):
         else:
             reflected = toLight if v.reflect_light_normalize else unnormalized
             x = np.sum(toEye * reflect(v.reflect_incident_sign * reflected, n), axis=-1)
-        base = np.clip(x, 0.0, 1.0) if v.specular_clamp else x
+        base = np.clip(np.abs(x) if v.specular_abs else x, 0.0, 1.0) if v.specular_clamp else x
         # GLSL's pow(x, y) = exp2(y log2 x) is undefined for x < 0: NaN on llvmpipe
         exponent = m.specular_power * (v.blinn_power_scale if v.blinn else 1.0)
         si = np.where(base < 0, np.nan, power(np.abs(base), exponent))  # the reference's own power
