@@ -23,6 +23,7 @@ from conformance.grading.glsl import (
     compile_messages,
     declarations,
     names_in_code,
+    negative_power_warnings,
     output_location,
     portability_warnings,
     strip_comments,
@@ -108,7 +109,8 @@ class BoundProgram:
         vdecl, fdecl = declarations(pair.vertex_source), declarations(pair.fragment_source)
         self._check_interface(vdecl, fdecl, vname, fname)
         for source, file in ((pair.vertex_source, vname), (pair.fragment_source, fname)):
-            self.warnings += portability_warnings(source, file) + unset_local_warnings(source, file)
+            self.warnings += (portability_warnings(source, file) + unset_local_warnings(source, file)
+                              + negative_power_warnings(source, file))  # fmt: skip
         out_names = [d.name for d in fdecl if d.storage == "out"]
         colour = next((n for n in profile.outputs["colour"] if n in out_names), None)
         vec4_outs = [d for d in fdecl if d.storage == "out" and d.type in OUTPUT_TYPES["colour"]]

@@ -91,6 +91,27 @@ def portability_warnings(source: str, file: str) -> list[str]:
     return warnings
 
 
+def negative_power_warnings(source: str, file: str) -> list[str]:
+    """``pow(x, y)`` whose base is a bare dot product (``pow(dot(e, r), s)``, ``clamp(pow(dot(e, r), s), 0, 1)``):
+    GLSL leaves ``pow`` undefined for ``x < 0``. Mesa gives NaN, which a clamp after it turns into 0, so the image
+    can come out right here and wrong on a GPU (a teacher's student clamped after the power and scored 100 %).
+    The base is read up to its top-level comma; one clamped, max'ed or abs'ed first is not warned of."""
+    code = _without_directives(strip_comments(source))
+    warnings = []
+    for found in re.finditer(r"\bpow\s*\(", code):
+        depth, i = 1, found.end()
+        while i < len(code) and depth and not (depth == 1 and code[i] == ","):
+            depth += {"(": 1, ")": -1}.get(code[i], 0)
+            i += 1
+        base = code[found.end() : i].strip()
+        if re.fullmatch(r"dot\s*\(.*\)", base, re.DOTALL):
+            line = code.count("\n", 0, found.start()) + 1
+            warnings.append(f"{file}:{line}: pow({' '.join(base.split())}, ...) takes the power of a value that may be "
+                            "negative, which GLSL leaves undefined (Mesa gives NaN, a GPU may give anything): clamp "
+                            "the base first, pow(clamp(dot(e, r), 0.0, 1.0), specular_power)")  # fmt: skip
+    return warnings
+
+
 _LOCAL_WITHOUT_VALUE = re.compile(r"(?<![\w.])(?:float|int|uint|bool|[biu]?vec[234]|mat[234])\s+(\w+)\s*;")
 
 

@@ -192,3 +192,16 @@ def test_recursion_is_placed_at_the_recursive_overload():
     src = "#version 330 core\nfloat twice(float x) { return 2.0 * x; }\nvec3 twice(vec3 v) { return twice(v); }\n"
     (said,) = _recursion_located(["p.frag:0:0: error: function `vec3 twice(vec3)' has static recursion"], {"p.frag": src})
     assert said.startswith("p.frag:3:1: error: function `vec3 twice(vec3)' has static recursion: GLSL has no recursion")
+
+
+def test_a_power_of_a_bare_dot_product_is_warned_of():
+    """A teacher's clamp(pow(dot(e, r), p), 0, 1) scored 100 %: Mesa's NaN for pow of a negative base came out 0 after
+    the clamp, which GLSL does not promise."""
+    from conformance.grading.glsl import negative_power_warnings
+
+    source = "\n".join(["float a = clamp(pow(dot(e, r), s), 0.0, 1.0);", "float b = pow(clamp(dot(e, r), 0.0, 1.0), s);",
+                         "float c = pow(max(dot(e, r), 0.0), s);", "// pow(dot(e, r), s) in a comment",
+                         "float d = pow(dot(n,\n  h), s);"])  # fmt: skip
+    said = negative_power_warnings(source, "phong.frag")
+    assert [w.split(" takes")[0] for w in said] == ["phong.frag:1: pow(dot(e, r), ...)", "phong.frag:5: pow(dot(n, h), ...)"]
+    assert "clamp the base first" in said[0]
