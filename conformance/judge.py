@@ -144,10 +144,13 @@ def masked_share(expected: Expectation) -> tuple[float, np.ndarray, int]:
 
 
 # What to change in a case that its own don't-care pixels leave unjudgeable, by the commonest reason.
+# Far from the origin or scaled far from 1, float32 coordinates widen the bands themselves (error model item 8b): a
+# case reviewer's sphere 1e6 from the origin was told to move the light, a plane scaled 1e-12 to show it larger.
+_FAR = "or, if the scene lies far from the origin or is scaled far from 1, bring it nearer (float32 rounding widens it)"
 _UNJUDGEABLE_FIXES = {
-    "silhouette": "show the object larger (more pixels inside its outline)",
+    "silhouette": f"show the object larger (more pixels inside its outline); {_FAR}",
     "edge": "show the object larger, or tessellate it more coarsely",
-    "ndl-guard": "move the light off the surface's plane",
+    "ndl-guard": f"move the light off the surface's plane; {_FAR}",
     "texel-boundary": "use larger texels, or the linear filter",
     "depth-tie": "move coincident or intersecting surfaces apart, or the near plane farther",
     "light-at-surface": "move the point light off the surface",
@@ -198,8 +201,9 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
     tol = expected.tolerance[on_object] + extra_tolerance
     if np.all(tol >= np.maximum(e, 1.0 - e)):
         return (f"the case tests nothing: its tolerance (median {np.median(tol):.3g} on the object) lets an all-black "
-                "and an all-white image pass. Fix the case: avoid a transform whose error bounds swamp the colours "
-                "(a scale far from uniform, in the analytic expectation)")  # fmt: skip
+                "and an all-white image pass. Fix the case: avoid what swamps the colours with rounding: a scale far "
+                "from uniform (the analytic expectation), a scene far from the origin, texture coordinates far from "
+                "[0, 1]")  # fmt: skip
     return None
 
 

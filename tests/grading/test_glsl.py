@@ -199,9 +199,9 @@ def test_a_power_of_a_bare_dot_product_is_warned_of():
     the clamp, which GLSL does not promise."""
     from conformance.grading.glsl import negative_power_warnings
 
-    source = "\n".join(["float a = clamp(pow(dot(e, r), s), 0.0, 1.0);", "float b = pow(clamp(dot(e, r), 0.0, 1.0), s);",
-                         "float c = pow(max(dot(e, r), 0.0), s);", "// pow(dot(e, r), s) in a comment",
-                         "float d = pow(dot(n,\n  h), s);"])  # fmt: skip
+    lines = ["float a = clamp(pow(dot(e, r), s), 0.0, 1.0);", "float b = pow(clamp(dot(e, r), 0.0, 1.0), s);",
+             "float c = pow(max(dot(e, r), 0.0), s);", "// pow(dot(e, r), s) in a comment", "float d = pow(dot(n,\n  h), s);"]
+    source = "\n".join(lines)
     said = negative_power_warnings(source, "phong.frag")
     assert [w.split(" takes")[0] for w in said] == ["phong.frag:1: pow(dot(e, r), ...)", "phong.frag:5: pow(dot(n, h), ...)"]
     assert "clamp the base first" in said[0]
