@@ -308,7 +308,9 @@ def _export(args) -> int:
         return 2
     manifest = export_cases(cases, Path(args.out))
     print(f"{len(cases)} case{'s' * (len(cases) != 1)} exported: {manifest}; render each into {Path(args.out) / 'renders'}/CASE.pfm, then: "
-          f"conformance run --backend images --images {args.out}")
+          f"conformance run --backend images --images {args.out}"
+          + (f" --cases {args.cases}" if Path(args.cases).resolve() != DEFAULT_CASES.resolve() else "")
+          + "".join(f" --case '{g}'" for g in args.case or ()))  # fmt: skip
     return 0
 
 

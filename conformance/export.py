@@ -133,7 +133,7 @@ def export_cases(cases: list[Case], out: Path) -> Path:
         (folder / "case.json").write_text(json.dumps(described, indent=1) + "\n")
         old = before.get(case.name) if isinstance(before, dict) else None
         same = isinstance(old, dict) and old.get("hash") == case.hash and isinstance(old.get("exported"), (int, float))
-        manifest["cases"][case.name] = {"hash": case.hash, "folder": case.name,
+        manifest["cases"][case.name] = {"hash": case.hash, "folder": case.name, "case_file": str(case.path.resolve()),
                                         "exported": old["exported"] if same else time.time()}  # fmt: skip
     path = out / "manifest.json"
     path.write_text(json.dumps(manifest, indent=1) + "\n")

@@ -660,3 +660,20 @@ def test_run_tells_an_admissible_way_it_judges_strictly(tmp_path):
         pytest.skip(record["reason"])
     (mistake,) = record["diagnosis"]["mistakes"]
     assert mistake["id"] == "vertex-normalized" and "conformance grade accepts it" in mistake["fix"]
+
+
+def test_an_export_of_other_cases_says_which_folder_to_run_with(tmp_path):
+    """A case reviewer exported their own cases and ran the images backend without --cases: every shipped case was
+    skipped as "not in the export", with no word of the folder the export holds."""
+    import json
+    import shutil
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    shutil.copy(ROOT / "cases" / "05_sphere_phong.toml", mine / "my_sphere.toml")
+    proc = _cli("export", "--out", str(tmp_path / "exp"), "--cases", str(mine))
+    assert f"--images {tmp_path / 'exp'} --cases {mine}" in proc.stdout, proc.stdout
+    _cli("run", "--backend", "images", "--images", str(tmp_path / "exp"), "--case", "05_*", "--out",
+         str(tmp_path / "o"), "--quiet")  # fmt: skip
+    (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
+    assert record["status"] == "skipped" and f"it holds the cases of {mine.resolve()}; run with --cases" in record["reason"]

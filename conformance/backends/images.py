@@ -62,10 +62,16 @@ class ImagesBackend(Backend):
 
     def render(self, case: Case, expectation: str) -> Render:
         t0 = time.perf_counter()
-        exported = (self._manifest or {}).get("cases", {}).get(case.name)
+        cases = (self._manifest or {}).get("cases", {})
+        exported = cases.get(case.name)
         if exported is None:
-            raise BackendSkip(f"{case.name} is not in the export in {self.folder} (an export with --case leaves "
-                              "the others out): export it, or run with the export's --case")  # fmt: skip
+            # an export of other cases' folder (a case reviewer ran without --cases and every case was skipped)
+            folders = sorted({str(Path(e["case_file"]).parent) for e in cases.values()
+                              if isinstance(e, dict) and isinstance(e.get("case_file"), str)})  # fmt: skip
+            elsewhere = folders and str(case.path.resolve().parent) not in folders
+            raise BackendSkip(f"{case.name} is not in the export in {self.folder}" + (
+                f": it holds the cases of {', '.join(folders)}; run with --cases {folders[0]}" if elsewhere else
+                " (an export with --case leaves the others out): export it, or run with the export's --case"))  # fmt: skip
         if exported.get("hash") != case.hash:
             raise BackendError(f"{case.name} was exported as version {exported.get('hash')}, the case is now "
                                f"{case.hash}: export again and render the new version")  # fmt: skip
