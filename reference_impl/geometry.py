@@ -116,9 +116,19 @@ def load_obj(path: str | Path) -> Mesh:
     # Only comments and names may hold other than ASCII: undecodable bytes there do not matter,
     # and in a number they make the record unreadable, which names the line.
     text = path.read_bytes().decode("utf-8-sig", errors="replace")  # -sig: a byte-order mark is not a record
+    if (controls := control_characters(text)) > max(16, len(text) // 50):  # a binary file (a case reviewer's was
+        # told of 60 bytes of it as its first record)
+        raise ValueError(f"{path}: not text ({controls} of its {len(text)} characters are control characters); a "
+                         "Wavefront OBJ is a text file: export the mesh as OBJ")  # fmt: skip
     text = text.rstrip("\x1a")  # an old DOS editor's end-of-file byte
     mesh = _read_obj_plain(text)
     return mesh if mesh is not None else _read_obj_strict(path, text)
+
+
+def control_characters(text: str) -> int:
+    """How many characters of ``text`` are control characters (not tab, line breaks, form feed or DOS's end of
+    file): more than a few in a file of text say it is not text."""
+    return sum(1 for c in text if (c < " " and c not in "\t\n\r\f\v\x1a") or c == "\x7f")
 
 
 # Line breaks other than \n that str.splitlines honours: a lone \r (an old Mac file) ends a line there too.

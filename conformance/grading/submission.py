@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from conformance.grading.glsl import strip_comments
+from reference_impl.geometry import control_characters
 from reference_impl.scene import SHADING_MODES
 
 MAX_SOURCE_BYTES = 256 * 1024  # of code: what is left without comments and white space
@@ -69,7 +70,7 @@ def _read(path: Path) -> str:
     # A stray byte (a comment in Latin-2 or cp1251, any share of them) is for the compiler to name; control
     # characters, which no text holds, make a file no shader (a teacher's 4 KiB of random bytes, a tenth of them
     # controls, was told it declares no colour output).
-    controls = sum(1 for c in text if (c < " " and c not in "\t\n\r\f\v") or c == "\x7f")
+    controls = control_characters(text)
     if controls > max(16, len(text) // 50):
         raise SubmissionError(f"{path}: not text ({controls} of its {len(text)} characters are control characters); "
                               "is this really a GLSL file?")  # fmt: skip

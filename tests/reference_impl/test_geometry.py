@@ -254,3 +254,11 @@ def test_a_vertex_on_faces_of_zero_area_alone_needs_no_normal(tmp_path):
     both_ways.write_text("v 0 0 0\nv 1 0 0\nv 0 0 -1\nf 1 2 3\nf 1 3 2\n")
     with pytest.raises(ValueError, match=r"the vertex at \[0.0, 0.0, 0.0\] has no normal \(vn\), and the faces around"):
         geometry.load_obj(both_ways)
+
+
+def test_a_binary_file_is_not_read_as_obj(tmp_path):
+    """A case reviewer's binary mesh was told of 60 raw bytes as its first record."""
+    path = tmp_path / "mesh.obj"
+    path.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(ValueError, match=re.escape(f"{path}: not text (") + ".*a Wavefront OBJ is a text file"):
+        geometry.load_obj(path)
