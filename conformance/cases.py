@@ -400,6 +400,12 @@ def _surface(path, data):
             raise CaseError(path, "[object] file", str(exc), fix) from None
         has_uvs = obj.has_uvs
         _triangle_limit(path, "[object] file", len(obj.triangles), "decimate the mesh")
+        corners = obj.positions[obj.triangles]  # (T, 3, 3)
+        if not np.any(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])):
+            # a case reviewer's was judged "out of view": nothing can be drawn of it
+            raise CaseError(path, "[object] file", f"every triangle of {mesh_path.name} has zero area (its corners "
+                            "coincide or lie on a line)", "correct the OBJ file: faces need three distinct, "
+                            "non-collinear corners")  # fmt: skip
         surface = Surface("mesh", mesh_path=str(mesh_path))
         referenced.append(mesh_path)
     scale = r.get("scale", np.ones(3))

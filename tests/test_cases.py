@@ -172,6 +172,15 @@ def test_an_obj_comment_in_another_encoding_does_not_matter(tmp_path):
     assert latin1.triangles.tolist() == plain.triangles.tolist() == [[0, 1, 2]]
 
 
+def test_a_mesh_of_zero_area_triangles_is_refused(tmp_path):
+    """A case reviewer's mesh whose triangles all had collinear corners was judged "out of view"."""
+    (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
+    text = edited('kind = "sphere"\nradius = 1.0\nslices = 16\nstacks = 8', 'kind = "mesh"\nfile = "flat.obj"')
+    text = text.replace('tags = ["sphere"', 'tags = ["mesh"')
+    with pytest.raises(CaseError, match=r"\[object\] file: every triangle of flat\.obj has zero area"):
+        load_case(write(tmp_path, text))
+
+
 def _image_case(tmp_path, save) -> Path:
     save(tmp_path / "tex.img")
     return write(tmp_path, edited('tags = ["sphere"', 'tags = ["texture", "sphere"') +
