@@ -101,8 +101,14 @@ def _row(name: str, folder: Path, problem: str | None) -> dict:
     if not sentences:  # then what the diagnosis said most often ("nothing was drawn", a term that is off)
         told = [r for r in records if r["status"] == "failed" and r.get("diagnosis", {}).get("sentence")]
         sentences = Counter(_told(r, records) for r in told)
-        hints = Counter(e["hint"] for e in row["rubric"].values() if e.get("hint"))
         top = sentences.most_common(1)[0][0] if sentences else None
+        # the same sentence with what more was found said after it (a factor that is the case's own number: a
+        # teacher's (s + 2) / (2 pi) highlight was headed by the cases too textured to fit it)
+        more = Counter({said: n for said, n in sentences.items() if top and said != top and said.startswith(top)})
+        if more and more.total() >= sentences[top]:
+            sentences = more
+            top = sentences.most_common(1)[0][0]
+        hints = Counter(e["hint"] for e in row["rubric"].values() if e.get("hint"))
         # where the failures are confined says more than a sentence that blames every term (a teacher's .bgr
         # texture was headed "The ambient, diffuse and specular terms are wrong.")
         # (not over an output a million times too bright, which is said first: a teacher's division by zero)

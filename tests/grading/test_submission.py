@@ -1321,3 +1321,19 @@ def test_a_shader_that_is_no_regular_file_is_told_so(tmp_path):
     os.mkfifo(folder / "phong.frag")
     with pytest.raises(SubmissionError, match=r"phong\.frag: not a regular file \(a named pipe"):
         load_submission(folder)
+
+
+def test_the_headline_keeps_what_more_was_found_after_the_commonest_sentence(tmp_path):
+    """A teacher's (s + 2) / (2 pi) highlight: its factor differs from case to case (it is the case's own number), so
+    the sentence without it, of the three textured cases, had headed the row."""
+    plain = "The specular term is wrong; the ambient and diffuse terms match."
+    said = [plain] * 3 + [f"{plain} The specular light is {f} times the model's everywhere." for f in (4.3, 4.3, 2.7)]
+    records = [_record(f"c{i}", "failed", ["point", "specular"], mistakes=[]) for i in range(len(said))]
+    for r, sentence in zip(records, said):
+        r["diagnosis"].update(terms={"ambient": "ok", "diffuse": "ok", "specular": "wrong"}, sentence=sentence)
+    folder = tmp_path / "w02"
+    folder.mkdir()
+    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
+    assert _row("w02", folder, None)["headline"] == f"{plain} The specular light is 4.3 times the model's everywhere."
+    (folder / "results.json").write_text(json.dumps({"records": records[:4], "rubric": rubric(records[:4])}))
+    assert _row("w02", folder, None)["headline"] == plain  # one case of four says more: the commonest heads
