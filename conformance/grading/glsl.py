@@ -224,32 +224,47 @@ def _without_directives(code: str) -> str:
 
 
 _CONDITIONAL_DIRECTIVE = re.compile(r"[ \t]*#[ \t]*(if|ifdef|ifndef|elif|else|endif|define|undef)\b[ \t]*(.*)")
-# what a desktop GL compiler defines before the first line (GL_ES is not: #ifdef GL_ES blocks are WebGL's)
-_PREDEFINED = {"__LINE__", "__FILE__", "__VERSION__", "GL_core_profile", "GL_compatibility_profile"}
+_PROFILE_MACROS = {"GL_ES": "es", "GL_core_profile": "core", "GL_compatibility_profile": "compatibility"}
 
 
-def _condition(kind: str, expression: str, defined: set[str]) -> bool | None:
+def _predefined(lines: list[str]) -> tuple[set[str], set[str]]:
+    """The names a desktop GL compiler surely defines before the first line, and those it surely does not: the
+    profile's macro of the ``#version`` line (``GL_ES`` only for ``es``: ``#ifdef GL_ES`` blocks are WebGL's).
+    Any other ``GL_`` name is an extension's, which the driver may define (Mesa defines
+    ``GL_ARB_explicit_attrib_location``): unknown, as a name the file defines in a branch that may not be taken."""
+    version = next((m for line in lines if (m := re.match(r"[ \t]*#[ \t]*version[ \t]+(\d+)[ \t]*(\w*)", line))), None)
+    profile = (version.group(2) or ("core" if int(version.group(1)) >= 150 else "")) if version else ""
+    defined = {"__LINE__", "__FILE__", "__VERSION__"} | {m for m, p in _PROFILE_MACROS.items() if p == profile}
+    return defined, set(_PROFILE_MACROS) - defined
+
+
+def _condition(kind: str, expression: str, defined: set[str], undefined: set[str]) -> bool | None:
     """The value of an ``#if``/``#ifdef``/``#ifndef``/``#elif`` condition where it is a number or ``[!]defined``
-    of a name, else None (unknown: its code is read, as before)."""
+    of a name surely ``defined`` or surely ``undefined``, else None (unknown: its code is read, as before)."""
     expression = expression.strip()
     if kind in ("ifdef", "ifndef"):
-        name = expression.split()[0] if expression.split() else ""
-        return (name in defined) == (kind == "ifdef") if name else None
-    if re.fullmatch(r"\d+[uU]?", expression):
+        name, negate = (expression.split() or [""])[0], kind == "ifndef"
+    elif re.fullmatch(r"\d+[uU]?", expression):
         return int(expression.rstrip("uU")) != 0
-    if m := re.fullmatch(r"(!?)\s*defined\s*(?:\(\s*(\w+)\s*\)|(\w+))", expression):
-        return ((m.group(2) or m.group(3)) in defined) != bool(m.group(1))
-    return None
+    elif m := re.fullmatch(r"(!?)\s*defined\s*(?:\(\s*(\w+)\s*\)|(\w+))", expression):
+        name, negate = m.group(2) or m.group(3), bool(m.group(1))
+    else:
+        return None
+    if name in defined:
+        return not negate
+    return negate if name in undefined else None
 
 
 def _inactive_lines(lines: list[str]):
     """The indices of the lines (of comment-free code) that conditional compilation leaves out: ``#if 0`` ...
-    ``#endif``, the other branch of ``#if 1`` ... ``#else``, ``#ifdef GL_ES``, ``#ifndef`` of a name the file
-    defines. A condition it cannot evaluate (``#if __VERSION__ >= 330``) keeps every branch (a teacher's
-    ``#if 0`` around a declaration had the directional-light cases judged, and failed, as "never used")."""
-    # stack: (enclosing active, this branch active, a branch was surely taken); an unknown branch may be taken or
-    # not, so the branches after it stay active until one surely is
-    defined, stack = set(_PREDEFINED), []
+    ``#endif``, the other branch of ``#if 1`` ... ``#else``, ``#ifdef GL_ES`` in a desktop shader, ``#ifndef`` of a
+    name the file defines. A condition it cannot evaluate (``#if __VERSION__ >= 330``, an extension's macro) keeps
+    every branch (a teacher's ``#if 0`` around a declaration had the directional-light cases judged, and failed,
+    as "never used"; a diff reviewer's output declared under ``#ifdef GL_ARB_explicit_attrib_location`` must stay)."""
+    defined, undefined = _predefined(lines)
+    # per open #if: [enclosing active, this branch active, a branch surely taken, an unknown branch seen, this
+    # branch surely taken (so what it #defines is sure)]
+    stack = []
     for i, line in enumerate(lines):
         active = all(entry[1] for entry in stack)
         m = _CONDITIONAL_DIRECTIVE.match(line)
@@ -259,21 +274,24 @@ def _inactive_lines(lines: list[str]):
             continue
         kind, rest = m.groups()
         if kind in ("if", "ifdef", "ifndef"):
-            value = _condition(kind, rest, defined) if active else False
-            stack.append((active, value is not False, value is True))
+            value = _condition(kind, rest, defined, undefined) if active else False
+            stack.append([active, value is not False, value is True, value is None, value is True])
         elif kind == "elif" and stack:
-            outer, _, taken = stack[-1]
-            value = None if not outer else (False if taken else _condition("if", rest, defined))
-            stack[-1] = (outer, outer and not taken and value is not False, taken or value is True)
+            outer, _, taken, unknown, _ = stack[-1]
+            value = False if not outer or taken else _condition("if", rest, defined, undefined)
+            stack[-1] = [outer, value is not False, taken or value is True, unknown or value is None,
+                         value is True and not unknown]  # fmt: skip
         elif kind == "else" and stack:
-            outer, _, taken = stack[-1]
-            stack[-1] = (outer, outer and not taken, True)
+            outer, _, taken, unknown, _ = stack[-1]
+            stack[-1] = [outer, outer and not taken, True, unknown, outer and not taken and not unknown]
         elif kind == "endif" and stack:
             stack.pop()
-        elif active and kind in ("define", "undef") and rest.split():
-            name = re.match(r"\w+", rest)
-            if name:
-                (defined.add if kind == "define" else defined.discard)(name.group(0))
+        elif active and kind in ("define", "undef") and (name := re.match(r"\w+", rest)):
+            name = name.group(0)
+            defined.discard(name)
+            undefined.discard(name)
+            if all(entry[4] for entry in stack):  # surely run: the name is surely (un)defined after it
+                (defined if kind == "define" else undefined).add(name)
 
 
 def _qualifier_prefix(text: str) -> bool:

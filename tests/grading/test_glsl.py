@@ -48,6 +48,13 @@ def test_code_the_preprocessor_leaves_out_declares_nothing():
     found = {d.name: d.line for d in declarations(source)}
     assert found == {"light_pos": 5, "desktop": 9, "elif_one": 15, "unknown": 18, "unknown_else": 20, "else_on": 27,
                      "one": 30}  # fmt: skip
+    # a diff reviewer's: an extension's macro may be defined (Mesa defines this one), a name defined in a branch that
+    # may not run may be too, and a core shader's compatibility macro is not defined
+    kept = ["#version 330 core", "#ifdef GL_ARB_explicit_attrib_location", "layout(location = 0) out vec4 a;",
+                       "#else", "out vec4 b;", "#endif", "#if __VERSION__ >= 400", "#define HIGH", "#endif",
+                       "#ifndef HIGH", "uniform vec3 c;", "#endif", "#ifdef GL_compatibility_profile", "uniform vec3 d;",
+                       "#else", "uniform vec3 e;", "#endif", "void main() {}"]  # fmt: skip
+    assert [d.name for d in declarations("\n".join(kept))] == ["a", "b", "c", "e"]
 
 
 def test_compile_logs_name_the_file_and_line():
