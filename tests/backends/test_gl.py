@@ -71,15 +71,24 @@ def test_reference_shaders_conform(reference_gl, expectations, case):
     assert set(render.seconds) == {"context", "compile", "render", "readback"}
 
 
+def _smaller_slope(monkeypatch):
+    """The sample-position term as it was before it took each pixel's own triangle: the smaller difference."""
+    with_sample_position = expectation_module._with_sample_position
+    monkeypatch.setattr(expectation_module, "_with_sample_position",
+                        lambda tolerance, image, coverage, owner=None: with_sample_position(tolerance, image, coverage))
+
+
 def test_gouraud_on_triangles_seen_edge_on_conforms(reference_gl, monkeypatch):
     """A case from a stress run that failed before error model item 7c (interpolation on edge-on triangles). Since
     item 7e counts the window positions' rounding over a triangle's height, which is small edge-on, it covers this
-    case too: without both it fails."""
+    case too: without both it fails. So does the sample-position term's slope of a pixel alone in its triangle (the
+    larger difference), which is every pixel of a triangle seen edge-on: without it too (:func:`_smaller_slope`)."""
     case = load_case(Path(__file__).parent / "data" / "gouraud_edge_on.toml")
     image = reference_gl.render(case, "mesh").image
     verdict = judge(image, mesh_expectation(case.scene), case.masked_share_cap)
     assert verdict.status == "passed", verdict.summary()
     if "llvmpipe" in reference_gl.environment()["GL_RENDERER"]:  # measured there; a GPU may interpolate better
+        _smaller_slope(monkeypatch)
         monkeypatch.setattr(expectation_module, "interpolation_error", lambda slope, width, height: np.zeros(len(slope)))
         monkeypatch.setattr(expectation_module, "setup_error", lambda aspect: np.zeros(len(aspect)))
         assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
@@ -88,11 +97,14 @@ def test_gouraud_on_triangles_seen_edge_on_conforms(reference_gl, monkeypatch):
 @pytest.mark.parametrize("name", ["phong_tilted_normals", "gouraud_flattened_sphere_slivers"])
 def test_thin_and_divergent_triangles_need_item_7e(reference_gl, monkeypatch, name):
     """A case reviewer's cases: they conform, and without item 7e (a thin triangle's plane set-up, the window
-    positions' rounding included; for Phong, on the normal) the lab's shaders fail them on llvmpipe."""
+    positions' rounding included; for Phong, on the normal) the lab's shaders fail them on llvmpipe, where the
+    sample-position term takes the smaller difference (the larger one, of a pixel alone in its thin triangle, covers
+    them too)."""
     case = load_case(Path(__file__).parent / "data" / f"{name}.toml")
     image = reference_gl.render(case, "mesh").image
     assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "passed"
     if "llvmpipe" in reference_gl.environment()["GL_RENDERER"]:  # measured there; a GPU may interpolate better
+        _smaller_slope(monkeypatch)
         monkeypatch.setattr(expectation_module, "setup_error", lambda aspect: np.zeros(len(aspect)))
         assert judge(image, mesh_expectation(case.scene), case.masked_share_cap).status == "failed"
 
