@@ -218,7 +218,8 @@ def write_summary(rows: list[dict], out_dir: Path) -> tuple[Path, Path]:
                 if rub.get(i, {}).get("feedback") and rub[i]["score"] is not None:
                     text = rub[i]["feedback"]
                     # what follows "N of M x cases fail": its ": " or "; " (not a path's "../")
-                    said = re.sub(r"^[:;.]? *", "", text.split(" cases fail", 1)[-1])
+                    _, fail, rest = text.partition(" cases fail")
+                    said = re.sub(r"^[:;.]? *", "", rest) if fail else text
                     by_text.setdefault(said.removeprefix("each: "), []).append(i)
             feedback = " | ".join(f"{', '.join(names)}: {text}" for text, names in by_text.items())
             w.writerow([

@@ -182,8 +182,9 @@ def diagnose_background(rendered: np.ndarray, expected: Expectation, background:
         return None
     said = lambda c: "(" + ", ".join(f"{x:.3g}" for x in c) + ")"
     off_by = float(np.abs(colour - bg).max())
-    if off_by < DISPLAY_STEP:  # the background, stored with less precision (a case reviewer's float16 port was
-        # told that (0.25, 0.3, 0.35) is not (0.25, 0.3, 0.35))
+    rounded = [bg.astype(np.float16).astype(np.float64), np.round(bg * 255) / 255]  # float16, 8 bits
+    if any(np.abs(colour - r).max() <= 1e-6 for r in rounded):  # the background, stored with less precision (a
+        # case reviewer's float16 port was told that (0.25, 0.3, 0.35) is not (0.25, 0.3, 0.35))
         return {"id": "output-precision", "description": f"every pixel off the object shows the background "
                 f"{said(bg)} off by {off_by:.2g}, as a float16 or 8-bit image stores it",
                 "fix": "hand back the image in float32 (32-bit floats per channel), not rounded to fewer bits",
@@ -513,8 +514,9 @@ _LIGHT_COLOURS = {"ambient": ("La", "Ka"), "diffuse": ("Ld", "Kd"), "specular": 
 
 
 def fit_light_channel(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged,
-                      light_colour) -> int | None:  # fmt: skip
-    """The channel ``k`` of a coloured light whose value the submission's term takes in every channel, if it does.
+                      light_colour) -> list[int]:  # fmt: skip
+    """The channels ``k`` of a coloured light whose value the submission's term takes in every channel, if it does
+    (two where they hold the same value: Ld = (0.9, 0.9, 0.85) cannot tell Ld.r from Ld.g).
 
     A term is linear in its light's colour ``L`` channel by channel, so one written with ``L.r`` (a float where
     the lab multiplies by the vec3) is ``L[k] / L[c]`` times the model's in channel ``c``, whatever the texture
@@ -524,28 +526,26 @@ def fit_light_channel(submission_term: np.ndarray, reference_term: np.ndarray, r
     """
     colour = np.asarray(light_colour, dtype=np.float64)
     if colour.min() <= 0 or np.ptp(colour) < 0.05 * colour.max():  # grey: any channel is the colour
-        return None
+        return []
     use = judged & ~np.any(np.asarray(rendered, dtype=np.float64) >= 0.999, axis=-1)
     medians = []
     for c in range(3):
         ref, sub = reference_term[use][:, c], submission_term[use][:, c]
         keep = ref > 1e-3
         if keep.sum() < 50:
-            return None
+            return []
         low, median, high = np.percentile(sub[keep] / ref[keep], [5, 50, 95])
         if median <= 0 or high - low > 2 * FACTOR_SPREAD * median:
-            return None
+            return []
         medians.append(median)
-    for k in range(3):
-        if all(abs(m / (colour[k] / colour[c]) - 1) < 0.02 for c, m in enumerate(medians)):
-            return k
-    return None
+    return [k for k in range(3) if all(abs(m / (colour[k] / colour[c]) - 1) < 0.02 for c, m in enumerate(medians))]
 
 
-def _light_channel_said(term: str, channel: int) -> str:
+def _light_channel_said(term: str, channels: list[int]) -> str:
     light, coefficient = _LIGHT_COLOURS[term]
-    return (f"The {term} light is the same in every channel, {light}.{'rgb'[channel]}: {light} is a colour, "
-            f"multiply by the whole vec3 ({light} * {coefficient}).")
+    which = " or ".join(f"{light}.{'rgb'[k]}" for k in channels)
+    return (f"The {term} light is the same in every channel, {which}: {light} is a colour, multiply by the whole "
+            f"vec3 ({light} * {coefficient}).")
 
 
 def _factor_said(term: str, factor: float, specular_power: float) -> str:
@@ -610,7 +610,7 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
         said = _terms_said(terms)
         if specular_power:  # the fitted exponent of the highlight
             relation = exponent_relation([specular_power])
-            fitted = f"{specular_power['fitted']:.3g}" + (f", which is {relation}" if relation else "")
+            fitted = exponent_said(specular_power["fitted"]) + (f", which is {relation}" if relation else "")
             said += (f" The highlight looks like pow(..., {fitted}) where specular_power is "
                      f"{specular_power['case']:g}: use the exponent as it is given.")  # fmt: skip
         return said
@@ -631,15 +631,26 @@ _EXPONENT_SLIPS = {"specular_power + 1": lambda s: s + 1, "specular_power - 1": 
                    "1 / specular_power": lambda s: 1 / s}  # fmt: skip
 
 
+def exponent_said(power: float) -> str:
+    """An exponent as a student wrote it: whole where it is (1502, not 1.5e+03), else to 4 digits."""
+    return f"{round(power)}" if abs(power - round(power)) <= 1e-3 * max(1.0, abs(power)) else f"{power:.4g}"
+
+
 def exponent_relation(fits: list[dict]) -> str | None:
     """How the fitted exponents (``{"case": s, "fitted": s'}`` of each case) follow from ``specular_power``, to 1 %:
-    ``"specular_power + 1"``, ``"1 / specular_power"``, ..., ``"32 whatever specular_power is"``; else None."""
-    for said, slip in _EXPONENT_SLIPS.items():
-        if all(abs(f["fitted"] - slip(f["case"])) <= 0.01 * abs(slip(f["case"])) for f in fits):
-            return said
+    ``"specular_power + 1"``, ``"1 / specular_power"``, ..., ``"32 whatever specular_power is"``; else None, and
+    None where two slips fit alike (at s = 2 a halved exponent is s - 1 too: a diff reviewer's)."""
+    def near(fitted, value, said):  # to 1 %, and a slip of one to a quarter (at 1501, 1502 is not 1500)
+        relative = 0.01 * abs(value)
+        return abs(fitted - value) <= (min(0.25, relative) if said.endswith(("+ 1", "- 1")) else relative)
+
+    fitting = [said for said, slip in _EXPONENT_SLIPS.items() if all(near(f["fitted"], slip(f["case"]), said)
+                                                                      for f in fits)]  # fmt: skip
+    if fitting:
+        return fitting[0] if len(fitting) == 1 else None
     first = fits[0]["fitted"]
     if len({f["case"] for f in fits}) > 1 and all(abs(f["fitted"] - first) <= 0.01 * first for f in fits):
-        return f"{first:.3g} whatever specular_power is"
+        return f"{exponent_said(first)} whatever specular_power is"
     return None
 
 
@@ -762,10 +773,10 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     for term, status in terms.items() if not mistakes and not texture_only else ():
         if status == "wrong" and term in contributions:
             light = getattr(case.scene.light, _LIGHT_COLOURS[term][0])
-            if (channel := fit_light_channel(*contributions[term], rendered, judged, light)) is not None:
-                channels[term] = channel
+            if found_channels := fit_light_channel(*contributions[term], rendered, judged, light):
+                channels[term] = found_channels
     if channels:
-        found["light_channel"] = {term: "rgb"[k] for term, k in channels.items()}
+        found["light_channel"] = {term: "".join("rgb"[k] for k in ks) for term, ks in channels.items()}
         notes += [_light_channel_said(t, k) for t, k in channels.items()]
         found["notes"] = notes
     factors = {}

@@ -18,7 +18,8 @@ from pathlib import Path
 from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
-from conformance.grading.diagnosis import blamed_terms, diagnose, exponent_relation, listed, mistake_shows
+from conformance.grading import diagnosis as diagnosis_module
+from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows
 from conformance.grading.glsl import USED_BUT_REMOVED, declarations, only_places_vertices
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import ReferenceFailure, Run
@@ -325,7 +326,7 @@ _MODE_SHADERS = {"Phong": "fragment shader", "Gouraud": "vertex shader", "flat":
 def _joint_hint(light: str, mode: str) -> str:
     """Where to look when only the cases of one shading mode lit by one kind of light fail."""
     other, what = _LIGHT_HINT[light]
-    return (f"Only the {mode} cases with a {light} fail (the same cases in the other shading modes pass, and so do "
+    return (f"Only the {mode} cases with a {light} fail (their twins in the other shading modes pass, and so do "
             f"the {mode} cases with a {other}), so look at what the {mode} {_MODE_SHADERS[mode]} does with the "
             f"{light}: {what}.")
 
@@ -600,8 +601,9 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
             if item == "specular" and not said and not minority and 2 * len(fits) >= len(failed):
                 # a teacher's halved exponent was told so in the Phong and light items, not in the specular one
                 ratio = statistics.median(f["fitted"] / f["case"] for f in fits)
-                relation = exponent_relation(fits) or f"{ratio:.2g} x specular_power"
-                said = (f" The highlights look like pow(..., {relation}) (pow(..., {fits[0]['fitted']:.3g}) where "
+                relation = diagnosis_module.exponent_relation(fits) or f"{ratio:.2g} x specular_power"
+                first = diagnosis_module.exponent_said(fits[0]["fitted"])
+                said = (f" The highlights look like pow(..., {relation}) (pow(..., {first}) where "
                         f"specular_power is {fits[0]['case']:g}): use the exponent as it is given.")  # fmt: skip
             return f"{prefix}: the {item} term is {status}{minority or '.'}{said}"
     errors = [r for r in failed if r["status"] == "error" and not _diagnosed(r)]

@@ -534,7 +534,7 @@ def test_failures_of_one_mode_and_one_light_say_both():
                *[{**_record(f"g{mode}", "passed", ["point", "diffuse"]), "shading": mode} for mode in ("gouraud", "flat")]]
     records = _twice(records)
     scores = rubric(records)
-    joint = ("Only the Phong cases with a point light fail (the same cases in the other shading modes pass, and so do "
+    joint = ("Only the Phong cases with a point light fail (their twins in the other shading modes pass, and so do "
              "the Phong cases with a directional light), so look at what the Phong fragment shader does with the "
              "point light: the light vector normalize(light_pos - position)")  # fmt: skip
     assert scores["point light"]["hint"].startswith(joint) and scores["Phong"]["hint"] == scores["point light"]["hint"]
@@ -1247,7 +1247,12 @@ def test_the_fitted_exponent_is_said_in_the_specular_item():
     from conformance.grading.diagnosis import sentence
 
     said = sentence([], {"specular": "wrong"}, specular_power={"case": 24.0, "fitted": 1 / 24})
-    assert "The highlight looks like pow(..., 0.0417, which is 1 / specular_power) where specular_power is 24" in said
+    assert "The highlight looks like pow(..., 0.04167, which is 1 / specular_power) where specular_power is 24" in said
+    # a diff reviewer's: case 11's exponent + 1 read "1.5e+03", and at s = 2 a halved exponent is s - 1 as well
+    said = sentence([], {"specular": "wrong"}, specular_power={"case": 1501.0, "fitted": 1502.0})
+    assert "pow(..., 1502, which is specular_power + 1) where specular_power is 1501" in said
+    said = sentence([], {"specular": "wrong"}, specular_power={"case": 2.0, "fitted": 1.0})
+    assert "pow(..., 1) where specular_power is 2" in said
 
 
 def test_a_ruled_out_mistake_does_not_head_the_summary_row(tmp_path):
@@ -1337,3 +1342,35 @@ def test_the_headline_keeps_what_more_was_found_after_the_commonest_sentence(tmp
     assert _row("w02", folder, None)["headline"] == f"{plain} The specular light is 4.3 times the model's everywhere."
     (folder / "results.json").write_text(json.dumps({"records": records[:4], "rubric": rubric(records[:4])}))
     assert _row("w02", folder, None)["headline"] == plain  # one case of four says more: the commonest heads
+
+
+def test_a_light_channel_two_channels_share_is_told_as_either():
+    """A diff reviewer's: case 19's Ld = (0.9, 0.9, 0.85) cannot tell Ld.g from Ld.r, and Ld.r alone was told."""
+    import numpy as np
+
+    from conformance.grading.diagnosis import fit_light_channel
+
+    rng = np.random.default_rng(1)
+    ref = rng.uniform(0.05, 0.5, (2000, 3))
+    judged = np.ones(2000, bool)
+    light = np.array([0.9, 0.9, 0.85])
+    sub = ref * (light[1] / light)  # written with Ld.g
+    assert fit_light_channel(sub, ref, sub, judged, light) == [0, 1]
+    assert fit_light_channel(ref * 0.5, ref, ref * 0.5, judged, light) == []  # a factor, not a channel
+    assert fit_light_channel(sub, ref, sub, judged, np.array([0.8, 0.8, 0.8])) == []  # grey: any channel is it
+
+
+def test_a_background_off_by_less_than_a_step_is_output_precision_only_where_it_is_a_rounding():
+    """A diff reviewer's: any colour within 1/255 of the background was said to be its rounding (0.251 for 0.25)."""
+    import numpy as np
+
+    from conformance.grading.diagnosis import diagnose_background
+    from reference_impl.expectation import Expectation
+
+    bg = np.array([0.25, 0.3, 0.35])
+    coverage = np.zeros((16, 16), bool)
+    expected = Expectation("mesh", np.broadcast_to(bg, (16, 16, 3)).copy(), np.full((16, 16, 3), 1e-6),
+                           np.zeros((16, 16), np.uint8), coverage)  # fmt: skip
+    half = np.broadcast_to(bg.astype(np.float16).astype(np.float64), (16, 16, 3))
+    assert diagnose_background(half, expected, bg)["id"] == "output-precision"
+    assert diagnose_background(np.broadcast_to(bg + 0.001, (16, 16, 3)), expected, bg)["id"] == "background"
