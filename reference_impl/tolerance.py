@@ -454,15 +454,7 @@ def _sample_position_rows(image: np.ndarray, owner: np.ndarray | None = None) ->
         back, ahead, inner = d[at(axis, slice(None, -1))], d[at(axis, slice(1, None))], out[at(axis, slice(1, -1))]
         np.minimum(back, ahead, out=inner)
         if owner is not None:  # the neighbour in the pixel's own triangle, where only one of the two is
-            same = owner[at(axis, slice(1, None), 2)] == owner[at(axis, slice(None, -1), 2)]
-            same_back, same_ahead = same[at(axis, slice(None, -1), 2)], same[at(axis, slice(1, None), 2)]
-            only_back, only_ahead = same_back & ~same_ahead, same_ahead & ~same_back
-            inner[only_back] = back[only_back]
-            inner[only_ahead] = ahead[only_ahead]
-            # a pixel with neither (a triangle one pixel across, at the outline) shows no slope of its own: the
-            # larger difference, across its edge (the reviewer's last pixels, 1.2x over, were such)
-            alone = ~same_back & ~same_ahead
-            inner[alone] = np.maximum(back[alone], ahead[alone])
+            _own_triangle_slopes(d, owner, axis, out)
         out[at(axis, slice(0, 1))], out[at(axis, slice(-1, None))] = d[at(axis, slice(0, 1))], d[at(axis, slice(-1, None))]
         return out
 
@@ -474,6 +466,38 @@ def _sample_position_rows(image: np.ndarray, owner: np.ndarray | None = None) ->
         out += np.nan_to_num(smooth_slope(1, np.empty(image.shape)), nan=0.0, posinf=0.0)
     out *= SAMPLE_POSITION_ERR
     return out
+
+
+def _own_triangle_slopes(d: np.ndarray, owner: np.ndarray, axis: int, out: np.ndarray) -> None:
+    """Rewrite, in ``out`` (h, w, c), the slope along ``axis`` of the inner pixels next to an edge or the outline:
+    the difference to the neighbour in the same triangle where one of the two is, the larger one where neither is
+    (a triangle one pixel across shows no slope of its own: the reviewer's last pixels, 1.2x over, were such).
+
+    ``d`` is ``|image[k+1] - image[k]|`` along ``axis``. Those pixels are few: they are found once and worked on as
+    rows of flat arrays (indexing by a tuple of index arrays, or a ufunc's broadcast ``where=``, cost 10-20 ms on
+    the sphere at 512 where this costs 1-2)."""
+    h, w = owner.shape
+    other = (owner[1:] != owner[:-1]) if axis == 0 else (owner[:, 1:] != owner[:, :-1])
+    near = (other[:-1] | other[1:]) if axis == 0 else (other[:, :-1] | other[:, 1:])
+    at = np.flatnonzero(near)
+    if not len(at):
+        return
+    if axis == 0:  # inner pixel (r, c) is image row r + 1; d rows r (back) and r + 1 (ahead)
+        back, pixel = at, at + w
+        ahead = pixel
+    else:  # inner (r, c) of width w - 2 is image column c + 1; d (width w - 1) columns c and c + 1
+        r, c = np.divmod(at, w - 2)
+        back, pixel = r * (w - 1) + c, r * w + c + 1
+        ahead = back + 1
+    flat_other = other.reshape(-1)
+    other_back, other_ahead = flat_other[back][:, None], flat_other[ahead][:, None]
+    rows = d.reshape(len(flat_other), -1)
+    b, a = np.take(rows, back, axis=0), np.take(rows, ahead, axis=0)
+    # neither neighbour across an edge: the smaller difference; both: the larger; one: the other's
+    slope = np.where(other_back == other_ahead, np.where(other_back, np.maximum(b, a), np.minimum(b, a)),
+                     np.where(other_back, a, b))  # fmt: skip
+    channels = np.dtype((np.void, slope.itemsize * slope.shape[1]))  # a pixel's channels as one item: a 1-D scatter
+    out.reshape(h * w, -1).view(channels).reshape(-1)[pixel] = np.ascontiguousarray(slope).view(channels).reshape(-1)
 
 
 def _cross2(a, b) -> float:
