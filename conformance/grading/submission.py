@@ -118,9 +118,9 @@ def load_submission(folder: str | Path) -> Submission:
             vert = _inside(root, entry.get("vertex", f"{mode}.vert"))
             frag = _inside(root, entry.get("fragment", f"{mode}.frag"))
             for path in (vert, frag):  # a named pipe was told "missing" (a teacher's); reading one would block
-                if path.exists() and not path.is_file():
-                    what = "a folder" if path.is_dir() else "not a regular file (a named pipe, a socket or a device)"
-                    raise SubmissionError(f"{path}: {what}; a shader is a text file")
+                if path.exists() and not path.is_file() and not path.is_dir():  # (a folder is told below)
+                    raise SubmissionError(f"{path}: not a regular file (a named pipe, a socket or a device); a "
+                                          "shader is a text file")  # fmt: skip
             if vert.is_file() and frag.is_file():
                 programs[mode] = ShaderPair(vert, frag, _read(vert), _read(frag))
             elif vert.is_file() != frag.is_file() or entry:
@@ -152,6 +152,8 @@ def _misnamed_pair(root: Path, mode: str) -> str:
     names = {f"{mode}.vert", f"{mode}.frag"}
     found = sorted(p.name for p in root.iterdir() if p.name.strip().lower() in names and p.name not in names)
     if {n.strip().lower() for n in found} == names:  # both halves: a pair meant as this mode's (a leftover is not)
+        if all(n.strip() == n for n in found):  # another case only
+            return _other_case(root, names)
         return f"; found {', '.join(repr(n) for n in found)}: rename them {', '.join(sorted(names))}"
     vertex, fragment = (_other_name(root, mode, key, set()) for key in ("vertex", "fragment"))
     return vertex + fragment if vertex and fragment else ""
