@@ -490,12 +490,13 @@ def _own_triangle_slopes(d: np.ndarray, owner: np.ndarray, axis: int, out: np.nd
         back, pixel = r * (w - 1) + c, r * w + c + 1
         ahead = back + 1
     flat_other = other.reshape(-1)
-    other_back, other_ahead = flat_other[back][:, None], flat_other[ahead][:, None]
+    other_back, other_ahead = flat_other[back], flat_other[ahead]
     rows = d.reshape(len(flat_other), -1)
     b, a = np.take(rows, back, axis=0), np.take(rows, ahead, axis=0)
-    # neither neighbour across an edge: the smaller difference; both: the larger; one: the other's
-    slope = np.where(other_back == other_ahead, np.where(other_back, np.maximum(b, a), np.minimum(b, a)),
-                     np.where(other_back, a, b))  # fmt: skip
+    # one neighbour across an edge: the other one's difference; both (rare): the larger
+    slope = np.where(other_back[:, None], a, b)
+    both = np.flatnonzero(other_back & other_ahead)
+    slope[both] = np.maximum(b[both], a[both])
     channels = np.dtype((np.void, slope.itemsize * slope.shape[1]))  # a pixel's channels as one item: a 1-D scatter
     out.reshape(h * w, -1).view(channels).reshape(-1)[pixel] = np.ascontiguousarray(slope).view(channels).reshape(-1)
 
