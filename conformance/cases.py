@@ -413,8 +413,9 @@ def _surface(path, data):
         raise CaseError(path, "[object] scale", "a zero scale flattens the object", "use non-zero factors")
     # worldIT scales a unit normal by 1 / s: beyond 1e18 float32 cannot square it, and normalize gives 0 (a case
     # reviewer's plane scaled by 1e-20 in y failed on every backend, the lab's shaders told normal-inward)
-    if (far := float(np.max(np.abs(scale)))) > FLOAT32_SQUARABLE or float(np.min(np.abs(scale))) < 1 / FLOAT32_SQUARABLE:
-        factor = far if far > FLOAT32_SQUARABLE else float(np.min(np.abs(scale)))
+    small, large = float(np.min(np.abs(scale))), float(np.max(np.abs(scale)))
+    if large > FLOAT32_SQUARABLE or small < 1 / FLOAT32_SQUARABLE:
+        factor = large if large > FLOAT32_SQUARABLE else small
         raise CaseError(path, "[object] scale", f"has a factor of {factor:.3g}: a GPU's float32 cannot square the "
                         "positions or normals it makes (factors from 1e-18 to 1e18)",
                         "use factors within 1e-18 to 1e18 (scale the scene instead)")  # fmt: skip

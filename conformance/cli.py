@@ -215,21 +215,23 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     A render that is an error for its NaN output is diagnosed too: the mistakes that make NaN where it does."""
     if expectation.kind != "mesh" or backend.name == "reference":
         return {}
-    from conformance.grading import diagnosis as found_in
+    from conformance.grading import diagnosis
 
-    mistakes = found_in.diagnose_mistakes(case, render.image, expectation)
+    mistakes = diagnosis.diagnose_mistakes(case, render.image, expectation)
     # Then what no fixed image names: an output curve, a port's own coverage, a way the lab admits (which run judges
     # strictly), a ray caster judged as a rasteriser.
-    found = mistakes or [found_in.diagnose_output_curve(render.image, expectation)
-                         or found_in.diagnose_coverage(render.image, expectation)
-                         or found_in.diagnose_admissible(case, render.image, expectation)]  # fmt: skip
+    found = mistakes or [diagnosis.diagnose_output_curve(render.image, expectation)
+                         or diagnosis.diagnose_coverage(render.image, expectation)
+                         or diagnosis.diagnose_admissible(case, render.image, expectation)]  # fmt: skip
     mistakes = ([m for m in found if m] or _ray_cast(case, render.image, verdict)
                 or _geometry(case, render, expectation, port=backend.name != "gl"))  # fmt: skip
     if backend.name == "gl":  # the driver is OpenGL: edge pixels it draws otherwise are the model's to explain
         mistakes = [{**m, "fix": "the GL driver draws the pixels on these edges otherwise than the reference models "
                      "it (docs/backends.md); with the lab's shaders that is a gap in the error model: report it, "
                      "with this case"} if m["id"] == "coverage" else m for m in mistakes]  # fmt: skip
-    return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": found_in.sentence(mistakes, {})}} if mistakes else {}
+    if not mistakes:
+        return {}
+    return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": diagnosis.sentence(mistakes, {})}}
 
 
 def _rule_out_by_passes(records: list[dict], cases) -> bool:

@@ -257,9 +257,8 @@ def shade_fragments(
             normal_err = (EPS_DIR + interp_err) * stretch - EPS_DIR
             if setup_err is not None:  # item 7e: w |range_j((n_j - n) / w_j)| / |n|; n's own part is left to 7c
                 w = vertex_w[corners]
-                a0, a1, a2 = ((take_rows(vo.vs_out_norm, c) - n64) / wc[:, None] for c, wc in zip(corners, w))
-                spread = np.maximum(np.maximum(a0, a1), a2)
-                spread -= np.minimum(np.minimum(a0, a1), a2)
+                spread = _range_of_three(*((take_rows(vo.vs_out_norm, c) - n64) / wc[:, None]
+                                           for c, wc in zip(corners, w)))  # fmt: skip
                 w_pixel = np.einsum("ni,in->n", bary, w)
                 normal_err = normal_err + setup_err * w_pixel * np.sqrt(np.sum(spread * spread, axis=1)) / n_length
             if bary_err is not None:
@@ -281,9 +280,7 @@ def shade_fragments(
         lighting_tol = v_tol + (EPS_DIR + interp_err)[:, None] * v_max  # interpolation weights' error
         if setup_err is not None:  # item 7e: w * range_i(C_i / w_i) times the set-up error
             w = vertex_w[corners]  # (3, N)
-            a0, a1, a2 = (take_rows(vl.total, c) / wc[:, None] for c, wc in zip(corners, w))
-            spread = np.maximum(np.maximum(a0, a1), a2)
-            spread -= np.minimum(np.minimum(a0, a1), a2)
+            spread = _range_of_three(*(take_rows(vl.total, c) / wc[:, None] for c, wc in zip(corners, w)))
             w_pixel = np.einsum("ni,in->n", bary, w)  # w is affine in the position: exact
             lighting_tol = lighting_tol + (setup_err * w_pixel)[:, None] * spread
         if bary_err is not None:  # item 8b
@@ -304,9 +301,17 @@ def _corner_max(per_vertex: np.ndarray, corners: np.ndarray) -> np.ndarray:
     return np.maximum(np.maximum(per_vertex[corners[0]], per_vertex[corners[1]]), per_vertex[corners[2]])
 
 
+def _range_of_three(a0: np.ndarray, a1: np.ndarray, a2: np.ndarray) -> np.ndarray:
+    """``max_j a_j - min_j a_j`` elementwise (``np.ptp`` of their stacked copy cost 22 ms a call on the sphere at
+    512: the copy)."""
+    spread = np.maximum(np.maximum(a0, a1), a2)
+    spread -= np.minimum(np.minimum(a0, a1), a2)
+    return spread
+
+
 def _corner_range(attr: np.ndarray, corners: np.ndarray) -> np.ndarray:
     """``max_j a_j - min_j a_j`` per component over each fragment's three corners, (N, k)."""
-    return np.ptp([take_rows(attr, c) for c in corners], axis=0)
+    return _range_of_three(*(take_rows(attr, c) for c in corners))
 
 
 def _corner_spread(attr: np.ndarray, corners: np.ndarray) -> np.ndarray:

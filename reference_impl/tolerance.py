@@ -421,10 +421,10 @@ def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None, 
     triangle of each pixel, -1 for the background), the smaller of the two where both are, so a pixel next to
     an edge or the outline takes the slope of its own triangle; where neither is, the larger of the two (its own
     slope is not in the image: a triangle a pixel across); without ``owner`` (the analytic surface, whose only
-    edge is the outline), the smaller of the two; border pixels take their one neighbour's. The smaller of the two alone took the gentler
-    side of an edge: a case reviewer's ray tracer sampling 2^-12 px off the centres, as docs/backends.md
-    allows, failed the Gouraud cases at triangle edges by 1.2-1.5x, where the pixel's own triangle is 4-25
-    times steeper. With ``out`` (the shape of ``image``), the term is added to it and ``out`` returned.
+    edge is the outline), the smaller of the two; border pixels take their one neighbour's. The smaller of the
+    two alone took the gentler side of an edge: a case reviewer's ray tracer sampling 2^-12 px off the centres,
+    as docs/backends.md allows, failed the Gouraud cases at triangle edges by 1.2-1.5x, where the pixel's own
+    triangle is 4-25 times steeper. With ``out`` (the shape of ``image``), the term is added to it and ``out`` returned.
     """
     image = np.asarray(image, dtype=np.float64)
     out = np.zeros(image.shape) if out is None else out
@@ -442,8 +442,8 @@ def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None, 
 def _sample_position_rows(image: np.ndarray, owner: np.ndarray | None = None) -> np.ndarray:
     """:func:`sample_position_tolerance` of a whole (h, w, ...) array."""
 
-    def at(axis, sl, ndim=image.ndim):
-        return tuple(sl if a == axis else slice(None) for a in range(ndim))
+    def at(axis, sl):
+        return tuple(sl if a == axis else slice(None) for a in range(image.ndim))
 
     def smooth_slope(axis, out):
         if image.shape[axis] < 2:
@@ -451,8 +451,7 @@ def _sample_position_rows(image: np.ndarray, owner: np.ndarray | None = None) ->
             return out
         d = np.subtract(image[at(axis, slice(1, None))], image[at(axis, slice(None, -1))])
         np.abs(d, out=d)
-        back, ahead, inner = d[at(axis, slice(None, -1))], d[at(axis, slice(1, None))], out[at(axis, slice(1, -1))]
-        np.minimum(back, ahead, out=inner)
+        np.minimum(d[at(axis, slice(None, -1))], d[at(axis, slice(1, None))], out=out[at(axis, slice(1, -1))])
         if owner is not None:  # the neighbour in the pixel's own triangle, where only one of the two is
             _own_triangle_slopes(d, owner, axis, out)
         out[at(axis, slice(0, 1))], out[at(axis, slice(-1, None))] = d[at(axis, slice(0, 1))], d[at(axis, slice(-1, None))]
@@ -474,8 +473,8 @@ def _own_triangle_slopes(d: np.ndarray, owner: np.ndarray, axis: int, out: np.nd
     (a triangle one pixel across shows no slope of its own: the reviewer's last pixels, 1.2x over, were such).
 
     ``d`` is ``|image[k+1] - image[k]|`` along ``axis``. Those pixels are few: they are found once and worked on as
-    rows of flat arrays (indexing by a tuple of index arrays, or a ufunc's broadcast ``where=``, cost 10-20 ms on
-    the sphere at 512 where this costs 1-2)."""
+    rows of flat arrays (indexing by a tuple of index arrays, or a ufunc's broadcast ``where=``, cost 10-20 ms more
+    on the mesh sphere at 512; this, 4-7 ms)."""
     h, w = owner.shape
     other = (owner[1:] != owner[:-1]) if axis == 0 else (owner[:, 1:] != owner[:, :-1])
     near = (other[:-1] | other[1:]) if axis == 0 else (other[:, :-1] | other[:, 1:])

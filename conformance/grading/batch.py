@@ -113,7 +113,8 @@ def _row(name: str, folder: Path, problem: str | None) -> dict:
         # texture was headed "The ambient, diffuse and specular terms are wrong.")
         # (not over an output a million times too bright, which is said first: a teacher's division by zero)
         if hints and all(every_term_off(r) and not r["diagnosis"].get("nothing_drawn")
-                         and "absurd_output" not in r["diagnosis"] for r in told if _told(r, records) == top):  # fmt: skip
+                         and "absurd_output" not in r["diagnosis"]
+                         for r in told if _told(r, records) == top):  # fmt: skip
             sentences = hints
     if not sentences:  # a right image drawn as slowly as a runaway loop's: the warning heads the row
         sentences = Counter(w for w in row["warnings"] if w.startswith(RUNAWAY_WARNING))

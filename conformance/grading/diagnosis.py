@@ -441,10 +441,10 @@ def _search_gouraud_power(scene, submission_term: np.ndarray, judged, expected: 
 
     The reference's contribution with exponent ``s'`` (the case with ``Ka = Kd = 0``) is, per pixel, a blend of
     the corners' ``x_j^s'``, each of which falls as ``s'`` grows, so its squared distance on the ``judged``
-    pixels to a highlight made with one exponent has one minimum: golden-section search over ``ln s'`` from ``s / 64`` to ``64 s``, to
-    1e-4 relative. The exponent found is told only where its highlight then matches the submission's as
-    :func:`_term_status` asks of a term (a teacher's student changed the exponent in the Gouraud shader alone and
-    was told only that the specular term is wrong).
+    pixels to a highlight made with one exponent has one minimum: golden-section search over ``ln s'`` from
+    ``s / 64`` to ``64 s``, to 1e-4 relative. The exponent found is told only where its highlight then matches the
+    submission's as :func:`_term_status` asks of a term (a teacher's student changed the exponent in the Gouraud
+    shader alone and was told only that the specular term is wrong).
     """
     s = float(scene.material.specular_power)
     if not judged.any() or s <= 0:
@@ -493,21 +493,29 @@ def fit_term_factor(submission_term: np.ndarray, reference_term: np.ndarray, ren
     (on a plane under a directional light it is one value, and any wrong term would fit: a diff reviewer's). The
     caller fits untextured cases only, where that variation is the lighting's.
     """
-    clipped = np.any(np.asarray(rendered, dtype=np.float64) >= 0.999, axis=-1)
-    use = judged & ~clipped
+    use = _unclipped(rendered, judged)
     ref, sub = reference_term[use], submission_term[use]
-    keep = ref > 1e-3
-    if keep.sum() < 50:
-        return None
     per_pixel = ref.sum(axis=-1)  # over the pixels, not the channels (whose Kd differ)
     lit = per_pixel[per_pixel > 3e-3]
     if not lit.size or np.percentile(lit, 95) < 1.5 * np.percentile(lit, 5):  # the same everywhere (a plane under a
         return None  # directional light)
-    ratio = sub[keep] / ref[keep]
-    low, median, high = np.percentile(ratio, [5, 50, 95])
-    if median <= 0 or high - low > 2 * FACTOR_SPREAD * median or abs(median - 1) < 0.02:
+    median = _steady_ratio(sub, ref)
+    return None if median is None or abs(median - 1) < 0.02 else median
+
+
+def _unclipped(rendered: np.ndarray, judged: np.ndarray) -> np.ndarray:
+    """The judged pixels whose render is not clipped at 1 in any channel (a ratio there says nothing)."""
+    return judged & ~np.any(np.asarray(rendered, dtype=np.float64) >= 0.999, axis=-1)
+
+
+def _steady_ratio(sub: np.ndarray, ref: np.ndarray) -> float | None:
+    """The median of ``sub / ref`` where ``ref`` > 1e-3, if there are 50 such values at least and their middle 90 %
+    lies within :data:`FACTOR_SPREAD` of it (one factor everywhere); else None."""
+    keep = ref > 1e-3
+    if keep.sum() < 50:
         return None
-    return float(median)
+    low, median, high = np.percentile(sub[keep] / ref[keep], [5, 50, 95])
+    return None if median <= 0 or high - low > 2 * FACTOR_SPREAD * median else float(median)
 
 
 _LIGHT_COLOURS = {"ambient": ("La", "Ka"), "diffuse": ("Ld", "Kd"), "specular": ("Ls", "Ks")}
@@ -527,17 +535,10 @@ def fit_light_channel(submission_term: np.ndarray, reference_term: np.ndarray, r
     colour = np.asarray(light_colour, dtype=np.float64)
     if colour.min() <= 0 or np.ptp(colour) < 0.05 * colour.max():  # grey: any channel is the colour
         return []
-    use = judged & ~np.any(np.asarray(rendered, dtype=np.float64) >= 0.999, axis=-1)
-    medians = []
-    for c in range(3):
-        ref, sub = reference_term[use][:, c], submission_term[use][:, c]
-        keep = ref > 1e-3
-        if keep.sum() < 50:
-            return []
-        low, median, high = np.percentile(sub[keep] / ref[keep], [5, 50, 95])
-        if median <= 0 or high - low > 2 * FACTOR_SPREAD * median:
-            return []
-        medians.append(median)
+    use = _unclipped(rendered, judged)
+    medians = [_steady_ratio(submission_term[use][:, c], reference_term[use][:, c]) for c in range(3)]
+    if None in medians:
+        return []
     return [k for k in range(3) if all(abs(m / (colour[k] / colour[c]) - 1) < 0.02 for c, m in enumerate(medians))]
 
 

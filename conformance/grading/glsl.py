@@ -232,7 +232,7 @@ def _predefined(lines: list[str]) -> tuple[set[str], set[str]]:
     profile's macro of the ``#version`` line (``GL_ES`` only for ``es``: ``#ifdef GL_ES`` blocks are WebGL's).
     Any other ``GL_`` name is an extension's, which the driver may define (Mesa defines
     ``GL_ARB_explicit_attrib_location``): unknown, as a name the file defines in a branch that may not be taken."""
-    version = next((m for line in lines if (m := re.match(r"[ \t]*#[ \t]*version[ \t]+(\d+)[ \t]*(\w*)", line))), None)
+    version = _CORE_VERSION.search("\n".join(lines))
     profile = (version.group(2) or ("core" if int(version.group(1)) >= 150 else "")) if version else ""
     defined = {"__LINE__", "__FILE__", "__VERSION__"} | {m for m, p in _PROFILE_MACROS.items() if p == profile}
     return defined, set(_PROFILE_MACROS) - defined

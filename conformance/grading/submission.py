@@ -134,7 +134,7 @@ def load_submission(folder: str | Path) -> Submission:
         if broken:
             raise SubmissionError(next(iter(broken.values())))
         raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)"
-                              + (_other_case(root) or _other_extension(root) or _nested(root) or _packed(root)))
+                              + (_other_case(root) or _nested(root) or _packed(root)))
     return Submission(root, programs, broken)
 
 
@@ -157,16 +157,6 @@ def _misnamed_pair(root: Path, mode: str) -> str:
         return f"; found {', '.join(repr(n) for n in found)}: rename them {', '.join(sorted(names))}"
     vertex, fragment = (_other_name(root, mode, key, set()) for key in ("vertex", "fragment"))
     return vertex + fragment if vertex and fragment else ""
-
-
-def _other_extension(root: Path) -> str:
-    """A shader pair named as another tool names them (a teacher's student handed in phong.vs and phong.fs), told
-    as :func:`_other_name` tells one half: the first mode with both halves."""
-    for mode in SHADING_MODES:
-        vertex, fragment = (_other_name(root, mode, key, set()) for key in ("vertex", "fragment"))
-        if vertex and fragment:
-            return vertex + fragment
-    return ""
 
 
 def _packed(root: Path) -> str:

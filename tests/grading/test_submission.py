@@ -193,6 +193,14 @@ def _record(case, status, tags, reason="", mistakes=None, warnings=()):
             "diagnosis": diagnosis, "info": {"warnings": list(warnings)} if warnings else {}}  # fmt: skip
 
 
+def _graded_row(out: Path, name: str, records: list[dict]) -> dict:
+    """The summary row of a submission graded into ``out / name`` with ``records`` (and their rubric)."""
+    folder = out / name
+    folder.mkdir(exist_ok=True)
+    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
+    return _row(name, folder, None)
+
+
 def test_rubric_feedback_with_a_failure_that_names_no_mistake_before_one_that_does():
     """A stress of the grader found this order crashed the feedback (an empty list of mistakes)."""
     records = [_record("a", "failed", ["point"], mistakes=[]),
@@ -212,10 +220,7 @@ def test_summary_links_escape_the_folder_name_and_csv_cells_are_never_formulas(t
                _record("c", "passed", ["point"], warnings=["no uniform for eye (eye_pos): the harness cannot set it"])]
     rows = []
     for name in ("bob smith #2", "=SUM(1+1)<b>"):
-        folder = tmp_path / name
-        folder.mkdir()
-        (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-        rows.append(_row(name, folder, None))
+        rows.append(_graded_row(tmp_path, name, records))
     html_path, csv_path = write_summary(rows, tmp_path)
     page = html_path.read_text()
     assert 'href="bob%20smith%20%232/index.html"' in page and "=SUM(1+1)&lt;b&gt;" in page
@@ -237,10 +242,7 @@ def test_a_shader_that_is_a_link_out_of_the_folder_is_refused(tmp_path):
 def test_summary_of_a_submission_that_does_not_compile_heads_with_the_message(tmp_path):
     reason = "compile error:\nphong.frag:35:2: error: syntax error\nFix: correct the GLSL at the line given"
     records = [_record(c, "error", ["point", "ambient"], reason=reason) for c in "abc"]
-    folder = tmp_path / "broken"
-    folder.mkdir()
-    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-    row = _row("broken", folder, None)
+    row = _graded_row(tmp_path, "broken", records)
     assert row["headline"] == "compile error: phong.frag:35:2: error: syntax error" and row["score"] == 0
     page_path, csv_path = write_summary([row], tmp_path)
     assert page_path.read_text().count("phong.frag:35:2") == 1  # the headline, not once per rubric item
@@ -254,10 +256,7 @@ def test_the_csv_feedback_keeps_a_path_that_starts_with_dots(tmp_path):
     """A teacher's feedback of a missing file read "/subs/b03/phong.frag" in summary.csv: ".." had been stripped."""
     reason = "../subs/b03/phong.frag is missing"
     records = [_record(c, "error", ["point", "ambient"], reason=reason) for c in "ab"]
-    folder = tmp_path / "b03"
-    folder.mkdir()
-    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-    _, csv_path = write_summary([_row("b03", folder, None)], tmp_path)
+    _, csv_path = write_summary([_graded_row(tmp_path, "b03", records)], tmp_path)
     (csv_row,) = csv.DictReader(csv_path.open())
     assert csv_row["feedback"] == "point light: ../subs/b03/phong.frag is missing", csv_row["feedback"]
 
@@ -330,10 +329,7 @@ def test_where_the_failures_are_confined_heads_the_summary(tmp_path):
                _record("b", "passed", ["point", "ambient", "diffuse", "specular"])]  # fmt: skip
     records[0]["diagnosis"].update(terms=terms, sentence="The ambient, diffuse and specular terms are wrong.")
     records = _twice(records)
-    folder = tmp_path / "bgr"
-    folder.mkdir()
-    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-    row = _row("bgr", folder, None)
+    row = _graded_row(tmp_path, "bgr", records)
     assert row["headline"].startswith("Every untextured case passes, so look at the texture")
     from conformance.grading.batch import _item_lines
 
@@ -343,8 +339,7 @@ def test_where_the_failures_are_confined_heads_the_summary(tmp_path):
         if r["status"] == "failed":
             r["diagnosis"].update(absurd_output=5e7, sentence="The output reaches 5e+07 at 839 pixels. The ambient, "
                                   "diffuse and specular terms are wrong.")  # fmt: skip
-    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-    assert _row("bgr", folder, None)["headline"].startswith("The output reaches 5e+07")
+    assert _graded_row(tmp_path, "bgr", records)["headline"].startswith("The output reaches 5e+07")
 
 
 def test_a_failure_that_no_term_explains_counts_against_no_term():
@@ -810,10 +805,7 @@ def test_the_summary_says_why_cases_were_left_out_of_the_score(tmp_path):
     """A reviewer's submission that deleted its directional light scored 100 %, one that tried it 67 %."""
     records = [_record("a", "passed", ["point"]), _record("b", "skipped", ["directional"],
                reason="the shader declares no uniform for directional lights (light_dir)")]  # fmt: skip
-    folder = tmp_path / "sub"
-    folder.mkdir()
-    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-    row = _row("sub", folder, None)
+    row = _graded_row(tmp_path, "sub", records)
     assert row["score"] == 1.0
     page_path, csv_path = write_summary([row], tmp_path)
     said = "1 case: the shader declares no uniform for directional lights (light_dir)"
@@ -1336,12 +1328,8 @@ def test_the_headline_keeps_what_more_was_found_after_the_commonest_sentence(tmp
     records = [_record(f"c{i}", "failed", ["point", "specular"], mistakes=[]) for i in range(len(said))]
     for r, sentence in zip(records, said):
         r["diagnosis"].update(terms={"ambient": "ok", "diffuse": "ok", "specular": "wrong"}, sentence=sentence)
-    folder = tmp_path / "w02"
-    folder.mkdir()
-    (folder / "results.json").write_text(json.dumps({"records": records, "rubric": rubric(records)}))
-    assert _row("w02", folder, None)["headline"] == f"{plain} The specular light is 4.3 times the model's everywhere."
-    (folder / "results.json").write_text(json.dumps({"records": records[:4], "rubric": rubric(records[:4])}))
-    assert _row("w02", folder, None)["headline"] == plain  # one case of four says more: the commonest heads
+    assert _graded_row(tmp_path, "w02", records)["headline"] == f"{plain} The specular light is 4.3 times the model's everywhere."
+    assert _graded_row(tmp_path, "w02", records[:4])["headline"] == plain  # one case of four says more: the commonest heads
 
 
 def test_a_light_channel_two_channels_share_is_told_as_either():
