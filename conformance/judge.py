@@ -156,6 +156,7 @@ _UNJUDGEABLE_FIXES = {
     "light-at-surface": "move the point light off the surface",
     "clip-plane": "move the near or the far plane away from the object",
     "clip-sliver": "move the camera a little, so that no edge passes a corner of the image",
+    "degenerate": "remove the mesh's triangles of zero area (three corners on one line)",
 }
 
 

@@ -225,17 +225,19 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
                                   setup_error(r.alt_aspect[at]) if interpolated else None, vertex_w,
                                   None if alt_bary_err is None else alt_bary_err[at])  # fmt: skip
             reach[at] = np.abs(_display(alt.colour) - _display(image[r.alt_pix[at]])) + alt.tolerance
-        differs = np.any(reach > 2 * tolerance[r.alt_pix], axis=1)
+        differs = np.any(reach > 2 * tolerance[r.alt_pix], axis=1) & ~r.alt_undefined
         on_background = r.owner[r.alt_pix] < 0
         _mark(mask, r.alt_pix[differs & r.alt_tie], "depth-tie")
         _mark(mask, r.alt_pix[differs & ~on_background & ~r.alt_tie], "edge")
         _mark(mask, r.alt_pix[differs & on_background], "silhouette")
-        same = ~differs & ~on_background
+        _mark(mask, r.alt_pix[r.alt_undefined], "degenerate")
+        same = ~differs & ~on_background & ~r.alt_undefined
         np.maximum.at(tolerance, r.alt_pix[same], reach[same])
     if len(r.bg_alt_pix):
         bg = np.asarray(scene.background, dtype=np.float64)
         differs = np.any(np.abs(_display(image[r.bg_alt_pix]) - _display(bg)) > tolerance[r.bg_alt_pix], axis=1)
         _mark(mask, r.bg_alt_pix[differs], "silhouette")
+    _mark(mask, r.pix[r.undefined], "degenerate")
     if near_a_clip_plane(cam, corner_w, rounding.depth):
         _mark(mask, r.pix[at_clip_plane(cam, depth(r.tri, r.bary), rounding.depth)], "clip-plane")
     coverage = r.owner >= 0

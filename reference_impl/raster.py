@@ -79,6 +79,10 @@ class Raster:
     bary_gradient: np.ndarray | None = None  # (N,)
     alt_bary_gradient: np.ndarray | None = None  # (M,)
     band: float = 1 / 128  # the edge band the alternatives were kept within (px)
+    # Fragments of a triangle whose unsnapped area is (within rounding of) zero, where snapping gave it an
+    # area: their barycentrics, which GL divides by that area, are undefined (set to 1/3 each here).
+    undefined: np.ndarray | None = None  # (N,) bool
+    alt_undefined: np.ndarray | None = None  # (M,) bool
 
     @property
     def covered(self) -> np.ndarray:
@@ -186,7 +190,8 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     area = (X[:, 1] - X[:, 0]) * (Y[:, 2] - Y[:, 0]) - (X[:, 2] - X[:, 0]) * (Y[:, 1] - Y[:, 0])
     # A triangle of zero area after snapping covers no pixel here, but one that rounds
     # its corners otherwise (another GPU, a ray tracer) may draw it: such a *ghost*
-    # takes part as an alternative only. One of zero area before snapping is dropped.
+    # takes part as an alternative only. One of zero area before and after snapping is dropped; one of zero
+    # area before snapping only is drawn, but GL's interpolation divides by that zero area (Raster.undefined).
     float_area = (xw[:, 1] - xw[:, 0]) * (yw[:, 2] - yw[:, 0]) - (xw[:, 2] - xw[:, 0]) * (yw[:, 1] - yw[:, 0])
     live = np.flatnonzero((area != 0) | (float_area != 0))
     ghost = area[live] == 0
@@ -316,13 +321,14 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     setup = _InterpolationSetup(xw[live], yw[live], w[live], source[live], None if weights is None else weights[live],
                                 max(width, height))
     pix = np.flatnonzero(owner_rt >= 0)
-    tri, bary, slope, gradient = setup.barycentrics(owner_rt[pix], pix, width, height, bary_gradient)
-    alt_tri, alt_bary, alt_slope, alt_gradient = setup.barycentrics(t_local[alt], pix_all[alt], width, height,
-                                                                    bary_gradient)  # fmt: skip
+    tri, bary, slope, gradient, undefined = setup.barycentrics(owner_rt[pix], pix, width, height, bary_gradient)
+    alt_tri, alt_bary, alt_slope, alt_gradient, alt_undefined = setup.barycentrics(
+        t_local[alt], pix_all[alt], width, height, bary_gradient)
     owner = np.full(width * height, -1, dtype=np.int64)
     owner[pix] = tri
     return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt, slope, alt_slope,
-                  setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]], alt_tie, gradient, alt_gradient, band)  # fmt: skip
+                  setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]], alt_tie, gradient, alt_gradient, band,
+                  undefined, alt_undefined)  # fmt: skip
 
 
 @dataclass
@@ -415,7 +421,8 @@ class _InterpolationSetup:
         perspective divisor changes, which conditions the interpolation (error model 7c);
         and, with ``gradient``, the largest ``|grad b_i|_2``: with ``P_i = lambda_i / w_i``
         (times twice the area) and ``S = sum P_j``, ``grad b_i = (grad P_i - b_i grad S) / S``
-        (error model 8b), else None.
+        (error model 8b), else None; and which fragments' barycentrics are undefined (a
+        triangle of unsnapped area 0: :attr:`Raster.undefined`).
         """
         row, col = np.divmod(pix, width)
         px, py = col + 0.5, (height - 1 - row) + 0.5
@@ -423,9 +430,12 @@ class _InterpolationSetup:
         for i, (a, b, c) in enumerate(self.planes):
             bary[:, i] = a[rt] * px + b[rt] * py + c[rt]
         inv_w = bary.sum(axis=1)  # 1/w times twice the signed area, like the gradient
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             slope = np.abs(self.inv_w_gradient[rt] / inv_w)
-        bary /= inv_w[:, None]
+            bary /= inv_w[:, None]
+        undefined = ~np.isfinite(bary).all(axis=1)  # a sliver of unsnapped area 0: 1 / 0, or 0 / 0
+        if undefined.any():
+            bary[undefined], slope[undefined], inv_w[undefined] = 1 / 3, 0.0, 1.0
         steepest = None
         if gradient:
             gs = [sum(p[k] for p in self.planes)[rt] for k in (0, 1)]
@@ -438,4 +448,4 @@ class _InterpolationSetup:
                 steepest *= np.abs(self.weights[rt]).sum(axis=1).max(axis=1)
         if self.weights is not None:
             bary = np.einsum("ni,nij->nj", bary, self.weights[rt])
-        return self.source[rt], bary, slope, steepest
+        return self.source[rt], bary, slope, steepest, undefined

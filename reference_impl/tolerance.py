@@ -198,6 +198,9 @@ MASK_REASONS = {
                        "the depth test against the cleared depth) or drawn is legal either way")),
     9: ("clip-sliver", ("in a sliver a clipper may cut from a triangle reaching beyond the viewport, whose float32 "
                         "interpolation may be more than a pixel off")),
+    10: ("degenerate", ("a triangle of zero area before its corners are snapped, which snapping may give an area, "
+                        "may cover the pixel: GL divides its interpolation by that zero area, so its colour is "
+                        "undefined")),
 }
 MASK_CODES = {name: code for code, (name, _) in MASK_REASONS.items()}
 

@@ -41,7 +41,7 @@ ASSETS = "report-assets"
 HEATMAP_CMAP = "inferno"
 # Don't-care reason code -> display colour; unknown codes are drawn white.
 REASON_COLOURS = {1: (255, 140, 0), 2: (0, 200, 255), 3: (255, 0, 200), 4: (255, 230, 0), 5: (160, 90, 255),
-                  6: (120, 255, 120), 7: (255, 90, 90), 8: (90, 140, 255)}
+                  6: (120, 255, 120), 7: (255, 90, 90), 8: (90, 140, 255), 9: (200, 255, 0), 10: (255, 170, 200)}
 UNKNOWN_REASON_COLOUR = (255, 255, 255)
 PASS_GREEN = np.array([40, 190, 70], dtype=np.float64)
 FAIL_RED = np.array([255, 30, 30], dtype=np.uint8)

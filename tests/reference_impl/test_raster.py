@@ -1,5 +1,6 @@
 """The GL-like rasteriser (reference_impl.raster): fill rule, ties, interpolation, clipping, silhouettes."""
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -389,3 +390,46 @@ def test_surfaces_within_rounding_of_the_same_depth_are_alternatives_everywhere(
     far_alternatives = set(r.alt_pix[r.alt_tri < 2].tolist())
     assert far_alternatives == (set(range(W * H)) if tied else set())
     assert r.alt_tie.any() == tied  # pixels that no edge passes near are alternatives by their depth alone
+
+
+def test_a_triangle_of_zero_area_that_snapping_opens_has_undefined_barycentrics():
+    """Three corners on one line, ``y = 8.5 + s (x - 8)`` with ``256 * 8 s = -0.75``, snap to (0, 2177),
+    (3072, 2176), (2048, 2176) in 1/256 px: an area, and the tie rule gives it the centres on y = 8.5 between
+    x = 8 and 12. GL divides the interpolation by the unsnapped area, 0: those fragments are undefined, and
+    their barycentrics are finite stand-ins (a case author's OBJ with such slivers made NaN tolerances).
+    """
+    W = H = 16
+    s = -0.75 / 2048
+    clip = window_to_clip([[0.0, 8.5 - 8 * s], [12.0, 8.5 + 4 * s], [8.0, 8.5]], W, H)
+    with np.errstate(all="raise"):
+        r = rasterize(clip, np.array([[0, 1, 2]]), W, H, EDGE_BAND)
+    assert r.pix.tolist() == [7 * W + 8, 7 * W + 9, 7 * W + 10, 7 * W + 11]
+    assert r.undefined.all() and np.all(np.isfinite(r.bary))
+    assert len(r.alt_pix) and r.alt_undefined.all() and np.all(np.isfinite(r.alt_bary))
+
+
+def _grid_with_slivers(path: Path, n: int = 4) -> None:
+    """An n x n grid of quads in y = 0, each with a triangle of zero area on its edge along +x."""
+    vs, fs = [], []
+    for i in range(n):
+        for j in range(n):
+            x, z = -1 + 2 * i / n, -1 + 2 * j / n
+            base = len(vs) + 1
+            vs += [(x, z), (x + 2 / n, z), (x, z + 2 / n), (x + 2 / n, z + 2 / n), (x + 1 / n, z)]
+            a, b, c, d, m = range(base, base + 5)
+            fs += [(a, c, b), (b, c, d), (a, b, m)]
+    path.write_text("".join(f"v {x} 0 {z}\n" for x, z in vs) + "".join(f"f {a} {b} {c}\n" for a, b, c in fs))
+
+
+def test_a_mesh_with_triangles_of_zero_area_has_a_finite_expectation(tmp_path):
+    """The slivers' fragments whose barycentrics are undefined are don't-care, and no floating-point warning
+    reaches the console (before: "divide by zero" and a tolerance of NaN at a judged pixel)."""
+    _grid_with_slivers(tmp_path / "grid.obj")
+    scene = make_scene("mesh", mesh_path=str(tmp_path / "grid.obj"), eye=(0.3, 2.5, 3.0), pixels=32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        exp = mesh_expectation(scene)
+    r, mask = exp.raster, exp.mask.reshape(-1)
+    assert r.alt_undefined.any()
+    assert np.all(mask[r.alt_pix[r.alt_undefined]] != 0) and np.all(mask[r.pix[r.undefined]] != 0)
+    assert np.all(np.isfinite(exp.tolerance[exp.mask == 0]))
