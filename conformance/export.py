@@ -52,6 +52,9 @@ def read_pfm(path: Path) -> np.ndarray:
             j += 1
         if j == i:
             raise ValueError("not a PFM file (its header ends early)")
+        if data[i : i + 1] == b"#" and tokens:  # some writers' habit from PPM
+            raise ValueError("its header holds a comment (a line starting with #), which PFM has not: write PF, "
+                             "then the width and height, then the scale, each on a line")  # fmt: skip
         tokens.append(data[i:j])
         i = j
     kind, width, height, scale = tokens
@@ -79,12 +82,14 @@ def read_pfm(path: Path) -> np.ndarray:
 
 
 def _looks_like_colours(values: np.ndarray) -> bool:
-    """Whether float32 values look like a linear image: all finite, none beyond +-1e4, not all tiny (a float
-    read with the wrong byte order is NaN, huge or denormal-small for most bit patterns)."""
+    """Whether float32 values look like a linear image: almost all finite, none beyond +-1e4, not all tiny (a
+    float read with the wrong byte order is NaN, huge or denormal-small for most bit patterns; a render's few
+    NaN pixels are the judge's to tell)."""
     with np.errstate(invalid="ignore", over="ignore"):
         v = values.astype(np.float64)
     finite = np.isfinite(v)
-    return bool(finite.all() and np.abs(v).max(initial=0.0) <= 1e4 and
+    v = v[finite]
+    return bool(finite.mean() > 0.99 and np.abs(v).max(initial=0.0) <= 1e4 and
                 ((np.abs(v) >= 1e-30) | (v == 0)).mean() > 0.99)  # fmt: skip
 
 

@@ -526,6 +526,11 @@ def test_the_images_backend_refuses_what_it_cannot_judge_truly(tmp_path):
         np.save(npy, array)
         said = error()
         assert said.startswith(f"{npy}: ") and message in said, said
+    npy.unlink()
+    nan = np.zeros((256, 256, 3), np.float32)
+    nan[3, 1, 2] = np.nan  # a case reviewer's one NaN pixel was told without the file it is in
+    write_pfm(renders / f"{case.name}.pfm", nan)
+    assert error() == f"{renders / case.name}.pfm: NaN or infinite output at 1 pixels, first at (row 3, col 1)"
     with pytest.raises(BackendSkip, match="an export with --case leaves the others out"):
         backend.render(replace(case, name="99_other"), "mesh")
 
@@ -601,6 +606,9 @@ def test_pfm_files_from_other_writers(tmp_path):
     (tmp_path / "long.pfm").write_bytes(b"PF\n3 2\n-1.0\n" + pixels.tobytes() + b"\0")
     with pytest.raises(ValueError, match="holds 73 bytes of pixels, its header says 3 x 2 x 3 float32"):
         read_pfm(tmp_path / "long.pfm")
+    (tmp_path / "comment.pfm").write_bytes(b"PF\n# written by myport\n3 2\n-1.0\n" + pixels.tobytes())
+    with pytest.raises(ValueError, match=r"its header holds a comment \(a line starting with #\), which PFM has not"):
+        read_pfm(tmp_path / "comment.pfm")
     # a port engineer's byte order against the scale's sign was told "NaN output at 312 pixels", blaming the render
     colours = np.linspace(0.05, 0.95, 18, dtype=np.float32).reshape(2, 3, 3)
     (tmp_path / "swapped.pfm").write_bytes(b"PF\n3 2\n-1.0\n" + colours.astype(">f4").tobytes())

@@ -21,7 +21,7 @@ import numpy as np
 from conformance.backends.base import Availability, Backend, BackendError, BackendSkip, Render, register
 from conformance.cases import Case
 from conformance.export import RENDERS, SCHEMA, read_pfm
-from conformance.judge import image_problem
+from conformance.judge import image_problem, non_finite_error
 from reference_impl.expectation import EXPECTATION_KINDS
 
 # Seconds a render may seem older than its case's export and still count as newer: file systems
@@ -100,6 +100,7 @@ class ImagesBackend(Backend):
         except (OSError, ValueError) as exc:
             raise BackendError(f"{path}: {exc}") from None  # read_pfm's message does not name the file
         problem = image_problem(image, (case.scene.camera.height, case.scene.camera.width, 3))
-        if problem:  # the judge would say the same, without the file
-            raise BackendError(f"{path}: {problem}")
+        broken = None if problem else non_finite_error(image[..., :3])
+        if problem or broken:  # the judge would say the same, without the file
+            raise BackendError(f"{path}: {problem or broken.reason}")
         return Render(image, {"read": time.perf_counter() - t0}, {"file": str(path)})
