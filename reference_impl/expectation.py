@@ -255,6 +255,9 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     smooth = scene.shading != "flat" and (scene.texture.is_white or scene.texture.filter != "nearest")
     owner = r.owner.reshape(H, W) if smooth else None
     tolerance = _with_sample_position(tolerance.reshape(H, W, 3), image, coverage.reshape(H, W), owner).reshape(-1, 3)
+    if smooth:
+        _own_slope_where_alone(tolerance, image, r, lambda tri, bary: shade_fragments(scene, vo, tri, bary, plan, dtype,
+                                                                                      vl).colour)  # fmt: skip
     # item 7f: a thin triangle's interpolation is off by sliver_err px, where the term assumed SAMPLE_POSITION_ERR
     tolerance[sliver_pix] += (tolerance[sliver_pix] - before) * (sliver_err / SAMPLE_POSITION_ERR - 1.0)[:, None]
     return Expectation(
@@ -265,6 +268,41 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         coverage.reshape(H, W),
         r,
     )
+
+
+OWN_SLOPE_STEP = 1 / 64  # px: a pixel's own triangle's slope is a difference over this either side of its centre
+
+
+def _own_slope_where_alone(tolerance: np.ndarray, image: np.ndarray, r: Raster, colour_at) -> None:
+    """Item 7b where a pixel's two neighbours along an axis are drawn by other triangles (a sliver about a pixel
+    across): the slope of its own triangle, its planes extended ``OWN_SLOPE_STEP`` either side of the centre (the
+    larger of the two differences), where the neighbours' larger difference, which the term took, is less.
+
+    A case reviewer's ray tracer sampling 2^-12 px off the centres (docs/backends.md allows it) failed such a
+    pixel of a Gouraud sphere by 1.1x: its triangle is 3 times steeper across than the differences beside it.
+    ``colour_at(tri, bary)`` shades fragments; ``tolerance`` (H*W, 3) grows in place, ``image`` is (H, W, 3).
+    """
+    H, W = r.height, r.width
+    owner, flat = r.owner.reshape(H, W), image.reshape(H * W, 3)
+    index = np.full(H * W, -1, dtype=np.int64)
+    index[r.pix] = np.arange(len(r.pix))
+    h = OWN_SLOPE_STEP
+    for axis, offset in ((1, (h, 0.0)), (0, (0.0, -h))):  # window y is up: the next row is -h
+        inner = owner[:, 1:-1] if axis == 1 else owner[1:-1]
+        before, after = (owner[:, :-2], owner[:, 2:]) if axis == 1 else (owner[:-2], owner[2:])
+        rows, cols = np.nonzero((inner >= 0) & (before != inner) & (after != inner))
+        p, step = (rows * W + cols + 1, 1) if axis == 1 else ((rows + 1) * W + cols, W)
+        k = index[p]
+        keep = ~r.undefined[k]
+        p, k = p[keep], k[keep]
+        if not len(p):
+            continue
+        here = flat[p]
+        used = np.maximum(np.abs(flat[p + step] - here), np.abs(here - flat[p - step]))
+        ahead = np.asarray(colour_at(*r.own_barycentrics(k, offset)), dtype=np.float64)
+        back = np.asarray(colour_at(*r.own_barycentrics(k, (-offset[0], -offset[1]))), dtype=np.float64)
+        own = np.maximum(np.abs(ahead - here), np.abs(here - back)) / h
+        tolerance[p] += SAMPLE_POSITION_ERR * np.maximum(own - used, 0.0)
 
 
 def _clip_sliver_pixels(clip: np.ndarray, triangles: np.ndarray, W: int, H: int, band: float, coverage: np.ndarray):

@@ -30,7 +30,7 @@ colour.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import pairwise
 
 import numpy as np
@@ -83,10 +83,19 @@ class Raster:
     # area: their barycentrics, which GL divides by that area, are undefined (set to 1/3 each here).
     undefined: np.ndarray | None = None  # (N,) bool
     alt_undefined: np.ndarray | None = None  # (M,) bool
+    setup: _InterpolationSetup | None = field(default=None, repr=False)  # the planes, for own_barycentrics
+    local_tri: np.ndarray | None = field(default=None, repr=False)  # (N,) the clipped triangle of each covered pixel
 
     @property
     def covered(self) -> np.ndarray:
         return self.owner >= 0
+
+    def own_barycentrics(self, k: np.ndarray, offset: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Barycentrics of the triangle drawn at covered pixels ``pix[k]``, ``offset`` (px; x right, y up) from
+        their centres, past its edges too (its attributes' planes extended): (N,) triangles, (N, 3) weights."""
+        tri, bary, _, _, _ = self.setup.barycentrics(self.local_tri[k], self.pix[k], self.width, self.height,
+                                                     offset=offset)  # fmt: skip
+        return tri, bary
 
 
 def clip_to_volume(clip: np.ndarray, triangles: np.ndarray, guard_ndc: tuple[float, float]):
@@ -328,7 +337,7 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
     owner[pix] = tri
     return Raster(width, height, owner, pix, tri, bary, pix_all[alt], alt_tri, alt_bary, bg_alt, slope, alt_slope,
                   setup.aspect[owner_rt[pix]], setup.aspect[t_local[alt]], alt_tie, gradient, alt_gradient, band,
-                  undefined, alt_undefined)  # fmt: skip
+                  undefined, alt_undefined, setup, owner_rt[pix])  # fmt: skip
 
 
 @dataclass
@@ -412,7 +421,8 @@ class _InterpolationSetup:
             longest = np.sqrt(np.max(dx * dx + dy * dy, axis=1))
             self.aspect = longest * (longest + window_size) / np.abs(twice_area)
 
-    def barycentrics(self, rt: np.ndarray, pix: np.ndarray, width: int, height: int, gradient: bool = False):
+    def barycentrics(self, rt: np.ndarray, pix: np.ndarray, width: int, height: int, gradient: bool = False,
+                     offset: tuple[float, float] = (0.0, 0.0)):  # fmt: skip
         """Perspective-correct barycentrics of the original triangle at pixel centres.
 
         Screen-space weights ``lambda_i`` come from the unsnapped window positions;
@@ -425,7 +435,7 @@ class _InterpolationSetup:
         triangle of unsnapped area 0: :attr:`Raster.undefined`).
         """
         row, col = np.divmod(pix, width)
-        px, py = col + 0.5, (height - 1 - row) + 0.5
+        px, py = col + (0.5 + offset[0]), (height - 1 - row) + (0.5 + offset[1])
         bary = np.empty((3, len(rt))).T  # stored channel by channel, see reference_impl.lighting
         for i, (a, b, c) in enumerate(self.planes):
             bary[:, i] = a[rt] * px + b[rt] * py + c[rt]

@@ -423,7 +423,8 @@ def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None, 
     Each derivative is the difference to a neighbour drawn by the same triangle (``owner``, (H, W): the
     triangle of each pixel, -1 for the background), the smaller of the two where both are, so a pixel next to
     an edge or the outline takes the slope of its own triangle; where neither is, the larger of the two (its own
-    slope is not in the image: a triangle a pixel across); without ``owner`` (the analytic surface, whose only
+    slope is not in the image: a triangle a pixel across, which the ``mesh`` expectation then also evaluates on that
+    triangle itself, ``reference_impl.expectation._own_slope_where_alone``); without ``owner`` (the analytic surface, whose only
     edge is the outline), the smaller of the two; border pixels take their one neighbour's. The smaller of the
     two alone took the gentler side of an edge: a case reviewer's ray tracer sampling 2^-12 px off the centres,
     as docs/backends.md allows, failed the Gouraud cases at triangle edges by 1.2-1.5x, where the pixel's own

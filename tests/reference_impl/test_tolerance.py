@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from refimpl_scenes import shipped_cases
+from refimpl_scenes import make_scene, point, shipped_cases, v
 
 from reference_impl import geometry
 from reference_impl.expectation import drawn_mesh, mesh_raster, mvp_matrix
@@ -423,3 +423,32 @@ def test_the_sample_position_slope_is_that_of_the_pixels_own_triangle():
     # without the triangles: the smaller difference everywhere, as for the analytic surface
     np.testing.assert_allclose(sample_position_tolerance(row)[0, :, 0] / SAMPLE_POSITION_ERR,
                                [0.1, 0.1, 0.01, 0.01, 0.01, 0.28, 0.4], atol=1e-12)  # fmt: skip
+
+
+def test_a_render_sampled_2_to_the_minus_12_px_off_the_centres_is_within_tolerance(monkeypatch):
+    """The colours the reference itself gives 2^-12 px off every centre (diagonally, the four ways) stay within
+    the tolerance of the centred expectation on a Gouraud sphere of slivers. A case reviewer's ray tracer sampling
+    so failed one pixel of their s = 0.01 case by 1.1x: a pixel between two other triangles took the larger
+    difference to its neighbours (0.052 / px) for its own triangle's slope (0.154 / px)."""
+    from reference_impl import expectation
+    from reference_impl.scene import Material
+    from reference_impl.tolerance import SAMPLE_POSITION_ERR
+
+    scene = make_scene("sphere", "gouraud", light=point((2.0, 2.5, 3.0), (0.5,) * 3, (0.9,) * 3, (0.9,) * 3),
+                       material=Material(v(0.15, 0.12, 0.1), v(0.7, 0.5, 0.35), v(0.6, 0.6, 0.6), 0.01),
+                       pixels=128, eye=(0.0, 0.6, 3.2), slices=32, stacks=16)  # fmt: skip
+    centred = expectation.mesh_expectation(scene)
+    judged = centred.mask == 0
+    clip_positions = expectation.clip_positions
+    for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+        def shifted(s, sx=sx, sy=sy):  # the image moved by (-sx, sy) 2^-12 px: each centre samples (sx, -sy) off
+            clip = clip_positions(s).copy()
+            clip[:, 0] -= sx * 2 * SAMPLE_POSITION_ERR / s.camera.width * clip[:, 3]
+            clip[:, 1] += sy * 2 * SAMPLE_POSITION_ERR / s.camera.height * clip[:, 3]
+            return clip
+
+        monkeypatch.setattr(expectation, "clip_positions", shifted)
+        off = expectation.mesh_expectation(scene)
+        same = judged & (off.raster.owner == centred.raster.owner).reshape(judged.shape)
+        excess = np.abs(off.image - centred.image)[same] / centred.tolerance[same]
+        assert excess.max() <= 1.0, (sx, sy, excess.max())
