@@ -287,22 +287,33 @@ def _own_slope_where_alone(tolerance: np.ndarray, image: np.ndarray, r: Raster, 
     index = np.full(H * W, -1, dtype=np.int64)
     index[r.pix] = np.arange(len(r.pix))
     h = OWN_SLOPE_STEP
+    pixels, steps, tris, barys = [], [], [], []
     for axis, offset in ((1, (h, 0.0)), (0, (0.0, -h))):  # window y is up: the next row is -h
         inner = owner[:, 1:-1] if axis == 1 else owner[1:-1]
         before, after = (owner[:, :-2], owner[:, 2:]) if axis == 1 else (owner[:-2], owner[2:])
         rows, cols = np.nonzero((inner >= 0) & (before != inner) & (after != inner))
         p, step = (rows * W + cols + 1, 1) if axis == 1 else ((rows + 1) * W + cols, W)
-        k = index[p]
-        keep = ~r.undefined[k]
-        p, k = p[keep], k[keep]
-        if not len(p):
-            continue
-        here = flat[p]
-        used = np.maximum(np.abs(flat[p + step] - here), np.abs(here - flat[p - step]))
-        ahead = np.asarray(colour_at(*r.own_barycentrics(k, offset)), dtype=np.float64)
-        back = np.asarray(colour_at(*r.own_barycentrics(k, (-offset[0], -offset[1]))), dtype=np.float64)
-        own = np.maximum(np.abs(ahead - here), np.abs(here - back)) / h
-        tolerance[p] += SAMPLE_POSITION_ERR * np.maximum(own - used, 0.0)
+        keep = ~r.undefined[index[p]]
+        p = p[keep]
+        for sign in (1, -1):
+            tri, bary = r.own_barycentrics(index[p], (sign * offset[0], sign * offset[1]))
+            tris.append(tri)
+            barys.append(bary)
+        pixels.append(p)
+        steps.append(np.full(len(p), step))
+    p, step = np.concatenate(pixels), np.concatenate(steps)
+    if not len(p):
+        return
+    colours = np.asarray(colour_at(np.concatenate(tris), np.concatenate(barys)), dtype=np.float64)
+    here = flat[p]
+    used = np.maximum(np.abs(flat[p + step] - here), np.abs(here - flat[p - step]))
+    n = len(pixels[0])  # the colours: x ahead, x back (n each), then y ahead, y back
+    ahead = np.r_[colours[:n], colours[2 * n : 2 * n + len(p) - n]]
+    back = np.r_[colours[n : 2 * n], colours[2 * n + len(p) - n :]]
+    own = np.maximum(np.abs(ahead - here), np.abs(here - back)) / h
+    wider = SAMPLE_POSITION_ERR * np.maximum(own - used, 0.0)
+    tolerance[p[:n]] += wider[:n]  # each axis apart: a pixel alone on both takes both
+    tolerance[p[n:]] += wider[n:]
 
 
 def _clip_sliver_pixels(clip: np.ndarray, triangles: np.ndarray, W: int, H: int, band: float, coverage: np.ndarray):
