@@ -30,6 +30,7 @@ from reference_impl.scene import (
     Scene,
     Surface,
     Texture,
+    read_only,
 )
 
 TAGS = (
@@ -318,7 +319,7 @@ def read_scene(path: Path, data: dict) -> tuple[Scene, list]:
     if not has_uvs and not texture.is_white:
         raise CaseError(path, "[texture]", f"the mesh {Path(surface.mesh_path).name} has no texture coordinates "
                         "at every face corner (some name no vt)", "export the mesh with uvs, or leave the texture out")  # fmt: skip
-    scene = Scene(camera, surface, world, material, light, texture, shading, background)
+    scene = read_only(Scene(camera, surface, world, material, light, texture, shading, background))
     _check_camera_outside(path, scene)
     return scene, referenced + tex_file
 
@@ -476,9 +477,10 @@ def _texture(path, data):
         if np.any(cells < 1) or np.any(cells != np.round(cells)):
             raise CaseError(path, "[texture] cells", "must be two whole numbers >= 1", "write cells = [8, 8]")
         colors = r.get("colors", [[1.0, 1.0, 1.0], [0.25, 0.25, 0.25]])
-        if not (len(colors) == 2 and all(isinstance(c, list) and len(c) == 3 and all(_is_number(x) and x >= 0 for x in c) for c in colors)):
-            raise CaseError(path, "[texture] colors", "must be two RGB triples >= 0",
-                            "write colors = [[1.0, 1.0, 1.0], [0.25, 0.25, 0.25]]")  # fmt: skip
+        if not (len(colors) == 2 and all(isinstance(c, list) and len(c) == 3 and all(_is_number(x) and 0 <= x <= 1 for x in c) for c in colors)):
+            # a texture holds [0, 1] (a UNORM one clamps): a port reviewer's 2.0 passed gl's float texture only
+            raise CaseError(path, "[texture] colors", f"must be two RGB triples in [0, 1] (texels), got {colors!r}",
+                            "write colors = [[1.0, 1.0, 1.0], [0.25, 0.25, 0.25]]; for a brighter surface raise Kd")  # fmt: skip
         per_cell = r.positive("texels_per_cell", 1)
         if max(cells) * per_cell > MAX_TEXTURE_SIZE:
             raise CaseError(path, "[texture] cells/texels_per_cell", f"make {int(cells[0]) * per_cell} x "

@@ -76,11 +76,11 @@ def availability_of(backend: Backend) -> Availability:
     """``backend.availability()``; a backend that raises there is unavailable, with the reason."""
     try:
         return backend.availability()
-    except Exception as exc:  # noqa: BLE001 - a backend's own bug: it cannot run, and says why
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - a backend's own bug: it cannot run, and says why
         return Availability(False, _backend_bug(backend, "availability", exc))
 
 
-def _raised_at(exc: Exception) -> str:
+def _raised_at(exc: BaseException) -> str:
     """``file.py:LINE`` where ``exc`` was raised."""
     where = traceback.extract_tb(exc.__traceback__)[-1]
     return f"{Path(where.filename).name}:{where.lineno}"
@@ -96,9 +96,16 @@ class ReferenceFailure(str):
     PREFIX = "the reference could not compute the"
 
 
-def _backend_bug(backend: Backend, call: str, exc: Exception) -> str:
-    return (f"the {backend.name} backend raised {type(exc).__name__}: {exc} (in {call}, at {_raised_at(exc)}); a "
+def _backend_bug(backend: Backend, call: str, exc: BaseException) -> str:
+    if isinstance(exc, SystemExit):  # a wrapped C library's or argparse's exit: the record breaks, not the run
+        return (f"the {backend.name} backend called sys.exit({exc.code!r}) (in {call}, at {_raised_at(exc)}); a "
+                "backend reports a render that cannot be made with BackendError")  # fmt: skip
+    said = (f"the {backend.name} backend raised {type(exc).__name__}: {exc} (in {call}, at {_raised_at(exc)}); a "
             "backend reports a render that cannot be made with BackendError")  # fmt: skip
+    if isinstance(exc, ValueError) and "read-only" in str(exc):
+        said += ("; the case's arrays (its scene, drawn_mesh's) are shared by every backend of a run, so they are "
+                 "read-only: copy one before changing it")  # fmt: skip
+    return said
 
 
 def _json_value(value, where: str):
@@ -178,7 +185,7 @@ class Run:
             ok = self.availability[b.name].ok
             try:
                 environment[b.name] = b.environment() if ok else {"unavailable": self.availability[b.name].reason}
-            except Exception as exc:  # noqa: BLE001 - a backend's own bug: its environment is unknown, the run goes on
+            except (Exception, SystemExit) as exc:  # noqa: BLE001 - a backend's own bug: its environment is unknown, the run goes on
                 environment[b.name] = {"error": _backend_bug(b, "environment", exc)}
         self.results = {
             "schema": SCHEMA,
@@ -213,7 +220,7 @@ class Run:
             return
         try:
             skip = backend.supports(case, kind)
-        except Exception as exc:  # noqa: BLE001 - a backend's own bug: this record breaks, the run goes on
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a backend's own bug: this record breaks, the run goes on
             rec["status"], rec["reason"] = "error", _backend_bug(backend, "supports", exc)
             return
         if skip:
@@ -251,7 +258,7 @@ class Run:
             rec["status"], rec["reason"] = "error", str(exc)
             _write_images(self.out_dir, rec, None, exp)
             return
-        except Exception as exc:  # noqa: BLE001 - a backend's own bug: this record breaks, the run goes on
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a backend's own bug: this record breaks, the run goes on
             rec["status"], rec["reason"] = "error", _backend_bug(backend, "render", exc)
             _write_images(self.out_dir, rec, None, exp)
             return

@@ -22,7 +22,7 @@ from .blocks import item_blocks
 from .camera import projection_matrix, view_matrix
 from .lighting import TermPlan, plan_for
 from .raster import DEPTH_TIE, Raster, rasterize
-from .scene import Scene
+from .scene import Scene, read_only
 from .shading import direction_error, fragment_shader, shade_fragments, vertex_lighting, vertex_shader
 from .tolerance import (
     ABS_FLOOR,
@@ -73,7 +73,7 @@ class AnalyticUnavailable(Exception):
 
 @lru_cache(maxsize=16)
 def _tessellate(surface) -> geometry.Mesh:
-    return geometry.tessellate(surface)
+    return read_only(geometry.tessellate(surface))  # shared by every case and backend of a run
 
 
 def drawn_mesh(scene: Scene) -> geometry.Mesh:

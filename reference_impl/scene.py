@@ -7,7 +7,7 @@ the harness.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, is_dataclass
 
 import numpy as np
 
@@ -91,3 +91,21 @@ class Scene:
     texture: Texture
     shading: str
     background: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+def read_only(value):
+    """``value`` with every NumPy array in it, through dataclasses, lists and tuples, made read-only; returned.
+
+    A case's scene and the tessellations cached across cases are shared by every backend of a run: a port's
+    in-place ``La *= Ka`` on them changed the other backends' verdicts (a port reviewer). Read-only, it raises.
+    """
+    if isinstance(value, np.ndarray):
+        value.setflags(write=False)
+    elif is_dataclass(value) and not isinstance(value, type):
+        for f in fields(value):
+            read_only(getattr(value, f.name))
+    elif isinstance(value, (list, tuple)):
+        for item in value:
+            read_only(item)
+    return value
+

@@ -156,12 +156,18 @@ def _broken(kind):
     def make(image):
         if kind == "raises":
             raise ZeroDivisionError("division by zero")
+        if kind == "exits":  # a port reviewer's wrapped C library: the run ended silently with the port's status
+            raise SystemExit(3)
+        if kind == "masked":  # NumPy left the masked pixels out: passed, then a NaN in results.json ended the run
+            return np.ma.masked_array(np.zeros_like(image), mask=np.ones(image.shape, bool))
         return {"list": image.tolist(), "uint8": (image * 255).astype(np.uint8)}[kind]
     return make
 
 
 @pytest.mark.parametrize("kind, reason", [
     ("raises", "the test-port backend raised ZeroDivisionError: division by zero (in render, at test_harness.py:"),
+    ("exits", "the test-port backend called sys.exit(3) (in render, at test_harness.py:"),
+    ("masked", "the image is a numpy.ma.MaskedArray, whose masked pixels NumPy leaves out of the comparison"),
     ("list", "the image is list; a backend returns a float array (H, W, 3)"),
     ("uint8", ("the image is an array of uint8; a backend returns a float array (H, W, 3) of linear values in [0, 1], "
               "rendered in float (8-bit values cannot hold the precision judged)")),
@@ -171,6 +177,28 @@ def test_a_port_that_breaks_makes_an_error_record_and_the_run_goes_on(tmp_path, 
     results = run_cases([CASE, CASE], [_Port(_broken(kind))], tmp_path, quiet=True)
     assert [r["status"] for r in results["records"]] == ["error", "error"]
     assert results["records"][0]["reason"].startswith(reason)
+
+
+class _Mutates(_Port):
+    """A port reviewer's slip, ``ambient = case.scene.light.La; ambient *= Ka``: in place, on the scene every
+    backend of the run is judged on (the lab's shaders then failed three cases they pass alone)."""
+
+    def render(self, case, expectation):
+        ambient = case.scene.light.La
+        ambient *= case.scene.material.Ka
+        return super().render(case, expectation)
+
+
+def test_a_port_cannot_change_the_case_the_other_backends_are_judged_on(tmp_path):
+    from conformance.backends.reference import ReferenceBackend
+    from reference_impl.expectation import drawn_mesh
+
+    records = run_cases([CASE], [_Mutates(lambda image: image), ReferenceBackend()], tmp_path, quiet=True)["records"]
+    ported, reference = records[0], next(r for r in records if r["backend"] == "reference" and not r["informational"])
+    assert ported["status"] == "error" and ported["reason"].endswith("read-only: copy one before changing it")
+    assert reference["status"] == "passed"
+    with pytest.raises(ValueError, match="read-only"):  # a port baking the world matrix into the cached mesh
+        drawn_mesh(CASE.scene).positions[:] *= 2
 
 
 class _Returns(_Port):
