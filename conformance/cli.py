@@ -103,6 +103,11 @@ def _run(args) -> int:
     from conformance.harness import availability_of, run_cases
     from conformance.results import counted, exit_status
 
+    # Absolute from here on: a port that changes the working directory (a renderer loading its assets) had the
+    # whole output written under another folder (a port reviewer's went to /out, the summary naming the first).
+    for option in ("cases", "shaders", "images", "out"):
+        if getattr(args, option):
+            setattr(args, option, str(Path(getattr(args, option)).absolute()))
     cases = _cases(args)
     if cases is None:
         return 2
@@ -129,7 +134,7 @@ def _run(args) -> int:
             return 2
         try:
             backends.append(create_backend(n, **options))
-        except Exception as exc:  # noqa: BLE001 - a port's constructor: whatever it raises, say which and why
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a port's constructor: whatever it raises, say which and why
             # it cannot run here (a device that does not open), as an unavailable backend cannot: exit 1, not 2
             print(f"conformance: backend {n} cannot be made: {type(exc).__name__}: {exc}", file=sys.stderr)
             return 1

@@ -121,6 +121,8 @@ def test_the_good_file_loads(tmp_path):
     (edited("height = 32", "height = 32\nfar = 1e40"), r"\[camera\] far", r"1e\+40 is beyond float32 \(3\.4e38\)"),
     # the Fix keeps what the author meant: not the first option, not the example's values
     (edited('shading = "phong"', 'shading = "Gouraud"'), "shading", r"'Gouraud' is not one of.*Fix: write shading = \"gouraud\""),
+    (GOOD + '\n[texture]\nkind = "checker"\ncolors = [[2.0, 2.0, 2.0], [0.25, 0.25, 0.25]]\n', r"\[texture\] colors",
+     r"must be two RGB triples in \[0, 1\] \(texels\).*raise Kd"),  # a port reviewer's: passed gl's float texture only
     (GOOD + '\n[texture]\nkind = "checker"\nwrap = "clamp_to_edge"\n', r"\[texture\] wrap", r"Fix: write wrap = \"clamp\""),
     (edited("Ld = [0.8, 0.8, 0.8]", "Ld = 0.9"), r"\[light\] Ld", r"Fix: write Ld = \[0\.9, 0\.9, 0\.9\]"),
     # a case reviewer's: a plane scaled by 1e-20 failed on every backend (worldIT makes its normal 1e20 long), a

@@ -1,6 +1,7 @@
 """The command line as a user meets it."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -574,6 +575,15 @@ class Flaky(Rgba):
 
     def availability(self):
         raise OSError("no such device")
+
+
+class Wanders(Rgba):
+    name = "wanders"
+
+    def __init__(self):  # a renderer library loading its assets
+        import os
+
+        os.chdir(os.path.dirname(os.path.abspath(__file__)))
 '''
 
 
@@ -593,6 +603,10 @@ def test_a_ports_odd_behaviour_never_costs_the_run(tmp_path):
     proc = _cli("run", "--backend", f"{port}:Flaky", "--case", "05_*", "--out", str(tmp_path / "q"), "--quiet")
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
     assert "the flaky backend raised OSError: no such device (in availability" in proc.stderr
+    # a port reviewer's changed the working directory: the output went to /out, the summary naming ../out
+    relative = os.path.relpath(tmp_path / "w", ROOT)
+    proc = _cli("run", "--backend", f"{port}:Wanders", "--case", "05_*", "--out", relative, "--quiet")
+    assert proc.returncode == 1 and (tmp_path / "w" / "results.json").is_file(), proc.stderr
 
 
 def test_pfm_files_from_other_writers(tmp_path):
