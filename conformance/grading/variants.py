@@ -227,6 +227,14 @@ MISTAKES = [
             "coordinates, (x + 0.5, y + 0.5) in window ones", sample_offset=(-0.5, 0.5), terms=(), graded=False),
     Variant("half-pixel-shift-x", "pixels are sampled half a pixel off their centres in x alone",
             "sample at pixel centres, x + 0.5 as well as y + 0.5", sample_offset=(-0.5, 0.0), terms=(), graded=False),
+    # a port reviewer's read-back slip, img[H - y] for img[H - 1 - y]: had been told "outline" (vertex placement)
+    *(Variant(f"image-one-{name}", f"the whole image is moved by one pixel, {way} (an index off by one where the image "
+              "is read back or flipped, such as row H - y for H - 1 - y)", "index the image exactly: row 0 at the top, "
+              "a flipped read-back's row r is H - 1 - r, its column c is c; rays through (col + 0.5, row + 0.5)",
+              sample_offset=offset, terms=(), graded=False)
+      for name, way, offset in (("row-down", "down a row", (0.0, 1.0)), ("row-up", "up a row", (0.0, -1.0)),
+                                ("column-right", "right a column", (-1.0, 0.0)),
+                                ("column-left", "left a column", (1.0, 0.0)))),
     Variant("channels-swapped", "the colour channels come out in the other order (blue, green, red)",
             "write red, green, blue in that order (an image made with OpenCV is BGR: convert it)",
             channels_reversed=True, terms=()),

@@ -317,6 +317,8 @@ def test_pytest_plugin_stays_out_of_the_way(tmp_path):
                                                 ("half-pixel-shift-top-left", "02_diffuse_directional_plane"),
                                                 ("half-pixel-shift-x", "13_texture_modulation"),
                                                 ("image-transposed", "05_sphere_phong"),
+                                                ("image-one-row-down", "05_sphere_phong"),
+                                                ("image-one-column-left", "02_diffuse_directional_plane"),
                                                 ("texture-wrap-swapped", "14_mesh_torus")])  # fmt: skip
 def test_a_ports_own_mistakes_are_diagnosed(mistake, case_name):
     """Mistakes of a port's rasteriser that no GLSL shader can make (a reviewer's port: flat shading from the first
