@@ -72,10 +72,12 @@ def test_reference_shaders_conform(reference_gl, expectations, case):
 
 
 def _smaller_slope(monkeypatch):
-    """The sample-position term as it was before it took each pixel's own triangle: the smaller difference."""
+    """The sample-position term as it was before it took each pixel's own triangle: the smaller difference (and
+    no slope of a lone pixel's triangle evaluated on it)."""
     with_sample_position = expectation_module._with_sample_position
     monkeypatch.setattr(expectation_module, "_with_sample_position",
                         lambda tolerance, image, coverage, owner=None: with_sample_position(tolerance, image, coverage))
+    monkeypatch.setattr(expectation_module, "_own_slope_where_alone", lambda *args: None)
 
 
 def test_gouraud_on_triangles_seen_edge_on_conforms(reference_gl, monkeypatch):
