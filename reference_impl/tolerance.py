@@ -45,8 +45,9 @@ correctly rounded in GLSL (relative error ``u``).
 6. **Sum and texture.** ``L = ambient + diffuse + specular``, each product and sum
    adds ``u`` relative (``4u |L|`` in all). The texture multiplies ``L``: ``2u|colour|``.
    Linear filtering may use reduced-precision weights: the GL spec leaves sub-texel
-   precision to the implementation and common GPUs use 8 bits, so a lookup may be
-   off by :data:`TEX_WEIGHT_ERR` ``= 2^{-8}`` times the 2x2 footprint's range
+   precision to the implementation and common GPUs use 8 bits, truncated or rounded, so each
+   of the two fractions may be off by up to ``2^{-8}`` and a lookup by
+   :data:`TEX_WEIGHT_ERR` ``= 2^{-7}`` times the 2x2 footprint's range
    (llvmpipe on RGBA32F measures 4e-6, far inside), taken over the lookups within
    :data:`TEXEL_BAND` of ``uv``: one just across a texel-centre line blends the
    next texel in (a stress run found it, at a clamped edge of a 2-texel checker). Under ``nearest``, a lookup within
@@ -176,7 +177,7 @@ U = 2.0**-24
 EPS_DIR = 2.0**-18
 EPS_NDL = 2 * EPS_DIR + 3 * U
 EPS_EDOTR = 8 * EPS_DIR + 8 * U
-TEX_WEIGHT_ERR = 2.0**-8
+TEX_WEIGHT_ERR = 2.0**-7  # two fractions, each cut to 8 bits (docs/error-model.md)
 TEXEL_BAND = 2.0**-8
 EDGE_BAND = 2.0**-7
 ABS_FLOOR = 2.0**-20
