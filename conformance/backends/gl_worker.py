@@ -81,6 +81,7 @@ def role_values(case) -> dict:
     zero = np.zeros(3)
     values["light_position"] = light.position if light.kind == "point" else zero
     values["light_direction"] = light.direction if light.kind == "directional" else zero
+    values["unused_light"] = "light_direction" if light.kind == "point" else "light_position"
     return values
 
 
@@ -324,7 +325,9 @@ class BoundProgram:
                 member.write(np.asarray(value, dtype="f4")[:3, :3].T.copy().tobytes())
             else:
                 v = np.asarray(value, dtype="f4")
-                w = np.float32(0.0 if role == "light_direction" else 1.0)  # a direction has w = 0
+                # a direction has w = 0, and so has the other light's uniform, (0, 0, 0, 0) as a vec4: a teacher
+                # reviewer's correct light_pos != vec4(0) took (0, 0, 0, 1) for a point light at the origin
+                w = np.float32(0.0 if role in ("light_direction", values.get("unused_light")) else 1.0)
                 member.write(np.append(v, w).tobytes() if member.dimension == 4 else v.tobytes())
 
 

@@ -431,6 +431,27 @@ def test_vec4_attributes_get_w_from_gl(tmp_path, name):
     assert judge(render.image, mesh_expectation(case.scene)).status == "passed"
 
 
+@pytest.mark.parametrize("name", ["02_diffuse_directional_plane", "03_diffuse_point_plane"])
+def test_vec4_light_uniforms_of_the_light_a_case_does_not_use_are_zero(tmp_path, name):
+    """A teacher reviewer's correct shader chose its light by `light_pos != vec4(0)`: the harness had set the
+    unused position to (0, 0, 0, 1), a point light at the origin, and every directional case failed."""
+    frag = REF_FRAG
+    for old, new in {"uniform vec3 light_pos;": "uniform vec4 light_pos;",
+                     "uniform vec3 light_dir;": "uniform vec4 light_dir;",
+                     "light_dir != vec3(0) ? -normalize(light_dir) : normalize(light_pos - vs_out_pos)":
+                     "light_pos != vec4(0) ? normalize(light_pos.xyz - vs_out_pos) : -normalize(light_dir.xyz)"
+                     }.items():  # fmt: skip
+        assert old in frag, old
+        frag = frag.replace(old, new)
+    backend = _backend(_submission(tmp_path, frag=frag))
+    case = next(c for c in CASES if c.name == name)
+    try:
+        render = backend.render(case, "mesh")
+    finally:
+        backend.close()
+    assert judge(render.image, mesh_expectation(case.scene)).status == "passed"
+
+
 def test_missing_position_attribute(tmp_path):
     vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("vs_in_pos", "position")
     message = _render_error(_submission(tmp_path, vert=vert))
