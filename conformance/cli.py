@@ -362,10 +362,10 @@ def _no_cases(args) -> bool:
 
 
 def _grade(args) -> int:
-    from conformance.grading.batch import archive_problem, grade_batch
+    from conformance.grading.batch import grade_batch, path_problem
 
     folders = [Path(s) for s in args.submissions if Path(s).is_dir()]
-    packed = {s: archive_problem(Path(s)) for s in args.submissions if not Path(s).is_dir()}
+    packed = {s: path_problem(Path(s)) for s in args.submissions if not Path(s).is_dir()}
     archives = [Path(s) for s, why in packed.items() if why]  # a row in the summary each
     for s, why in packed.items():  # a shell glob may catch a stray file (a README): say so, go on
         why = why or "not a folder (a submission is a folder with phong.vert and phong.frag)"

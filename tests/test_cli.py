@@ -641,11 +641,17 @@ def test_a_zipped_submission_gets_a_row_that_says_to_unpack_it(tmp_path):
     with zipfile.ZipFile(packed, "w") as z:
         z.write(ROOT / "shaders" / "reference" / "phong.vert", "phong.vert")
     (tmp_path / "README.txt").write_text("a stray file a glob caught\n")
+    (tmp_path / "phong.frag").write_text("void main() {}\n")  # a teacher reviewer's lone file and typo had no row
+    (tmp_path / "alice").symlink_to(ROOT / "shaders" / "reference")  # and alice -> reference was named reference
     proc = _cli("grade", str(ROOT / "shaders" / "reference"), str(packed), str(tmp_path / "README.txt"),
-                "--case", "01_*", "--out", str(tmp_path / "out"), "--jobs", "1")
+                str(tmp_path / "phong.frag"), str(tmp_path / "kovacs-typo"), str(tmp_path / "alice"),
+                "--case", "01_*", "--out", str(tmp_path / "out"), "--jobs", "1")  # fmt: skip
     rows = {r["submission"]: r for r in csv.DictReader((tmp_path / "out" / "summary.csv").open())}
-    assert set(rows) == {"reference", "carol.zip"}  # the README is skipped, on stderr only
+    assert set(rows) == {"reference", "alice", "carol.zip", "phong.frag", "kovacs-typo"}  # the README: stderr only
     assert rows["carol.zip"]["status"] == "error" and "unpack it (e.g. unzip carol.zip -d carol)" in rows["carol.zip"]["problem"]
+    assert "is one shader file, not a folder: put the student's phong.vert" in rows["phong.frag"]["problem"]
+    assert "kovacs-typo: no such file or folder (a typo in its name?)" in rows["kovacs-typo"]["problem"]
+    assert rows["alice"]["score"] == rows["reference"]["score"]
     assert "carol.zip is an archive" in proc.stderr and "README.txt: not a folder" in proc.stderr
     assert proc.returncode == 1  # a submission could not be graded
     lone = _cli("grade", str(packed), "--case", "01_*", "--out", str(tmp_path / "out2"))  # only archives: rows still

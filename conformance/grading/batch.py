@@ -40,7 +40,8 @@ def _unique_names(submissions: list[Path]) -> list[str]:
     submission is called), never one of the batch's files, and short enough for any file system."""
     names, used = [], set()
     for sub in submissions:
-        base = sub.resolve().name or "submission"
+        # the name as given: a symlink alice -> bob is alice (a teacher reviewer's alice was graded as bob, bob as bob-2)
+        base = Path(os.path.normpath(sub.absolute())).name or "submission"
         raw = os.fsencode(base)  # a name unzipped from another encoding need not be UTF-8
         try:
             raw.decode("utf-8")
@@ -256,6 +257,22 @@ def archive_problem(path: Path) -> str | None:
             "hold phong.vert and phong.frag")  # fmt: skip
 
 
+SHADER_SUFFIXES = (".vert", ".frag", ".glsl", ".vs", ".fs", ".vsh", ".fsh")
+
+
+def path_problem(path: Path) -> str | None:
+    """Why ``path``, given as a submission but no folder, cannot be graded, for its row in the summary: a packed
+    submission, a path that does not exist (a typo), a lone shader file; None for another file (a README a shell
+    glob caught), which the terminal alone is told of. A teacher reviewer's typo and lone phong.frag had no row, and
+    the batch exited 0."""
+    if not path.exists():
+        return f"{path.name}: no such file or folder (a typo in its name?): grade the folder the student handed in"
+    if path.is_file() and path.suffix.lower() in SHADER_SUFFIXES:
+        return (f"{path.name} is one shader file, not a folder: put the student's phong.vert and phong.frag in a "
+                "folder and grade the folder")  # fmt: skip
+    return archive_problem(path)
+
+
 def _snapshot(cases_dir: Path, case_globs, snapshot: Path) -> Path:
     """A copy of ``cases_dir`` in ``snapshot``, with the files its cases refer to outside it at the same place
     relative to it (a case reviewer's mesh at ../../suite/cases/meshes/torus.obj ran in ``run`` and crashed every
@@ -277,7 +294,8 @@ def _snapshot(cases_dir: Path, case_globs, snapshot: Path) -> Path:
 
 def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, timeout=20.0, profile="elte", quiet=False,
                 archives=()) -> int:  # fmt: skip
-    """Grade each submission folder in its own process; ``archives`` (packed submissions) get a row that says so."""
+    """Grade each submission folder in its own process; ``archives`` (paths given that are no folder: packed
+    submissions, typos, lone files) get a row that says so."""
     from conformance.cases import discover
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -291,7 +309,7 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
     pending = list(zip(names, submissions))
     running, rows = {}, {}
     for name, packed in zip(names[len(submissions):], archives):  # in the summary, not only on the terminal
-        rows[name] = _row(name, out_dir / name, archive_problem(packed))
+        rows[name] = _row(name, out_dir / name, path_problem(packed))
     with tqdm(total=len(pending), disable=quiet, unit="submission", desc="grading") as bar:
         while pending or running:
             while pending and len(running) < max(1, jobs):
