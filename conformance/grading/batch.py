@@ -21,8 +21,7 @@ from urllib.parse import quote
 from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
 
-from conformance.grading.diagnosis import sentence
-from conformance.grading.grade import RUBRIC, RUNAWAY_WARNING, every_term_off, ruled_out
+from conformance.grading.grade import RUBRIC, RUNAWAY_WARNING, every_term_off, naming_modes, ruled_out, told_sentence
 from conformance.results import reason_headline
 
 # Renders a case may cost at most, each under --timeout: the render; where it is slow, a warm re-render and two
@@ -95,13 +94,13 @@ def _row(name: str, folder: Path, problem: str | None) -> dict:
     row["names_differ"] = any(w.startswith("no uniform for") and "view space" not in w for w in row["warnings"])
     row["mistakes"] = likely_mistakes(results["records"])
     # the sentence of the likely mistakes (none where a mistake explains less than half the failures)
-    sentences = Counter(r["diagnosis"]["sentence"] for r in results["records"]
+    sentences = Counter(told_sentence(r, records) for r in results["records"]
                         if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") in row["mistakes"])  # fmt: skip
     if not sentences:  # then what broke most often: a compile error, a timeout
         sentences = Counter(reason_headline(r["reason"]) for r in records if r["status"] == "error")
     if not sentences:  # then what the diagnosis said most often ("nothing was drawn", a term that is off)
         told = [r for r in records if r["status"] == "failed" and r.get("diagnosis", {}).get("sentence")]
-        sentences = Counter(_told(r, records) for r in told)
+        sentences = Counter(told_sentence(r, records) for r in told)
         top = sentences.most_common(1)[0][0] if sentences else None
         # the same sentence with what more was found said after it (a factor that is the case's own number: a
         # teacher's (s + 2) / (2 pi) highlight was headed by the cases too textured to fit it)
@@ -115,7 +114,7 @@ def _row(name: str, folder: Path, problem: str | None) -> dict:
         # (not over an output a million times too bright, which is said first: a teacher's division by zero)
         if hints and all(every_term_off(r) and not r["diagnosis"].get("nothing_drawn")
                          and "absurd_output" not in r["diagnosis"]
-                         for r in told if _told(r, records) == top):  # fmt: skip
+                         for r in told if told_sentence(r, records) == top):  # fmt: skip
             sentences = hints
     if not sentences:  # a right image drawn as slowly as a runaway loop's: the warning heads the row
         sentences = Counter(w for w in row["warnings"] if w.startswith(RUNAWAY_WARNING))
@@ -137,33 +136,12 @@ def _earlier_rows(out_dir: Path, graded: set[str]) -> list[dict]:
     return rows
 
 
-def _told(record: dict, records: list[dict]) -> str:
-    """The record's sentence, or where every mistake it names is ruled out by the submission's other cases
-    (:func:`ruled_out`), what its terms say: a teacher's gl_FragCoord position was headed normal-inward, which
-    the mistakes column had already dropped."""
-    diagnosis = record["diagnosis"]
-    named, modes = {m["id"] for m in diagnosis.get("mistakes", [])}, _naming_modes(records)
-    if named and all(ruled_out(m, records, modes[m]) for m in named):  # the notes still hold (a fitted exponent)
-        said = sentence([], diagnosis.get("terms", {}), specular_power=diagnosis.get("specular_power"))
-        return " ".join([said, *diagnosis.get("notes", [])])
-    return diagnosis["sentence"]
-
-
-def _naming_modes(records: list[dict]) -> dict[str, set]:
-    """Mistake id -> the shading modes of the records that name it: the cases :func:`ruled_out` weighs it over."""
-    modes = {}
-    for r in records:
-        for m in r.get("diagnosis", {}).get("mistakes", []):
-            modes.setdefault(m["id"], set()).add(r.get("shading"))
-    return modes
-
-
 def likely_mistakes(records: list[dict]) -> list[str]:
     """The mistake ids named in the most failing cases (ties all named), where that is at least half of the cases
     that fail or break: a mistake one case of thirteen names is not the submission's (a reviewer's half vector
     left unnormalised was summed up as missing-specular). A render that broke without a diagnosis (a compile error)
     is not counted. Nor is one that more cases of its shading modes rule out than name (:func:`ruled_out`)."""
-    counts, modes = Counter(m["id"] for r in records for m in r.get("diagnosis", {}).get("mistakes", [])), _naming_modes(records)
+    counts, modes = Counter(m["id"] for r in records for m in r.get("diagnosis", {}).get("mistakes", [])), naming_modes(records)
     counts = {i: n for i, n in counts.items() if not ruled_out(i, records, modes[i])}
     top = max(counts.values(), default=0)
     # failures a mistake could explain: a compile error or a timeout is diagnosed as nothing

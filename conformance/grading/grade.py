@@ -19,7 +19,7 @@ from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
 from conformance.grading import diagnosis as diagnosis_module
-from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows
+from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows, sentence
 from conformance.grading.glsl import USED_BUT_REMOVED, declarations, only_places_vertices
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import ReferenceFailure, Run
@@ -510,11 +510,12 @@ def _unused_in(role: str, names: dict, warnings: list[str], declared: bool = Fal
     return None
 
 
-def _sentence_naming(mistake_id: str, failed: list[dict]) -> str:
+def _sentence_naming(mistake_id: str, failed: list[dict], records: list[dict]) -> str:
     """The diagnosis sentence of a record whose best mistake is ``mistake_id``, of those that name the fewest
-    beside it (a case where Ks = 0 cannot tell swapped Kd and Ks from a missing diffuse term)."""
+    beside it (a case where Ks = 0 cannot tell swapped Kd and Ks from a missing diffuse term), without the ones
+    ruled out (:func:`told_sentence`)."""
     naming = [r for r in failed if (r.get("diagnosis", {}).get("mistakes") or [{}])[0].get("id") == mistake_id]
-    return min(naming, key=lambda r: len(r["diagnosis"]["mistakes"]))["diagnosis"]["sentence"]
+    return told_sentence(min(naming, key=lambda r: len(r["diagnosis"]["mistakes"])), records or failed)
 
 
 def _rule_out_by_passes(records: list[dict], cases: list[Case]) -> None:
@@ -531,6 +532,29 @@ def _rule_out_by_passes(records: list[dict], cases: list[Case]) -> None:
         if r["status"] == "passed" and ids and (case := by_case.get(r["case"])):
             expected = _expectation(case, "mesh")
             r["ruled_out"] = [m for m in ids if mistake_shows(case, by_id[m], expected)]
+
+
+def naming_modes(records: list[dict]) -> dict[str, set]:
+    """Mistake id -> the shading modes of the records that name it: the cases :func:`ruled_out` weighs it over."""
+    modes = {}
+    for r in records:
+        for m in r.get("diagnosis", {}).get("mistakes", []):
+            modes.setdefault(m["id"], set()).add(r.get("shading"))
+    return modes
+
+
+def told_sentence(record: dict, records: list[dict]) -> str:
+    """The record's sentence without the mistakes the submission's other cases rule out (:func:`ruled_out`), or
+    where every one is, what its terms say: a teacher's gl_FragCoord position was headed normal-inward, which the
+    mistakes column had already dropped; a teacher reviewer's Gouraud light_dir sign was headed "light-direction-sign
+    or normal-inward", which its passing Gouraud cases rule out."""
+    diagnosis = record["diagnosis"]
+    mistakes, modes = diagnosis.get("mistakes", []), naming_modes(records)
+    kept = [m for m in mistakes if not ruled_out(m["id"], records, modes[m["id"]])]
+    if len(kept) == len(mistakes) or not all("description" in m and "fix" in m for m in kept):
+        return diagnosis["sentence"]
+    said = sentence(kept, diagnosis.get("terms", {}), specular_power=diagnosis.get("specular_power"))
+    return " ".join([said, *diagnosis.get("notes", [])])  # the notes still hold (a fitted exponent)
 
 
 def ruled_out(mistake_id: str, records: list[dict], shadings: set) -> bool:
@@ -580,10 +604,10 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     # A mistake one case names is the item's explanation only where it explains at least half of its failures
     # (a reviewer's swapped Kd and Ks: one case of 16 looked like a wrong light direction).
     if 2 * named >= len(failed):
-        return f"{prefix}. {_sentence_naming(top, failed)}"
+        return f"{prefix}. {_sentence_naming(top, failed, records)}"
     # one named in under a quarter of them is left out (a teacher's view-space normal: 1 case of 10 looked like a
     # wrong light direction, and the advice would break the point light)
-    minority = f"; in {named} of them: {_sentence_naming(top, failed)}" if top and 4 * named >= len(failed) else ""
+    minority = f"; in {named} of them: {_sentence_naming(top, failed, records)}" if top and 4 * named >= len(failed) else ""
     if item in _TERM_TAGS:
         statuses = Counter(s for r in failed if (s := r.get("diagnosis", {}).get("terms", {}).get(item)) in ("missing", "wrong"))
         if statuses:

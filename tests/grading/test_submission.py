@@ -1263,6 +1263,21 @@ def test_a_ruled_out_mistake_does_not_head_the_summary_row(tmp_path):
     assert row["mistakes"] == [] and row["headline"] == "The diffuse term is wrong; the ambient and specular terms match."
 
 
+def test_a_ruled_out_mistake_is_left_out_of_a_sentence_naming_others(tmp_path):
+    """A teacher reviewer's Gouraud light_dir sign was headed "light-direction-sign or normal-inward", though the
+    passing Gouraud cases rule normal-inward out (it fails them) and the mistakes column had dropped it."""
+    sign = {"id": "light-direction-sign", "description": "the directional light points the other way",
+            "fix": "toLight = -normalize(light_dir)"}
+    inward = {"id": "normal-inward", "description": "the normal points in", "fix": "make it point out"}
+    records = [_record("a", "failed", ["directional"], mistakes=[sign, inward])] + [
+        {**_record(c, "passed", ["point"]), "ruled_out": ["normal-inward"]} for c in "bc"]
+    records[0]["diagnosis"]["sentence"] = "It looks like both (light-direction-sign) or (normal-inward): x; or y."
+    row = _graded_row(tmp_path, "sub", records)
+    assert row["mistakes"] == ["light-direction-sign"]
+    assert row["headline"] == ("It looks like the directional light points the other way (light-direction-sign): "
+                               "toLight = -normalize(light_dir).")
+
+
 def test_files_the_file_system_cannot_resolve_are_told_not_raised(tmp_path):
     """A teacher's gouraud.vert linked to itself and a 300-character name in shaders.toml ended in tracebacks, and a
     NUL in a name said only "embedded null byte"."""
