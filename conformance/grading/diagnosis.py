@@ -165,6 +165,37 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
                          "explained_pixels": int((within & failing).sum()), "exponent": float(median)}}  # fmt: skip
 
 
+def diagnose_output_cap(rendered: np.ndarray, expected: Expectation) -> dict | None:
+    """The mistake "the output capped": ``rendered = min(expected, c)`` for one ``c < 1`` on every judged pixel.
+
+    ``c`` is the brightest channel the render shows on the object. Named where some judged pixels are expected
+    brighter than ``c`` beyond their tolerance, ``min(E, c)`` is within tolerance of at least
+    :data:`EXPLAINED_SHARE` of the failing pixels, and the failures are no more than the pixels expected above
+    ``c``. A teacher reviewer's ``clamp(colour, 0.0, 0.9)`` was told "the ambient, diffuse and specular terms are
+    wrong", on the few hundred pixels brighter than 0.9 of each failing case.
+    """
+    judged = expected.coverage & (expected.mask == 0)
+    if _nan_pixels(rendered).any() or not judged.any():
+        return None
+    R, E = _clip(rendered), np.clip(expected.image, 0.0, 1.0)
+    cap = float(R[judged].max())
+    tolerance = expected.tolerance
+    above = np.any(E > cap + tolerance, axis=-1) & judged
+    if not 0.05 < cap < 1.0 - 2 * DISPLAY_STEP or above.sum() < 10:
+        return None
+    failing = np.any(np.abs(R - E) > tolerance, axis=-1) & judged
+    capped = np.all(np.abs(R - np.minimum(E, cap)) <= tolerance + 1e-6, axis=-1)
+    if not failing.any() or capped[failing].mean() < EXPLAINED_SHARE or failing.sum() > 1.5 * above.sum():
+        return None
+    return {"id": "output-capped",
+            "description": f"the output is cut off at {cap:.3g}: every colour brighter than that comes out as {cap:.3g} "
+                           "(a clamp, min or cap on the colour below 1)",
+            "fix": "write the colour as the model gives it: the output clamps to [0, 1] alone, so no clamp(..., 0, "
+                   f"{cap:.3g}) or min(..., {cap:.3g})",
+            "evidence": {"failing_pixels": int(failing.sum()), "explained_pixels": int((capped & failing).sum()),
+                         "cap": cap}}  # fmt: skip
+
+
 def diagnose_background(rendered: np.ndarray, expected: Expectation, background: np.ndarray) -> dict | None:
     """The port's mistake "background": the pixels off the object show one colour, not the case's background.
 
@@ -569,7 +600,7 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     """
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
-    named += [() for m in diagnosis.get("mistakes", []) if m["id"] in ("output-curve", "outline")]
+    named += [() for m in diagnosis.get("mistakes", []) if m["id"] in ("output-curve", "output-capped", "outline")]
     if named:
         # Named together means the same image: the term-specific explanation is the one to act on.
         specific = [terms for terms in named if terms is not None]
@@ -735,6 +766,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     could_tell = []
     mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected, could_tell, graded=True)
     curve = None if mistakes or nothing_drawn else diagnose_output_curve(rendered, expected)
+    curve = curve or (None if mistakes or nothing_drawn else diagnose_output_cap(rendered, expected))
     mistakes = [curve] if curve else mistakes
     outline = None if mistakes or nothing_drawn else diagnose_outline(rendered, expected, background)
     mistakes = [outline] if outline else mistakes
@@ -749,7 +781,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     if any(not str(status).startswith("unknown") for status in terms.values()):
         # a mistake whose own terms would check otherwise does not explain the submission
         mistakes = [m for m in mistakes if not _terms_contradict(case, m["id"], expected, terms, references)]
-    if curve and "ok" in terms.values():  # an output curve changes every term: one that matches rules it out
+    if curve and curve["id"] == "output-curve" and "ok" in terms.values():  # a curve changes every term: one that
+        # matches rules it out (a cap spares the colours below it)
         mistakes = []
     others = [(t, o) for t in TERMS for o in TERMS if t != o and (t, o) != ("diffuse", "specular")]
     _charge_the_term_written_with_another_coefficient(case, others, terms, contributions, references, expected, notes)

@@ -359,7 +359,7 @@ def _shows_no_term(record: dict) -> bool:
 def _output_mistake_on_most(records: list[dict]) -> bool:
     """Whether more than half of the failed cases (two at least) name a mistake of the output (a curve, gamma, the
     sRGB encoding, 8 bits), which spoils every case: not one of the texture or the geometry, which can spare some."""
-    outside = {m.id for m in MISTAKES if m.srgb or m.output_8bit} | {"output-curve"}
+    outside = {m.id for m in MISTAKES if m.srgb or m.output_8bit} | {"output-curve", "output-capped"}
     failed = [r for r in records if r["status"] in ("failed", "error") and not _shows_no_term(r)]
     named = [r for r in failed if any(m["id"] in outside for m in r.get("diagnosis", {}).get("mistakes", []))]
     return len(named) >= 2 and 2 * len(named) > len(failed)

@@ -916,6 +916,23 @@ def test_an_output_curve_is_named_with_its_exponent_and_nothing_else_is_taken_fo
         assert diagnose_output_curve(not_a_curve, exp) is None
 
 
+def test_an_output_cut_off_below_one_is_named_and_nothing_else_is_taken_for_it():
+    """A teacher reviewer's clamp(colour, 0.0, 0.9) was told "the ambient, diffuse and specular terms are wrong"."""
+    import numpy as np
+
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import blamed_terms, diagnose_output_cap
+    from reference_impl.expectation import mesh_expectation
+
+    exp = mesh_expectation(load_case(ROOT / "cases" / "05_sphere_phong.toml").scene)
+    E = np.clip(exp.image, 0.0, 1.0)
+    cap = diagnose_output_cap(np.minimum(E, 0.9), exp)
+    assert cap["id"] == "output-capped" and cap["evidence"]["cap"] == 0.9 and "clamp(..., 0, 0.9)" in cap["fix"]
+    assert blamed_terms({"mistakes": [cap]}) == set()  # no term is charged for it
+    for not_a_cap in (E, 0.9 * E, E**2.2, np.minimum(E, 0.999)):
+        assert diagnose_output_cap(not_a_cap, exp) is None
+
+
 def test_a_highlight_with_another_exponent_is_told_its_exponent():
     """A reviewer's exponent off by one and another's int(specular_power) got only "the specular term is wrong"."""
     from dataclasses import replace
