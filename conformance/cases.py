@@ -132,7 +132,12 @@ class _Reader:
                 if section == "" and isinstance(self.data[key], dict):  # a table: a section of its own
                     hint = f"did you mean [{close[0]}]?" if close else f"sections: {', '.join(names[len(allowed):])}"
                     raise CaseError(path, f"[{key}]", "unknown section", hint)
-                hint = f"did you mean {close[0]!r}?" if close else f"allowed: {', '.join(names)}"
+                # a section's field written above the sections (a port reviewer's fov_y): where it belongs
+                owners = [s for s, fields_ in _SCHEMA.items() if s and key in fields_] if section == "" else []
+                if owners:
+                    hint = f"did you mean {' or '.join(f'[{s}] {key}' for s in owners)}? Move it under that section"
+                else:
+                    hint = f"did you mean {close[0]!r}?" if close else f"allowed: {', '.join(names)}"
                 raise CaseError(path, self.where(key), "unknown field", hint)
         required = _REQUIRED.get(section, ())
         if section and required and section not in data:
@@ -279,6 +284,9 @@ def load_case(path: str | Path) -> Case:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
+        if str(exc).startswith("Cannot overwrite a value"):  # tomllib's words for a key given twice
+            raise CaseError(path, "TOML", f"a key is given twice ({exc})",
+                            "keep one of the two: the second is at the position given") from None  # fmt: skip
         raise CaseError(path, "TOML", str(exc), "fix the TOML syntax at the position given") from None
     top = _Reader(path, data, "")
     for section in _SCHEMA:

@@ -121,8 +121,15 @@ def load_obj(path: str | Path) -> Mesh:
         raise ValueError(f"{path}: not text ({controls} of its {len(text)} characters are control characters); a "
                          "Wavefront OBJ is a text file: export the mesh as OBJ")  # fmt: skip
     text = text.rstrip("\x1a")  # an old DOS editor's end-of-file byte
-    mesh = _read_obj_plain(text)
-    return mesh if mesh is not None else _read_obj_strict(path, text)
+    try:
+        mesh = _read_obj_plain(text)
+        return mesh if mesh is not None else _read_obj_strict(path, text)
+    except _MeshError as exc:  # found once the records are read: the file, not a line (a port reviewer's had neither)
+        raise ValueError(f"{path}: {exc}") from None
+
+
+class _MeshError(ValueError):
+    """What is wrong with a mesh whose records each read well."""
 
 
 def control_characters(text: str) -> int:
@@ -222,8 +229,9 @@ def _mesh_from_records(pos, tex, nrm, triples: np.ndarray, n: np.ndarray) -> Mes
         smooth[missing[area[missing] == 0]] = (0.0, 0.0, 1.0)
         cancel = missing[np.all(smooth[missing] == 0, axis=1)]
         if len(cancel):  # faces that draw, whose normals cancel: a face and its reverse
-            raise ValueError(f"the vertex at {pos[cancel[0]].tolist()} has no normal (vn), and the faces around it "
-                             "face opposite ways (a face and its reverse), so none can be derived: give it a normal")
+            raise _MeshError(f"the vertex at {pos[cancel[0]].tolist()} has no normal (vn), and the faces around it "
+                             "face opposite ways (a face and its reverse, or a polygon that crosses itself, split "
+                             "into a fan), so none can be derived: give it a normal, or fix the faces")  # fmt: skip
         triples = triples.copy()
         triples[triples[:, 2] < 0, 2] = len(nrm) + triples[triples[:, 2] < 0, 0]
         nrm = np.vstack([nrm, smooth])

@@ -121,6 +121,8 @@ def test_the_good_file_loads(tmp_path):
     (edited("height = 32", "height = 32\nfar = 1e40"), r"\[camera\] far", r"1e\+40 is beyond float32 \(3\.4e38\)"),
     # the Fix keeps what the author meant: not the first option, not the example's values
     (edited('shading = "phong"', 'shading = "Gouraud"'), "shading", r"'Gouraud' is not one of.*Fix: write shading = \"gouraud\""),
+    ('fov_y = 45.0\n' + GOOD, r"fov_y", r"unknown field\. Fix: did you mean \[camera\] fov_y\? Move it"),  # a port reviewer's
+    (GOOD.replace("[camera]\n", "[camera]\nwidth = 64\n", 1), r"TOML", r"a key is given twice .*Fix: keep one of the two"),
     (GOOD + '\n[texture]\nkind = "checker"\ncolors = [[2.0, 2.0, 2.0], [0.25, 0.25, 0.25]]\n', r"\[texture\] colors",
      r"must be two RGB triples in \[0, 1\] \(texels\).*raise Kd"),  # a port reviewer's: passed gl's float texture only
     (GOOD + '\n[texture]\nkind = "checker"\nwrap = "clamp_to_edge"\n', r"\[texture\] wrap", r"Fix: write wrap = \"clamp\""),

@@ -252,8 +252,8 @@ def test_a_vertex_on_faces_of_zero_area_alone_needs_no_normal(tmp_path):
     # a face and its reverse draw pixels, and their normals cancel: that is no vertex to give any normal to
     both_ways = tmp_path / "both_ways.obj"
     both_ways.write_text("v 0 0 0\nv 1 0 0\nv 0 0 -1\nf 1 2 3\nf 1 3 2\n")
-    with pytest.raises(ValueError, match=r"the vertex at \[0.0, 0.0, 0.0\] has no normal \(vn\), and the faces around"):
-        geometry.load_obj(both_ways)
+    with pytest.raises(ValueError, match=r"both_ways.obj: the vertex at \[0.0, 0.0, 0.0\] has no normal \(vn\), and the faces"):
+        geometry.load_obj(both_ways)  # the file named (a port reviewer's message named none)
 
 
 def test_a_binary_file_is_not_read_as_obj(tmp_path):
