@@ -52,13 +52,16 @@ def _read(path: Path) -> str:
     if path.stat().st_size > limit:
         raise SubmissionError(f"{path}: larger than {limit // 1024} KiB; is this really a shader?")
     data = path.read_bytes()
-    if not data.strip() and path.suffix != ".toml":
+    if not data.removeprefix(b"\xef\xbb\xbf").strip() and path.suffix != ".toml":  # a byte order mark alone too
         raise SubmissionError(f"{path}: empty; a shader needs at least a main()")
     if data.startswith((b"\xff\xfe", b"\xfe\xff")) or (b"\0" in data and _utf16(data)):
         raise SubmissionError(f"{path}: UTF-16 text (as some Windows editors save it), which no GLSL compiler "
                               "reads; save it as UTF-8")  # fmt: skip
-    if b"\0" in data:
-        raise SubmissionError(f"{path}: not text (it holds NUL bytes); is this really a GLSL file?")
+    if b"\0" in data:  # where, for a stray one (a teacher reviewer's correct file with one NUL at its end)
+        nuls, first = data.count(b"\0"), data.index(b"\0")
+        where = f"{nuls} NUL bytes, the first" if nuls > 1 else "a NUL byte"
+        raise SubmissionError(f"{path}: not text ({where} at offset {first} of {len(data)}); is this really a GLSL "
+                              "file?")  # fmt: skip
     data = data.removeprefix(b"\xef\xbb\xbf")  # a byte order mark, as Windows editors save UTF-8: no GLSL compiles it
     if path.suffix == ".toml":  # TOML must be UTF-8; a shader's stray bytes are for the compiler to name
         try:

@@ -279,7 +279,8 @@ def test_a_pair_meant_as_a_modes_shaders_under_other_names_is_told(tmp_path):
 
 @pytest.mark.parametrize("content, message", [
     (b"  \n", "empty; a shader needs at least a main()"),
-    (b"\x7fELF\x00\x01", "not text (it holds NUL bytes)"),
+    (b"\xef\xbb\xbf\n", "empty; a shader needs at least a main()"),  # a teacher reviewer's: told "has no main()"
+    (b"\x7fELF\x00\x01", "not text (a NUL byte at offset 4 of 6)"),
     ("#version 330 core\nvoid main() {}\n".encode("utf-16"), ("UTF-16 text (as some Windows editors save it), which "
                                                              "no GLSL compiler reads; save it as UTF-8")),
     ("#version 330 core\nvoid main() {}\n".encode("utf-16-le"), "UTF-16 text"),  # a teacher's, without a mark
