@@ -271,6 +271,16 @@ def _geometry(case, render, expectation, port: bool = True) -> list[dict]:
 
     background = np.clip(np.asarray(case.scene.background, float), 0, 1)
     if wrong := diagnose_background(render.image, expectation, background):
+        if wrong["id"] == "background" and port:  # a mistake of the whole image, the background too? (a port
+            # reviewer's sRGB-encoded image of case 22 was told only that its background is another colour)
+            from conformance.grading.diagnosis import diagnose_mistakes, diagnose_output_curve
+
+            image = np.array(render.image[..., :3], dtype=np.float64)
+            image[~expectation.coverage & (expectation.mask == 0)] = background
+            named = (diagnose_mistakes(case, image, expectation)
+                     or [m for m in [diagnose_output_curve(image, expectation)] if m])  # fmt: skip
+            if named:
+                return [{**m, "description": f"{m['description']}, the background too"} for m in named]
         return [wrong]
     found = diagnose_outline(render.image, expectation, background)
     if found and not port:  # shaders: gl_Position, as the grader says

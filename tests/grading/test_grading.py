@@ -335,6 +335,23 @@ def test_a_ports_own_mistakes_are_diagnosed(mistake, case_name):
     assert (mistake in [m["id"] for m in diagnose_mistakes(case, image, exp, graded=True)]) == variant.graded
 
 
+def test_a_ports_mistake_of_the_whole_image_is_named_on_a_coloured_background():
+    """A port reviewer's sRGB-encoded image of case 22, whose background is not black, was told only that the
+    background is another colour: the encoded background hid the encoded object."""
+    from types import SimpleNamespace
+
+    from conformance.cli import _geometry
+
+    case = next(c for c in CASES if c.name == "22_background_clamped_texture")
+    exp = mesh_expectation(case.scene)
+    x = np.clip(exp.image, 0.0, 1.0)
+    encoded = np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055).astype(np.float32)
+    (found,) = _geometry(case, SimpleNamespace(image=encoded), exp)
+    assert found["id"] == "srgb-curve-output" and found["description"].endswith(", the background too")
+    cleared = np.where(exp.coverage[..., None], exp.image, 0.0)  # a background of another colour alone stays that
+    assert [m["id"] for m in _geometry(case, SimpleNamespace(image=cleared), exp)] == ["background"]
+
+
 def _swapped_filter(scene):
     texture = replace(scene.texture, filter="nearest" if scene.texture.filter == "linear" else "linear")
     return mesh_expectation(replace(scene, texture=texture)).image
