@@ -220,12 +220,15 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     A render that is an error for its NaN output is diagnosed too: the mistakes that make NaN where it does."""
     if expectation.kind != "mesh" or backend.name == "reference":
         return {}
+    import numpy as np
+
     from conformance.grading import diagnosis
 
     mistakes = diagnosis.diagnose_mistakes(case, render.image, expectation)
     # Then what no fixed image names: an output curve, a port's own coverage, a way the lab admits (which run judges
     # strictly), a ray caster judged as a rasteriser.
     found = mistakes or [diagnosis.diagnose_output_curve(render.image, expectation)
+                         or diagnosis.diagnose_cracks(render.image, expectation, np.asarray(case.scene.background))
                          or diagnosis.diagnose_coverage(render.image, expectation)
                          or diagnosis.diagnose_admissible(case, render.image, expectation)]  # fmt: skip
     mistakes = ([m for m in found if m] or _ray_cast(case, render.image, verdict)

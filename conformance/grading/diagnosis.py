@@ -308,6 +308,46 @@ def diagnose_admissible(case, rendered: np.ndarray, expected: Expectation) -> di
     return None
 
 
+def _edge_pixels(tri: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the pixels whose visible triangle differs from a 4-neighbour's (an edge or the outline)."""
+    across, down = tri[:, 1:] != tri[:, :-1], tri[1:] != tri[:-1]
+    edge = np.zeros(tri.shape, dtype=bool)
+    edge[:, 1:] |= across
+    edge[:, :-1] |= across
+    edge[1:] |= down
+    edge[:-1] |= down
+    return edge
+
+
+def diagnose_cracks(rendered: np.ndarray, expected: Expectation, background: np.ndarray) -> dict | None:
+    """The port's mistake "cracks": every failing pixel lies on an edge between two triangles, inside the object,
+    and shows the background: neither triangle drew it (a port reviewer's tie rule that gives a centre exactly on
+    an edge to neither failed 1.35 % of a plane seen from above, more than :func:`diagnose_coverage` takes, and was
+    told nothing)."""
+    tri = expected.triangle
+    if tri is None or _nan_pixels(rendered).any():
+        return None
+    R, E = _clip(rendered), np.clip(expected.image, 0.0, 1.0)
+    failing = np.any(np.abs(R - E) > expected.tolerance, axis=-1) & (expected.mask == 0)
+    # covered, beside a 4-neighbour covered by another triangle: on an edge between two (its end may touch the outline)
+    across = (tri[:, 1:] != tri[:, :-1]) & (tri[:, 1:] >= 0) & (tri[:, :-1] >= 0)
+    down = (tri[1:] != tri[:-1]) & (tri[1:] >= 0) & (tri[:-1] >= 0)
+    between = np.zeros(tri.shape, dtype=bool)
+    between[:, 1:] |= across
+    between[:, :-1] |= across
+    between[1:] |= down
+    between[:-1] |= down
+    n = int(failing.sum())
+    shows_background = np.all(np.abs(R - np.clip(background, 0.0, 1.0)) <= 1e-3, axis=-1)
+    if n == 0 or not (between & shows_background)[failing].all():
+        return None
+    return {"id": "cracks", "description": f"every failing pixel ({n}) lies on an edge between two triangles and "
+            "shows the background: neither triangle drew it",
+            "fix": "give a pixel centre exactly on an edge to one of the two triangles (a tie rule such as "
+            "OpenGL's top-left rule: E(x, y) > 0, or = 0 on a top or left edge), and snap both triangles' shared "
+            "corners alike (docs/backends.md)", "evidence": {"failing_pixels": n}}  # fmt: skip
+
+
 def diagnose_coverage(rendered: np.ndarray, expected: Expectation) -> dict | None:
     """The port's mistake "coverage": every failing pixel lies where the visible triangle changes.
 
@@ -327,13 +367,7 @@ def diagnose_coverage(rendered: np.ndarray, expected: Expectation) -> dict | Non
     n = int(failing.sum())
     if n == 0 or n > COVERAGE_SHARE * max(int((tri >= 0).sum()), 1):
         return None
-    across, down = tri[:, 1:] != tri[:, :-1], tri[1:] != tri[:-1]  # the triangle changes between neighbours
-    edge = np.zeros_like(failing)
-    edge[:, 1:] |= across
-    edge[:, :-1] |= across
-    edge[1:] |= down
-    edge[:-1] |= down
-    if not edge[failing].all():
+    if not _edge_pixels(tri)[failing].all():  # the triangle changes between neighbours
         return None
     return {"id": "coverage", "description": f"every failing pixel ({n}) lies on a triangle's edge or the outline: "
             "the shading is right, the pixels each triangle covers are not",

@@ -352,6 +352,25 @@ def test_a_ports_mistake_of_the_whole_image_is_named_on_a_coloured_background():
     assert [m["id"] for m in _geometry(case, SimpleNamespace(image=cleared), exp)] == ["background"]
 
 
+def test_cracks_along_edges_between_triangles_are_named():
+    """A port reviewer's tie rule gave a centre exactly on an edge to neither triangle: the background showed along
+    a plane's diagonals (1.35 % of it, beyond the coverage diagnosis's 1 %), and nothing was named."""
+    from conformance.grading.diagnosis import diagnose_cracks
+
+    case = next(c for c in CASES if c.name == "02_diffuse_directional_plane")
+    exp = mesh_expectation(case.scene)
+    tri, background = exp.triangle, np.asarray(case.scene.background)
+    edge = np.zeros(tri.shape, dtype=bool)
+    edge[:, 1:] = (tri[:, 1:] != tri[:, :-1]) & (tri[:, 1:] >= 0) & (tri[:, :-1] >= 0)
+    cracked = exp.image.copy()
+    cracked[edge & (exp.mask == 0)] = background
+    found = diagnose_cracks(cracked, exp, background)
+    assert found["id"] == "cracks" and found["evidence"]["failing_pixels"] == int((edge & (exp.mask == 0)).sum()) > 100
+    inside = np.argwhere((tri >= 0) & ~edge & (exp.mask == 0))[len(tri) // 2]
+    cracked[tuple(inside)] = background  # a background pixel inside a triangle is no crack
+    assert diagnose_cracks(cracked, exp, background) is None
+
+
 def _swapped_filter(scene):
     texture = replace(scene.texture, filter="nearest" if scene.texture.filter == "linear" else "linear")
     return mesh_expectation(replace(scene, texture=texture)).image
