@@ -177,8 +177,11 @@ def _run(args) -> int:
         print(f"conformance: backend {b.name} was asked for but is unavailable: {availability[b.name].reason}",
               file=sys.stderr)  # fmt: skip
     if not any(counted(r) and r["status"] != "skipped" for r in results["records"]):
-        print("conformance: nothing was judged: every record was skipped (the reasons are above); exit status 1",
-              file=sys.stderr)  # fmt: skip
+        # a port reviewer's backend whose every expectation is informational was told its records were skipped
+        why = ("every record was skipped (the reasons are above)" if any(counted(r) for r in results["records"])
+               or not results["records"] else "every record is information, which never counts (the backend's "
+               "informational expectations)")  # fmt: skip
+        print(f"conformance: nothing was judged: {why}; exit status 1", file=sys.stderr)
     return 1 if missing else exit_status(results)
 
 

@@ -517,6 +517,9 @@ def test_the_images_backend_refuses_what_it_cannot_judge_truly(tmp_path):
     (renders / f"{case.name}.exr").write_bytes(b"not looked at")
     assert "05_sphere_phong.exr is there, but only .pfm and .npy are read" in error()
     (renders / f"{case.name}.exr").unlink()
+    (renders / f"{case.name}.PFM").write_bytes(b"not looked at")  # a port reviewer's: told to write PFM
+    assert "05_sphere_phong.PFM is there: name it in lower case, 05_sphere_phong.pfm" in error()
+    (renders / f"{case.name}.PFM").unlink()
     npy = renders / f"{case.name}.npy"
     for array, message in ((np.zeros((256, 256), np.float32), "with no colour axis: give (H, W, 3)"),
                            (np.zeros((256, 256, 3), np.uint8), "an array of uint8"),

@@ -80,7 +80,10 @@ class ImagesBackend(Backend):
         if not found:  # an error, not a skip: a port that renders nothing must not pass (--case limits a run)
             others = sorted(p.name for p in renders.glob(f"{case.name}.*"))
             eight_bit = [n for n in others if Path(n).suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tga")]
-            if eight_bit:
+            cased = [n for n in others if Path(n).suffix.lower() in (".pfm", ".npy")]  # CASE.PFM
+            if cased:
+                hint = f" ({', '.join(cased)} is there: name it in lower case, {case.name}{Path(cased[0]).suffix.lower()})"
+            elif eight_bit:
                 hint = f" ({', '.join(eight_bit)} is there, but 8-bit images cannot hold the precision judged: write float PFM)"
             elif others:
                 hint = f" ({', '.join(others)} is there, but only .pfm and .npy are read: write float PFM or a float32 .npy)"
