@@ -73,7 +73,7 @@ class Variant:
     renormalize: bool = True  # normalise the interpolated normal
     vertex_normalize: bool = False  # normalise it in the vertex shader too
     lit_normal_normalize: bool = True  # Gouraud and flat: normalise the transformed normal before lighting
-    normal_through: str = "worldIT"  # worldIT | world | world_w1 | mvp | model (not transformed)
+    normal_through: str = "worldIT"  # worldIT | world | world_inverse | world_w1 | mvp | model (not transformed)
     normal_sign: float = 1.0  # -1: the normal points into the surface
     world_position: bool = True
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
@@ -132,6 +132,11 @@ MISTAKES = [
     Variant("normal-through-mvp", "the normal goes through MVP, into clip space, like the position",
             "transform the normal to world space, where the light and the eye are: (worldIT * vec4(vs_in_norm, 0)).xyz",
             normal_through="mvp", terms=('diffuse', 'specular')),
+    # a teacher reviewer's inverse(mat3(world)) * n: told only "the diffuse and specular terms are wrong"
+    Variant("normal-inverse-not-transposed", "the normal goes through inverse(world), not its transpose: right for "
+            "a scale alone, while a rotation turns the normal the other way", "transform normals with "
+            "transpose(inverse(world)), the harness's worldIT: (worldIT * vec4(vs_in_norm, 0)).xyz",
+            normal_through="world_inverse", terms=('diffuse', 'specular')),
     Variant("normal-translated", "the normal goes through world with w = 1 and picks up the translation", "transform the normal as a direction: (worldIT * vec4(n, 0)).xyz", normal_through="world_w1", terms=('diffuse', 'specular')),
     Variant("reflect-sign", "the reflection is reflect(l, n)", "reflect the incoming direction: r = reflect(-l, n)", reflect_incident_sign=1.0, terms=('specular',)),
     Variant("view-vector-sign", "the view vector points from the eye to the surface", "e = normalize(eye_pos - position), from the surface to the eye", view_sign=-1.0, terms=('specular',)),
@@ -385,6 +390,8 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
         norm = mesh.normals @ normal_matrix(world)[:3, :3].T
     elif v.normal_through == "world":
         norm = mesh.normals @ world[:3, :3].T
+    elif v.normal_through == "world_inverse":  # GLSL's inverse(mat3(world)) * n
+        norm = mesh.normals @ np.linalg.inv(world[:3, :3]).T
     elif v.normal_through == "model":
         norm = mesh.normals
     elif v.normal_through == "mvp":  # the line above it, gl_Position's, with w = 0
