@@ -225,19 +225,20 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
                                   setup_error(r.alt_aspect[at]) if interpolated else None, vertex_w,
                                   None if alt_bary_err is None else alt_bary_err[at])  # fmt: skip
             reach[at] = np.abs(_display(alt.colour) - _display(image[r.alt_pix[at]])) + alt.tolerance
-        differs = np.any(reach > 2 * tolerance[r.alt_pix], axis=1) & ~r.alt_undefined
+        alt_undefined = _undefined(r.alt_undefined, r.alt_aspect, interpolated)
+        differs = np.any(reach > 2 * tolerance[r.alt_pix], axis=1) & ~alt_undefined
         on_background = r.owner[r.alt_pix] < 0
         _mark(mask, r.alt_pix[differs & r.alt_tie], "depth-tie")
         _mark(mask, r.alt_pix[differs & ~on_background & ~r.alt_tie], "edge")
         _mark(mask, r.alt_pix[differs & on_background], "silhouette")
-        _mark(mask, r.alt_pix[r.alt_undefined], "degenerate")
-        same = ~differs & ~on_background & ~r.alt_undefined
+        _mark(mask, r.alt_pix[alt_undefined], "degenerate")
+        same = ~differs & ~on_background & ~alt_undefined
         np.maximum.at(tolerance, r.alt_pix[same], reach[same])
     if len(r.bg_alt_pix):
         bg = np.asarray(scene.background, dtype=np.float64)
         differs = np.any(np.abs(_display(image[r.bg_alt_pix]) - _display(bg)) > tolerance[r.bg_alt_pix], axis=1)
         _mark(mask, r.bg_alt_pix[differs], "silhouette")
-    _mark(mask, r.pix[r.undefined], "degenerate")
+    _mark(mask, r.pix[_undefined(r.undefined, r.aspect, interpolated)], "degenerate")
     if near_a_clip_plane(cam, corner_w, rounding.depth):
         _mark(mask, r.pix[at_clip_plane(cam, depth(r.tri, r.bary), rounding.depth)], "clip-plane")
     coverage = r.owner >= 0
@@ -270,13 +271,12 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
     )
 
 
-OWN_SLOPE_STEP = 1 / 64  # px: a pixel's own triangle's slope is a difference over this either side of its centre
-
-
 def _own_slope_where_alone(tolerance: np.ndarray, image: np.ndarray, r: Raster, colour_at) -> None:
     """Item 7b where a pixel's two neighbours along an axis are drawn by other triangles (a sliver about a pixel
-    across): the slope of its own triangle, its planes extended ``OWN_SLOPE_STEP`` either side of the centre (the
-    larger of the two differences), where the neighbours' larger difference, which the term took, is less.
+    across): what its own triangle's colour does ``SAMPLE_POSITION_ERR`` either side of the centre (its planes
+    extended; the larger of the two changes), where that exceeds the term, which took the neighbours' larger
+    difference. The step is the sample-position error itself: a longer one counted a jump (the ndl > 0 guard 2^-7
+    px away) that no legal sample reaches (a diff reviewer's 30x on case 10).
 
     A case reviewer's ray tracer sampling 2^-12 px off the centres (docs/backends.md allows it) failed such a
     pixel of a Gouraud sphere by 1.1x: its triangle is 3 times steeper across than the differences beside it.
@@ -286,7 +286,7 @@ def _own_slope_where_alone(tolerance: np.ndarray, image: np.ndarray, r: Raster, 
     owner, flat = r.owner.reshape(H, W), image.reshape(H * W, 3)
     index = np.full(H * W, -1, dtype=np.int64)
     index[r.pix] = np.arange(len(r.pix))
-    h = OWN_SLOPE_STEP
+    h = SAMPLE_POSITION_ERR
     pixels, steps, tris, barys = [], [], [], []
     for axis, offset in ((1, (h, 0.0)), (0, (0.0, -h))):  # window y is up: the next row is -h
         inner = owner[:, 1:-1] if axis == 1 else owner[1:-1]
@@ -310,10 +310,17 @@ def _own_slope_where_alone(tolerance: np.ndarray, image: np.ndarray, r: Raster, 
     n = len(pixels[0])  # the colours: x ahead, x back (n each), then y ahead, y back
     ahead = np.r_[colours[:n], colours[2 * n : 2 * n + len(p) - n]]
     back = np.r_[colours[n : 2 * n], colours[2 * n + len(p) - n :]]
-    own = np.maximum(np.abs(ahead - here), np.abs(here - back)) / h
-    wider = SAMPLE_POSITION_ERR * np.maximum(own - used, 0.0)
+    wider = np.maximum(np.maximum(np.abs(ahead - here), np.abs(here - back)) - SAMPLE_POSITION_ERR * used, 0.0)
     tolerance[p[:n]] += wider[:n]  # each axis apart: a pixel alone on both takes both
     tolerance[p[n:]] += wider[n:]
+
+
+def _undefined(undefined: np.ndarray, aspect: np.ndarray, interpolated: bool) -> np.ndarray:
+    """Fragments whose colour is undefined: barycentrics of a zero area (``Raster.undefined``), or, where
+    attributes are interpolated, a triangle so thin that the plane set-up's float32 error is its whole range
+    (item 7e at its cap: corners on one line but for float64's rounding gave barycentrics of 1e11, and a judged
+    pixel's tolerance of 6e8, a diff reviewer's grid of slivers)."""
+    return undefined | (setup_error(aspect) >= 1.0) if interpolated else undefined
 
 
 def _clip_sliver_pixels(clip: np.ndarray, triangles: np.ndarray, W: int, H: int, band: float, coverage: np.ndarray):

@@ -79,8 +79,9 @@ class Raster:
     bary_gradient: np.ndarray | None = None  # (N,)
     alt_bary_gradient: np.ndarray | None = None  # (M,)
     band: float = 1 / 128  # the edge band the alternatives were kept within (px)
-    # Fragments of a triangle whose unsnapped area is (within rounding of) zero, where snapping gave it an
-    # area: their barycentrics, which GL divides by that area, are undefined (set to 1/3 each here).
+    # Fragments of a triangle whose unsnapped area is zero, where snapping gave it an area: their barycentrics,
+    # which GL divides by that area, are undefined (set to 1/3 each here). (One within float rounding of zero the
+    # expectation finds by item 7e's set-up error at its cap.)
     undefined: np.ndarray | None = None  # (N,) bool
     alt_undefined: np.ndarray | None = None  # (M,) bool
     setup: _InterpolationSetup | None = field(default=None, repr=False)  # the planes, for own_barycentrics

@@ -15,7 +15,7 @@ from reference_impl.camera import perspective
 from reference_impl.expectation import analytic_expectation, drawn_mesh, mesh_expectation, mesh_raster, mvp_matrix
 from reference_impl.raster import SUBPIXEL, rasterize
 from reference_impl.scene import Material
-from reference_impl.tolerance import EDGE_BAND
+from reference_impl.tolerance import EDGE_BAND, MASK_CODES
 
 
 def window_to_clip(xy, width, height, w=None, z=0.0):
@@ -421,15 +421,19 @@ def _grid_with_slivers(path: Path, n: int = 4) -> None:
     path.write_text("".join(f"v {x} 0 {z}\n" for x, z in vs) + "".join(f"f {a} {b} {c}\n" for a, b, c in fs))
 
 
-def test_a_mesh_with_triangles_of_zero_area_has_a_finite_expectation(tmp_path):
-    """The slivers' fragments whose barycentrics are undefined are don't-care, and no floating-point warning
-    reaches the console (before: "divide by zero" and a tolerance of NaN at a judged pixel)."""
-    _grid_with_slivers(tmp_path / "grid.obj")
-    scene = make_scene("mesh", mesh_path=str(tmp_path / "grid.obj"), eye=(0.3, 2.5, 3.0), pixels=32)
+@pytest.mark.parametrize("n, eye, pixels, shading", [(4, (0.3, 2.5, 3.0), 32, "phong"),
+                                                     (7, (-0.4, 3.1, 1.3), 64, "gouraud")])  # fmt: skip
+def test_a_mesh_with_triangles_of_zero_area_has_a_finite_expectation(tmp_path, n, eye, pixels, shading):
+    """The slivers' fragments whose colour is undefined are don't-care, and no floating-point warning reaches the
+    console (before: "divide by zero" and a tolerance of NaN at a judged pixel). With 7 cells a side the corners
+    are on one line but for float64's rounding: barycentrics of 2e11 had made a judged pixel's tolerance 6e8 (a
+    diff reviewer's); item 7e at its cap makes them undefined too."""
+    _grid_with_slivers(tmp_path / "grid.obj", n)
+    scene = make_scene("mesh", shading, mesh_path=str(tmp_path / "grid.obj"), eye=eye, pixels=pixels)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         exp = mesh_expectation(scene)
     r, mask = exp.raster, exp.mask.reshape(-1)
-    assert r.alt_undefined.any()
     assert np.all(mask[r.alt_pix[r.alt_undefined]] != 0) and np.all(mask[r.pix[r.undefined]] != 0)
-    assert np.all(np.isfinite(exp.tolerance[exp.mask == 0]))
+    assert np.count_nonzero(exp.mask == MASK_CODES["degenerate"]) or r.alt_undefined.any()
+    assert exp.tolerance[exp.mask == 0].max() < 1e-3
