@@ -168,10 +168,10 @@ def diagnose_output_curve(rendered: np.ndarray, expected: Expectation) -> dict |
 def diagnose_output_cap(rendered: np.ndarray, expected: Expectation) -> dict | None:
     """The mistake "the output capped": ``rendered = min(expected, c)`` for one ``c < 1`` on every judged pixel.
 
-    ``c`` is the brightest channel the render shows on the object. Named where some judged pixels are expected
-    brighter than ``c`` beyond their tolerance, ``min(E, c)`` is within tolerance of at least
-    :data:`EXPLAINED_SHARE` of the failing pixels, and the failures are no more than the pixels expected above
-    ``c``. A teacher reviewer's ``clamp(colour, 0.0, 0.9)`` was told "the ambient, diffuse and specular terms are
+    ``c`` is the brightest channel the render shows on the object. Named where five judged pixels or more are
+    expected brighter than ``c`` beyond their tolerance and a tenth of them darker (which show it is a cap), ``min(E, c)`` is within tolerance of nine in ten of the
+    failing pixels, and nine in ten of those are expected brighter than ``c``: the colours below it are right.
+    A teacher reviewer's ``clamp(colour, 0.0, 0.9)`` was told "the ambient, diffuse and specular terms are
     wrong", on the few hundred pixels brighter than 0.9 of each failing case.
     """
     judged = expected.coverage & (expected.mask == 0)
@@ -181,11 +181,13 @@ def diagnose_output_cap(rendered: np.ndarray, expected: Expectation) -> dict | N
     cap = float(R[judged].max())
     tolerance = expected.tolerance
     above = np.any(E > cap + tolerance, axis=-1) & judged
-    if not 0.05 < cap < 1.0 - 2 * DISPLAY_STEP or above.sum() < 10:
+    below = np.all(E < cap - tolerance, axis=-1) & judged  # the colours that show a cap: an unlit image has none
+    if not 0.05 < cap < 1.0 - 2 * DISPLAY_STEP or above.sum() < 5 or below.sum() < max(100, 0.1 * judged.sum()):
         return None
     failing = np.any(np.abs(R - E) > tolerance, axis=-1) & judged
     capped = np.all(np.abs(R - np.minimum(E, cap)) <= tolerance + 1e-6, axis=-1)
-    if not failing.any() or capped[failing].mean() < EXPLAINED_SHARE or failing.sum() > 1.5 * above.sum():
+    # the colours below the cap right (a diff reviewer's unlit images were taken for a cap at their brightest)
+    if not failing.any() or capped[failing].mean() < 0.9 or (failing & ~above).sum() > 0.1 * failing.sum():
         return None
     return {"id": "output-capped",
             "description": f"the output is cut off at {cap:.3g}: every colour brighter than that comes out as {cap:.3g} "

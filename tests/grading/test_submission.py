@@ -923,6 +923,7 @@ def test_an_output_cut_off_below_one_is_named_and_nothing_else_is_taken_for_it()
 
     from conformance.cases import load_case
     from conformance.grading.diagnosis import blamed_terms, diagnose_output_cap
+    from conformance.grading.variants import MISTAKES, render_variant
     from reference_impl.expectation import mesh_expectation
 
     exp = mesh_expectation(load_case(ROOT / "cases" / "05_sphere_phong.toml").scene)
@@ -932,6 +933,16 @@ def test_an_output_cut_off_below_one_is_named_and_nothing_else_is_taken_for_it()
     assert blamed_terms({"mistakes": [cap]}) == set()  # no term is charged for it
     for not_a_cap in (E, 0.9 * E, E**2.2, np.minimum(E, 0.999)):
         assert diagnose_output_cap(not_a_cap, exp) is None
+    # a diff reviewer's: a term missing, with the image flipped too, was taken for a cap at its brightest colour
+    for name, mistake in (("03_diffuse_point_plane", "missing-diffuse"), ("15_plane_gouraud_texture", "missing-diffuse"),
+                          ("05_sphere_phong", "missing-specular")):  # fmt: skip
+        scene = load_case(ROOT / "cases" / f"{name}.toml").scene
+        image = render_variant(scene, next(m for m in MISTAKES if m.id == mistake))
+        for shown in (image, image[::-1]):
+            assert diagnose_output_cap(shown, mesh_expectation(scene)) is None, (name, mistake)
+    few = load_case(ROOT / "cases" / "11_high_exponent_sphere.toml").scene  # a cap that fails 7 pixels only
+    exp11 = mesh_expectation(few)
+    assert diagnose_output_cap(np.minimum(np.clip(exp11.image, 0.0, 1.0), 0.9), exp11)["id"] == "output-capped"
 
 
 def test_a_highlight_with_another_exponent_is_told_its_exponent():
