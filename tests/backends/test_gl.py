@@ -210,7 +210,7 @@ def test_every_known_mistake_fails_a_case(expectations, capsys):
             print(f"  {name:24s} {', '.join(c[:2] for c in cases)}")
     assert all(caught.values()), f"slipped through every case: {[n for n, c in caught.items() if not c]}"
     # The cases that exist to catch one mistake do catch it (SPEC §4).
-    assert {"09_light_behind_grazing_even", "21_gouraud_light_behind"} <= set(caught["no-ndl-guard"])
+    assert {"09_light_behind_grazing_even", "21_gouraud_light_behind", "24_flat_light_behind"} <= set(caught["no-ndl-guard"])
     assert "12_nonuniform_scale" in caught["normal-world-matrix"]
     assert "11_high_exponent_sphere" in caught["blinn-phong"]
 
