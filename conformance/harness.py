@@ -8,6 +8,7 @@ judged against it.
 from __future__ import annotations
 
 import math
+import sys
 import time
 import traceback
 from dataclasses import replace
@@ -314,7 +315,14 @@ class Run:
 
     def close(self) -> dict:
         for b in self.backends:
-            b.close()
+            try:
+                b.close()
+            except (Exception, SystemExit) as exc:  # noqa: BLE001 - a backend's own bug: the results stand, said
+                # (a diff reviewer's close() calling sys.exit(0) ended the run with exit 0 and no report)
+                said = _backend_bug(b, "close", exc)
+                if isinstance(env := self.results["environment"].get(b.name), dict):
+                    env["close"] = said
+                print(f"conformance: {said}", file=sys.stderr)
         write_results(self.results, self.out_dir)
         return self.results
 

@@ -201,6 +201,17 @@ def test_a_port_cannot_change_the_case_the_other_backends_are_judged_on(tmp_path
         drawn_mesh(CASE.scene).positions[:] *= 2
 
 
+class _ExitsOnClose(_Port):
+    def close(self):  # a diff reviewer's: the run ended with exit 0, no summary, no report
+        raise SystemExit(0)
+
+
+def test_a_port_that_exits_when_closed_leaves_the_results_written(tmp_path):
+    results = run_cases([CASE], [_ExitsOnClose(lambda image: image)], tmp_path, quiet=True)
+    assert results["records"][0]["status"] == "passed" and (tmp_path / "results.json").is_file()
+    assert results["environment"]["test-port"]["close"].startswith("the test-port backend called sys.exit(0) (in close")
+
+
 class _Returns(_Port):
     """A port whose render returns ``make(exact image)`` itself, not necessarily a Render."""
 
