@@ -452,3 +452,29 @@ def test_a_render_sampled_2_to_the_minus_12_px_off_the_centres_is_within_toleran
         same = judged & (off.raster.owner == centred.raster.owner).reshape(judged.shape)
         excess = np.abs(off.image - centred.image)[same] / centred.tolerance[same]
         assert excess.max() <= 1.0, (sx, sy, excess.max())
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_bilinear_weights_cut_to_8_bits_stay_within_the_filter_term(seed):
+    """Error model item 6: a lookup whose two fractions are truncated to 8 bits (a port reviewer's, which 2^-8
+    failed by 1.5-1.8x) is within ``TEX_WEIGHT_ERR`` times the 2x2 footprint's range of the exact one; 6-bit
+    weights are not."""
+    from reference_impl import texture as tex
+    from reference_impl.scene import Texture
+    from reference_impl.tolerance import TEX_WEIGHT_ERR
+
+    rng = np.random.default_rng(seed)
+    texture = Texture(rng.random((5, 7, 3)), "linear", "repeat")
+    uv = rng.random((2000, 2)) * 3 - 1
+    t00, t01, t10, t11, a, b = tex._linear_corners(texture, uv)
+
+    def blend(a, b):
+        return (1 - b) * ((1 - a) * t00 + a * t01) + b * ((1 - a) * t10 + a * t11)
+
+    exact = blend(a, b)
+    footprint = tex.linear_footprint_range(texture, uv)
+    truncated = np.abs(blend(np.floor(a * 256) / 256, np.floor(b * 256) / 256) - exact)
+    assert np.all(truncated <= TEX_WEIGHT_ERR * footprint + 1e-15)
+    six_bits = np.abs(blend(np.floor(a * 64) / 64, np.floor(b * 64) / 64) - exact)
+    assert np.any(six_bits > TEX_WEIGHT_ERR * footprint)
