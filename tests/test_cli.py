@@ -655,6 +655,10 @@ def test_a_zipped_submission_gets_a_row_that_says_to_unpack_it(tmp_path):
     assert "is one shader file, not a folder: put the student's phong.vert" in rows["phong.frag"]["problem"]
     assert "kovacs-typo: no such file or folder (a typo in its name?)" in rows["kovacs-typo"]["problem"]
     assert rows["alice"]["score"] == rows["reference"]["score"]
+    from conformance.grading.batch import path_problem
+
+    (tmp_path / "bob").symlink_to(tmp_path / "gone")
+    assert "bob is a symbolic link to " in path_problem(tmp_path / "bob") and "which does not exist" in path_problem(tmp_path / "bob")
     assert "carol.zip is an archive" in proc.stderr and "README.txt: not a folder" in proc.stderr
     assert proc.returncode == 1  # a submission could not be graded
     lone = _cli("grade", str(packed), "--case", "01_*", "--out", str(tmp_path / "out2"))  # only archives: rows still

@@ -243,6 +243,9 @@ def path_problem(path: Path) -> str | None:
     submission, a path that does not exist (a typo), a lone shader file; None for another file (a README a shell
     glob caught), which the terminal alone is told of. A teacher reviewer's typo and lone phong.frag had no row, and
     the batch exited 0."""
+    if path.is_symlink() and not path.exists():  # a diff reviewer's dangling link was called a typo
+        return (f"{path.name} is a symbolic link to {os.readlink(path)}, which does not exist: grade the folder the "
+                "student handed in")  # fmt: skip
     if not path.exists():
         return f"{path.name}: no such file or folder (a typo in its name?): grade the folder the student handed in"
     if path.is_file() and path.suffix.lower() in SHADER_SUFFIXES:

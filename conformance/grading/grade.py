@@ -551,9 +551,13 @@ def told_sentence(record: dict, records: list[dict]) -> str:
     diagnosis = record["diagnosis"]
     mistakes, modes = diagnosis.get("mistakes", []), naming_modes(records)
     kept = [m for m in mistakes if not ruled_out(m["id"], records, modes[m["id"]])]
-    if len(kept) == len(mistakes) or not all("description" in m and "fix" in m for m in kept):
+    described = all("description" in m and "fix" in m for m in mistakes)
+    if len(kept) == len(mistakes) or not (described or not kept):
         return diagnosis["sentence"]
     said = sentence(kept, diagnosis.get("terms", {}), specular_power=diagnosis.get("specular_power"))
+    named = sentence(mistakes, {}) if described else None  # between the lead (an absurd output) and the notes
+    if named and named in diagnosis["sentence"]:
+        return diagnosis["sentence"].replace(named, said, 1)
     return " ".join([said, *diagnosis.get("notes", [])])  # the notes still hold (a fitted exponent)
 
 

@@ -1295,16 +1295,20 @@ def test_a_ruled_out_mistake_does_not_head_the_summary_row(tmp_path):
 def test_a_ruled_out_mistake_is_left_out_of_a_sentence_naming_others(tmp_path):
     """A teacher reviewer's Gouraud light_dir sign was headed "light-direction-sign or normal-inward", though the
     passing Gouraud cases rule normal-inward out (it fails them) and the mistakes column had dropped it."""
+    from conformance.grading.diagnosis import sentence
+
     sign = {"id": "light-direction-sign", "description": "the directional light points the other way",
             "fix": "toLight = -normalize(light_dir)"}
     inward = {"id": "normal-inward", "description": "the normal points in", "fix": "make it point out"}
     records = [_record("a", "failed", ["directional"], mistakes=[sign, inward])] + [
         {**_record(c, "passed", ["point"]), "ruled_out": ["normal-inward"]} for c in "bc"]
-    records[0]["diagnosis"]["sentence"] = "It looks like both (light-direction-sign) or (normal-inward): x; or y."
+    lead = "The output reaches 1e+30 at 3 pixels, a million times more than any lighting of this case: ...?"
+    records[0]["diagnosis"]["sentence"] = f"{lead} {sentence([sign, inward], {})} A note."
     row = _graded_row(tmp_path, "sub", records)
     assert row["mistakes"] == ["light-direction-sign"]
-    assert row["headline"] == ("It looks like the directional light points the other way (light-direction-sign): "
-                               "toLight = -normalize(light_dir).")
+    # the rest of the sentence stays (a diff reviewer's absurd output had lost its lead)
+    assert row["headline"] == (f"{lead} It looks like the directional light points the other way "
+                               "(light-direction-sign): toLight = -normalize(light_dir). A note.")
 
 
 def test_files_the_file_system_cannot_resolve_are_told_not_raised(tmp_path):
