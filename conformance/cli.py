@@ -103,6 +103,7 @@ def _run(args) -> int:
     from conformance.harness import availability_of, run_cases
     from conformance.results import counted, exit_status
 
+    problem = _out_problem(args.out)  # in the user's words
     # Absolute from here on: a port that changes the working directory (a renderer loading its assets) had the
     # whole output written under another folder (a port reviewer's went to /out, the summary naming the first).
     for option in ("cases", "shaders", "images", "out"):
@@ -111,7 +112,6 @@ def _run(args) -> int:
     cases = _cases(args)
     if cases is None:
         return 2
-    problem = _out_problem(args.out)
     if problem:
         print(f"conformance: {problem}", file=sys.stderr)
         return 2
