@@ -283,20 +283,26 @@ def _own_slope_where_alone(tolerance: np.ndarray, image: np.ndarray, r: Raster, 
     ``colour_at(tri, bary)`` shades fragments; ``tolerance`` (H*W, 3) grows in place, ``image`` is (H, W, 3).
     """
     H, W = r.height, r.width
-    owner, flat = r.owner.reshape(H, W), image.reshape(H * W, 3)
-    index = np.full(H * W, -1, dtype=np.int64)
-    index[r.pix] = np.arange(len(r.pix))
+    if not len(r.pix):
+        return
+    flat = image.reshape(H * W, 3)
+    # the covered pixels' box (pix is ascending), a pixel of background around it where there is one
+    cols = r.pix % W
+    r0, r1 = max(r.pix[0] // W - 1, 0), min(r.pix[-1] // W + 2, H)
+    c0, c1 = max(int(cols.min()) - 1, 0), min(int(cols.max()) + 2, W)
+    owner = r.owner.reshape(H, W)[r0:r1, c0:c1]
     h = SAMPLE_POSITION_ERR
     pixels, steps, tris, barys = [], [], [], []
     for axis, offset in ((1, (h, 0.0)), (0, (0.0, -h))):  # window y is up: the next row is -h
         inner = owner[:, 1:-1] if axis == 1 else owner[1:-1]
         before, after = (owner[:, :-2], owner[:, 2:]) if axis == 1 else (owner[:-2], owner[2:])
         rows, cols = np.nonzero((inner >= 0) & (before != inner) & (after != inner))
-        p, step = (rows * W + cols + 1, 1) if axis == 1 else ((rows + 1) * W + cols, W)
-        keep = ~r.undefined[index[p]]
-        p = p[keep]
+        rows, cols = (rows + r0, cols + c0 + 1) if axis == 1 else (rows + r0 + 1, cols + c0)
+        p, step = rows * W + cols, (1 if axis == 1 else W)
+        k = np.searchsorted(r.pix, p)  # covered: in pix
+        p, k = p[~r.undefined[k]], k[~r.undefined[k]]
         for sign in (1, -1):
-            tri, bary = r.own_barycentrics(index[p], (sign * offset[0], sign * offset[1]))
+            tri, bary = r.own_barycentrics(k, (sign * offset[0], sign * offset[1]))
             tris.append(tri)
             barys.append(bary)
         pixels.append(p)
