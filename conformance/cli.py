@@ -103,7 +103,7 @@ def _run(args) -> int:
     from conformance.harness import availability_of, run_cases
     from conformance.results import counted, exit_status
 
-    problem = _out_problem(args.out)  # in the user's words
+    given_out = args.out  # its problem is told in the user's words
     # Absolute from here on: a port that changes the working directory (a renderer loading its assets) had the
     # whole output written under another folder (a port reviewer's went to /out, the summary naming the first).
     for option in ("cases", "shaders", "images", "out"):
@@ -112,6 +112,7 @@ def _run(args) -> int:
     cases = _cases(args)
     if cases is None:
         return 2
+    problem = _out_problem(given_out)  # after the cases: it makes the folder
     if problem:
         print(f"conformance: {problem}", file=sys.stderr)
         return 2
@@ -239,7 +240,7 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     if backend.name == "gl":  # the driver is OpenGL: edge pixels it draws otherwise are the model's to explain
         mistakes = [{**m, "fix": "the GL driver draws the pixels on these edges otherwise than the reference models "
                      "it (docs/backends.md); with the lab's shaders that is a gap in the error model: report it, "
-                     "with this case"} if m["id"] == "coverage" else m for m in mistakes]  # fmt: skip
+                     "with this case"} if m["id"] in ("coverage", "cracks") else m for m in mistakes]  # fmt: skip
     if not mistakes:
         return {}
     return {"diagnosis": {"mistakes": mistakes, "terms": {}, "sentence": diagnosis.sentence(mistakes, {})}}
@@ -285,8 +286,14 @@ def _geometry(case, render, expectation, port: bool = True) -> list[dict]:
             image[~expectation.coverage & (expectation.mask == 0)] = background
             named = (diagnose_mistakes(case, image, expectation)
                      or [m for m in [diagnose_output_curve(image, expectation)] if m])  # fmt: skip
-            if named:
+            shown = np.asarray(wrong["evidence"]["colour"])
+            # the background too where the mistake, applied to the whole image, gives the colour it shows; else
+            # both are said (a second diff reviewer's missing ambient beside a black background was "..., the
+            # background too", and the background's own fix lost)
+            if named and all(np.abs(_whole_image(m, background) - shown).max() <= 1e-3 for m in named):
                 return [{**m, "description": f"{m['description']}, the background too"} for m in named]
+            if named:
+                return [*named, wrong]
         return [wrong]
     found = diagnose_outline(render.image, expectation, background)
     if found and not port:  # shaders: gl_Position, as the grader says
@@ -294,6 +301,27 @@ def _geometry(case, render, expectation, port: bool = True) -> list[dict]:
     return [{**found, "fix": "place the vertices as OpenGL does: gl_Position = proj * view * world * (x, y, z, 1) "
              "with the case's camera (lookAt, a perspective of fov_y and width / height, near, far), then the "
              "viewport; draw the triangles of drawn_mesh(case.scene) (docs/backends.md)"}] if found else []  # fmt: skip
+
+
+def _whole_image(mistake: dict, colour):
+    """The colour ``colour`` becomes under ``mistake`` applied to the whole image (an output transform: a curve,
+    an encoding, channels reversed, 8 bits), or NaN where the mistake is no such transform."""
+    import numpy as np
+
+    from conformance.grading.variants import MISTAKES
+
+    c = np.clip(np.asarray(colour, dtype=np.float64), 0.0, 1.0)
+    if mistake["id"] == "output-curve":
+        return c ** mistake["evidence"]["exponent"]
+    v = next((m for m in MISTAKES if m.id == mistake["id"]), None)
+    if v is None or not (v.srgb or v.channels_reversed or v.output_8bit):
+        return np.full(3, np.nan)
+    if v.srgb == "gamma":
+        c = c ** (1 / 2.2)
+    elif v.srgb == "curve":
+        c = np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+    c = c[::-1] if v.channels_reversed else c
+    return np.round(c * 255) / 255 if v.output_8bit else c
 
 
 def _ray_cast(case, image, verdict) -> list[dict]:

@@ -350,6 +350,10 @@ def test_a_ports_mistake_of_the_whole_image_is_named_on_a_coloured_background():
     assert found["id"] == "srgb-curve-output" and found["description"].endswith(", the background too")
     cleared = np.where(exp.coverage[..., None], exp.image, 0.0)  # a background of another colour alone stays that
     assert [m["id"] for m in _geometry(case, SimpleNamespace(image=cleared), exp)] == ["background"]
+    # a mistake of the object beside a background of another colour: both said, the background's fix kept
+    encoded_object = np.where(exp.coverage[..., None], encoded, 0.0)
+    assert [m["id"] for m in _geometry(case, SimpleNamespace(image=encoded_object), exp)] == ["srgb-curve-output",
+                                                                                             "background"]
 
 
 def test_cracks_along_edges_between_triangles_are_named():
