@@ -308,7 +308,7 @@ def _whole_image(mistake: dict, colour):
     an encoding, channels reversed, 8 bits), or NaN where the mistake is no such transform."""
     import numpy as np
 
-    from conformance.grading.variants import MISTAKES
+    from conformance.grading.variants import MISTAKES, shader_output
 
     c = np.clip(np.asarray(colour, dtype=np.float64), 0.0, 1.0)
     if mistake["id"] == "output-curve":
@@ -316,12 +316,8 @@ def _whole_image(mistake: dict, colour):
     v = next((m for m in MISTAKES if m.id == mistake["id"]), None)
     if v is None or not (v.srgb or v.channels_reversed or v.output_8bit):
         return np.full(3, np.nan)
-    if v.srgb == "gamma":
-        c = c ** (1 / 2.2)
-    elif v.srgb == "curve":
-        c = np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
-    c = c[::-1] if v.channels_reversed else c
-    return np.round(c * 255) / 255 if v.output_8bit else c
+    c = shader_output(v, c)
+    return np.round(c * 255) / 255 if v.output_8bit else c  # as render_variant rounds the whole image
 
 
 def _ray_cast(case, image, verdict) -> list[dict]:

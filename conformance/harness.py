@@ -98,11 +98,10 @@ class ReferenceFailure(str):
 
 
 def _backend_bug(backend: Backend, call: str, exc: BaseException) -> str:
-    if isinstance(exc, SystemExit):  # a wrapped C library's or argparse's exit: the record breaks, not the run
-        return (f"the {backend.name} backend called sys.exit({exc.code!r}) (in {call}, at {_raised_at(exc)}); a "
-                "backend reports a render that cannot be made with BackendError")  # fmt: skip
-    said = (f"the {backend.name} backend raised {type(exc).__name__}: {exc} (in {call}, at {_raised_at(exc)}); a "
-            "backend reports a render that cannot be made with BackendError")  # fmt: skip
+    # a wrapped C library's or argparse's exit breaks the record, not the run
+    did = f"called sys.exit({exc.code!r})" if isinstance(exc, SystemExit) else f"raised {type(exc).__name__}: {exc}"
+    said = (f"the {backend.name} backend {did} (in {call}, at {_raised_at(exc)}); a backend reports a render that "
+            "cannot be made with BackendError")  # fmt: skip
     if isinstance(exc, ValueError) and "read-only" in str(exc):
         said += ("; the case's arrays (its scene, drawn_mesh's) are shared by every backend of a run, so they are "
                  "read-only: copy one before changing it")  # fmt: skip

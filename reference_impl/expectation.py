@@ -219,13 +219,14 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         # twice it (the tolerance is widened to cover it), the pixel stays judged; beyond, it is don't-care.
         # (Its triangle's interpolation may be worse conditioned than the owner's: a sliver at an edge.)
         reach = np.empty((len(r.alt_pix), 3))
+        alt_setup_err = setup_error(r.alt_aspect) if interpolated else None
         for at in item_blocks(len(r.alt_pix)):  # shaded by blocks, as _paint does: bounded memory
             alt = shade_fragments(scene, vo, r.alt_tri[at], r.alt_bary[at], plan, dtype, vl,
                                   interpolation_error(r.alt_inv_w_slope[at], W, H),
-                                  setup_error(r.alt_aspect[at]) if interpolated else None, vertex_w,
+                                  None if alt_setup_err is None else alt_setup_err[at], vertex_w,
                                   None if alt_bary_err is None else alt_bary_err[at])  # fmt: skip
             reach[at] = np.abs(_display(alt.colour) - _display(image[r.alt_pix[at]])) + alt.tolerance
-        alt_undefined = _undefined(r.alt_undefined, r.alt_aspect, interpolated)
+        alt_undefined = _undefined(r.alt_undefined, alt_setup_err)
         differs = np.any(reach > 2 * tolerance[r.alt_pix], axis=1) & ~alt_undefined
         on_background = r.owner[r.alt_pix] < 0
         _mark(mask, r.alt_pix[differs & r.alt_tie], "depth-tie")
@@ -238,7 +239,7 @@ def mesh_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.float6
         bg = np.asarray(scene.background, dtype=np.float64)
         differs = np.any(np.abs(_display(image[r.bg_alt_pix]) - _display(bg)) > tolerance[r.bg_alt_pix], axis=1)
         _mark(mask, r.bg_alt_pix[differs], "silhouette")
-    _mark(mask, r.pix[_undefined(r.undefined, r.aspect, interpolated)], "degenerate")
+    _mark(mask, r.pix[_undefined(r.undefined, setup_err)], "degenerate")
     if near_a_clip_plane(cam, corner_w, rounding.depth):
         _mark(mask, r.pix[at_clip_plane(cam, depth(r.tri, r.bary), rounding.depth)], "clip-plane")
     coverage = r.owner >= 0
@@ -321,12 +322,12 @@ def _own_slope_where_alone(tolerance: np.ndarray, image: np.ndarray, r: Raster, 
     tolerance[p[n:]] += wider[n:]
 
 
-def _undefined(undefined: np.ndarray, aspect: np.ndarray, interpolated: bool) -> np.ndarray:
+def _undefined(undefined: np.ndarray, setup_err: np.ndarray | None) -> np.ndarray:
     """Fragments whose colour is undefined: barycentrics of a zero area (``Raster.undefined``), or, where
-    attributes are interpolated, a triangle so thin that the plane set-up's float32 error is its whole range
-    (item 7e at its cap: corners on one line but for float64's rounding gave barycentrics of 1e11, and a judged
-    pixel's tolerance of 6e8, a diff reviewer's grid of slivers)."""
-    return undefined | (setup_error(aspect) >= 1.0) if interpolated else undefined
+    attributes are interpolated (``setup_err``, item 7e, is given), a triangle so thin that the plane set-up's
+    float32 error is its whole range (corners on one line but for float64's rounding gave barycentrics of 1e11,
+    and a judged pixel's tolerance of 6e8, a diff reviewer's grid of slivers)."""
+    return undefined if setup_err is None else undefined | (setup_err >= 1.0)
 
 
 def _clip_sliver_pixels(clip: np.ndarray, triangles: np.ndarray, W: int, H: int, band: float, coverage: np.ndarray):

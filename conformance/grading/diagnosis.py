@@ -169,8 +169,9 @@ def diagnose_output_cap(rendered: np.ndarray, expected: Expectation) -> dict | N
     """The mistake "the output capped": ``rendered = min(expected, c)`` for one ``c < 1`` on every judged pixel.
 
     ``c`` is the brightest channel the render shows on the object. Named where five judged pixels or more are
-    expected brighter than ``c`` beyond their tolerance and a tenth of them darker (which show it is a cap), ``min(E, c)`` is within tolerance of nine in ten of the
-    failing pixels, and nine in ten of those are expected brighter than ``c``: the colours below it are right.
+    expected brighter than ``c`` beyond their tolerance and a tenth of them darker (which show it is a cap),
+    ``min(E, c)`` is within tolerance of nine in ten of the failing pixels, and nine in ten of those are expected
+    brighter than ``c``: the colours below it are right.
     A teacher reviewer's ``clamp(colour, 0.0, 0.9)`` was told "the ambient, diffuse and specular terms are
     wrong", on the few hundred pixels brighter than 0.9 of each failing case.
     """
@@ -310,9 +311,13 @@ def diagnose_admissible(case, rendered: np.ndarray, expected: Expectation) -> di
     return None
 
 
-def _edge_pixels(tri: np.ndarray) -> np.ndarray:
-    """(H, W) bool: the pixels whose visible triangle differs from a 4-neighbour's (an edge or the outline)."""
+def _edge_pixels(tri: np.ndarray, between_triangles: bool = False) -> np.ndarray:
+    """(H, W) bool: the pixels whose visible triangle differs from a 4-neighbour's (an edge or the outline); with
+    ``between_triangles``, only where both are covered (an edge between two triangles, not the outline)."""
     across, down = tri[:, 1:] != tri[:, :-1], tri[1:] != tri[:-1]
+    if between_triangles:
+        across &= (tri[:, 1:] >= 0) & (tri[:, :-1] >= 0)
+        down &= (tri[1:] >= 0) & (tri[:-1] >= 0)
     edge = np.zeros(tri.shape, dtype=bool)
     edge[:, 1:] |= across
     edge[:, :-1] |= across
@@ -332,13 +337,7 @@ def diagnose_cracks(rendered: np.ndarray, expected: Expectation, background: np.
     R, E = _clip(rendered), np.clip(expected.image, 0.0, 1.0)
     failing = np.any(np.abs(R - E) > expected.tolerance, axis=-1) & (expected.mask == 0)
     # covered, beside a 4-neighbour covered by another triangle: on an edge between two (its end may touch the outline)
-    across = (tri[:, 1:] != tri[:, :-1]) & (tri[:, 1:] >= 0) & (tri[:, :-1] >= 0)
-    down = (tri[1:] != tri[:-1]) & (tri[1:] >= 0) & (tri[:-1] >= 0)
-    between = np.zeros(tri.shape, dtype=bool)
-    between[:, 1:] |= across
-    between[:, :-1] |= across
-    between[1:] |= down
-    between[:-1] |= down
+    between = _edge_pixels(tri, between_triangles=True)
     n = int(failing.sum())
     shows_background = np.all(np.abs(R - np.clip(background, 0.0, 1.0)) <= 1e-3, axis=-1)
     if n == 0 or not (between & shows_background)[failing].all():

@@ -383,6 +383,17 @@ def _lighting(scene: Scene, p, n, v: Variant):
     return total, untextured
 
 
+def shader_output(v: Variant, colour: np.ndarray) -> np.ndarray:
+    """What the variant's output stage makes of colours (..., 3): its encoding (gamma, the sRGB curve) and its
+    channel order."""
+    if v.srgb == "gamma":
+        colour = np.power(np.clip(colour, 0.0, None), 1 / 2.2)
+    elif v.srgb == "curve":
+        c = np.clip(colour, 0.0, None)
+        colour = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+    return colour[..., ::-1] if v.channels_reversed else colour
+
+
 def _vertex_stage(scene: Scene, mesh, v: Variant):
     world = scene.world
     pos = mesh.positions @ world[:3, :3].T + world[:3, 3] if v.world_position else mesh.positions
@@ -499,13 +510,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         # every field of the Texture but its texels, which are the scene's (a variant that changed those would key them)
         texel = shared(("texel", v.uv_change, texture.filter, texture.wrap), texels)
         colour = lighting + texel if v.texture_added else (lighting - untextured) * texel + untextured
-    if v.srgb == "gamma":
-        colour = np.power(np.clip(colour, 0.0, None), 1 / 2.2)
-    elif v.srgb == "curve":
-        c = np.clip(colour, 0.0, None)
-        colour = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
-    if v.channels_reversed:  # the shader's colour: the harness clears the background itself
-        colour = colour[:, ::-1]
+    colour = shader_output(v, colour)  # the shader's colour: the harness clears the background itself
     image = np.tile(np.asarray(scene.background, float), (H * W, 1))
     image[raster.pix] = colour
     image = image.reshape(H, W, 3)

@@ -417,39 +417,40 @@ def test_every_binding_problem_is_named_at_once(tmp_path):
 def test_vec4_attributes_get_w_from_gl(tmp_path, name):
     """A teacher's `in vec4 vs_in_pos` (MVP * vs_in_pos) and `in vec4 vs_in_norm` were errors; GL fills the
     missing w of a 3-component attribute with 1, and w = 1 through worldIT changes no normal."""
-    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text()
-    for old, new in {"in vec3 vs_in_pos;": "in vec4 vs_in_pos;", "in vec3 vs_in_norm;": "in vec4 vs_in_norm;",
-                     "vec4(vs_in_pos, 1)": "vs_in_pos", "vec4(vs_in_norm, 0)": "vs_in_norm"}.items():  # fmt: skip
-        assert old in vert, old
-        vert = vert.replace(old, new)
-    backend = _backend(_submission(tmp_path, vert=vert))
+    vert = _edited((ROOT / "shaders" / "reference" / "phong.vert").read_text(), {
+        "in vec3 vs_in_pos;": "in vec4 vs_in_pos;", "in vec3 vs_in_norm;": "in vec4 vs_in_norm;",
+        "vec4(vs_in_pos, 1)": "vs_in_pos", "vec4(vs_in_norm, 0)": "vs_in_norm"})  # fmt: skip
+    assert _verdict(_submission(tmp_path, vert=vert), name).status == "passed"
+
+
+def _edited(source: str, replacements: dict) -> str:
+    """``source`` with each key replaced by its value; each must be there."""
+    for old, new in replacements.items():
+        assert old in source, old
+        source = source.replace(old, new)
+    return source
+
+
+def _verdict(folder, name: str):
+    """The judgement of the shaders in ``folder`` on case ``name``."""
+    backend = _backend(folder)
     case = next(c for c in CASES if c.name == name)
     try:
         render = backend.render(case, "mesh")
     finally:
         backend.close()
-    assert judge(render.image, mesh_expectation(case.scene)).status == "passed"
+    return judge(render.image, mesh_expectation(case.scene))
 
 
 @pytest.mark.parametrize("name", ["02_diffuse_directional_plane", "03_diffuse_point_plane"])
 def test_vec4_light_uniforms_of_the_light_a_case_does_not_use_are_zero(tmp_path, name):
     """A teacher reviewer's correct shader chose its light by `light_pos != vec4(0)`: the harness had set the
     unused position to (0, 0, 0, 1), a point light at the origin, and every directional case failed."""
-    frag = REF_FRAG
-    for old, new in {"uniform vec3 light_pos;": "uniform vec4 light_pos;",
-                     "uniform vec3 light_dir;": "uniform vec4 light_dir;",
-                     "light_dir != vec3(0) ? -normalize(light_dir) : normalize(light_pos - vs_out_pos)":
-                     "light_pos != vec4(0) ? normalize(light_pos.xyz - vs_out_pos) : -normalize(light_dir.xyz)"
-                     }.items():  # fmt: skip
-        assert old in frag, old
-        frag = frag.replace(old, new)
-    backend = _backend(_submission(tmp_path, frag=frag))
-    case = next(c for c in CASES if c.name == name)
-    try:
-        render = backend.render(case, "mesh")
-    finally:
-        backend.close()
-    assert judge(render.image, mesh_expectation(case.scene)).status == "passed"
+    frag = _edited(REF_FRAG, {
+        "uniform vec3 light_pos;": "uniform vec4 light_pos;", "uniform vec3 light_dir;": "uniform vec4 light_dir;",
+        "light_dir != vec3(0) ? -normalize(light_dir) : normalize(light_pos - vs_out_pos)":
+        "light_pos != vec4(0) ? normalize(light_pos.xyz - vs_out_pos) : -normalize(light_dir.xyz)"})  # fmt: skip
+    assert _verdict(_submission(tmp_path, frag=frag), name).status == "passed"
 
 
 def test_missing_position_attribute(tmp_path):
