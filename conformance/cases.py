@@ -136,6 +136,8 @@ class _Reader:
                 owners = [s for s, fields_ in _SCHEMA.items() if s and key in fields_] if section == "" else []
                 if owners:
                     hint = f"did you mean {' or '.join(f'[{s}] {key}' for s in owners)}? Move it under that section"
+                elif section == "" and key == "name":  # difflib offered 'camera'
+                    hint = f"a case is named by its file name ({path.stem}); remove the field"
                 else:
                     hint = f"did you mean {close[0]!r}?" if close else f"allowed: {', '.join(names)}"
                 raise CaseError(path, self.where(key), "unknown field", hint)

@@ -106,10 +106,13 @@ def _run(args) -> int:
     given_out = args.out  # its problem is told in the user's words
     # Absolute from here on: a port that changes the working directory (a renderer loading its assets) had the
     # whole output written under another folder (a port reviewer's went to /out, the summary naming the first).
+    given = {}
     for option in ("cases", "shaders", "images", "out"):
         if getattr(args, option):
+            given[str(Path(getattr(args, option)).absolute())] = getattr(args, option)
             setattr(args, option, str(Path(getattr(args, option)).absolute()))
-    cases = _cases(args)
+    said = _in_words_given(given)
+    cases = _cases(args, said)
     if cases is None:
         return 2
     problem = _out_problem(given_out)  # after the cases: it makes the folder
@@ -137,7 +140,7 @@ def _run(args) -> int:
             backends.append(create_backend(n, **options))
         except (Exception, SystemExit) as exc:  # noqa: BLE001 - a port's constructor: whatever it raises, say which and why
             # it cannot run here (a device that does not open), as an unavailable backend cannot: exit 1, not 2
-            print(f"conformance: backend {n} cannot be made: {type(exc).__name__}: {exc}", file=sys.stderr)
+            print(said(f"conformance: backend {n} cannot be made: {type(exc).__name__}: {exc}"), file=sys.stderr)
             return 1
 
     for n, b in zip(names, backends):
@@ -155,7 +158,7 @@ def _run(args) -> int:
     availability = {b.name: availability_of(b) for b in backends}
     for b in backends:
         if availability[b.name].fatal:  # the user asked for something that cannot be: never fall back silently
-            print(f"conformance: backend {b.name}: {availability[b.name].reason}", file=sys.stderr)
+            print(said(f"conformance: backend {b.name}: {availability[b.name].reason}"), file=sys.stderr)
             return 2
     if not args.backend:  # "every available backend"
         backends = [b for b in backends if availability[b.name].ok]
@@ -175,7 +178,7 @@ def _run(args) -> int:
     # A backend asked for by name that cannot run here tested nothing: never a green run.
     missing = [b for b in backends if not availability[b.name].ok]
     for b in missing:
-        print(f"conformance: backend {b.name} was asked for but is unavailable: {availability[b.name].reason}",
+        print(said(f"conformance: backend {b.name} was asked for but is unavailable: {availability[b.name].reason}"),
               file=sys.stderr)  # fmt: skip
     if not any(counted(r) and r["status"] != "skipped" for r in results["records"]):
         # a port reviewer's backend whose every expectation is informational was told its records were skipped
@@ -376,28 +379,41 @@ def _report(args) -> int:
     return 0
 
 
-def _cases(args):
-    """The cases ``--cases`` and ``--case`` select, or None when that is bad input (said on stderr)."""
+def _in_words_given(given: dict[str, str]):
+    """A message with the absolute paths ``given`` maps back to the user's spelling of them (``--cases mycases``
+    is told ``mycases/x.toml``, not ``/home/.../mycases/x.toml``); longest first, so a folder inside another
+    given one keeps its own spelling."""
+    def said(text: str) -> str:
+        for absolute in sorted(given, key=len, reverse=True):
+            text = text.replace(absolute, given[absolute])
+        return text
+
+    return said
+
+
+def _cases(args, said=str):
+    """The cases ``--cases`` and ``--case`` select, or None when that is bad input (said on stderr, through
+    ``said``)."""
     from conformance.cases import BadCaseFiles, CaseError, load_cases
 
-    if _no_cases(args):
+    if _no_cases(args, said):
         return None
     try:
         return load_cases(args.cases, args.case)
     except CaseError as exc:
-        print(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}\n"
-              "Nothing was run: fix the file, or leave it out with --case GLOB (the cases whose names match)",
+        print(said(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}\n"
+                   "Nothing was run: fix the file, or leave it out with --case GLOB (the cases whose names match)"),
               file=sys.stderr)  # fmt: skip
         return None
 
 
-def _no_cases(args) -> bool:
+def _no_cases(args, said=str) -> bool:
     """Say so (and return True) when ``--cases`` is no folder or no case in it matches ``--case``."""
     from conformance.cases import case_folder_problem
 
     problem = case_folder_problem(args.cases, args.case)
     if problem:
-        print(f"conformance: {problem}", file=sys.stderr)
+        print(said(f"conformance: {problem}"), file=sys.stderr)
     return problem is not None
 
 

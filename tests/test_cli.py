@@ -66,6 +66,24 @@ def test_a_cases_folder_that_does_not_exist_is_named(tmp_path, command):
     assert proc.returncode == 2 and f"{tmp_path / 'nowhere'}: no such folder; --cases takes a folder" in proc.stderr
 
 
+def test_paths_are_told_as_the_user_gave_them(tmp_path):
+    # run makes its paths absolute (a port may change the working directory); its messages had said them so
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "01_a.toml").write_text('name = "a"\n')
+    runs = {("--cases", "mine"): "bad case file: mine/01_a.toml: name: unknown field. Fix: a case is named by its "
+                                 "file name (01_a); remove the field",
+            ("--cases", "nowhere"): "conformance: nowhere: no such folder",
+            ("--backend", "gl", "--shaders", "nowhere"): "backend gl: nowhere: not a folder",
+            ("--backend", "images", "--images", "nowhere"): "backend images: nowhere/manifest.json: cannot be read"}
+    for args, message in runs.items():
+        backend = () if "--backend" in args else ("--backend", "reference")
+        proc = subprocess.run([sys.executable, "-m", "conformance.cli", "run", *backend, *args, "--case", "01_*",
+                               "--out", "out"], check=False, capture_output=True, text=True, timeout=300,
+                              cwd=tmp_path)  # fmt: skip
+        assert proc.returncode == 2 and message in proc.stderr, (args, proc.stderr)
+        assert str(tmp_path) not in proc.stderr
+
+
 def test_random_cases_are_valid_reproducible_and_varied(tmp_path):
     from conformance.cases import load_cases
 
