@@ -113,11 +113,13 @@ def load_submission(folder: str | Path) -> Submission:
             raise SubmissionError(f"{toml_path}: {exc}") from None
         unknown = sorted(set(mapping) - set(SHADING_MODES))
         if unknown:
-            raise SubmissionError(f"{toml_path}: [{unknown[0]}] is not a shading mode; use {', '.join(SHADING_MODES)}")
+            raise SubmissionError(f"{toml_path}: {', '.join(f'[{u}]' for u in unknown)} "
+                                  f"{'is not a shading mode' if len(unknown) == 1 else 'are not shading modes'}; use "
+                                  f"{', '.join(SHADING_MODES)}")  # fmt: skip
     programs, broken = {}, {}
     for mode in SHADING_MODES:
-        entry = _mapping_entry(toml_path, mode, mapping.get(mode, {}))
         try:
+            entry = _mapping_entry(toml_path, mode, mapping.get(mode, {}))
             vert = _inside(root, entry.get("vertex", f"{mode}.vert"))
             frag = _inside(root, entry.get("fragment", f"{mode}.frag"))
             for path in (vert, frag):  # a named pipe was told "missing" (a teacher's); reading one would block
@@ -134,8 +136,8 @@ def load_submission(folder: str | Path) -> Submission:
         except SubmissionError as exc:
             broken[mode] = str(exc)
     if not programs:
-        if broken:
-            raise SubmissionError(next(iter(broken.values())))
+        if broken:  # every mode's problem at once: a student fixing one at a time regraded once per mode
+            raise SubmissionError("\n".join(broken.values()))
         raise SubmissionError(f"{root}: no shaders found; expected phong.vert + phong.frag (or a shaders.toml mapping)"
                               + (_other_case(root) or _nested(root) or _packed(root)))
     return Submission(root, programs, broken)
@@ -234,14 +236,16 @@ def _mapping_entry(toml_path: Path, mode: str, entry) -> dict:
     example = f'[{mode}]\nvertex = "my_{mode}.vert"\nfragment = "my_{mode}.frag"'
     if not isinstance(entry, dict):
         raise SubmissionError(f"{toml_path}: {mode} must be a table of file names, e.g.\n{example}")
+    problems = []  # each of the table's, not only the first
     for key, value in entry.items():
         if key not in ("vertex", "fragment"):
-            raise SubmissionError(f"{toml_path}: [{mode}] {key} is not known; use vertex and fragment, e.g.\n{example}")
-        if not isinstance(value, str):
-            raise SubmissionError(f"{toml_path}: [{mode}] {key} must be a file name in quotes, e.g.\n{example}")
-        if "\0" in value or not value.strip():
-            raise SubmissionError(f"{toml_path}: [{mode}] {key} = {value!r} is no file name (empty, or a NUL "
-                                  f"character in it), e.g.\n{example}")  # fmt: skip
+            problems.append(f"[{mode}] {key} is not known; use vertex and fragment")
+        elif not isinstance(value, str):
+            problems.append(f"[{mode}] {key} must be a file name in quotes")
+        elif "\0" in value or not value.strip():
+            problems.append(f"[{mode}] {key} = {value!r} is no file name (empty, or a NUL character in it)")
+    if problems:
+        raise SubmissionError(f"{toml_path}: {'; '.join(problems)}, e.g.\n{example}")
     return entry
 
 

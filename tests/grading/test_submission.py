@@ -51,11 +51,19 @@ def test_a_shaders_toml_naming_a_folder_says_so(tmp_path):
     ("[phong]\nvertex = 3\n", "[phong] vertex must be a file name in quotes"),
     ('[phong]\nvert = "phong.vert"\n', "[phong] vert is not known; use vertex and fragment"),
     ("[sparkle]\n", "[sparkle] is not a shading mode"),
+    # every problem at once (a teacher's student had fixed one per regrade)
+    ("[sparkle]\n[glitter]\n", "[glitter], [sparkle] are not shading modes"),
+    ('[phong]\nvert = "phong.vert"\nfragment = 3\n',
+     "[phong] vert is not known; use vertex and fragment; [phong] fragment must be a file name in quotes, e.g."),
+    ('[phong]\nvertex = 3\n[gouraud]\nvertex = ""\n',
+     "[phong] vertex must be a file name in quotes, e.g.\n[phong]\nvertex = \"my_phong.vert\"\nfragment = "
+     "\"my_phong.frag\"\n" + "{toml}: [gouraud] vertex = '' is no file name"),
 ])  # fmt: skip
 def test_a_bad_shaders_toml_is_a_clear_error(tmp_path, mapping, message):
     """Never a traceback, and never a file from outside the folder (the report would show its text)."""
     folder = _submission(tmp_path, mapping)
-    with pytest.raises(SubmissionError, match=re.escape(str(folder / "shaders.toml")) + ".*" + re.escape(message)):
+    toml = str(folder / "shaders.toml")
+    with pytest.raises(SubmissionError, match=re.escape(toml) + ".*" + re.escape(message.format(toml=toml))):
         load_submission(folder)
 
 
