@@ -443,12 +443,24 @@ def _other_coefficient_note(case, term: str, other: str, terms: dict, contributi
       own plus the reference's ``term`` light scaled by ``other``'s coefficient over its own;
     - *as well*: ``term``'s contribution is wrong, and ``other``'s, less it, is right.
     """
-    if terms.get(other) != "wrong" or other not in contributions or references.get(term) is None:
+    if terms.get(other) != "wrong" or other not in contributions:
         return None
     own, coefficient = TERMS[term], TERMS[other]
     light = "L" + own[1:]  # Ka -> La
     K_own, K_other = (np.asarray(getattr(case.scene.material, k), dtype=np.float64) for k in (own, coefficient))
     submission_other, reference_other = contributions[other]
+    if terms.get(term) == "not in case":
+        # its coefficient is 0 here, and its light shows all the same, in the other's contribution: the term's
+        # light with the other's coefficient (a teacher's Gouraud Ls * Kd was told "the diffuse term is wrong" on
+        # case 15, whose Ks is 0)
+        lit = replace(case, scene=replace(case.scene, material=replace(case.scene.material, **{own: K_other})))
+        light_term = mesh_expectation(lit.scene).image - mesh_expectation(_with_zeroed(lit, term).scene).image
+        if (np.abs(light_term[expected.mask == 0]).max(initial=0.0) > 1e-4
+                and _term_status(submission_other, reference_other + light_term, expected) == "ok"):  # fmt: skip
+            return f"The {term} light is {light} * {coefficient}: it is {light} * {own}, which is 0 in this case."
+        return None
+    if references.get(term) is None:
+        return None
     if terms.get(term) == "missing":
         if (np.all(K_own > 0) and not np.allclose(K_own, K_other)
                 and _term_status(submission_other, reference_other + references[term] * (K_other / K_own), expected)

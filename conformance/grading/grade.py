@@ -492,6 +492,15 @@ def _removed_code(terms: dict, names: dict, warnings: list[str]) -> tuple[str, l
     return said, failing
 
 
+def _whose(failed: list[dict], records: list[dict]) -> str:
+    """"the shaders", or "the Gouraud shaders" where only those modes failed and the submission's other modes
+    were judged too (their programs are other files)."""
+    modes = {r.get("shading") for r in failed}
+    if not records or modes >= {r.get("shading") for r in records}:
+        return "the shaders"
+    return f"the {' and '.join(item for item, tag in RUBRIC if tag in modes)} shaders"
+
+
 def _unused(role: str, names: dict, records: list[dict]) -> str | None:
     """The GLSL name of a role the shaders leave out (declared and optimised away, or not declared), if any."""
     return _unused_in(role, names, [w for r in records for w in r.get("info", {}).get("warnings", [])])
@@ -588,7 +597,13 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     if unused and item in absent:  # none of its coefficients: the term is not written (a teacher's commented out)
         return f"{prefix}: the shaders {_not_written(item, unused, warnings)}."
     if unused:
-        return f"{prefix}: the shaders never use {_multiply_by(item, unused)}."
+        # whose shaders: the others may use them (a teacher's Gouraud specular by Kd was told "the shaders never
+        # use Ks", beside a passing Phong and flat), and how the term is written, where the term check found it
+        how = next((n for r in failed for n in r.get("diagnosis", {}).get("notes", [])
+                    if n.startswith(f"The {item} light ")), None)  # fmt: skip
+        if how:
+            return f"{prefix}: {_whose(failed, records)} never use {' and '.join(unused)}. {how}"
+        return f"{prefix}: {_whose(failed, records)} never use {_multiply_by(item, unused)}."
     if item == "specular" and (power := _unused("specular_power", names, failed)):
         return f"{prefix}: the shaders never use {power}: the highlight is pow(clamp(dot(e, r), 0, 1), {power})."
     light = _LIGHT_ROLES.get(item.removesuffix(" light"))  # the point light and directional light items

@@ -553,6 +553,24 @@ def _edited(tmp_path, name, replacements: dict, mode="phong", keep=("phong",), e
     return folder
 
 
+def test_a_gouraud_highlight_written_with_kd_is_charged_to_the_specular_term_where_ks_is_zero_too(tmp_path):
+    """A teacher's Gouraud Ls * Kd: case 15 (Ks = 0) was told "the diffuse term is wrong", and the specular item
+    "the shaders never use Ks" though the Phong ones, passing, do."""
+    folder = _edited(tmp_path, "gouraud-kd", {"specular = Ls * Ks *": "specular = Ls * Kd *"}, mode="gouraud",
+                     keep=("phong", "gouraud"), edited_stage="vert")  # fmt: skip
+    cases = [c for c in CASES if c.name in ("05_sphere_phong", "15_plane_gouraud_texture", "23_gouraud_directional_highlight")]
+    records = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    by_case = {r["case"]: r for r in records}
+    assert by_case["05_sphere_phong"]["status"] == "passed"
+    plane = by_case["15_plane_gouraud_texture"]
+    assert plane["status"] == "failed" and plane["diagnosis"]["terms"]["diffuse"] == "ok"
+    assert "The specular light is Ls * Kd: it is Ls * Ks, which is 0 in this case." in plane["diagnosis"]["sentence"]
+    scores = rubric(records)
+    assert scores["diffuse"]["score"] == 1
+    assert scores["specular"]["feedback"] == ("1 of 2 specular cases fail: the Gouraud shaders never use Ks. The "
+                                              "specular light is Ls * Kd: it is Ls * Ks.")  # fmt: skip
+
+
 def test_a_diffuse_term_written_with_ks_is_charged_to_the_diffuse_term_alone(tmp_path):
     """A teacher's Ld * Ks diffuse, specular right: named kd-ks-swapped (whose Kd the shaders never read), and the
     specular item charged, because zeroing Ks took that diffuse light away with the highlight."""
