@@ -264,6 +264,45 @@ def diagnose_outline(rendered: np.ndarray, expected: Expectation, background: np
             "evidence": {"drawn_outside": n, "background_inside": int(missing.sum())}}  # fmt: skip
 
 
+def diagnose_discarded(rendered: np.ndarray, expected: Expectation, background: np.ndarray,
+                       references: dict) -> dict | None:  # fmt: skip
+    """The pseudo-mistake "discarded": fragments of the object not drawn (a teacher's ``if (ndl <= 0) discard;``
+    was told "the ambient term is wrong", which is true of nothing else in its image).
+
+    Said with ``ndl <= 0`` where the failing pixels are the ones the light does not reach (the reference's diffuse
+    term is 0 there and the ambient term is not: at least 90 % of each in the other) and a quarter of them at least
+    show the background (the others show the far side of the object, drawn behind: there is no culling); else where
+    the object shows the background colour on 90 % of its failing pixels at least (16 or more).
+    """
+    if _nan_pixels(rendered).any():
+        return None
+    shown, E = _clip(rendered), np.clip(expected.image, 0.0, 1.0)
+    judged = (expected.mask == 0) & expected.coverage
+    failing = judged & np.any(np.abs(shown - E) > expected.tolerance, axis=-1)
+    holes = failing & np.all(np.abs(shown - background) <= np.maximum(expected.tolerance, DISPLAY_STEP / 2), axis=-1)
+    n, f = int(holes.sum()), int(failing.sum())
+    if n < 16:
+        return None
+    evidence = {"background_inside": n, "failing_pixels": f}
+    diffuse, ambient = references.get("diffuse"), references.get("ambient")
+    if ambient is not None:
+        unlit = judged & np.any(ambient > 1e-4, axis=-1)
+        if diffuse is not None:  # None: the light reaches no pixel of the object
+            unlit &= ~np.any(np.abs(diffuse) > 1e-6, axis=-1)
+        inside = int((failing & unlit).sum())
+        if inside >= 0.9 * f and inside >= 0.9 * int(unlit.sum()) and n >= 0.25 * f:
+            return {"id": "discarded", "description": "the fragments the light does not reach (ndl <= 0) are "
+                    "discarded: they show the background, or the far side of the object behind them",
+                    "fix": "keep them: where ndl <= 0 only the diffuse and specular terms are 0, and the ambient term "
+                    "(times the texture) still lights the surface", "evidence": evidence}  # fmt: skip
+    if n < 0.9 * f:
+        return None
+    return {"id": "discarded", "description": "pixels of the object show the background colour: the fragment shader "
+            "discards them or writes no colour there",
+            "fix": "write the colour output for every fragment, and discard none (the model lights every pixel of "
+            "the object, with the ambient term at least)", "evidence": evidence}  # fmt: skip
+
+
 def _with_zeroed(case, term: str):
     """The case with the term's coefficient (Ka, Kd or Ks) set to 0."""
     return replace(case, scene=replace(case.scene, material=replace(case.scene.material, **{TERMS[term]: np.zeros(3)})))
@@ -831,6 +870,9 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     if curve and curve["id"] == "output-curve" and "ok" in terms.values():  # a curve changes every term: one that
         # matches rules it out (a cap spares the colours below it)
         mistakes = []
+    if not mistakes and not nothing_drawn and references:
+        discarded = diagnose_discarded(rendered, expected, background, references)
+        mistakes = [discarded] if discarded else mistakes
     others = [(t, o) for t in TERMS for o in TERMS if t != o and (t, o) != ("diffuse", "specular")]
     _charge_the_term_written_with_another_coefficient(case, others, terms, contributions, references, expected, notes)
     texture_only = False

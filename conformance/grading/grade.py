@@ -640,6 +640,10 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
             how = Counter(n for r in failed for n in r.get("diagnosis", {}).get("notes", [])
                           if n.startswith(f"The {item} light "))  # fmt: skip
             said = f" {how.most_common(1)[0][0]}" if how and not minority else ""
+            if said and 2 * how.most_common(1)[0][1] < len(failed):  # one case's finding, told as that case's (a
+                # teacher's highlight times ndl was "0.039 times the model's" on the plane of case 08 alone)
+                where = [r["case"] for r in failed if said[1:] in r.get("diagnosis", {}).get("notes", [])]
+                said = f" In {', '.join(where)} ({len(where)} of {len(failed)}): {said[1].lower()}{said[2:]}"
             fits = [f for r in failed if (f := r.get("diagnosis", {}).get("specular_power"))]
             if item == "specular" and not said and not minority and 2 * len(fits) >= len(failed):
                 # a teacher's halved exponent was told so in the Phong and light items, not in the specular one

@@ -571,6 +571,20 @@ def test_a_gouraud_highlight_written_with_kd_is_charged_to_the_specular_term_whe
                                               "specular light is Ls * Kd: it is Ls * Ks.")  # fmt: skip
 
 
+def test_fragments_discarded_where_the_light_does_not_reach_are_named(tmp_path):
+    """A teacher's ``if (ndl <= 0.0) discard;`` was told "the ambient term is wrong" (case 05), and, where the far
+    side of the sphere shows through (case 10), that all three terms were."""
+    folder = _edited(tmp_path, "discard", {"	float di = clamp(": "	if (ndl <= 0.0) discard;\n	float di = clamp("})
+    cases = [c for c in CASES if c.name in ("01_ambient_only", "05_sphere_phong", "10_light_behind_sphere")]
+    records = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    failed = [r for r in records if r["status"] == "failed"]
+    assert {r["case"] for r in failed} == {"05_sphere_phong", "10_light_behind_sphere"}
+    for r in failed:
+        assert [m["id"] for m in r["diagnosis"]["mistakes"]] == ["discarded"], r["case"]
+        assert "the fragments the light does not reach (ndl <= 0) are discarded" in r["diagnosis"]["sentence"]
+    assert "(discarded)" in rubric(records)["ambient"]["feedback"]
+
+
 def test_a_diffuse_term_written_with_ks_is_charged_to_the_diffuse_term_alone(tmp_path):
     """A teacher's Ld * Ks diffuse, specular right: named kd-ks-swapped (whose Kd the shaders never read), and the
     specular item charged, because zeroing Ks took that diffuse light away with the highlight."""
