@@ -687,6 +687,8 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
     named += [() for m in diagnosis.get("mistakes", []) if m["id"] in ("output-curve", "output-capped", "outline")]
+    # a fragment not drawn loses its ambient light first: the unlit ones have nothing else
+    named += [("ambient",) for m in diagnosis.get("mistakes", []) if m["id"] == "discarded"]
     if named:
         # Named together means the same image: the term-specific explanation is the one to act on.
         specific = [terms for terms in named if terms is not None]

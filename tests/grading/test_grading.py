@@ -582,7 +582,9 @@ def test_fragments_discarded_where_the_light_does_not_reach_are_named(tmp_path):
     for r in failed:
         assert [m["id"] for m in r["diagnosis"]["mistakes"]] == ["discarded"], r["case"]
         assert "the fragments the light does not reach (ndl <= 0) are discarded" in r["diagnosis"]["sentence"]
-    assert "(discarded)" in rubric(records)["ambient"]["feedback"]
+    scores = rubric(records)
+    assert "(discarded)" in scores["ambient"]["feedback"]
+    assert scores["diffuse"]["score"] == scores["specular"]["score"] == 1  # the pixels lose their ambient light
 
 
 def test_a_diffuse_term_written_with_ks_is_charged_to_the_diffuse_term_alone(tmp_path):
