@@ -23,7 +23,7 @@ from .camera import projection_matrix, view_matrix
 from .lighting import TermPlan, plan_for
 from .raster import DEPTH_TIE, Raster, rasterize
 from .scene import Scene, read_only
-from .shading import direction_error, fragment_shader, shade_fragments, vertex_lighting, vertex_shader
+from .shading import _direction_error, fragment_shader, shade_fragments, vertex_lighting, vertex_shader
 from .tolerance import (
     ABS_FLOOR,
     EDGE_BAND,
@@ -611,13 +611,14 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
                 normal_err = position_err = np.zeros(hi - lo)
             else:
                 normal_err, position_err = hits.normal_error[lo:hi], hits.position_error[lo:hi]
-            eps_dir, undefined = direction_error(scene, hits.position[lo:hi], normal_err, position_err, magnitude)
+            eps_dir, undefined, offsets = _direction_error(scene, hits.position[lo:hi], normal_err, position_err,
+                                                           magnitude)  # fmt: skip
             uv_err = None if hits.normal_error is None else normal_err
             if uv is not None:  # item 8b: the hit, and so its uv, moved by the ray's rounding into object space
                 shift = uv_shift(uv, hits.position[lo:hi], hits.normal[lo:hi])
                 uv_err = (0.0 if uv_err is None else uv_err) + shift / np.maximum(np.abs(uv).max(axis=1), 1.0)
             return fragment_shader(scene, hits.position[lo:hi], hits.normal[lo:hi], uv, plan, dtype, eps_dir, uv_err,
-                                   undefined)  # fmt: skip
+                                   undefined, offsets)  # fmt: skip
 
         _paint(image, tolerance, mask, hits.pix, shade)
         coverage[hits.pix] = True

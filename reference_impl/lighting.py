@@ -88,7 +88,20 @@ def take_rows(v: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.take(v.T, index, axis=1).T
 
 
-def light_vector(light: Light, position: np.ndarray, dtype=np.float64) -> np.ndarray:
+@dataclass(frozen=True)
+class Offsets:
+    """``eye - p`` and ``q - p`` (``q`` the point light; None for a directional one) at N points, with their
+    lengths, in float64: computed once by the error model (:func:`reference_impl.shading.direction_error`)
+    and reused by :func:`evaluate_lighting`, whose own evaluation in float64 is the same operations on the
+    same values."""
+
+    to_eye: np.ndarray  # (N, 3)
+    eye_length: np.ndarray  # (N,)
+    to_light: np.ndarray | None  # (N, 3)
+    light_length: np.ndarray | None  # (N,)
+
+
+def light_vector(light: Light, position: np.ndarray, dtype=np.float64, offsets: Offsets | None = None) -> np.ndarray:
     """``toLight``: the unit vector from the surface towards the light.
 
     ``l = normalize(q - p)`` for a point light at ``q``; ``l = -normalize(d)`` for a
@@ -99,8 +112,11 @@ def light_vector(light: Light, position: np.ndarray, dtype=np.float64) -> np.nda
     """
     if light.kind == "directional":
         return -normalize(np.asarray(light.direction, dtype=dtype))
-    v = np.asarray(light.position, dtype=dtype) - position
-    length = np.sqrt(dot(v, v))
+    if offsets is None:
+        v = np.asarray(light.position, dtype=dtype) - position
+        length = np.sqrt(dot(v, v))
+    else:
+        v, length = offsets.to_light, offsets.light_length
     if np.all(length > 0):
         return v / length[..., None]
     return v / np.where(length > 0, length, 1.0)[..., None]  # v is 0 where its length is
@@ -253,6 +269,7 @@ def evaluate_lighting(
     plan: TermPlan = FULL_PLAN,
     dtype=np.float64,
     guard_band: float = 0.0,
+    offsets: Offsets | None = None,
 ) -> LightingTerms:
     """Evaluate the model at N points with unit normals (SPEC §2).
 
@@ -270,17 +287,22 @@ def evaluate_lighting(
         ``e_dot_r`` is also computed where ``-guard_band < ndl <= 0`` (the error model
         needs the highlight an implementation could show there); the specular term
         stays zero there.
+    offsets : Offsets, optional
+        ``eye - p`` and ``q - p`` of these points with their lengths, already computed in float64
+        (used only when ``dtype`` is float64).
     """
     position = np.asarray(position, dtype=dtype)
     normal = np.asarray(normal, dtype=dtype)
     N = len(position)
+    if np.dtype(dtype) != np.float64:
+        offsets = None
     Ka, Kd, Ks = (np.asarray(k, dtype=dtype) for k in (material.Ka, material.Kd, material.Ks))
     La, Ld, Ls = (np.asarray(k, dtype=dtype) for k in (light.La, light.Ld, light.Ls))
     ambient = ambient_term(La, Ka) if plan.ambient else np.zeros(3, dtype)
     ndl = e_dot_r = si = np.zeros(N, dtype)
     diffuse = specular = zeros_rgb(N, dtype)
     if plan.diffuse or plan.specular:
-        toLight = light_vector(light, position, dtype)
+        toLight = light_vector(light, position, dtype, offsets)
         ndl, di = diffuse_factor(toLight, normal)
         if plan.diffuse:
             diffuse = diffuse_term(di, Ld, Kd)
@@ -290,7 +312,10 @@ def evaluate_lighting(
             # Gathering the fragments that need dot(e, r) pays only when they are few:
             # copying a fragment costs about as much as the specular arithmetic itself.
             near_lit = np.flatnonzero(near) if np.count_nonzero(near) < N // 2 else slice(None)
-            toEye = normalize(np.asarray(eye, dtype=dtype) - take_rows(position, near_lit))
+            if offsets is None:
+                toEye = normalize(np.asarray(eye, dtype=dtype) - take_rows(position, near_lit))
+            else:  # normalize(eye - p), its parts already computed
+                toEye = take_rows(offsets.to_eye, near_lit) / offsets.eye_length[near_lit][..., None]
             ndl_near = ndl[near_lit]
             x, si_near = specular_factor(take_rows(toLight, near_lit), take_rows(normal, near_lit), toEye, s, ndl_near)
             si_near = np.where(ndl_near > 0, si_near, 0.0).astype(dtype, copy=False)  # the lab's guard: no highlight from behind the surface

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import texture as tex
 from .geometry import Mesh, normal_matrix
-from .lighting import LightingTerms, TermPlan, dot, evaluate_lighting, normalize, take_rows
+from .lighting import LightingTerms, Offsets, TermPlan, dot, evaluate_lighting, normalize, take_rows
 from .scene import Scene, Texture
 from .tolerance import ABS_FLOOR, EPS_DIR, EPS_NDL, TEX_WEIGHT_ERR, TEXEL_BAND, U, lighting_tolerance
 
@@ -130,33 +130,46 @@ def direction_error(scene: Scene, position, normal_err, position_err, magnitude=
         A point light within rounding of ``p`` (its term reaches 2): ``normalize(q - p)``
         may point anywhere, or be NaN (GLSL leaves ``normalize(0)`` undefined).
     """
+    eps_dir, light_undefined, _ = _direction_error(scene, position, normal_err, position_err, magnitude)
+    return eps_dir, light_undefined
+
+
+def _direction_error(scene: Scene, position, normal_err, position_err, magnitude=None):
+    """:func:`direction_error`, and the :class:`~reference_impl.lighting.Offsets` ``eye - p`` and ``q - p`` with
+    their lengths that it computed on the way, which :func:`~reference_impl.lighting.evaluate_lighting` reuses
+    in float64 (the same operations on the same values: the same bits)."""
     p = np.asarray(position, dtype=np.float64)
-    length = lambda v: np.sqrt(dot(v, v))
     off = position_err + position_rounding(scene, np.sqrt(dot(p, p)) if magnitude is None else magnitude)
     eye = np.asarray(scene.camera.eye, dtype=np.float64)
+    to_eye = eye - p
+    eye_length = np.sqrt(dot(to_eye, to_eye))
+    to_light = light_length = None
     with np.errstate(divide="ignore", invalid="ignore"):  # a point at the eye or the light: bounded below
-        worst = np.fmax(normal_err, (off + U * np.linalg.norm(eye)) / length(eye - p))
+        worst = np.fmax(normal_err, (off + U * np.linalg.norm(eye)) / eye_length)
         light_undefined = np.zeros(len(p), dtype=bool)
         if scene.light.kind == "point":
             q = np.asarray(scene.light.position, dtype=np.float64)
-            light_err = (off + U * np.linalg.norm(q)) / length(q - p)
+            to_light = q - p
+            light_length = np.sqrt(dot(to_light, to_light))
+            light_err = (off + U * np.linalg.norm(q)) / light_length
             light_undefined = ~(light_err < 2.0)  # nan (0 / 0) too
             np.fmax(worst, light_err, out=worst)
     # unit vectors are never further apart than 2 (fmin, fmax: nan ignored)
-    return EPS_DIR + np.fmin(worst, 2.0), light_undefined
+    return EPS_DIR + np.fmin(worst, 2.0), light_undefined, Offsets(to_eye, eye_length, to_light, light_length)
 
 
 def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np.float64, eps_dir=None,
-                    uv_err=None, light_undefined=None) -> Shaded:  # fmt: skip
+                    uv_err=None, light_undefined=None, offsets: Offsets | None = None) -> Shaded:  # fmt: skip
     """The Phong fragment shader at N points: ``normal`` is the interpolated, *unnormalised* normal.
 
     ``eps_dir`` (N,) bounds the error of the unit vectors and ``light_undefined`` (N,)
     says where ``l`` has none (:func:`direction_error`; default :data:`EPS_DIR`, nowhere);
     ``uv_err`` (N,) is the relative error of ``uv`` beyond ``EPS_DIR`` (default 0).
+    ``offsets``: ``eye - p`` and ``q - p`` of these points, as :func:`_direction_error` computed them.
     """
     guard_band = EPS_NDL if eps_dir is None else _guard_band(eps_dir)
     terms = evaluate_lighting(
-        position, normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, guard_band
+        position, normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, guard_band, offsets
     )
     tol, guard, guard_spec = lighting_tolerance(terms, scene.material, scene.light, eps_dir)
     colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype, uv_err)
@@ -267,8 +280,8 @@ def shade_fragments(
         normal_err = np.where((n_length > 0) & ~np.isnan(normal_err), normal_err, np.inf)
         if bary_err is not None:
             position_err = position_err + 1.5 * bary_err * _corner_spread(vo.vs_out_pos, corners)
-        eps_dir, undefined = direction_error(scene, position, normal_err, position_err, magnitude)
-        return fragment_shader(scene, position, normal, uv, plan, dtype, eps_dir, uv_err, undefined)
+        eps_dir, undefined, offsets = _direction_error(scene, position, normal_err, position_err, magnitude)
+        return fragment_shader(scene, position, normal, uv, plan, dtype, eps_dir, uv_err, undefined, offsets)
     vl = vl or vertex_lighting(scene, vo, plan, dtype)
     n = len(tri)
     if scene.shading == "gouraud":
