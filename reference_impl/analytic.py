@@ -70,7 +70,8 @@ def _outline_distance(f: np.ndarray, ahead: np.ndarray, out: np.ndarray, limit: 
     np.abs(dx, out=dx)
     np.abs(dy, out=dy)
     with np.errstate(invalid="ignore"):
-        near = np.nonzero(ahead & (np.abs(centre) - slack <= limit * (dx + dy)))
+        # np.nonzero's row and column indices, from the flat ones: a 2-D nonzero costs 10 times as much
+        near = np.divmod(np.flatnonzero(ahead & (np.abs(centre) - slack <= limit * (dx + dy))), centre.shape[1])
     with np.errstate(invalid="ignore", divide="ignore"):
         out[near] = np.maximum(np.abs(centre[near]) - slack, 0.0) / np.hypot(0.5 * dx[near], 0.5 * dy[near])
 
@@ -209,7 +210,10 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
             ahead = b[inner] < 0  # t = -b / a at the outline: a sphere behind the eye has none in the image
             _outline_distance(disc / a, ahead, edge_distance[block, cols], edge_limit, chord_slack)  # disc / a = h^2
             covered = (disc[inner] > 0) & ahead
-        i, j = np.nonzero(covered)
+        # np.nonzero(covered), from the flat indices and the count per row (a 2-D nonzero costs 10 times as much)
+        flat, per_row = np.flatnonzero(covered), np.count_nonzero(covered, axis=1)
+        i = np.repeat(np.arange(len(per_row)), per_row)
+        j = flat - i * w
         k = (i + 1) * (w + 2) + (j + 1)  # flat indices into the grown grid
         if surface.kind == "plane":
             t_k = t.ravel()[k]
