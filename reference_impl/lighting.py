@@ -117,7 +117,7 @@ def light_vector(light: Light, position: np.ndarray, dtype=np.float64, offsets: 
         length = np.sqrt(dot(v, v))
     else:
         v, length = offsets.to_light, offsets.light_length
-    if np.all(length > 0):
+    if not length.size or length.min() > 0:  # min: nan fails it, as np.all(length > 0) does
         return v / length[..., None]
     return v / np.where(length > 0, length, 1.0)[..., None]  # v is 0 where its length is
 
@@ -217,19 +217,22 @@ def _power_in_place(x: np.ndarray, s) -> np.ndarray:
     n = float(s)
     if np.ndim(x) == 0 or x.dtype != np.float64 or not (n.is_integer() and 1 <= n <= SQUARING_MAX_EXPONENT):
         return np.power(x, s)
-    n, result = int(n), None
+    n, result, shared = int(n), None, False
     while True:  # the bits of n, lowest first; x holds the base to the power 2^k
         if n & 1:
             if result is None:
                 if n == 1:
                     return x  # the highest bit is the only one left: x^(2^k) is the power
-                result = x.copy()
+                result, shared = x, True  # the next square goes to a new array: no copy
             else:
                 np.multiply(result, x, out=result)
         n >>= 1
         if not n:
             return result
-        np.multiply(x, x, out=x)
+        if shared:
+            x, shared = np.multiply(x, x), False
+        else:
+            np.multiply(x, x, out=x)
 
 
 def specular_term(si, Ls, Ks) -> np.ndarray:
@@ -299,8 +302,7 @@ def evaluate_lighting(
     Ka, Kd, Ks = (np.asarray(k, dtype=dtype) for k in (material.Ka, material.Kd, material.Ks))
     La, Ld, Ls = (np.asarray(k, dtype=dtype) for k in (light.La, light.Ld, light.Ls))
     ambient = ambient_term(La, Ka) if plan.ambient else np.zeros(3, dtype)
-    ndl = e_dot_r = si = np.zeros(N, dtype)
-    diffuse = specular = zeros_rgb(N, dtype)
+    ndl = e_dot_r = si = diffuse = specular = None  # those not computed are zeros, made at the end
     if plan.diffuse or plan.specular:
         toLight = light_vector(light, position, dtype, offsets)
         ndl, di = diffuse_factor(toLight, normal)
@@ -325,4 +327,12 @@ def evaluate_lighting(
                 e_dot_r, si = np.zeros(N, dtype), np.zeros(N, dtype)
                 e_dot_r[near_lit], si[near_lit] = x, si_near
             specular = specular_term(si, Ls, Ks)
+    if ndl is None or e_dot_r is None:
+        zero = np.zeros(N, dtype)
+        ndl = zero if ndl is None else ndl
+        e_dot_r = si = zero if e_dot_r is None else e_dot_r
+    if diffuse is None or specular is None:
+        zero_rgb = zeros_rgb(N, dtype)
+        diffuse = zero_rgb if diffuse is None else diffuse
+        specular = zero_rgb if specular is None else specular
     return LightingTerms(ambient, diffuse, specular, ndl, e_dot_r, si)

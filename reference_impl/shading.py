@@ -24,7 +24,16 @@ from . import texture as tex
 from .geometry import Mesh, normal_matrix
 from .lighting import LightingTerms, Offsets, TermPlan, dot, evaluate_lighting, normalize, take_rows
 from .scene import Scene, Texture
-from .tolerance import ABS_FLOOR, EPS_DIR, EPS_NDL, TEX_WEIGHT_ERR, TEXEL_BAND, U, lighting_tolerance
+from .tolerance import (
+    ABS_FLOOR,
+    EPS_DIR,
+    EPS_NDL,
+    TEX_WEIGHT_ERR,
+    TEXEL_BAND,
+    U,
+    _lighting_tolerance,
+    lighting_tolerance,
+)
 
 
 @dataclass(frozen=True)
@@ -59,17 +68,20 @@ class Shaded:
     light_undefined: np.ndarray  # (N,) bool: the light vector has no direction (a point light at the surface)
 
 
-def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtype, uv_err=None) -> tuple:
+def apply_texture(scene: Scene, plan: TermPlan, uv, lighting, lighting_tol, dtype, uv_err=None, magnitude=None
+                  ) -> tuple:  # fmt: skip
     """``colour = L * texture(uv).rgb`` and its tolerance (items 6 of the error model).
 
-    ``uv_err`` (N,): the relative error of ``uv`` beyond ``EPS_DIR`` (items 7c, 7d).
+    ``uv_err`` (N,): the relative error of ``uv`` beyond ``EPS_DIR`` (items 7c, 7d). ``magnitude``, where the
+    caller has it: ``np.abs(lighting)``.
     """
     n = len(lighting)
     texel_ambiguous = np.zeros(n, dtype=bool)
     if not plan.texture:
         colour = lighting
-        tol = np.abs(colour)
-        tol *= 2 * U
+        tol = np.abs(colour) if magnitude is None else np.multiply(magnitude, 2 * U)
+        if magnitude is None:
+            tol *= 2 * U
         tol += lighting_tol
         tol += ABS_FLOOR
         return colour, tol, texel_ambiguous
@@ -171,11 +183,11 @@ def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np
     terms = evaluate_lighting(
         position, normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, guard_band, offsets
     )
-    tol, guard, guard_spec = lighting_tolerance(terms, scene.material, scene.light, eps_dir)
-    colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype, uv_err)
+    magnitude = np.abs(terms.total)  # for both tolerances: the lighting's and, untextured, the colour's
+    tol, guard, g, guard_spec = _lighting_tolerance(terms, scene.material, scene.light, eps_dir, magnitude)
+    colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype, uv_err, magnitude)
     # An ambiguous guard only matters where the possible highlight exceeds the tolerance.
-    g = np.flatnonzero(guard)
-    guard[g] = np.any(guard_spec[g] > tol[g], axis=-1)
+    guard[g] = np.any(guard_spec > tol[g], axis=-1)
     undefined = np.zeros(len(colour), dtype=bool) if light_undefined is None else light_undefined
     return Shaded(colour, tol, guard, texel_amb, undefined)
 

@@ -387,13 +387,24 @@ def lighting_tolerance(terms, material, light, eps_dir=None) -> tuple[np.ndarray
     guard_specular : (N, 3) ndarray
         The highlight an implementation taking the branch would add there.
     """
+    tol, guard_ambiguous, g, at_g = _lighting_tolerance(terms, material, light, eps_dir)
+    guard_specular = np.zeros((tol.shape[1], len(tol)), tol.dtype).T  # the layout of tol
+    guard_specular[g] = at_g
+    return tol, guard_ambiguous, guard_specular
+
+
+def _lighting_tolerance(terms, material, light, eps_dir=None, magnitude=None):
+    """:func:`lighting_tolerance`, with the guard's highlight only where the guard is ambiguous: ``(tolerance,
+    guard_ambiguous, g, guard_specular[g])``, ``g`` the flat indices of ``guard_ambiguous``. ``magnitude``, where
+    the caller has it: ``np.abs(terms.total)``."""
     Ld_Kd = np.asarray(light.Ld) * np.asarray(material.Kd)
     Ls_Ks = np.asarray(light.Ls) * np.asarray(material.Ks)
     s = float(material.specular_power)
     ndl = terms.ndl.astype(np.float64, copy=False)
     eps_ndl, eps_edotr = (EPS_NDL, EPS_EDOTR) if eps_dir is None else (2 * eps_dir + 3 * U, 8 * eps_dir + 8 * U)
-    tol = np.abs(terms.total)
-    tol *= 4 * U
+    tol = np.abs(terms.total) if magnitude is None else np.multiply(magnitude, 4 * U)  # the layout of total
+    if magnitude is None:
+        tol *= 4 * U
     if np.any(Ld_Kd):  # EPS_NDL Ld Kd, except where every implementation clamps ndl to 0
         if eps_dir is None:
             np.add(tol, EPS_NDL * Ld_Kd, out=tol, where=(ndl > -EPS_NDL)[:, None])
@@ -409,12 +420,12 @@ def lighting_tolerance(terms, material, light, eps_dir=None) -> tuple[np.ndarray
         err[lit] = specular_factor_error(x[lit], s, si, _at(eps_edotr, lit))
         tol += rgb_scaled(err, Ls_Ks)
     guard_ambiguous = np.abs(ndl) <= eps_ndl if has_spec else np.zeros(len(ndl), dtype=bool)
-    guard_specular = np.zeros((tol.shape[1], len(tol)), tol.dtype).T  # the layout of tol
-    if np.any(guard_ambiguous):
-        g = np.flatnonzero(guard_ambiguous)
+    g = np.flatnonzero(guard_ambiguous)
+    at_g = np.zeros((len(g), tol.shape[1]), tol.dtype)
+    if len(g):
         si = clamped_power(x[g], s) + specular_factor_error(x[g], s, eps_edotr=_at(eps_edotr, g))
-        guard_specular[g] = si[:, None] * Ls_Ks
-    return tol, guard_ambiguous, guard_specular
+        at_g[...] = si[:, None] * Ls_Ks
+    return tol, guard_ambiguous, g, at_g
 
 
 def sample_position_tolerance(image: np.ndarray, out: np.ndarray | None = None, owner: np.ndarray | None = None
