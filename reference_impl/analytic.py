@@ -70,8 +70,15 @@ def _outline_distance(f: np.ndarray, ahead: np.ndarray, out: np.ndarray, limit: 
     np.abs(dx, out=dx)
     np.abs(dy, out=dy)
     with np.errstate(invalid="ignore"):
+        # ahead & (|centre| - slack <= limit (dx + dy)), in two arrays
+        reach = np.add(dx, dy)
+        reach *= limit
+        size = np.abs(centre)
+        size -= slack
+        band = np.less_equal(size, reach)
+        band &= ahead
         # np.nonzero's row and column indices, from the flat ones: a 2-D nonzero costs 10 times as much
-        near = np.divmod(np.flatnonzero(ahead & (np.abs(centre) - slack <= limit * (dx + dy))), centre.shape[1])
+        near = np.divmod(np.flatnonzero(band), centre.shape[1])
     with np.errstate(invalid="ignore", divide="ignore"):
         out[near] = np.maximum(np.abs(centre[near]) - slack, 0.0) / np.hypot(0.5 * dx[near], 0.5 * dy[near])
 
@@ -214,7 +221,7 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
         flat, per_row = np.flatnonzero(covered), np.count_nonzero(covered, axis=1)
         i = np.repeat(np.arange(len(per_row)), per_row)
         j = flat - i * w
-        k = (i + 1) * (w + 2) + (j + 1)  # flat indices into the grown grid
+        k = flat + 2 * i + (w + 3)  # flat indices into the grown grid: (i + 1) (w + 2) + (j + 1)
         if surface.kind == "plane":
             t_k = t.ravel()[k]
             p_obj = np.stack([hit_x.ravel()[k], o[1] + t_k * d[1].ravel()[k], hit_z.ravel()[k]])  # (3, N)
@@ -223,20 +230,27 @@ def cast_blocks(scene: Scene, edge_distance: np.ndarray, uv: bool = True, edge_l
             tex = np.stack([p_obj[0] / surface.size[0] + 0.5, p_obj[2] / surface.size[1] + 0.5], axis=1) if uv else None
         else:
             a_k, b_k, disc_k = a.ravel()[k], b.ravel()[k], disc.ravel()[k]
-            t = (-b_k - np.sqrt(disc_k)) / a_k  # the near root: the camera is outside
+            t = np.negative(b_k, out=b_k)  # t = (-b - sqrt(disc)) / a, the near root (the camera is outside),
+            t -= np.sqrt(disc_k)  # in place
+            t /= a_k
             p_obj = np.empty((3, len(k)))
             for c in range(3):
                 np.multiply(t, d[c].ravel()[k], out=p_obj[c])
                 p_obj[c] += o[c]
             n_obj = p_obj / surface.radius
             tex = sphere_uv(n_obj.T) if uv else None
-            y_k = ys[i + 1]
-            world_length2 = q_x[j + 1] + (r_x[j + 1] + G[1, 1] * y_k) * y_k
+            y_k, j1 = np.repeat(ys[1:-1], per_row), j + 1  # ys[i + 1]
+            # q_x[j + 1] + (r_x[j + 1] + G11 y) y, in place
+            world_length2 = np.multiply(G[1, 1], y_k)
+            world_length2 += r_x[j1]
+            world_length2 *= y_k
+            world_length2 += q_x[j1]
             # a unit world direction's length in object space: what a scale does to the caster (item 7d)
-            direction_scale = np.sqrt(a_k / world_length2)
-            normal_obj_error = ray_cast_normal_error(np.sqrt(disc_k / a_k), eye_distance, surface.radius, direction_scale,
-                                                     cond, origin_magnitude)  # fmt: skip
-        pix = (i + block.start) * W + (j + cols.start)
+            direction_scale = np.sqrt(np.divide(a_k, world_length2, out=world_length2), out=world_length2)
+            half_chord = np.sqrt(np.divide(disc_k, a_k, out=disc_k), out=disc_k)
+            normal_obj_error = ray_cast_normal_error(half_chord, eye_distance, surface.radius, direction_scale, cond,
+                                                     origin_magnitude)  # fmt: skip
+        pix = flat + i * (W - w) + (block.start * W + cols.start)  # (i + block.start) W + (j + cols.start)
         # (3, N) products transposed: (N, 3) arrays stored channel by channel, see reference_impl.lighting
         position = (world[:3, :3] @ p_obj + world[:3, 3:]).T
         normal = (world_it @ n_obj).T

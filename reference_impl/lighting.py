@@ -64,8 +64,14 @@ def dot(a, b):
     its (N, 3) temporary: a quarter faster.
     """
     out = a[..., 0] * b[..., 0]
+    if np.ndim(out) == 0:
+        for k in range(1, a.shape[-1]):
+            out += a[..., k] * b[..., k]
+        return out
+    product = None  # one temporary for the products
     for k in range(1, a.shape[-1]):
-        out += a[..., k] * b[..., k]
+        product = np.multiply(a[..., k], b[..., k], out=product)
+        out += product
     return out
 
 
@@ -170,11 +176,16 @@ def specular_factor(toLight, normal, toEye, specular_power, ndl=None) -> tuple[n
     because negation is exact and rounding is symmetric in IEEE arithmetic.
     """
     if ndl is None:
-        r = reflect(-toLight, normal)
-    else:
-        r = (2.0 * ndl)[..., None] * normal
-        r -= toLight
-    e_dot_r = dot(toEye, r)
+        e_dot_r = dot(toEye, reflect(-toLight, normal))
+    else:  # dot(e, r), r = 2 ndl n - l, component by component: the same operations without r's (N, 3) array
+        twice, e_dot_r, r_k = 2.0 * ndl, None, None
+        for k in range(toEye.shape[-1]):
+            r_k = np.multiply(twice, normal[..., k], out=r_k)
+            r_k -= toLight[..., k]
+            if e_dot_r is None:
+                e_dot_r = toEye[..., 0] * r_k
+            else:  # in place where that is the product's own type
+                e_dot_r += np.multiply(toEye[..., k], r_k, out=r_k if r_k.dtype == e_dot_r.dtype else None)
     return e_dot_r, clamped_power(e_dot_r, specular_power)
 
 

@@ -335,11 +335,40 @@ def ray_cast_normal_error(half_chord: np.ndarray, eye_distance: float, radius: f
     """
     s = np.asarray(direction_scale, dtype=np.float64)
     o, r, w = eye_distance, radius, origin_magnitude
+    if s.ndim and np.ndim(half_chord) and np.ndim(o) == np.ndim(r) == np.ndim(w) == np.ndim(cond) == 0:
+        return _ray_cast_normal_error_of_arrays(np.asarray(half_chord, dtype=np.float64), o, r, s, cond, w)
     a = np.abs(1.0 - s) * o
     near_outline = _near_outline_turn(o, r, w, a, cond)
     everywhere = U * (o + a + r + 2 * w) / r
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.fmin(near_outline / np.asarray(half_chord, dtype=np.float64) + everywhere, 2.0)  # fmin: nan -> 2
+
+
+def _ray_cast_normal_error_of_arrays(h: np.ndarray, o, r, s: np.ndarray, cond, w) -> np.ndarray:
+    """:func:`ray_cast_normal_error` of a half chord and a direction scale per hit (scalars else): the same
+    operations in the same order, in place in two arrays (a cast of the sphere at 512 x 512 makes 125 000)."""
+    a = np.subtract(1.0, s)
+    np.abs(a, out=a)
+    a *= o  # a = |1 - s| |o|
+    # _near_outline_turn: U ((7 + 6 kappa)(|o| + r) + 2w + (6 a a + 2 a |o| + 2 r r) / r)
+    near = np.multiply(6, a)
+    near *= a
+    term = np.multiply(2, a)
+    term *= o
+    near += term
+    near += 2 * r * r
+    near /= r
+    near += (7 + 6 * cond) * (o + r) + 2 * w
+    near *= U
+    everywhere = np.add(o, a, out=a)  # U (|o| + a + r + 2w) / r
+    everywhere += r
+    everywhere += 2 * w
+    everywhere *= U
+    everywhere /= r
+    with np.errstate(divide="ignore", invalid="ignore"):
+        near /= h
+    near += everywhere
+    return np.fmin(near, 2.0, out=near)  # fmin: nan -> 2
 
 
 def _near_outline_turn(o, r, w, a, cond):
