@@ -93,7 +93,8 @@ def scene_plan(scene: Scene) -> TermPlan:
 
 def _new_images(scene: Scene):
     H, W = scene.camera.height, scene.camera.width
-    image = np.tile(np.asarray(scene.background, dtype=np.float64), (H * W, 1))
+    # one row tiled H times: np.tile of the colour itself into (H W, 3) copies 24 bytes at a time, 6x slower
+    image = np.tile(np.tile(np.asarray(scene.background, dtype=np.float64), W), (H, 1)).reshape(H * W, 3)
     tolerance = np.full((H * W, 3), ABS_FLOOR)
     mask = np.zeros(H * W, dtype=np.uint8)
     return image, tolerance, mask
