@@ -237,7 +237,9 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     found = mistakes or [diagnosis.diagnose_output_curve(render.image, expectation)
                          or diagnosis.diagnose_cracks(render.image, expectation, np.asarray(case.scene.background))
                          or diagnosis.diagnose_coverage(render.image, expectation)
-                         or diagnosis.diagnose_admissible(case, render.image, expectation)]  # fmt: skip
+                         or diagnosis.diagnose_admissible(case, render.image, expectation)
+                         or (diagnosis.diagnose_half_precision(case, render.image, expectation)
+                             if backend.name != "gl" else None)]  # fmt: skip
     mistakes = ([m for m in found if m] or _ray_cast(case, render.image, verdict)
                 or _geometry(case, render, expectation, port=backend.name != "gl"))  # fmt: skip
     if backend.name == "gl":  # the driver is OpenGL: edge pixels it draws otherwise are the model's to explain

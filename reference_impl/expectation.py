@@ -23,7 +23,7 @@ from .camera import projection_matrix, view_matrix
 from .lighting import TermPlan, plan_for
 from .raster import DEPTH_TIE, Raster, rasterize
 from .scene import Scene, read_only
-from .shading import _direction_error, fragment_shader, shade_fragments, vertex_lighting, vertex_shader
+from .shading import direction_error_and_offsets, fragment_shader, shade_fragments, vertex_lighting, vertex_shader
 from .tolerance import (
     ABS_FLOOR,
     EDGE_BAND,
@@ -612,8 +612,8 @@ def analytic_expectation(scene: Scene, plan: TermPlan | None = None, dtype=np.fl
                 normal_err = position_err = np.zeros(hi - lo)
             else:
                 normal_err, position_err = hits.normal_error[lo:hi], hits.position_error[lo:hi]
-            eps_dir, undefined, offsets = _direction_error(scene, hits.position[lo:hi], normal_err, position_err,
-                                                           magnitude)  # fmt: skip
+            eps_dir, undefined, offsets = direction_error_and_offsets(scene, hits.position[lo:hi], normal_err,
+                                                                      position_err, magnitude)  # fmt: skip
             uv_err = None if hits.normal_error is None else normal_err
             if uv is not None:  # item 8b: the hit, and so its uv, moved by the ray's rounding into object space
                 shift = uv_shift(uv, hits.position[lo:hi], hits.normal[lo:hi])

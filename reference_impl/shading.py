@@ -31,8 +31,8 @@ from .tolerance import (
     TEX_WEIGHT_ERR,
     TEXEL_BAND,
     U,
-    _lighting_tolerance,
     lighting_tolerance,
+    lighting_tolerance_parts,
 )
 
 
@@ -142,11 +142,11 @@ def direction_error(scene: Scene, position, normal_err, position_err, magnitude=
         A point light within rounding of ``p`` (its term reaches 2): ``normalize(q - p)``
         may point anywhere, or be NaN (GLSL leaves ``normalize(0)`` undefined).
     """
-    eps_dir, light_undefined, _ = _direction_error(scene, position, normal_err, position_err, magnitude)
+    eps_dir, light_undefined, _ = direction_error_and_offsets(scene, position, normal_err, position_err, magnitude)
     return eps_dir, light_undefined
 
 
-def _direction_error(scene: Scene, position, normal_err, position_err, magnitude=None):
+def direction_error_and_offsets(scene: Scene, position, normal_err, position_err, magnitude=None):
     """:func:`direction_error`, and the :class:`~reference_impl.lighting.Offsets` ``eye - p`` and ``q - p`` with
     their lengths that it computed on the way, which :func:`~reference_impl.lighting.evaluate_lighting` reuses
     in float64 (the same operations on the same values: the same bits)."""
@@ -177,14 +177,14 @@ def fragment_shader(scene: Scene, position, normal, uv, plan: TermPlan, dtype=np
     ``eps_dir`` (N,) bounds the error of the unit vectors and ``light_undefined`` (N,)
     says where ``l`` has none (:func:`direction_error`; default :data:`EPS_DIR`, nowhere);
     ``uv_err`` (N,) is the relative error of ``uv`` beyond ``EPS_DIR`` (default 0).
-    ``offsets``: ``eye - p`` and ``q - p`` of these points, as :func:`_direction_error` computed them.
+    ``offsets``: ``eye - p`` and ``q - p`` of these points, as :func:`direction_error_and_offsets` computed them.
     """
     guard_band = EPS_NDL if eps_dir is None else _guard_band(eps_dir)
     terms = evaluate_lighting(
         position, normalize(normal), scene.camera.eye, scene.light, scene.material, plan, dtype, guard_band, offsets
     )
     magnitude = np.abs(terms.total)  # for both tolerances: the lighting's and, untextured, the colour's
-    tol, guard, g, guard_spec = _lighting_tolerance(terms, scene.material, scene.light, eps_dir, magnitude)
+    tol, guard, g, guard_spec = lighting_tolerance_parts(terms, scene.material, scene.light, eps_dir, magnitude)
     colour, tol, texel_amb = apply_texture(scene, plan, uv, terms.total, tol, dtype, uv_err, magnitude)
     # An ambiguous guard only matters where the possible highlight exceeds the tolerance.
     guard[g] = np.any(guard_spec > tol[g], axis=-1)
@@ -292,7 +292,7 @@ def shade_fragments(
         normal_err = np.where((n_length > 0) & ~np.isnan(normal_err), normal_err, np.inf)
         if bary_err is not None:
             position_err = position_err + 1.5 * bary_err * _corner_spread(vo.vs_out_pos, corners)
-        eps_dir, undefined, offsets = _direction_error(scene, position, normal_err, position_err, magnitude)
+        eps_dir, undefined, offsets = direction_error_and_offsets(scene, position, normal_err, position_err, magnitude)
         return fragment_shader(scene, position, normal, uv, plan, dtype, eps_dir, uv_err, undefined, offsets)
     vl = vl or vertex_lighting(scene, vo, plan, dtype)
     n = len(tri)

@@ -416,13 +416,13 @@ def lighting_tolerance(terms, material, light, eps_dir=None) -> tuple[np.ndarray
     guard_specular : (N, 3) ndarray
         The highlight an implementation taking the branch would add there.
     """
-    tol, guard_ambiguous, g, at_g = _lighting_tolerance(terms, material, light, eps_dir)
+    tol, guard_ambiguous, g, at_g = lighting_tolerance_parts(terms, material, light, eps_dir)
     guard_specular = np.zeros((tol.shape[1], len(tol)), tol.dtype).T  # the layout of tol
     guard_specular[g] = at_g
     return tol, guard_ambiguous, guard_specular
 
 
-def _lighting_tolerance(terms, material, light, eps_dir=None, magnitude=None):
+def lighting_tolerance_parts(terms, material, light, eps_dir=None, magnitude=None):
     """:func:`lighting_tolerance`, with the guard's highlight only where the guard is ambiguous: ``(tolerance,
     guard_ambiguous, g, guard_specular[g])``, ``g`` the flat indices of ``guard_ambiguous``. ``magnitude``, where
     the caller has it: ``np.abs(terms.total)``."""

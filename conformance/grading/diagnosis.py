@@ -324,6 +324,44 @@ def reference_terms(case, expected: Expectation) -> dict:
 COVERAGE_SHARE = 0.01
 
 
+# How far a port's error may be from the model's own in float16, either way, and still be said to be that: the
+# rounding of one implementation is not another's (a float16 port's median and 99th percentile were 0.24-1.1 times
+# the reference's in float16 on eight shipped cases, and 1e-13 times in float64).
+HALF_PRECISION_FACTOR = 5.0
+
+
+def diagnose_half_precision(case, rendered: np.ndarray, expected: Expectation) -> dict | None:
+    """The pseudo-mistake "half-precision": the image is off from the model as much as the model computed in
+    float16 is (the reference's own pipeline in ``np.float16``), its median and 99th-percentile error on the
+    object's judged pixels each within :data:`HALF_PRECISION_FACTOR` of that one's. A port computing in half
+    precision (a GLSL ES port with ``mediump``) had failed every case undiagnosed (a case reviewer's).
+    """
+    import warnings
+
+    judged = (expected.mask == 0) & expected.coverage
+    if _nan_pixels(rendered).any() or judged.sum() < 16:
+        return None
+    E = np.clip(expected.image, 0.0, 1.0)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        half = np.clip(mesh_expectation(case.scene, dtype=np.float16).image, 0.0, 1.0)
+    err = np.abs(_clip(rendered) - E)[judged]
+    err16 = np.abs(half - E)[judged]
+    if not np.isfinite(err16).all():
+        return None
+    ours, theirs = np.percentile(err, (50, 99)), np.percentile(err16, (50, 99))
+    if theirs[1] <= 0 or not all(t / HALF_PRECISION_FACTOR <= o <= t * HALF_PRECISION_FACTOR
+                                 for o, t in zip(ours, theirs) if t > 0):  # fmt: skip
+        return None
+    return {"id": "half-precision", "description": f"the image is off from the model as much as the model "
+            f"computed in float16 is (median error {ours[0]:.1e}, 99th percentile {ours[1]:.1e}; in float16 "
+            f"{theirs[0]:.1e} and {theirs[1]:.1e})",
+            "fix": "compute in float32 at least (a GLSL ES port: highp, not mediump): half precision rounds each "
+            "step to 2^-11 of its value, and pow multiplies that by the exponent",
+            "evidence": {"median_error": float(ours[0]), "p99_error": float(ours[1]),
+                         "float16_median_error": float(theirs[0]), "float16_p99_error": float(theirs[1])}}  # fmt: skip
+
+
 def diagnose_admissible(case, rendered: np.ndarray, expected: Expectation) -> dict | None:
     """A port's image that is one of the lab's admissible ways (:data:`~conformance.grading.variants.ADMISSIBLE`
     whose image differs: the normal normalised per vertex too), which ``run`` judges strictly: said as such.
