@@ -218,6 +218,32 @@ class HalfFloatPort(Port):
         return Render(mesh_expectation(case.scene).image.astype(np.float16).astype(np.float32))
 
 
+class Float16Port(Port):
+    """A port that computes the lighting in float16 (GLSL ES mediump), on the reference's coverage: positions and
+    normals interpolated in float64, then the model evaluated in half precision. Untextured Phong cases only."""
+
+    name = "float16-port"
+
+    def render(self, case, expectation):
+        from reference_impl.expectation import drawn_mesh, mesh_raster
+        from reference_impl.geometry import normal_matrix
+        from reference_impl.lighting import evaluate_lighting, normalize
+
+        scene = case.scene
+        mesh, raster, world = drawn_mesh(scene), mesh_raster(scene), scene.world
+        corners = mesh.triangles[raster.tri]  # (N, 3) vertex ids
+        position = np.einsum("nk,nkc->nc", raster.bary, mesh.positions[corners]) @ world[:3, :3].T + world[:3, 3]
+        normal = np.einsum("nk,nkc->nc", raster.bary, mesh.normals[corners]) @ normal_matrix(world)[:3, :3].T
+        half = np.float16
+        with np.errstate(all="ignore"):
+            terms = evaluate_lighting(position.astype(half), normalize(normal.astype(half)), scene.camera.eye,
+                                      scene.light, scene.material, dtype=half)
+        H, W = scene.camera.height, scene.camera.width
+        image = np.tile(np.asarray(scene.background, np.float32), (H * W, 1))
+        image[raster.pix] = terms.total.astype(np.float32)
+        return Render(image.reshape(H, W, 3))
+
+
 class DirSignPort(Port):
     """A port whose directional light is taken the wrong way."""
 
@@ -259,6 +285,22 @@ def test_a_port_outside_the_suite_is_run_by_file_and_class(tmp_path):
                 "--quiet")  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert "05_sphere_phong  port/mesh" in proc.stdout and "passed" in proc.stdout
+
+
+def test_a_port_computing_in_float16_is_told_so_and_a_small_mistake_is_not(tmp_path):
+    """A case reviewer's float16 port failed every case with no diagnosis: its error is the model's own in float16.
+    A constant 0.01 off is not."""
+    (tmp_path / "port.py").write_text(PORT)
+    for port, said in (("Float16Port", True), ("OffPort", False)):
+        proc = _cli("run", "--backend", f"{tmp_path / 'port.py'}:{port}", "--case", "05_*", "--case", "10_*",
+                    "--out", str(tmp_path / port), "--quiet")  # fmt: skip
+        assert proc.returncode == 1, proc.stderr
+        records = json.loads((tmp_path / port / "results.json").read_text())["records"]
+        named = [[m["id"] for m in (r.get("diagnosis") or {}).get("mistakes", [])] for r in records]
+        assert all(r["status"] == "failed" for r in records) and len(records) == 2
+        assert all(("half-precision" in n) == said for n in named), named
+        if said:
+            assert "compute in float32 at least (a GLSL ES port: highp, not mediump)" in records[0]["diagnosis"]["sentence"]
 
 
 def test_a_port_file_imports_its_siblings(tmp_path):
