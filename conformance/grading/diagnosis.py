@@ -74,6 +74,10 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
     for mistake in (m for m in MISTAKES if m.graded or not graded):
         image = render_variant(scene, mistake, raster)
         M = _clip(image[judged])  # clipped once: the candidates keep it
+        # an image moved by a pixel shows at its border what no render of the scene says (the background, another
+        # edge's row, garbage): left out (a port's column shift on case 02, whose plane runs off the image, was
+        # unexplained on the 85 pixels of column 0)
+        seen = _not_exposed(mistake.id, judged)
         if broken.any():
             # NaN output: which mistake makes NaN at the same pixels?
             nan_m = _nan_pixels(image)
@@ -84,9 +88,9 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
         if could_tell is not None and np.any(np.abs(M - E) > tolerance):
             could_tell.append(mistake.id)
         diff = np.abs(R - M)
-        err_m = float(diff.mean())
+        err_m = float(diff[seen].mean())
         within = np.all(diff <= tolerance + 1e-6, axis=-1)
-        explained = float(within[failing].mean()) if failing.any() else 0.0
+        explained = float(within[failing & seen].mean()) if (failing & seen).any() else 0.0
         if err_m <= CLEARLY_BETTER * err_correct and explained >= EXPLAINED_SHARE:
             evidence = {
                 "error_correct_model": err_correct,
@@ -105,6 +109,19 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
         if same or score <= 1.1 * candidates[0][0]:
             named.append({"id": mistake.id, "description": mistake.description, "fix": mistake.fix, "evidence": evidence})
     return named
+
+
+_EXPOSED = {"image-one-column-right": (slice(None), 0), "image-one-column-left": (slice(None), -1),
+            "image-one-row-down": (0, slice(None)), "image-one-row-up": (-1, slice(None))}
+
+
+def _not_exposed(mistake_id: str, judged: np.ndarray) -> np.ndarray:
+    """(n,) bool over the judged pixels: all but the border row or column an image moved by one pixel
+    (``image-one-*``) exposes."""
+    keep = np.ones(judged.shape, dtype=bool)
+    if mistake_id in _EXPOSED:
+        keep[_EXPOSED[mistake_id]] = False
+    return keep[judged]
 
 
 # The fitted exponents of the middle 90 % of pixels within this share of their median: an output curve's agree to

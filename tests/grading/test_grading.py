@@ -335,6 +335,23 @@ def test_a_ports_own_mistakes_are_diagnosed(mistake, case_name):
     assert (mistake in [m["id"] for m in diagnose_mistakes(case, image, exp, graded=True)]) == variant.graded
 
 
+@pytest.mark.parametrize("shift", ["column-right", "row-down"])
+def test_an_image_moved_by_a_pixel_is_named_whatever_its_new_border_shows(shift):
+    """A port's column shift on case 02, whose plane runs off the image, showed the background in column 0 where
+    the variant's image shows the plane: 117 of its 202 failing pixels were explained, and nothing was named."""
+    case = next(c for c in CASES if c.name == "02_diffuse_directional_plane")
+    exp = mesh_expectation(case.scene)
+    image = exp.image.astype(np.float32)
+    moved = np.empty_like(image)
+    moved[...] = case.scene.background
+    if shift == "column-right":
+        moved[:, 1:] = image[:, :-1]
+    else:
+        moved[1:] = image[:-1]
+    assert judge(moved, exp).status == "failed"
+    assert f"image-one-{shift}" in [m["id"] for m in diagnose_mistakes(case, moved, exp)]
+
+
 def test_a_ports_mistake_of_the_whole_image_is_named_on_a_coloured_background():
     """A port reviewer's sRGB-encoded image of case 22, whose background is not black, was told only that the
     background is another colour: the encoded background hid the encoded object."""
