@@ -19,7 +19,7 @@ import numpy as np
 from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
 from reference_impl.expectation import Expectation
-from reference_impl.tolerance import MASK_CODES, MASK_REASONS
+from reference_impl.tolerance import ABS_FLOOR, MASK_CODES, MASK_REASONS
 
 # Fixed and recorded in every results.json, so SSIM values are comparable across runs.
 SSIM_SETTINGS = {"data_range": 1.0, "channel_axis": 2, "win_size": 7, "gaussian_weights": False}
@@ -201,9 +201,9 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
                  if not coverage.any() else "every pixel it covers is don't-care")  # fmt: skip
         return (f"the case tests nothing: no pixel of the object is judged ({where}). Fix the case: bring the "
                 "object into view, between the near and far planes, large enough to cover pixels")  # fmt: skip
-    e = np.clip(expected.image[on_object].astype(np.float64), 0.0, 1.0)
+    e = expected.image[on_object].astype(np.float64)
     tol = expected.tolerance[on_object] + extra_tolerance
-    if np.all(tol >= np.maximum(e, 1.0 - e)):
+    if np.all((e - tol <= 0.0) & (e + tol >= 1.0)):  # black and white within the shown interval (shown_tolerance)
         return (f"the case tests nothing: its tolerance (median {np.median(tol):.3g} on the object) lets an all-black "
                 "and an all-white image pass. Fix the case: avoid what swamps the colours with rounding: a scale far "
                 "from uniform (the analytic expectation), a scene far from the origin, texture coordinates far from "
@@ -220,11 +220,29 @@ def _outside(abs_err: np.ndarray, tolerance: np.ndarray, mask: np.ndarray) -> np
     return np.any(abs_err > tolerance, axis=-1) & (mask == 0)
 
 
+def shown_tolerance(r: np.ndarray, expected: Expectation, tolerance: np.ndarray) -> np.ndarray:
+    """The tolerance of each channel as a display shows it: the expected value's interval ``[e - tol, e + tol]``
+    clamped to [0, 1], on the side of ``clip(e)`` that the clamped rendered value ``r`` lies (at least
+    ``ABS_FLOOR``).
+
+    The error model bounds the unclamped value, and clamping is monotonic, so a value within tolerance shows within
+    the clamped interval: ``clip(e - tol) <= clip(r) <= clip(e + tol)``. Comparing ``|clip(r) - clip(e)|`` with
+    ``tol`` itself let an expected 98 689 +- 6.8 pass a rendered 0.25 (a port reviewer's light of 1e6: every
+    judged pixel within a tolerance larger than the display's range). Within [0, 1] it is ``tol`` itself.
+    """
+    e_raw = expected.image.astype(np.float64)
+    e = np.clip(e_raw, 0.0, 1.0)
+    below = e - np.clip(e_raw - tolerance, 0.0, 1.0)
+    above = np.clip(e_raw + tolerance, 0.0, 1.0) - e
+    return np.maximum(np.where(r < e, below, above), ABS_FLOOR)
+
+
 def outside_tolerance(rendered: np.ndarray, expected: Expectation, tolerance: np.ndarray) -> np.ndarray:
     """(H, W) bool: judged pixels where a channel of ``rendered`` is off ``expected`` by more than ``tolerance``, both
-    clamped to [0, 1] and compared in float64 (SPEC §5). A render with NaN has no such pixels: it is an error."""
+    clamped to [0, 1] and compared in float64 (SPEC §5; the tolerance clamped too, :func:`shown_tolerance`). A render
+    with NaN has no such pixels: it is an error."""
     r, e = _clipped(rendered, expected)
-    return _outside(np.abs(r - e), tolerance, expected.mask)
+    return _outside(np.abs(r - e), shown_tolerance(r, expected, tolerance), expected.mask)
 
 
 def judge(
@@ -261,6 +279,7 @@ def judge(
     r, e = _clipped(rendered, expected)
     abs_err = np.abs(r - e)
     judged = expected.mask == 0
+    tol = shown_tolerance(r, expected, tol)  # what a display can show of it
     failing = _outside(abs_err, tol, expected.mask)
 
     H, W = expected.mask.shape

@@ -144,3 +144,22 @@ def test_the_mismatches_listed_are_the_largest_first():
     rendered[3, 3] += 0.3  # far out
     v = judge(rendered, exp)
     assert [(m["row"], m["col"]) for m in v.mismatches] == [(3, 3), (0, 0)]
+
+
+def test_the_tolerance_is_clamped_as_the_values_are():
+    """A port reviewer's light of 1e6: expected 98 689 +- 6.8 passed a rendered 0.25, |clip(r) - clip(e)| being
+    0.75 < 6.8. The interval [e - tol, e + tol] clamped to [0, 1] is what a display can show of it."""
+    bright = _expectation(value=98689.0, tol=6.8)
+    assert judge(np.full_like(bright.image, 0.25), bright).status == "failed"
+    assert judge(np.ones_like(bright.image), bright).status == "passed"
+    assert judge(np.full_like(bright.image, 5.0), bright).status == "passed"  # unclamped output: shown as 1
+    # straddling 1: anything from e - tol up shows within it
+    edge = _expectation(value=1.0005, tol=1e-3)
+    assert judge(np.full_like(edge.image, 0.9996), edge).status == "passed"
+    assert judge(np.full_like(edge.image, 0.9994), edge).status == "failed"
+    # inside [0, 1], the tolerance itself, both ways
+    mid = _expectation(value=0.5, tol=1e-3)
+    assert judge(np.full_like(mid.image, 0.5009), mid).status == "passed"
+    assert judge(np.full_like(mid.image, 0.4989), mid).status == "failed"
+    v = judge(np.full_like(bright.image, 0.25), bright)
+    assert v.metrics["worst_pixel"]["tolerance"] == [2.0**-20] * 3  # the tolerance as shown: none below 1
