@@ -205,6 +205,7 @@ class _Reader:
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
+FLOAT32_TINY = float(np.finfo(np.float32).tiny)  # the smallest normal float32, 1.2e-38
 # far / near beyond this: float32 depth resolves nothing (2^24 already), and the float64 projection nears singular
 MAX_DEPTH_RANGE = 1e12
 FLOAT32_SQUARABLE = geometry.FLOAT32_SQUARABLE
@@ -445,6 +446,11 @@ def _material(path, data) -> Material:
     if s > FLOAT32_MAX:  # the uniform would be infinite on a GPU
         raise CaseError(path, "[material] specular_power", f"{s:g} is beyond float32 (3.4e38): a GPU gets infinity",
                         "give an exponent float32 holds; above about 1e4 only dot(e, r) = 1 shows a highlight anyway")
+    if s < FLOAT32_TINY:  # a subnormal uniform: flushed to 0 on GPUs, and Mitsuba's NaN showed as black (a port
+        # reviewer's 1e-40)
+        raise CaseError(path, "[material] specular_power", f"{s:g} is below float32's smallest normal number "
+                        "(1.2e-38): a GPU flushes it to 0", "give an exponent of 1e-6 or more; below about 0.01, "
+                        "pow(x, s) is nearly 1 wherever x > 0 anyway")  # fmt: skip
     coefficients = {key: r.colour(key) for key in ("Ka", "Kd", "Ks")}
     for key, k in coefficients.items():
         if np.any(k > MAX_COEFFICIENT):  # 0-255 values, not a material that reflects more than it receives
@@ -469,7 +475,16 @@ def _light(path, data) -> Light:
     if need == "direction" and not np.any(value):
         raise CaseError(path, "[light] direction", "is the zero vector", "give the direction the light travels")
     _check_magnitude(path, f"[light] {need}", value, direction=need == "direction")
-    return Light(kind, r.colour("La"), r.colour("Ld"), r.colour("Ls"), **{need: value})
+    colours = {key: r.colour(key) for key in ("La", "Ld", "Ls")}
+    for key, c in colours.items():
+        if np.any(c > MAX_LIGHT):  # a port reviewer's 1e39: every backend, the reference too, gave NaN or infinity
+            raise CaseError(path, f"[light] {key}", f"{[float(v) for v in c]} is beyond what float32 holds once lit: "
+                            f"three terms of up to {MAX_COEFFICIENT:g} times the light sum past 3.4e38 (infinity)",
+                            f"give light colours of at most {MAX_LIGHT:g}; a display shows anything above 1 as 1")  # fmt: skip
+    return Light(kind, colours["La"], colours["Ld"], colours["Ls"], **{need: value})
+
+
+MAX_LIGHT = 1e37  # 3 terms x MAX_COEFFICIENT x 1e37 < 3.4e38
 
 
 def _texture(path, data):

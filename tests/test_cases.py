@@ -102,6 +102,11 @@ def test_the_good_file_loads(tmp_path):
     (GOOD + '\n[texture]\nkind = "image"\nfile = "."\n', r"\[texture\] file", r"'\.' is a folder"),
     (edited("specular_power = 21.0", "specular_power = 1e40"), r"\[material\] specular_power",
      r"1e\+40 is beyond float32 \(3\.4e38\): a GPU gets infinity"),
+    # a port reviewer's: Mitsuba's NaN showed as black at 1e-40, and the reference's own float32 failed at 1e-46
+    (edited("specular_power = 21.0", "specular_power = 1e-40"), r"\[material\] specular_power",
+     r"1e-40 is below float32's smallest normal number \(1\.2e-38\).*Fix: give an exponent of 1e-6 or more"),
+    (edited("Ld = [0.8, 0.8, 0.8]", "Ld = [1e39, 0.0, 0.0]"), r"\[light\] Ld",
+     r"beyond what float32 holds once lit.*Fix: give light colours of at most 1e\+37"),
     # a reviewer's: float32 cannot square these, and every backend failed them, the reference's float32 too
     (edited("position = [2.0, 2.0, 3.0]", "position = [1e20, 1e20, 1e20]"), r"\[light\] position",
      r"has length 1.73e\+20, beyond what float32 can square.*Fix: scale the scene down"),
