@@ -237,11 +237,11 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     found = mistakes or [diagnosis.diagnose_output_curve(render.image, expectation)
                          or diagnosis.diagnose_cracks(render.image, expectation, np.asarray(case.scene.background))
                          or diagnosis.diagnose_coverage(render.image, expectation)
-                         or diagnosis.diagnose_admissible(case, render.image, expectation)
-                         or (diagnosis.diagnose_half_precision(case, render.image, expectation)
-                             if backend.name != "gl" else None)]  # fmt: skip
+                         or diagnosis.diagnose_admissible(case, render.image, expectation)]  # fmt: skip
     mistakes = ([m for m in found if m] or _ray_cast(case, render.image, verdict)
                 or _geometry(case, render, expectation, port=backend.name != "gl"))  # fmt: skip
+    if not mistakes and backend.name != "gl":  # after the image's own precision (output-precision): the maths'
+        mistakes = [m for m in [diagnosis.diagnose_half_precision(case, render.image, expectation)] if m]
     if backend.name == "gl":  # the driver is OpenGL: edge pixels it draws otherwise are the model's to explain
         mistakes = [{**m, "fix": "the GL driver draws the pixels on these edges otherwise than the reference models "
                      "it (docs/backends.md); with the lab's shaders that is a gap in the error model: report it, "

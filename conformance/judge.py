@@ -208,7 +208,25 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
                 "and an all-white image pass. Fix the case: avoid what swamps the colours with rounding: a scale far "
                 "from uniform (the analytic expectation), a scene far from the origin, texture coordinates far from "
                 "[0, 1]")  # fmt: skip
+    # the widest a display shows of each pixel's interval, either way (shown_tolerance)
+    shown = np.maximum(np.clip(e, 0.0, 1.0) - np.clip(e - tol, 0.0, 1.0), np.clip(e + tol, 0.0, 1.0) - np.clip(e, 0.0, 1.0))
+    swamped = float(np.mean(shown.max(axis=-1) > SWAMPED_TOLERANCE))
+    if swamped > SWAMPED_SHARE:
+        return (f"the case cannot be judged: its tolerance is above 1/64 (4 steps of an 8-bit display) on "
+                f"{100 * swamped:.0f}% of the object's judged pixels (median {np.median(shown.max(axis=-1)):.3g}), more "
+                f"than {100 * SWAMPED_SHARE:.0f}%, so a wrong image passes there (a missing highlight, Blinn-Phong's). "
+                "Fix the case: move the eye back from the surface, bring the scene nearer the origin and scale it to "
+                "about 1, or lower an exponent in the thousands")  # fmt: skip
     return None
+
+
+# A case whose shown tolerance exceeds SWAMPED_TOLERANCE on more than SWAMPED_SHARE of the object's judged pixels
+# cannot be judged: a port reviewer's eye 1e-5 above a sphere had a tolerance of 0.89 (median; all its pixels over
+# 1/64), and seven mistakes passed it, blinn-phong up to an eye 1e-4 above (all over 1/64 too); one of
+# random-cases --extreme's (seed 2425, 56 % over) passed blinn-phong and missing-specular. The shipped cases have
+# at most 0.1 % of their pixels above it, the test suite's sphere at x = 10 000 (which judges its outline) 10-14 %.
+SWAMPED_TOLERANCE = 1 / 64
+SWAMPED_SHARE = 0.25
 
 
 def _clipped(rendered: np.ndarray, expected: Expectation) -> tuple[np.ndarray, np.ndarray]:

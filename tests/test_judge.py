@@ -128,7 +128,11 @@ def test_a_case_that_any_image_passes_tests_nothing():
     assert cannot_judge(_expectation(value=0.0, tol=1e-6)) is None  # a dark object: it tests that nothing lights it
     wide = _expectation(value=0.3, tol=0.7)  # black and white both within tolerance
     assert "its tolerance (median 0.7 on the object) lets an all-black and an all-white image pass" in cannot_judge(wide)
-    assert cannot_judge(_expectation(value=0.3, tol=0.6)) is None  # white fails
+    # white fails, but 0.6 is far above what a display tells apart: a wrong image passes (a port reviewer's eye 1e-5
+    # above a sphere had a median of 0.89, and blinn-phong passed)
+    assert "tolerance is above 1/64 (4 steps of an 8-bit display) on 100% of the object" in cannot_judge(
+        _expectation(value=0.3, tol=0.6))
+    assert cannot_judge(_expectation(value=0.3, tol=0.01)) is None
     assert cannot_judge(_expectation(value=0.3, tol=0.0), extra_tolerance=0.7) == cannot_judge(wide)
     hidden = Expectation("mesh", np.zeros((8, 8, 3)), np.full((8, 8, 3), 1e-6), np.zeros((8, 8), np.uint8),
                          np.zeros((8, 8), bool))  # fmt: skip

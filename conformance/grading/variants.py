@@ -85,6 +85,7 @@ class Variant:
     channels_reversed: bool = False  # the object's colour written blue, green, red (the background is the harness's)
     flipped: bool = False
     mirrored: bool = False  # left and right swapped (x of gl_Position negated: a handedness flip)
+    depth_reversed: bool = False  # z of gl_Position negated (or a GREATER depth test): the farthest fragment shows
     uv_change: str = ""  # "v-flipped": (u, 1 - v); "swapped": (v, u)
     transposed_mvp: bool = False
     # a port's rasteriser (no GLSL shader can make these: shaders/mistakes/ has no folder for them)
@@ -216,6 +217,12 @@ MISTAKES = [
             "variables: OpenGL's default (smooth) interpolation is perspective-correct", noperspective=True, terms=()),
     Variant("image-mirrored", "the image is mirrored left to right", "do not negate x of gl_Position; check the "
             "projection and the handedness (OpenGL's camera looks down -z, with +x to the right)", mirrored=True, terms=()),
+    # a teacher reviewer's gl_Position.z = -gl_Position.z, a port reviewer's GL_GREATER: had been named
+    # normal-through-mvp and normal-inward (with advice about dFdx), or nothing
+    Variant("depth-reversed", "the depth test keeps the farthest fragment: the object shows its far side, seen "
+            "through the near one (z of gl_Position negated, or a depth test other than LESS)",
+            "leave gl_Position as MVP * vec4(vs_in_pos, 1) gives it, and test depth with LESS (the nearest "
+            "fragment is kept)", depth_reversed=True, terms=()),
     Variant("texture-v-flipped", "the texture is upside down: v is flipped", "use the texture coordinate as the "
             "vertex gives it: uv, not (u, 1 - v) (texel row 0 is v = 0)", uv_change="v-flipped", terms=()),
     Variant("texture-uv-swapped", "u and v are swapped", "use the texture coordinate as the vertex gives it: uv, "
@@ -232,6 +239,9 @@ MISTAKES = [
             "coordinates, (x + 0.5, y + 0.5) in window ones", sample_offset=(-0.5, 0.5), terms=(), graded=False),
     Variant("half-pixel-shift-x", "pixels are sampled half a pixel off their centres in x alone",
             "sample at pixel centres, x + 0.5 as well as y + 0.5", sample_offset=(-0.5, 0.0), terms=(), graded=False),
+    # a port reviewer's window y half a pixel up: 19 of 24 cases told "outline", 2 half-pixel-shift (both axes)
+    Variant("half-pixel-shift-y", "pixels are sampled half a pixel off their centres in y alone",
+            "sample at pixel centres, y + 0.5 as well as x + 0.5", sample_offset=(0.0, -0.5), terms=(), graded=False),
     # a port reviewer's read-back slip, img[H - y] for img[H - 1 - y]: had been told "outline" (vertex placement)
     *(Variant(f"image-one-{name}", f"the whole image is moved by one pixel, {way} (an index off by one where the image "
               "is read back or flipped, such as row H - y for H - 1 - y)", "index the image exactly: row 0 at the top, "
@@ -417,11 +427,13 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
 
 def _variant_raster(scene: Scene, v: Variant):
     """The rasterisation of a variant whose vertex positions differ from the reference's, else None."""
-    if not (v.transposed_mvp or v.shifts_samples):
+    if not (v.transposed_mvp or v.shifts_samples or v.depth_reversed):
         return None
     mesh = drawn_mesh(scene)
     homogeneous = np.c_[mesh.positions, np.ones(len(mesh.positions))]
     clip = homogeneous @ mvp_matrix(scene) if v.transposed_mvp else homogeneous @ mvp_matrix(scene).T  # v^T MVP
+    if v.depth_reversed:  # -w <= -z <= w as z is: the same triangles are clipped
+        clip[:, 2] = -clip[:, 2]
     if v.shifts_samples:  # sampling at centre + d sees the image moved by -d
         W, H = scene.camera.width, scene.camera.height
         dx, dy = v.sample_offset

@@ -316,6 +316,7 @@ def test_pytest_plugin_stays_out_of_the_way(tmp_path):
                                                 ("half-pixel-shift", "05_sphere_phong"),
                                                 ("half-pixel-shift-top-left", "02_diffuse_directional_plane"),
                                                 ("half-pixel-shift-x", "13_texture_modulation"),
+                                                ("half-pixel-shift-y", "05_sphere_phong"),
                                                 ("image-transposed", "05_sphere_phong"),
                                                 ("image-one-row-down", "05_sphere_phong"),
                                                 ("image-one-column-left", "02_diffuse_directional_plane"),
