@@ -595,7 +595,7 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     unused = [f for role in _FACTORS.get(item, ()) if (f := _unused(role, names, failed))]
     absent = {term for term, roles in _FACTORS.items() if all(_unused(role, names, failed) for role in roles)}
     if unused and item in absent:  # none of its coefficients: the term is not written (a teacher's commented out)
-        return f"{prefix}: the shaders {_not_written(item, unused, warnings)}."
+        return f"{prefix}: {_whose(failed, records)} {_not_written(item, unused, warnings)}."
     if unused:
         # whose shaders: the others may use them (a teacher's Gouraud specular by Kd was told "the shaders never
         # use Ks", beside a passing Phong and flat), and how the term is written, where the term check found it
@@ -605,7 +605,9 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
             return f"{prefix}: {_whose(failed, records)} never use {' and '.join(unused)}. {how}"
         return f"{prefix}: {_whose(failed, records)} never use {_multiply_by(item, unused)}."
     if item == "specular" and (power := _unused("specular_power", names, failed)):
-        return f"{prefix}: the shaders never use {power}: the highlight is pow(clamp(dot(e, r), 0, 1), {power})."
+        # whose: a teacher's flat.vert alone hard-coded the exponent
+        return (f"{prefix}: {_whose(failed, records)} never use {power}: the highlight is "
+                f"pow(clamp(dot(e, r), 0, 1), {power}).")  # fmt: skip
     light = _LIGHT_ROLES.get(item.removesuffix(" light"))  # the point light and directional light items
     # a light's uniform goes unused where neither of its terms is written: that is what to say (the terms' items do)
     if light and not {"diffuse", "specular"} <= absent and (name := _unused_in(light[0], names, warnings, declared=True)):
