@@ -665,10 +665,11 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     def told(r):  # a texture that spoils every term looks like every term wrong: where the texture hint holds, say so
         if texture_confined and _textured(r) and every_term_off(r):
             return "The texture is what differs here, not the lighting terms."
-        return r["diagnosis"]["sentence"]
+        # without the mistakes the other cases rule out (a teacher reviewer's guard at ndl > 0.3: the Phong item said
+        # reflect-sign, which seven passing Phong cases rule out, and the light items "e.g. 10_...: 1205 pixels")
+        return told_sentence(r, records or failed)
 
-    said = Counter(told(r) for r in failed if r.get("diagnosis", {}).get("sentence")
-                   and not (ruled and (r["diagnosis"].get("mistakes") or [{}])[0].get("id") == ruled))  # fmt: skip
+    said = Counter(told(r) for r in failed if r.get("diagnosis", {}).get("sentence"))
     if said:  # what the diagnosis says most often
         common, n = said.most_common(1)[0]
         return f"{prefix}; {'each' if n == len(failed) else f'in {n} of them'}: {common}"

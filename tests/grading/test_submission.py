@@ -708,7 +708,10 @@ def test_an_item_does_not_name_a_mistake_the_other_cases_rule_out():
     for r in records[4:]:
         r["diagnosis"].update(sentence="Other.", ruled_out=["blinn-phong", "reflect-sign"])
     feedback = rubric(records)["directional light"]["feedback"]
-    assert "reflect-sign" not in feedback and feedback == "4 of 4 directional light cases fail; in 1 of them: Other."
+    # the three are said without it (they had been left out, and one case's "Other." told for all four)
+    assert "reflect-sign" not in feedback and feedback == ("4 of 4 directional light cases fail; in 3 of them: The "
+                                                           "image differs from the expected one, but no single known "
+                                                           "mistake or term explains it.")  # fmt: skip
     for r in records[4:]:  # other shaders' cases say nothing of these shaders' mistakes
         r["shading"], r["tags"] = "gouraud", ["point", "specular", "gouraud"]
     assert "reflect-sign" in rubric(records)["directional light"]["feedback"]
