@@ -86,7 +86,7 @@ def image_problem(rendered, shape: tuple[int, ...] | None = None) -> str | None:
     if not isinstance(rendered, np.ndarray) or not np.issubdtype(rendered.dtype, np.floating):
         what = type(rendered).__name__ if not isinstance(rendered, np.ndarray) else f"an array of {rendered.dtype}"
         return (f"the image is {what}; a backend returns a float array (H, W, 3) of linear values in [0, 1], "
-                "rendered in float (8-bit values cannot hold the precision judged)")  # fmt: skip
+                "rendered in float (integers, 8-bit or 16-bit, cannot hold the precision judged, about 1e-6)")  # fmt: skip
     if isinstance(rendered, np.ma.MaskedArray):  # the judge's arithmetic would skip its masked pixels: a pass
         return ("the image is a numpy.ma.MaskedArray, whose masked pixels NumPy leaves out of the comparison: give "
                 "a plain array (np.ma.filled(image, np.nan) makes them an error, as a pixel left unrendered is)")  # fmt: skip

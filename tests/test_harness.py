@@ -170,7 +170,7 @@ def _broken(kind):
     ("masked", "the image is a numpy.ma.MaskedArray, whose masked pixels NumPy leaves out of the comparison"),
     ("list", "the image is list; a backend returns a float array (H, W, 3)"),
     ("uint8", ("the image is an array of uint8; a backend returns a float array (H, W, 3) of linear values in [0, 1], "
-              "rendered in float (8-bit values cannot hold the precision judged)")),
+              "rendered in float (integers, 8-bit or 16-bit, cannot hold the precision judged, about 1e-6)")),
 ])  # fmt: skip
 def test_a_port_that_breaks_makes_an_error_record_and_the_run_goes_on(tmp_path, kind, reason):
     """A reviewer's port: any exception, or an image of the wrong type, crashed the whole run (no report)."""

@@ -233,11 +233,12 @@ def diagnose_background(rendered: np.ndarray, expected: Expectation, background:
         return None
     said = lambda c: "(" + ", ".join(f"{x:.3g}" for x in c) + ")"
     off_by = float(np.abs(colour - bg).max())
-    rounded = [bg.astype(np.float16).astype(np.float64), np.round(bg * 255) / 255]  # float16, 8 bits
+    # float16, 8 and 16 bits (a port reviewer's UNORM16 output was told (0.25, 0.3, 0.35) is not (0.25, 0.3, 0.35))
+    rounded = [bg.astype(np.float16).astype(np.float64), np.round(bg * 255) / 255, np.round(bg * 65535) / 65535]
     if any(np.abs(colour - r).max() <= 1e-6 for r in rounded):  # the background, stored with less precision (a
         # case reviewer's float16 port was told that (0.25, 0.3, 0.35) is not (0.25, 0.3, 0.35))
         return {"id": "output-precision", "description": f"every pixel off the object shows the background "
-                f"{said(bg)} off by {off_by:.2g}, as a float16 or 8-bit image stores it",
+                f"{said(bg)} off by {off_by:.2g}, as a float16, 8-bit or 16-bit image stores it",
                 "fix": "hand back the image in float32 (32-bit floats per channel), not rounded to fewer bits",
                 "evidence": {"failing_pixels": int(failing.sum()), "colour": colour.tolist()}}  # fmt: skip
     return {"id": "background", "description": f"every pixel off the object shows {said(colour)}, where the "
