@@ -282,6 +282,24 @@ def diagnose_outline(rendered: np.ndarray, expected: Expectation, background: np
             "evidence": {"drawn_outside": n, "background_inside": int(missing.sum())}}  # fmt: skip
 
 
+def diagnose_negative_output(rendered: np.ndarray, expected: Expectation) -> dict | None:
+    """The pseudo-mistake "negative-output": the colour written is negative (below half a display step) on at least
+    half of the object's judged pixels, which a display shows black (a teacher reviewer's ``-vec4(...)`` in flat.frag
+    was told all three terms were wrong). The lighting is never negative: a sign is flipped."""
+    judged = (expected.mask == 0) & expected.coverage
+    image = np.asarray(rendered)[..., :3]
+    if not judged.any() or not np.all(np.isfinite(image[judged])):
+        return None
+    negative = judged & np.any(image < -DISPLAY_STEP / 2, axis=-1)
+    if negative.sum() < 0.5 * judged.sum():
+        return None
+    return {"id": "negative-output", "description": "the colour written is negative on most of the object's pixels, "
+            "which a display shows black", "fix": "the lighting is never negative: look for a flipped sign, such as -vec4(...) or a "
+            "subtraction the wrong way round, in what is written to the colour output",
+            "evidence": {"negative_pixels": int(negative.sum()), "judged_pixels": int(judged.sum()),
+                         "lowest": float(image[judged].min())}}  # fmt: skip
+
+
 def diagnose_discarded(rendered: np.ndarray, expected: Expectation, background: np.ndarray,
                        references: dict) -> dict | None:  # fmt: skip
     """The pseudo-mistake "discarded": fragments of the object not drawn (a teacher's ``if (ndl <= 0) discard;``
@@ -742,7 +760,8 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     """
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
-    named += [() for m in diagnosis.get("mistakes", []) if m["id"] in ("output-curve", "output-capped", "outline")]
+    named += [() for m in diagnosis.get("mistakes", []) if m["id"] in ("output-curve", "output-capped", "outline",
+                                                                       "negative-output")]
     # a fragment not drawn loses its ambient light first: the unlit ones have nothing else
     named += [("ambient",) for m in diagnosis.get("mistakes", []) if m["id"] == "discarded"]
     if named:
@@ -906,9 +925,12 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     if nothing_drawn and rerender is not None and _drawn_in_background_colour(case, expected, rerender):
         nothing_drawn = False  # drawn, and lit to the background's colour: the lighting is what to look at
     max_error = float(np.abs(shown - np.clip(expected.image, 0.0, 1.0))[judged].max(initial=0.0))
-    # A mistake never explains an empty image better than "nothing was drawn" does.
+    # A mistake never explains an empty image better than "nothing was drawn" does, nor a negative one (drawn black).
     could_tell = []
-    mistakes = [] if nothing_drawn else diagnose_mistakes(case, rendered, expected, could_tell, graded=True)
+    negative = diagnose_negative_output(rendered, expected)
+    nothing_drawn = nothing_drawn and negative is None
+    mistakes = ([negative] if negative else [] if nothing_drawn
+                else diagnose_mistakes(case, rendered, expected, could_tell, graded=True))  # fmt: skip
     curve = None if mistakes or nothing_drawn else diagnose_output_curve(rendered, expected)
     curve = curve or (None if mistakes or nothing_drawn else diagnose_output_cap(rendered, expected))
     mistakes = [curve] if curve else mistakes

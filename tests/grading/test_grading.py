@@ -605,6 +605,17 @@ def test_fragments_discarded_where_the_light_does_not_reach_are_named(tmp_path):
     assert scores["diffuse"]["score"] == scores["specular"]["score"] == 1  # the pixels lose their ambient light
 
 
+def test_a_negative_output_is_named_and_charges_no_term(tmp_path):
+    """A teacher's -vec4(...) in flat.frag came out black and was told all three terms were wrong."""
+    folder = _edited(tmp_path, "negative", {"fs_out_col = vec4(": "fs_out_col = -vec4("}, mode="flat", keep=("flat",))
+    cases = [c for c in CASES if c.name in ("07_sphere_flat", "16_mesh_torus_flat")]
+    records = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert all([m["id"] for m in r["diagnosis"]["mistakes"]] == ["negative-output"] for r in records)
+    scores = rubric(records)
+    assert all(scores[item]["score"] == 1 for item in ("ambient", "diffuse", "specular"))
+    assert "the colour written is negative on most of the object's pixels" in scores["flat"]["feedback"]
+
+
 def test_a_diffuse_term_written_with_ks_is_charged_to_the_diffuse_term_alone(tmp_path):
     """A teacher's Ld * Ks diffuse, specular right: named kd-ks-swapped (whose Kd the shaders never read), and the
     specular item charged, because zeroing Ks took that diffuse light away with the highlight."""
