@@ -282,6 +282,18 @@ def diagnose_outline(rendered: np.ndarray, expected: Expectation, background: np
             "evidence": {"drawn_outside": n, "background_inside": int(missing.sum())}}  # fmt: skip
 
 
+def _absurd_term(rendered: np.ndarray, expected: Expectation, contributions: dict) -> str | None:
+    """The one term whose zeroed re-render has none of the image's absurd values (:func:`absurd_output`), if any."""
+    image = np.asarray(rendered, dtype=np.float64)[..., :3]
+    brightest = float(np.max(expected.image, initial=0.0))
+    if not contributions or not np.all(np.isfinite(image)) or absurd_output(image, brightest) is None:
+        return None
+    with np.errstate(invalid="ignore", over="ignore"):
+        clean = [t for t, (term, _) in contributions.items()
+                 if np.all(np.isfinite(image - term)) and absurd_output(image - term, brightest) is None]  # fmt: skip
+    return clean[0] if len(clean) == 1 else None
+
+
 def diagnose_negative_output(rendered: np.ndarray, expected: Expectation) -> dict | None:
     """The pseudo-mistake "negative-output": the colour written is negative (below half a display step) on at least
     half of the object's judged pixels, which a display shows black (a teacher reviewer's ``-vec4(...)`` in flat.frag
@@ -939,6 +951,17 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     contributions, references = {}, {}
     terms = diagnose_terms(case, rendered, expected, rerender, contributions, references) if rerender is not None else {}
     notes = []
+    culprit = _absurd_term(rendered, expected, contributions)
+    if culprit:  # the absurd values are that term's: what its clipped image looks like says nothing more (a teacher
+        # reviewer's highlight times 1e38 was told no-lighting, and charged the ambient and diffuse terms too)
+        mistakes, terms = [], {**terms, culprit: "wrong"}
+        # the others judged where the colour is one a lighting of the case can give: beyond it, float32 lost them
+        # under the culprit's values (7e37 + 0.1 is 7e37; 100 + 0.1 is off by 8e-6)
+        bright = np.any(np.abs(np.asarray(rendered, dtype=np.float64)[..., :3])
+                        > 2 * max(float(np.max(expected.image, initial=0.0)), 1.0), axis=-1)  # fmt: skip
+        sane = replace(expected, mask=np.where(bright, np.uint8(1), expected.mask))
+        terms.update({t: _term_status(*contributions[t], sane) for t in contributions if t != culprit})
+        notes.append(f"With {TERMS[culprit]} = 0 the absurd values are gone: they are the {culprit} term's.")
     # before the mistakes are filtered: a diffuse Ld * Ks is kd-ks-swapped, whose specular term would contradict it
     _charge_the_term_written_with_another_coefficient(case, [("diffuse", "specular")], terms, contributions, references,
                                                       expected, notes)  # fmt: skip

@@ -616,6 +616,17 @@ def test_a_negative_output_is_named_and_charges_no_term(tmp_path):
     assert "the colour written is negative on most of the object's pixels" in scores["flat"]["feedback"]
 
 
+def test_absurd_values_one_term_makes_are_charged_to_it_alone(tmp_path):
+    """A teacher's highlight times 1e38 was told no-lighting and charged the ambient and diffuse terms: its zeroed
+    re-render has no absurd value, and the others are judged off the pixels float32 lost under it."""
+    folder = _edited(tmp_path, "specular-1e38", {"specular = Ls * Ks * si;": "specular = Ls * Ks * si * 1e38;"})
+    cases = [c for c in CASES if c.name == "05_sphere_phong"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["diagnosis"]["mistakes"] == []
+    assert record["diagnosis"]["terms"] == {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}
+    assert "With Ks = 0 the absurd values are gone: they are the specular term's." in record["diagnosis"]["sentence"]
+
+
 def test_a_diffuse_term_written_with_ks_is_charged_to_the_diffuse_term_alone(tmp_path):
     """A teacher's Ld * Ks diffuse, specular right: named kd-ks-swapped (whose Kd the shaders never read), and the
     specular item charged, because zeroing Ks took that diffuse light away with the highlight."""
