@@ -166,6 +166,7 @@ class BoundProgram:
                 # teacher's uniform array of 200 000 was headed "link error: Program", told to correct a line
                 lines = [part for line in lines for part in re.split(r"(?<=\S)(?=error: )", line)
                          if part.strip() not in ("", "Program")]  # fmt: skip
+                causes += _interpolation_hints(lines, fname, fdecl)
                 fix = ("the linker checks the two shaders together (the vertex shader's outputs against the fragment "
                        "shader's inputs, one main() in each, the resources both use): correct what it names")
             lines = lowered + causes + lines  # the cause first: the summary's headline is the first line
@@ -408,6 +409,26 @@ def _version_hints(log: str, sources: dict[str, str]) -> list[str]:
     if "#version must" in log:
         hints.append("#version must be the first line of the shader (only comments and blank lines may come "
                      "before it): move #version 330 core above every #define and declaration")  # fmt: skip
+    return hints
+
+
+_INTERPOLATION = re.compile(r"vertex shader output `(\w+)' specifies (\w+) interpolation qualifier, but fragment "
+                            r"shader input specifies (\w+) interpolation qualifier")
+
+
+def _interpolation_hints(lines: list[str], fname: str, fdecl) -> list[str]:
+    """The fix of Mesa's "vertex shader output `x' specifies flat interpolation qualifier, but fragment shader input
+    specifies no interpolation qualifier" as a declaration of the fragment shader's (a teacher reviewer's student
+    left flat off flat.frag's input, a common slip, and was told to correct what the linker names)."""
+    hints = []
+    for line in lines:
+        if m := _INTERPOLATION.search(line):
+            name, theirs, ours = m.groups()
+            line_no, type_ = next(((d.line, d.type) for d in fdecl if d.storage == "in" and d.name == name), (None, "vec3"))
+            qualifier = "" if theirs in ("no", "smooth") else f"{theirs} "
+            hints.append(f"{fname}{f':{line_no}' if line_no else ''}: declare the input as the vertex shader "
+                         f"declares its output, {qualifier}in {type_} {name}; (the two must agree on "
+                         f"{theirs if theirs != 'no' else ours} interpolation)")  # fmt: skip
     return hints
 
 

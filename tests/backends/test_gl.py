@@ -345,6 +345,16 @@ def test_link_error_is_an_error(tmp_path):
     assert "at the line given" not in message
 
 
+def test_an_interpolation_qualifier_on_one_side_is_told_as_the_declaration_to_write(tmp_path):
+    """A teacher's student left flat off flat.frag's input: told only to correct what the linker names."""
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text()
+    assert "out vec2 vs_out_tex0;" in vert
+    message = _render_error(_submission(tmp_path, vert=vert.replace("out vec2 vs_out_tex0;", "flat out vec2 vs_out_tex0;")))
+    line = next(i for i, text in enumerate(REF_FRAG.splitlines(), 1) if text.startswith("in vec2 vs_out_tex0;"))
+    assert message.startswith(f"link error:\nphong.frag:{line}: declare the input as the vertex shader declares its "
+                              "output, flat in vec2 vs_out_tex0; (the two must agree on flat interpolation)"), message
+
+
 def test_input_never_written_by_the_vertex_shader(tmp_path):
     frag = REF_FRAG.replace("in vec2 vs_out_tex0;", "in vec2 vs_out_tex0;\nin vec3 vs_out_colour;").replace(
         "fs_out_col = vec4(", "fs_out_col = vec4(vs_out_colour + "
