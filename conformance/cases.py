@@ -431,6 +431,19 @@ def _surface(path, data):
         raise CaseError(path, "[object] scale", f"has a factor of {factor:.3g}: a GPU's float32 cannot square the "
                         "positions or normals it makes (factors from 1e-18 to 1e18)",
                         "use factors within 1e-18 to 1e18 (scale the scene instead)")  # fmt: skip
+    # the object's size, as small as the scale makes it: below MIN_EXTENT a port reviewer's sphere failed Mitsuba's
+    # outline (radius 1e-12) and made the reference's own lighting NaN (1e-30)
+    if kind == "plane":
+        extent, field = min(surface.size), "[object] size"
+    elif kind == "sphere":
+        extent, field = 2 * surface.radius, "[object] radius"
+    else:
+        extent, field = float(np.ptp(obj.positions, axis=0).max()), "[object] file"
+    if extent * small < MIN_EXTENT:
+        raise CaseError(path, field if extent < MIN_EXTENT else "[object] scale",
+                        f"makes the object {extent * small:.3g} across, below {MIN_EXTENT:g}: float32 arithmetic of "
+                        "the camera and the rays swamps an object that small",
+                        "scale the whole scene up (the object, the camera and the light alike give the same image)")  # fmt: skip
     axis = r.get("rotate_axis", np.array([0.0, 1.0, 0.0]))
     if not np.any(axis):
         raise CaseError(path, "[object] rotate_axis", "is the zero vector", "write rotate_axis = [0.0, 1.0, 0.0]")
@@ -485,6 +498,7 @@ def _light(path, data) -> Light:
 
 
 MAX_LIGHT = 1e37  # 3 terms x MAX_COEFFICIENT x 1e37 < 3.4e38
+MIN_EXTENT = 1e-9  # the smallest object, across (radius 1e-9 passed every backend, 1e-12 failed Mitsuba)
 
 
 def _texture(path, data):

@@ -105,6 +105,9 @@ def test_the_good_file_loads(tmp_path):
     # a port reviewer's: Mitsuba's NaN showed as black at 1e-40, and the reference's own float32 failed at 1e-46
     (edited("specular_power = 21.0", "specular_power = 1e-40"), r"\[material\] specular_power",
      r"1e-40 is below float32's smallest normal number \(1\.2e-38\).*Fix: give an exponent of 1e-6 or more"),
+    (edited("radius = 1.0", "radius = 1e-30"), r"\[object\] radius",
+     r"makes the object 2e-30 across, below 1e-09.*Fix: scale the whole scene up"),
+    (edited("stacks = 8", "stacks = 8\nscale = [1e-12, 1e-12, 1e-12]"), r"\[object\] scale", r"below 1e-09"),
     (edited("Ld = [0.8, 0.8, 0.8]", "Ld = [1e39, 0.0, 0.0]"), r"\[light\] Ld",
      r"beyond what float32 holds once lit.*Fix: give light colours of at most 1e\+37"),
     # a reviewer's: float32 cannot square these, and every backend failed them, the reference's float32 too
