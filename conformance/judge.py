@@ -157,9 +157,13 @@ _UNJUDGEABLE_FIXES = {
     "texel-boundary": "use larger texels, or the linear filter",
     "depth-tie": "move coincident or intersecting surfaces apart, or the near plane farther",
     "light-at-surface": "move the point light off the surface",
-    "clip-plane": "move the near or the far plane away from the object",
+    # a port reviewer's far / near of 1e12 was told to move the planes away, which makes it worse
+    "clip-plane": "keep the object well between the near and the far plane, and far / near small (below about "
+                  "1e6: float32 depth is coarse when it is large; raise near first)",
     "clip-sliver": "move the camera a little, so that no edge passes a corner of the image",
-    "degenerate": "remove the mesh's triangles of zero area (three corners on one line)",
+    # a port reviewer's plane 1e-4 wide, whose triangles have area 0.5 in object space, was told to remove them
+    "degenerate": "remove the mesh's triangles of zero area (three corners on one line), and show none so thin or so "
+                  "edge-on that its corners snap onto one line in the window (1/256 px)",
 }
 
 

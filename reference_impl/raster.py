@@ -251,7 +251,8 @@ def rasterize(clip: np.ndarray, triangles: np.ndarray, width: int, height: int, 
         raise TooManyFragments(f"the case cannot be judged: its edge band of {band:.3g} px (the rounding of the "
                                f"coordinates, error model item 8b) makes {counts.sum()} (triangle, pixel) pairs, more "
                                f"than {limit} ({MAX_PAIRS_PER_ELEMENT} per pixel and triangle). Fix the case: the "
-                               "scene nearer the origin, or larger triangles")  # fmt: skip
+                               "scene nearer the origin, the eye farther from the surface (the band grows as the view "
+                               "depth shrinks), or larger triangles")  # fmt: skip
     span_start = np.cumsum(counts) - counts  # index of each span's first pair
     Px0, Py = sp.first * SUBPIXEL + half, sp.row * SUBPIXEL + half  # the first pixel centre of each span
     pix0 = (height - 1 - sp.row) * width + sp.first  # its flat pixel index (rows counted from the top)

@@ -189,6 +189,6 @@ def test_a_surface_within_rounding_of_the_far_plane_is_dont_care(gap, masked):
         assert exp.coverage.sum() > 10_000
         if masked:
             assert np.all(at_plane == exp.coverage)
-            assert "don't-care (clip-plane" in cannot_judge(exp) and "move the near or the far plane" in cannot_judge(exp)
+            assert "don't-care (clip-plane" in cannot_judge(exp) and "far / near small" in cannot_judge(exp)
         else:
             assert not at_plane.any() and cannot_judge(exp) is None
