@@ -86,7 +86,8 @@ class Variant:
     flipped: bool = False
     mirrored: bool = False  # left and right swapped (x of gl_Position negated: a handedness flip)
     depth_reversed: bool = False  # z of gl_Position negated (or a GREATER depth test): the farthest fragment shows
-    uv_change: str = ""  # "v-flipped": (u, 1 - v); "swapped": (v, u)
+    uv_change: str = ""  # "v-flipped": (u, 1 - v); "swapped": (v, u); "half-texel": linear filtering without - 0.5
+    texels_srgb_decoded: bool = False  # the texels decoded from sRGB (an sRGB texture format for linear values)
     transposed_mvp: bool = False
     # a port's rasteriser (no GLSL shader can make these: shaders/mistakes/ has no folder for them)
     provoking_first: bool = False  # flat shading from the first vertex (Direct3D's, Vulkan's default)
@@ -109,8 +110,9 @@ class Variant:
     @property
     def in_glsl(self) -> bool:
         """Whether a GLSL shader can make this mistake (then shaders/mistakes/ID holds one)."""
-        return not (self.provoking_first or self.shifts_samples or self.filter_swapped
-                    or self.wrap_swapped or self.output_8bit or self.image_transposed)  # fmt: skip
+        return not (self.provoking_first or self.shifts_samples or self.filter_swapped or self.wrap_swapped
+                    or self.output_8bit or self.image_transposed or self.texels_srgb_decoded
+                    or self.uv_change == "half-texel")  # fmt: skip
 
 
 MISTAKES = [
@@ -264,6 +266,13 @@ MISTAKES = [
             "linear for nearest)", "filter as the case says (texture.filter): GL_NEAREST or GL_LINEAR, no mipmaps; a shader samples "
             "with texture(texImage, uv), since texelFetch reads one texel, unfiltered",
             filter_swapped=True, terms=()),
+    # a port reviewer's two texture slips, undiagnosed: an sRGB texture format, and bilinear weights from u W
+    Variant("texture-srgb-decoded", "the texels are decoded from sRGB (an sRGB texture format holding the case's "
+            "linear texels)", "upload the texels as linear values (GL_RGBA32F or GL_RGBA8, not GL_SRGB8_ALPHA8): the "
+            "case's texels are linear already", texels_srgb_decoded=True, terms=(), graded=False),
+    Variant("texture-half-texel", "linear filtering weighs the texels from u W instead of u W - 0.5: the texture "
+            "is moved by half a texel", "filter as GL_LINEAR does: x = u W - 0.5, texels floor(x) and floor(x) + 1, "
+            "weight fract(x) (texel centres at (i + 0.5) / W)", uv_change="half-texel", terms=(), graded=False),
     Variant("output-8bit", "the output is rounded to 8 bits (an 8-bit framebuffer or image, written out as floats)",
             "render into a float framebuffer and write the float values: 8 bits cannot hold the precision judged",
             output_8bit=True, terms=()),
@@ -510,6 +519,9 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
             texture = replace(texture, filter="nearest" if texture.filter == "linear" else "linear")
         if v.wrap_swapped:
             texture = replace(texture, wrap="clamp" if texture.wrap == "repeat" else "repeat")
+        if v.texels_srgb_decoded:
+            c = np.asarray(texture.texels, dtype=np.float64)
+            texture = replace(texture, texels=np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4))
 
         def texels():
             uv = interp(mesh.uvs, "uv")
@@ -517,10 +529,12 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
                 uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
             elif v.uv_change == "swapped":
                 uv = uv[:, ::-1]
+            elif v.uv_change == "half-texel" and texture.filter == "linear":  # x = u W: uv + 0.5 / W in GL's terms
+                uv = uv + 0.5 / np.array([texture.texels.shape[1], texture.texels.shape[0]])
             return tex.sample(texture, uv)
 
-        # every field of the Texture but its texels, which are the scene's (a variant that changed those would key them)
-        texel = shared(("texel", v.uv_change, texture.filter, texture.wrap), texels)
+        # every field of the Texture but its texels, which are the scene's unless decoded
+        texel = shared(("texel", v.uv_change, texture.filter, texture.wrap, v.texels_srgb_decoded), texels)
         colour = lighting + texel if v.texture_added else (lighting - untextured) * texel + untextured
     colour = shader_output(v, colour)  # the shader's colour: the harness clears the background itself
     image = np.tile(np.asarray(scene.background, float), (H * W, 1))

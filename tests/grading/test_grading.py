@@ -317,6 +317,8 @@ def test_pytest_plugin_stays_out_of_the_way(tmp_path):
                                                 ("half-pixel-shift-top-left", "02_diffuse_directional_plane"),
                                                 ("half-pixel-shift-x", "13_texture_modulation"),
                                                 ("half-pixel-shift-y", "05_sphere_phong"),
+                                                ("texture-srgb-decoded", "13_texture_modulation"),
+                                                ("texture-half-texel", "26_flat_translated_linear_texture"),
                                                 ("image-transposed", "05_sphere_phong"),
                                                 ("image-one-row-down", "05_sphere_phong"),
                                                 ("image-one-column-left", "02_diffuse_directional_plane"),
