@@ -275,7 +275,9 @@ def test_cases_found_by_stress_runs_conform(auto, case, kind):
     if kind == "mesh":
         exp = ray_caster_expectation(case.scene, exp, auto.world_coordinates, auto.watertight)
     unjudgeable = cannot_judge(exp, case.masked_share_cap, case.extra_tolerance)
-    if unjudgeable:  # the harness skips it too (a squashed sphere's analytic outline is all of it)
+    # the harness skips it too (a squashed sphere's analytic outline is all of it); but one too loose to tell a
+    # mistake (judge.SWAMPED_SHARE) must still bound the render: the error model's claim holds there too
+    if unjudgeable and "its tolerance is above 1/64" not in unjudgeable:
         pytest.skip(unjudgeable)
     verdict = judge(auto.render(case, kind).image, exp, case.masked_share_cap, case.extra_tolerance)
     assert verdict.status == "passed", verdict.summary()
