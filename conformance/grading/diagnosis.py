@@ -339,10 +339,15 @@ def diagnose_discarded(rendered: np.ndarray, expected: Expectation, background: 
             unlit &= ~np.any(np.abs(diffuse) > 1e-6, axis=-1)
         inside = int((failing & unlit).sum())
         if inside >= 0.9 * f and inside >= 0.9 * int(unlit.sum()) and n >= 0.25 * f:
-            return {"id": "discarded", "description": "the fragments the light does not reach (ndl <= 0) are "
-                    "discarded: they show the background, or the far side of the object behind them",
-                    "fix": "keep them: where ndl <= 0 only the diffuse and specular terms are 0, and the ambient term "
-                    "(times the texture) still lights the surface", "evidence": evidence}  # fmt: skip
+            # the far side shows through only where they are discarded; the background alone, also where the ambient
+            # term is left out of them (a teacher reviewer's ambient inside the ndl > 0 test had been told "discarded")
+            how = ("are discarded: the far side of the object behind them shows through" if n < 0.9 * f else
+                   "show the background colour: they are discarded, or their ambient term is left out (computed "
+                   "inside the ndl > 0 test)")  # fmt: skip
+            return {"id": "discarded", "description": f"the fragments the light does not reach (ndl <= 0) {how}",
+                    "fix": "light every fragment with the ambient term (times the texture): where ndl <= 0 only the "
+                    "diffuse and specular terms are 0, so no discard there, and the ambient term outside the test",
+                    "evidence": evidence}  # fmt: skip
     if n < 0.9 * f:
         return None
     return {"id": "discarded", "description": "pixels of the object show the background colour: the fragment shader "
