@@ -106,11 +106,12 @@ def _run(args) -> int:
     given_out = args.out  # its problem is told in the user's words
     # Absolute from here on: a port that changes the working directory (a renderer loading its assets) had the
     # whole output written under another folder (a port reviewer's went to /out, the summary naming the first).
-    given = {}
+    given = {}  # absolute -> as the user wrote it
     for option in ("cases", "shaders", "images", "out"):
-        if getattr(args, option):
-            given[str(Path(getattr(args, option)).absolute())] = getattr(args, option)
-            setattr(args, option, str(Path(getattr(args, option)).absolute()))
+        if value := getattr(args, option):
+            absolute = str(Path(value).absolute())
+            given[absolute] = value
+            setattr(args, option, absolute)
     said = _in_words_given(given)
     cases = _cases(args, said)
     if cases is None:

@@ -213,7 +213,7 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
                 "from uniform (the analytic expectation), a scene far from the origin, texture coordinates far from "
                 "[0, 1]")  # fmt: skip
     # the widest a display shows of each pixel's interval, either way (shown_tolerance)
-    shown = np.maximum(np.clip(e, 0.0, 1.0) - np.clip(e - tol, 0.0, 1.0), np.clip(e + tol, 0.0, 1.0) - np.clip(e, 0.0, 1.0))
+    shown = np.maximum(*_shown_interval(e, tol))
     swamped = float(np.mean(shown.max(axis=-1) > SWAMPED_TOLERANCE))
     if swamped > SWAMPED_SHARE:
         return (f"the case cannot be judged: its tolerance is above 1/64 (4 steps of an 8-bit display) on "
@@ -252,11 +252,15 @@ def shown_tolerance(r: np.ndarray, expected: Expectation, tolerance: np.ndarray)
     ``tol`` itself let an expected 98 689 +- 6.8 pass a rendered 0.25 (a port reviewer's light of 1e6: every
     judged pixel within a tolerance larger than the display's range). Within [0, 1] it is ``tol`` itself.
     """
-    e_raw = expected.image.astype(np.float64)
-    e = np.clip(e_raw, 0.0, 1.0)
-    below = e - np.clip(e_raw - tolerance, 0.0, 1.0)
-    above = np.clip(e_raw + tolerance, 0.0, 1.0) - e
-    return np.maximum(np.where(r < e, below, above), ABS_FLOOR)
+    e = expected.image.astype(np.float64)
+    below, above = _shown_interval(e, tolerance)
+    return np.maximum(np.where(r < np.clip(e, 0.0, 1.0), below, above), ABS_FLOOR)
+
+
+def _shown_interval(e: np.ndarray, tolerance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far below and above ``clip(e)`` the interval ``[e - tol, e + tol]`` reaches, clamped to [0, 1]."""
+    shown = np.clip(e, 0.0, 1.0)
+    return shown - np.clip(e - tolerance, 0.0, 1.0), np.clip(e + tolerance, 0.0, 1.0) - shown
 
 
 def outside_tolerance(rendered: np.ndarray, expected: Expectation, tolerance: np.ndarray) -> np.ndarray:

@@ -769,6 +769,12 @@ def _factor_said(term: str, factor: float, specular_power: float) -> str:
             "lab's model does not have, a vector that is not of unit length).")  # fmt: skip
 
 
+# The terms the diagnoses that are no Variant blame: none for what changes the whole output or places the object
+# elsewhere; the ambient term for fragments not drawn (the unlit ones it loses have no other light).
+_PSEUDO_MISTAKE_TERMS = {"output-curve": (), "output-capped": (), "outline": (), "negative-output": (),
+                         "discarded": ("ambient",)}
+
+
 def blamed_terms(diagnosis: dict) -> set[str] | None:
     """The lighting terms a failure is attributed to, or ``None`` when it spoils every one.
 
@@ -777,10 +783,7 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     """
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
-    named += [() for m in diagnosis.get("mistakes", []) if m["id"] in ("output-curve", "output-capped", "outline",
-                                                                       "negative-output")]
-    # a fragment not drawn loses its ambient light first: the unlit ones have nothing else
-    named += [("ambient",) for m in diagnosis.get("mistakes", []) if m["id"] == "discarded"]
+    named += [_PSEUDO_MISTAKE_TERMS[m["id"]] for m in diagnosis.get("mistakes", []) if m["id"] in _PSEUDO_MISTAKE_TERMS]
     if named:
         # Named together means the same image: the term-specific explanation is the one to act on.
         specific = [terms for terms in named if terms is not None]
