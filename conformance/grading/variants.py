@@ -43,6 +43,7 @@ class Variant:
     terms: tuple[str, ...] | None = None
     # lighting terms
     ambient: bool = True
+    ambient_guarded: bool = False  # the ambient term inside the ndl > 0 test: none where the light does not reach
     diffuse: bool = True
     specular: bool = True
     texture: bool = True
@@ -55,17 +56,20 @@ class Variant:
     texture_added: bool = False  # True: lighting + texel, not lighting * texel
     lighting_clamp: bool = False  # True: clamp(ambient + diffuse + specular, 0, 1) before the texture multiplies it
     ndl_guard: bool = True
+    guard_model_normal: bool = False  # the ndl > 0 guard taken on the untransformed normal, dot(toLight, vs_in_norm)
     specular_clamp: bool = True
     specular_abs: bool = False  # pow(abs(dot(e, r)), s): the highlight mirrored where e and r point apart
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
     view_sign: float = 1.0  # e = normalize(c - p); -1: normalize(p - c)
     view_normalize: bool = True  # False: e = c - p
+    view_from_origin: bool = False  # True: e = normalize(c), the eye position taken for a direction
     eye_from_view: bool = False  # c = view[3].xyz, the view matrix's translation (-R c), not the eye
     blinn: bool = False
     blinn_power_scale: float = 1.0  # Blinn-Phong's exponent as a multiple of specular_power
     light_direction_sign: float = -1.0  # l = -normalize(d); +1: normalize(d)
     light_direction_normalize: bool = True  # False: l = -d, as long as d is
     light_vector_normalize: bool = True  # point light, False: l = q - p, as long as the distance
+    light_from_origin: bool = False  # point light, True: l = normalize(q), the position taken for a direction
     reflect_light_normalize: bool = True  # False: reflect(-L, n) with L = q - p or -d unnormalised, ndl from l
     light_world: bool = False  # the light position goes through world as if it were the object's
     light_direction_world: bool = False  # the light direction goes through world as if it were a normal
@@ -76,6 +80,7 @@ class Variant:
     normal_through: str = "worldIT"  # worldIT | world | world_inverse | world_w1 | mvp | model (not transformed)
     normal_sign: float = 1.0  # -1: the normal points into the surface
     world_position: bool = True
+    clip_position: bool = False  # the position handed to the lighting is MVP's, (MVP * vec4(p, 1)).xyz, not world's
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
     flat_interpolated: bool = False  # the flat program interpolates its lighting (Gouraud's shaders, no flat qualifier)
@@ -118,6 +123,10 @@ class Variant:
 MISTAKES = [
     Variant("no-lighting", "no lighting at all: the texture only", "compute ambient + diffuse + specular and multiply the texture by it", lighting=False),
     Variant("missing-ambient", "the ambient term is missing", "add the ambient term La * Ka", ambient=False, terms=('ambient',)),
+    # a teacher reviewer's Gouraud shader with it was told only "the ambient term is wrong"
+    Variant("ambient-inside-guard", "the ambient term is added inside the ndl > 0 test: where the light does not "
+            "reach, the surface gets no light at all", "add the ambient term La * Ka everywhere, outside the ndl > 0 "
+            "test (only the highlight is guarded)", ambient_guarded=True, terms=('ambient',)),
     Variant("missing-diffuse", "the diffuse term is missing", "add the diffuse term Ld * Kd * clamp(dot(l, n), 0, 1)", diffuse=False, terms=('diffuse',)),
     Variant("missing-specular", "the specular term is missing", "add the specular term Ls * Ks * pow(clamp(dot(e, r), 0, 1), specular_power)", specular=False, terms=('specular',)),
     Variant("no-diffuse-clamp", "dot(l, n) is not clamped: light from behind darkens the surface", "clamp the diffuse factor: clamp(dot(l, n), 0, 1)", diffuse_clamp=False, terms=('diffuse',)),
@@ -152,6 +161,10 @@ MISTAKES = [
     Variant("srgb-output", "the output is gamma-encoded", "write linear values: no pow(colour, 1/2.2)", srgb="gamma", terms=()),
     Variant("srgb-curve-output", "the output is encoded with the sRGB curve (an sRGB framebuffer, or a port's "
             "display transform)", "write linear values: no sRGB encoding of the output", srgb="curve", terms=()),
+    # a teacher reviewer's student reused gl_Position's product: told only that the light vector is off
+    Variant("position-clip-space", "the position handed to the lighting is in clip space, (MVP * vec4(vs_in_pos, "
+            "1)).xyz, like gl_Position", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz; MVP's is "
+            "for gl_Position only", clip_position=True, terms=('diffuse', 'specular')),
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
     Variant("light-direction-sign", "the directional light is taken to point at the light", "light_dir is the direction the light travels: toLight = -normalize(light_dir)", light_direction_sign=1.0, terms=('diffuse', 'specular')),
     Variant("light-direction-not-normalized", "the directional light's direction is used without normalising it",
@@ -160,6 +173,19 @@ MISTAKES = [
     Variant("light-vector-not-normalized", "the point light's vector light_pos - position is used without normalising it",
             "normalise the light vector: toLight = normalize(light_pos - position)", light_vector_normalize=False,
             terms=('diffuse', 'specular')),
+    # plausible slips a teacher would expect: vectors from the origin, the guard on the attribute as it comes in
+    Variant("light-vector-from-origin", "the point light's vector is normalize(light_pos), the light's position "
+            "taken for a direction from the origin, not light_pos - position", "the light vector runs from the "
+            "surface to the light: toLight = normalize(light_pos - position)", light_from_origin=True,
+            terms=('diffuse', 'specular')),
+    Variant("view-vector-from-origin", "the view vector is normalize(eye_pos), the eye's position taken for a "
+            "direction from the origin, not eye_pos - position", "the view vector runs from the surface to the eye: "
+            "e = normalize(eye_pos - position)", view_from_origin=True, terms=('specular',)),
+    Variant("ndl-guard-model-normal", "the highlight's ndl > 0 guard is taken on the untransformed normal "
+            "(dot(toLight, vs_in_norm)), while the lighting uses the world-space one: a turned object loses its "
+            "highlight where the two disagree", "take the guard on the normal the lighting uses: ndl = dot(toLight, "
+            "normal) with normal = normalize((worldIT * vec4(vs_in_norm, 0)).xyz)", guard_model_normal=True,
+            terms=('specular',)),
     Variant("reflect-light-not-normalized", "the light vector reflected for the highlight is not normalised "
             "(light_pos - position, or -light_dir)", "reflect the normalised light vector: r = reflect(-toLight, n) "
             "with toLight = normalize(light_pos - position)", reflect_light_normalize=False, terms=('specular',)),
@@ -349,8 +375,10 @@ ADMISSIBLE = [
 ]  # fmt: skip
 
 
-def _lighting(scene: Scene, p, n, v: Variant):
+def _lighting(scene: Scene, p, n, v: Variant, model_normal=None):
     """The model at points ``p`` with normals ``n`` (already normalised as the variant does).
+
+    ``model_normal``: the untransformed normals, where ``v.guard_model_normal`` takes the guard on them.
 
     Returns the lighting and, of it, the light the texture does not multiply (``v.texture_ambient``,
     ``v.texture_specular``), both (N, 3).
@@ -368,20 +396,23 @@ def _lighting(scene: Scene, p, n, v: Variant):
         toLight = normalize(unnormalized) if v.light_direction_normalize else unnormalized
     else:
         q = np.asarray(light.position, float)
-        unnormalized = (scene.world[:3, :3] @ q + scene.world[:3, 3] if v.light_world else q) - p
+        q = scene.world[:3, :3] @ q + scene.world[:3, 3] if v.light_world else q
+        unnormalized = np.broadcast_to(q, (N, 3)) if v.light_from_origin else q - p
         toLight = normalize(unnormalized) if v.light_vector_normalize else unnormalized
     ndl = np.sum(toLight * n, axis=-1)
     di = np.clip(np.abs(ndl) if v.diffuse_abs else ndl, 0.0, 1.0) if v.diffuse_clamp else ndl
     total = np.zeros((N, 3))
     if v.ambient:
-        total = total + ambient_term(light.La, m.Ka)
+        ambient = ambient_term(light.La, m.Ka)
+        ambient = np.where((ndl > 0)[:, None], ambient, 0.0) if v.ambient_guarded else ambient
+        total = total + ambient
         if not v.texture_ambient:
-            untextured = untextured + ambient_term(light.La, m.Ka)
+            untextured = untextured + ambient
     if v.diffuse:
         total = total + diffuse_term(di, light.Ld, Kd)
     if v.specular:  # computed even with Ks = 0: NaN * 0 is still NaN, as on a GPU
         eye = view_matrix(scene.camera)[:3, 3] if v.eye_from_view else np.asarray(scene.camera.eye)
-        toEye = v.view_sign * (eye - p)
+        toEye = v.view_sign * (np.broadcast_to(eye, (N, 3)) if v.view_from_origin else eye - p)
         toEye = normalize(toEye) if v.view_normalize else toEye
         if v.blinn:
             x = np.sum(n * normalize(toLight + toEye), axis=-1)
@@ -393,7 +424,8 @@ def _lighting(scene: Scene, p, n, v: Variant):
         exponent = m.specular_power * (v.blinn_power_scale if v.blinn else 1.0)
         si = np.where(base < 0, np.nan, power(np.abs(base), exponent))  # the reference's own power
         if v.ndl_guard:
-            si = np.where(ndl > 0, si, 0.0)
+            guard = np.sum(toLight * model_normal, axis=-1) if v.guard_model_normal else ndl
+            si = np.where(guard > 0, si, 0.0)
         total = total + specular_term(si, light.Ls, Ks)
         if not v.texture_specular:
             untextured = untextured + specular_term(si, light.Ls, Ks)
@@ -416,6 +448,9 @@ def shader_output(v: Variant, colour: np.ndarray) -> np.ndarray:
 def _vertex_stage(scene: Scene, mesh, v: Variant):
     world = scene.world
     pos = mesh.positions @ world[:3, :3].T + world[:3, 3] if v.world_position else mesh.positions
+    if v.clip_position:  # gl_Position's x, y, z, before the division by w
+        mvp = mvp_matrix(scene)
+        pos = mesh.positions @ mvp[:3, :3].T + mvp[:3, 3]
     if v.normal_through == "worldIT":
         norm = mesh.normals @ normal_matrix(world)[:3, :3].T
     elif v.normal_through == "world":
@@ -506,9 +541,10 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         n = interp(norm, normal_key)
         if v.renormalize:
             n = shared(("unit", normal_key), lambda: normalize(n))
-        lighting, untextured = _lighting(scene, interp(pos, ("position", v.world_position)), n, v)
+        model_normal = interp(mesh.normals, ("normal", "model", 1.0, False)) if v.guard_model_normal else None
+        lighting, untextured = _lighting(scene, interp(pos, ("position", v.world_position, v.clip_position)), n, v, model_normal)
     else:
-        vertex = _lighting(scene, pos, normalize(norm) if v.lit_normal_normalize else norm, v)
+        vertex = _lighting(scene, pos, normalize(norm) if v.lit_normal_normalize else norm, v, mesh.normals)
         provoking = corners[:, 0 if v.provoking_first else 2]
         lighting, untextured = (np.einsum("nj,njk->nk", bary, a[corners]) if mode == "gouraud" else a[provoking]
                                 for a in vertex)  # fmt: skip
