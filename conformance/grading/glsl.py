@@ -498,10 +498,10 @@ def only_places_vertices(name: str, vertex_source: str, fragment_source: str) ->
     return False
 
 
-def output_location(source: str, name: str) -> int | None:
-    """The ``layout(location = N)`` an ``out`` variable ``name`` declares, or None where it declares none (or one
-    this cannot read: an expression). ``N`` may be a macro ``#define`` gives an integer. Statement by statement,
-    like :func:`declarations`: linear in the source."""
+def declared_location(source: str, name: str, storage: str = "out") -> int | None:
+    """The ``layout(location = N)`` a variable ``name`` of ``storage`` (``out``, ``in``) declares, or None where it
+    declares none (or one this cannot read: an expression). ``N`` may be a macro ``#define`` gives an integer.
+    Statement by statement, like :func:`declarations`: linear in the source."""
     comments_out = strip_comments(source)
     integer = r"(0[xX][0-9a-fA-F]+|\d+)[uU]?\b"  # GLSL's integer literals: 0x1 hexadecimal, 010 octal
     macros = dict(re.findall(r"(?m)^[ \t]*#[ \t]*define[ \t]+(\w+)[ \t]+([^\n]*?)[ \t]*$", comments_out))
@@ -519,7 +519,7 @@ def output_location(source: str, name: str) -> int | None:
     code = _without_directives(comments_out)
     declared = re.compile(rf"\b{re.escape(name)}\s*(?:\[[^\[\]]*\]\s*)?$")
     for statement in _DELIMITER.split(code):
-        if "layout" in statement and re.search(r"\bout\b", statement) and declared.search(statement):
+        if "layout" in statement and re.search(rf"\b{storage}\b", statement) and declared.search(statement):
             for qualifiers in re.findall(r"\blayout\s*\(([^()]*)\)", statement):
                 location = re.search(r"\blocation\s*=\s*([^,]*)", qualifiers)
                 if location:

@@ -16,6 +16,8 @@ PROFILE_DIR = Path(__file__).resolve().parent.parent.parent / "shaders" / "profi
 # role -> GLSL types the harness can bind it to. An attribute wider than the 3 (or 2) floats per vertex it is fed
 # gets the rest from (0, 0, 0, 1), as GL fills it: a vec4 position or normal has w = 1.
 ATTRIBUTE_TYPES = {"position": ("vec3", "vec4"), "normal": ("vec3", "vec4"), "texcoord": ("vec2", "vec3", "vec4")}
+# where the lab's program feeds each attribute (glBindAttribLocation before linking); the colour is read at 0
+ATTRIBUTE_LOCATIONS = {"position": 0, "normal": 1, "texcoord": 2}
 OUTPUT_TYPES = {"colour": ("vec4",)}
 # a vec4 uniform gets w = 1, or w = 0 for a direction
 UNIFORM_TYPES = {

@@ -624,6 +624,27 @@ def test_a_colour_output_at_another_location_is_an_error(tmp_path):
         at_zero.close()
 
 
+def test_an_attribute_at_another_location_than_the_labs_is_an_error(tmp_path):
+    """A teacher reviewer's layout(location = 1, 2, 3) on the three attributes scored 100 %: the harness binds them by
+    name, where the lab's program binds position, normal and texture coordinate to 0, 1 and 2, which the qualifier
+    overrides, and draws the normals as positions."""
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text()
+    moved = vert.replace("in vec3 vs_in_pos;", "layout(location = 1) in vec3 vs_in_pos;").replace(
+        "in vec3 vs_in_norm;", "layout(location = 0) in vec3 vs_in_norm;")  # fmt: skip
+    assert moved != vert
+    message = _render_error(_submission(tmp_path, vert=moved))
+    assert "phong.vert:5: in vs_in_pos is at location 1, and the lab's program feeds the position at location 0" in message
+    assert "there vs_in_pos would read the normals. Fix: layout(location = 0) in vec3 vs_in_pos;" in message
+    assert "in vs_in_norm is at location 0" in message and "would read the positions" in message
+    at_the_labs = moved.replace("location = 1", "location = 7").replace("location = 0", "location = 1").replace(
+        "location = 7", "location = 0")  # fmt: skip
+    backend = _backend(_submission(tmp_path, vert=at_the_labs, name="at-the-labs"))
+    try:
+        assert judge(backend.render(CASE, "mesh").image, mesh_expectation(CASE.scene)).status == "passed"
+    finally:
+        backend.close()
+
+
 def test_a_colour_output_never_written_is_an_error(tmp_path, reference_gl):
     """A teacher's shader declared fs_out_col and wrote outColor: Mesa put outColor where fs_out_col was, and it
     scored 100 %; a strict driver draws nothing. Warned of, another teacher's (the colour left in a local) was

@@ -3,9 +3,9 @@
 from conformance.grading.glsl import (
     compile_messages,
     declarations,
+    declared_location,
     names_in_code,
     only_places_vertices,
-    output_location,
     portability_warnings,
     uniform_block_members,
     unset_local_warnings,
@@ -153,8 +153,8 @@ def test_the_location_of_an_output_is_read_in_either_qualifier_order():
              "#define M 2\n#define L M\nlayout(location = L) out vec4 c;": 2,  # a diff reviewer's
              "#define L M\n#define M L\nlayout(location = L) out vec4 c;": None}  # fmt: skip
     for source, location in cases.items():
-        assert output_location(source, "c") == location, source
-    assert output_location("layout(x) out " + "out " * 20_000 + "vec4 c;", "c") is None  # linear, not 35 s
+        assert declared_location(source, "c") == location, source
+    assert declared_location("layout(x) out " + "out " * 20_000 + "vec4 c;", "c") is None  # linear, not 35 s
 
 
 def test_a_local_read_where_it_may_have_no_value_is_warned_of():
