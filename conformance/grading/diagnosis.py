@@ -85,7 +85,9 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
             if overlap >= 0.5:
                 candidates.append((1.0 - overlap, mistake, {"nan_pixels": int(broken.sum()), "nan_overlap": overlap}, M))
             continue
-        if could_tell is not None and np.any(np.abs(M - E) > tolerance):
+        if not np.any(np.abs(M - E) > tolerance):  # the case cannot tell this mistake: it explains no failure
+            continue  # (a teacher reviewer's near miss on case 12 had been named 15 mistakes that leave it as it is)
+        if could_tell is not None:
             could_tell.append(mistake.id)
         diff = np.abs(R - M)
         err_m = float(diff[seen].mean())
@@ -750,6 +752,36 @@ def fit_light_channel(submission_term: np.ndarray, reference_term: np.ndarray, r
     return [k for k in range(3) if all(abs(m / (colour[k] / colour[c]) - 1) < 0.02 for c, m in enumerate(medians))]
 
 
+def fit_other_light(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged, light,
+                    term: str) -> str | None:  # fmt: skip
+    """The other light colour (``La``, ``Ld`` or ``Ls``) the submission's ``term`` is written with, if it is one.
+
+    A term is linear in its light's colour, so one written with another light (a teacher reviewer's ambient
+    ``Ka * Ld``, a specular ``Ld * Ks``) is ``L'[c] / L[c]`` times the model's in channel ``c``. Each channel's
+    median ratio (as :func:`fit_light_channel`) within 2 % of it; a light of the same colour cannot be told.
+    Tried before the channel and factor fits, which it would otherwise meet by chance (``Ka * Ld`` had been told
+    "La.g", case 01's Ld being its La's green; a diffuse ``La * Kd`` "0.667 times the model's").
+    """
+    own = np.asarray(getattr(light, _LIGHT_COLOURS[term][0]), dtype=np.float64)
+    if own.min() <= 0:
+        return None
+    use = _unclipped(rendered, judged)
+    medians = [_steady_ratio(submission_term[use][:, c], reference_term[use][:, c]) for c in range(3)]
+    if None in medians:
+        return None
+    for name in ("La", "Ld", "Ls"):
+        colour = np.asarray(getattr(light, name), dtype=np.float64)
+        if name != _LIGHT_COLOURS[term][0] and not np.allclose(colour, own, rtol=0.02) and all(
+                abs(m / (colour[c] / own[c]) - 1) < 0.02 for c, m in enumerate(medians)):  # fmt: skip
+            return name
+    return None
+
+
+def _other_light_said(term: str, other: str) -> str:
+    light, coefficient = _LIGHT_COLOURS[term]
+    return f"The {term} light is {other} * {coefficient}: it is {light} * {coefficient}, the {term} light's own colour."
+
+
 def _light_channel_said(term: str, channels: list[int]) -> str:
     light, coefficient = _LIGHT_COLOURS[term]
     which = " or ".join(f"{light}.{'rgb'[k]}" for k in channels)
@@ -836,6 +868,10 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
                 "trigonometric function, which GLSL lets be off by 2^-11), and so does a small change of the "
                 "model that this case barely shows (a vector interpolated where the lab computes it per "
                 "fragment): compare the shaders with the lab's, and look at the other failing cases.")  # fmt: skip
+    if terms and all(str(status) == "unknown (NaN output)" for status in terms.values()):
+        # a teacher reviewer's NaN stripes had this beside "NaN or infinite output at 733 pixels": "differs" said
+        return ("No known mistake makes NaN or infinity at these pixels: look for a division by 0, normalize() of "
+                "a zero vector, pow() of a negative base, or sqrt() or log() of a negative value.")
     return "The image differs from the expected one, but no single known mistake or term explains it."
 
 
@@ -1003,9 +1039,18 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         power = fit_specular_power(case.scene, *contributions["specular"], judged, expected)
         if power is not None:
             found["specular_power"] = {"case": float(case.scene.material.specular_power), "fitted": power}
+    other_lights = {}
+    for term, status in terms.items() if not mistakes and not texture_only else ():
+        if status == "wrong" and term in contributions and (
+                found_light := fit_other_light(*contributions[term], rendered, judged, case.scene.light, term)):
+            other_lights[term] = found_light
+    if other_lights:
+        found["other_light"] = other_lights
+        notes += [_other_light_said(t, light) for t, light in other_lights.items()]
+        found["notes"] = notes
     channels = {}
     for term, status in terms.items() if not mistakes and not texture_only else ():
-        if status == "wrong" and term in contributions:
+        if status == "wrong" and term in contributions and term not in other_lights:
             light = getattr(case.scene.light, _LIGHT_COLOURS[term][0])
             if found_channels := fit_light_channel(*contributions[term], rendered, judged, light):
                 channels[term] = found_channels
@@ -1017,7 +1062,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     # untextured cases only: a texture varies a term that is the same everywhere without it (a plane under a
     # directional light), and any wrong value of it would fit
     for term, status in terms.items() if not mistakes and not texture_only and case.scene.texture.is_white else ():
-        if status == "wrong" and term in contributions and term not in channels and not (
+        if status == "wrong" and term in contributions and term not in channels and term not in other_lights and not (
                 term == "specular" and "specular_power" in found):  # fmt: skip
             factor = fit_term_factor(*contributions[term], rendered, judged)
             if factor is not None:

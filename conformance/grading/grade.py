@@ -225,8 +225,12 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     normal_matrix = unused("worldIT", declared=True)
     if normal_matrix and terms.get("diffuse") in ("missing", "wrong") and "diffuse" not in absent:
         # a reviewer's normal through inverse(transpose(view * world)) was told to check the light vector
-        notes.append(f"The shaders declare {normal_matrix} but never use it: normals go to world space through it, "
-                     f"n = ({normal_matrix} * vec4(vs_in_norm, 0)).xyz.")
+        # by its file: a teacher reviewer's Gouraud and flat shaders skipped it, and "the shaders" read as all of them
+        files = sorted({m.group(1) for w in warnings if (m := re.match(rf"([^:\s]+):\d+: uniform {re.escape(normal_matrix)} ", w))})
+        who = f"{' and '.join(files)} declare{'s' if len(files) == 1 else ''}" if files else "The shaders declare"
+        uses = "uses" if len(files) == 1 else "use"
+        notes.append(f"{who} {normal_matrix} but never {uses} it: normals go to world space "
+                     f"through it, n = ({normal_matrix} * vec4(vs_in_norm, 0)).xyz.")
     named = {m["id"] for m in mistakes}
     explained = set().union(*({"ambient", "diffuse", "specular"} if spoils.get(i) is None else set(spoils[i])
                               for i in named if i in spoils))  # fmt: skip

@@ -1124,7 +1124,7 @@ def test_a_normal_matrix_the_shaders_never_read_is_said_where_the_diffuse_term_i
     unused = {"warnings": ["phong.vert:9: uniform worldIT is declared but unused (the compiler removed it)"]}
     diagnosis = {"mistakes": [], "terms": {"ambient": "ok", "diffuse": "wrong", "specular": "wrong"}, "sentence": "old"}
     told = _what_the_shaders_use(case, diagnosis, unused, elte, {"worldIT", "MVP", "world"})
-    assert told["sentence"].endswith("The shaders declare worldIT but never use it: normals go to world space "
+    assert told["sentence"].endswith("phong.vert declares worldIT but never uses it: normals go to world space "
                                      "through it, n = (worldIT * vec4(vs_in_norm, 0)).xyz.")  # fmt: skip
     specular_only = {**diagnosis, "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}}
     assert "worldIT" not in _what_the_shaders_use(case, specular_only, unused, elte, {"worldIT"})["sentence"]
@@ -1405,6 +1405,63 @@ def test_a_light_channel_two_channels_share_is_told_as_either():
     assert fit_light_channel(sub, ref, sub, judged, light) == [0, 1]
     assert fit_light_channel(ref * 0.5, ref, ref * 0.5, judged, light) == []  # a factor, not a channel
     assert fit_light_channel(sub, ref, sub, judged, np.array([0.8, 0.8, 0.8])) == []  # grey: any channel is it
+
+
+def test_a_term_written_with_another_lights_colour_is_told_which():
+    """A teacher reviewer's ambient Ka * Ld was told "La.g" (case 01's Ld is its La's green) and a diffuse La * Kd
+    "0.667 times the model's"; the other light colour is tried first, and a light of the same colour is not told."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from conformance.grading.diagnosis import fit_other_light
+
+    rng = np.random.default_rng(2)
+    ref = rng.uniform(0.05, 0.5, (2000, 3))
+    judged = np.ones(2000, bool)
+    light = SimpleNamespace(La=np.array([0.5, 0.4, 0.3]), Ld=np.array([0.8, 0.8, 0.8]), Ls=np.array([1.0, 1.0, 1.0]))
+    sub = ref * (light.Ld / light.La)
+    assert fit_other_light(sub, ref, sub, judged, light, "ambient") == "Ld"
+    assert fit_other_light(ref * (light.Ls / light.Ld), ref, ref, judged, light, "diffuse") == "Ls"
+    assert fit_other_light(ref * 0.5, ref, ref * 0.5, judged, light, "ambient") is None  # a factor, no light's
+    assert fit_other_light(ref * rng.uniform(1.5, 2.5, ref.shape), ref, ref, judged, light, "ambient") is None
+    same = SimpleNamespace(La=light.Ld, Ld=light.Ld, Ls=light.Ls)
+    assert fit_other_light(ref, ref, ref, judged, same, "ambient") is None  # Ld is La: nothing to tell
+
+
+def test_nan_output_no_mistake_makes_is_told_where_to_look():
+    """A teacher reviewer's NaN stripes were an error "NaN or infinite output at 733 pixels" whose diagnosis also
+    said "The image differs from the expected one, but no single known mistake or term explains it"."""
+    from conformance.grading.diagnosis import sentence
+
+    unknown = dict.fromkeys(("ambient", "diffuse", "specular"), "unknown (NaN output)")
+    assert sentence([], unknown).startswith("No known mistake makes NaN or infinity at these pixels: look for a division")
+    assert sentence([], dict.fromkeys(unknown, "ok")).startswith("The image differs from the expected one")
+
+
+def test_a_mistake_the_case_cannot_tell_explains_no_failure():
+    """A teacher reviewer's near miss on case 12 (the view and light vectors normalised per vertex) was named 15
+    mistakes, among them no-texture and provoking-first, which leave case 12 as the lab's: its grading expectation is
+    the middle of the admissible range, and the lab's image nearer the render than that middle."""
+    import numpy as np
+
+    from conformance.cases import load_case
+    from conformance.grading.diagnosis import diagnose_mistakes, mistake_shows
+    from conformance.grading.variants import MISTAKES, Variant, grading_expectation, render_variant
+    from reference_impl.expectation import mesh_expectation
+
+    case = load_case(ROOT / "cases" / "12_nonuniform_scale.toml")
+    expected = grading_expectation(case.scene, mesh_expectation(case.scene))
+    exact = mesh_expectation(case.scene)
+    rendered = render_variant(case.scene, Variant("lab", "the lab's solution"))
+    # a near miss: where the admissible range is widest, just beyond it on the lab's side
+    away = np.sign(rendered - expected.image)
+    wide = (expected.mask == 0) & (np.abs(rendered - expected.image).max(axis=-1) > 1e-4)
+    rendered[wide] += 3 * away[wide] * exact.tolerance[wide]
+    named = {m["id"] for m in diagnose_mistakes(case, rendered, expected, graded=True)}
+    by_id = {m.id: m for m in MISTAKES}
+    assert all(mistake_shows(case, by_id[i], expected) for i in named), named
+    assert not {"no-texture", "provoking-first", "texture-v-flipped"} & named
 
 
 def test_a_background_off_by_less_than_a_step_is_output_precision_only_where_it_is_a_rounding():
