@@ -75,6 +75,8 @@ class Variant:
     light_direction_world: bool = False  # the light direction goes through world as if it were a normal
     # vertex stage
     renormalize: bool = True  # normalise the interpolated normal
+    unnormalized_in: str = ""  # "diffuse" or "specular": that term alone takes the interpolated normal unnormalised
+    vectors_per_vertex: bool = False  # toLight and toEye normalised per vertex, interpolated, normalised again
     vertex_normalize: bool = False  # normalise it in the vertex shader too
     lit_normal_normalize: bool = True  # Gouraud and flat: normalise the transformed normal before lighting
     normal_through: str = "worldIT"  # worldIT | world | world_inverse | world_w1 | mvp | model (not transformed)
@@ -136,6 +138,19 @@ MISTAKES = [
     Variant("vertex-normal-not-normalized", "the vertex shader lights with the transformed normal unnormalised",
             "normalize((worldIT * vec4(vs_in_norm, 0)).xyz) before lighting", lit_normal_normalize=False,
             terms=('diffuse', 'specular')),
+    # a teacher reviewer's normalize(vs_out_norm) in one term and the raw vs_out_norm in the other
+    Variant("normal-not-normalized-specular", "the highlight reflects about the interpolated normal unnormalised "
+            "(the diffuse term normalises it)", "normalise the interpolated normal once and use it in every term: "
+            "n = normalize(vs_out_norm), r = reflect(-toLight, n)", unnormalized_in="specular", terms=('specular',)),
+    Variant("normal-not-normalized-diffuse", "the diffuse term takes the interpolated normal unnormalised (the "
+            "highlight normalises it)", "normalise the interpolated normal once and use it in every term: "
+            "n = normalize(vs_out_norm), ndl = dot(toLight, n)", unnormalized_in="diffuse",
+            terms=('diffuse',)),
+    # a teacher reviewer's: unit vectors per vertex interpolate to shorter, turned ones (unnormalised ones would not)
+    Variant("vectors-normalized-per-vertex", "the light and view vectors are normalised in the vertex shader and "
+            "interpolated: the interpolation of unit vectors is not the unit vector of the interpolated position",
+            "hand on the position (or the unnormalised light_pos - position and eye_pos - position, which interpolate "
+            "exactly) and normalise per fragment", vectors_per_vertex=True, terms=('diffuse', 'specular')),
     Variant("normal-world-matrix", "normals go through world instead of inverse(transpose(world))", "transform normals with worldIT = inverse(transpose(world))", normal_through="world", terms=('diffuse', 'specular')),
     Variant("normal-not-transformed", "the normal is used as the vertex gives it, in model space",
             "transform the normal to world space: (worldIT * vec4(vs_in_norm, 0)).xyz", normal_through="model",
@@ -375,10 +390,12 @@ ADMISSIBLE = [
 ]  # fmt: skip
 
 
-def _lighting(scene: Scene, p, n, v: Variant, model_normal=None):
+def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal=None, vectors=None):
     """The model at points ``p`` with normals ``n`` (already normalised as the variant does).
 
-    ``model_normal``: the untransformed normals, where ``v.guard_model_normal`` takes the guard on them.
+    ``model_normal``: the untransformed normals, where ``v.guard_model_normal`` takes the guard on them;
+    ``specular_normal``: the normal the highlight reflects about, where it is not ``n``; ``vectors``: the unit
+    ``(toLight, toEye)`` where they are not computed from ``p`` (interpolated, ``v.vectors_per_vertex``).
 
     Returns the lighting and, of it, the light the texture does not multiply (``v.texture_ambient``,
     ``v.texture_specular``), both (N, 3).
@@ -399,6 +416,8 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None):
         q = scene.world[:3, :3] @ q + scene.world[:3, 3] if v.light_world else q
         unnormalized = np.broadcast_to(q, (N, 3)) if v.light_from_origin else q - p
         toLight = normalize(unnormalized) if v.light_vector_normalize else unnormalized
+    if vectors is not None:
+        toLight = vectors[0]
     ndl = np.sum(toLight * n, axis=-1)
     di = np.clip(np.abs(ndl) if v.diffuse_abs else ndl, 0.0, 1.0) if v.diffuse_clamp else ndl
     total = np.zeros((N, 3))
@@ -414,6 +433,8 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None):
         eye = view_matrix(scene.camera)[:3, 3] if v.eye_from_view else np.asarray(scene.camera.eye)
         toEye = v.view_sign * (np.broadcast_to(eye, (N, 3)) if v.view_from_origin else eye - p)
         toEye = normalize(toEye) if v.view_normalize else toEye
+        toEye = toEye if vectors is None else vectors[1]
+        n = n if specular_normal is None else specular_normal
         if v.blinn:
             x = np.sum(n * normalize(toLight + toEye), axis=-1)
         else:
@@ -538,11 +559,24 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     mode = "phong" if v.per_pixel and mode == "gouraud" else mode
     mode = "gouraud" if v.flat_interpolated and mode == "flat" else mode
     if mode == "phong":
-        n = interp(norm, normal_key)
+        raw = n = interp(norm, normal_key)
         if v.renormalize:
-            n = shared(("unit", normal_key), lambda: normalize(n))
+            n = shared(("unit", normal_key), lambda: normalize(raw))
         model_normal = interp(mesh.normals, ("normal", "model", 1.0, False)) if v.guard_model_normal else None
-        lighting, untextured = _lighting(scene, interp(pos, ("position", v.world_position, v.clip_position)), n, v, model_normal)
+        specular_normal = None
+        if v.unnormalized_in == "specular":
+            specular_normal = raw
+        elif v.unnormalized_in == "diffuse":
+            n, specular_normal = raw, n
+        vectors = None
+        if v.vectors_per_vertex:  # the vertex shader's unit vectors, interpolated and normalised per fragment
+            light = scene.light
+            to_light = (np.broadcast_to(-normalize(np.asarray(light.direction, float)), pos.shape)
+                        if light.kind == "directional" else normalize(np.asarray(light.position, float) - pos))  # fmt: skip
+            vectors = (normalize(np.einsum("nj,njk->nk", bary, to_light[corners])),
+                       normalize(np.einsum("nj,njk->nk", bary, normalize(np.asarray(scene.camera.eye, float) - pos)[corners])))  # fmt: skip
+        position = interp(pos, ("position", v.world_position, v.clip_position))
+        lighting, untextured = _lighting(scene, position, n, v, model_normal, specular_normal, vectors)
     else:
         vertex = _lighting(scene, pos, normalize(norm) if v.lit_normal_normalize else norm, v, mesh.normals)
         provoking = corners[:, 0 if v.provoking_first else 2]
