@@ -713,6 +713,20 @@ def fit_term_factor(submission_term: np.ndarray, reference_term: np.ndarray, ren
     return None if median is None or abs(median - 1) < 0.02 else median
 
 
+def _whole_lighting_factor(terms: dict, contributions: dict, factors: dict, rendered, judged) -> float | None:
+    """The factor every wrong term is of the model's, where there are two such terms at least, each one factor
+    everywhere (a term the same everywhere, the ambient, too: :func:`_steady_ratio`) and the same to 2 %, and no
+    term is right."""
+    wrong = [t for t, status in terms.items() if status == "wrong" and t in contributions]
+    if len(wrong) < 2 or any(status == "ok" for status in terms.values()):
+        return None
+    use = _unclipped(rendered, judged)
+    ratios = [factors.get(t) or _steady_ratio(contributions[t][0][use], contributions[t][1][use]) for t in wrong]
+    if None in ratios or max(ratios) > 1.02 * min(ratios):
+        return None
+    return float(np.median(ratios))
+
+
 def _unclipped(rendered: np.ndarray, judged: np.ndarray) -> np.ndarray:
     """The judged pixels whose render is not clipped at 1 in any channel (a ratio there says nothing)."""
     return judged & ~np.any(np.asarray(rendered, dtype=np.float64) >= 0.999, axis=-1)
@@ -1069,7 +1083,13 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
                 factors[term] = factor
     if factors:
         found["term_factors"] = factors
-        notes += [_factor_said(t, f, float(case.scene.material.specular_power)) for t, f in factors.items()]
+        whole = _whole_lighting_factor(terms, contributions, factors, rendered, judged)
+        if whole is not None:  # a teacher reviewer's (ambient + diffuse + specular) / 3.0 was told term by term
+            found["lighting_factor"] = whole
+            notes.append(f"The whole lighting is {whole:.3g} times the model's, every term alike: look for what "
+                         "scales the sum (a factor or a division on ambient + diffuse + specular, or on the output).")
+        else:
+            notes += [_factor_said(t, f, float(case.scene.material.specular_power)) for t, f in factors.items()]
         found["notes"] = notes
     said = [] if texture_only else [sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))]
     lead = []

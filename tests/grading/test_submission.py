@@ -1429,6 +1429,25 @@ def test_a_term_written_with_another_lights_colour_is_told_which():
     assert fit_other_light(ref, ref, ref, judged, same, "ambient") is None  # Ld is La: nothing to tell
 
 
+def test_every_term_one_factor_off_is_told_as_the_whole_lightings():
+    """A teacher reviewer's (ambient + diffuse + specular) / 3.0 was told the diffuse and the specular light 0.333
+    times the model's, the ambient only wrong (a term the same everywhere gets no factor of its own)."""
+    import numpy as np
+
+    from conformance.grading.diagnosis import _whole_lighting_factor
+
+    rng = np.random.default_rng(3)
+    judged = np.ones(500, bool)
+    ambient, diffuse = np.full((500, 3), 0.05), rng.uniform(0.05, 0.6, (500, 3))
+    third = {"ambient": (ambient / 3, ambient), "diffuse": (diffuse / 3, diffuse)}
+    wrong = {"ambient": "wrong", "diffuse": "wrong", "specular": "not in case"}
+    rendered = (ambient + diffuse) / 3
+    assert abs(_whole_lighting_factor(wrong, third, {"diffuse": 1 / 3}, rendered, judged) - 1 / 3) < 1e-9
+    ambient_right = {**third, "ambient": (ambient, ambient)}
+    assert _whole_lighting_factor(wrong, ambient_right, {"diffuse": 1 / 3}, rendered, judged) is None
+    assert _whole_lighting_factor({**wrong, "ambient": "ok"}, third, {"diffuse": 1 / 3}, rendered, judged) is None
+
+
 def test_nan_output_no_mistake_makes_is_told_where_to_look():
     """A teacher reviewer's NaN stripes were an error "NaN or infinite output at 733 pixels" whose diagnosis also
     said "The image differs from the expected one, but no single known mistake or term explains it"."""
