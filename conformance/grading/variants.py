@@ -530,6 +530,16 @@ class _Shared:
 _shared = _Shared()
 
 
+def _unit_vectors(scene: Scene, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lab's ``toLight`` and ``toEye`` at points ``p``, (N, 3) each."""
+    light = scene.light
+    if light.kind == "directional":
+        to_light = np.broadcast_to(-normalize(np.asarray(light.direction, float)), p.shape)
+    else:
+        to_light = normalize(np.asarray(light.position, float) - p)
+    return to_light, normalize(np.asarray(scene.camera.eye, float) - p)
+
+
 def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     """The image a shader written as ``v`` renders, rasterised exactly like the reference.
 
@@ -570,11 +580,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
             n, specular_normal = raw, n
         vectors = None
         if v.vectors_per_vertex:  # the vertex shader's unit vectors, interpolated and normalised per fragment
-            light = scene.light
-            to_light = (np.broadcast_to(-normalize(np.asarray(light.direction, float)), pos.shape)
-                        if light.kind == "directional" else normalize(np.asarray(light.position, float) - pos))  # fmt: skip
-            vectors = (normalize(np.einsum("nj,njk->nk", bary, to_light[corners])),
-                       normalize(np.einsum("nj,njk->nk", bary, normalize(np.asarray(scene.camera.eye, float) - pos)[corners])))  # fmt: skip
+            vectors = tuple(normalize(np.einsum("nj,njk->nk", bary, a[corners])) for a in _unit_vectors(scene, pos))
         position = interp(pos, ("position", v.world_position, v.clip_position))
         lighting, untextured = _lighting(scene, position, n, v, model_normal, specular_normal, vectors)
     else:
