@@ -30,7 +30,7 @@ from conformance.grading.glsl import (
     uniform_block_members,
     unset_local_warnings,
 )
-from conformance.grading.profiles import ATTRIBUTE_LOCATIONS, ATTRIBUTE_TYPES, OUTPUT_TYPES, UNIFORM_TYPES, Profile
+from conformance.grading.profiles import ATTRIBUTE_TYPES, OUTPUT_TYPES, UNIFORM_TYPES, Profile
 from reference_impl.camera import projection_matrix, view_matrix
 from reference_impl.expectation import drawn_mesh
 from reference_impl.geometry import normal_matrix
@@ -201,18 +201,19 @@ class BoundProgram:
                 f"{vname}: no active vertex position attribute ({' or '.join(profile.attributes['position'])}). "
                 f"Fix: declare `in vec3 {profile.attributes['position'][0]};` and use it for gl_Position{also}"
             )
-        for role, name in self.attributes.items():  # a teacher reviewer's locations 1, 2, 3 had scored 100 %
+        fed = profile.attribute_locations  # a teacher reviewer's locations 1, 2, 3 had scored 100 %
+        words = {"position": "position", "normal": "normal", "texcoord": "texture coordinate"}
+        for role, name in self.attributes.items():
             location = declared_location(pair.vertex_source, name, "in")
-            if location not in (None, ATTRIBUTE_LOCATIONS[role]):
+            if role in fed and location not in (None, fed[role]):
                 d = next(d for d in vdecl if d.storage == "in" and d.name == name)
-                fed = next((r for r, at in ATTRIBUTE_LOCATIONS.items() if at == location), None)
-                reads = {"position": "the positions", "normal": "the normals", "texcoord": "the texture coordinates",
-                         None: "no buffer (a constant)"}[fed]  # fmt: skip
-                errors.append(f"{vname}:{d.line}: in {name} is at location {location}, and the lab's program feeds the "
-                              f"{role} at location {ATTRIBUTE_LOCATIONS[role]} (it binds position, normal and texture "
-                              "coordinate to 0, 1 and 2 before linking, which a layout qualifier overrides): there "
-                              f"{name} would read {reads}. Fix: layout(location = {ATTRIBUTE_LOCATIONS[role]}) "
-                              f"in {d.type} {name}; (or no layout qualifier)")  # fmt: skip
+                there = next((r for r, at in fed.items() if at == location), None)
+                reads = f"the {words[there]}s" if there else "no buffer (a constant)"
+                errors.append(f"{vname}:{d.line}: in {name} is at location {location}, and the program feeds the "
+                              f"{words[role]} at location {fed[role]} (the profile's [attribute_locations]: the lab "
+                              "binds them before linking, which a layout qualifier overrides): there "
+                              f"{name} would read {reads}. Fix: layout(location = {fed[role]}) in {d.type} {name}; "
+                              "(or no layout qualifier)")  # fmt: skip
         # Roles the code reads from a uniform block (a UBO), which the harness does not bind: a teacher's std140 block
         # of the colours was told "no uniform for Ka"; a member the code never reads is only a leftover.
         blocks = {name: (file, block, line) for file, source in ((vname, pair.vertex_source), (fname, pair.fragment_source))

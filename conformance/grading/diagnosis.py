@@ -713,16 +713,18 @@ def fit_term_factor(submission_term: np.ndarray, reference_term: np.ndarray, ren
     return None if median is None or abs(median - 1) < 0.02 else median
 
 
-def _whole_lighting_factor(terms: dict, contributions: dict, factors: dict, rendered, judged) -> float | None:
-    """The factor every wrong term is of the model's, where there are two such terms at least, each one factor
-    everywhere (a term the same everywhere, the ambient, too: :func:`_steady_ratio`) and the same to 2 %, and no
-    term is right."""
+def _whole_lighting_factor(terms: dict, contributions: dict, rendered, judged) -> float | None:
+    """The factor every term is of the model's, where two terms at least are wrong and none is right or missing,
+    each is one factor everywhere (:func:`_steady_ratio`: the ambient too, which is the same everywhere), the same to
+    2 %, and one of them varies enough for :func:`fit_term_factor` to fit it."""
     wrong = [t for t, status in terms.items() if status == "wrong" and t in contributions]
-    if len(wrong) < 2 or any(status == "ok" for status in terms.values()):
+    if len(wrong) < 2 or any(status in ("ok", "missing") for status in terms.values()):
         return None
     use = _unclipped(rendered, judged)
-    ratios = [factors.get(t) or _steady_ratio(contributions[t][0][use], contributions[t][1][use]) for t in wrong]
-    if None in ratios or max(ratios) > 1.02 * min(ratios):
+    ratios = [_steady_ratio(contributions[t][0][use], contributions[t][1][use]) for t in wrong]
+    if None in ratios or max(ratios) > 1.02 * min(ratios) or abs(np.median(ratios) - 1) < 0.02:
+        return None
+    if all(fit_term_factor(*contributions[t], rendered, judged) is None for t in wrong):
         return None
     return float(np.median(ratios))
 
@@ -767,43 +769,50 @@ def fit_light_channel(submission_term: np.ndarray, reference_term: np.ndarray, r
 
 
 def fit_other_light(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged, light,
-                    term: str) -> str | None:  # fmt: skip
-    """The other light colour (``La``, ``Ld`` or ``Ls``) the submission's ``term`` is written with, if it is one.
+                    term: str) -> list[str]:  # fmt: skip
+    """The other light colours (``La``, ``Ld``, ``Ls``) the submission's ``term`` may be written with: each whose
+    ratio to the term's own light is the term's, channel by channel.
 
     A term is linear in its light's colour, so one written with another light (a teacher reviewer's ambient
-    ``Ka * Ld``, a specular ``Ld * Ks``) is ``L'[c] / L[c]`` times the model's in channel ``c``. Each channel's
-    median ratio (as :func:`fit_light_channel`) within 2 % of it; a light of the same colour cannot be told.
-    Tried before the channel and factor fits, which it would otherwise meet by chance (``Ka * Ld`` had been told
-    "La.g", case 01's Ld being its La's green; a diffuse ``La * Kd`` "0.667 times the model's").
+    ``Ka * Ld``, a specular ``Ld * Ks``) is ``L'[c] / L[c]`` times the model's in channel ``c``: each channel's
+    median ratio (as :func:`fit_light_channel`) within 2 % of it. Only a ratio that differs between the channels
+    tells a light (one that does not is any factor: :func:`_factor_said` names it), and a light of (1, 1, 1) is
+    the light left out as well (a diff reviewer's). Tried before the channel fit, which it would otherwise meet by
+    chance (``Ka * Ld`` had been told "La.g", case 01's Ld being its La's green).
     """
     own = np.asarray(getattr(light, _LIGHT_COLOURS[term][0]), dtype=np.float64)
     if own.min() <= 0:
-        return None
+        return []
     use = _unclipped(rendered, judged)
     medians = [_steady_ratio(submission_term[use][:, c], reference_term[use][:, c]) for c in range(3)]
     if None in medians:
-        return None
+        return []
+    found = []
     for name in ("La", "Ld", "Ls"):
-        colour = np.asarray(getattr(light, name), dtype=np.float64)
-        if name != _LIGHT_COLOURS[term][0] and not np.allclose(colour, own, rtol=0.02) and all(
-                abs(m / (colour[c] / own[c]) - 1) < 0.02 for c, m in enumerate(medians)):  # fmt: skip
-            return name
-    return None
+        ratio = np.asarray(getattr(light, name), dtype=np.float64) / own
+        if (name != _LIGHT_COLOURS[term][0] and np.ptp(ratio) > 0.05 * ratio.max() and not np.allclose(ratio * own, 1)
+                and all(abs(m / ratio[c] - 1) < 0.02 for c, m in enumerate(medians))):  # fmt: skip
+            found.append(name)
+    return found
 
 
-def _other_light_said(term: str, other: str) -> str:
+def _other_light_said(term: str, others: list[str]) -> str:
     light, coefficient = _LIGHT_COLOURS[term]
-    return f"The {term} light is {other} * {coefficient}: it is {light} * {coefficient}, the {term} light's own colour."
+    which = " or ".join(f"{other} * {coefficient}" for other in others)
+    return f"The {term} light is {which}: it is {light} * {coefficient}, the {term} light's own colour."
 
 
-def _light_channel_said(term: str, channels: list[int]) -> str:
+def _light_channel_said(term: str, channels: list[int], colour=None) -> str:
     light, coefficient = _LIGHT_COLOURS[term]
     which = " or ".join(f"{light}.{'rgb'[k]}" for k in channels)
-    return (f"The {term} light is the same in every channel, {which}: {light} is a colour, multiply by the whole "
-            f"vec3 ({light} * {coefficient}).")
+    # a channel of 1 is the light left out as well (a diff reviewer's ambient = Ka on case 01 was told La.b)
+    left_out = (colour is not None and any(abs(float(colour[k]) - 1) < 1e-6 for k in channels))
+    also = f", or {light} left out ({which} is 1)" if left_out else ""
+    return (f"The {term} light is the same in every channel, {which}{also}: {light} is a colour, multiply by the "
+            f"whole vec3 ({light} * {coefficient}).")
 
 
-def _factor_said(term: str, factor: float, specular_power: float) -> str:
+def _factor_said(term: str, factor: float, specular_power: float, light=None) -> str:
     known = {1 / np.pi: "1/pi: physically based shading divides diffuse light by pi",
              (specular_power + 2) / (2 * np.pi): "(s + 2) / (2 pi): the normalisation of physically based Phong",
              np.pi: "pi"}  # fmt: skip
@@ -811,6 +820,14 @@ def _factor_said(term: str, factor: float, specular_power: float) -> str:
     if name:
         return (f"The {term} light is {factor:.3g} times the model's everywhere ({name}; the lab's model has no "
                 "such factor): drop it.")  # fmt: skip
+    own = _LIGHT_COLOURS[term][0]
+    others = [] if light is None else [  # grey lights: another light's colour in its place is one factor too
+        other for other in ("La", "Ld", "Ls") if other != own and np.allclose(
+            np.asarray(getattr(light, other), dtype=np.float64), factor * np.asarray(getattr(light, own)), rtol=0.02)]
+    if others:
+        return (f"The {term} light is {factor:.3g} times the model's everywhere, which is "
+                f"{' or '.join(f'{o} / {own}' for o in others)}: is it written with "
+                f"{' or '.join(others)} instead of {own}? Else look for what scales it.")  # fmt: skip
     return (f"The {term} light is {factor:.3g} times the model's everywhere: look for what scales it (a factor the "
             "lab's model does not have, a vector that is not of unit length).")  # fmt: skip
 
@@ -875,6 +892,10 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
             said += (f" The highlight looks like pow(..., {fitted}) where specular_power is "
                      f"{specular_power['case']:g}: use the exponent as it is given.")  # fmt: skip
         return said
+    if terms and all(str(status) == "unknown (NaN output)" for status in terms.values()):
+        # a teacher reviewer's NaN stripes had this beside "NaN or infinite output at 733 pixels": "differs" said
+        return ("No known mistake makes NaN or infinity at these pixels: look for a division by 0, normalize() of "
+                "a zero vector, pow() of a negative base, or sqrt() or log() of a negative value.")
     if max_error is not None and max_error < DISPLAY_STEP / 2:
         return (f"The image differs from the expected one by at most {max_error:.1e}, less than half a step of an "
                 "8-bit display, and no known mistake or term explains it. A formula that is equal in exact "
@@ -882,10 +903,6 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
                 "trigonometric function, which GLSL lets be off by 2^-11), and so does a small change of the "
                 "model that this case barely shows (a vector interpolated where the lab computes it per "
                 "fragment): compare the shaders with the lab's, and look at the other failing cases.")  # fmt: skip
-    if terms and all(str(status) == "unknown (NaN output)" for status in terms.values()):
-        # a teacher reviewer's NaN stripes had this beside "NaN or infinite output at 733 pixels": "differs" said
-        return ("No known mistake makes NaN or infinity at these pixels: look for a division by 0, normalize() of "
-                "a zero vector, pow() of a negative base, or sqrt() or log() of a negative value.")
     return "The image differs from the expected one, but no single known mistake or term explains it."
 
 
@@ -1053,29 +1070,38 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         power = fit_specular_power(case.scene, *contributions["specular"], judged, expected)
         if power is not None:
             found["specular_power"] = {"case": float(case.scene.material.specular_power), "fitted": power}
+    fitting = not mistakes and not texture_only
+    # untextured cases only (the factor fits): a texture varies a term that is the same everywhere without it (a plane
+    # under a directional light), and any wrong value of it would fit
+    whole = _whole_lighting_factor(terms, contributions, rendered, judged) if (
+        fitting and case.scene.texture.is_white) else None  # fmt: skip
+    if whole is not None:  # a teacher reviewer's (ambient + diffuse + specular) / 3.0 was told term by term
+        found["lighting_factor"] = whole
+        notes.append(f"The whole lighting is {whole:.3g} times the model's, every term alike: look for what scales "
+                     "the sum (a factor or a division on ambient + diffuse + specular, or on the output).")
+        found["notes"] = notes
+    fitting = fitting and whole is None
     other_lights = {}
-    for term, status in terms.items() if not mistakes and not texture_only else ():
+    for term, status in terms.items() if fitting else ():
         if status == "wrong" and term in contributions and (
-                found_light := fit_other_light(*contributions[term], rendered, judged, case.scene.light, term)):
-            other_lights[term] = found_light
+                found_lights := fit_other_light(*contributions[term], rendered, judged, case.scene.light, term)):
+            other_lights[term] = found_lights
     if other_lights:
         found["other_light"] = other_lights
-        notes += [_other_light_said(t, light) for t, light in other_lights.items()]
+        notes += [_other_light_said(t, lights) for t, lights in other_lights.items()]
         found["notes"] = notes
     channels = {}
-    for term, status in terms.items() if not mistakes and not texture_only else ():
+    for term, status in terms.items() if fitting else ():
         if status == "wrong" and term in contributions and term not in other_lights:
             light = getattr(case.scene.light, _LIGHT_COLOURS[term][0])
             if found_channels := fit_light_channel(*contributions[term], rendered, judged, light):
                 channels[term] = found_channels
     if channels:
         found["light_channel"] = {term: "".join("rgb"[k] for k in ks) for term, ks in channels.items()}
-        notes += [_light_channel_said(t, k) for t, k in channels.items()]
+        notes += [_light_channel_said(t, k, getattr(case.scene.light, _LIGHT_COLOURS[t][0])) for t, k in channels.items()]
         found["notes"] = notes
     factors = {}
-    # untextured cases only: a texture varies a term that is the same everywhere without it (a plane under a
-    # directional light), and any wrong value of it would fit
-    for term, status in terms.items() if not mistakes and not texture_only and case.scene.texture.is_white else ():
+    for term, status in terms.items() if fitting and case.scene.texture.is_white else ():
         if status == "wrong" and term in contributions and term not in channels and term not in other_lights and not (
                 term == "specular" and "specular_power" in found):  # fmt: skip
             factor = fit_term_factor(*contributions[term], rendered, judged)
@@ -1083,13 +1109,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
                 factors[term] = factor
     if factors:
         found["term_factors"] = factors
-        whole = _whole_lighting_factor(terms, contributions, factors, rendered, judged)
-        if whole is not None:  # a teacher reviewer's (ambient + diffuse + specular) / 3.0 was told term by term
-            found["lighting_factor"] = whole
-            notes.append(f"The whole lighting is {whole:.3g} times the model's, every term alike: look for what "
-                         "scales the sum (a factor or a division on ambient + diffuse + specular, or on the output).")
-        else:
-            notes += [_factor_said(t, f, float(case.scene.material.specular_power)) for t, f in factors.items()]
+        notes += [_factor_said(t, f, float(case.scene.material.specular_power), case.scene.light)
+                  for t, f in factors.items()]  # fmt: skip
         found["notes"] = notes
     said = [] if texture_only else [sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))]
     lead = []

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import difflib
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 PROFILE_DIR = Path(__file__).resolve().parent.parent.parent / "shaders" / "profiles"
@@ -16,8 +16,6 @@ PROFILE_DIR = Path(__file__).resolve().parent.parent.parent / "shaders" / "profi
 # role -> GLSL types the harness can bind it to. An attribute wider than the 3 (or 2) floats per vertex it is fed
 # gets the rest from (0, 0, 0, 1), as GL fills it: a vec4 position or normal has w = 1.
 ATTRIBUTE_TYPES = {"position": ("vec3", "vec4"), "normal": ("vec3", "vec4"), "texcoord": ("vec2", "vec3", "vec4")}
-# where the lab's program feeds each attribute (glBindAttribLocation before linking); the colour is read at 0
-ATTRIBUTE_LOCATIONS = {"position": 0, "normal": 1, "texcoord": 2}
 OUTPUT_TYPES = {"colour": ("vec4",)}
 # a vec4 uniform gets w = 1, or w = 0 for a direction
 UNIFORM_TYPES = {
@@ -36,6 +34,10 @@ class Profile:
     outputs: dict[str, tuple[str, ...]]
     uniforms: dict[str, tuple[str, ...]]
     path: str = ""
+    # [attribute_locations]: where the course's program feeds each attribute (the lab binds them before linking,
+    # which a layout qualifier overrides); a shader that declares another is an error. Only the profile's own: a
+    # course whose program reads the locations back (glGetAttribLocation) leaves the section out.
+    attribute_locations: dict[str, int] = field(default_factory=dict)
 
 
 _SECTIONS = {"attributes": ATTRIBUTE_TYPES, "outputs": OUTPUT_TYPES, "uniforms": UNIFORM_TYPES}
@@ -58,7 +60,7 @@ def load_profile(name_or_file: str | Path = "elte") -> Profile:
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: {exc}") from None
     for key in data:
-        if key != "name" and key not in _SECTIONS:
+        if key not in ("name", "attribute_locations") and key not in _SECTIONS:
             close = difflib.get_close_matches(key, list(_SECTIONS), n=1)
             hint = f"did you mean [{close[0]}]?" if close else f"sections are {', '.join(f'[{s}]' for s in _SECTIONS)}"
             raise ValueError(f"{path}: [{key}] is not a section of a profile; {hint}")
@@ -85,4 +87,11 @@ def load_profile(name_or_file: str | Path = "elte") -> Profile:
                 raise ValueError(f"{path}: [uniforms] {name} is named for both {owner[name]} and {role}; a uniform "
                                  "plays one role (a light given as one vec4 with w = 0 or 1 cannot be set: the "
                                  "harness sets position and direction apart)")  # fmt: skip
-    return Profile(data.get("name", path.stem), parsed["attributes"], parsed["outputs"], parsed["uniforms"], str(path))
+    locations = data.get("attribute_locations", {})
+    if not isinstance(locations, dict) or any(
+            role not in ATTRIBUTE_TYPES or isinstance(at, bool) or not isinstance(at, int) or not 0 <= at < 16
+            for role, at in locations.items()):  # fmt: skip
+        raise ValueError(f"{path}: [attribute_locations] maps attribute roles ({', '.join(ATTRIBUTE_TYPES)}) to the "
+                         "location the program feeds each at, 0 to 15, e.g. position = 0")  # fmt: skip
+    return Profile(data.get("name", path.stem), parsed["attributes"], parsed["outputs"], parsed["uniforms"], str(path),
+                   dict(locations))  # fmt: skip

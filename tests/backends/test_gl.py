@@ -633,12 +633,20 @@ def test_an_attribute_at_another_location_than_the_labs_is_an_error(tmp_path):
         "in vec3 vs_in_norm;", "layout(location = 0) in vec3 vs_in_norm;")  # fmt: skip
     assert moved != vert
     message = _render_error(_submission(tmp_path, vert=moved))
-    assert "phong.vert:5: in vs_in_pos is at location 1, and the lab's program feeds the position at location 0" in message
+    assert "phong.vert:5: in vs_in_pos is at location 1, and the program feeds the position at location 0" in message
     assert "there vs_in_pos would read the normals. Fix: layout(location = 0) in vec3 vs_in_pos;" in message
     assert "in vs_in_norm is at location 0" in message and "would read the positions" in message
     at_the_labs = moved.replace("location = 1", "location = 7").replace("location = 0", "location = 1").replace(
         "location = 7", "location = 0")  # fmt: skip
     backend = _backend(_submission(tmp_path, vert=at_the_labs, name="at-the-labs"))
+    try:
+        assert judge(backend.render(CASE, "mesh").image, mesh_expectation(CASE.scene)).status == "passed"
+    finally:
+        backend.close()
+    # a course whose program reads the locations back leaves [attribute_locations] out of its profile
+    profile = tmp_path / "by-name.toml"
+    profile.write_text('name = "by-name"\n[attributes]\nposition = ["vs_in_pos"]\n')
+    backend = _backend(_submission(tmp_path, vert=moved, name="by-name"), profile=str(profile))
     try:
         assert judge(backend.render(CASE, "mesh").image, mesh_expectation(CASE.scene)).status == "passed"
     finally:

@@ -47,3 +47,18 @@ def test_a_bad_profile_stops_grading_before_any_submission(tmp_path):
                            "--profile", str(path), "--out", str(tmp_path / "g"), "--quiet"],
                           check=False, capture_output=True, text=True, cwd=root)  # fmt: skip
     assert proc.returncode == 2 and "did you mean [uniforms]?" in proc.stderr and not (tmp_path / "g").exists()
+
+
+def test_attribute_locations_are_the_profiles_own(tmp_path):
+    """The lab binds position, normal and texture coordinate to 0, 1 and 2 (elte.toml says so); a course whose program
+    reads the locations back leaves the section out, and is not held to the lab's (a diff reviewer's)."""
+    assert load_profile("elte").attribute_locations == {"position": 0, "normal": 1, "texcoord": 2}
+    own = tmp_path / "own.toml"
+    own.write_text('name = "own"\n[attributes]\nposition = ["aPos"]\n')
+    assert load_profile(own).attribute_locations == {}
+    own.write_text('[attribute_locations]\nposition = 0\ntexcoord = 1\nnormal = 2\n')
+    assert load_profile(own).attribute_locations == {"position": 0, "texcoord": 1, "normal": 2}
+    for bad in ("uv = 1", "normal = 1.5", "normal = true", "normal = -1", "normal = \"1\""):
+        own.write_text(f"[attribute_locations]\n{bad}\n")
+        with pytest.raises(ValueError, match=r"\[attribute_locations\] maps attribute roles .* 0 to 15"):
+            load_profile(own)

@@ -1408,25 +1408,30 @@ def test_a_light_channel_two_channels_share_is_told_as_either():
 
 
 def test_a_term_written_with_another_lights_colour_is_told_which():
-    """A teacher reviewer's ambient Ka * Ld was told "La.g" (case 01's Ld is its La's green) and a diffuse La * Kd
-    "0.667 times the model's"; the other light colour is tried first, and a light of the same colour is not told."""
+    """A teacher reviewer's ambient Ka * Ld was told "La.g" (case 01's Ld is its La's green) and a specular Ld * Ks
+    a factor; another light's colour is told where its ratio to the term's own differs between the channels (else
+    it is any factor, and a diff reviewer's halved diffuse light had been told La * Kd), and a light of (1, 1, 1) is
+    not told (it is the light left out as well)."""
     from types import SimpleNamespace
 
     import numpy as np
 
-    from conformance.grading.diagnosis import fit_other_light
+    from conformance.grading.diagnosis import _factor_said, fit_other_light
 
     rng = np.random.default_rng(2)
     ref = rng.uniform(0.05, 0.5, (2000, 3))
     judged = np.ones(2000, bool)
-    light = SimpleNamespace(La=np.array([0.5, 0.4, 0.3]), Ld=np.array([0.8, 0.8, 0.8]), Ls=np.array([1.0, 1.0, 1.0]))
+    light = SimpleNamespace(La=np.array([0.5, 0.4, 0.3]), Ld=np.array([0.8, 0.8, 0.8]), Ls=np.array([1.0, 0.9, 0.6]))
     sub = ref * (light.Ld / light.La)
-    assert fit_other_light(sub, ref, sub, judged, light, "ambient") == "Ld"
-    assert fit_other_light(ref * (light.Ls / light.Ld), ref, ref, judged, light, "diffuse") == "Ls"
-    assert fit_other_light(ref * 0.5, ref, ref * 0.5, judged, light, "ambient") is None  # a factor, no light's
-    assert fit_other_light(ref * rng.uniform(1.5, 2.5, ref.shape), ref, ref, judged, light, "ambient") is None
-    same = SimpleNamespace(La=light.Ld, Ld=light.Ld, Ls=light.Ls)
-    assert fit_other_light(ref, ref, ref, judged, same, "ambient") is None  # Ld is La: nothing to tell
+    assert fit_other_light(sub, ref, sub, judged, light, "ambient") == ["Ld"]
+    assert fit_other_light(ref * (light.Ls / light.Ld), ref, ref, judged, light, "diffuse") == ["Ls"]
+    assert fit_other_light(ref * 0.5, ref, ref * 0.5, judged, light, "ambient") == []  # a factor, no light's
+    assert fit_other_light(ref * rng.uniform(1.5, 2.5, ref.shape), ref, ref, judged, light, "ambient") == []
+    grey = SimpleNamespace(La=np.full(3, 0.5), Ld=np.full(3, 1.0), Ls=np.full(3, 1.0))
+    assert fit_other_light(ref * 0.5, ref, ref, judged, grey, "diffuse") == []  # La / Ld is one factor
+    assert "is it written with La instead of Ld?" in _factor_said("diffuse", 0.5, 25.0, grey)
+    white = SimpleNamespace(La=light.La, Ld=light.Ld, Ls=np.ones(3))
+    assert fit_other_light(ref / light.La, ref, ref, judged, white, "ambient") == []  # Ka alone, or Ls * Ka
 
 
 def test_every_term_one_factor_off_is_told_as_the_whole_lightings():
@@ -1442,10 +1447,14 @@ def test_every_term_one_factor_off_is_told_as_the_whole_lightings():
     third = {"ambient": (ambient / 3, ambient), "diffuse": (diffuse / 3, diffuse)}
     wrong = {"ambient": "wrong", "diffuse": "wrong", "specular": "not in case"}
     rendered = (ambient + diffuse) / 3
-    assert abs(_whole_lighting_factor(wrong, third, {"diffuse": 1 / 3}, rendered, judged) - 1 / 3) < 1e-9
+    assert abs(_whole_lighting_factor(wrong, third, rendered, judged) - 1 / 3) < 1e-9
     ambient_right = {**third, "ambient": (ambient, ambient)}
-    assert _whole_lighting_factor(wrong, ambient_right, {"diffuse": 1 / 3}, rendered, judged) is None
-    assert _whole_lighting_factor({**wrong, "ambient": "ok"}, third, {"diffuse": 1 / 3}, rendered, judged) is None
+    assert _whole_lighting_factor(wrong, ambient_right, rendered, judged) is None
+    assert _whole_lighting_factor({**wrong, "ambient": "ok"}, third, rendered, judged) is None
+    # a term missing beside two halved ones is no factor of the whole (a diff reviewer's)
+    missing = {"ambient": "missing", "diffuse": "wrong", "specular": "wrong"}
+    halves = {"ambient": (0 * ambient, ambient), "diffuse": (diffuse / 2, diffuse), "specular": (diffuse / 2, diffuse)}
+    assert _whole_lighting_factor(missing, halves, rendered, judged) is None
 
 
 def test_nan_output_no_mistake_makes_is_told_where_to_look():
