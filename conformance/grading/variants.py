@@ -126,9 +126,12 @@ MISTAKES = [
     Variant("no-lighting", "no lighting at all: the texture only", "compute ambient + diffuse + specular and multiply the texture by it", lighting=False),
     Variant("missing-ambient", "the ambient term is missing", "add the ambient term La * Ka", ambient=False, terms=('ambient',)),
     # a teacher reviewer's Gouraud shader with it was told only "the ambient term is wrong"
-    Variant("ambient-inside-guard", "the ambient term is added inside the ndl > 0 test: where the light does not "
-            "reach, the surface gets no light at all", "add the ambient term La * Ka everywhere, outside the ndl > 0 "
-            "test (only the highlight is guarded)", ambient_guarded=True, terms=('ambient',)),
+    # where nothing but the background lies behind them, the same as those fragments discarded (diagnose_discarded
+    # tells the two apart where the far side shows through)
+    Variant("ambient-inside-guard", "the ambient term is added inside the ndl > 0 test (or the fragments there are "
+            "discarded): where the light does not reach, the surface gets no light at all", "add the ambient term "
+            "La * Ka everywhere, outside the ndl > 0 test (only the highlight is guarded), and discard nothing",
+            ambient_guarded=True, terms=('ambient',)),
     Variant("missing-diffuse", "the diffuse term is missing", "add the diffuse term Ld * Kd * clamp(dot(l, n), 0, 1)", diffuse=False, terms=('diffuse',)),
     Variant("missing-specular", "the specular term is missing", "add the specular term Ls * Ks * pow(clamp(dot(e, r), 0, 1), specular_power)", specular=False, terms=('specular',)),
     Variant("no-diffuse-clamp", "dot(l, n) is not clamped: light from behind darkens the surface", "clamp the diffuse factor: clamp(dot(l, n), 0, 1)", diffuse_clamp=False, terms=('diffuse',)),

@@ -599,16 +599,17 @@ def test_fragments_discarded_where_the_light_does_not_reach_are_named(tmp_path):
     records = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
     failed = [r for r in records if r["status"] == "failed"]
     assert {r["case"] for r in failed} == {"05_sphere_phong", "10_light_behind_sphere"}
-    for r in failed:
-        assert [m["id"] for m in r["diagnosis"]["mistakes"]] == ["discarded"], r["case"]
-    said = {r["case"]: r["diagnosis"]["sentence"] for r in failed}
+    named = {r["case"]: [m["id"] for m in r["diagnosis"]["mistakes"]] for r in failed}
     # where only the background shows, the ambient term left out of those pixels looks the same (a teacher's)
-    assert "(ndl <= 0) show the background colour: they are discarded, or their ambient term is left out" in said[
+    assert named == {"05_sphere_phong": ["ambient-inside-guard"], "10_light_behind_sphere": ["discarded"]}, named
+    said = {r["case"]: r["diagnosis"]["sentence"] for r in failed}
+    assert "the ambient term is added inside the ndl > 0 test (or the fragments there are discarded)" in said[
         "05_sphere_phong"]
     assert "(ndl <= 0) are discarded: the far side of the object behind them shows through" in said[
         "10_light_behind_sphere"]
     scores = rubric(records)
-    assert "(discarded)" in scores["ambient"]["feedback"]
+    feedback = scores["ambient"]["feedback"]
+    assert "(ambient-inside-guard)" in feedback and "or the fragments there are discarded" in feedback, feedback
     assert scores["diffuse"]["score"] == scores["specular"]["score"] == 1  # the pixels lose their ambient light
 
 
