@@ -71,6 +71,7 @@ class Variant:
     light_vector_normalize: bool = True  # point light, False: l = q - p, as long as the distance
     light_from_origin: bool = False  # point light, True: l = normalize(q), the position taken for a direction
     reflect_light_normalize: bool = True  # False: reflect(-L, n) with L = q - p or -d unnormalised, ndl from l
+    specular_point_light: bool = False  # the highlight reflects normalize(light_pos - p) whatever the light
     light_world: bool = False  # the light position goes through world as if it were the object's
     light_direction_world: bool = False  # the light direction goes through world as if it were a normal
     # vertex stage
@@ -204,6 +205,11 @@ MISTAKES = [
             "highlight where the two disagree", "take the guard on the normal the lighting uses: ndl = dot(toLight, "
             "normal) with normal = normalize((worldIT * vec4(vs_in_norm, 0)).xyz)", guard_model_normal=True,
             terms=('specular',)),
+    # a teacher reviewer's: the directional light added to the diffuse term only, its highlight toward the origin
+    Variant("specular-point-light-only", "the highlight reflects the point light's vector, normalize(light_pos - "
+            "position), whatever the light: under a directional light (light_pos is (0, 0, 0)) it comes from the "
+            "origin", "reflect the light vector the diffuse term uses: r = reflect(-toLight, n), with toLight = "
+            "-normalize(light_dir) for a directional light", specular_point_light=True, terms=('specular',)),
     Variant("reflect-light-not-normalized", "the light vector reflected for the highlight is not normalised "
             "(light_pos - position, or -light_dir)", "reflect the normalised light vector: r = reflect(-toLight, n) "
             "with toLight = normalize(light_pos - position)", reflect_light_normalize=False, terms=('specular',)),
@@ -442,6 +448,8 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
             x = np.sum(n * normalize(toLight + toEye), axis=-1)
         else:
             reflected = toLight if v.reflect_light_normalize else unnormalized
+            if v.specular_point_light and light.kind == "directional":  # light_pos is (0, 0, 0) there
+                reflected = normalize(-p)
             x = np.sum(toEye * reflect(v.reflect_incident_sign * reflected, n), axis=-1)
         base = np.clip(np.abs(x) if v.specular_abs else x, 0.0, 1.0) if v.specular_clamp else x
         # GLSL's pow(x, y) = exp2(y log2 x) is undefined for x < 0: NaN on llvmpipe
