@@ -761,11 +761,19 @@ def fit_light_channel(submission_term: np.ndarray, reference_term: np.ndarray, r
     colour = np.asarray(light_colour, dtype=np.float64)
     if colour.min() <= 0 or np.ptp(colour) < 0.05 * colour.max():  # grey: any channel is the colour
         return []
-    use = _unclipped(rendered, judged)
-    medians = [_steady_ratio(submission_term[use][:, c], reference_term[use][:, c]) for c in range(3)]
-    if None in medians:
+    medians = _channel_ratios(submission_term, reference_term, rendered, judged)
+    if medians is None:
         return []
     return [k for k in range(3) if all(abs(m / (colour[k] / colour[c]) - 1) < 0.02 for c, m in enumerate(medians))]
+
+
+def _channel_ratios(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged
+                    ) -> list[float] | None:  # fmt: skip
+    """Per channel, the :func:`_steady_ratio` of the submission's term to the model's on the unclipped judged
+    pixels; None where a channel has none."""
+    use = _unclipped(rendered, judged)
+    medians = [_steady_ratio(submission_term[use][:, c], reference_term[use][:, c]) for c in range(3)]
+    return None if None in medians else medians
 
 
 def fit_other_light(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged, light,
@@ -783,9 +791,8 @@ def fit_other_light(submission_term: np.ndarray, reference_term: np.ndarray, ren
     own = np.asarray(getattr(light, _LIGHT_COLOURS[term][0]), dtype=np.float64)
     if own.min() <= 0:
         return []
-    use = _unclipped(rendered, judged)
-    medians = [_steady_ratio(submission_term[use][:, c], reference_term[use][:, c]) for c in range(3)]
-    if None in medians:
+    medians = _channel_ratios(submission_term, reference_term, rendered, judged)
+    if medians is None:
         return []
     found = []
     for name in ("La", "Ld", "Ls"):

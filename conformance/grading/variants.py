@@ -365,10 +365,8 @@ def derivative_normal_tolerance(scene: Scene, exact: Expectation) -> np.ndarray:
     p = corners[:, 2]
     n = normalize(world_space.vs_out_norm[mesh.triangles[r.tri, 2]])
     light, m = scene.light, scene.material
-    l = (np.broadcast_to(-normalize(np.asarray(light.direction, float)), p.shape) if light.kind == "directional"
-         else normalize(np.asarray(light.position, float) - p))  # fmt: skip
+    l, e = _unit_vectors(scene, p)
     ndl = np.sum(l * n, axis=1)
-    e = normalize(np.asarray(scene.camera.eye, float) - p)
     x = np.clip(np.sum(e * reflect(-l, n), axis=1), 0.0, 1.0)
     s = m.specular_power
     spec = np.power(np.minimum(x + 4 * dn, 1.0), s) - np.where(np.abs(ndl) <= dn, 0.0, np.power(x, s))
