@@ -328,8 +328,9 @@ def read_scene(path: Path, data: dict) -> tuple[Scene, list]:
     light = _light(path, data)
     texture, tex_file = _texture(path, data)
     if not has_uvs and not texture.is_white:
-        raise CaseError(path, "[texture]", f"the mesh {Path(surface.mesh_path).name} has no texture coordinates "
-                        "at every face corner (some name no vt)", "export the mesh with uvs, or leave the texture out")  # fmt: skip
+        raise CaseError(path, "[texture]", f"not every face corner of the mesh {Path(surface.mesh_path).name} has "
+                        "texture coordinates (a face without vt: f v or f v//vn)", "export the mesh with uvs, or leave the "
+                        "texture out")  # fmt: skip
     scene = read_only(Scene(camera, surface, world, material, light, texture, shading, background))
     _check_camera_outside(path, scene)
     return scene, referenced + tex_file

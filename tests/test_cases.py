@@ -169,7 +169,7 @@ def test_a_mesh_without_texture_coordinates_takes_no_texture(tmp_path):
     assert load_case(write(tmp_path, text.replace('"sphere"', '"mesh"'))).scene.surface.kind == "mesh"
     textured = text.replace('"sphere"', '"mesh"').replace('tags = ["mesh"', 'tags = ["texture", "mesh"') + \
         '\n[texture]\nkind = "checker"\n'
-    with pytest.raises(CaseError, match=r"\[texture\]: the mesh bare.obj has no texture coordinates"):
+    with pytest.raises(CaseError, match=r"\[texture\]: not every face corner of the mesh bare.obj has texture coordinates"):
         load_case(write(tmp_path, textured, "textured.toml"))
 
 
