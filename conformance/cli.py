@@ -233,12 +233,13 @@ def _likely_mistake(case, backend, render, expectation, verdict) -> dict:
     from conformance.grading import diagnosis
 
     mistakes = diagnosis.diagnose_mistakes(case, render.image, expectation)
-    # Then what no fixed image names: an output curve, a port's own coverage, a way the lab admits (which run judges
-    # strictly), a ray caster judged as a rasteriser.
+    # Then what no fixed image names: an output curve, a way the lab admits (which run judges strictly), a port's
+    # own coverage, a ray caster judged as a rasteriser. The admissible ways before the coverage: the derivatives'
+    # face normal is least precise on the edges, and a coverage gap's colours are another triangle's, far off.
     found = mistakes or [diagnosis.diagnose_output_curve(render.image, expectation)
                          or diagnosis.diagnose_cracks(render.image, expectation, np.asarray(case.scene.background))
-                         or diagnosis.diagnose_coverage(render.image, expectation)
-                         or diagnosis.diagnose_admissible(case, render.image, expectation)]  # fmt: skip
+                         or diagnosis.diagnose_admissible(case, render.image, expectation)
+                         or diagnosis.diagnose_coverage(render.image, expectation)]  # fmt: skip
     mistakes = ([m for m in found if m] or _ray_cast(case, render.image, verdict)
                 or _geometry(case, render, expectation, port=backend.name != "gl"))  # fmt: skip
     if not mistakes and backend.name != "gl":  # after the image's own precision (output-precision): the maths'

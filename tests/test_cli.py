@@ -757,6 +757,21 @@ def test_run_tells_an_admissible_way_it_judges_strictly(tmp_path):
     assert mistake["id"] == "vertex-normalized" and "conformance grade accepts it" in mistake["fix"]
 
 
+def test_run_tells_an_admissible_way_whose_rounding_is_wider(tmp_path):
+    """A case reviewer's run of shaders/admissible/flat-normal-from-derivatives failed flat cases by a few times the
+    lab's tolerance (2850 pixels of a fine sphere), one of them told a coverage gap in the error model to report."""
+    import json
+
+    _cli("run", "--backend", "gl", "--shaders", str(ROOT / "shaders" / "admissible" / "flat-normal-from-derivatives"),
+         "--case", "07_*", "--out", str(tmp_path / "o"), "--quiet")  # fmt: skip
+    (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
+    if record["status"] == "skipped":
+        pytest.skip(record["reason"])
+    assert record["status"] == "failed"  # run judges the lab's one formula, strictly
+    (mistake,) = record["diagnosis"]["mistakes"]
+    assert mistake["id"] == "flat-normal-from-derivatives" and "within the wider rounding" in mistake["description"]
+
+
 def test_an_export_of_other_cases_says_which_folder_to_run_with(tmp_path):
     """A case reviewer exported their own cases and ran the images backend without --cases: every shipped case was
     skipped as "not in the export", with no word of the folder the export holds."""

@@ -418,11 +418,14 @@ def diagnose_half_precision(case, rendered: np.ndarray, expected: Expectation) -
 
 
 def diagnose_admissible(case, rendered: np.ndarray, expected: Expectation) -> dict | None:
-    """A port's image that is one of the lab's admissible ways (:data:`~conformance.grading.variants.ADMISSIBLE`
-    whose image differs: the normal normalised per vertex too), which ``run`` judges strictly: said as such.
+    """A port's image that is one of the lab's admissible ways (:data:`~conformance.grading.variants.ADMISSIBLE`),
+    which ``run`` judges strictly: said as such. Either a way whose image differs (the normal normalised per
+    vertex too), or one whose image is the lab's but whose rounding is wider (``Variant.extra_tolerance``: the flat
+    face normal from screen-space derivatives), which ``conformance grade`` adds to the tolerance.
 
-    Named where the variant's image holds all but :data:`TERM_OUTLIERS` of the judged pixels within tolerance and
-    the lab's model fails more of them (a case reviewer's port failed case 12 on 20 938 pixels, undiagnosed).
+    Named where the variant's image, within its tolerance, holds all but :data:`TERM_OUTLIERS` of the judged pixels
+    and the lab's model fails more of them (a case reviewer's port failed case 12 on 20 938 pixels, undiagnosed; a
+    second one's flat shader with the derivatives' normal failed 2850 pixels of a fine sphere, told a coverage gap).
     """
     from conformance.grading.variants import ADMISSIBLE
 
@@ -432,14 +435,18 @@ def diagnose_admissible(case, rendered: np.ndarray, expected: Expectation) -> di
     R, E, tolerance = _clip(rendered[judged]), np.clip(expected.image[judged], 0.0, 1.0), expected.tolerance[judged]
     failing = int(np.any(np.abs(R - E) > tolerance, axis=-1).sum())
     raster = expected.raster or mesh_raster(case.scene)
-    for variant in (v for v in ADMISSIBLE if v.changes_image):
-        image = np.clip(render_variant(case.scene, variant, raster)[judged], 0.0, 1.0)
-        off = int(np.any(np.abs(R - image) > tolerance, axis=-1).sum())
+    for variant in (v for v in ADMISSIBLE if v.changes_image or v.extra_tolerance is not None):
+        if variant.changes_image:
+            image, widened = np.clip(render_variant(case.scene, variant, raster)[judged], 0.0, 1.0), tolerance
+        else:
+            extra = variant.extra_tolerance(case.scene, replace(expected, raster=raster))[judged]
+            image, widened = E, tolerance + extra
+        off = int(np.any(np.abs(R - image) > widened, axis=-1).sum())
         if off <= TERM_OUTLIERS * len(R) and off < failing:
-            return {"id": variant.id, "description": f"the image is one of the ways the lab admits: "
-                    f"{variant.description} ({variant.why})", "fix": "conformance grade accepts it; run judges "
-                    "a port against the lab's one model: to pass it, do as the lab's shaders do",
-                    "evidence": {"failing_pixels": failing, "off_the_variant": off}}  # fmt: skip
+            said = "one of the ways the lab admits" if variant.changes_image else "the lab's, within the wider rounding of a way it admits"
+            return {"id": variant.id, "description": f"the image is {said}: {variant.description} ({variant.why})",
+                    "fix": "conformance grade accepts it; run judges a port against the lab's one model: to pass it, "
+                    "do as the lab's shaders do", "evidence": {"failing_pixels": failing, "off_the_variant": off}}  # fmt: skip
     return None
 
 
