@@ -188,6 +188,14 @@ class BoundProgram:
         errors: list[str] = []
         self.attributes = self._bind("in", profile.attributes, ATTRIBUTE_TYPES, declared, errors, only_file=vname)
         self.uniforms = self._bind("uniform", profile.uniforms, UNIFORM_TYPES, declared, errors)
+        # An active uniform no role names stays 0: a teacher reviewer's `uniform float intensity;` times the colour
+        # was told discarded fragments and missing terms, and the name appeared nowhere.
+        named = {n for names in profile.uniforms.values() for n in names}
+        for (storage, name), (d, file) in declared.items():
+            if storage == "uniform" and name not in named and name in self.prog and not d.type.startswith("sampler"):
+                self.warnings.append(f"{file}:{d.line}: uniform {d.type} {name} is none of the {profile.name} "
+                                     "profile's uniforms: the harness never sets it, so it stays 0 (a constant "
+                                     "belongs in the code; a name of the profile's, docs/grading.md, is set)")  # fmt: skip
         if "position" not in self.attributes:
             known = {n for names in profile.attributes.values() for n in names}
             # a course's own names (LearnOpenGL's aPos): said, with the two fixes (a teacher reviewer's student)

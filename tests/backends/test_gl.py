@@ -480,6 +480,20 @@ def test_declared_but_unused_uniform_warns(tmp_path):
     assert any(w.startswith("phong.frag:") and "uniform La is declared but unused" in w for w in warnings), warnings
 
 
+def test_a_uniform_no_role_sets_warns(tmp_path):
+    """A teacher reviewer's `uniform float intensity;` times the colour stayed 0, and no message named it."""
+    frag = REF_FRAG.replace("uniform float specular_power;", "uniform float specular_power;\nuniform float intensity;")
+    frag = frag.replace("fs_out_col = vec4(", "fs_out_col = intensity * vec4(")
+    backend = _backend(_submission(tmp_path, frag=frag))
+    warnings = backend.render(CASE, "mesh").info["warnings"]
+    backend.close()
+    assert any(w.startswith("phong.frag:") and "uniform float intensity is none of the elte profile's uniforms: the "
+               "harness never sets it, so it stays 0" in w for w in warnings), warnings  # fmt: skip
+    reference = _backend(ROOT / "shaders" / "reference")
+    assert not any("is none of the" in w for w in reference.render(CASE, "mesh").info.get("warnings", []))
+    reference.close()
+
+
 def test_nan_output_is_an_error(tmp_path, expectations):
     frag = REF_FRAG.replace("fs_out_col = vec4(", "fs_out_col = vec4(vec3(0.0) / 0.0 + ")
     backend = _backend(_submission(tmp_path, frag=frag))
