@@ -50,6 +50,7 @@ class Variant:
     lighting: bool = True  # False: texture only
     diffuse_clamp: bool = True
     diffuse_abs: bool = False  # abs(dot(l, n)): light from behind lights the surface
+    half_lambert: bool = False  # 0.5 dot(l, n) + 0.5, Valve's wrap lighting: the far side lit half as much
     swap_kd_ks: bool = False  # Kd in the specular product, Ks in the diffuse one
     texture_ambient: bool = True  # False: the texture multiplies diffuse + specular only
     texture_specular: bool = True  # False: the specular light is added after the texture
@@ -60,6 +61,7 @@ class Variant:
     specular_clamp: bool = True
     specular_abs: bool = False  # pow(abs(dot(e, r)), s): the highlight mirrored where e and r point apart
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
+    reflect_plus_light: bool = False  # r written by hand as 2 dot(n, l) n + l, not 2 dot(n, l) n - l
     view_sign: float = 1.0  # e = normalize(c - p); -1: normalize(p - c)
     view_normalize: bool = True  # False: e = c - p
     view_from_origin: bool = False  # True: e = normalize(c), the eye position taken for a direction
@@ -94,7 +96,9 @@ class Variant:
     flipped: bool = False
     mirrored: bool = False  # left and right swapped (x of gl_Position negated: a handedness flip)
     depth_reversed: bool = False  # z of gl_Position negated (or a GREATER depth test): the farthest fragment shows
-    uv_change: str = ""  # "v-flipped": (u, 1 - v); "swapped": (v, u); "half-texel": linear filtering without - 0.5
+    # "v-flipped": (u, 1 - v); "u-flipped": (1 - u, v); "turned": (1 - u, 1 - v); "swapped": (v, u);
+    # "half-texel": linear filtering without - 0.5
+    uv_change: str = ""
     texels_srgb_decoded: bool = False  # the texels decoded from sRGB (an sRGB texture format for linear values)
     transposed_mvp: bool = False
     # a port's rasteriser (no GLSL shader can make these: shaders/mistakes/ has no folder for them)
@@ -233,6 +237,14 @@ MISTAKES = [
             light_direction_world=True, terms=('diffuse', 'specular')),
     Variant("diffuse-abs", "the diffuse factor is abs(dot(l, n)): light from behind lights the surface",
             "clamp the diffuse factor: clamp(dot(l, n), 0, 1), not abs", diffuse_abs=True, terms=('diffuse',)),
+    # a teacher reviewer's: told only "the diffuse term is wrong"
+    Variant("half-lambert", "the diffuse factor is half-Lambert's 0.5 dot(l, n) + 0.5 (wrap lighting): the side "
+            "away from the light is lit too", "the lab's diffuse factor is clamp(dot(l, n), 0, 1)", half_lambert=True,
+            terms=('diffuse',)),
+    # a teacher reviewer's: told only "the specular term is wrong"
+    Variant("reflection-plus-l", "the reflection is written 2 dot(n, l) n + l: reflecting l about n is "
+            "2 dot(n, l) n - l", "r = reflect(-l, n), which is 2 dot(n, l) n - l", reflect_plus_light=True,
+            terms=('specular',)),
     # a case reviewer's port: a second highlight where the view looks away from the reflection, at the outline
     Variant("specular-abs", "the specular base is abs(dot(e, r)): a second highlight where e and r point apart",
             "clamp the base: pow(clamp(dot(e, r), 0, 1), specular_power), not abs", specular_abs=True,
@@ -277,6 +289,12 @@ MISTAKES = [
             "fragment is kept)", depth_reversed=True, terms=()),
     Variant("texture-v-flipped", "the texture is upside down: v is flipped", "use the texture coordinate as the "
             "vertex gives it: uv, not (u, 1 - v) (texel row 0 is v = 0)", uv_change="v-flipped", terms=()),
+    # a teacher reviewer's 1 - uv had scored 100 % (every checker looked the same turned) and (1 - u, v) was told
+    # v-flipped: cases 30-32's texture is a ramp in u and v
+    Variant("texture-u-flipped", "the texture is mirrored: u is flipped", "use the texture coordinate as the vertex "
+            "gives it: uv, not (1 - u, v)", uv_change="u-flipped", terms=()),
+    Variant("texture-turned", "the texture is turned by 180 degrees: both u and v are flipped", "use the texture "
+            "coordinate as the vertex gives it: uv, not 1 - uv", uv_change="turned", terms=()),
     Variant("texture-uv-swapped", "u and v are swapped", "use the texture coordinate as the vertex gives it: uv, "
             "not uv.yx", uv_change="swapped", terms=()),
     Variant("image-flipped", "the image is upside down", "do not negate y of gl_Position; check the projection (a port: row 0 of the image is the top row, and a PFM file stores the bottom row first)", flipped=True, terms=()),
@@ -427,6 +445,7 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
         toLight = vectors[0]
     ndl = np.sum(toLight * n, axis=-1)
     di = np.clip(np.abs(ndl) if v.diffuse_abs else ndl, 0.0, 1.0) if v.diffuse_clamp else ndl
+    di = 0.5 * ndl + 0.5 if v.half_lambert else di
     total = np.zeros((N, 3))
     if v.ambient:
         ambient = ambient_term(light.La, m.Ka)
@@ -448,7 +467,11 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
             reflected = toLight if v.reflect_light_normalize else unnormalized
             if v.specular_point_light and light.kind == "directional":  # light_pos is (0, 0, 0) there
                 reflected = normalize(-p)
-            x = np.sum(toEye * reflect(v.reflect_incident_sign * reflected, n), axis=-1)
+            if v.reflect_plus_light:
+                r = 2.0 * np.sum(n * reflected, axis=-1)[:, None] * n + reflected
+            else:
+                r = reflect(v.reflect_incident_sign * reflected, n)
+            x = np.sum(toEye * r, axis=-1)
         base = np.clip(np.abs(x) if v.specular_abs else x, 0.0, 1.0) if v.specular_clamp else x
         # GLSL's pow(x, y) = exp2(y log2 x) is undefined for x < 0: NaN on llvmpipe
         exponent = m.specular_power * (v.blinn_power_scale if v.blinn else 1.0)
@@ -610,8 +633,9 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
 
         def texels():
             uv = interp(mesh.uvs, "uv")
-            if v.uv_change == "v-flipped":
-                uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)
+            if v.uv_change in ("v-flipped", "u-flipped", "turned"):
+                flip = {"v-flipped": [False, True], "u-flipped": [True, False], "turned": [True, True]}[v.uv_change]
+                uv = np.where(flip, 1.0 - uv, uv)
             elif v.uv_change == "swapped":
                 uv = uv[:, ::-1]
             elif v.uv_change == "half-texel" and texture.filter == "linear":  # x = u W: uv + 0.5 / W in GL's terms
