@@ -826,7 +826,7 @@ def _light_channel_said(term: str, channels: list[int], colour=None) -> str:
             f"whole vec3 ({light} * {coefficient}).")
 
 
-def _factor_said(term: str, factor: float, specular_power: float, light=None) -> str:
+def _factor_said(term: str, factor: float, specular_power: float, light=None, material=None) -> str:
     known = {1 / np.pi: "1/pi: physically based shading divides diffuse light by pi",
              (specular_power + 2) / (2 * np.pi): "(s + 2) / (2 pi): the normalisation of physically based Phong",
              np.pi: "pi"}  # fmt: skip
@@ -842,6 +842,14 @@ def _factor_said(term: str, factor: float, specular_power: float, light=None) ->
         return (f"The {term} light is {factor:.3g} times the model's everywhere, which is "
                 f"{' or '.join(f'{o} / {own}' for o in others)}: is it written with "
                 f"{' or '.join(others)} instead of {own}? Else look for what scales it.")  # fmt: skip
+    # a grey light colour or coefficient left out of the product: a teacher reviewer's Ks * si (Ls = 0.9) was told
+    # "1.11 times the model's: ... a vector that is not of unit length"
+    left_out = [name for name, source in zip(_LIGHT_COLOURS[term], (light, material)) if source is not None
+                and np.allclose(factor * np.asarray(getattr(source, name), dtype=np.float64), 1.0, rtol=0.02)]
+    if left_out:
+        return (f"The {term} light is {factor:.3g} times the model's everywhere, which is 1 / {left_out[0]}: is "
+                f"{left_out[0]} left out of the {term} term ({' * '.join(_LIGHT_COLOURS[term])} * ...)? Else look for "
+                "what scales it.")  # fmt: skip
     return (f"The {term} light is {factor:.3g} times the model's everywhere: look for what scales it (a factor the "
             "lab's model does not have, a vector that is not of unit length).")  # fmt: skip
 
@@ -1123,7 +1131,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
                 factors[term] = factor
     if factors:
         found["term_factors"] = factors
-        notes += [_factor_said(t, f, float(case.scene.material.specular_power), case.scene.light)
+        notes += [_factor_said(t, f, float(case.scene.material.specular_power), case.scene.light, case.scene.material)
                   for t, f in factors.items()]  # fmt: skip
         found["notes"] = notes
     said = [] if texture_only else [sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))]

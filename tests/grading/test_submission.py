@@ -1434,6 +1434,23 @@ def test_a_term_written_with_another_lights_colour_is_told_which():
     assert fit_other_light(ref / light.La, ref, ref, judged, white, "ambient") == []  # Ka alone, or Ls * Ka
 
 
+def test_a_grey_colour_left_out_of_a_term_is_told_by_its_factor():
+    """A teacher reviewer's specular Ks * si (Ls = 0.9 left out) was told "1.11 times the model's: look for ... a
+    vector that is not of unit length"."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from conformance.grading.diagnosis import _factor_said
+
+    light = SimpleNamespace(La=np.full(3, 0.5), Ld=np.full(3, 0.8), Ls=np.full(3, 0.9))
+    material = SimpleNamespace(Ka=np.full(3, 0.2), Kd=np.full(3, 0.7), Ks=np.full(3, 0.6))
+    assert "which is 1 / Ls: is Ls left out of the specular term (Ls * Ks * ...)?" in _factor_said(
+        "specular", 1 / 0.9, 25.0, light, material)
+    assert "which is 1 / Kd: is Kd left out" in _factor_said("diffuse", 1 / 0.7, 25.0, light, material)
+    assert "left out" not in _factor_said("diffuse", 1.3, 25.0, light, material)  # no colour's inverse
+
+
 def test_every_term_one_factor_off_is_told_as_the_whole_lightings():
     """A teacher reviewer's (ambient + diffuse + specular) / 3.0 was told the diffuse and the specular light 0.333
     times the model's, the ambient only wrong (a term the same everywhere gets no factor of its own)."""
