@@ -217,7 +217,14 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         mistakes = []
         notes.append(f"The shaders never use the eye position {eye}: the view vector is e = normalize({eye} - position).")
     eye_name = profile.uniforms["eye"][0] if profile.uniforms.get("eye") else "eye_pos"
-    if view_space and terms.get("specular") == "wrong" and not mistakes and unused("eye", declared=True) is None:
+    view_name = next((n for n in profile.uniforms["view"] if n in declared), "view")
+    if view_space and terms.get("diffuse") in ("missing", "wrong") and not mistakes:
+        # the diffuse light too: not the eye alone (a teacher reviewer's normal alone through view * worldIT was
+        # told e = normalize(-position), which would have spoilt the highlight further)
+        notes.append(f"The shaders read {view_name}, and the diffuse light is wrong too: the position, the normal, "
+                     "the light and the eye must all be in one space. In world space, as the lab: n = (worldIT * "
+                     f"vec4(vs_in_norm, 0)).xyz and no {view_name}; in view space all four go through it.")  # fmt: skip
+    elif view_space and terms.get("specular") == "wrong" and not mistakes and unused("eye", declared=True) is None:
         # a teacher's view-space shader kept the world eye position: only "the specular term is wrong" was said
         notes.append(f"The shaders light in view space and read {eye_name}, which is in world space: in view space "
                      "the eye is at the origin, e = normalize(-position) (or move the eye too: "

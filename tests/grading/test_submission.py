@@ -1255,6 +1255,12 @@ def test_view_space_shaders_reading_the_world_eye_are_told_where_the_eye_is():
     told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "view", "eye_pos"})
     assert told["view_space"] and ("The shaders light in view space and read eye_pos, which is in world space: in view "
                                    "space the eye is at the origin, e = normalize(-position)") in told["sentence"]
+    # the diffuse light wrong too: not the eye alone (a teacher reviewer's normal alone through view * worldIT)
+    found = {"mistakes": [], "terms": {"ambient": "ok", "diffuse": "wrong", "specular": "wrong"}, "sentence": "x"}
+    told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "view", "eye_pos"})
+    assert "e = normalize(-position)" not in told["sentence"]
+    assert ("The shaders read view, and the diffuse light is wrong too: the position, the normal, the light and the "
+            "eye must all be in one space") in told["sentence"]
 
 
 def test_the_fitted_exponent_is_said_in_the_specular_item():
