@@ -184,6 +184,11 @@ class BoundProgram:
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))
         self._names_in_code = names_in_code((pair.vertex_source, pair.fragment_source))  # read once, for _bind
+        if "gl_FragCoord" in names_in_code([pair.fragment_source]):
+            # a teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives
+            self.warnings.append(f"{fname}: reads gl_FragCoord, which is in window coordinates (pixels, and depth "
+                                 "from 0 to 1), not in world space: light with the interpolated world position the "
+                                 "vertex shader hands on")  # fmt: skip
         # Every binding problem at once, not one per attempt: a student fixes them together.
         errors: list[str] = []
         self.attributes = self._bind("in", profile.attributes, ATTRIBUTE_TYPES, declared, errors, only_file=vname)

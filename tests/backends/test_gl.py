@@ -494,6 +494,15 @@ def test_a_uniform_no_role_sets_warns(tmp_path):
     reference.close()
 
 
+def test_a_position_from_gl_fragcoord_warns(tmp_path):
+    """A teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives."""
+    frag = REF_FRAG.replace("normalize(light_pos - vs_out_pos)", "normalize(light_pos - gl_FragCoord.xyz)")
+    backend = _backend(_submission(tmp_path, frag=frag))
+    warnings = backend.render(CASE, "mesh").info["warnings"]
+    backend.close()
+    assert any(w.startswith("phong.frag: reads gl_FragCoord, which is in window coordinates") for w in warnings)
+
+
 def test_nan_output_is_an_error(tmp_path, expectations):
     frag = REF_FRAG.replace("fs_out_col = vec4(", "fs_out_col = vec4(vec3(0.0) / 0.0 + ")
     backend = _backend(_submission(tmp_path, frag=frag))
