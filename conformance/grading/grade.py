@@ -294,9 +294,12 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
         # Likewise the failures that name nothing and spoil every term of a submission whose failures mostly name a
         # mistake of the output (a teacher's sqrt() output went unnamed on the 5 cases of narrow colour range, and
         # those charged all three terms).
+        # A textured failure there that a texture mistake explains as well as a term's is the texture's too (a
+        # teacher reviewer's uv from the normal gave case 01 one texel's colour, no-texture or ambient-not-textured).
         failed = [r for r in judged if _fails_item(r, tag)
-                  and not (tag in _TERM_TAGS and every_term_off(r) and (("texture" in confined and _textured(r))
-                                                                         or (pervasive and not _diagnosed(r))))]  # fmt: skip
+                  and not (tag in _TERM_TAGS and ((every_term_off(r) or _names_a_texture_mistake(r))
+                                                  and "texture" in confined and _textured(r)
+                                                  or every_term_off(r) and pervasive and not _diagnosed(r)))]  # fmt: skip
         passed = len(judged) - len(failed)
         entry = {"judged": len(judged), "passed": passed, "score": passed / len(judged), "feedback": ""}
         if failed:
@@ -357,6 +360,14 @@ def every_term_off(record: dict) -> bool:
     """Whether the term check found every term the case lights off (as a wrong texture makes them)."""
     statuses = [v for v in record.get("diagnosis", {}).get("terms", {}).values() if v != "not in case"]
     return bool(statuses) and all(v in ("missing", "wrong") for v in statuses)
+
+
+def _names_a_texture_mistake(record: dict) -> bool:
+    """Whether the diagnosis names a mistake of the texture's (``no-texture``, ``texture-v-flipped``, ...: the
+    ones in the texture stage that spoil no lighting term)."""
+    texture_stage = {m.id for m in MISTAKES if m.terms == () and (not m.texture or m.uv_change or m.filter_swapped
+                                                                 or m.wrap_swapped or m.texels_srgb_decoded)}  # fmt: skip
+    return any(m["id"] in texture_stage for m in record.get("diagnosis", {}).get("mistakes", []))
 
 
 def _shows_no_term(record: dict) -> bool:

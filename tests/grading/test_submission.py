@@ -519,6 +519,13 @@ def test_failures_confined_to_textured_or_one_mode_point_there():
     one[0]["diagnosis"]["terms"] = {"ambient": "ok", "diffuse": "not in case", "specular": "wrong"}
     one = _twice(one)
     assert rubric(one)["specular"]["score"] == 1 / 3 and rubric(one)["ambient"]["score"] == 1.0
+    # a textured failure that a texture mistake explains as well as a term's: the texture's too (a teacher
+    # reviewer's uv from the normal gave case 01 one texel's colour: no-texture or ambient-not-textured)
+    named = [_record("c", "failed", ["point", "ambient", "texture"], mistakes=[{"id": "no-texture"},
+                                                                              {"id": "ambient-not-textured"}])]
+    named[0]["diagnosis"]["terms"] = {"ambient": "wrong", "diffuse": "ok", "specular": "ok"}
+    assert rubric(textured + named)["ambient"]["score"] == 1.0
+    assert rubric(textured[1:2] + named)["ambient"]["score"] == 0.5  # not confined to the texture: the term's
     flat = [_record("a", "failed", ["point", "diffuse", "flat"], mistakes=[]),
             _record("b", "passed", ["point", "diffuse", "phong"])]  # fmt: skip
     flat[0]["shading"] = "flat"
