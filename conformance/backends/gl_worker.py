@@ -184,7 +184,8 @@ class BoundProgram:
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))
         self._names_in_code = names_in_code((pair.vertex_source, pair.fragment_source))  # read once, for _bind
-        if "gl_FragCoord" in names_in_code([pair.fragment_source]):
+        uses = [st for st in re.split(r"[;{}]", strip_comments(pair.fragment_source)) if re.search(r"\bgl_FragCoord\b", st)]
+        if uses and not all(re.match(r"\s*gl_FragDepth\s*=", st) for st in uses):  # its own depth handed back: fine
             # a teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives
             self.warnings.append(f"{fname}: reads gl_FragCoord, which is in window coordinates (pixels, and depth "
                                  "from 0 to 1), not in world space: light with the interpolated world position the "

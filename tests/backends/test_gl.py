@@ -501,6 +501,12 @@ def test_a_position_from_gl_fragcoord_warns(tmp_path):
     warnings = backend.render(CASE, "mesh").info["warnings"]
     backend.close()
     assert any(w.startswith("phong.frag: reads gl_FragCoord, which is in window coordinates") for w in warnings)
+    # its own depth handed back (another reviewer's correct gl_FragDepth = gl_FragCoord.z) is no position
+    frag = REF_FRAG.replace("fs_out_col = vec4(", "gl_FragDepth = gl_FragCoord.z;\n\tfs_out_col = vec4(")
+    backend = _backend(_submission(tmp_path, frag=frag, name="depth"))
+    render = backend.render(CASE, "mesh")
+    backend.close()
+    assert not any("gl_FragCoord" in w for w in render.info.get("warnings", []))
 
 
 def test_nan_output_is_an_error(tmp_path, expectations):
