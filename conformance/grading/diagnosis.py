@@ -720,6 +720,27 @@ def fit_term_factor(submission_term: np.ndarray, reference_term: np.ndarray, ren
     return None if median is None or abs(median - 1) < 0.02 else median
 
 
+def fit_constant_offset(rendered: np.ndarray, expected: Expectation, judged) -> np.ndarray | None:
+    """The colour a submission adds to the model's everywhere on the object (per channel), where it is one.
+
+    A teacher reviewer's ``La * Ka + 0.05`` scored 0 %, every term told right (zeroing ``Ka`` keeps the 0.05) and
+    nothing named. Over the judged pixels where neither the render nor the model is clipped, the offset is the
+    median difference; it is said where it is above 1e-3 and 3 times the median tolerance in some channel, and where
+    the render less it is the model's within tolerance on 99 % of those pixels, on at least 50 of them.
+    """
+    shown, model = _clip(np.asarray(rendered, dtype=np.float64))[judged], np.asarray(expected.image, np.float64)[judged]
+    tolerance = expected.tolerance[judged]
+    inside = np.all((shown > 1e-3) & (shown < 1 - 1e-3) & (model > 0) & (model < 1), axis=-1)
+    if inside.sum() < 50:
+        return None
+    difference = shown[inside] - model[inside]
+    offset = np.median(difference, axis=0)
+    if not np.any((np.abs(offset) > 1e-3) & (np.abs(offset) > 3 * np.median(tolerance[inside], axis=0))):
+        return None
+    within = np.all(np.abs(difference - offset) <= tolerance[inside] + 1e-6, axis=-1)
+    return offset if within.mean() >= 0.99 else None
+
+
 def _whole_lighting_factor(terms: dict, contributions: dict, rendered, judged) -> float | None:
     """The factor every term is of the model's, where two terms at least are wrong and none is right or missing,
     each is one factor everywhere (:func:`_steady_ratio`: the ambient too, which is the same everywhere), the same to
@@ -1134,7 +1155,17 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         notes += [_factor_said(t, f, float(case.scene.material.specular_power), case.scene.light, case.scene.material)
                   for t, f in factors.items()]  # fmt: skip
         found["notes"] = notes
-    said = [] if texture_only else [sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))]
+    # last: a term written with another light or channel, or one factor off, is the more telling fit
+    untold = fitting and case.scene.texture.is_white and not (other_lights or channels or factors)
+    offset = fit_constant_offset(rendered, expected, judged) if untold else None
+    if offset is not None:
+        found["constant_offset"] = [float(c) for c in offset]
+        said_offset = ", ".join(f"{c:+.3g}" for c in offset)
+        notes.append(f"The colour is the model's plus a constant, ({said_offset}), everywhere on the object: look "
+                     "for a number added to a term or to the output (the ambient light is La * Ka alone).")  # fmt: skip
+        found["notes"] = notes
+    said = [] if texture_only or offset is not None else [
+        sentence(mistakes, terms, nothing_drawn, max_error, found.get("specular_power"))]
     lead = []
     image = np.asarray(rendered)[..., :3]
     huge = absurd_output(image, float(np.max(expected.image, initial=0.0))) if np.all(np.isfinite(image)) else None

@@ -494,7 +494,7 @@ def test_a_term_that_is_there_but_off_is_not_called_missing(monkeypatch):
                                                                      "fix": "f"}])  # fmt: skip
     monkeypatch.setattr(diagnosis, "diagnose_terms", lambda *a: {"ambient": "ok", "diffuse": "ok", "specular": "wrong"})
     expected = type("E", (), {"coverage": np.ones((2, 2), bool), "mask": np.zeros((2, 2), np.uint8),
-                              "image": np.full((2, 2, 3), 0.5)})()  # fmt: skip
+                              "image": np.full((2, 2, 3), 0.5), "tolerance": np.full((2, 2, 3), 1e-4)})()  # fmt: skip
     from reference_impl.scene import Texture
 
     case = type("C", (), {"scene": type("S", (), {"background": (0.0, 0.0, 0.0), "texture": Texture(None)})()})()
@@ -1462,6 +1462,24 @@ def test_a_grey_colour_left_out_of_a_term_is_told_by_its_factor():
         "specular", 1 / 0.9, 25.0, light, material)
     assert "which is 1 / Kd: is Kd left out" in _factor_said("diffuse", 1 / 0.7, 25.0, light, material)
     assert "left out" not in _factor_said("diffuse", 1.3, 25.0, light, material)  # no colour's inverse
+
+
+def test_a_constant_added_to_the_colour_is_fitted():
+    """A teacher reviewer's La * Ka + 0.05 scored 0 % with every term told right and nothing named."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from conformance.grading.diagnosis import fit_constant_offset
+
+    rng = np.random.default_rng(3)
+    image = rng.uniform(0.1, 0.8, (40, 40, 3))
+    expected = SimpleNamespace(image=image, tolerance=np.full(image.shape, 1e-4))
+    judged = np.ones((40, 40), bool)
+    np.testing.assert_allclose(fit_constant_offset(image + [0.05, 0.05, 0.02], expected, judged), [0.05, 0.05, 0.02])
+    assert fit_constant_offset(image, expected, judged) is None  # right
+    assert fit_constant_offset(image * 1.1, expected, judged) is None  # a factor, not a constant
+    assert fit_constant_offset(image + rng.uniform(0.0, 0.1, image.shape), expected, judged) is None  # noise
 
 
 def test_every_term_one_factor_off_is_told_as_the_whole_lightings():
