@@ -183,6 +183,16 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         return {**seen, "mistakes": [],
                 "sentence": f"The shaders never use {name}: the {kind} light is not implemented (toLight = "
                             f"{to_light.format(name)})."}  # fmt: skip
+    # a position from window coordinates: whatever mistake the light and view vectors then resemble (a teacher
+    # reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives)
+    fragcoord = next((w.split(":")[0] for w in warnings if ": reads gl_FragCoord, which is in window" in w), None)
+    off = {t for t, status in diagnosis.get("terms", {}).items() if status in ("missing", "wrong")}
+    if fragcoord and off & {"diffuse", "specular"}:
+        return {**seen, "mistakes": [],
+                "sentence": f"The {' and '.join(sorted(off))} {'terms are' if len(off) > 1 else 'term is'} wrong, and "
+                            f"{fragcoord} reads gl_FragCoord, which is in window coordinates (pixels, and depth from "
+                            "0 to 1): the light and view vectors start from the world position the vertex shader "
+                            "hands on (vs_out_pos), not from it."}  # fmt: skip
     terms, notes = dict(diagnosis.get("terms", {})), []
     for term, roles in _FACTORS.items():
         if terms.get(term) == "missing" and (names := [n for role in roles if (n := unused(role))]):

@@ -1251,6 +1251,22 @@ def test_a_mistake_the_passing_cases_rule_out_is_not_the_submissions():
     assert both[1]["ruled_out"] == ["normal-inward"]
 
 
+def test_a_position_from_gl_fragcoord_is_the_diagnosis():
+    """A teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives."""
+    from conformance.cases import load_case
+    from conformance.grading.grade import _what_the_shaders_use
+    from conformance.grading.profiles import load_profile
+
+    case = load_case(Path(__file__).resolve().parents[2] / "cases" / "05_sphere_phong.toml")
+    found = {"mistakes": [{"id": "normal-inward"}], "terms": {"ambient": "ok", "diffuse": "wrong", "specular": "wrong"},
+             "sentence": "It looks like the normal points into the surface"}  # fmt: skip
+    info = {"warnings": ["phong.frag: reads gl_FragCoord, which is in window coordinates (pixels, and depth ..."]}
+    told = _what_the_shaders_use(case, found, info, load_profile("elte"), {"Ka", "Kd", "Ks", "eye_pos"})
+    assert told["mistakes"] == [] and told["sentence"].startswith(
+        "The diffuse and specular terms are wrong, and phong.frag reads gl_FragCoord, which is in window coordinates")
+    assert _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "eye_pos"})["mistakes"]
+
+
 def test_view_space_shaders_reading_the_world_eye_are_told_where_the_eye_is():
     """A teacher's view-space shader kept eye_pos, a world position: only "the specular term is wrong" was said."""
     from conformance.cases import load_case
