@@ -609,7 +609,31 @@ def ruled_out(mistake_id: str, records: list[dict], shadings: set) -> bool:
     (:func:`_rule_out_by_passes`)."""
     same = [r for r in records if r.get("shading") in shadings]
     named = sum(any(m["id"] == mistake_id for m in r.get("diagnosis", {}).get("mistakes", [])) for r in same)
+    if _fails_the_other_light_alike(mistake_id, same):
+        return True
     return sum(mistake_id in r.get("diagnosis", {}).get("ruled_out", r.get("ruled_out", [])) for r in same) > named
+
+
+def _light_only(m) -> str | None:
+    """The light kind whose cases alone a mistake changes (its image is the lab's under the other), or None."""
+    if m.light_direction_sign != -1.0 or not m.light_direction_normalize or m.light_direction_world or m.specular_point_light:
+        return "directional"
+    return "point" if not m.light_vector_normalize or m.light_from_origin or m.light_world else None
+
+
+def _fails_the_other_light_alike(mistake_id: str, records: list[dict]) -> bool:
+    """Whether a mistake of one light kind's alone leaves unexplained failures of the other kind's cases with its
+    terms off and nothing named: one mistake then explains less than the term's own failure does (a teacher
+    reviewer's squared exponent failed 15 point-light highlights, and its directional item was told
+    specular-point-light-only, which changes no point-light case)."""
+    mistake = next((m for m in MISTAKES if m.id == mistake_id), None)
+    kind = None if mistake is None else _light_only(mistake)
+    if kind is None:
+        return False
+    spoilt = set(mistake.terms or ("ambient", "diffuse", "specular"))
+    return any(r["status"] == "failed" and _light(r) != kind and not r.get("diagnosis", {}).get("mistakes")
+               and spoilt <= {t for t, v in r.get("diagnosis", {}).get("terms", {}).items() if v in ("missing", "wrong")}
+               for r in records)  # fmt: skip
 
 
 def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: list[dict] = (),

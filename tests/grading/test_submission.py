@@ -1251,6 +1251,22 @@ def test_a_mistake_the_passing_cases_rule_out_is_not_the_submissions():
     assert both[1]["ruled_out"] == ["normal-inward"]
 
 
+def test_a_mistake_of_one_light_alone_does_not_explain_the_other_lights_failures():
+    """A teacher reviewer's squared exponent failed 15 point-light highlights, and its directional item was told
+    specular-point-light-only, which changes no point-light case."""
+    from conformance.grading.grade import ruled_out
+
+    point = _record("p", "failed", ["point", "specular", "phong"], mistakes=[])
+    point["diagnosis"]["terms"] = {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}
+    directional = _record("d", "failed", ["directional", "specular", "phong"],
+                          mistakes=[{"id": "specular-point-light-only"}])  # fmt: skip
+    assert ruled_out("specular-point-light-only", [point, directional], {"phong"})
+    assert not ruled_out("specular-point-light-only", [directional], {"phong"})
+    # a directional mistake of two terms beside a point-light highlight slip is not ruled out by it
+    directional["diagnosis"]["mistakes"] = [{"id": "light-direction-sign"}]
+    assert not ruled_out("light-direction-sign", [point, directional], {"phong"})
+
+
 def test_a_position_from_gl_fragcoord_is_the_diagnosis():
     """A teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives."""
     from conformance.cases import load_case
