@@ -184,7 +184,13 @@ class BoundProgram:
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))
         self._names_in_code = names_in_code((pair.vertex_source, pair.fragment_source))  # read once, for _bind
-        uses = [st for st in re.split(r"[;{}]", strip_comments(pair.fragment_source)) if re.search(r"\bgl_FragCoord\b", st)]
+        statements = re.split(r"[;{}]", strip_comments(pair.fragment_source))
+        depth = [st for st in statements if re.match(r"\s*gl_FragDepth\s*=", st)]
+        if any(not re.fullmatch(r"\s*gl_FragDepth\s*=\s*gl_FragCoord\s*\.\s*z\s*", st) for st in depth):
+            # a teacher reviewer's gl_FragDepth = 0.5 showed the far side, told only that two terms are wrong
+            self.warnings.append(f"{fname}: writes gl_FragDepth, so the depth test compares that, not the fragment's "
+                                 "own depth: the nearest surface may not be the one shown (the lab writes none)")  # fmt: skip
+        uses = [st for st in statements if re.search(r"\bgl_FragCoord\b", st)]
         if uses and not all(re.match(r"\s*gl_FragDepth\s*=", st) for st in uses):  # its own depth handed back: fine
             # a teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives
             self.warnings.append(f"{fname}: reads gl_FragCoord, which is in window coordinates (pixels, and depth "

@@ -506,7 +506,13 @@ def test_a_position_from_gl_fragcoord_warns(tmp_path):
     backend = _backend(_submission(tmp_path, frag=frag, name="depth"))
     render = backend.render(CASE, "mesh")
     backend.close()
-    assert not any("gl_FragCoord" in w for w in render.info.get("warnings", []))
+    assert not any("gl_FragCoord" in w or "gl_FragDepth" in w for w in render.info.get("warnings", []))
+    # another depth is warned (a teacher reviewer's gl_FragDepth = 0.5 showed the far side)
+    frag = REF_FRAG.replace("fs_out_col = vec4(", "gl_FragDepth = 0.5;\n\tfs_out_col = vec4(")
+    backend = _backend(_submission(tmp_path, frag=frag, name="constant"))
+    warnings = backend.render(CASE, "mesh").info["warnings"]
+    backend.close()
+    assert any(w.startswith("phong.frag: writes gl_FragDepth, so the depth test compares that") for w in warnings)
 
 
 def test_nan_output_is_an_error(tmp_path, expectations):
