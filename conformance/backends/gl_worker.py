@@ -184,14 +184,16 @@ class BoundProgram:
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))
         self._names_in_code = names_in_code((pair.vertex_source, pair.fragment_source))  # read once, for _bind
-        statements = re.split(r"[;{}]", strip_comments(pair.fragment_source))
-        depth = [st for st in statements if re.match(r"\s*gl_FragDepth\s*=", st)]
-        if any(not re.fullmatch(r"\s*gl_FragDepth\s*=\s*gl_FragCoord\s*\.\s*z\s*", st) for st in depth):
+        # statements without comments and preprocessor lines; a write anywhere in one (after an if, or +=)
+        code = re.sub(r"(?m)^[ \t]*#.*$", "", strip_comments(pair.fragment_source))
+        statements = re.split(r"[;{}]", code)
+        own_depth = r"\bgl_FragDepth\s*=\s*gl_FragCoord\s*\.\s*z\s*$"  # its own depth handed back: fine
+        depth = [st for st in statements if re.search(r"\bgl_FragDepth\s*[-+*/]?=(?!=)", st)]
+        if any(not re.search(own_depth, st) for st in depth):
             # a teacher reviewer's gl_FragDepth = 0.5 showed the far side, told only that two terms are wrong
             self.warnings.append(f"{fname}: writes gl_FragDepth, so the depth test compares that, not the fragment's "
                                  "own depth: the nearest surface may not be the one shown (the lab writes none)")  # fmt: skip
-        uses = [st for st in statements if re.search(r"\bgl_FragCoord\b", st)]
-        if uses and not all(re.match(r"\s*gl_FragDepth\s*=", st) for st in uses):  # its own depth handed back: fine
+        if any(re.search(r"\bgl_FragCoord\b", re.sub(own_depth, "", st)) for st in statements):
             # a teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives
             self.warnings.append(f"{fname}: reads gl_FragCoord, which is in window coordinates (pixels, and depth "
                                  "from 0 to 1), not in world space: light with the interpolated world position the "
@@ -204,7 +206,7 @@ class BoundProgram:
         # was told discarded fragments and missing terms, and the name appeared nowhere.
         named = {n for names in profile.uniforms.values() for n in names}
         for (storage, name), (d, file) in declared.items():
-            if storage == "uniform" and name not in named and name in self.prog and not d.type.startswith("sampler"):
+            if storage == "uniform" and name not in named and name in self.prog and "sampler" not in d.type:
                 self.warnings.append(f"{file}:{d.line}: uniform {d.type} {name} is none of the {profile.name} "
                                      "profile's uniforms: the harness never sets it, so it stays 0 (a constant "
                                      "belongs in the code; a name of the profile's, docs/grading.md, is set)")  # fmt: skip

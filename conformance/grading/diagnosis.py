@@ -1156,7 +1156,10 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
                   for t, f in factors.items()]  # fmt: skip
         found["notes"] = notes
     # last: a term written with another light or channel, or one factor off, is the more telling fit
-    untold = fitting and case.scene.texture.is_white and not (other_lights or channels or factors)
+    # and only where every term checks right: a term the same everywhere that is off (Ka without La) is a constant
+    # too, and its own sentence says more
+    untold = fitting and case.scene.texture.is_white and not (other_lights or channels or factors) and not any(
+        status in ("missing", "wrong") for status in terms.values())
     offset = fit_constant_offset(rendered, expected, judged) if untold else None
     if offset is not None:
         found["constant_offset"] = [float(c) for c in offset]

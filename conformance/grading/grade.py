@@ -189,7 +189,8 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     off = {t for t, status in diagnosis.get("terms", {}).items() if status in ("missing", "wrong")}
     if fragcoord and off & {"diffuse", "specular"}:
         return {**seen, "mistakes": [],
-                "sentence": f"The {' and '.join(sorted(off))} {'terms are' if len(off) > 1 else 'term is'} wrong, and "
+                "sentence": f"The {listed(sorted(off, key=list(_FACTORS).index))} "
+                            f"{'terms are' if len(off) > 1 else 'term is'} off, and "
                             f"{fragcoord} reads gl_FragCoord, which is in window coordinates (pixels, and depth from "
                             "0 to 1): the light and view vectors start from the world position the vertex shader "
                             "hands on (vs_out_pos), not from it."}  # fmt: skip
@@ -228,7 +229,8 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         notes.append(f"The shaders never use the eye position {eye}: the view vector is e = normalize({eye} - position).")
     eye_name = profile.uniforms["eye"][0] if profile.uniforms.get("eye") else "eye_pos"
     view_name = next((n for n in profile.uniforms["view"] if n in declared), "view")
-    if view_space and terms.get("diffuse") in ("missing", "wrong") and not mistakes:
+    if (view_space and diagnosis.get("terms", {}).get("diffuse") in ("missing", "wrong") and not mistakes
+            and not any(unused(role) for role in _FACTORS["diffuse"])):  # fmt: skip
         # the diffuse light too: not the eye alone (a teacher reviewer's normal alone through view * worldIT was
         # told e = normalize(-position), which would have spoilt the highlight further)
         notes.append(f"The shaders read {view_name}, and the diffuse light is wrong too: the position, the normal, "
@@ -609,7 +611,7 @@ def ruled_out(mistake_id: str, records: list[dict], shadings: set) -> bool:
     (:func:`_rule_out_by_passes`)."""
     same = [r for r in records if r.get("shading") in shadings]
     named = sum(any(m["id"] == mistake_id for m in r.get("diagnosis", {}).get("mistakes", [])) for r in same)
-    if _fails_the_other_light_alike(mistake_id, same):
+    if _fails_the_other_light_alike(mistake_id, same) > named:
         return True
     return sum(mistake_id in r.get("diagnosis", {}).get("ruled_out", r.get("ruled_out", [])) for r in same) > named
 
@@ -621,17 +623,17 @@ def _light_only(m) -> str | None:
     return "point" if not m.light_vector_normalize or m.light_from_origin or m.light_world else None
 
 
-def _fails_the_other_light_alike(mistake_id: str, records: list[dict]) -> bool:
-    """Whether a mistake of one light kind's alone leaves unexplained failures of the other kind's cases with its
-    terms off and nothing named: one mistake then explains less than the term's own failure does (a teacher
-    reviewer's squared exponent failed 15 point-light highlights, and its directional item was told
+def _fails_the_other_light_alike(mistake_id: str, records: list[dict]) -> int:
+    """How many failures of the other light kind's cases a mistake of one kind's alone leaves unexplained, with its
+    terms off and nothing named; where they outnumber the cases naming it, the term's own failure explains more (a
+    teacher reviewer's squared exponent failed 15 point-light highlights, and its directional item was told
     specular-point-light-only, which changes no point-light case)."""
     mistake = next((m for m in MISTAKES if m.id == mistake_id), None)
     kind = None if mistake is None else _light_only(mistake)
     if kind is None:
-        return False
+        return 0
     spoilt = set(mistake.terms or ("ambient", "diffuse", "specular"))
-    return any(r["status"] == "failed" and _light(r) != kind and not r.get("diagnosis", {}).get("mistakes")
+    return sum(r["status"] == "failed" and _light(r) != kind and not r.get("diagnosis", {}).get("mistakes")
                and spoilt <= {t for t, v in r.get("diagnosis", {}).get("terms", {}).items() if v in ("missing", "wrong")}
                for r in records)  # fmt: skip
 

@@ -50,7 +50,7 @@ class Variant:
     lighting: bool = True  # False: texture only
     diffuse_clamp: bool = True
     diffuse_abs: bool = False  # abs(dot(l, n)): light from behind lights the surface
-    half_lambert: bool = False  # 0.5 dot(l, n) + 0.5, Valve's wrap lighting: the far side lit half as much
+    half_lambert: bool = False  # 0.5 dot(l, n) + 0.5 (wrap lighting, half-Lambert unsquared): lit down to ndl = -1
     swap_kd_ks: bool = False  # Kd in the specular product, Ks in the diffuse one
     texture_ambient: bool = True  # False: the texture multiplies diffuse + specular only
     texture_specular: bool = True  # False: the specular light is added after the texture

@@ -1260,11 +1260,13 @@ def test_a_mistake_of_one_light_alone_does_not_explain_the_other_lights_failures
     point["diagnosis"]["terms"] = {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}
     directional = _record("d", "failed", ["directional", "specular", "phong"],
                           mistakes=[{"id": "specular-point-light-only"}])  # fmt: skip
-    assert ruled_out("specular-point-light-only", [point, directional], {"phong"})
+    # two point-light highlights wrong and unexplained outnumber the one directional case that names it
+    assert ruled_out("specular-point-light-only", [point, dict(point, case="p2"), directional], {"phong"})
+    assert not ruled_out("specular-point-light-only", [point, directional], {"phong"})  # one against one: kept
     assert not ruled_out("specular-point-light-only", [directional], {"phong"})
     # a directional mistake of two terms beside a point-light highlight slip is not ruled out by it
     directional["diagnosis"]["mistakes"] = [{"id": "light-direction-sign"}]
-    assert not ruled_out("light-direction-sign", [point, directional], {"phong"})
+    assert not ruled_out("light-direction-sign", [point, dict(point, case="p2"), directional], {"phong"})
 
 
 def test_a_position_from_gl_fragcoord_is_the_diagnosis():
@@ -1279,7 +1281,7 @@ def test_a_position_from_gl_fragcoord_is_the_diagnosis():
     info = {"warnings": ["phong.frag: reads gl_FragCoord, which is in window coordinates (pixels, and depth ..."]}
     told = _what_the_shaders_use(case, found, info, load_profile("elte"), {"Ka", "Kd", "Ks", "eye_pos"})
     assert told["mistakes"] == [] and told["sentence"].startswith(
-        "The diffuse and specular terms are wrong, and phong.frag reads gl_FragCoord, which is in window coordinates")
+        "The diffuse and specular terms are off, and phong.frag reads gl_FragCoord, which is in window coordinates")
     assert _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "eye_pos"})["mistakes"]
 
 

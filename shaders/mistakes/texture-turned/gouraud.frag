@@ -1,0 +1,15 @@
+#version 330 core
+// Gouraud shading, fragment stage: the texture is sampled per pixel and multiplies
+// the lighting computed at the vertices.
+
+in vec3 vs_out_light;
+in vec2 vs_out_tex0;
+
+out vec4 fs_out_col;
+
+uniform sampler2D texImage;
+
+void main()
+{
+	fs_out_col = vec4(vs_out_light, 1) * texture(texImage, vs_out_tex0.st);
+}
