@@ -19,6 +19,7 @@ import traceback
 import numpy as np
 
 from conformance.grading.glsl import (
+    READS_FRAGCOORD,
     USED_BUT_REMOVED,
     compile_messages,
     declarations,
@@ -195,9 +196,8 @@ class BoundProgram:
                                  "own depth: the nearest surface may not be the one shown (the lab writes none)")  # fmt: skip
         if any(re.search(r"\bgl_FragCoord\b", re.sub(own_depth, "", st)) for st in statements):
             # a teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives
-            self.warnings.append(f"{fname}: reads gl_FragCoord, which is in window coordinates (pixels, and depth "
-                                 "from 0 to 1), not in world space: light with the interpolated world position the "
-                                 "vertex shader hands on")  # fmt: skip
+            self.warnings.append(f"{fname}: {READS_FRAGCOORD} (pixels, and depth from 0 to 1), not in world space: "
+                                 "light with the interpolated world position the vertex shader hands on")  # fmt: skip
         # Every binding problem at once, not one per attempt: a student fixes them together.
         errors: list[str] = []
         self.attributes = self._bind("in", profile.attributes, ATTRIBUTE_TYPES, declared, errors, only_file=vname)

@@ -1155,11 +1155,9 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         notes += [_factor_said(t, f, float(case.scene.material.specular_power), case.scene.light, case.scene.material)
                   for t, f in factors.items()]  # fmt: skip
         found["notes"] = notes
-    # last: a term written with another light or channel, or one factor off, is the more telling fit
-    # and only where every term checks right: a term the same everywhere that is off (Ka without La) is a constant
-    # too, and its own sentence says more
-    untold = fitting and case.scene.texture.is_white and not (other_lights or channels or factors) and not any(
-        status in ("missing", "wrong") for status in terms.values())
+    # only where every term checks right (then no fit above applied): a term the same everywhere that is off (Ka
+    # without La) is a constant too, and its own sentence says more
+    untold = fitting and case.scene.texture.is_white and not any(s in ("missing", "wrong") for s in terms.values())
     offset = fit_constant_offset(rendered, expected, judged) if untold else None
     if offset is not None:
         found["constant_offset"] = [float(c) for c in offset]

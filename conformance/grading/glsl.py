@@ -29,6 +29,8 @@ _USED_NAME = re.compile(r"(?<![.\w])[A-Za-z_]\w*")  # not a member access
 # reaches the output (an endless loop before it, a return, a value overwritten), which grading tells apart from
 # one never used ("is declared but unused").
 USED_BUT_REMOVED = "is used in the code, but the compiler removed it"
+# The warning of a fragment shader that reads gl_FragCoord other than for its own depth: grading reads it too.
+READS_FRAGCOORD = "reads gl_FragCoord, which is in window coordinates"
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
 from conformance.grading import diagnosis as diagnosis_module
 from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows, sentence
-from conformance.grading.glsl import USED_BUT_REMOVED, declarations, only_places_vertices
+from conformance.grading.glsl import READS_FRAGCOORD, USED_BUT_REMOVED, declarations, only_places_vertices
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import ReferenceFailure, Run
 from conformance.memory import keep_freed_memory
@@ -185,7 +185,7 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
                             f"{to_light.format(name)})."}  # fmt: skip
     # a position from window coordinates: whatever mistake the light and view vectors then resemble (a teacher
     # reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives)
-    fragcoord = next((w.split(":")[0] for w in warnings if ": reads gl_FragCoord, which is in window" in w), None)
+    fragcoord = next((w.split(":")[0] for w in warnings if f": {READS_FRAGCOORD}" in w), None)
     off = {t for t, status in diagnosis.get("terms", {}).items() if status in ("missing", "wrong")}
     if fragcoord and off & {"diffuse", "specular"}:
         return {**seen, "mistakes": [],
@@ -374,12 +374,12 @@ def every_term_off(record: dict) -> bool:
     return bool(statuses) and all(v in ("missing", "wrong") for v in statuses)
 
 
+_TEXTURE_STAGE = frozenset(m.id for m in MISTAKES if m.in_texture_stage)
+
+
 def _names_a_texture_mistake(record: dict) -> bool:
-    """Whether the diagnosis names a mistake of the texture's (``no-texture``, ``texture-v-flipped``, ...: the
-    ones in the texture stage that spoil no lighting term)."""
-    texture_stage = {m.id for m in MISTAKES if m.terms == () and (not m.texture or m.uv_change or m.filter_swapped
-                                                                 or m.wrap_swapped or m.texels_srgb_decoded)}  # fmt: skip
-    return any(m["id"] in texture_stage for m in record.get("diagnosis", {}).get("mistakes", []))
+    """Whether the diagnosis names a mistake of the texture's lookup (:attr:`Variant.in_texture_stage`)."""
+    return any(m["id"] in _TEXTURE_STAGE for m in record.get("diagnosis", {}).get("mistakes", []))
 
 
 def _shows_no_term(record: dict) -> bool:
@@ -616,20 +616,13 @@ def ruled_out(mistake_id: str, records: list[dict], shadings: set) -> bool:
     return sum(mistake_id in r.get("diagnosis", {}).get("ruled_out", r.get("ruled_out", [])) for r in same) > named
 
 
-def _light_only(m) -> str | None:
-    """The light kind whose cases alone a mistake changes (its image is the lab's under the other), or None."""
-    if m.light_direction_sign != -1.0 or not m.light_direction_normalize or m.light_direction_world or m.specular_point_light:
-        return "directional"
-    return "point" if not m.light_vector_normalize or m.light_from_origin or m.light_world else None
-
-
 def _fails_the_other_light_alike(mistake_id: str, records: list[dict]) -> int:
     """How many failures of the other light kind's cases a mistake of one kind's alone leaves unexplained, with its
     terms off and nothing named; where they outnumber the cases naming it, the term's own failure explains more (a
     teacher reviewer's squared exponent failed 15 point-light highlights, and its directional item was told
     specular-point-light-only, which changes no point-light case)."""
     mistake = next((m for m in MISTAKES if m.id == mistake_id), None)
-    kind = None if mistake is None else _light_only(mistake)
+    kind = None if mistake is None else mistake.light_kind_only
     if kind is None:
         return 0
     spoilt = set(mistake.terms or ("ambient", "diffuse", "specular"))

@@ -126,6 +126,21 @@ class Variant:
                     or self.output_8bit or self.image_transposed or self.texels_srgb_decoded
                     or self.uv_change == "half-texel")  # fmt: skip
 
+    @property
+    def in_texture_stage(self) -> bool:
+        """Whether this is a mistake of the texture's lookup alone (``no-texture``, a uv changed, the filter, the
+        wrap, the texels' decoding), which spoils no lighting term."""
+        return self.terms == () and bool(not self.texture or self.uv_change or self.filter_swapped
+                                         or self.wrap_swapped or self.texels_srgb_decoded)  # fmt: skip
+
+    @property
+    def light_kind_only(self) -> str | None:
+        """The light kind whose cases alone this changes (its image is the lab's under the other), or None."""
+        if (self.light_direction_sign != -1.0 or not self.light_direction_normalize or self.light_direction_world
+                or self.specular_point_light):  # fmt: skip
+            return "directional"
+        return "point" if not self.light_vector_normalize or self.light_from_origin or self.light_world else None
+
 
 MISTAKES = [
     Variant("no-lighting", "no lighting at all: the texture only", "compute ambient + diffuse + specular and multiply the texture by it", lighting=False),
