@@ -19,8 +19,10 @@ import traceback
 import numpy as np
 
 from conformance.grading.glsl import (
+    NEVER_SET,
     READS_FRAGCOORD,
     USED_BUT_REMOVED,
+    WRITES_FRAGDEPTH,
     compile_messages,
     declarations,
     declared_location,
@@ -192,7 +194,7 @@ class BoundProgram:
         depth = [st for st in statements if re.search(r"\bgl_FragDepth\s*[-+*/]?=(?!=)", st)]
         if any(not re.search(own_depth, st) for st in depth):
             # a teacher reviewer's gl_FragDepth = 0.5 showed the far side, told only that two terms are wrong
-            self.warnings.append(f"{fname}: writes gl_FragDepth, so the depth test compares that, not the fragment's "
+            self.warnings.append(f"{fname}: {WRITES_FRAGDEPTH}, not the fragment's "
                                  "own depth: the nearest surface may not be the one shown (the lab writes none)")  # fmt: skip
         if any(re.search(r"\bgl_FragCoord\b", re.sub(own_depth, "", st)) for st in statements):
             # a teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives
@@ -208,7 +210,7 @@ class BoundProgram:
         for (storage, name), (d, file) in declared.items():
             if storage == "uniform" and name not in named and name in self.prog and "sampler" not in d.type:
                 self.warnings.append(f"{file}:{d.line}: uniform {d.type} {name} is none of the {profile.name} "
-                                     "profile's uniforms: the harness never sets it, so it stays 0 (a constant "
+                                     f"profile's uniforms: {NEVER_SET} (a constant "
                                      "belongs in the code; a name of the profile's, docs/grading.md, is set)")  # fmt: skip
         if "position" not in self.attributes:
             known = {n for names in profile.attributes.values() for n in names}

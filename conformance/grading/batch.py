@@ -21,6 +21,7 @@ from urllib.parse import quote
 from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
 
+from conformance.grading.glsl import DRIVER_DEPENDENT
 from conformance.grading.grade import RUBRIC, RUNAWAY_WARNING, every_term_off, naming_modes, ruled_out, told_sentence
 from conformance.results import reason_headline
 
@@ -116,10 +117,20 @@ def _row(name: str, folder: Path, problem: str | None) -> dict:
                          and "absurd_output" not in r["diagnosis"]
                          for r in told if told_sentence(r, records) == top):  # fmt: skip
             sentences = hints
-    if not sentences:  # a right image drawn as slowly as a runaway loop's: the warning heads the row
-        sentences = Counter(w for w in row["warnings"] if w.startswith(RUNAWAY_WARNING))
-    row["headline"] = sentences.most_common(1)[0][0] if sentences else ""
+    row["headline"] = sentences.most_common(1)[0][0] if sentences else _passing_headline(row["warnings"])
     return row
+
+
+def _passing_headline(warnings: list[str]) -> str:
+    """The warning that heads a row no diagnosis or error heads (a submission that passes every case): a right
+    image drawn as slowly as a runaway loop's, else the first of what another driver may draw otherwise
+    (:data:`~conformance.grading.glsl.DRIVER_DEPENDENT`, most telling first), else none. A teacher reads the score
+    and the headline: a pow of a bare dot (NaN on Mesa, clamped to 0) scored 100 % with an empty one."""
+    for marks in ((RUNAWAY_WARNING,), DRIVER_DEPENDENT):
+        for mark in marks:
+            if said := next((w for w in warnings if mark in w), None):
+                return said
+    return ""
 
 
 def _earlier_rows(out_dir: Path, graded: set[str]) -> list[dict]:

@@ -31,6 +31,15 @@ _USED_NAME = re.compile(r"(?<![.\w])[A-Za-z_]\w*")  # not a member access
 USED_BUT_REMOVED = "is used in the code, but the compiler removed it"
 # The warning of a fragment shader that reads gl_FragCoord other than for its own depth: grading reads it too.
 READS_FRAGCOORD = "reads gl_FragCoord, which is in window coordinates"
+# Warnings of what another driver may draw otherwise: one of them heads the summary's row of a submission that
+# passes every case (a teacher reviewer's pow of a bare dot scored 100 % with an empty headline).
+NEGATIVE_POWER = "takes the power of a value that may be negative"
+UNDEFINED_READ = "is undefined (Mesa reads 0, another driver anything)"
+NOT_IN_PROFILE = "Mesa accepts it, stricter drivers refuse to compile it"
+WRITES_FRAGDEPTH = "writes gl_FragDepth, so the depth test compares that"
+NEVER_SET = "the harness never sets it, so it stays 0"
+DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, NOT_IN_PROFILE, WRITES_FRAGDEPTH, READS_FRAGCOORD,
+                    USED_BUT_REMOVED)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -88,8 +97,8 @@ def portability_warnings(source: str, file: str) -> list[str]:
             continue  # a #define texture2D texture shim: the name is the shader's own
         if (found := re.search(rf"\b{name}\b", code)) is not None:
             line = code.count("\n", 0, found.start()) + 1
-            warnings.append(f"{file}:{line}: {name} is not in GLSL {version.group(1)} {profile}: Mesa accepts it, "
-                            f"stricter drivers refuse to compile it; use {instead}")  # fmt: skip
+            warnings.append(f"{file}:{line}: {name} is not in GLSL {version.group(1)} {profile}: {NOT_IN_PROFILE}; "
+                            f"use {instead}")  # fmt: skip
     return warnings
 
 
@@ -108,8 +117,7 @@ def negative_power_warnings(source: str, file: str) -> list[str]:
         base = code[found.end() : i].strip()
         if re.fullmatch(r"dot\s*\(.*\)", base, re.DOTALL):
             line = code.count("\n", 0, found.start()) + 1
-            warnings.append(f"{file}:{line}: pow({' '.join(base.split())}, ...) takes the power of a value that may be "
-                            "negative, which GLSL leaves undefined (Mesa gives NaN, a GPU may give anything): clamp "
+            warnings.append(f"{file}:{line}: pow({' '.join(base.split())}, ...) {NEGATIVE_POWER}, which GLSL leaves undefined (Mesa gives NaN, a GPU may give anything): clamp "
                             "the base first, pow(clamp(dot(e, r), 0.0, 1.0), specular_power)")  # fmt: skip
     return warnings
 
@@ -207,7 +215,7 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
                    "where that block does not run, it" if set_in else "is read here before it is given a value: it")
             gtype = decl.group(0).split()[0]
             zero = {"float": "0.0", "int": "0", "uint": "0u", "bool": "false"}.get(gtype, f"{gtype}(0)")
-            warnings.append(f"{file}:{line}: {name} {how} is undefined (Mesa reads 0, another driver anything). "
+            warnings.append(f"{file}:{line}: {name} {how} {UNDEFINED_READ}. "
                             f"Fix: give it a value where it is declared: {gtype} {name} = {zero};")  # fmt: skip
             break
         if len(warnings) >= most:

@@ -470,6 +470,34 @@ def test_a_runaway_loop_whose_image_comes_out_right_is_a_warning_at_the_head_of_
         assert page.read_text().count("runaway loop?") == warned  # once: as the headline, not again as a warning
 
 
+def test_what_another_driver_may_draw_otherwise_heads_the_row_of_a_submission_that_passes(tmp_path):
+    """A highlight clamped after pow of the bare dot: Mesa's NaN for a negative base clamps to 0, the lab's value,
+    so every case passes here, and another driver may draw anything. A teacher reviewer's scored 100 % with an
+    empty headline and the warning only among the others; it heads the row now, said once on the page."""
+    from conformance.grading.batch import _row, write_summary
+    from conformance.grading.glsl import NEGATIVE_POWER
+
+    folder = tmp_path / "pow-of-the-bare-dot"
+    folder.mkdir()
+    (folder / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
+    source = (ROOT / "shaders" / "reference" / "phong.frag").read_text()
+    highlight = "float si = pow(clamp(dot(e, r), 0.0f, 1.0f), specular_power);"
+    assert highlight in source
+    (folder / "phong.frag").write_text(source.replace(highlight, "float si = clamp(pow(dot(e, r), specular_power), "
+                                                                 "0.0f, 1.0f);"))  # fmt: skip
+    (case,) = [c for c in CASES if c.name == "05_sphere_phong"]
+    for shaders, warned in ((folder, True), (ROOT / "shaders" / "reference", False)):
+        results = _grade(shaders, tmp_path / shaders.name, [case])
+        (record,) = results["records"]
+        assert record["status"] == "passed", record.get("reason")
+        (tmp_path / shaders.name / "results.json").write_text(json.dumps(results))
+        row = _row(shaders.name, tmp_path / shaders.name, None)
+        assert row["score"] == 1.0 and (NEGATIVE_POWER in row["headline"]) == warned, row["headline"]
+        assert bool(row["headline"]) == warned, row["headline"]
+        page, _ = write_summary([row], tmp_path / shaders.name)
+        assert page.read_text().count(NEGATIVE_POWER) == warned  # as the headline, not again among the warnings
+
+
 def test_one_slow_draw_is_not_taken_for_a_runaway_loop(tmp_path):
     """llvmpipe's first draw of a program compiles it, and a loaded machine stretches any draw: a teacher's loop-free
     shaders drawn in 0.1-0.3 s were told they had a runaway loop, on cases that changed with the load. Here the first
