@@ -21,6 +21,12 @@ one or more backends and judge every pixel against a NumPy reference with a
 per-pixel tolerance derived from an error model.
 """
 
+RUN_DESCRIPTION = """\
+Render every case on each backend, judge every pixel of each render against the NumPy
+reference's expectation (colour, per-pixel tolerance and don't-care mask), and write
+OUT/results.json, OUT/junit.xml and the HTML report OUT/index.html, failures first.
+"""
+
 RUN_EPILOG = """\
 Backends:
   reference  the NumPy reference itself: float32 evaluation judged against the
@@ -54,7 +60,9 @@ A submission is a folder with phong.vert + phong.frag and optionally gouraud.* a
 flat.* (a shaders.toml may map other file names). Cases whose mode has no shader are
 skipped. Rubric items: ambient, diffuse, specular, point light, directional light,
 Phong, Gouraud, flat. Exit status: 0 when every submission was graded (whatever its
-score), 1 when one could not be graded at all, 2 for bad input.
+score), 1 when one could not be graded at all (a path that does not exist, a folder
+without a phong.vert + phong.frag pair: the others are graded), 2 for bad input (an
+option's value, a case file).
 
 Example:
   conformance grade submissions/* --out reports/grades --jobs 2
@@ -475,6 +483,13 @@ def _shown_status(record: dict) -> str:
     return _INFO_STATUS.get(record["status"], (record["status"],))[0] if record.get("informational") else record["status"]
 
 
+def _shortened(text: str, most: int | None) -> str:
+    """``text`` cut at a word boundary to at most ``most`` characters, with "..." where it was cut; None: whole."""
+    if most is None or len(text) <= most:
+        return text
+    return text[: most - 3].rsplit(" ", 1)[0] + " ..."
+
+
 def _print_summary(results: dict, out: Path) -> None:
     from conformance.results import reason_headline
 
@@ -489,24 +504,42 @@ def _print_summary(results: dict, out: Path) -> None:
         if m:
             line += f" max err {m['max_abs_error']:.2e}  failing {m['failing_pixels']:>6}  masked {m['masked_pixels']:>5}"
         elif r["reason"]:
-            line += f" {reason_headline(r['reason'])[:90]}"
+            line += f" {_shortened(reason_headline(r['reason']), None if r['status'] == 'error' else 90)}"
         if r.get("informational"):
             line += "  (information, not counted)"
         print(line)
+        fix = next((s for s in r["reason"].splitlines() if s.startswith("Fix:")), None) if r["status"] == "error" else None
+        if fix:  # what to do about a broken render (a compile error's, a missing file's), under its line
+            print(f"{'':<{width}}  {fix}")
     print(", ".join(f"{n} {k}" for k, n in sorted(counts.items())) + f"; results in {out / 'results.json'}")
+
+
+class _Version(argparse.Action):
+    """``--version``: the version is looked up (git) only when asked for."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from conformance.results import suite_version
+
+        print(f"{parser.prog} {suite_version()}")
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="conformance", description=DESCRIPTION,
+                                     epilog="`conformance COMMAND --help` explains each command's options;\n"
+                                            "the documentation is in docs/ (README.md has the tour).",
                                      formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("--version", action=_Version, nargs=0, help="print the suite's version (and git commit) and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    run = sub.add_parser("run", help="render and judge the cases", description=DESCRIPTION, epilog=RUN_EPILOG,
+    run = sub.add_parser("run", help="render and judge the cases", description=RUN_DESCRIPTION, epilog=RUN_EPILOG,
                          formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     run.add_argument("--backend", action="append", metavar="NAME",
                      help="backend to run (repeatable): a name below, or FILE.py:CLASS / MODULE:CLASS for one of "
                           "your own (docs/backends.md); default: every available backend; one asked for by name "
                           "that cannot run here makes the exit status 1")  # fmt: skip
-    run.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
+    run.add_argument("--case", action="append", metavar="GLOB",
+                     help="only cases whose name (the file name without .toml) matches, e.g. '05_*': quote it for "
+                          "the shell (repeatable)")  # fmt: skip
     run.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR", help="folder of case files (default: %(default)s)")
     run.add_argument("--shaders", default=str(DEFAULT_SHADERS), metavar="DIR",
                      help="GLSL folder for the gl backend (default: %(default)s)")  # fmt: skip
@@ -549,7 +582,9 @@ def build_parser() -> argparse.ArgumentParser:
                             description="Rebuild OUT/index.html and OUT/junit.xml from RESULTS_JSON and the image "
                             "and data files it names (nothing is rendered again).")  # fmt: skip
     report.add_argument("results", metavar="RESULTS_JSON", help="a results.json written by conformance run")
-    report.add_argument("--out", metavar="DIR", help="output folder (default: the results file's folder)")
+    report.add_argument("--out", metavar="DIR",
+                        help="output folder (default: the results file's folder); another one gets a copy of "
+                             "results.json and of the images it names, so that it can be zipped and shared")  # fmt: skip
     report.set_defaults(func=_report)
     grade = sub.add_parser(
         "grade", help="grade student submissions (folders of GLSL shaders)", epilog=GRADE_EPILOG,
@@ -559,10 +594,15 @@ def build_parser() -> argparse.ArgumentParser:
         "summary.csv.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )  # fmt: skip
-    grade.add_argument("submissions", nargs="+", metavar="SUBMISSION_DIR")
+    grade.add_argument("submissions", nargs="+", metavar="SUBMISSION_DIR",
+                       help="a student's folder of shaders (phong.vert + phong.frag, optionally gouraud.* and "
+                            "flat.*); the folder's name is the submission's in the summary")  # fmt: skip
     grade.add_argument("--out", default="reports/grades", metavar="DIR", help="output folder (default: %(default)s)")
     grade.add_argument("--jobs", type=at_least_one, default=2, metavar="N", help="submissions graded at once (default: %(default)s)")
-    grade.add_argument("--timeout", type=positive_seconds, default=DEFAULT_TIMEOUT, metavar="S", help="limit per render, seconds (default: %(default)s)")
+    grade.add_argument("--timeout", type=positive_seconds, default=DEFAULT_TIMEOUT, metavar="S",
+                       help=f"limit per render, seconds (default: {DEFAULT_TIMEOUT:g}); a submission's whole grading "
+                            "is limited to that times the renders a case may cost (a few: the term re-renders), times "
+                            "the cases, plus 2 minutes")  # fmt: skip
     grade.add_argument("--profile", default="elte", metavar="NAME_OR_FILE", help="binding profile (default: %(default)s)")
     grade.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR",
                        help="folder of case files (default: %(default)s)")  # fmt: skip
@@ -571,8 +611,8 @@ def build_parser() -> argparse.ArgumentParser:
     grade.set_defaults(func=_grade)
     rand = sub.add_parser(
         "random-cases", help="write random valid case files (a stress run of the error model or a backend)",
-        description="Write COUNT random valid cases to OUT (and the mesh they may use): any camera, transform, "
-        "material, exponent, light, texture and shading mode, at 64-160 pixels. The same seed writes the same "
+        description="Write --count random valid cases to OUT (and the mesh they may use): any camera, transform, "
+        "material, exponent, light, texture and shading mode, 64-160 pixels on a side. The same seed writes the same "
         "files. Then: conformance run --cases OUT.",
     )  # fmt: skip
     rand.add_argument("out", metavar="OUT", help="folder to write the cases to")

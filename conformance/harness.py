@@ -49,6 +49,19 @@ def _record(case: Case, backend: Backend, kind: str) -> dict:
     }
 
 
+def _clear_images(images: Path) -> None:
+    """Remove the images and data files an earlier run wrote into ``OUT/images/CASE/``: a run into the same ``OUT``
+    with other cases left 97 MB that its results.json no longer named, and an expected image written once per run
+    would have stayed that of the case before it was edited. Files of other kinds are left."""
+    if not images.is_dir():
+        return
+    for folder in (p for p in images.iterdir() if p.is_dir()):
+        for file in [*folder.glob("*.png"), *folder.glob("*.npz")]:
+            file.unlink()
+        if not any(folder.iterdir()):
+            folder.rmdir()
+
+
 def _write_images(out_dir: Path, rec: dict, rendered, exp, extra_tolerance: float = 0.0) -> None:
     folder = Path("images") / rec["case"]
     stem = f"{rec['backend']}-{rec['expectation']}"
@@ -177,6 +190,7 @@ class Run:
     def __init__(self, backends: list[Backend], out_dir: Path, command=None, expectation=None, on_failure=None,
                  on_pass=None):  # fmt: skip
         self.backends, self.out_dir = backends, Path(out_dir)
+        _clear_images(self.out_dir / "images")
         self.expectation = expectation or (lambda case, kind: compute_expectation(case.scene, kind))
         self.on_failure, self.on_pass = on_failure, on_pass
         self.availability = {b.name: availability_of(b) for b in backends}

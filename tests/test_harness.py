@@ -391,3 +391,20 @@ def test_an_expectation_that_breaks_is_an_error_record_and_the_run_goes_on(tmp_p
     assert {r["status"] for r in broken} == {"error"} and {r["status"] for r in judged} == {"passed"}
     assert broken[0]["reason"].startswith("the reference could not compute the")
     assert "LinAlgError: Singular matrix (at test_harness.py:" in broken[0]["reason"]
+
+
+def test_a_run_into_the_same_folder_leaves_no_image_of_the_run_before(tmp_path):
+    """A second run into OUT with other cases had left the first run's images (97 MB) beside a results.json that
+    no longer names them, and an edited case's expected image would have stayed its old one."""
+    from conformance.backends.reference import ReferenceBackend
+
+    other = replace(CASE, name="05_sphere_phong_again")
+    (tmp_path / "images" / "mine").mkdir(parents=True)
+    (tmp_path / "images" / "mine" / "notes.txt").write_text("not the harness's")
+    first = run_cases([CASE], [ReferenceBackend()], tmp_path, quiet=True)
+    assert (tmp_path / first["records"][0]["images"]["expected"]).is_file()
+    second = run_cases([other], [ReferenceBackend()], tmp_path, quiet=True)
+    named = {Path(p) for r in second["records"] for p in r["images"].values()}
+    written = {p.relative_to(tmp_path) for p in (tmp_path / "images").rglob("*") if p.suffix in (".png", ".npz")}
+    assert named and written == named
+    assert (tmp_path / "images" / "mine" / "notes.txt").is_file()  # a file of another kind is left
