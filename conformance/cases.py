@@ -101,6 +101,11 @@ _GL_NAMES = {"clamp_to_edge": "clamp", "gl_clamp_to_edge": "clamp", "gl_repeat":
              "gl_nearest": "nearest"}
 
 
+# What other courses and tutorials call a field (a reviewer's [material] shininess was told the allowed names).
+_SYNONYMS = {"shininess": "specular_power", "exponent": "specular_power", "shine": "specular_power",
+             "ambient": "Ka", "diffuse": "Kd", "specular": "Ks", "fov": "fov_y", "fovy": "fov_y", "color": "colors"}
+
+
 def _closest(value, options) -> str:
     """The option ``value`` most likely meant (a case-insensitive match, OpenGL's name, the closest spelling),
     else the first option: a Fix that keeps what the author wrote where it can."""
@@ -129,6 +134,8 @@ class _Reader:
             if key not in allowed:
                 names = [*allowed, *(f"[{s}]" for s in _SCHEMA if s)] if section == "" else list(allowed)
                 close = difflib.get_close_matches(key, [n.strip("[]") for n in names], n=1)
+                if _SYNONYMS.get(key.lower()) in allowed:  # the lab's or a tutorial's word for a field
+                    close = [_SYNONYMS[key.lower()]]
                 if section == "" and isinstance(self.data[key], dict):  # a table: a section of its own
                     hint = f"did you mean [{close[0]}]?" if close else f"sections: {', '.join(names[len(allowed):])}"
                     raise CaseError(path, f"[{key}]", "unknown section", hint)

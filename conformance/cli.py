@@ -413,8 +413,10 @@ def _cases(args, said=str):
     try:
         return load_cases(args.cases, args.case)
     except CaseError as exc:
-        print(said(f"conformance: bad case file{'s' if isinstance(exc, BadCaseFiles) else ''}: {exc}\n"
-                   "Nothing was run: fix the file, or leave it out with --case GLOB (the cases whose names match)"),
+        several = isinstance(exc, BadCaseFiles)
+        print(said(f"conformance: bad case file{'s' if several else ''}: {exc}\n"
+                   f"Nothing was run: fix the file{'s' if several else ''}, or leave {'them' if several else 'it'} "
+                   "out with --case GLOB (the cases whose names match)"),
               file=sys.stderr)  # fmt: skip
         return None
 

@@ -65,6 +65,9 @@ def test_the_good_file_loads(tmp_path):
 
 @pytest.mark.parametrize("text, where, problem", [
     (edited("specular_power", "specular_pow"), r"\[material\] specular_pow", r"unknown field.*did you mean 'specular_power'\?"),
+    # another course's word for the field (a docs reviewer's)
+    (edited("specular_power", "shininess"), r"\[material\] shininess", r"unknown field.*did you mean 'specular_power'\?"),
+    (edited("fov_y", "fov"), r"\[camera\] fov", r"unknown field.*did you mean 'fov_y'\?"),
     (edited("Kd = [0.6, 0.5, 0.4]\n", ""), r"\[material\] Kd", r"missing.*Fix: add Kd = "),
     (edited("width = 32", 'width = "32"'), r"\[camera\] width", r"must be a whole number.*Fix: write width = 32$"),  # unquoted
     (edited("fov_y = 45.0", "fov_y = [45.0]"), r"\[camera\] fov_y", "must be a finite number"),
