@@ -311,8 +311,10 @@ class BoundProgram:
         for role, names in roles.items():
             for name in names:
                 found = declared.get((storage, name))
-                if found is None and storage == "uniform" and "." in name and name in self.prog:
-                    # a struct member (material.ambient): the program knows it by that name, the parser does not
+                if found is None and storage == "uniform" and name in self.prog:
+                    # a struct member (material.ambient), or a name a macro gives (#define LIGHT_POSITION light_pos,
+                    # then uniform vec3 LIGHT_POSITION: a teacher reviewer's correct shaders scored 6 %): the program
+                    # knows it by that name, the parser does not
                     gl_type = GL_TYPE_NAMES.get(getattr(self.prog[name], "gl_type", None))
                     if gl_type in types[role]:
                         bound[role] = name

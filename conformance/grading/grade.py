@@ -242,7 +242,9 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
                      "the eye is at the origin, e = normalize(-position) (or move the eye too: "
                      f"(view * vec4({eye_name}, 1)).xyz).")  # fmt: skip
     normal_matrix = unused("worldIT", declared=True)
-    if normal_matrix and terms.get("diffuse") in ("missing", "wrong") and "diffuse" not in absent:
+    # (not where the normal named is the face's, from derivatives: that one needs no normal matrix)
+    if (normal_matrix and terms.get("diffuse") in ("missing", "wrong") and "diffuse" not in absent
+            and not any(m["id"] == "phong-face-normal" for m in mistakes)):  # fmt: skip
         # a reviewer's normal through inverse(transpose(view * world)) was told to check the light vector
         # by its file: a teacher reviewer's Gouraud and flat shaders skipped it, and "the shaders" read as all of them
         files = sorted({m.group(1) for w in warnings if (m := re.match(rf"([^:\s]+):\d+: uniform {re.escape(normal_matrix)} ", w))})

@@ -78,6 +78,7 @@ class Variant:
     light_direction_world: bool = False  # the light direction goes through world as if it were a normal
     # vertex stage
     renormalize: bool = True  # normalise the interpolated normal
+    face_normal: bool = False  # Phong: the fragment's triangle's normal, normalize(cross(dFdx(p), dFdy(p))), not vs_out_norm
     unnormalized_in: str = ""  # "diffuse" or "specular": that term alone takes the interpolated normal unnormalised
     vectors_per_vertex: bool = False  # toLight and toEye normalised per vertex, interpolated, normalised again
     vertex_normalize: bool = False  # normalise it in the vertex shader too
@@ -158,6 +159,8 @@ MISTAKES = [
     Variant("no-ndl-guard", "a light behind the surface still makes a highlight", "add no specular light where dot(l, n) <= 0", ndl_guard=False, terms=('specular',)),
     Variant("no-specular-clamp", "dot(e, r) is not clamped before pow", "clamp before pow: pow(clamp(dot(e, r), 0, 1), specular_power)", specular_clamp=False, terms=('specular',)),
     Variant("normal-not-normalized", "the interpolated normal is not re-normalised", "normalize the normal in the fragment shader", renormalize=False, terms=('diffuse', 'specular')),
+    # a teacher reviewer's student, who had learnt the derivative normal for flat shading
+    Variant("phong-face-normal", "the Phong shader lights with the face normal, normalize(cross(dFdx(p), dFdy(p))): every triangle is lit as a plane, faceted", "light with the interpolated vertex normal, normalize(vs_out_norm): Phong shading interpolates the normal across the triangle", face_normal=True, terms=('diffuse', 'specular')),
     Variant("vertex-normal-not-normalized", "the vertex shader lights with the transformed normal unnormalised",
             "normalize((worldIT * vec4(vs_in_norm, 0)).xyz) before lighting", lit_normal_normalize=False,
             terms=('diffuse', 'specular')),
@@ -587,6 +590,19 @@ def _unit_vectors(scene: Scene, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return to_light, normalize(np.asarray(scene.camera.eye, float) - p)
 
 
+def _face_normals(positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """The unit normal of each triangle's plane, (T, 3), either way round."""
+    a, b, c = (positions[triangles[:, k]] for k in range(3))
+    return normalize(np.cross(b - a, c - a))
+
+
+def _facing_eye(scene: Scene, n: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``n`` turned towards the eye at points ``p``: ``cross(dFdx(p), dFdy(p))`` maps the window's x and y (up) onto
+    the surface, so it faces the viewer whichever way the triangle is wound."""
+    toward = np.sum(n * (np.asarray(scene.camera.eye, float) - p), axis=1) >= 0
+    return np.where(toward[:, None], n, -n)
+
+
 def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     """The image a shader written as ``v`` renders, rasterised exactly like the reference.
 
@@ -611,15 +627,16 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     def interp(a: np.ndarray, key) -> np.ndarray:
         return shared(key, lambda: np.einsum("nj,njk->nk", bary, a[corners]))
 
-    normal_key = ("normal", v.normal_through, v.normal_sign, v.vertex_normalize)
+    normal_key = ("normal", v.normal_through, v.normal_sign, v.vertex_normalize, v.face_normal)
     mode = "gouraud" if v.per_vertex and scene.shading == "phong" else scene.shading
     mode = "phong" if v.per_pixel and mode == "gouraud" else mode
     mode = "gouraud" if v.flat_interpolated and mode == "flat" else mode
     if mode == "phong":
-        raw = n = interp(norm, normal_key)
+        raw = n = interp(norm, normal_key) if not v.face_normal else _facing_eye(
+            scene, _face_normals(pos, mesh.triangles)[raster.tri], interp(pos, ("position", True, False)))
         if v.renormalize:
             n = shared(("unit", normal_key), lambda: normalize(raw))
-        model_normal = interp(mesh.normals, ("normal", "model", 1.0, False)) if v.guard_model_normal else None
+        model_normal = interp(mesh.normals, ("normal", "model", 1.0, False, False)) if v.guard_model_normal else None
         specular_normal = None
         if v.unnormalized_in == "specular":
             specular_normal = raw

@@ -412,6 +412,27 @@ def test_struct_members_and_a_mat3_normal_matrix_bind_through_a_profile(name):
     assert not render.info.get("warnings"), render.info
 
 
+@pytest.mark.parametrize("name", ["05_sphere_phong", "02_diffuse_directional_plane"])
+def test_uniforms_a_macro_names_bind(tmp_path, name):
+    """A teacher reviewer's correct shaders declared their uniforms through macros (#define LIGHT_POSITION light_pos,
+    then uniform vec3 LIGHT_POSITION): the text names no light_pos, the program does, and they scored 6 % with the
+    light, the eye and the exponent never set."""
+    macros = {"light_pos": "LIGHT_POSITION", "light_dir": "LIGHT_DIRECTION", "eye_pos": "EYE", "specular_power": "SHININESS"}
+    frag = REF_FRAG
+    for name_, macro in macros.items():
+        frag = re.sub(rf"\b{name_}\b", macro, frag)
+    frag = frag.replace("#version 330 core\n", "#version 330 core\n" + "".join(f"#define {m} {n}\n" for n, m in macros.items()))
+    backend = _backend(_submission(tmp_path, frag=frag))
+    case = next(c for c in CASES if c.name == name)
+    try:
+        render = backend.render(case, "mesh")
+    finally:
+        backend.close()
+    verdict = judge(render.image, mesh_expectation(case.scene))
+    assert verdict.status == "passed", verdict.summary()
+    assert not render.info.get("warnings"), render.info
+
+
 def test_every_binding_problem_is_named_at_once(tmp_path):
     """A reviewer's shaders with a float Ka, the position under another name and shininess for specular_power
     learnt of one problem per attempt."""
