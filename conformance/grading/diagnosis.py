@@ -726,12 +726,16 @@ def fit_constant_offset(rendered: np.ndarray, expected: Expectation, judged) -> 
     A teacher reviewer's ``La * Ka + 0.05`` scored 0 %, every term told right (zeroing ``Ka`` keeps the 0.05) and
     nothing named. Over the judged pixels where neither the render nor the model is clipped, the offset is the
     median difference; it is said where it is above 1e-3 and 3 times the median tolerance in some channel, and where
-    the render less it is the model's within tolerance on 99 % of those pixels, on at least 50 of them.
+    the render less it is the model's within tolerance on 99 % of those pixels, on at least 50 of them and half
+    the judged ones, none of which is NaN or infinite.
     """
-    shown, model = _clip(np.asarray(rendered, dtype=np.float64))[judged], np.asarray(expected.image, np.float64)[judged]
+    raw = np.asarray(rendered, dtype=np.float64)[judged]
+    if not np.all(np.isfinite(raw)):  # NaN or inf somewhere: not one colour added everywhere (a teacher reviewer's
+        return None  # exp instead of pow, inf in its highlight, was told "the model's plus a constant")
+    shown, model = _clip(raw), np.asarray(expected.image, np.float64)[judged]
     tolerance = expected.tolerance[judged]
     inside = np.all((shown > 1e-3) & (shown < 1 - 1e-3) & (model > 0) & (model < 1), axis=-1)
-    if inside.sum() < 50:
+    if inside.sum() < max(50, inside.size // 2):  # most of the object, or "everywhere" is not said
         return None
     difference = shown[inside] - model[inside]
     offset = np.median(difference, axis=0)

@@ -197,7 +197,13 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     terms, notes = dict(diagnosis.get("terms", {})), []
     for term, roles in _FACTORS.items():
         if terms.get(term) == "missing" and (names := [n for role in roles if (n := unused(role))]):
-            if term in absent:
+            if term in absent and not named:
+                # no mistake explains the image, missing-<term> included: the term may be there without its factors
+                # (a teacher reviewer's white highlight, vec3(1) * pow(...), was told only that it is not written)
+                white = " (a highlight in white, say)" if term == "specular" else ""
+                notes.append(f"The shaders never use {' and '.join(names)}: the {term} term is not written, or "
+                             f"written without them{white}: multiply it by {' * '.join(names[::-1])}.")
+            elif term in absent:
                 if "no-lighting" not in named:  # which says to compute all three
                     notes.append(f"The shaders {_not_written(term, names, warnings)}.")
             else:

@@ -52,6 +52,7 @@ class Variant:
     diffuse_abs: bool = False  # abs(dot(l, n)): light from behind lights the surface
     half_lambert: bool = False  # 0.5 dot(l, n) + 0.5 (wrap lighting, half-Lambert unsquared): lit down to ndl = -1
     swap_kd_ks: bool = False  # Kd in the specular product, Ks in the diffuse one
+    swap_ka_ks: bool = False  # Ka in the specular product, Ks in the ambient one
     texture_ambient: bool = True  # False: the texture multiplies diffuse + specular only
     texture_specular: bool = True  # False: the specular light is added after the texture
     texture_added: bool = False  # True: lighting + texel, not lighting * texel
@@ -71,6 +72,7 @@ class Variant:
     light_direction_sign: float = -1.0  # l = -normalize(d); +1: normalize(d)
     light_direction_normalize: bool = True  # False: l = -d, as long as d is
     light_vector_normalize: bool = True  # point light, False: l = q - p, as long as the distance
+    light_vector_sign: float = 1.0  # point light, l = normalize(q - p); -1: normalize(p - q), from the light
     light_from_origin: bool = False  # point light, True: l = normalize(q), the position taken for a direction
     reflect_light_normalize: bool = True  # False: reflect(-L, n) with L = q - p or -d unnormalised, ndl from l
     specular_point_light: bool = False  # the highlight reflects normalize(light_pos - p) whatever the light
@@ -90,6 +92,7 @@ class Variant:
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
     flat_interpolated: bool = False  # the flat program interpolates its lighting (Gouraud's shaders, no flat qualifier)
+    gouraud_flat: bool = False  # the Gouraud program's lighting varying declared flat: its provoking vertex's colour
     noperspective: bool = False  # the varyings are interpolated linearly in window space, not perspective-correctly
     # output
     srgb: str = ""  # "gamma": pow(c, 1/2.2); "curve": the sRGB transfer function (IEC 61966-2-1)
@@ -207,6 +210,8 @@ MISTAKES = [
             "1)).xyz, like gl_Position", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz; MVP's is "
             "for gl_Position only", clip_position=True, terms=('diffuse', 'specular')),
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
+    # a teacher reviewer's, one of the lab's commonest slips; it had been told normal-inward, with advice on dFdx
+    Variant("light-vector-sign", "the point light's vector points from the light to the surface, normalize(position - light_pos)", "the light vector points from the surface to the light: toLight = normalize(light_pos - position)", light_vector_sign=-1.0, terms=('diffuse', 'specular')),
     Variant("light-direction-sign", "the directional light is taken to point at the light", "light_dir is the direction the light travels: toLight = -normalize(light_dir)", light_direction_sign=1.0, terms=('diffuse', 'specular')),
     Variant("light-direction-not-normalized", "the directional light's direction is used without normalising it",
             "normalise the direction: toLight = -normalize(light_dir)", light_direction_normalize=False,
@@ -267,6 +272,9 @@ MISTAKES = [
     Variant("specular-abs", "the specular base is abs(dot(e, r)): a second highlight where e and r point apart",
             "clamp the base: pow(clamp(dot(e, r), 0, 1), specular_power), not abs", specular_abs=True,
             terms=('specular',)),
+    # a teacher reviewer's: told of case 09 alone that the ambient light is La * Ks
+    Variant("ka-ks-swapped", "Ka and Ks are swapped: Ks in the ambient term, Ka in the specular one",
+            "ambient = La * Ka and specular = Ls * Ks * si", swap_ka_ks=True, terms=('ambient', 'specular')),
     Variant("kd-ks-swapped", "Kd and Ks are swapped: Ks in the diffuse term, Kd in the specular one",
             "diffuse = Ld * Kd * di and specular = Ls * Ks * si", swap_kd_ks=True, terms=('diffuse', 'specular')),
     Variant("ambient-not-textured", "the texture multiplies the diffuse and specular light but not the ambient",
@@ -293,6 +301,11 @@ MISTAKES = [
             "shader and declare its varying flat in both shaders (flat out vec3 ... / flat in vec3 ...), so that the whole triangle takes "
             "its last (provoking) vertex's colour (a face normal from dFdx/dFdy lit per fragment still varies)",
             flat_interpolated=True, terms=()),
+    # a teacher reviewer's: told only that two terms are wrong, and to compare the formula with Phong's
+    Variant("gouraud-flat-qualifier", "the Gouraud shaders' lighting varying is declared flat: each triangle takes "
+            "its last (provoking) vertex's colour", "drop the flat qualifier from the Gouraud shaders' lighting "
+            "varying (out vec3 ... / in vec3 ...): Gouraud shading interpolates the colour across the triangle",
+            gouraud_flat=True, terms=()),
     # a teacher reviewer's student: noperspective on every varying, which only a scene seen in perspective shows
     Variant("noperspective-varyings", "the varyings are declared noperspective: they are interpolated linearly on "
             "the screen, not perspective-correctly", "remove the noperspective qualifier from the in and out "
@@ -449,6 +462,7 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
     if not v.lighting:
         return np.ones((N, 3)), untextured
     Kd, Ks = (m.Ks, m.Kd) if v.swap_kd_ks else (m.Kd, m.Ks)
+    Ka, Ks = (Ks, m.Ka) if v.swap_ka_ks else (m.Ka, Ks)
     if light.kind == "directional":
         d = np.asarray(light.direction, float)
         d = scene.world[:3, :3] @ d if v.light_direction_world else d
@@ -457,7 +471,7 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
     else:
         q = np.asarray(light.position, float)
         q = scene.world[:3, :3] @ q + scene.world[:3, 3] if v.light_world else q
-        unnormalized = np.broadcast_to(q, (N, 3)) if v.light_from_origin else q - p
+        unnormalized = np.broadcast_to(q, (N, 3)) if v.light_from_origin else v.light_vector_sign * (q - p)
         toLight = normalize(unnormalized) if v.light_vector_normalize else unnormalized
     if vectors is not None:
         toLight = vectors[0]
@@ -466,7 +480,7 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
     di = 0.5 * ndl + 0.5 if v.half_lambert else di
     total = np.zeros((N, 3))
     if v.ambient:
-        ambient = ambient_term(light.La, m.Ka)
+        ambient = ambient_term(light.La, Ka)
         ambient = np.where((ndl > 0)[:, None], ambient, 0.0) if v.ambient_guarded else ambient
         total = total + ambient
         if not v.texture_ambient:
@@ -631,6 +645,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     mode = "gouraud" if v.per_vertex and scene.shading == "phong" else scene.shading
     mode = "phong" if v.per_pixel and mode == "gouraud" else mode
     mode = "gouraud" if v.flat_interpolated and mode == "flat" else mode
+    mode = "flat" if v.gouraud_flat and scene.shading == "gouraud" else mode
     if mode == "phong":
         raw = n = interp(norm, normal_key) if not v.face_normal else _facing_eye(
             scene, _face_normals(pos, mesh.triangles)[raster.tri], interp(pos, ("position", True, False)))

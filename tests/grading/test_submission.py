@@ -1038,7 +1038,12 @@ def test_a_missing_term_whose_coefficient_is_used_is_told_where_to_look():
     unscaled = _what_the_shaders_use(case, {"mistakes": [], "terms": {"specular": "missing"}, "sentence": "old"},
                                      both, elte)  # fmt: skip
     assert unscaled["terms"]["specular"] == "missing"  # none of its factors: not written (a teacher's commented out)
-    assert "The shaders never use Ks and Ls: the specular term is not written (or a constant 0" in unscaled["sentence"]
+    # ... where missing-specular explains the image; where no mistake does, written without them is said too (a
+    # teacher reviewer's white highlight, vec3(1) * pow(...), had been told only that it was not written)
+    assert "The shaders never use Ks and Ls: the specular term is not written (or a constant 0" in _what_the_shaders_use(
+        case, {**diagnosis(), "terms": {"specular": "missing"}}, both, elte)["sentence"]  # fmt: skip
+    assert ("The shaders never use Ks and Ls: the specular term is not written, or written without them (a highlight "
+            "in white, say): multiply it by Ls * Ks.") in unscaled["sentence"]
     # a reviewer's point-light-only solution, on a point case, is judged as it is; on a directional one it is told
     directional = load_case(ROOT / "cases" / "02_diffuse_directional_plane.toml")
     dir_unused = {"warnings": ["phong.frag:12: uniform light_dir is declared but unused (the compiler removed it)"]}
@@ -1514,6 +1519,13 @@ def test_a_constant_added_to_the_colour_is_fitted():
     assert fit_constant_offset(image, expected, judged) is None  # right
     assert fit_constant_offset(image * 1.1, expected, judged) is None  # a factor, not a constant
     assert fit_constant_offset(image + rng.uniform(0.0, 0.1, image.shape), expected, judged) is None  # noise
+    # a teacher reviewer's exp instead of pow: the model plus Ls Ks where the highlight is 0, inf inside it
+    overflowing = image + [0.05, 0.05, 0.02]
+    overflowing[:4, :4] = np.inf
+    assert fit_constant_offset(overflowing, expected, judged) is None
+    saturated = image + [0.05, 0.05, 0.02]
+    saturated[:25] = 1.0  # most of the object clipped: the offset is not seen "everywhere"
+    assert fit_constant_offset(saturated, expected, judged) is None
 
 
 def test_every_term_one_factor_off_is_told_as_the_whole_lightings():
