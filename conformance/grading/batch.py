@@ -22,7 +22,15 @@ from jinja2 import Environment, PackageLoader, select_autoescape
 from tqdm import tqdm
 
 from conformance.grading.glsl import DRIVER_DEPENDENT
-from conformance.grading.grade import RUBRIC, RUNAWAY_WARNING, every_term_off, naming_modes, ruled_out, told_sentence
+from conformance.grading.grade import (
+    RUBRIC,
+    RUNAWAY_WARNING,
+    every_term_off,
+    naming_modes,
+    ruled_out,
+    told_sentence,
+    whose_said,
+)
 from conformance.results import reason_headline
 
 # Renders a case may cost at most, each under --timeout: the render; where it is slow, a warm re-render and two
@@ -117,7 +125,11 @@ def _row(name: str, folder: Path, problem: str | None) -> dict:
                          and "absurd_output" not in r["diagnosis"]
                          for r in told if told_sentence(r, records) == top):  # fmt: skip
             sentences = hints
-    row["headline"] = sentences.most_common(1)[0][0] if sentences else _passing_headline(row["warnings"])
+    row["headline"] = _passing_headline(row["warnings"])
+    if sentences:
+        top = sentences.most_common(1)[0][0]
+        saying = [r for r in records if r.get("diagnosis", {}).get("sentence") and told_sentence(r, records) == top]
+        row["headline"] = whose_said(top, saying, records)
     return row
 
 

@@ -894,14 +894,22 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
     named += [_PSEUDO_MISTAKE_TERMS[m["id"]] for m in diagnosis.get("mistakes", []) if m["id"] in _PSEUDO_MISTAKE_TERMS]
+    terms = diagnosis.get("terms", {})
+    checked = bool(terms) and not any(str(status).startswith("unknown") for status in terms.values())
+    off = {t for t, status in terms.items() if status in ("missing", "wrong")} if checked else None
     if named:
         # Named together means the same image: the term-specific explanation is the one to act on.
         specific = [terms for terms in named if terms is not None]
-        return set().union(*specific) if specific else None
-    terms = diagnosis.get("terms", {})
-    if terms and not any(str(status).startswith("unknown") for status in terms.values()):
+        if not specific:
+            return None
+        blamed = set().union(*specific)
+        # of them, the ones this case's own term checks find off, where they find any (a teacher reviewer's view
+        # vector from the model-space position was named model-space-position on two flat cases whose diffuse term
+        # checked right, and lost the diffuse item for them)
+        return blamed & off if off and blamed & off else blamed
+    if checked:
         # possibly none: every term matches on its own, so the difference is not one of theirs
-        return {t for t, status in terms.items() if status in ("missing", "wrong")}
+        return off
     return None
 
 

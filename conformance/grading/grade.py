@@ -534,6 +534,17 @@ def _removed_code(terms: dict, names: dict, warnings: list[str]) -> tuple[str, l
     return said, failing
 
 
+def whose_said(said: str, saying: list[dict], records: list[dict]) -> str:
+    """``said`` with its "The shaders" as :func:`_whose` of the records ``saying`` it: a teacher reviewer's
+    flat.vert alone lacked the directional light, and the summary was headed "The shaders never use light_dir"
+    beside Phong and Gouraud shaders that pass every directional case. (Each case's sentence is of its own mode's
+    program, which cannot know the others.)"""
+    if not said.startswith("The shaders ") or not saying:
+        return said
+    who = _whose(saying, records)
+    return who[0].upper() + who[1:] + said[len("The shaders") :]
+
+
 def _whose(failed: list[dict], records: list[dict]) -> str:
     """"the shaders", or "the Gouraud shaders" where only those modes failed and the submission's other modes
     were judged too (their programs are other files)."""
@@ -670,12 +681,13 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     light = _LIGHT_ROLES.get(item.removesuffix(" light"))  # the point light and directional light items
     # a light's uniform goes unused where neither of its terms is written: that is what to say (the terms' items do)
     if light and not {"diffuse", "specular"} <= absent and (name := _unused_in(light[0], names, warnings, declared=True)):
-        return (f"{prefix}: the shaders never use {name}: implement the {item} (toLight = "
+        return (f"{prefix}: {_whose(failed, records)} never use {name}: implement the {item} (toLight = "
                 f"{light[1].format(name)}).")  # fmt: skip
     view_space = any(r.get("diagnosis", {}).get("view_space") for r in failed)  # such shaders need no eye_pos
     eye = _unused("eye", names, failed) if item == "specular" and not view_space else None
     if eye and not any(w.startswith("no uniform for eye") for r in failed for w in r.get("info", {}).get("warnings", [])):
-        return f"{prefix}: the shaders never use the eye position {eye}: the view vector is normalize({eye} - position)."
+        return (f"{prefix}: {_whose(failed, records)} never use the eye position {eye}: the view vector is "
+                f"normalize({eye} - position).")  # fmt: skip
     mistakes = Counter(m["id"] for r in failed for m in r.get("diagnosis", {}).get("mistakes", [])[:1])
     top, named = mistakes.most_common(1)[0] if mistakes else (None, 0)
     ruled = top if top and ruled_out(top, records, {r.get("shading") for r in failed}) else None
@@ -729,8 +741,10 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
         return told_sentence(r, records or failed)
 
     said = Counter(told(r) for r in failed if r.get("diagnosis", {}).get("sentence"))
-    if said:  # what the diagnosis says most often
+    if said:  # what the diagnosis says most often, of the shaders of the modes that say it
         common, n = said.most_common(1)[0]
+        common = whose_said(common, [r for r in failed if r.get("diagnosis", {}).get("sentence") and told(r) == common],
+                            records or failed)  # fmt: skip
         return f"{prefix}; {'each' if n == len(failed) else f'in {n} of them'}: {common}"
     first = failed[0]
     return f"{prefix}; e.g. {first['case']}: {first['reason']}"

@@ -1600,3 +1600,41 @@ def test_a_background_off_by_less_than_a_step_is_output_precision_only_where_it_
     half = np.broadcast_to(bg.astype(np.float16).astype(np.float64), (16, 16, 3))
     assert diagnose_background(half, expected, bg)["id"] == "output-precision"
     assert diagnose_background(np.broadcast_to(bg + 0.001, (16, 16, 3)), expected, bg)["id"] == "background"
+
+
+def test_a_named_mistake_is_charged_only_for_the_terms_its_case_checks_off():
+    """A teacher reviewer's view vector from the model-space position (gouraud.vert and flat.vert) was named
+    model-space-position, which spoils the diffuse and the specular term, on two flat cases whose own term checks
+    found the diffuse term right: the diffuse item lost them. Where the checks find none off, the mistake's terms
+    stand; where they are unknown, too."""
+    from conformance.grading.diagnosis import blamed_terms
+
+    named = {"mistakes": [{"id": "model-space-position"}]}
+    assert blamed_terms({**named, "terms": {"ambient": "ok", "diffuse": "ok", "specular": "wrong"}}) == {"specular"}
+    assert blamed_terms({**named, "terms": {"ambient": "ok", "diffuse": "ok", "specular": "ok"}}) == {"diffuse", "specular"}
+    assert blamed_terms({**named, "terms": {"diffuse": "unknown", "specular": "wrong"}}) == {"diffuse", "specular"}
+    assert blamed_terms(named) == {"diffuse", "specular"}
+    # a mistake that spoils every term is charged to all of them, whatever the checks
+    assert blamed_terms({"mistakes": [{"id": "no-lighting"}], "terms": {"ambient": "ok", "specular": "wrong"}}) is None
+
+
+def test_a_sentence_of_the_shaders_is_headed_as_the_shaders_of_the_modes_that_say_it(tmp_path):
+    """A teacher reviewer's flat.vert alone lacked the directional light; the summary was headed "The shaders never
+    use light_dir" beside Phong and Gouraud shaders that passed every directional case."""
+    said = "The shaders never use light_dir: the directional light is not implemented (toLight = -normalize(light_dir))."
+    records = []
+    for mode in ("phong", "gouraud", "flat"):
+        for light in ("point", "directional"):
+            r = _record(f"{mode}-{light}", "passed", [light, mode])
+            if mode == "flat" and light == "directional":
+                r = _record(f"{mode}-{light}", "failed", [light, mode], mistakes=[])
+                r["diagnosis"]["sentence"] = said
+            records.append({**r, "shading": mode})
+    row = _graded_row(tmp_path, "flat-point-light-only", records)
+    assert row["headline"] == said.replace("The shaders", "The flat shaders"), row["headline"]
+    assert "The flat shaders never use light_dir" in rubric(records)["directional light"]["feedback"]
+    # said by every mode's cases: the shaders
+    for r in records:
+        if "directional" in r["tags"]:
+            r.update(status="failed", diagnosis={"mistakes": [], "terms": {}, "sentence": said})
+    assert _graded_row(tmp_path, "no-directional-light", records)["headline"] == said
