@@ -547,15 +547,26 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, 
             continue
         if contributions is not None:
             contributions[term] = (submission_term, reference_term)
-        out[term] = _term_status(submission_term, reference_term, expected)
+        out[term] = _term_status(submission_term, reference_term, expected, RENDER_ROUNDING * np.abs(R))
     return out
 
 
-def _term_status(submission_term: np.ndarray, reference_term: np.ndarray, expected: Expectation) -> str:
-    """``ok``, ``missing`` or ``wrong``: the submission's contribution of a term against the reference's."""
+# Two float32 renders of one colour, each rounded to 2^-24 of it and computed in orders that may differ: their
+# difference is off by a few steps of it. Below 1 it is under 2.4e-7, within the 1e-5 every bound has.
+RENDER_ROUNDING = 2.0**-22
+
+
+def _term_status(submission_term: np.ndarray, reference_term: np.ndarray, expected: Expectation,
+                 rounding: np.ndarray | float = 0.0) -> str:  # fmt: skip
+    """``ok``, ``missing`` or ``wrong``: the submission's contribution of a term against the reference's.
+
+    ``rounding``: what the two float32 renders the contribution is the difference of may carry beyond the
+    reference's tolerance, :data:`RENDER_ROUNDING` times their magnitude (a teacher reviewer's exp(s x) instead of
+    pow made highlights of 8 000, whose float32 step, 5e-4, took the ambient and diffuse terms for wrong).
+    """
     judged = expected.mask == 0
     err = np.abs(submission_term - reference_term)
-    bound = 2 * expected.tolerance + 1e-5
+    bound = 2 * expected.tolerance + 1e-5 + rounding
     off = np.any(err > bound, axis=-1) & judged
     # The difference of two renders carries the rounding of the submission's own values, which the
     # reference's tolerance does not bound where those are far off (a highlight 40 times too bright

@@ -197,15 +197,8 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     terms, notes = dict(diagnosis.get("terms", {})), []
     for term, roles in _FACTORS.items():
         if terms.get(term) == "missing" and (names := [n for role in roles if (n := unused(role))]):
-            if term in absent and not named:
-                # no mistake explains the image, missing-<term> included: the term may be there without its factors
-                # (a teacher reviewer's white highlight, vec3(1) * pow(...), was told only that it is not written)
-                white = " (a highlight in white, say)" if term == "specular" else ""
-                notes.append(f"The shaders never use {' and '.join(names)}: the {term} term is not written, or "
-                             f"written without them{white}: multiply it by {' * '.join(names[::-1])}.")
-            elif term in absent:
-                if "no-lighting" not in named:  # which says to compute all three
-                    notes.append(f"The shaders {_not_written(term, names, warnings)}.")
+            if term in absent and "no-lighting" not in named:  # which says to compute all three
+                notes.append(f"The shaders {_not_written(term, names, warnings, explained=bool(named))}.")
             else:
                 terms[term] = "wrong"
                 notes.append(f"The shaders never use {_multiply_by(term, names)}.")
@@ -339,6 +332,14 @@ def rubric(records: list[dict], profile: str = "elte") -> dict:
     if light and mode and (light in confined or mode in confined):
         hints = {d: h for d, h in hints.items() if d not in (light, mode)}
         hints[light] = hints[mode] = _joint_hint(light, mode)
+    elif mode and "texture" in shown and ("texture" in confined or mode in confined):
+        # the textured cases of one mode (a teacher reviewer's Phong ambient alone textured was told, on the Phong
+        # item, to compare the lighting formula with the Gouraud one, beside a headline that the lighting is right)
+        hints = {d: h for d, h in hints.items() if d not in ("texture", mode)}
+        hints["texture"] = hints[mode] = (
+            f"Only the textured {mode} cases fail (their untextured twins pass, and so do the textured cases of the "
+            f"other shading modes), so look at how the {mode} shaders apply the texture: the whole lighting, "
+            "ambient + diffuse + specular, multiplied once by texture(texImage, uv).rgb in the fragment shader.")
     for dimension, hint in hints.items():  # said on the dimension's own item, else on the first that fails
         failing = [i for i, _ in RUBRIC if out[i]["score"] is not None and out[i]["score"] < 1]
         for item in ([dimension] if dimension in out else failing[:1]):
@@ -493,13 +494,19 @@ def _multiply_by(term: str, unused: list[str]) -> str:
             "multiplies it by a constant 0, such as the integer division 1 / 2)")
 
 
-def _not_written(term: str, unused: list[str], warnings: list[str]) -> str:
+def _not_written(term: str, unused: list[str], warnings: list[str], explained: bool = True) -> str:
     """Every factor of a term left out, and the fix, after "the shaders": ``never use Ks and Ls: the specular term
     is not written (...); add ...``. The compiler removes them too where a constant 0 multiplies the term (see
     :func:`_multiply_by`), or where the term is computed and left out of the sum (then its binding warnings say
     the code uses them: a diff reviewer's missing-ambient was told it never used La and Ka it had multiplied)."""
     add = next(m.fix for m in MISTAKES if m.id == f"missing-{term}")
     names = " and ".join(unused)
+    if not explained:
+        # no mistake explains the image, missing-<term> included: the term may be there without its factors (a
+        # teacher reviewer's white highlight, vec3(1) * pow(...), was told only that it is not written)
+        white = " (a highlight in white, say)" if term == "specular" else ""
+        return (f"never use {names}: the {term} term is not written, or written without them{white}: multiply it by "
+                f"{' * '.join(unused[::-1])}")
     if set(unused) <= _removed_names(warnings):
         return (f"compute with {names}, but nothing computed from them reaches the colour output: the {term} term is "
                 f"left out (or a constant 0 multiplies it, such as the integer division 1 / 2); {add}")
@@ -539,10 +546,11 @@ def whose_said(said: str, saying: list[dict], records: list[dict]) -> str:
     flat.vert alone lacked the directional light, and the summary was headed "The shaders never use light_dir"
     beside Phong and Gouraud shaders that pass every directional case. (Each case's sentence is of its own mode's
     program, which cannot know the others.)"""
-    if not said.startswith("The shaders ") or not saying:
-        return said
-    who = _whose(saying, records)
-    return who[0].upper() + who[1:] + said[len("The shaders") :]
+    who = _whose(saying, records) if saying else "the shaders"
+    return _SHADERS_SENTENCE.sub(who[0].upper() + who[1:] + " ", said)
+
+
+_SHADERS_SENTENCE = re.compile(r"(?:^|(?<=\. ))The shaders ")  # a sentence of the feedback that starts so
 
 
 def _whose(failed: list[dict], records: list[dict]) -> str:
@@ -665,7 +673,8 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
     unused = [f for role in _FACTORS.get(item, ()) if (f := _unused(role, names, failed))]
     absent = {term for term, roles in _FACTORS.items() if all(_unused(role, names, failed) for role in roles)}
     if unused and item in absent:  # none of its coefficients: the term is not written (a teacher's commented out)
-        return f"{prefix}: {_whose(failed, records)} {_not_written(item, unused, warnings)}."
+        explained = any(r.get("diagnosis", {}).get("mistakes") for r in failed)
+        return f"{prefix}: {_whose(failed, records)} {_not_written(item, unused, warnings, explained)}."
     if unused:
         # whose shaders: the others may use them (a teacher's Gouraud specular by Kd was told "the shaders never
         # use Ks", beside a passing Phong and flat), and how the term is written, where the term check found it

@@ -62,6 +62,7 @@ class Variant:
     specular_clamp: bool = True
     specular_abs: bool = False  # pow(abs(dot(e, r)), s): the highlight mirrored where e and r point apart
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
+    reflect_swapped: bool = False  # reflect(n, -l): the arguments in the other order, the normal reflected
     reflect_plus_light: bool = False  # r written by hand as 2 dot(n, l) n + l, not 2 dot(n, l) n - l
     view_sign: float = 1.0  # e = normalize(c - p); -1: normalize(p - c)
     view_normalize: bool = True  # False: e = c - p
@@ -88,6 +89,7 @@ class Variant:
     normal_through: str = "worldIT"  # worldIT | world | world_inverse | world_w1 | mvp | model (not transformed)
     normal_sign: float = 1.0  # -1: the normal points into the surface
     world_position: bool = True
+    world_translation: bool = True  # False: (world * vec4(p, 0)).xyz, the world position without the translation
     clip_position: bool = False  # the position handed to the lighting is MVP's, (MVP * vec4(p, 1)).xyz, not world's
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
@@ -194,6 +196,8 @@ MISTAKES = [
             "transpose(inverse(world)), the harness's worldIT: (worldIT * vec4(vs_in_norm, 0)).xyz",
             normal_through="world_inverse", terms=('diffuse', 'specular')),
     Variant("normal-translated", "the normal goes through world with w = 1 and picks up the translation", "transform the normal as a direction: (worldIT * vec4(n, 0)).xyz", normal_through="world_w1", terms=('diffuse', 'specular')),
+    # a teacher reviewer's reflect(normal, -toLight): told only that the specular term is wrong
+    Variant("reflect-arguments-swapped", "the reflection's arguments are swapped, reflect(n, -l): the normal is reflected about the light vector", "reflect(I, N) takes the incident direction first and the normal second: r = reflect(-toLight, normal)", reflect_swapped=True, terms=('specular',)),
     Variant("reflect-sign", "the reflection is reflect(l, n)", "reflect the incoming direction: r = reflect(-l, n)", reflect_incident_sign=1.0, terms=('specular',)),
     Variant("view-vector-sign", "the view vector points from the eye to the surface", "e = normalize(eye_pos - position), from the surface to the eye", view_sign=-1.0, terms=('specular',)),
     Variant("blinn-phong", "Blinn-Phong's half vector instead of the reflection vector", "use the reflection vector r = reflect(-l, n) and dot(e, r), not the half vector", blinn=True, terms=('specular',)),
@@ -209,6 +213,8 @@ MISTAKES = [
     Variant("position-clip-space", "the position handed to the lighting is in clip space, (MVP * vec4(vs_in_pos, "
             "1)).xyz, like gl_Position", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz; MVP's is "
             "for gl_Position only", clip_position=True, terms=('diffuse', 'specular')),
+    # a teacher reviewer's: told only that two terms are wrong
+    Variant("position-w0", "the world position is taken with w = 0, (world * vec4(vs_in_pos, 0)).xyz: without the world's translation", "a position has w = 1: (world * vec4(vs_in_pos, 1)).xyz (a direction, such as the normal, has w = 0)", world_translation=False, terms=('diffuse', 'specular')),
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
     # a teacher reviewer's, one of the lab's commonest slips; it had been told normal-inward, with advice on dFdx
     Variant("light-vector-sign", "the point light's vector points from the light to the surface, normalize(position - light_pos)", "the light vector points from the surface to the light: toLight = normalize(light_pos - position)", light_vector_sign=-1.0, terms=('diffuse', 'specular')),
@@ -499,7 +505,9 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
             reflected = toLight if v.reflect_light_normalize else unnormalized
             if v.specular_point_light and light.kind == "directional":  # light_pos is (0, 0, 0) there
                 reflected = normalize(-p)
-            if v.reflect_plus_light:
+            if v.reflect_swapped:
+                r = reflect(n, -reflected)
+            elif v.reflect_plus_light:
                 r = 2.0 * np.sum(n * reflected, axis=-1)[:, None] * n + reflected
             else:
                 r = reflect(v.reflect_incident_sign * reflected, n)
@@ -532,7 +540,8 @@ def shader_output(v: Variant, colour: np.ndarray) -> np.ndarray:
 
 def _vertex_stage(scene: Scene, mesh, v: Variant):
     world = scene.world
-    pos = mesh.positions @ world[:3, :3].T + world[:3, 3] if v.world_position else mesh.positions
+    translation = world[:3, 3] if v.world_translation else 0.0
+    pos = mesh.positions @ world[:3, :3].T + translation if v.world_position else mesh.positions
     if v.clip_position:  # gl_Position's x, y, z, before the division by w
         mvp = mvp_matrix(scene)
         pos = mesh.positions @ mvp[:3, :3].T + mvp[:3, 3]
@@ -647,8 +656,9 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     mode = "gouraud" if v.flat_interpolated and mode == "flat" else mode
     mode = "flat" if v.gouraud_flat and scene.shading == "gouraud" else mode
     if mode == "phong":
+        position_key = ("position", v.world_position, v.clip_position, v.world_translation)
         raw = n = interp(norm, normal_key) if not v.face_normal else _facing_eye(
-            scene, _face_normals(pos, mesh.triangles)[raster.tri], interp(pos, ("position", True, False)))
+            scene, _face_normals(pos, mesh.triangles)[raster.tri], interp(pos, position_key))
         if v.renormalize:
             n = shared(("unit", normal_key), lambda: normalize(raw))
         model_normal = interp(mesh.normals, ("normal", "model", 1.0, False, False)) if v.guard_model_normal else None
@@ -660,7 +670,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         vectors = None
         if v.vectors_per_vertex:  # the vertex shader's unit vectors, interpolated and normalised per fragment
             vectors = tuple(normalize(np.einsum("nj,njk->nk", bary, a[corners])) for a in _unit_vectors(scene, pos))
-        position = interp(pos, ("position", v.world_position, v.clip_position))
+        position = interp(pos, position_key)
         lighting, untextured = _lighting(scene, position, n, v, model_normal, specular_normal, vectors)
     else:
         vertex = _lighting(scene, pos, normalize(norm) if v.lit_normal_normalize else norm, v, mesh.normals)

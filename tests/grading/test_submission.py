@@ -999,11 +999,18 @@ def test_feedback_names_every_factor_the_exponent_and_the_light_the_shaders_leav
         return [_record("a", "failed", tags, mistakes=[], warnings=warnings)]
 
     unused = "phong.frag:12: uniform {} is declared but unused (the compiler removed it)"
-    scores = rubric(failing(["specular"], unused.format("Ks"), unused.format("Ls")))
-    # none of the term's factors used: a teacher's commented-out highlight, not one left unscaled
+    # none of the term's factors used: a teacher's commented-out highlight (its image missing-specular's), not one
+    # left unscaled
+    scores = rubric([_record("a", "failed", ["specular"], mistakes=[{"id": "missing-specular"}],
+                             warnings=[unused.format("Ks"), unused.format("Ls")])])  # fmt: skip
     assert scores["specular"]["feedback"].startswith("1 of 1 specular cases fail: the shaders never use Ks and Ls: "
                                                      "the specular term is not written (or a constant 0 multiplies "
                                                      "it, such as the integer division 1 / 2); add the specular term")  # fmt: skip
+    # where no mistake explains the image, the term may be written without them (a teacher reviewer's white highlight)
+    scores = rubric(failing(["specular"], unused.format("Ks"), unused.format("Ls")))
+    assert scores["specular"]["feedback"] == ("1 of 1 specular cases fail: the shaders never use Ks and Ls: the "
+                                              "specular term is not written, or written without them (a highlight in "
+                                              "white, say): multiply it by Ls * Ks.")  # fmt: skip
     scores = rubric(failing(["specular"], unused.format("specular_power")))
     assert "never use specular_power: the highlight is pow(clamp(dot(e, r), 0, 1), specular_power)" in \
         scores["specular"]["feedback"]  # fmt: skip
@@ -1638,3 +1645,47 @@ def test_a_sentence_of_the_shaders_is_headed_as_the_shaders_of_the_modes_that_sa
         if "directional" in r["tags"]:
             r.update(status="failed", diagnosis={"mistakes": [], "terms": {}, "sentence": said})
     assert _graded_row(tmp_path, "no-directional-light", records)["headline"] == said
+    from conformance.grading.grade import whose_said
+
+    noted = "The specular term is wrong. The shaders never use the eye position eye_pos: the view vector is ..."
+    gouraud = [r for r in records if r["shading"] == "gouraud"]
+    assert whose_said(noted, gouraud[:1], records) == noted.replace(". The shaders", ". The Gouraud shaders")
+
+
+def test_failures_of_the_textured_cases_of_one_mode_are_told_to_look_at_that_modes_texture():
+    """A teacher reviewer's Phong shader textured the ambient light alone: the Phong item was told to compare the
+    lighting formula with the Gouraud one, beside a headline that the lighting is right and the texture differs."""
+    records = []
+    for mode in ("phong", "gouraud"):
+        for light in ("point", "directional"):
+            for textured in (True, False):
+                tags = [light, mode, "ambient", "diffuse", *(["texture"] if textured else [])]
+                failed = mode == "phong" and textured
+                r = _record(f"{mode}-{light}-{textured}", "failed" if failed else "passed", tags,
+                            mistakes=[] if failed else None)  # fmt: skip
+                records.append({**r, "shading": mode})
+    feedback = rubric(records)["Phong"]["feedback"]
+    assert "Only the textured Phong cases fail" in feedback and "look at how the Phong shaders apply the texture" in feedback
+    assert "compare the two" not in feedback, feedback
+
+
+def test_a_terms_contribution_under_a_huge_highlight_is_judged_to_the_renders_own_rounding():
+    """A teacher reviewer's exp(s x) instead of pow lit highlights of 8 000: the float32 step there, 5e-4, made the
+    ambient and diffuse contributions (the render less one with Ka or Kd zeroed) look wrong, and charged both items
+    for a slip in the highlight. Beside ordinary colours the allowance is nothing."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from conformance.grading.diagnosis import RENDER_ROUNDING, _term_status
+
+    reference = np.full((20, 20, 3), 0.06)
+    expected = SimpleNamespace(mask=np.zeros((20, 20), np.uint8), tolerance=np.full((20, 20, 3), 1e-6))
+    rendered = np.full((20, 20, 3), 0.5)
+    rendered[5:15, 5:15] = 8103.08  # exp(9)
+    step = np.float32(8103.08) - np.nextafter(np.float32(8103.08), np.float32(0))  # its float32 step, 4.9e-4
+    contribution = reference + np.where(rendered > 1, float(step), 0.0)
+    assert _term_status(contribution, reference, expected) == "wrong"
+    assert _term_status(contribution, reference, expected, RENDER_ROUNDING * rendered) == "ok"
+    assert RENDER_ROUNDING * 1.0 < 1e-6  # below 1 the 1e-5 of every bound is far larger
+    assert _term_status(reference + 3e-5, reference, expected, RENDER_ROUNDING * np.full_like(rendered, 0.5)) == "wrong"
