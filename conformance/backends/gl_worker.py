@@ -26,10 +26,12 @@ from conformance.grading.glsl import (
     compile_messages,
     declarations,
     declared_location,
+    light_kind_warnings,
     names_in_code,
     negative_power_warnings,
     portability_warnings,
     strip_comments,
+    texture_level_warnings,
     uniform_block_members,
     unset_local_warnings,
 )
@@ -114,7 +116,9 @@ class BoundProgram:
         self._check_interface(vdecl, fdecl, vname, fname)
         for source, file in ((pair.vertex_source, vname), (pair.fragment_source, fname)):
             self.warnings += (portability_warnings(source, file) + unset_local_warnings(source, file)
-                              + negative_power_warnings(source, file))  # fmt: skip
+                              + negative_power_warnings(source, file)
+                              + light_kind_warnings(source, file, profile.uniforms.get("light_direction", ()))
+                              + texture_level_warnings(source, file))  # fmt: skip
         out_names = [d.name for d in fdecl if d.storage == "out"]
         colour = next((n for n in profile.outputs["colour"] if n in out_names), None)
         vec4_outs = [d for d in fdecl if d.storage == "out" and d.type in OUTPUT_TYPES["colour"]]

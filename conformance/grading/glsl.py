@@ -38,8 +38,11 @@ UNDEFINED_READ = "is undefined (Mesa reads 0, another driver anything)"
 NOT_IN_PROFILE = "Mesa accepts it, stricter drivers refuse to compile it"
 WRITES_FRAGDEPTH = "writes gl_FragDepth, so the depth test compares that"
 NEVER_SET = "the harness never sets it, so it stays 0"
-DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, NOT_IN_PROFILE, WRITES_FRAGDEPTH, READS_FRAGCOORD,
-                    USED_BUT_REMOVED)  # fmt: skip
+ONE_COMPONENT_KIND = "tells the light's kind by one component of"
+NO_MIPMAPS = "the harness uploads one level, no mipmaps, so it changes nothing here"
+# ... or another light: a kind told by light_dir.y alone passed every case, whose directional lights all have y != 0
+DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, ONE_COMPONENT_KIND, NO_MIPMAPS, NOT_IN_PROFILE,
+                    WRITES_FRAGDEPTH, READS_FRAGCOORD, USED_BUT_REMOVED)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -100,6 +103,58 @@ def portability_warnings(source: str, file: str) -> list[str]:
             warnings.append(f"{file}:{line}: {name} is not in GLSL {version.group(1)} {profile}: {NOT_IN_PROFILE}; "
                             f"use {instead}")  # fmt: skip
     return warnings
+
+
+def light_kind_warnings(source: str, file: str, directions) -> list[str]:
+    """A light's kind told by one component of its direction (``light_dir.x != 0.0 ? ...``): a directional light
+    with that component 0 (straight down has x = z = 0) is then taken for a point light at the origin. Teacher
+    reviewers' students tested x, y and z; the cases cannot hold every direction, so it is warned of, with the line.
+    Every component compared (``light_dir.x != 0.0 || light_dir.y != 0.0 || ...``) is the whole vector: no warning.
+    ``directions``: the GLSL names of the light direction uniform."""
+    code = _without_directives(strip_comments(source))
+    for name in directions:
+        compared = list(re.finditer(rf"\b{re.escape(name)}\s*(?:\.\s*([xyzrgbstp])|\[\s*([0-2])\s*\])\s*(?:[!=]=|[<>]=?)",
+                                    code))  # fmt: skip
+        axes = {"xrs0": "x", "ygt1": "y", "zbp2": "z"}
+        parts = {axis for m in compared for letters, axis in axes.items() if (m.group(1) or m.group(2)) in letters}
+        if compared and parts != {"x", "y", "z"}:
+            found = compared[0]
+            line = code.count("\n", 0, found.start()) + 1
+            part = found.group(1) or f"[{found.group(2)}]"
+            said = (f"{file}:{line}: {ONE_COMPONENT_KIND} {name}, its {part}: a directional light whose {part} is 0 "
+                    "(one straight down has x = z = 0) is then taken for a point light. Compare the whole vector: "
+                    f"{name} != vec3(0)")  # fmt: skip
+            return [said]
+    return []
+
+
+def _arguments(code: str, start: int) -> list[str]:
+    """The top-level arguments of the call whose ``(`` ends at ``start``."""
+    args, depth, i, begin = [], 1, start, start
+    while i < len(code) and depth:
+        c = code[i]
+        depth += {"(": 1, ")": -1}.get(c, 0)
+        if (depth == 1 and c == ",") or depth == 0:
+            args.append(code[begin:i].strip())
+            begin = i + 1
+        i += 1
+    return args
+
+
+def texture_level_warnings(source: str, file: str) -> list[str]:
+    """A texture sampled with a level-of-detail bias (``texture(s, uv, 3.0)``) or at a level other than 0
+    (``textureLod(s, uv, 2.0)``): the harness's textures have one level, so the image is the lab's here, and a lab
+    program that makes mipmaps blurs it (a teacher reviewer's bias of 3 scored 100 %)."""
+    code = _without_directives(strip_comments(source))
+    for found in re.finditer(r"\b(texture|textureLod)\s*\(", code):
+        args = _arguments(code, found.end())
+        if len(args) >= 3 and not (found.group(1) == "textureLod" and re.fullmatch(r"0(\.0*)?f?|0?\.0+f?", args[2])):
+            line = code.count("\n", 0, found.start()) + 1
+            what = "a level-of-detail bias" if found.group(1) == "texture" else f"level {args[2]}"
+            said = (f"{file}:{line}: samples the texture with {what}: {NO_MIPMAPS}, and where the lab makes mipmaps "
+                    "it blurs the texture. Sample texture(texImage, uv)")  # fmt: skip
+            return [said]
+    return []
 
 
 def negative_power_warnings(source: str, file: str) -> list[str]:

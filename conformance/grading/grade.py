@@ -20,7 +20,13 @@ from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
 from conformance.grading import diagnosis as diagnosis_module
 from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows, sentence
-from conformance.grading.glsl import READS_FRAGCOORD, USED_BUT_REMOVED, declarations, only_places_vertices
+from conformance.grading.glsl import (
+    READS_FRAGCOORD,
+    USED_BUT_REMOVED,
+    declarations,
+    only_places_vertices,
+    strip_comments,
+)
 from conformance.grading.variants import MISTAKES, grading_expectation
 from conformance.harness import ReferenceFailure, Run
 from conformance.memory import keep_freed_memory
@@ -82,6 +88,7 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         return seconds if seconds > SLOW_RENDER_FACTOR * max(lab_seconds, 1e-4) else None
 
     declared_by_mode = {}  # the uniforms each shading mode's shaders declare, read once
+    derivatives_by_mode = {}  # whether they take dFdx or dFdy
 
     def on_failure(case, _backend, render, exp, verdict):
         def rerender(modified):
@@ -97,12 +104,16 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
             declared_by_mode[mode] = declared - {n for n in backend.profile.uniforms["view"]
                                                  if pair and only_places_vertices(n, *sources)}  # fmt: skip
         declared = declared_by_mode[mode]
+        if mode not in derivatives_by_mode:
+            pair = backend.submission.programs.get(mode)
+            derivatives_by_mode[mode] = bool(pair) and any(
+                re.search(r"\bdFd[xy]\b", strip_comments(source)) for source in (pair.vertex_source, pair.fragment_source))
         try:
             seconds = runaway(case, render.seconds.get("render", 0.0))
             if seconds is not None:  # its image is wherever the driver stopped the loop: it tells nothing of the terms
                 return {"diagnosis": _runaway_diagnosis(seconds)}
             return {"diagnosis": _what_the_shaders_use(case, diagnose(case, render.image, exp, rerender), render.info,
-                                                       backend.profile, declared)}  # fmt: skip
+                                                       backend.profile, declared, derivatives_by_mode[mode])}  # fmt: skip
         except BackendError as exc:
             return {"diagnosis": {"mistakes": [], "terms": {}, "sentence": f"diagnosis impossible: {exc}"}}
 
@@ -139,7 +150,8 @@ _PRESENT_BUT_UNSEEN = {
 }  # fmt: skip
 
 
-def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: set[str] = frozenset()) -> dict:
+def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: set[str] = frozenset(),
+                          derivatives: bool = True) -> dict:  # fmt: skip
     """``diagnosis`` told in the light of the uniforms the shaders leave unused (their binding warnings).
 
     - The case's light uniform unused (``light_dir`` declared, the directional light never written): that is
@@ -216,6 +228,11 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         role, fix = _PRESENT_BUT_UNSEEN.get(m["id"], (None, None))
         if role and not unused(role):
             m["fix"] = fix
+        if m["id"] == "normal-inward" and not derivatives:
+            # shaders that take no derivatives get no advice about them (teacher reviewers' reversed light vectors)
+            m["fix"] = ("make the normal point out of the surface: n = (worldIT * vec4(vs_in_norm, 0)).xyz, not its "
+                        "negative (and gl_FrontFacing, if used, the right way round); or, if the normal is right, "
+                        "check that the light vector points from the surface to the light")  # fmt: skip
     # the eye position goes unused where no specular term is written: that says nothing of a view vector
     eye = None if view_space or "specular" in absent else unused("eye", declared=True)
     specular_only = {m.id for m in MISTAKES if m.terms == ("specular",)}

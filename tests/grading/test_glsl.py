@@ -212,3 +212,33 @@ def test_a_power_of_a_bare_dot_product_is_warned_of():
     said = negative_power_warnings(source, "phong.frag")
     assert [w.split(" takes")[0] for w in said] == ["phong.frag:1: pow(dot(e, r), ...)", "phong.frag:5: pow(dot(n, h), ...)"]
     assert "clamp the base first" in said[0]
+
+
+def test_a_light_kind_told_by_one_component_of_the_direction_is_warned_of():
+    """Teacher reviewers' students told the light's kind by light_dir.x, .y or .z alone: a directional light with that
+    component 0 is taken for a point light at the origin, and the cases cannot hold every direction (a .y test scored
+    100 %). Every component compared is the whole vector, and the lab's own test is not warned of."""
+    from conformance.grading.glsl import ONE_COMPONENT_KIND, light_kind_warnings
+
+    for test in ("light_dir.y != 0.0", "light_dir . z > 0.0", "light_dir[0] == 0.0", "light_dir.x==0.0"):
+        (said,) = light_kind_warnings(f"void main() {{\n  bool d = {test};\n}}", "phong.frag", ["light_dir"])
+        assert said.startswith(f"phong.frag:2: {ONE_COMPONENT_KIND} light_dir") and "light_dir != vec3(0)" in said
+    for fine in ("light_dir != vec3(0)", "light_dir.x != 0.0 || light_dir.y != 0.0 || light_dir.z != 0.0",
+                 "length(light_dir) > 0.0", "-normalize(light_dir).y * 2.0"):  # fmt: skip
+        assert light_kind_warnings(f"bool d = {fine};", "phong.frag", ["light_dir"]) == [], fine
+    from pathlib import Path
+
+    reference = (Path(__file__).resolve().parents[2] / "shaders" / "reference" / "phong.frag").read_text()
+    assert light_kind_warnings(reference, "phong.frag", ["light_dir"]) == []
+
+
+def test_a_texture_sampled_with_a_bias_or_at_another_level_is_warned_of():
+    """A teacher reviewer's texture(texImage, uv, 3.0) scored 100 %: the harness's textures have one level, and a
+    lab program with mipmaps would blur them. Level 0 and a plain lookup are the lab's."""
+    from conformance.grading.glsl import NO_MIPMAPS, texture_level_warnings
+
+    for call in ("texture(texImage, vs_out_tex0.st, 3.0)", "textureLod(texImage, uv, 2.0)", "textureLod(texImage, uv, b)"):
+        (said,) = texture_level_warnings(f"void main() {{\n  vec4 t = {call};\n}}", "phong.frag")
+        assert said.startswith("phong.frag:2: samples the texture with") and NO_MIPMAPS in said
+    for call in ("texture(texImage, vs_out_tex0.st)", "texture(texImage, vec2(f(a, b), 1.0))", "textureLod(texImage, uv, 0.0)"):
+        assert texture_level_warnings(f"vec4 t = {call};", "phong.frag") == [], call

@@ -1689,3 +1689,22 @@ def test_a_terms_contribution_under_a_huge_highlight_is_judged_to_the_renders_ow
     assert _term_status(contribution, reference, expected, RENDER_ROUNDING * rendered) == "ok"
     assert RENDER_ROUNDING * 1.0 < 1e-6  # below 1 the 1e-5 of every bound is far larger
     assert _term_status(reference + 3e-5, reference, expected, RENDER_ROUNDING * np.full_like(rendered, 0.5)) == "wrong"
+
+
+def test_shaders_that_take_no_derivatives_get_no_advice_about_them():
+    """Teacher reviewers' reversed light vectors (normalize(position - light_pos), -normalize(light_pos) in flat.vert)
+    were named normal-inward, whose fix spoke of a face normal from dFdx and dFdy the shaders never took."""
+    from conformance.cases import load_case
+    from conformance.grading.grade import _what_the_shaders_use
+    from conformance.grading.profiles import load_profile
+    from conformance.grading.variants import MISTAKES
+
+    case, elte = load_case(ROOT / "cases" / "07_sphere_flat.toml"), load_profile("elte")
+    inward = next(m for m in MISTAKES if m.id == "normal-inward")
+    named = {"mistakes": [{"id": inward.id, "description": inward.description, "fix": inward.fix}], "terms": {},
+             "sentence": "old"}  # fmt: skip
+    with_them = _what_the_shaders_use(case, named, {"warnings": []}, elte, derivatives=True)
+    assert "dFdx" in with_them["mistakes"][0]["fix"]
+    without = _what_the_shaders_use(case, named, {"warnings": []}, elte, derivatives=False)
+    assert "dFdx" not in without["mistakes"][0]["fix"] and "dFdx" not in without["sentence"]
+    assert "check that the light vector points from the surface to the light" in without["sentence"]
