@@ -518,15 +518,15 @@ def _not_written(term: str, unused: list[str], warnings: list[str], explained: b
     the code uses them: a diff reviewer's missing-ambient was told it never used La and Ka it had multiplied)."""
     add = next(m.fix for m in MISTAKES if m.id == f"missing-{term}")
     names = " and ".join(unused)
+    if set(unused) <= _removed_names(warnings):
+        return (f"compute with {names}, but nothing computed from them reaches the colour output: the {term} term is "
+                f"left out (or a constant 0 multiplies it, such as the integer division 1 / 2); {add}")
     if not explained:
         # no mistake explains the image, missing-<term> included: the term may be there without its factors (a
         # teacher reviewer's white highlight, vec3(1) * pow(...), was told only that it is not written)
         white = " (a highlight in white, say)" if term == "specular" else ""
         return (f"never use {names}: the {term} term is not written, or written without them{white}: multiply it by "
                 f"{' * '.join(unused[::-1])}")
-    if set(unused) <= _removed_names(warnings):
-        return (f"compute with {names}, but nothing computed from them reaches the colour output: the {term} term is "
-                f"left out (or a constant 0 multiplies it, such as the integer division 1 / 2); {add}")
     return (f"never use {names}: the {term} term is not written (or a constant 0 multiplies it, such as the "
             f"integer division 1 / 2); {add}")
 
