@@ -88,7 +88,7 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
         return seconds if seconds > SLOW_RENDER_FACTOR * max(lab_seconds, 1e-4) else None
 
     declared_by_mode = {}  # the uniforms each shading mode's shaders declare, read once
-    derivatives_by_mode = {}  # whether they take dFdx or dFdy
+    derivatives_by_mode = {}  # whether they take dFdx or dFdy, read with them
 
     def on_failure(case, _backend, render, exp, verdict):
         def rerender(modified):
@@ -103,11 +103,8 @@ def grading_run(backend: GLBackend, out_dir: Path, command=None) -> Run:
             # lighting in view space: such shaders need the eye position
             declared_by_mode[mode] = declared - {n for n in backend.profile.uniforms["view"]
                                                  if pair and only_places_vertices(n, *sources)}  # fmt: skip
+            derivatives_by_mode[mode] = any(re.search(r"\bdFd[xy]\b", strip_comments(source)) for source in sources)
         declared = declared_by_mode[mode]
-        if mode not in derivatives_by_mode:
-            pair = backend.submission.programs.get(mode)
-            derivatives_by_mode[mode] = bool(pair) and any(
-                re.search(r"\bdFd[xy]\b", strip_comments(source)) for source in (pair.vertex_source, pair.fragment_source))
         try:
             seconds = runaway(case, render.seconds.get("render", 0.0))
             if seconds is not None:  # its image is wherever the driver stopped the loop: it tells nothing of the terms
@@ -766,11 +763,11 @@ def _feedback(item: str, failed: list[dict], judged: int, names: dict, records: 
         # reflect-sign, which seven passing Phong cases rule out, and the light items "e.g. 10_...: 1205 pixels")
         return told_sentence(r, records or failed)
 
-    said = Counter(told(r) for r in failed if r.get("diagnosis", {}).get("sentence"))
+    sentences = [(r, told(r)) for r in failed if r.get("diagnosis", {}).get("sentence")]
+    said = Counter(s for _, s in sentences)
     if said:  # what the diagnosis says most often, of the shaders of the modes that say it
         common, n = said.most_common(1)[0]
-        common = whose_said(common, [r for r in failed if r.get("diagnosis", {}).get("sentence") and told(r) == common],
-                            records or failed)  # fmt: skip
+        common = whose_said(common, [r for r, s in sentences if s == common], records or failed)
         return f"{prefix}; {'each' if n == len(failed) else f'in {n} of them'}: {common}"
     first = failed[0]
     return f"{prefix}; e.g. {first['case']}: {first['reason']}"

@@ -401,13 +401,7 @@ def test_struct_members_and_a_mat3_normal_matrix_bind_through_a_profile(name):
     """A reviewer's course keeps material and light in structs (material.ambient) and passes a mat3 normalMatrix:
     the colours stayed 0 and the matrix was refused."""
     folder = ROOT / "tests" / "backends" / "data" / "struct_course"
-    backend = _backend(folder, profile=str(folder / "profile.toml"))
-    case = next(c for c in CASES if c.name == name)
-    try:
-        render = backend.render(case, "mesh")
-    finally:
-        backend.close()
-    verdict = judge(render.image, mesh_expectation(case.scene))
+    verdict, render = _judged(_backend(folder, profile=str(folder / "profile.toml")), name)
     assert verdict.status == "passed", verdict.summary()
     assert not render.info.get("warnings"), render.info
 
@@ -422,13 +416,7 @@ def test_uniforms_a_macro_names_bind(tmp_path, name):
     for name_, macro in macros.items():
         frag = re.sub(rf"\b{name_}\b", macro, frag)
     frag = frag.replace("#version 330 core\n", "#version 330 core\n" + "".join(f"#define {m} {n}\n" for n, m in macros.items()))
-    backend = _backend(_submission(tmp_path, frag=frag))
-    case = next(c for c in CASES if c.name == name)
-    try:
-        render = backend.render(case, "mesh")
-    finally:
-        backend.close()
-    verdict = judge(render.image, mesh_expectation(case.scene))
+    verdict, render = _judged(_backend(_submission(tmp_path, frag=frag)), name)
     assert verdict.status == "passed", verdict.summary()
     assert not render.info.get("warnings"), render.info
 
@@ -464,13 +452,17 @@ def _edited(source: str, replacements: dict) -> str:
 
 def _verdict(folder, name: str):
     """The judgement of the shaders in ``folder`` on case ``name``."""
-    backend = _backend(folder)
+    return _judged(_backend(folder), name)[0]
+
+
+def _judged(backend, name: str):
+    """``(verdict, render)`` of ``backend`` on case ``name``, against its mesh expectation; the backend is closed."""
     case = next(c for c in CASES if c.name == name)
     try:
         render = backend.render(case, "mesh")
     finally:
         backend.close()
-    return judge(render.image, mesh_expectation(case.scene))
+    return judge(render.image, mesh_expectation(case.scene)), render
 
 
 @pytest.mark.parametrize("name", ["02_diffuse_directional_plane", "03_diffuse_point_plane"])

@@ -477,14 +477,8 @@ def test_what_another_driver_may_draw_otherwise_heads_the_row_of_a_submission_th
     from conformance.grading.batch import _row, write_summary
     from conformance.grading.glsl import NEGATIVE_POWER
 
-    folder = tmp_path / "pow-of-the-bare-dot"
-    folder.mkdir()
-    (folder / "phong.vert").write_text((ROOT / "shaders" / "reference" / "phong.vert").read_text())
-    source = (ROOT / "shaders" / "reference" / "phong.frag").read_text()
-    highlight = "float si = pow(clamp(dot(e, r), 0.0f, 1.0f), specular_power);"
-    assert highlight in source
-    (folder / "phong.frag").write_text(source.replace(highlight, "float si = clamp(pow(dot(e, r), specular_power), "
-                                                                 "0.0f, 1.0f);"))  # fmt: skip
+    folder = _edited(tmp_path, "pow-of-the-bare-dot", {"float si = pow(clamp(dot(e, r), 0.0f, 1.0f), specular_power);":
+                                                       "float si = clamp(pow(dot(e, r), specular_power), 0.0f, 1.0f);"})
     (case,) = [c for c in CASES if c.name == "05_sphere_phong"]
     for shaders, warned in ((folder, True), (ROOT / "shaders" / "reference", False)):
         results = _grade(shaders, tmp_path / shaders.name, [case])
