@@ -26,9 +26,11 @@ from conformance.grading.glsl import (
     compile_messages,
     declarations,
     declared_location,
+    discard_warnings,
     light_kind_warnings,
     names_in_code,
     negative_power_warnings,
+    noperspective_warnings,
     portability_warnings,
     strip_comments,
     texture_level_warnings,
@@ -119,6 +121,7 @@ class BoundProgram:
                               + negative_power_warnings(source, file)
                               + light_kind_warnings(source, file, profile.uniforms.get("light_direction", ()))
                               + texture_level_warnings(source, file))  # fmt: skip
+        self.warnings += discard_warnings(pair.fragment_source, fname) + noperspective_warnings(pair.fragment_source, fname)
         out_names = [d.name for d in fdecl if d.storage == "out"]
         colour = next((n for n in profile.outputs["colour"] if n in out_names), None)
         vec4_outs = [d for d in fdecl if d.storage == "out" and d.type in OUTPUT_TYPES["colour"]]
@@ -216,6 +219,17 @@ class BoundProgram:
                 self.warnings.append(f"{file}:{d.line}: uniform {d.type} {name} is none of the {profile.name} "
                                      f"profile's uniforms: {NEVER_SET} (a constant "
                                      "belongs in the code; a name of the profile's, docs/grading.md, is set)")  # fmt: skip
+        # A second sampler reads unit 0 too, the one texture bound: a teacher reviewer's detail map multiplied the
+        # texture by itself, told only that the texture differs.
+        samplers = [(d, file) for (storage, name), (d, file) in declared.items()
+                    if storage == "uniform" and "sampler" in d.type and name in self.prog]  # fmt: skip
+        if len(samplers) > 1:
+            for d, file in samplers:
+                if d.name != self.uniforms.get("texture"):
+                    self.warnings.append(f"{file}:{d.line}: uniform {d.type} {d.name}: the harness binds one "
+                                         f"texture, the {profile.name} profile's {profile.uniforms['texture'][0]}, to "
+                                         f"unit 0, and a sampler it does not set reads unit 0 too: {d.name} samples "
+                                         "that same texture (the lab's model has one texture)")  # fmt: skip
         if "position" not in self.attributes:
             known = {n for names in profile.attributes.values() for n in names}
             # a course's own names (LearnOpenGL's aPos): said, with the two fixes (a teacher reviewer's student)

@@ -349,7 +349,7 @@ def diagnose_discarded(rendered: np.ndarray, expected: Expectation, background: 
             return {"id": "discarded", "description": f"the fragments the light does not reach (ndl <= 0) {how}",
                     "fix": "light every fragment with the ambient term (times the texture): where ndl <= 0 only the "
                     "diffuse and specular terms are 0, so no discard there, and the ambient term outside the test",
-                    "evidence": evidence}  # fmt: skip
+                    "evidence": evidence, "terms": ["ambient"]}  # fmt: skip
     if n < 0.9 * f:
         return None
     return {"id": "discarded", "description": "pixels of the object show the background colour: the fragment shader "
@@ -891,9 +891,10 @@ def _factor_said(term: str, factor: float, specular_power: float, light=None, ma
 
 
 # The terms the diagnoses that are no Variant blame: none for what changes the whole output or places the object
-# elsewhere; the ambient term for fragments not drawn (the unlit ones it loses have no other light).
-_PSEUDO_MISTAKE_TERMS = {"output-curve": (), "output-capped": (), "outline": (), "negative-output": (),
-                         "discarded": ("ambient",)}
+# elsewhere, or for fragments not drawn; a diagnosis that says its own ("terms") overrides: the ambient term for
+# unlit fragments not drawn, which have no other light (a teacher reviewer's discarded dark texels, lit ones, had
+# cost the ambient item).
+_PSEUDO_MISTAKE_TERMS = {"output-curve": (), "output-capped": (), "outline": (), "negative-output": (), "discarded": ()}
 
 
 def blamed_terms(diagnosis: dict) -> set[str] | None:
@@ -904,7 +905,8 @@ def blamed_terms(diagnosis: dict) -> set[str] | None:
     """
     by_id = {m.id: m for m in MISTAKES}
     named = [by_id[m["id"]].terms for m in diagnosis.get("mistakes", []) if m["id"] in by_id]
-    named += [_PSEUDO_MISTAKE_TERMS[m["id"]] for m in diagnosis.get("mistakes", []) if m["id"] in _PSEUDO_MISTAKE_TERMS]
+    named += [tuple(m.get("terms", _PSEUDO_MISTAKE_TERMS[m["id"]])) for m in diagnosis.get("mistakes", [])
+              if m["id"] in _PSEUDO_MISTAKE_TERMS]  # fmt: skip
     terms = diagnosis.get("terms", {})
     checked = bool(terms) and not any(str(status).startswith("unknown") for status in terms.values())
     off = {t for t, status in terms.items() if status in ("missing", "wrong")} if checked else None

@@ -38,11 +38,13 @@ UNDEFINED_READ = "is undefined (Mesa reads 0, another driver anything)"
 NOT_IN_PROFILE = "Mesa accepts it, stricter drivers refuse to compile it"
 WRITES_FRAGDEPTH = "writes gl_FragDepth, so the depth test compares that"
 NEVER_SET = "the harness never sets it, so it stays 0"
-ONE_COMPONENT_KIND = "tells the light's kind by one component of"
 NO_MIPMAPS = "the harness uploads one level, no mipmaps, so it changes nothing here"
-# ... or another light: a kind told by light_dir.y alone passed every case, whose directional lights all have y != 0
-DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, ONE_COMPONENT_KIND, NO_MIPMAPS, NOT_IN_PROFILE,
-                    WRITES_FRAGDEPTH, READS_FRAGCOORD, USED_BUT_REMOVED)  # fmt: skip
+# ... or another light or texture: a kind told by light_dir.y alone passed every case, whose directional lights all
+# have y != 0, and a discard of dark texels passed every case, whose textures have none that dark
+PARTIAL_LIGHT_KIND = "tells the light's kind by part of"
+DISCARDS = "discards fragments, and the lab's model draws every fragment of the object"
+DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, PARTIAL_LIGHT_KIND, DISCARDS, NO_MIPMAPS,
+                    NOT_IN_PROFILE, WRITES_FRAGDEPTH, READS_FRAGCOORD, USED_BUT_REMOVED)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -106,26 +108,60 @@ def portability_warnings(source: str, file: str) -> list[str]:
 
 
 def light_kind_warnings(source: str, file: str, directions) -> list[str]:
-    """A light's kind told by one component of its direction (``light_dir.x != 0.0 ? ...``): a directional light
-    with that component 0 (straight down has x = z = 0) is then taken for a point light at the origin. Teacher
+    """A light's kind told by part of its direction, one component or two (``light_dir.x != 0.0 ? ...``,
+    ``light_dir.xy != vec2(0)``): a directional light with that part 0 (straight down has x = z = 0) is then taken
+    for a point light at the origin. Teacher
     reviewers' students tested x, y and z; the cases cannot hold every direction, so it is warned of, with the line.
     Every component compared (``light_dir.x != 0.0 || light_dir.y != 0.0 || ...``) is the whole vector: no warning.
     ``directions``: the GLSL names of the light direction uniform."""
     code = _without_directives(strip_comments(source))
     for name in directions:
-        compared = list(re.finditer(rf"\b{re.escape(name)}\s*(?:\.\s*([xyzrgbstp])|\[\s*([0-2])\s*\])\s*(?:[!=]=|[<>]=?)",
-                                    code))  # fmt: skip
+        # one component or a swizzle of two (a teacher reviewer's light_dir.xy != vec2(0) missed a light along z)
+        compared = list(re.finditer(rf"\b{re.escape(name)}\s*(?:\.\s*([xyzrgbstp]{{1,3}})\b|\[\s*([0-2])\s*\])\s*"
+                                    r"(?:[!=]=|[<>]=?)", code))  # fmt: skip
         axes = {"xrs0": "x", "ygt1": "y", "zbp2": "z"}
-        parts = {axis for m in compared for letters, axis in axes.items() if (m.group(1) or m.group(2)) in letters}
+        parts = {axis for m in compared for c in (m.group(1) or m.group(2))
+                 for letters, axis in axes.items() if c in letters}  # fmt: skip
         if compared and parts != {"x", "y", "z"}:
             found = compared[0]
             line = code.count("\n", 0, found.start()) + 1
             part = found.group(1) or f"[{found.group(2)}]"
-            said = (f"{file}:{line}: {ONE_COMPONENT_KIND} {name}, its {part}: a directional light whose {part} is 0 "
-                    "(one straight down has x = z = 0) is then taken for a point light. Compare the whole vector: "
-                    f"{name} != vec3(0)")  # fmt: skip
+            said = (f"{file}:{line}: {PARTIAL_LIGHT_KIND} {name}, its {part}: a directional light whose {part} is 0 "
+                    "(one straight down has x = z = 0, one along z x = y = 0) is then taken for a point light. Compare "
+                    f"the whole vector: {name} != vec3(0)")  # fmt: skip
             return [said]
     return []
+
+
+def discard_warnings(source: str, file: str) -> list[str]:
+    """``discard`` in a fragment shader (``if (texel.r < 0.2) discard;``): the lab's model draws every fragment of
+    the object, and a discarded one shows the background or the object behind it. Warned of, with the line, because
+    the cases may not send a fragment there (a teacher reviewer's discard of dark texels scored 100 %)."""
+    code = _without_directives(strip_comments(source))
+    if (found := re.search(r"\bdiscard\b", code)) is None:
+        return []
+    line = code.count("\n", 0, found.start()) + 1
+    return [(f"{file}:{line}: {DISCARDS} (a discarded one shows the background, or what is behind it): write the "
+            "colour of every fragment")]
+
+
+NOPERSPECTIVE = "is declared noperspective: interpolated linearly on the screen, not perspective-correctly"
+
+
+def noperspective_warnings(source: str, file: str) -> list[str]:
+    """The fragment shader's inputs declared ``noperspective``, each with its line: the lab's are ``smooth`` (the
+    default). Grading reads the warning where the render holds NaN: Mesa's clipper makes a noperspective varying NaN
+    where it clips a triangle at the viewport's sides (a teacher reviewer's Gouraud lighting varying was told to look
+    for a division by 0)."""
+    code = _without_directives(strip_comments(source))
+    said = []
+    for found in re.finditer(r"[^;{}]*\bnoperspective\b[^;{}]*;", code):
+        statement = found.group(0)
+        if re.search(r"\bin\b", statement) and (name := re.search(r"(\w+)\s*(?:\[[^\]]*\])?\s*;$", statement)):
+            line = code.count("\n", 0, found.start() + len(statement) - len(statement.lstrip())) + 1
+            said.append(f"{file}:{line}: in {name.group(1)} {NOPERSPECTIVE} (the lab's varyings are smooth, the "
+                        "default)")  # fmt: skip
+    return said
 
 
 def _arguments(code: str, start: int) -> list[str]:

@@ -21,6 +21,7 @@ from conformance.cases import Case, load_cases
 from conformance.grading import diagnosis as diagnosis_module
 from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows, sentence
 from conformance.grading.glsl import (
+    NOPERSPECTIVE,
     READS_FRAGCOORD,
     USED_BUT_REMOVED,
     declarations,
@@ -166,6 +167,15 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     if diagnosis.get("nothing_drawn"):  # that is the diagnosis: the coefficients used and unused tell nothing more
         return diagnosis
     warnings = info.get("warnings", [])
+    terms_unknown = diagnosis.get("terms") and all(str(s) == "unknown (NaN output)" for s in diagnosis["terms"].values())
+    if terms_unknown and not diagnosis.get("mistakes") and (said := [w for w in warnings if NOPERSPECTIVE in w]):
+        # Mesa's clipper, not the shader's arithmetic: a teacher reviewer's Gouraud lighting varying, noperspective,
+        # was told to look for a division by 0 on the two cases whose triangles are clipped at the viewport's sides
+        mistake = next(m for m in MISTAKES if m.id == "noperspective-varyings")
+        named = {"id": mistake.id, "description": mistake.description, "fix": mistake.fix, "evidence": {}}
+        return {**diagnosis, "mistakes": [named], "sentence": sentence([named], {}) + (
+            f" The NaN come from it too ({said[0].split(': in ')[0]}): Mesa's clipper gets a noperspective varying "
+            "wrong, NaN even, where it clips a triangle at the viewport's sides.")}  # fmt: skip
 
     def unused(role, declared=False):
         return _unused_in(role, profile.uniforms, warnings, declared)

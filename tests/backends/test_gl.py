@@ -507,6 +507,24 @@ def test_a_uniform_no_role_sets_warns(tmp_path):
     reference.close()
 
 
+def test_a_second_sampler_warns(tmp_path):
+    """A teacher reviewer's detail map, a second sampler2D the harness never binds, read the one texture bound (unit
+    0) again, and the student was told only that the texture differs. One sampler under another name is no warning."""
+    frag = _edited(REF_FRAG, {"uniform sampler2D texImage;": "uniform sampler2D texImage;\nuniform sampler2D detail;",
+                              "texture(texImage, vs_out_tex0.st)": "texture(texImage, vs_out_tex0.st) * texture(detail, vs_out_tex0.st * 4.0)"})  # fmt: skip
+    backend = _backend(_submission(tmp_path, frag=frag))
+    warnings = backend.render(CASE, "mesh").info["warnings"]
+    backend.close()
+    line = frag.splitlines().index("uniform sampler2D detail;") + 1
+    assert [w for w in warnings if "sampler" in w] == [
+        (f"phong.frag:{line}: uniform sampler2D detail: the harness binds one texture, the elte profile's texImage, to "
+        "unit 0, and a sampler it does not set reads unit 0 too: detail samples that same texture (the lab's model "
+        "has one texture)")], warnings  # fmt: skip
+    renamed = _backend(_submission(tmp_path, frag=re.sub(r"\btexImage\b", "colourMap", REF_FRAG), name="renamed"))
+    assert not any("sampler" in w for w in renamed.render(CASE, "mesh").info.get("warnings", []))
+    renamed.close()
+
+
 def test_a_position_from_gl_fragcoord_warns(tmp_path):
     """A teacher reviewer's p = gl_FragCoord.xyz was headed normal-inward, with advice about derivatives."""
     frag = REF_FRAG.replace("normalize(light_pos - vs_out_pos)", "normalize(light_pos - gl_FragCoord.xyz)")

@@ -214,16 +214,18 @@ def test_a_power_of_a_bare_dot_product_is_warned_of():
     assert "clamp the base first" in said[0]
 
 
-def test_a_light_kind_told_by_one_component_of_the_direction_is_warned_of():
-    """Teacher reviewers' students told the light's kind by light_dir.x, .y or .z alone: a directional light with that
-    component 0 is taken for a point light at the origin, and the cases cannot hold every direction (a .y test scored
-    100 %). Every component compared is the whole vector, and the lab's own test is not warned of."""
-    from conformance.grading.glsl import ONE_COMPONENT_KIND, light_kind_warnings
+def test_a_light_kind_told_by_part_of_the_direction_is_warned_of():
+    """Teacher reviewers' students told the light's kind by light_dir.x, .y, .z or .xy alone: a directional light with
+    that part 0 is taken for a point light at the origin, and the cases cannot hold every direction (a .y test and an
+    .xy one scored 100 %). Every component compared is the whole vector, and the lab's own test is not warned of."""
+    from conformance.grading.glsl import PARTIAL_LIGHT_KIND, light_kind_warnings
 
-    for test in ("light_dir.y != 0.0", "light_dir . z > 0.0", "light_dir[0] == 0.0", "light_dir.x==0.0"):
+    for test in ("light_dir.y != 0.0", "light_dir . z > 0.0", "light_dir[0] == 0.0", "light_dir.x==0.0",
+                 "light_dir.xy != vec2(0)", "light_dir.rb == vec2(0.0)"):  # fmt: skip
         (said,) = light_kind_warnings(f"void main() {{\n  bool d = {test};\n}}", "phong.frag", ["light_dir"])
-        assert said.startswith(f"phong.frag:2: {ONE_COMPONENT_KIND} light_dir") and "light_dir != vec3(0)" in said
+        assert said.startswith(f"phong.frag:2: {PARTIAL_LIGHT_KIND} light_dir") and "light_dir != vec3(0)" in said
     for fine in ("light_dir != vec3(0)", "light_dir.x != 0.0 || light_dir.y != 0.0 || light_dir.z != 0.0",
+                 "light_dir.xyz != vec3(0)", "light_dir.xy != vec2(0) || light_dir.z != 0.0",
                  "length(light_dir) > 0.0", "-normalize(light_dir).y * 2.0"):  # fmt: skip
         assert light_kind_warnings(f"bool d = {fine};", "phong.frag", ["light_dir"]) == [], fine
     from pathlib import Path
@@ -242,3 +244,24 @@ def test_a_texture_sampled_with_a_bias_or_at_another_level_is_warned_of():
         assert said.startswith("phong.frag:2: samples the texture with") and NO_MIPMAPS in said
     for call in ("texture(texImage, vs_out_tex0.st)", "texture(texImage, vec2(f(a, b), 1.0))", "textureLod(texImage, uv, 0.0)"):
         assert texture_level_warnings(f"vec4 t = {call};", "phong.frag") == [], call
+
+
+def test_a_discard_is_warned_of_with_its_line():
+    """A teacher reviewer's discard of dark texels scored 100 %: no shipped texture is that dark. A discard in a
+    comment, in code the preprocessor leaves out or inside another word is none."""
+    from conformance.grading.glsl import DISCARDS, discard_warnings
+
+    (said,) = discard_warnings("void main() {\n  vec4 t = texture(texImage, uv);\n  if (t.r < 0.2) discard;\n}", "phong.frag")
+    assert said.startswith(f"phong.frag:3: {DISCARDS}")
+    for fine in ("// if (t.r < 0.2) discard;", "#if 0\ndiscard;\n#endif", "float discarded = 1.0;", "/* discard */"):
+        assert discard_warnings(f"void main() {{\n{fine}\n}}", "phong.frag") == [], fine
+
+
+def test_noperspective_inputs_are_warned_of_with_their_lines():
+    from conformance.grading.glsl import NOPERSPECTIVE, noperspective_warnings
+
+    source = ("#version 330 core\n// noperspective in vec3 a;\nin vec3 b;\nnoperspective in vec3 light;\n"
+              "noperspective out vec4 colour;\nin noperspective vec2 uv[2];\n")  # fmt: skip
+    assert noperspective_warnings(source, "gouraud.frag") == [
+        f"gouraud.frag:4: in light {NOPERSPECTIVE} (the lab's varyings are smooth, the default)",
+        f"gouraud.frag:6: in uv {NOPERSPECTIVE} (the lab's varyings are smooth, the default)"]  # fmt: skip

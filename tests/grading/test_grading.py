@@ -17,6 +17,7 @@ from conformance.backends.gl import GLBackend
 from conformance.cases import load_cases
 from conformance.grading.batch import grade_batch, likely_mistakes
 from conformance.grading.diagnosis import diagnose_mistakes
+from conformance.grading.glsl import DISCARDS
 from conformance.grading.grade import grading_run, rubric
 from conformance.grading.variants import ADMISSIBLE, MISTAKES, Variant, render_variant
 from conformance.judge import judge
@@ -633,6 +634,43 @@ def test_fragments_discarded_where_the_light_does_not_reach_are_named(tmp_path):
     feedback = scores["ambient"]["feedback"]
     assert "(ambient-inside-guard)" in feedback and "or the fragments there are discarded" in feedback, feedback
     assert scores["diffuse"]["score"] == scores["specular"]["score"] == 1  # the pixels lose their ambient light
+
+
+def test_lit_fragments_discarded_charge_no_term_and_the_discard_is_warned_of(tmp_path):
+    """A teacher reviewer's discard of dark texels lost the ambient item, which only unlit fragments discarded
+    (ndl <= 0: no light but the ambient) should cost; the discard itself was named nowhere."""
+    texel = "texture(texImage, vs_out_tex0.st)"
+    folder = _edited(tmp_path, "dark-texels", {f"1) * {texel};": f"1) * {texel};\n	if (dot({texel}.rgb, vec3(1)) < 1.5) discard;"})
+    cases = [c for c in CASES if c.name in ("05_sphere_phong", "13_texture_modulation")]
+    records = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    (failed,) = [r for r in records if r["status"] == "failed"]
+    assert failed["case"] == "13_texture_modulation"  # its blue cells show the background
+    assert [m["id"] for m in failed["diagnosis"]["mistakes"]] == ["discarded"], failed["diagnosis"]
+    scores = rubric(records)
+    assert scores["ambient"]["score"] == scores["diffuse"]["score"] == scores["specular"]["score"] == 1, scores
+    assert scores["point light"]["score"] < 1
+    warnings = {w for r in records for w in r["info"].get("warnings", [])}
+    line = (folder / "phong.frag").read_text().splitlines().index(f"	if (dot({texel}.rgb, vec3(1)) < 1.5) discard;") + 1
+    assert any(w.startswith(f"phong.frag:{line}: {DISCARDS}") for w in warnings), warnings
+
+
+def test_nan_from_a_noperspective_varying_is_named_for_it(tmp_path):
+    """A teacher reviewer's Gouraud lighting varying declared noperspective came out NaN on the two planes whose
+    triangles llvmpipe clips at the viewport's sides, and the student was told to look for a division by 0."""
+    folder = tmp_path / "noperspective"
+    folder.mkdir()
+    for stage, storage in (("vert", "out"), ("frag", "in")):
+        source = (ROOT / "shaders" / "reference" / f"gouraud.{stage}").read_text()
+        (folder / f"gouraud.{stage}").write_text(source.replace(f"{storage} vec3 vs_out_light;",
+                                                                f"noperspective {storage} vec3 vs_out_light;"))  # fmt: skip
+    for stage in ("vert", "frag"):
+        (folder / f"phong.{stage}").write_text((ROOT / "shaders" / "reference" / f"phong.{stage}").read_text())
+    cases = [c for c in CASES if c.name == "15_plane_gouraud_texture"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "error" and record["reason"].startswith("NaN or infinite output"), record["reason"]
+    assert [m["id"] for m in record["diagnosis"]["mistakes"]] == ["noperspective-varyings"]
+    said = record["diagnosis"]["sentence"]
+    assert "(gouraud.frag:5): Mesa's clipper gets a noperspective varying wrong" in said and "division" not in said
 
 
 def test_a_negative_output_is_named_and_charges_no_term(tmp_path):
