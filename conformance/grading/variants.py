@@ -57,10 +57,12 @@ class Variant:
     texture_specular: bool = True  # False: the specular light is added after the texture
     texture_added: bool = False  # True: lighting + texel, not lighting * texel
     lighting_clamp: bool = False  # True: clamp(ambient + diffuse + specular, 0, 1) before the texture multiplies it
+    lighting_clamp_per_fragment: bool = False  # Gouraud: min(vs_out_light, 1), the interpolated lighting clamped
     ndl_guard: bool = True
     guard_model_normal: bool = False  # the ndl > 0 guard taken on the untransformed normal, dot(toLight, vs_in_norm)
     specular_clamp: bool = True
     specular_abs: bool = False  # pow(abs(dot(e, r)), s): the highlight mirrored where e and r point apart
+    power_of_product: bool = False  # pow(Ls * Ks * dot(e, r), s): the coefficients raised to the power too
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
     reflect_swapped: bool = False  # reflect(n, -l): the arguments in the other order, the normal reflected
     reflect_plus_light: bool = False  # r written by hand as 2 dot(n, l) n + l, not 2 dot(n, l) n - l
@@ -75,6 +77,7 @@ class Variant:
     light_vector_normalize: bool = True  # point light, False: l = q - p, as long as the distance
     light_vector_sign: float = 1.0  # point light, l = normalize(q - p); -1: normalize(p - q), from the light
     light_from_origin: bool = False  # point light, True: l = normalize(q), the position taken for a direction
+    light_from_eye: bool = False  # point light, True: l = normalize(q - c), from the eye, the same at every point
     reflect_light_normalize: bool = True  # False: reflect(-L, n) with L = q - p or -d unnormalised, ndl from l
     specular_point_light: bool = False  # the highlight reflects normalize(light_pos - p) whatever the light
     light_world: bool = False  # the light position goes through world as if it were the object's
@@ -226,6 +229,10 @@ MISTAKES = [
             "normalise the light vector: toLight = normalize(light_pos - position)", light_vector_normalize=False,
             terms=('diffuse', 'specular')),
     # plausible slips a teacher would expect: vectors from the origin, the guard on the attribute as it comes in
+    # a teacher reviewer's light_pos - eye_pos was named light-vector-sign, whose fix leaves the eye in the formula
+    Variant("light-vector-from-eye", "the point light's vector is taken from the eye, normalize(light_pos - eye_pos), "
+            "not from the point lit: the same at every pixel", "toLight = normalize(light_pos - position), from the "
+            "surface point the fragment lights (vs_out_pos)", light_from_eye=True, terms=('diffuse', 'specular')),
     Variant("light-vector-from-origin", "the point light's vector is normalize(light_pos), the light's position "
             "taken for a direction from the origin, not light_pos - position", "the light vector runs from the "
             "surface to the light: toLight = normalize(light_pos - position)", light_from_origin=True,
@@ -274,6 +281,11 @@ MISTAKES = [
     Variant("reflection-plus-l", "the reflection is written 2 dot(n, l) n + l: reflecting l about n is "
             "2 dot(n, l) n - l", "r = reflect(-l, n), which is 2 dot(n, l) n - l", reflect_plus_light=True,
             terms=('specular',)),
+    # a teacher reviewer's: a highlight (Ls Ks)^s times too weak, named reflect-arguments-swapped, whose fix it had
+    Variant("specular-power-of-product", "the power is taken of the whole specular product, pow(Ls * Ks * dot(e, r), "
+            "specular_power), not of the cosine alone: the coefficients are raised to the power too",
+            "specular = Ls * Ks * pow(clamp(dot(e, r), 0.0, 1.0), specular_power)", power_of_product=True,
+            terms=('specular',)),
     # a case reviewer's port: a second highlight where the view looks away from the reflection, at the outline
     Variant("specular-abs", "the specular base is abs(dot(e, r)): a second highlight where e and r point apart",
             "clamp the base: pow(clamp(dot(e, r), 0, 1), specular_power), not abs", specular_abs=True,
@@ -299,6 +311,11 @@ MISTAKES = [
     Variant("lighting-clamped-before-texture", "the lighting is clamped to 1 before the texture multiplies it",
             "multiply first, then let the output clamp: (ambient + diffuse + specular) * texture(texImage, uv), no "
             "clamp (or min) of the lighting sum", lighting_clamp=True, terms=()),
+    # a teacher reviewer's min(vs_out_light, 1) in gouraud.frag was told that the texture differs: the clamp of the
+    # interpolated lighting differs from the vertices' clamped where a triangle's vertices lie either side of 1
+    Variant("gouraud-light-clamped-per-fragment", "the Gouraud fragment shader clamps the interpolated lighting to 1 "
+            "before the texture multiplies it", "multiply first, then let the output clamp: vec4(vs_out_light, 1) * "
+            "texture(texImage, uv), no clamp (or min) of vs_out_light", lighting_clamp_per_fragment=True, terms=()),
     Variant("gouraud-per-pixel", "the Gouraud program lights per pixel (it is the Phong program)",
             "in the Gouraud shaders, evaluate the model in the vertex shader and interpolate the colour",
             per_pixel=True, terms=('diffuse', 'specular')),
@@ -478,6 +495,7 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
         q = np.asarray(light.position, float)
         q = scene.world[:3, :3] @ q + scene.world[:3, 3] if v.light_world else q
         unnormalized = np.broadcast_to(q, (N, 3)) if v.light_from_origin else v.light_vector_sign * (q - p)
+        unnormalized = np.broadcast_to(q - scene.camera.eye, (N, 3)) if v.light_from_eye else unnormalized
         toLight = normalize(unnormalized) if v.light_vector_normalize else unnormalized
     if vectors is not None:
         toLight = vectors[0]
@@ -519,9 +537,14 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
         if v.ndl_guard:
             guard = np.sum(toLight * model_normal, axis=-1) if v.guard_model_normal else ndl
             si = np.where(guard > 0, si, 0.0)
-        total = total + specular_term(si, light.Ls, Ks)
+        specular = specular_term(si, light.Ls, Ks)
+        if v.power_of_product:  # pow(Ls * Ks * x, s): the coefficients raised to the power with the cosine
+            product = np.asarray(light.Ls, float) * Ks * base[:, None]
+            specular = np.where(np.isnan(si)[:, None] | (product < 0), np.nan, power(np.abs(product), exponent))
+            specular = np.where((si == 0)[:, None], 0.0, specular)  # the guard's 0
+        total = total + specular
         if not v.texture_specular:
-            untextured = untextured + specular_term(si, light.Ls, Ks)
+            untextured = untextured + specular
     if v.lighting_clamp:  # where the shader computes it: per fragment in Phong, per vertex in Gouraud and flat
         total = np.clip(total, 0.0, 1.0)
     return total, untextured
@@ -677,6 +700,8 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         provoking = corners[:, 0 if v.provoking_first else 2]
         lighting, untextured = (np.einsum("nj,njk->nk", bary, a[corners]) if mode == "gouraud" else a[provoking]
                                 for a in vertex)  # fmt: skip
+        if v.lighting_clamp_per_fragment and mode == "gouraud":
+            lighting = np.clip(lighting, 0.0, 1.0)
     colour = lighting + 1.0 if v.texture_added and scene.texture.is_white else lighting  # a white texel is 1
     if v.texture and not scene.texture.is_white:
         texture = scene.texture
