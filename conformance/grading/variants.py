@@ -110,6 +110,7 @@ class Variant:
     uv_change: str = ""
     texels_srgb_decoded: bool = False  # the texels decoded from sRGB (an sRGB texture format for linear values)
     transposed_mvp: bool = False
+    placed_without_world: bool = False  # gl_Position = proj * view * vec4(p, 1): drawn unplaced, lit where world puts it
     # a port's rasteriser (no GLSL shader can make these: shaders/mistakes/ has no folder for them)
     provoking_first: bool = False  # flat shading from the first vertex (Direct3D's, Vulkan's default)
     # where pixels are sampled, off their centres, in px of window coordinates (y up): (-0.5, -0.5) is at integer
@@ -398,6 +399,12 @@ MISTAKES = [
     Variant("output-8bit", "the output is rounded to 8 bits (an 8-bit framebuffer or image, written out as floats)",
             "render into a float framebuffer and write the float values: 8 bits cannot hold the precision judged",
             output_8bit=True, terms=()),
+    # a teacher reviewer's: the outline, where the world moves or scales the object; where it only turns it, the
+    # ambient, diffuse and specular terms all wrong (the outline is the same), and the ambient item charged
+    Variant("gl-position-without-world", "gl_Position leaves out the world matrix, proj * view * vec4(vs_in_pos, 1): "
+            "the object is drawn where the model places it and lit where the world matrix does",
+            "gl_Position = MVP * vec4(vs_in_pos, 1) (or proj * view * world * ...), the world transform the lit "
+            "position takes", placed_without_world=True, terms=()),
     Variant("matrix-transposed", "the transpose of MVP is applied (vector * matrix)", "multiply matrix * vector: MVP * vec4(vs_in_pos, 1)", transposed_mvp=True, terms=()),
 ]  # fmt: skip
 
@@ -588,11 +595,12 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
 
 def _variant_raster(scene: Scene, v: Variant):
     """The rasterisation of a variant whose vertex positions differ from the reference's, else None."""
-    if not (v.transposed_mvp or v.shifts_samples or v.depth_reversed):
+    if not (v.transposed_mvp or v.shifts_samples or v.depth_reversed or v.placed_without_world):
         return None
     mesh = drawn_mesh(scene)
     homogeneous = np.c_[mesh.positions, np.ones(len(mesh.positions))]
-    clip = homogeneous @ mvp_matrix(scene) if v.transposed_mvp else homogeneous @ mvp_matrix(scene).T  # v^T MVP
+    mvp = mvp_matrix(scene) @ np.linalg.inv(scene.world) if v.placed_without_world else mvp_matrix(scene)  # P V
+    clip = homogeneous @ mvp if v.transposed_mvp else homogeneous @ mvp.T  # v^T MVP
     if v.depth_reversed:  # -w <= -z <= w as z is: the same triangles are clipped
         clip[:, 2] = -clip[:, 2]
     if v.shifts_samples:  # sampling at centre + d sees the image moved by -d
