@@ -74,6 +74,7 @@ class Variant:
     blinn_power_scale: float = 1.0  # Blinn-Phong's exponent as a multiple of specular_power
     light_direction_sign: float = -1.0  # l = -normalize(d); +1: normalize(d)
     light_direction_normalize: bool = True  # False: l = -d, as long as d is
+    light_direction_as_position: bool = False  # l = normalize(d - p): the direction taken for a light's position
     light_vector_normalize: bool = True  # point light, False: l = q - p, as long as the distance
     light_vector_sign: float = 1.0  # point light, l = normalize(q - p); -1: normalize(p - q), from the light
     light_from_origin: bool = False  # point light, True: l = normalize(q), the position taken for a direction
@@ -223,6 +224,11 @@ MISTAKES = [
     # a teacher reviewer's, one of the lab's commonest slips; it had been told normal-inward, with advice on dFdx
     Variant("light-vector-sign", "the point light's vector points from the light to the surface, normalize(position - light_pos)", "the light vector points from the surface to the light: toLight = normalize(light_pos - position)", light_vector_sign=-1.0, terms=('diffuse', 'specular')),
     Variant("light-direction-sign", "the directional light is taken to point at the light", "light_dir is the direction the light travels: toLight = -normalize(light_dir)", light_direction_sign=1.0, terms=('diffuse', 'specular')),
+    # a teacher reviewer's: named light-direction-sign, and on six cases told to make the normal point out
+    Variant("light-direction-as-position", "the directional light's direction is taken for a light's position: "
+            "toLight = normalize(light_dir - position)", "light_dir is the direction the light travels, the same at "
+            "every point: toLight = -normalize(light_dir)", light_direction_as_position=True,
+            terms=('diffuse', 'specular')),
     Variant("light-direction-not-normalized", "the directional light's direction is used without normalising it",
             "normalise the direction: toLight = -normalize(light_dir)", light_direction_normalize=False,
             terms=('diffuse', 'specular')),
@@ -497,6 +503,7 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
         d = np.asarray(light.direction, float)
         d = scene.world[:3, :3] @ d if v.light_direction_world else d
         unnormalized = np.broadcast_to(v.light_direction_sign * d, (N, 3))
+        unnormalized = d - p if v.light_direction_as_position else unnormalized
         toLight = normalize(unnormalized) if v.light_direction_normalize else unnormalized
     else:
         q = np.asarray(light.position, float)
