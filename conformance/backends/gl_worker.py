@@ -278,7 +278,9 @@ class BoundProgram:
                                                                                  for n in profile.uniforms[role]):
                 unnamed.append(profile.uniforms[role][0])
                 # shaders that light in view space need no eye position: say so rather than alarm
-                aside = " (fine if the shaders light in view space)" if role == "eye" else ""
+                # or take it from the view matrix, inverse(view)[3].xyz (a teacher reviewer's, correct)
+                aside = (" (fine if the shaders light in view space or take the eye from the view matrix, "
+                         "inverse(view)[3].xyz)" if role == "eye" else "")  # fmt: skip
                 self.warnings.append(
                     f"no uniform for {role} ({' or '.join(profile.uniforms[role])}): the harness cannot set it{aside}"
                 )

@@ -63,6 +63,7 @@ class Variant:
     specular_clamp: bool = True
     specular_abs: bool = False  # pow(abs(dot(e, r)), s): the highlight mirrored where e and r point apart
     power_of_product: bool = False  # pow(Ls * Ks * dot(e, r), s): the coefficients raised to the power too
+    specular_against_normal: bool = False  # pow(dot(e, n), s): the view against the normal, no reflection
     reflect_incident_sign: float = -1.0  # reflect(-l, n); +1: reflect(l, n)
     reflect_swapped: bool = False  # reflect(n, -l): the arguments in the other order, the normal reflected
     reflect_plus_light: bool = False  # r written by hand as 2 dot(n, l) n + l, not 2 dot(n, l) n - l
@@ -288,6 +289,11 @@ MISTAKES = [
     Variant("reflection-plus-l", "the reflection is written 2 dot(n, l) n + l: reflecting l about n is "
             "2 dot(n, l) n - l", "r = reflect(-l, n), which is 2 dot(n, l) n - l", reflect_plus_light=True,
             terms=('specular',)),
+    # a teacher reviewer's: told only that the specular term is wrong
+    Variant("specular-against-normal", "the highlight's cosine is dot(e, normal), the view against the normal, not "
+            "against the reflected light vector: the highlight stays where the surface faces the eye",
+            "si = pow(clamp(dot(e, r), 0.0, 1.0), specular_power) with r = reflect(-toLight, normal)",
+            specular_against_normal=True, terms=('specular',)),
     # a teacher reviewer's: a highlight (Ls Ks)^s times too weak, named reflect-arguments-swapped, whose fix it had
     Variant("specular-power-of-product", "the power is taken of the whole specular product, pow(Ls * Ks * dot(e, r), "
             "specular_power), not of the cosine alone: the coefficients are raised to the power too",
@@ -543,7 +549,7 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
                 r = 2.0 * np.sum(n * reflected, axis=-1)[:, None] * n + reflected
             else:
                 r = reflect(v.reflect_incident_sign * reflected, n)
-            x = np.sum(toEye * r, axis=-1)
+            x = np.sum(toEye * (n if v.specular_against_normal else r), axis=-1)
         base = np.clip(np.abs(x) if v.specular_abs else x, 0.0, 1.0) if v.specular_clamp else x
         # GLSL's pow(x, y) = exp2(y log2 x) is undefined for x < 0: NaN on llvmpipe
         exponent = m.specular_power * (v.blinn_power_scale if v.blinn else 1.0)
