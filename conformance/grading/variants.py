@@ -95,6 +95,7 @@ class Variant:
     normal_sign: float = 1.0  # -1: the normal points into the surface
     world_position: bool = True
     world_translation: bool = True  # False: (world * vec4(p, 0)).xyz, the world position without the translation
+    world_transposed: bool = False  # (vec4(p, 1) * world).xyz = world^T p: the rotation undone, no translation
     clip_position: bool = False  # the position handed to the lighting is MVP's, (MVP * vec4(p, 1)).xyz, not world's
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
@@ -220,6 +221,11 @@ MISTAKES = [
             "1)).xyz, like gl_Position", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz; MVP's is "
             "for gl_Position only", clip_position=True, terms=('diffuse', 'specular')),
     # a teacher reviewer's: told only that two terms are wrong
+    # a teacher reviewer's vec4(p, 1) * world: told only that the diffuse and specular terms are wrong
+    Variant("world-position-transposed", "the world position is vec4(vs_in_pos, 1) * world, the vector times the "
+            "matrix: the transpose of world, which turns the other way and drops the translation",
+            "multiply matrix * vector: (world * vec4(vs_in_pos, 1)).xyz", world_transposed=True,
+            terms=('diffuse', 'specular')),
     Variant("position-w0", "the world position is taken with w = 0, (world * vec4(vs_in_pos, 0)).xyz: without the world's translation", "a position has w = 1: (world * vec4(vs_in_pos, 1)).xyz (a direction, such as the normal, has w = 0)", world_translation=False, terms=('diffuse', 'specular')),
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
     # a teacher reviewer's, one of the lab's commonest slips; it had been told normal-inward, with advice on dFdx
@@ -585,6 +591,8 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
     world = scene.world
     translation = world[:3, 3] if v.world_translation else 0.0
     pos = mesh.positions @ world[:3, :3].T + translation if v.world_position else mesh.positions
+    if v.world_transposed:  # world's last row is (0, 0, 0, 1): w contributes nothing to x, y, z
+        pos = mesh.positions @ world[:3, :3]
     if v.clip_position:  # gl_Position's x, y, z, before the division by w
         mvp = mvp_matrix(scene)
         pos = mesh.positions @ mvp[:3, :3].T + mvp[:3, 3]
@@ -700,7 +708,7 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     mode = "gouraud" if v.flat_interpolated and mode == "flat" else mode
     mode = "flat" if v.gouraud_flat and scene.shading == "gouraud" else mode
     if mode == "phong":
-        position_key = ("position", v.world_position, v.clip_position, v.world_translation)
+        position_key = ("position", v.world_position, v.clip_position, v.world_translation, v.world_transposed)
         raw = n = interp(norm, normal_key) if not v.face_normal else _facing_eye(
             scene, _face_normals(pos, mesh.triangles)[raster.tri], interp(pos, position_key))
         if v.renormalize:
