@@ -58,6 +58,7 @@ class Variant:
     texture_added: bool = False  # True: lighting + texel, not lighting * texel
     lighting_clamp: bool = False  # True: clamp(ambient + diffuse + specular, 0, 1) before the texture multiplies it
     lighting_clamp_per_fragment: bool = False  # Gouraud: min(vs_out_light, 1), the interpolated lighting clamped
+    specular_cosine_interpolated: bool = False  # Gouraud: dot(e, r) per vertex, interpolated, pow per fragment
     ndl_guard: bool = True
     guard_model_normal: bool = False  # the ndl > 0 guard taken on the untransformed normal, dot(toLight, vs_in_norm)
     specular_clamp: bool = True
@@ -330,6 +331,12 @@ MISTAKES = [
     Variant("lighting-clamped-before-texture", "the lighting is clamped to 1 before the texture multiplies it",
             "multiply first, then let the output clamp: (ambient + diffuse + specular) * texture(texImage, uv), no "
             "clamp (or min) of the lighting sum", lighting_clamp=True, terms=()),
+    # a teacher reviewer's: told only that the specular term is wrong
+    Variant("gouraud-specular-power-per-fragment", "the Gouraud shaders interpolate the highlight's cosine, "
+            "dot(e, r), and take its power in the fragment shader: a power of the interpolated cosine, not the "
+            "interpolated power", "in the Gouraud shaders, compute the whole specular term, Ls * Ks * pow(clamp(dot(e, "
+            "r), 0, 1), specular_power), in the vertex shader and interpolate the lighting",
+            specular_cosine_interpolated=True, terms=('specular',)),
     # a teacher reviewer's min(vs_out_light, 1) in gouraud.frag was told that the texture differs: the clamp of the
     # interpolated lighting differs from the vertices' clamped where a triangle's vertices lie either side of 1
     Variant("gouraud-light-clamped-per-fragment", "the Gouraud fragment shader clamps the interpolated lighting to 1 "
@@ -725,10 +732,19 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
         position = interp(pos, position_key)
         lighting, untextured = _lighting(scene, position, n, v, model_normal, specular_normal, vectors)
     else:
-        vertex = _lighting(scene, pos, normalize(norm) if v.lit_normal_normalize else norm, v, mesh.normals)
+        lit_normal = normalize(norm) if v.lit_normal_normalize else norm
+        split = v.specular_cosine_interpolated and mode == "gouraud"  # the highlight's power taken per fragment
+        vertex = _lighting(scene, pos, lit_normal, replace(v, specular=False) if split else v, mesh.normals)
         provoking = corners[:, 0 if v.provoking_first else 2]
         lighting, untextured = (np.einsum("nj,njk->nk", bary, a[corners]) if mode == "gouraud" else a[provoking]
                                 for a in vertex)  # fmt: skip
+        if split and np.any(scene.material.Ks):
+            to_light, to_eye = _unit_vectors(scene, pos)
+            cosine = np.clip(np.sum(to_eye * reflect(-to_light, lit_normal), axis=-1), 0.0, 1.0)
+            cosine = np.where(np.sum(to_light * lit_normal, axis=-1) > 0, cosine, 0.0)  # the ndl > 0 guard's 0
+            fragment = np.einsum("nj,nj->n", bary, cosine[corners])
+            lighting = lighting + specular_term(power(fragment, scene.material.specular_power), scene.light.Ls,
+                                                scene.material.Ks)  # fmt: skip
         if v.lighting_clamp_per_fragment and mode == "gouraud":
             lighting = np.clip(lighting, 0.0, 1.0)
     colour = lighting + 1.0 if v.texture_added and scene.texture.is_white else lighting  # a white texel is 1
