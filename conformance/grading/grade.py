@@ -167,18 +167,17 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     if diagnosis.get("nothing_drawn"):  # that is the diagnosis: the coefficients used and unused tell nothing more
         return diagnosis
     warnings = info.get("warnings", [])
-    if not diagnosis.get("mistakes") and (said := [w for w in warnings if NOPERSPECTIVE in w]):
-        # A noperspective input explains what no model does: the model makes every varying noperspective, and a
-        # teacher reviewer's Gouraud lighting varying alone, on a textured case, was told two terms are wrong; its
-        # NaN are Mesa's clipper's, not the shader's arithmetic (told to look for a division by 0 on the two cases
-        # whose triangles are clipped at the viewport's sides).
+    terms_unknown = diagnosis.get("terms") and all(str(s) == "unknown (NaN output)" for s in diagnosis["terms"].values())
+    if terms_unknown and not diagnosis.get("mistakes") and (said := [w for w in warnings if NOPERSPECTIVE in w]):
+        # Mesa's clipper, not the shader's arithmetic: a teacher reviewer's Gouraud lighting varying, noperspective,
+        # was told to look for a division by 0 on the two cases whose triangles are clipped at the viewport's sides
         mistake = next(m for m in MISTAKES if m.id == "noperspective-varyings")
         named = {"id": mistake.id, "description": mistake.description, "fix": mistake.fix, "evidence": {}}
         where = ", ".join(w.split(": in ")[0] for w in said)
-        nan = any(str(s) == "unknown (NaN output)" for s in diagnosis.get("terms", {}).values())
-        return {**diagnosis, "mistakes": [named], "sentence": sentence([named], {}) + (
+        kept = [m for m in diagnosis.get("ruled_out", []) if m != mistake.id]  # named here, so not ruled out
+        return {**diagnosis, "mistakes": [named], "ruled_out": kept, "sentence": sentence([named], {}) + (
             f" The NaN come from it too ({where}): Mesa's clipper gets a noperspective varying wrong, NaN even, where "
-            "it clips a triangle at the viewport's sides." if nan else f" Declared so at {where}.")}  # fmt: skip
+            "it clips a triangle at the viewport's sides.")}  # fmt: skip
 
     def unused(role, declared=False):
         return _unused_in(role, profile.uniforms, warnings, declared)

@@ -151,9 +151,10 @@ class Variant:
     def light_kind_only(self) -> str | None:
         """The light kind whose cases alone this changes (its image is the lab's under the other), or None."""
         if (self.light_direction_sign != -1.0 or not self.light_direction_normalize or self.light_direction_world
-                or self.specular_point_light):  # fmt: skip
+                or self.specular_point_light or self.light_direction_as_position):  # fmt: skip
             return "directional"
-        return "point" if not self.light_vector_normalize or self.light_from_origin or self.light_world else None
+        point = not self.light_vector_normalize or self.light_from_origin or self.light_world or self.light_from_eye
+        return "point" if point else None
 
 
 MISTAKES = [

@@ -656,9 +656,7 @@ def test_lit_fragments_discarded_charge_no_term_and_the_discard_is_warned_of(tmp
 
 def test_nan_from_a_noperspective_varying_is_named_for_it(tmp_path):
     """A teacher reviewer's Gouraud lighting varying declared noperspective came out NaN on the two planes whose
-    triangles llvmpipe clips at the viewport's sides, and the student was told to look for a division by 0; on a
-    textured sphere, which the model (every varying noperspective, the uv too) does not explain, that the diffuse
-    and specular terms are wrong, and both items were charged."""
+    triangles llvmpipe clips at the viewport's sides, and the student was told to look for a division by 0."""
     folder = tmp_path / "noperspective"
     folder.mkdir()
     for stage, storage in (("vert", "out"), ("frag", "in")):
@@ -667,17 +665,12 @@ def test_nan_from_a_noperspective_varying_is_named_for_it(tmp_path):
                                                                 f"noperspective {storage} vec3 vs_out_light;"))  # fmt: skip
     for stage in ("vert", "frag"):
         (folder / f"phong.{stage}").write_text((ROOT / "shaders" / "reference" / f"phong.{stage}").read_text())
-    cases = [c for c in CASES if c.name in ("15_plane_gouraud_texture", "18_gouraud_texture_highlight")]
-    records = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
-    plane, sphere = records
+    cases = [c for c in CASES if c.name == "15_plane_gouraud_texture"]
+    (plane,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
     assert plane["status"] == "error" and plane["reason"].startswith("NaN or infinite output"), plane["reason"]
     assert [m["id"] for m in plane["diagnosis"]["mistakes"]] == ["noperspective-varyings"]
     said = plane["diagnosis"]["sentence"]
     assert "(gouraud.frag:5): Mesa's clipper gets a noperspective varying wrong" in said and "division" not in said
-    assert sphere["status"] == "failed" and [m["id"] for m in sphere["diagnosis"]["mistakes"]] == ["noperspective-varyings"]
-    assert sphere["diagnosis"]["sentence"].endswith("Declared so at gouraud.frag:5.")
-    scores = rubric(records)
-    assert scores["diffuse"]["score"] == scores["specular"]["score"] == 1 and scores["Gouraud"]["score"] == 0
 
 
 def test_a_negative_output_is_named_and_charges_no_term(tmp_path):
