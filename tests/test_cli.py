@@ -442,7 +442,8 @@ def test_run_tells_a_port_whose_object_is_drawn_elsewhere_to_place_its_vertices(
 
 def test_run_drops_the_mistakes_a_passing_case_rules_out(tmp_path):
     """A port engineer's directional light taken the wrong way was told "the diffuse term is missing, or ..." on the
-    directional plane, though the point-light cases, which a missing diffuse term fails, passed."""
+    directional plane, though the point-light cases, which a missing diffuse term fails, passed. On that plane the
+    direction taken for a position (normalize(light_dir - p)) also points into it: the same image, named with it."""
     import json
 
     (tmp_path / "port.py").write_text(PORT)
@@ -451,7 +452,8 @@ def test_run_drops_the_mistakes_a_passing_case_rules_out(tmp_path):
     records = {r["case"]: r for r in json.loads((tmp_path / "o" / "results.json").read_text())["records"]}
     assert records["03_diffuse_point_plane"]["status"] == "passed"
     directional = records["02_diffuse_directional_plane"]["diagnosis"]
-    assert [m["id"] for m in directional["mistakes"]] == ["light-direction-sign"], directional
+    named = [m["id"] for m in directional["mistakes"]]
+    assert named[0] == "light-direction-sign" and set(named) <= {"light-direction-sign", "light-direction-as-position"}, named
     assert "missing-diffuse" in directional["ruled_out"] and "missing-diffuse" not in directional["sentence"]
 
 
