@@ -53,6 +53,19 @@ def mistake_shows(case, mistake, expected: Expectation) -> bool:
     return bool(nan) or _fails(_clip(image), np.clip(expected.image, 0.0, 1.0), expected)
 
 
+NAN_OUTPUT = "unknown (NaN output)"  # a term's status where the render holds NaN or infinity
+
+
+def nan_output(terms: dict) -> bool:
+    """Whether every term of a diagnosis is unknown because the render holds NaN or infinity."""
+    return bool(terms) and all(str(status) == NAN_OUTPUT for status in terms.values())
+
+
+def mistake_record(mistake, evidence: dict) -> dict:
+    """A known mistake as a diagnosis names it."""
+    return {"id": mistake.id, "description": mistake.description, "fix": mistake.fix, "evidence": evidence}
+
+
 def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_tell: list | None = None,
                       graded: bool = False) -> list[dict]:  # fmt: skip
     """The known mistakes that explain ``rendered``, best first, each with its evidence.
@@ -109,7 +122,7 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
     for score, mistake, evidence, M in candidates:
         same = np.all(np.abs(M - best_image) <= tolerance + 1e-6, axis=-1).mean() >= 0.99
         if same or score <= 1.1 * candidates[0][0]:
-            named.append({"id": mistake.id, "description": mistake.description, "fix": mistake.fix, "evidence": evidence})
+            named.append(mistake_record(mistake, evidence))
     return named
 
 
@@ -527,7 +540,7 @@ def diagnose_terms(case, rendered: np.ndarray, expected: Expectation, rerender, 
     holds (or, when empty, receives) :func:`reference_terms` of the case.
     """
     if _nan_pixels(rendered).any():
-        return {term: "unknown (NaN output)" for term in TERMS}
+        return {term: NAN_OUTPUT for term in TERMS}
     R = rendered.astype(np.float64)
     references = {} if references is None else references
     if not references:
@@ -960,7 +973,7 @@ def sentence(mistakes: list[dict], terms: dict, nothing_drawn: bool = False, max
             said += (f" The highlight looks like pow(..., {fitted}) where specular_power is "
                      f"{specular_power['case']:g}: use the exponent as it is given.")  # fmt: skip
         return said
-    if terms and all(str(status) == "unknown (NaN output)" for status in terms.values()):
+    if nan_output(terms):
         # a teacher reviewer's NaN stripes had this beside "NaN or infinite output at 733 pixels": "differs" said
         return ("No known mistake makes NaN or infinity at these pixels: look for a division by 0, normalize() of "
                 "a zero vector, pow() of a negative base, or sqrt() or log() of a negative value.")

@@ -19,7 +19,15 @@ from conformance.backends.base import BackendError
 from conformance.backends.gl import GLBackend
 from conformance.cases import Case, load_cases
 from conformance.grading import diagnosis as diagnosis_module
-from conformance.grading.diagnosis import blamed_terms, diagnose, listed, mistake_shows, sentence
+from conformance.grading.diagnosis import (
+    blamed_terms,
+    diagnose,
+    listed,
+    mistake_record,
+    mistake_shows,
+    nan_output,
+    sentence,
+)
 from conformance.grading.glsl import (
     NOPERSPECTIVE,
     READS_FRAGCOORD,
@@ -167,12 +175,12 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
     if diagnosis.get("nothing_drawn"):  # that is the diagnosis: the coefficients used and unused tell nothing more
         return diagnosis
     warnings = info.get("warnings", [])
-    terms_unknown = diagnosis.get("terms") and all(str(s) == "unknown (NaN output)" for s in diagnosis["terms"].values())
-    if terms_unknown and not diagnosis.get("mistakes") and (said := [w for w in warnings if NOPERSPECTIVE in w]):
+    if nan_output(diagnosis.get("terms", {})) and not diagnosis.get("mistakes") and (
+            said := [w for w in warnings if NOPERSPECTIVE in w]):  # fmt: skip
         # Mesa's clipper, not the shader's arithmetic: a teacher reviewer's Gouraud lighting varying, noperspective,
         # was told to look for a division by 0 on the two cases whose triangles are clipped at the viewport's sides
         mistake = next(m for m in MISTAKES if m.id == "noperspective-varyings")
-        named = {"id": mistake.id, "description": mistake.description, "fix": mistake.fix, "evidence": {}}
+        named = mistake_record(mistake, {})
         where = ", ".join(w.split(": in ")[0] for w in said)
         kept = [m for m in diagnosis.get("ruled_out", []) if m != mistake.id]  # named here, so not ruled out
         return {**diagnosis, "mistakes": [named], "ruled_out": kept, "sentence": sentence([named], {}) + (

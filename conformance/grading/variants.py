@@ -222,12 +222,12 @@ MISTAKES = [
     Variant("position-clip-space", "the position handed to the lighting is in clip space, (MVP * vec4(vs_in_pos, "
             "1)).xyz, like gl_Position", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz; MVP's is "
             "for gl_Position only", clip_position=True, terms=('diffuse', 'specular')),
-    # a teacher reviewer's: told only that two terms are wrong
     # a teacher reviewer's vec4(p, 1) * world: told only that the diffuse and specular terms are wrong
     Variant("world-position-transposed", "the world position is vec4(vs_in_pos, 1) * world, the vector times the "
             "matrix: the transpose of world, which turns the other way and drops the translation",
             "multiply matrix * vector: (world * vec4(vs_in_pos, 1)).xyz", world_transposed=True,
             terms=('diffuse', 'specular')),
+    # a teacher reviewer's: told only that two terms are wrong
     Variant("position-w0", "the world position is taken with w = 0, (world * vec4(vs_in_pos, 0)).xyz: without the world's translation", "a position has w = 1: (world * vec4(vs_in_pos, 1)).xyz (a direction, such as the normal, has w = 0)", world_translation=False, terms=('diffuse', 'specular')),
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
     # a teacher reviewer's, one of the lab's commonest slips; it had been told normal-inward, with advice on dFdx
