@@ -145,23 +145,50 @@ def discard_warnings(source: str, file: str) -> list[str]:
             "colour of every fragment")]
 
 
-NOPERSPECTIVE = "is declared noperspective: interpolated linearly on the screen, not perspective-correctly"
+NOPERSPECTIVE = "declared noperspective: interpolated linearly on the screen, not perspective-correctly"
 
 
 def noperspective_warnings(source: str, file: str) -> list[str]:
     """The fragment shader's inputs declared ``noperspective``, each with its line: the lab's are ``smooth`` (the
     default). Grading reads the warning where the render holds NaN: Mesa's clipper makes a noperspective varying NaN
     where it clips a triangle at the viewport's sides (a teacher reviewer's Gouraud lighting varying was told to look
-    for a division by 0)."""
+    for a division by 0).
+
+    Every name of a declaration is told (``noperspective in vec3 a, b;``), and the members of an input block
+    (``in VS_OUT { noperspective vec3 n; } fs_in;``, or every member where the block is ``noperspective in``) as
+    ``instance.member``."""
     code = _without_directives(strip_comments(source))
     said = []
-    for found in re.finditer(r"[^;{}]*\bnoperspective\b[^;{}]*;", code):
-        statement = found.group(0)
-        if re.search(r"\bin\b", statement) and (name := re.search(r"(\w+)\s*(?:\[[^\]]*\])?\s*;$", statement)):
-            line = code.count("\n", 0, found.start() + len(statement) - len(statement.lstrip())) + 1
-            said.append(f"{file}:{line}: in {name.group(1)} {NOPERSPECTIVE} (the lab's varyings are smooth, the "
-                        "default)")  # fmt: skip
-    return said
+
+    newlines = [m.start() for m in re.finditer("\n", code)]
+
+    def tell(names, at: int) -> None:
+        verb = "are" if len(names) > 1 else "is"
+        said.append((bisect_right(newlines, at) + 1, f"in {', '.join(names)} {verb} {NOPERSPECTIVE}"))
+
+    def statements(text: str, offset: int, whole: bool = False):
+        """``(names, start)`` of each declaration in ``text`` with ``noperspective`` (every one where ``whole``)."""
+        for found in re.finditer(r"[^;{}]*(?:[;{}]|$)", text):  # always matching: linear time, unlike [^;{}]+;
+            statement = found.group(0)
+            if statement.endswith(";") and (whole or re.search(r"\bnoperspective\b", statement)):
+                names = re.findall(r"(\w+)\s*(?:\[[^\]]*\])?\s*(?=[,;])", statement)
+                yield names, offset + found.start() + len(statement) - len(statement.lstrip())
+
+    pieces, end = [], 0  # the declarations outside the blocks: the code with the blocks blanked out, newlines kept
+    for block in re.finditer(r"\bin\s+\w+\s*\{([^{}]*)\}\s*(\w*)", code):
+        members, instance = block.groups()
+        # the block's qualifiers: back to the end of the statement before it (a look-behind pattern is quadratic)
+        qualifiers = code[max(end - 1, *(code.rfind(c, end, block.start()) for c in ";{}")) + 1 : block.start()]
+        every = re.search(r"\bnoperspective\b", qualifiers) is not None
+        for names, at in statements(members, block.start(1), whole=every):
+            tell([f"{instance}.{n}" if instance else n for n in names], at)
+        pieces += [code[end : block.start()], re.sub(r"[^\n]", " ", block.group(0))]
+        end = block.end()
+    rest = "".join(pieces) + code[end:]
+    for names, at in statements(rest, 0):
+        if re.search(r"\bin\b", rest[at : rest.index(";", at)]):
+            tell(names, at)
+    return [f"{file}:{line}: {what} (the lab's varyings are smooth, the default)" for line, what in sorted(said)]
 
 
 def _arguments(code: str, start: int) -> list[str]:

@@ -263,5 +263,18 @@ def test_noperspective_inputs_are_warned_of_with_their_lines():
     source = ("#version 330 core\n// noperspective in vec3 a;\nin vec3 b;\nnoperspective in vec3 light;\n"
               "noperspective out vec4 colour;\nin noperspective vec2 uv[2];\n")  # fmt: skip
     assert noperspective_warnings(source, "gouraud.frag") == [
-        f"gouraud.frag:4: in light {NOPERSPECTIVE} (the lab's varyings are smooth, the default)",
-        f"gouraud.frag:6: in uv {NOPERSPECTIVE} (the lab's varyings are smooth, the default)"]  # fmt: skip
+        f"gouraud.frag:4: in light is {NOPERSPECTIVE} (the lab's varyings are smooth, the default)",
+        f"gouraud.frag:6: in uv is {NOPERSPECTIVE} (the lab's varyings are smooth, the default)"]  # fmt: skip
+
+
+def test_noperspective_inputs_are_told_in_blocks_and_declarations_of_several_names():
+    """The review of stop 28: an input block's members and a declaration's second name were missed."""
+    from conformance.grading.glsl import NOPERSPECTIVE, noperspective_warnings
+
+    source = ("#version 410 core\nin VS_OUT {\n  vec3 pos;\n  noperspective vec3 normal, tangent;\n} fs_in;\n"
+              "noperspective in Lit { vec3 light; vec2 uv[2]; } lit;\nnoperspective in vec3 a, b[3], c;\n"
+              "in Smooth { vec3 kept; };\nout vec4 fs_out_col;\n")  # fmt: skip
+    said = [w.replace(f" {NOPERSPECTIVE} (the lab's varyings are smooth, the default)", "")
+            for w in noperspective_warnings(source, "phong.frag")]  # fmt: skip
+    assert said == ["phong.frag:4: in fs_in.normal, fs_in.tangent are", "phong.frag:6: in lit.light is",
+                    "phong.frag:6: in lit.uv is", "phong.frag:7: in a, b, c are"], said  # fmt: skip
