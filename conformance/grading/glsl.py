@@ -8,8 +8,9 @@ unused" from "not declared", and checking the interface, needs the source itself
 from __future__ import annotations
 
 import re
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
+from itertools import pairwise
 
 _QUALIFIERS = (r"(?:(?:highp|mediump|lowp|flat|smooth|noperspective|centroid|invariant|precise|sample|patch)"
                r"\s+)*")
@@ -160,11 +161,11 @@ def noperspective_warnings(source: str, file: str) -> list[str]:
     code = _without_directives(strip_comments(source))
     said = []
 
-    newlines = [m.start() for m in re.finditer("\n", code)]
+    line_of = _line_numbers(code)
 
     def tell(names, at: int) -> None:
         verb = "are" if len(names) > 1 else "is"
-        said.append((bisect_right(newlines, at) + 1, f"in {', '.join(names)} {verb} {NOPERSPECTIVE}"))
+        said.append((line_of(at), f"in {', '.join(names)} {verb} {NOPERSPECTIVE}"))
 
     def statements(text: str, offset: int, whole: bool = False):
         """``(names, start)`` of each declaration in ``text`` with ``noperspective`` (every one where ``whole``)."""
@@ -191,17 +192,34 @@ def noperspective_warnings(source: str, file: str) -> list[str]:
     return [f"{file}:{line}: {what} (the lab's varyings are smooth, the default)" for line, what in sorted(said)]
 
 
-def _arguments(code: str, start: int) -> list[str]:
-    """The top-level arguments of the call whose ``(`` ends at ``start``."""
-    args, depth, i, begin = [], 1, start, start
-    while i < len(code) and depth:
-        c = code[i]
-        depth += {"(": 1, ")": -1}.get(c, 0)
-        if (depth == 1 and c == ",") or depth == 0:
-            args.append(code[begin:i].strip())
-            begin = i + 1
-        i += 1
-    return args
+def _line_numbers(code: str):
+    """``at -> line`` (from 1) of positions in ``code``: one scan, then a binary search per position, where
+    ``code.count("\\n", 0, at)`` per warning is quadratic in a file of many."""
+    newlines = [m.start() for m in re.finditer("\n", code)]
+    return lambda at: bisect_left(newlines, at) + 1
+
+
+def _call_arguments(code: str):
+    """``start -> [argument, ...]``: the top-level arguments, stripped, of the call whose ``(`` ends at ``start``
+    (running to the end of the code where its ``)`` is missing). The parentheses are matched in one scan for every
+    call: a scan from each call is quadratic in a file of unclosed ones (``pow(pow(pow(...``)."""
+    commas, closes, open_ = {}, {}, []
+    for found in re.finditer(r"[(),]", code):
+        c, at = found.group(0), found.start()
+        if c == "(":
+            open_.append(at + 1)
+            commas[at + 1] = []
+        elif open_:
+            if c == ",":
+                commas[open_[-1]].append(at)
+            else:
+                closes[open_.pop()] = at
+
+    def arguments(start: int) -> list[str]:
+        bounds = [start - 1, *commas.get(start, ()), closes.get(start, len(code))]
+        return [code[a + 1 : b].strip() for a, b in pairwise(bounds)]
+
+    return arguments
 
 
 def texture_level_warnings(source: str, file: str) -> list[str]:
@@ -209,8 +227,9 @@ def texture_level_warnings(source: str, file: str) -> list[str]:
     (``textureLod(s, uv, 2.0)``): the harness's textures have one level, so the image is the lab's here, and a lab
     program that makes mipmaps blurs it (a teacher reviewer's bias of 3 scored 100 %)."""
     code = _without_directives(strip_comments(source))
+    arguments = _call_arguments(code)
     for found in re.finditer(r"\b(texture|textureLod)\s*\(", code):
-        args = _arguments(code, found.end())
+        args = arguments(found.end())
         if len(args) >= 3 and not (found.group(1) == "textureLod" and re.fullmatch(r"0(\.0*)?f?|0?\.0+f?", args[2])):
             line = code.count("\n", 0, found.start()) + 1
             what = "a level-of-detail bias" if found.group(1) == "texture" else f"level {args[2]}"
@@ -226,15 +245,11 @@ def negative_power_warnings(source: str, file: str) -> list[str]:
     can come out right here and wrong on a GPU (a teacher's student clamped after the power and scored 100 %).
     The base is read up to its top-level comma; one clamped, max'ed or abs'ed first is not warned of."""
     code = _without_directives(strip_comments(source))
-    warnings = []
+    arguments, line_of, warnings = _call_arguments(code), _line_numbers(code), []
     for found in re.finditer(r"\bpow\s*\(", code):
-        depth, i = 1, found.end()
-        while i < len(code) and depth and not (depth == 1 and code[i] == ","):
-            depth += {"(": 1, ")": -1}.get(code[i], 0)
-            i += 1
-        base = code[found.end() : i].strip()
+        base = arguments(found.end())[0]
         if re.fullmatch(r"dot\s*\(.*\)", base, re.DOTALL):
-            line = code.count("\n", 0, found.start()) + 1
+            line = line_of(found.start())
             warnings.append(f"{file}:{line}: pow({' '.join(base.split())}, ...) {NEGATIVE_POWER}, which GLSL leaves undefined (Mesa gives NaN, a GPU may give anything): clamp "
                             "the base first, pow(clamp(dot(e, r), 0.0, 1.0), specular_power)")  # fmt: skip
     return warnings

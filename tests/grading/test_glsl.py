@@ -1,5 +1,7 @@
 """Reading GLSL without a GPU: declarations (as students write them) and compile logs."""
 
+import pytest
+
 from conformance.grading.glsl import (
     compile_messages,
     declarations,
@@ -278,3 +280,21 @@ def test_noperspective_inputs_are_told_in_blocks_and_declarations_of_several_nam
             for w in noperspective_warnings(source, "phong.frag")]  # fmt: skip
     assert said == ["phong.frag:4: in fs_in.normal, fs_in.tangent are", "phong.frag:6: in lit.light is",
                     "phong.frag:6: in lit.uv is", "phong.frag:7: in a, b, c are"], said  # fmt: skip
+
+
+@pytest.mark.parametrize("source", ["pow(" * 40000, "texture(s, " * 40000, "in x " * 40000,
+                                    "noperspective in vec3 a;" * 10000], ids=["pow", "texture", "in", "noperspective"])
+def test_the_static_checks_take_linear_time_on_a_hostile_file(source):
+    """Student code is untrusted: a scan from each unclosed call to the end of the file hung on these (minutes:
+    quadratic in the file's length). A guard against a hang, not a speed measure: each check reads them in well
+    under a second, and only a quadratic scan comes near the bound."""
+    import time
+
+    from conformance.grading import glsl
+
+    checks = [glsl.texture_level_warnings, glsl.negative_power_warnings, glsl.noperspective_warnings,
+              glsl.discard_warnings, glsl.unset_local_warnings]  # fmt: skip
+    for check in checks:
+        t0 = time.process_time()
+        check(source, "phong.frag")
+        assert time.process_time() - t0 < 10.0, check.__name__
