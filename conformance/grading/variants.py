@@ -153,7 +153,8 @@ class Variant:
         if (self.light_direction_sign != -1.0 or not self.light_direction_normalize or self.light_direction_world
                 or self.specular_point_light or self.light_direction_as_position):  # fmt: skip
             return "directional"
-        point = not self.light_vector_normalize or self.light_from_origin or self.light_world or self.light_from_eye
+        point = (self.light_vector_sign != 1.0 or not self.light_vector_normalize or self.light_from_origin
+                 or self.light_world or self.light_from_eye)  # fmt: skip
         return "point" if point else None
 
 

@@ -73,6 +73,34 @@ def test_reflect_and_view_sign_give_the_same_image():
     assert np.allclose(a, b, atol=1e-12)
 
 
+# Mistakes that change the cases of one light kind only because of the shipped cases, not by their nature
+# (no directional case has what they change): not Variant.light_kind_only.
+ONE_KIND_BY_THE_CASES = {"no-ndl-guard", "gouraud-light-clamped-per-fragment", "texture-wrap-swapped",
+                         "texture-half-texel"}  # fmt: skip
+
+
+def test_a_mistake_of_one_light_kind_draws_the_other_kinds_cases_as_the_lab_does():
+    """``Variant.light_kind_only`` rules a mistake out where the other light's cases fail alike
+    (``grade._fails_the_other_light_alike``): it must leave every case of the other kind as the lab draws it and
+    change one of its own; a mistake that changes the cases of one kind only is marked so, or its case set says why
+    (light-vector-sign had been left unmarked)."""
+    from reference_impl.expectation import mesh_raster
+
+    lab = {c.name: np.clip(mesh_expectation(c.scene).image, 0, 1) for c in CASES}
+    rasters = {c.name: mesh_raster(c.scene) for c in CASES}
+    for mistake in MISTAKES:
+        unchanged = {kind: all(np.allclose(np.clip(np.nan_to_num(render_variant(c.scene, mistake, rasters[c.name])), 0, 1),
+                                           lab[c.name], atol=1e-9) for c in CASES if c.scene.light.kind == kind)
+                     for kind in ("point", "directional")}  # fmt: skip
+        kind = mistake.light_kind_only
+        if kind is not None:
+            other = "point" if kind == "directional" else "directional"
+            assert unchanged[other] and not unchanged[kind], (mistake.id, unchanged)
+        else:
+            assert unchanged["point"] == unchanged["directional"] or mistake.id in ONE_KIND_BY_THE_CASES, (mistake.id,
+                                                                                                          unchanged)
+
+
 @pytest.mark.parametrize("folder", CORRECT_DIRS, ids=[p.name for p in CORRECT_DIRS])
 def test_correct_submissions_pass_every_case(folder, tmp_path):
     results = _grade(folder, tmp_path)
