@@ -230,7 +230,8 @@ def texture_level_warnings(source: str, file: str) -> list[str]:
     arguments = _call_arguments(code)
     for found in re.finditer(r"\b(texture|textureLod)\s*\(", code):
         args = arguments(found.end())
-        if len(args) >= 3 and not (found.group(1) == "textureLod" and re.fullmatch(r"0(\.0*)?f?|0?\.0+f?", args[2])):
+        # a bias of 0 or level 0 is the lab's sampling (a teacher reviewer's texture(texImage, uv, 0.0) was warned of)
+        if len(args) >= 3 and not re.fullmatch(r"0(\.0*)?f?|0?\.0+f?", args[2]):
             line = code.count("\n", 0, found.start()) + 1
             what = "a level-of-detail bias" if found.group(1) == "texture" else f"level {args[2]}"
             said = (f"{file}:{line}: samples the texture with {what}: {NO_MIPMAPS}, and where the lab makes mipmaps "
@@ -381,21 +382,69 @@ def _predefined(lines: list[str]) -> tuple[set[str], set[str]]:
     return defined, set(_PROFILE_MACROS) - defined
 
 
-def _condition(kind: str, expression: str, defined: set[str], undefined: set[str]) -> bool | None:
-    """The value of an ``#if``/``#ifdef``/``#ifndef``/``#elif`` condition where it is a number or ``[!]defined``
-    of a name surely ``defined`` or surely ``undefined``, else None (unknown: its code is read, as before)."""
-    expression = expression.strip()
+def _condition(kind: str, expression: str, defined: set[str], undefined: set[str], values: dict[str, int]) -> bool | None:
+    """The value of an ``#if``/``#ifdef``/``#ifndef``/``#elif`` condition where every name in it is known: surely
+    ``defined`` or surely ``undefined`` (0 in an ``#if``, as the preprocessor takes it), or defined to a number
+    (``values``: ``#define USE_BLINN 0``, a teacher reviewer's correct shader was warned of the discard in its
+    ``#if USE_BLINN``); else None (unknown: its code is read)."""
     if kind in ("ifdef", "ifndef"):
-        name, negate = (expression.split() or [""])[0], kind == "ifndef"
-    elif re.fullmatch(r"\d+[uU]?", expression):
-        return int(expression.rstrip("uU")) != 0
-    elif m := re.fullmatch(r"(!?)\s*defined\s*(?:\(\s*(\w+)\s*\)|(\w+))", expression):
-        name, negate = m.group(2) or m.group(3), bool(m.group(1))
-    else:
+        name = (expression.split() or [""])[0]
+        value = True if name in defined else False if name in undefined else None
+        return None if value is None else value != (kind == "ifndef")
+    expression, tokens = expression.strip(), []
+    read = list(_PP_TOKEN.finditer(expression))
+    if sum(len(t.group(0)) for t in read) != len(expression):
+        return None  # something it does not read (+, *, a function-like macro): unknown
+    for found in read:
+        if found.group(1):  # defined NAME, defined(NAME)
+            name = found.group(2) or found.group(3)
+            tokens.append(1 if name in defined else 0 if name in undefined else None)
+        elif found.group(4):
+            tokens.append(int(found.group(4)))
+        elif found.group(5):
+            name = found.group(5)
+            tokens.append(values.get(name, 0 if name in undefined else None))
+        else:
+            tokens.append(found.group(6))
+    if None in tokens or not tokens:
         return None
-    if name in defined:
-        return not negate
-    return negate if name in undefined else None
+    try:
+        value, end = _pp_binary(tokens)
+    except (IndexError, ValueError, RecursionError):  # not a well-formed condition: unknown
+        return None
+    return None if end < len(tokens) else value != 0
+
+
+# a preprocessor condition's tokens: defined NAME, a number, a name, an operator of the few read
+_PP_TOKEN = re.compile(r"\s*(?:(defined)\s*(?:\(\s*(\w+)\s*\)|(\w+))|(\d+)[uU]?\b|([A-Za-z_]\w*)|(&&|\|\||==|!=|<=|>=|[!<>()]))")
+_PP_BINARY = [("||",), ("&&",), ("==", "!="), ("<", ">", "<=", ">=")]  # loosest first
+_PP_OPERATOR = {"||": lambda a, b: a or b, "&&": lambda a, b: a and b, "==": int.__eq__, "!=": int.__ne__,
+                "<": int.__lt__, ">": int.__gt__, "<=": int.__le__, ">=": int.__ge__}  # fmt: skip
+
+
+def _pp_binary(tokens: list, i: int = 0, level: int = 0) -> tuple[int, int]:
+    """Evaluate a condition's tokens from ``tokens[i]`` by C's precedence: ``(value, index after it)``."""
+    if level == len(_PP_BINARY):
+        return _pp_unary(tokens, i)
+    value, i = _pp_binary(tokens, i, level + 1)
+    while i < len(tokens) and tokens[i] in _PP_BINARY[level]:
+        op, (right, i) = tokens[i], _pp_binary(tokens, i + 1, level + 1)
+        value = int(_PP_OPERATOR[op](value, right) != 0)
+    return value, i
+
+
+def _pp_unary(tokens: list, i: int) -> tuple[int, int]:
+    if tokens[i] == "!":
+        value, i = _pp_unary(tokens, i + 1)
+        return int(not value), i
+    if tokens[i] == "(":
+        value, i = _pp_binary(tokens, i + 1)
+        if tokens[i] != ")":
+            raise ValueError("unbalanced")
+        return value, i + 1
+    if isinstance(tokens[i], int):
+        return tokens[i], i + 1
+    raise ValueError(f"unexpected {tokens[i]!r}")
 
 
 def _inactive_lines(lines: list[str]):
@@ -405,6 +454,7 @@ def _inactive_lines(lines: list[str]):
     every branch (a teacher's ``#if 0`` around a declaration had the directional-light cases judged, and failed,
     as "never used"; a diff reviewer's output declared under ``#ifdef GL_ARB_explicit_attrib_location`` must stay)."""
     defined, undefined = _predefined(lines)
+    values: dict[str, int] = {}  # names surely defined to a number
     # per open #if: [enclosing active, this branch active, a branch surely taken, an unknown branch seen, this
     # branch surely taken (so what it #defines is sure)]
     stack = []
@@ -417,11 +467,11 @@ def _inactive_lines(lines: list[str]):
             continue
         kind, rest = m.groups()
         if kind in ("if", "ifdef", "ifndef"):
-            value = _condition(kind, rest, defined, undefined) if active else False
+            value = _condition(kind, rest, defined, undefined, values) if active else False
             stack.append([active, value is not False, value is True, value is None, value is True])
         elif kind == "elif" and stack:
             outer, _, taken, unknown, _ = stack[-1]
-            value = False if not outer or taken else _condition("if", rest, defined, undefined)
+            value = False if not outer or taken else _condition("if", rest, defined, undefined, values)
             stack[-1] = [outer, value is not False, taken or value is True, unknown or value is None,
                          value is True and not unknown]  # fmt: skip
         elif kind == "else" and stack:
@@ -433,8 +483,11 @@ def _inactive_lines(lines: list[str]):
             name = name.group(0)
             defined.discard(name)
             undefined.discard(name)
+            values.pop(name, None)
             if all(entry[4] for entry in stack):  # surely run: the name is surely (un)defined after it
                 (defined if kind == "define" else undefined).add(name)
+                if kind == "define" and (number := re.fullmatch(r"\w+[ \t]+(\d+)[uU]?[ \t]*", rest)):
+                    values[name] = int(number.group(1))
 
 
 def _qualifier_prefix(text: str) -> bool:

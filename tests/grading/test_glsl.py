@@ -59,6 +59,24 @@ def test_code_the_preprocessor_leaves_out_declares_nothing():
     assert [d.name for d in declarations("\n".join(kept))] == ["a", "b", "c", "e"]
 
 
+def test_a_condition_on_macros_the_file_defines_to_numbers_is_evaluated():
+    """A teacher reviewer's correct shader was warned of the discard in its ``#if USE_BLINN``, two lines after
+    ``#define USE_BLINN 0``. Names defined to numbers, ``defined``, ``!``, ``&&``, ``||``, comparisons and
+    parentheses are read by C's precedence; a name that may be defined otherwise, or an operator not read, keeps
+    every branch."""
+    from conformance.grading.glsl import discard_warnings
+
+    head = ["#version 330 core", "#define A 0", "#define B 2", "#if __VERSION__ >= 400", "#define MAYBE 1", "#endif"]
+    for condition, read in [("A", False), ("B", True), ("!A && B == 2", True), ("A || B < 2", False),
+                            ("(A || B) && !defined(GL_ES)", True), ("B > 1 && (A", True), ("MAYBE", True),
+                            ("A + 1", True), ("UNKNOWN", True), ("defined(A) && A", False), ("1 2", True)]:  # fmt: skip
+        source = "\n".join([*head, f"#if {condition}", "uniform float x;", "#endif", "void main() {}"])
+        assert bool(declarations(source)) == read, condition
+    off = "#version 330 core\n#define USE_BLINN 0\nvoid main() {\n#if USE_BLINN\n  discard;\n#endif\n}\n"
+    assert discard_warnings(off, "phong.frag") == []
+    assert discard_warnings(off.replace("USE_BLINN 0", "USE_BLINN 1"), "phong.frag")
+
+
 def test_compile_logs_name_the_file_and_line():
     mesa = "GLSL Compiler failed\n\nfragment_shader\n=============\n0:12(5): error: `Kx' undeclared\n"
     nvidia = "vertex_shader\n=====\n0(7) : error C1008: undefined variable \"Kx\"\n"
@@ -244,7 +262,8 @@ def test_a_texture_sampled_with_a_bias_or_at_another_level_is_warned_of():
     for call in ("texture(texImage, vs_out_tex0.st, 3.0)", "textureLod(texImage, uv, 2.0)", "textureLod(texImage, uv, b)"):
         (said,) = texture_level_warnings(f"void main() {{\n  vec4 t = {call};\n}}", "phong.frag")
         assert said.startswith("phong.frag:2: samples the texture with") and NO_MIPMAPS in said
-    for call in ("texture(texImage, vs_out_tex0.st)", "texture(texImage, vec2(f(a, b), 1.0))", "textureLod(texImage, uv, 0.0)"):
+    for call in ("texture(texImage, vs_out_tex0.st)", "texture(texImage, vec2(f(a, b), 1.0))", "textureLod(texImage, uv, 0.0)",
+                 "texture(texImage, uv, 0.0)"):  # fmt: skip  a bias of 0: a teacher reviewer's was warned of
         assert texture_level_warnings(f"vec4 t = {call};", "phong.frag") == [], call
 
 
