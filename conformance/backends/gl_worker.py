@@ -212,13 +212,15 @@ class BoundProgram:
         self.attributes = self._bind("in", profile.attributes, ATTRIBUTE_TYPES, declared, errors, only_file=vname)
         self.uniforms = self._bind("uniform", profile.uniforms, UNIFORM_TYPES, declared, errors)
         # An active uniform no role names stays 0: a teacher reviewer's `uniform float intensity;` times the colour
-        # was told discarded fragments and missing terms, and the name appeared nowhere.
+        # was told discarded fragments and missing terms, and the name appeared nowhere. One declared with a value
+        # keeps it (another's `uniform float shininess = 25.0;` had been told it stayed 0).
         named = {n for names in profile.uniforms.values() for n in names}
         for (storage, name), (d, file) in declared.items():
             if storage == "uniform" and name not in named and name in self.prog and "sampler" not in d.type:
                 self.warnings.append(f"{file}:{d.line}: uniform {d.type} {name} is none of the {profile.name} "
-                                     f"profile's uniforms: {NEVER_SET} (a constant "
-                                     "belongs in the code; a name of the profile's, docs/grading.md, is set)")  # fmt: skip
+                                     f"profile's uniforms: {NEVER_SET}, so it {self._initial_value(name)} (a "
+                                     "constant belongs in the code; a name of the profile's, docs/grading.md, is "
+                                     "set)")  # fmt: skip
         # A second sampler reads unit 0 too, the one texture bound: a teacher reviewer's detail map multiplied the
         # texture by itself, told only that the texture differs.
         samplers = [(d, file) for (storage, name), (d, file) in declared.items()
@@ -323,6 +325,17 @@ class BoundProgram:
                     f"{fname}:{d.line}: `in {d.type} {d.name}` does not match `out {o.type} {d.name}` at "
                     f"{vname}:{o.line}. Fix: give both the same type"
                 )
+
+    def _initial_value(self, name: str) -> str:
+        """What an unset uniform holds, as the driver reports it: 0, or the value it is declared with."""
+        try:
+            value = np.asarray(self.prog[name].value, dtype=np.float64)
+        except (TypeError, ValueError, KeyError, AttributeError):  # a struct, a block: not read
+            return "stays 0 unless declared with a value"
+        if not np.any(value):
+            return "stays 0"
+        shown = f"{float(value):g}" if value.ndim == 0 else "(" + ", ".join(f"{v:g}" for v in value.ravel()) + ")"
+        return f"keeps the value it is declared with, {shown}"
 
     def _bind(self, storage, roles, types, declared, errors: list, only_file=None) -> dict:
         """role -> active GLSL name, checking types (a wrong one goes to ``errors``); unused declarations become

@@ -38,7 +38,7 @@ NEGATIVE_POWER = "takes the power of a value that may be negative"
 UNDEFINED_READ = "is undefined (Mesa reads 0, another driver anything)"
 NOT_IN_PROFILE = "Mesa accepts it, stricter drivers refuse to compile it"
 WRITES_FRAGDEPTH = "writes gl_FragDepth, so the depth test compares that"
-NEVER_SET = "the harness never sets it, so it stays 0"
+NEVER_SET = "the harness never sets it"  # then ", so it stays 0", or keeps the value it is declared with
 NO_MIPMAPS = "the harness uploads one level, no mipmaps, so it changes nothing here"
 # ... or another light or texture: a kind told by light_dir.y alone passed every case, whose directional lights all
 # have y != 0, and a discard of dark texels passed every case, whose textures have none that dark

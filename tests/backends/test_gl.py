@@ -505,6 +505,13 @@ def test_a_uniform_no_role_sets_warns(tmp_path):
     reference = _backend(ROOT / "shaders" / "reference")
     assert not any("is none of the" in w for w in reference.render(CASE, "mesh").info.get("warnings", []))
     reference.close()
+    # one declared with a value keeps it (a teacher reviewer's `uniform float shininess = 25.0;` was told it stayed 0)
+    given = _backend(_submission(tmp_path, name="given", frag=frag.replace("uniform float intensity;",
+                                                                       "uniform float intensity = 0.5;")))  # fmt: skip
+    warnings = given.render(CASE, "mesh").info["warnings"]
+    given.close()
+    assert any("uniform float intensity is none of the elte profile's uniforms: the harness never sets it, so it "
+               "keeps the value it is declared with, 0.5" in w for w in warnings), warnings  # fmt: skip
 
 
 def test_a_second_sampler_warns(tmp_path):
