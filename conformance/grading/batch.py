@@ -307,6 +307,8 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
     # reviewer's batch graded some submissions on 18 cases, the rest on 19) must not make two columns of one
     # summary mean different things.
     cases_dir = _snapshot(Path(cases_dir), case_globs, out_dir / ".cases")
+    tellable = out_dir / ".tellable"  # what each case's diagnosis need not render, shared (diagnosis._Tellable)
+    shutil.rmtree(tellable, ignore_errors=True)
     n_cases = len(discover(cases_dir, case_globs))
     limit = timeout * RENDERS_PER_CASE * n_cases + 120  # a safety net around the per-render limits
     names = _unique_names(list(submissions) + list(archives))
@@ -320,7 +322,8 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
                 name, sub = pending.pop(0)
                 folder = out_dir / name
                 cmd = [sys.executable, "-P", "-m", "conformance.grading.grade", str(sub), "--out", str(folder),
-                       "--cases", str(cases_dir), "--profile", str(profile), "--timeout", str(timeout)]  # fmt: skip
+                       "--cases", str(cases_dir), "--profile", str(profile), "--timeout", str(timeout),
+                       "--tellable", str(tellable)]  # fmt: skip
                 for g in case_globs or ():
                     cmd += ["--case", g]
                 log = (out_dir / f".{name}.log").open("w")
@@ -343,6 +346,7 @@ def grade_batch(submissions, out_dir: Path, cases_dir, case_globs=None, jobs=2, 
                 rows[name] = _row(name, out_dir / name, problem)
                 write_summary([rows[n] for n in names if n in rows], out_dir)
                 bar.update(1)
+    shutil.rmtree(tellable, ignore_errors=True)
     ordered = [rows[n] for n in names]
     html_path, csv_path = write_summary(ordered + _earlier_rows(out_dir, set(names)), out_dir)
     if not quiet:

@@ -16,7 +16,11 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -48,9 +52,61 @@ def _fails(M: np.ndarray, E: np.ndarray, expected: Expectation) -> bool:
 
 def mistake_shows(case, mistake, expected: Expectation) -> bool:
     """Whether ``mistake``'s image fails the case: a passing submission does not make it there."""
-    image = render_variant(case.scene, mistake, expected.raster or mesh_raster(case.scene))
+    raster = expected.raster or mesh_raster(case.scene)
+    tells = _Tellable(case, expected, raster)
+    if tells.known.get(mistake.id) is False:
+        return False
+    image = render_variant(case.scene, mistake, raster)
     nan = _nan_pixels(image)[expected.mask == 0].any()  # an error verdict, not a pass
-    return bool(nan) or _fails(_clip(image), np.clip(expected.image, 0.0, 1.0), expected)
+    shows = bool(nan) or _fails(_clip(image), np.clip(expected.image, 0.0, 1.0), expected)
+    tells.note(mistake.id, shows or not np.isfinite(image).all())
+    tells.save()
+    return shows
+
+
+_TELLABLE: dict[str, dict[str, bool]] = {}  # per expectation (_Tellable.key): mistake id -> whether it can tell it
+_TELLABLE_FOLDER: list[Path] = []  # where a batch's processes share them (remember_tellable_in)
+
+
+def remember_tellable_in(folder: Path) -> None:
+    """Share which mistakes each case can tell with the other processes that use ``folder`` (a batch's
+    submissions, each graded in a process of its own)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    _TELLABLE_FOLDER[:] = [folder]
+
+
+class _Tellable:
+    """Which known mistakes one expectation can tell: a mistake cannot where its image holds no NaN and lies within
+    tolerance of the expected image on every judged pixel, so that it explains no failure there and needs no
+    render the next time. On the shipped cases 43 % of the pairs are such, and a batch's diagnoses render the same
+    pairs for every submission: each expectation's answers are kept in the process (the test suite diagnoses 77
+    folders), and in the folder :func:`remember_tellable_in` names (``conformance grade``'s processes).
+    The key is the case's hash and a digest of the expected image, its tolerance, its mask and the raster."""
+
+    def __init__(self, case, expected: Expectation, raster):
+        digest = hashlib.blake2b(str(getattr(case, "hash", "")).encode(), digest_size=16)
+        for a in (expected.image, expected.tolerance, expected.mask, raster.pix, raster.tri, raster.bary):
+            digest.update(np.ascontiguousarray(a).view(np.uint8))
+        self.key, self.new = digest.hexdigest(), False
+        self.known = _TELLABLE.setdefault(self.key, {})
+        if _TELLABLE_FOLDER and not self.known:
+            try:
+                self.known.update(json.loads((_TELLABLE_FOLDER[0] / f"{self.key}.json").read_text()))
+            except (OSError, ValueError):
+                pass  # not written yet, or being written: computed here
+
+    def note(self, mistake_id: str, tells: bool) -> None:
+        self.new = self.new or mistake_id not in self.known
+        self.known[mistake_id] = bool(tells)
+
+    def save(self) -> None:
+        if not (self.new and _TELLABLE_FOLDER):
+            return
+        path = _TELLABLE_FOLDER[0] / f"{self.key}.json"
+        part = path.with_suffix(f".{os.getpid()}.part")
+        part.write_text(json.dumps(self.known))
+        os.replace(part, path)  # whole or not at all, for a process reading it meanwhile
+        self.new = False
 
 
 NAN_OUTPUT = "unknown (NaN output)"  # a term's status where the render holds NaN or infinity
@@ -84,9 +140,13 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
     err_correct = float(np.abs(R - E).mean())
     failing = np.any(np.abs(R - E) > tolerance, axis=-1)
     candidates = []
+    tells = _Tellable(case, expected, raster)
     for mistake in (m for m in MISTAKES if m.graded or not graded):
+        if tells.known.get(mistake.id) is False:
+            continue  # its image is the expected one here, without NaN: it explains no failure
         image = render_variant(scene, mistake, raster)
         M = _clip(image[judged])  # clipped once: the candidates keep it
+        tells.note(mistake.id, np.any(np.abs(M - E) > tolerance) or not np.isfinite(image).all())
         # an image moved by a pixel shows at its border what no render of the scene says (the background, another
         # edge's row, garbage): left out (a port's column shift on case 02, whose plane runs off the image, was
         # unexplained on the 85 pixels of column 0)
@@ -114,6 +174,7 @@ def diagnose_mistakes(case, rendered: np.ndarray, expected: Expectation, could_t
                 "explained_pixels": int((within & failing).sum()),
             }
             candidates.append((err_m, mistake, evidence, M))
+    tells.save()
     if not candidates:
         return []
     candidates.sort(key=lambda c: c[0])

@@ -26,6 +26,7 @@ from conformance.grading.diagnosis import (
     mistake_record,
     mistake_shows,
     nan_output,
+    remember_tellable_in,
     sentence,
 )
 from conformance.grading.glsl import (
@@ -269,11 +270,17 @@ def _what_the_shaders_use(case, diagnosis: dict, info: dict, profile, declared: 
         notes.append(f"The shaders read {view_name}, and the diffuse light is wrong too: the position, the normal, "
                      "the light and the eye must all be in one space. In world space, as the lab: n = (worldIT * "
                      f"vec4(vs_in_norm, 0)).xyz and no {view_name}; in view space all four go through it.")  # fmt: skip
-    elif view_space and terms.get("specular") == "wrong" and not mistakes and unused("eye", declared=True) is None:
-        # a teacher's view-space shader kept the world eye position: only "the specular term is wrong" was said
-        notes.append(f"The shaders light in view space and read {eye_name}, which is in world space: in view space "
-                     "the eye is at the origin, e = normalize(-position) (or move the eye too: "
-                     f"(view * vec4({eye_name}, 1)).xyz).")  # fmt: skip
+    elif view_space and terms.get("specular") == "wrong" and not mistakes:
+        if not any(n in declared for n in profile.uniforms.get("eye", ())):
+            # a teacher reviewer's eye from the wrong column, inverse(view)[2].xyz, was told it read eye_pos
+            notes.append(f"The shaders declare no eye position and read {view_name}: the eye it holds is "
+                         f"inverse({view_name})[3].xyz in world space (its fourth column), and the origin in view "
+                         "space, e = normalize(-position) there.")  # fmt: skip
+        elif unused("eye", declared=True) is None:
+            # a teacher's view-space shader kept the world eye position: only "the specular term is wrong" was said
+            notes.append(f"The shaders light in view space and read {eye_name}, which is in world space: in view "
+                         "space the eye is at the origin, e = normalize(-position) (or move the eye too: "
+                         f"(view * vec4({eye_name}, 1)).xyz).")  # fmt: skip
     normal_matrix = unused("worldIT", declared=True)
     # (not where the normal named is the face's, from derivatives: that one needs no normal matrix)
     if (normal_matrix and terms.get("diffuse") in ("missing", "wrong") and "diffuse" not in absent
@@ -839,11 +846,20 @@ def main(argv=None) -> int:
     parser.add_argument("--case", action="append")
     parser.add_argument("--profile", default="elte")
     parser.add_argument("--timeout", type=float, default=20.0)
+    parser.add_argument("--tellable", help="a folder where the processes of a batch share which mistakes each case "
+                                           "can tell (removed when the batch ends)")  # fmt: skip
     args = parser.parse_args(argv)
     keep_freed_memory()  # as conformance run does (conformance/memory.py)
+    if args.tellable:
+        remember_tellable_in(Path(args.tellable))
     cases = load_cases(args.cases, args.case)
-    # what regrades this one submission into this folder, runnable as it stands (the summary is left alone)
-    command = [sys.executable, "-P", "-m", "conformance.grading.grade", *(sys.argv[1:] if argv is None else argv)]
+    # what regrades this one submission into this folder, runnable as it stands (the summary is left alone; the
+    # batch's shared folder is gone by then)
+    given = sys.argv[1:] if argv is None else list(argv)
+    if "--tellable" in given:
+        at = given.index("--tellable")
+        given = given[:at] + given[at + 2 :]
+    command = [sys.executable, "-P", "-m", "conformance.grading.grade", *given]
     grade_submission(Path(args.submission), cases, Path(args.out), args.profile, args.timeout, command)
     return 0
 

@@ -204,6 +204,33 @@ def test_a_correct_render_names_no_mistake():
     assert diagnose_mistakes(case, exp.image.astype(np.float32), exp) == []
 
 
+def test_what_a_case_cannot_tell_is_rendered_once_and_shared_through_a_folder(tmp_path, monkeypatch):
+    """The diagnosis renders a mistake the case cannot tell (its image the expected one, without NaN) once per
+    expectation, in the process and for the processes of a batch through a folder; what it names is the same."""
+    from conformance.grading import diagnosis
+
+    case = next(c for c in CASES if c.name == "05_sphere_phong")
+    exp = mesh_expectation(case.scene)
+    rendered = render_variant(case.scene, next(m for m in MISTAKES if m.id == "missing-specular"), exp.raster)
+    renders = []
+    counted = lambda scene, v, raster=None: renders.append(v.id) or render_variant(scene, v, raster)
+    monkeypatch.setattr(diagnosis, "render_variant", counted)
+    monkeypatch.setattr(diagnosis, "_TELLABLE", {})
+    monkeypatch.setattr(diagnosis, "_TELLABLE_FOLDER", [])
+    diagnosis.remember_tellable_in(tmp_path / "shared")
+    first = diagnose_mistakes(case, rendered, exp)
+    every, renders[:] = list(renders), []
+    assert "missing-specular" in [m["id"] for m in first] and len(every) == len(MISTAKES)
+    untellable = {m for m, tells in next(iter(diagnosis._TELLABLE.values())).items() if not tells}
+    assert untellable and "missing-specular" not in untellable
+    assert diagnose_mistakes(case, rendered, exp) == first and set(renders) == set(every) - untellable
+    # another process of the batch: nothing in its memory, the folder's file read
+    monkeypatch.setattr(diagnosis, "_TELLABLE", {})
+    renders[:] = []
+    assert diagnose_mistakes(case, rendered, exp) == first and set(renders) == set(every) - untellable
+    assert len(list((tmp_path / "shared").glob("*.json"))) == 1
+
+
 HANG_FRAG = (ROOT / "shaders" / "reference" / "phong.frag").read_text().replace(
     "void main()",
     "float burn(vec2 s)\n{\n\tfloat a = 0.0;\n"

@@ -1308,6 +1308,11 @@ def test_view_space_shaders_reading_the_world_eye_are_told_where_the_eye_is():
     told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "view", "eye_pos"})
     assert told["view_space"] and ("The shaders light in view space and read eye_pos, which is in world space: in view "
                                    "space the eye is at the origin, e = normalize(-position)") in told["sentence"]
+    # no eye uniform at all: the eye is taken from the view matrix (a teacher reviewer's inverse(view)[2].xyz, the
+    # wrong column, was told it read eye_pos)
+    told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "view"})
+    assert "read eye_pos" not in told["sentence"] and ("The shaders declare no eye position and read view: the eye it "
+                                                       "holds is inverse(view)[3].xyz in world space") in told["sentence"]
     # the diffuse light wrong too: not the eye alone (a teacher reviewer's normal alone through view * worldIT)
     found = {"mistakes": [], "terms": {"ambient": "ok", "diffuse": "wrong", "specular": "wrong"}, "sentence": "x"}
     told = _what_the_shaders_use(case, found, {}, load_profile("elte"), {"Ka", "Kd", "Ks", "view", "eye_pos"})
