@@ -23,6 +23,7 @@ from conformance.grading.glsl import (
     READS_FRAGCOORD,
     USED_BUT_REMOVED,
     WRITES_FRAGDEPTH,
+    blend_warnings,
     compile_messages,
     declarations,
     declared_location,
@@ -118,8 +119,9 @@ class BoundProgram:
         self._check_interface(vdecl, fdecl, vname, fname)
         for source, file in ((pair.vertex_source, vname), (pair.fragment_source, fname)):
             self.warnings += (portability_warnings(source, file) + unset_local_warnings(source, file)
-                              + negative_power_warnings(source, file)
-                              + light_kind_warnings(source, file, profile.uniforms.get("light_direction", ()))
+                              + negative_power_warnings(source, file) + blend_warnings(source, file)
+                              + light_kind_warnings(source, file, profile.uniforms.get("light_direction", ()),
+                                                    profile.uniforms.get("light_position", ()))
                               + texture_level_warnings(source, file))  # fmt: skip
         self.warnings += discard_warnings(pair.fragment_source, fname) + noperspective_warnings(pair.fragment_source, fname)
         out_names = [d.name for d in fdecl if d.storage == "out"]

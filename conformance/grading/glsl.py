@@ -43,8 +43,10 @@ NO_MIPMAPS = "the harness uploads one level, no mipmaps, so it changes nothing h
 # ... or another light or texture: a kind told by light_dir.y alone passed every case, whose directional lights all
 # have y != 0, and a discard of dark texels passed every case, whose textures have none that dark
 PARTIAL_LIGHT_KIND = "tells the light's kind by part of"
+KIND_BY_POSITION = "tells the light's kind by the light's position"
+BLENDS_BOTH = "blends two values by a weight of 0 or 1"
 DISCARDS = "discards fragments, and the lab's model draws every fragment of the object"
-DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, PARTIAL_LIGHT_KIND, DISCARDS, NO_MIPMAPS,
+DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, PARTIAL_LIGHT_KIND, KIND_BY_POSITION, BLENDS_BOTH, DISCARDS, NO_MIPMAPS,
                     NOT_IN_PROFILE, WRITES_FRAGDEPTH, READS_FRAGCOORD, USED_BUT_REMOVED)  # fmt: skip
 
 
@@ -108,14 +110,27 @@ def portability_warnings(source: str, file: str) -> list[str]:
     return warnings
 
 
-def light_kind_warnings(source: str, file: str, directions) -> list[str]:
+def light_kind_warnings(source: str, file: str, directions, positions=()) -> list[str]:
     """A light's kind told by part of its direction, one component or two (``light_dir.x != 0.0 ? ...``,
     ``light_dir.xy != vec2(0)``): a directional light with that part 0 (straight down has x = z = 0) is then taken
     for a point light at the origin. Teacher
     reviewers' students tested x, y and z; the cases cannot hold every direction, so it is warned of, with the line.
     Every component compared (``light_dir.x != 0.0 || light_dir.y != 0.0 || ...``) is the whole vector: no warning.
-    ``directions``: the GLSL names of the light direction uniform."""
+    A kind told by the position (``light_pos != vec3(0)``, ``length(light_pos) > 0``) takes a point light at the
+    origin for a directional one (a teacher reviewer's scored 100 %: no case puts a light there).
+    ``directions``, ``positions``: the GLSL names of the light direction and light position uniforms."""
     code = _without_directives(strip_comments(source))
+    for name in positions:
+        n = re.escape(name)
+        told = re.search(rf"\b{n}\s*(?:\.\s*[xyzrgbstp]{{1,4}}\s*)?[!=]=|[!=]=\s*{n}\b|\b(?:length|any|all|"
+                         rf"notEqual|equal)\s*\(\s*{n}\s*[,)]|\bdot\s*\(\s*{n}\s*,\s*{n}\s*\)", code)  # fmt: skip
+        if told:
+            line = code.count("\n", 0, told.start()) + 1
+            direction = next(iter(directions), "light_dir")
+            said = (f"{file}:{line}: {KIND_BY_POSITION}, {name}: a point light at the origin is then taken for a "
+                    "directional light. The harness sets the other light's uniform to (0, 0, 0), and a point light's "
+                    f"direction is that: tell the kind by the direction, {direction} != vec3(0)")  # fmt: skip
+            return [said]
     for name in directions:
         # one component or a swizzle of two (a teacher reviewer's light_dir.xy != vec2(0) missed a light along z)
         compared = list(re.finditer(rf"\b{re.escape(name)}\s*(?:\.\s*([xyzrgbstp]{{1,3}})\b|\[\s*([0-2])\s*\])\s*"
@@ -236,6 +251,29 @@ def texture_level_warnings(source: str, file: str) -> list[str]:
             what = "a level-of-detail bias" if found.group(1) == "texture" else f"level {args[2]}"
             said = (f"{file}:{line}: samples the texture with {what}: {NO_MIPMAPS}, and where the lab makes mipmaps "
                     "it blurs the texture. Sample texture(texImage, uv)")  # fmt: skip
+            return [said]
+    return []
+
+
+def blend_warnings(source: str, file: str) -> list[str]:
+    """``mix(a, b, float(c))`` or ``mix(a, b, step(...))`` with a ``normalize`` in ``a`` or ``b``: a blend computes
+    both, and GLSL's ``0 * NaN`` is NaN, so where the side weighted 0 is the normalised zero vector (the harness sets
+    the other light's uniform to (0, 0, 0)) the result is NaN. Mesa turns such a mix into a select, and a teacher
+    reviewer's ``mix(normalize(light_pos - p), -normalize(light_dir), float(light_dir != vec3(0)))`` scored 100 %;
+    another driver may blend. ``?:`` or a ``bvec`` weight selects."""
+    code = _without_directives(strip_comments(source))
+    arguments, zero_or_one = _call_arguments(code), r"(?:float|step)\s*\("
+    # names given such a weight (float isDir = float(light_dir != vec3(0));), as the teacher reviewer's was
+    weights = {m.group(1) for m in re.finditer(rf"\b(\w+)\s*=\s*{zero_or_one}", code)}
+    for found in re.finditer(r"\bmix\s*\(", code):
+        args = arguments(found.end())
+        if (len(args) == 3 and (re.match(zero_or_one, args[2]) or args[2] in weights)
+                and any(re.search(r"\bnormalize\s*\(", a) for a in args[:2])):  # fmt: skip
+            line = code.count("\n", 0, found.start()) + 1
+            said = (f"{file}:{line}: mix(..., {' '.join(args[2].split())}) {BLENDS_BOTH}: it computes both sides, "
+                    "and where the one weighted 0 is NaN (normalize of the zero vector the harness gives the other "
+                    "light), GLSL's 0 * NaN is NaN. Mesa makes it a select, another driver may not: choose with "
+                    "c ? a : b")  # fmt: skip
             return [said]
     return []
 

@@ -248,6 +248,15 @@ def test_a_light_kind_told_by_part_of_the_direction_is_warned_of():
                  "light_dir.xyz != vec3(0)", "light_dir.xy != vec2(0) || light_dir.z != 0.0",
                  "length(light_dir) > 0.0", "-normalize(light_dir).y * 2.0"):  # fmt: skip
         assert light_kind_warnings(f"bool d = {fine};", "phong.frag", ["light_dir"]) == [], fine
+    # by the position: a point light at the origin is taken for a directional one (a teacher reviewer's scored 100 %)
+    from conformance.grading.glsl import KIND_BY_POSITION
+
+    for test in ("light_pos != vec3(0)", "vec3(0.0) == light_pos", "length(light_pos) > 0.0", "any(notEqual(light_pos, vec3(0)))",
+                 "dot(light_pos, light_pos) > 0.0", "light_pos.xyz != vec3(0)"):  # fmt: skip
+        (said,) = light_kind_warnings(f"void main() {{\n  bool d = {test};\n}}", "phong.frag", ["light_dir"], ["light_pos"])
+        assert said.startswith(f"phong.frag:2: {KIND_BY_POSITION}, light_pos") and "light_dir != vec3(0)" in said, test
+    for fine in ("light_pos - vs_out_pos", "length(light_pos - p) > 0.0", "light_dir != vec3(0)", "my_light_pos != a"):
+        assert light_kind_warnings(f"bool d = {fine};", "phong.frag", ["light_dir"], ["light_pos"]) == [], fine
     from pathlib import Path
 
     reference = (Path(__file__).resolve().parents[2] / "shaders" / "reference" / "phong.frag").read_text()
@@ -317,3 +326,19 @@ def test_the_static_checks_take_linear_time_on_a_hostile_file(source):
         t0 = time.process_time()
         check(source, "phong.frag")
         assert time.process_time() - t0 < 10.0, check.__name__
+
+
+def test_a_blend_by_a_weight_of_0_or_1_of_a_normalised_vector_is_warned_of():
+    """A teacher reviewer's mix(normalize(light_pos - p), -normalize(light_dir), isDir), isDir = float(light_dir !=
+    vec3(0)), scored 100 %: Mesa makes the mix a select, and a driver that blends gets 0 * NaN = NaN from the
+    normalised zero vector of the other light. A select, or a blend of nothing normalised, is not warned of."""
+    from conformance.grading.glsl import BLENDS_BOTH, blend_warnings
+
+    for code in ("vec3 l = mix(normalize(light_pos - p), -normalize(light_dir), float(light_dir != vec3(0)));",
+                 "float isDir = float(light_dir != vec3(0));\nvec3 l = mix(normalize(light_pos - p), d, isDir);",
+                 "vec3 l = mix(a, normalize(b), step(0.5, k));"):  # fmt: skip
+        (said,) = blend_warnings(f"void main() {{\n{code}\n}}", "phong.frag")
+        assert said.startswith("phong.frag:") and BLENDS_BOTH in said and "c ? a : b" in said, code
+    for fine in ("vec3 l = d != vec3(0) ? -normalize(d) : normalize(q - p);", "vec3 c = mix(a, b, float(k > 0.0));",
+                 "vec3 l = mix(normalize(a), normalize(b), 0.5);", "vec3 l = mix(normalize(a), b, bvec3(k));"):  # fmt: skip
+        assert blend_warnings(f"void main() {{\n{fine}\n}}", "phong.frag") == [], fine
