@@ -1128,20 +1128,30 @@ def _drawn_in_background_colour(case, expected: Expectation, rerender) -> bool:
     return honoured and bool(shown.size) and not np.allclose(shown, other, rtol=0, atol=1e-6)
 
 
-def _lighting_right_untextured(case, rerender) -> bool:
+def _failing_pixels(rendered: np.ndarray, expected: Expectation) -> np.ndarray:
+    """(H, W) bool: the judged pixels where the clipped render is off by more than the tolerance."""
+    off = np.any(np.abs(_clip(rendered) - np.clip(expected.image, 0.0, 1.0)) > expected.tolerance, axis=-1)
+    return off & (expected.mask == 0)
+
+
+def _lighting_right_untextured(case, rerender, failing: np.ndarray) -> bool:
     """Whether the submission passes the case with its texture made white: then its lighting is right and the
     texture is what differs, whatever the term check of the textured render says (a teacher's flat uv spoilt one
-    textured case and charged all three terms)."""
+    textured case and charged all three terms). Not where most of the textured render's ``failing`` pixels (H, W)
+    are lit to 1 or more with the white texture: the framebuffer clips the lighting there, and the pass says nothing
+    of it (a teacher reviewer's highlight capped, clamp(dot(e, r), 0.0, 0.99), was told the texture differs)."""
     from conformance.grading.variants import grading_expectation
     from conformance.judge import judge
     from reference_impl.scene import Texture
 
     white = replace(case, scene=replace(case.scene, texture=Texture(None)))
+    exact = mesh_expectation(white.scene)
+    if failing.any() and np.any(exact.image >= 1.0, axis=-1)[failing].mean() > 0.5:
+        return False
     try:
         image = rerender(white)
     except Exception:  # noqa: BLE001  the re-render broke: no conclusion
         return False
-    exact = mesh_expectation(white.scene)
     return judge(image, grading_expectation(white.scene, exact), case.masked_share_cap, case.extra_tolerance).status == "passed"
 
 
@@ -1198,7 +1208,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     texture_only = False
     if (not mistakes and not nothing_drawn and rerender is not None and not case.scene.texture.is_white
             and any(status in ("missing", "wrong") for status in terms.values())
-            and _lighting_right_untextured(case, rerender)):  # fmt: skip
+            and _lighting_right_untextured(case, rerender, _failing_pixels(rendered, expected))):  # fmt: skip
         terms = {t: "ok" if status in ("missing", "wrong") else status for t, status in terms.items()}
         notes = [("With a white texture the case passes: the lighting is right and the texture is what differs "
                   "(sample it per fragment with the uv the vertex attribute gives, and multiply the lighting by it "

@@ -927,6 +927,18 @@ def test_a_texture_mistake_one_case_shows_charges_no_term(tmp_path):
     assert record["diagnosis"]["sentence"].startswith("With a white texture the case passes")
 
 
+def test_a_white_texture_that_clips_the_failing_highlight_does_not_clear_the_lighting(tmp_path):
+    """A teacher reviewer's highlight capped, clamp(dot(e, r), 0.0, 0.99), was told on case 31 that with a white
+    texture the case passes and the texture is what differs: white, the highlight there is lit past 1 and clipped
+    either way. Where most failing pixels are so, the white pass says nothing, and the specular term is charged."""
+    folder = _edited(tmp_path, "capped", {"pow(clamp(dot(e, r), 0.0f, 1.0f)": "pow(clamp(dot(e, r), 0.0f, 0.99f)"})
+    cases = [c for c in CASES if c.name == "31_phong_ramp_texture_sphere"]
+    (record,) = _grade(folder, tmp_path / "out", cases, terms=True)["records"]
+    assert record["status"] == "failed"
+    assert not record["diagnosis"]["sentence"].startswith("With a white texture the case passes"), record["diagnosis"]
+    assert record["diagnosis"]["terms"]["specular"] == "wrong", record["diagnosis"]["terms"]
+
+
 def test_a_term_none_of_whose_coefficients_are_used_is_missing_and_the_template_does_no_lighting(tmp_path):
     """A teacher's commented-out highlight was told to multiply the specular term by Ls * Ks, and the lab's template
     (no lighting yet) that the point light was not implemented."""
