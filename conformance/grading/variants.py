@@ -97,6 +97,7 @@ class Variant:
     world_position: bool = True
     world_translation: bool = True  # False: (world * vec4(p, 0)).xyz, the world position without the translation
     world_transposed: bool = False  # (vec4(p, 1) * world).xyz = world^T p: the rotation undone, no translation
+    position_through_normal_matrix: bool = False  # (worldIT * vec4(p, 1)).xyz: world^-T p, no translation
     clip_position: bool = False  # the position handed to the lighting is MVP's, (MVP * vec4(p, 1)).xyz, not world's
     per_vertex: bool = False  # lighting in the vertex shader whatever the mode
     per_pixel: bool = False  # the Gouraud program lights per pixel (Phong's shaders)
@@ -230,6 +231,11 @@ MISTAKES = [
             terms=('diffuse', 'specular')),
     # a teacher reviewer's: told only that two terms are wrong
     Variant("position-w0", "the world position is taken with w = 0, (world * vec4(vs_in_pos, 0)).xyz: without the world's translation", "a position has w = 1: (world * vec4(vs_in_pos, 1)).xyz (a direction, such as the normal, has w = 0)", world_translation=False, terms=('diffuse', 'specular')),
+    # a teacher reviewer's was named position-w0, which gives the same image where world has no scale
+    Variant("position-through-normal-matrix", "the world position goes through the normal matrix, (worldIT * "
+            "vec4(vs_in_pos, 1)).xyz: the inverse transpose turns it as world does only where world does not scale, "
+            "and leaves out the translation", "positions go through world: (world * vec4(vs_in_pos, 1)).xyz; "
+            "worldIT is for normals", position_through_normal_matrix=True, terms=("diffuse", "specular")),
     Variant("model-space-position", "positions are used in model space", "pass the world position: (world * vec4(vs_in_pos, 1)).xyz", world_position=False, terms=('diffuse', 'specular')),
     # a teacher reviewer's, one of the lab's commonest slips; it had been told normal-inward, with advice on dFdx
     Variant("light-vector-sign", "the point light's vector points from the light to the surface, normalize(position - light_pos)", "the light vector points from the surface to the light: toLight = normalize(light_pos - position)", light_vector_sign=-1.0, terms=('diffuse', 'specular')),
@@ -414,7 +420,8 @@ MISTAKES = [
             wrap_swapped=True, terms=()),
     Variant("texture-filter-swapped", "the texture is filtered with the other filter (nearest for linear, or "
             "linear for nearest)", "filter as the case says (texture.filter): GL_NEAREST or GL_LINEAR, no mipmaps; a shader samples "
-            "with texture(texImage, uv), since texelFetch reads one texel, unfiltered",
+            "with texture(texImage, uv), neither texelFetch (one texel, unfiltered) nor a uv rounded to texel "
+            "centres, (floor(uv * size) + 0.5) / size (nearest by hand: a teacher reviewer's)",
             filter_swapped=True, terms=()),
     # a port reviewer's two texture slips, undiagnosed: an sRGB texture format, and bilinear weights from u W
     Variant("texture-srgb-decoded", "the texels are decoded from sRGB (an sRGB texture format holding the case's "
@@ -602,6 +609,8 @@ def _vertex_stage(scene: Scene, mesh, v: Variant):
     pos = mesh.positions @ world[:3, :3].T + translation if v.world_position else mesh.positions
     if v.world_transposed:  # world's last row is (0, 0, 0, 1): w contributes nothing to x, y, z
         pos = mesh.positions @ world[:3, :3]
+    if v.position_through_normal_matrix:  # worldIT's last column is (0, 0, 0, 1) for an affine world
+        pos = mesh.positions @ normal_matrix(world)[:3, :3].T
     if v.clip_position:  # gl_Position's x, y, z, before the division by w
         mvp = mvp_matrix(scene)
         pos = mesh.positions @ mvp[:3, :3].T + mvp[:3, 3]
@@ -717,7 +726,8 @@ def render_variant(scene: Scene, v: Variant, raster=None) -> np.ndarray:
     mode = "gouraud" if v.flat_interpolated and mode == "flat" else mode
     mode = "flat" if v.gouraud_flat and scene.shading == "gouraud" else mode
     if mode == "phong":
-        position_key = ("position", v.world_position, v.clip_position, v.world_translation, v.world_transposed)
+        position_key = ("position", v.world_position, v.clip_position, v.world_translation, v.world_transposed,
+                        v.position_through_normal_matrix)  # fmt: skip
         raw = n = interp(norm, normal_key) if not v.face_normal else _facing_eye(
             scene, _face_normals(pos, mesh.triangles)[raster.tri], interp(pos, position_key))
         if v.renormalize:
