@@ -28,6 +28,7 @@ from conformance.grading.glsl import (
     declarations,
     declared_location,
     discard_warnings,
+    flat_input_warnings,
     light_kind_warnings,
     names_in_code,
     negative_power_warnings,
@@ -108,7 +109,7 @@ def _written(source: str, name: str) -> bool:
 class BoundProgram:
     """A linked program and how each role maps onto its declared, active names."""
 
-    def __init__(self, ctx, pair, profile: Profile):
+    def __init__(self, ctx, pair, profile: Profile, mode: str):
         import moderngl
 
         self.pair, self.profile, self.warnings = pair, profile, []
@@ -124,6 +125,8 @@ class BoundProgram:
                                                     profile.uniforms.get("light_position", ()))
                               + texture_level_warnings(source, file))  # fmt: skip
         self.warnings += discard_warnings(pair.fragment_source, fname) + noperspective_warnings(pair.fragment_source, fname)
+        if mode != "flat":  # flat shading's inputs are flat by design
+            self.warnings += flat_input_warnings(pair.fragment_source, fname)
         out_names = [d.name for d in fdecl if d.storage == "out"]
         colour = next((n for n in profile.outputs["colour"] if n in out_names), None)
         vec4_outs = [d for d in fdecl if d.storage == "out" and d.type in OUTPUT_TYPES["colour"]]
@@ -553,13 +556,13 @@ class Renderer:
         self.info = context_info(self.ctx)
         self.programs: dict = {}
 
-    def program(self, pair, profile) -> tuple[BoundProgram, float]:
-        key = (pair.vertex_source, pair.fragment_source, profile.name, profile.path)
+    def program(self, pair, profile, mode: str) -> tuple[BoundProgram, float]:
+        key = (pair.vertex_source, pair.fragment_source, profile.name, profile.path, mode)
         if key in self.programs:
             return self.programs[key], 0.0
         t0 = time.perf_counter()
         try:
-            bound = BoundProgram(self.ctx, pair, profile)
+            bound = BoundProgram(self.ctx, pair, profile, mode)
         except ShaderError as exc:
             bound = exc
         self.programs[key] = bound
@@ -571,7 +574,7 @@ class Renderer:
         ctx = self.ctx
         seconds = {"context": self.context_seconds}
         self.context_seconds = 0.0  # counted once, on the first render
-        bound, seconds["compile"] = self.program(pair, profile)
+        bound, seconds["compile"] = self.program(pair, profile, case.scene.shading)
         if isinstance(bound, ShaderError):
             raise bound
         scene = case.scene

@@ -46,8 +46,10 @@ PARTIAL_LIGHT_KIND = "tells the light's kind by part of"
 KIND_BY_POSITION = "tells the light's kind by the light's position"
 BLENDS_BOTH = "blends two values by a weight of 0 or 1"
 DISCARDS = "discards fragments, and the lab's model draws every fragment of the object"
-DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, PARTIAL_LIGHT_KIND, KIND_BY_POSITION, BLENDS_BOTH, DISCARDS, NO_MIPMAPS,
-                    NOT_IN_PROFILE, WRITES_FRAGDEPTH, READS_FRAGCOORD, USED_BUT_REMOVED)  # fmt: skip
+FLAT_INPUT = "declared flat: one value per triangle, its provoking vertex's, not interpolated"
+DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, PARTIAL_LIGHT_KIND, KIND_BY_POSITION, BLENDS_BOTH,
+                    FLAT_INPUT, DISCARDS, NO_MIPMAPS, NOT_IN_PROFILE, WRITES_FRAGDEPTH, READS_FRAGCOORD,
+                    USED_BUT_REMOVED)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -168,25 +170,35 @@ def noperspective_warnings(source: str, file: str) -> list[str]:
     """The fragment shader's inputs declared ``noperspective``, each with its line: the lab's are ``smooth`` (the
     default). Grading reads the warning where the render holds NaN: Mesa's clipper makes a noperspective varying NaN
     where it clips a triangle at the viewport's sides (a teacher reviewer's Gouraud lighting varying was told to look
-    for a division by 0).
+    for a division by 0)."""
+    return _qualified_inputs(source, file, "noperspective", NOPERSPECTIVE)
+
+
+def flat_input_warnings(source: str, file: str) -> list[str]:
+    """A Phong or Gouraud fragment shader's inputs declared ``flat``, each with its line: the lab interpolates them
+    (a teacher reviewer's flat position and flat normal in phong.frag were told only that two terms are wrong). Flat
+    shading's own shaders are not read: their lighting is the provoking vertex's by design."""
+    return _qualified_inputs(source, file, "flat", FLAT_INPUT)
+
+
+def _qualified_inputs(source: str, file: str, qualifier: str, told: str) -> list[str]:
+    """The inputs declared with ``qualifier``, each with its line and ``told``.
 
     Every name of a declaration is told (``noperspective in vec3 a, b;``), and the members of an input block
     (``in VS_OUT { noperspective vec3 n; } fs_in;``, or every member where the block is ``noperspective in``) as
     ``instance.member``."""
     code = _without_directives(strip_comments(source))
-    said = []
-
-    line_of = _line_numbers(code)
+    said, line_of, marked = [], _line_numbers(code), re.compile(rf"\b{qualifier}\b")
 
     def tell(names, at: int) -> None:
         verb = "are" if len(names) > 1 else "is"
-        said.append((line_of(at), f"in {', '.join(names)} {verb} {NOPERSPECTIVE}"))
+        said.append((line_of(at), f"in {', '.join(names)} {verb} {told}"))
 
     def statements(text: str, offset: int, whole: bool = False):
-        """``(names, start)`` of each declaration in ``text`` with ``noperspective`` (every one where ``whole``)."""
+        """``(names, start)`` of each declaration in ``text`` with the qualifier (every one where ``whole``)."""
         for found in re.finditer(r"[^;{}]*(?:[;{}]|$)", text):  # always matching: linear time, unlike [^;{}]+;
             statement = found.group(0)
-            if statement.endswith(";") and (whole or re.search(r"\bnoperspective\b", statement)):
+            if statement.endswith(";") and (whole or marked.search(statement)):
                 names = re.findall(r"(\w+)\s*(?:\[[^\]]*\])?\s*(?=[,;])", statement)
                 yield names, offset + found.start() + len(statement) - len(statement.lstrip())
 
@@ -195,8 +207,7 @@ def noperspective_warnings(source: str, file: str) -> list[str]:
         members, instance = block.groups()
         # the block's qualifiers: back to the end of the statement before it (a look-behind pattern is quadratic)
         qualifiers = code[max(end - 1, *(code.rfind(c, end, block.start()) for c in ";{}")) + 1 : block.start()]
-        every = re.search(r"\bnoperspective\b", qualifiers) is not None
-        for names, at in statements(members, block.start(1), whole=every):
+        for names, at in statements(members, block.start(1), whole=marked.search(qualifiers) is not None):
             tell([f"{instance}.{n}" if instance else n for n in names], at)
         pieces += [code[end : block.start()], re.sub(r"[^\n]", " ", block.group(0))]
         end = block.end()

@@ -514,6 +514,23 @@ def test_a_uniform_no_role_sets_warns(tmp_path):
                "keeps the value it is declared with, 0.5" in w for w in warnings), warnings  # fmt: skip
 
 
+def test_a_flat_input_of_phong_shading_warns_and_flat_shadings_own_do_not(tmp_path):
+    """A teacher reviewer's flat position and flat normal in phong.frag were told only that two terms are wrong."""
+    from conformance.grading.glsl import FLAT_INPUT
+
+    vert = (ROOT / "shaders" / "reference" / "phong.vert").read_text().replace("out vec3 vs_out_norm;",
+                                                                               "flat out vec3 vs_out_norm;")  # fmt: skip
+    backend = _backend(_submission(tmp_path, frag=REF_FRAG.replace("in vec3 vs_out_norm;", "flat in vec3 vs_out_norm;"),
+                                   vert=vert))  # fmt: skip
+    warnings = backend.render(CASE, "mesh").info["warnings"]
+    backend.close()
+    assert any(w.startswith("phong.frag:") and f"in vs_out_norm is {FLAT_INPUT}" in w for w in warnings), warnings
+    reference = _backend(ROOT / "shaders" / "reference")
+    flat_case = next(c for c in CASES if c.scene.shading == "flat")
+    assert not any(FLAT_INPUT in w for w in reference.render(flat_case, "mesh").info.get("warnings", []))
+    reference.close()
+
+
 def test_a_second_sampler_warns(tmp_path):
     """A teacher reviewer's detail map, a second sampler2D the harness never binds, read the one texture bound (unit
     0) again, and the student was told only that the texture differs. One sampler under another name is no warning."""

@@ -342,3 +342,11 @@ def test_a_blend_by_a_weight_of_0_or_1_of_a_normalised_vector_is_warned_of():
     for fine in ("vec3 l = d != vec3(0) ? -normalize(d) : normalize(q - p);", "vec3 c = mix(a, b, float(k > 0.0));",
                  "vec3 l = mix(normalize(a), normalize(b), 0.5);", "vec3 l = mix(normalize(a), b, bvec3(k));"):  # fmt: skip
         assert blend_warnings(f"void main() {{\n{fine}\n}}", "phong.frag") == [], fine
+
+
+def test_flat_inputs_are_told_with_their_names():
+    from conformance.grading.glsl import FLAT_INPUT, flat_input_warnings
+
+    source = "#version 330 core\nflat in vec3 vs_out_pos, vs_out_norm;\nin vec2 uv;\nflat out vec4 colour;\n"
+    assert flat_input_warnings(source, "phong.frag") == [
+        f"phong.frag:2: in vs_out_pos, vs_out_norm are {FLAT_INPUT} (the lab's varyings are smooth, the default)"]
