@@ -120,7 +120,9 @@ class BoundProgram:
         self._check_interface(vdecl, fdecl, vname, fname)
         for source, file in ((pair.vertex_source, vname), (pair.fragment_source, fname)):
             self.warnings += (portability_warnings(source, file) + unset_local_warnings(source, file)
-                              + negative_power_warnings(source, file) + blend_warnings(source, file)
+                              + negative_power_warnings(source, file)
+                              + blend_warnings(source, file, [*profile.uniforms.get("light_direction", ()),
+                                                              *profile.uniforms.get("light_position", ())])
                               + light_kind_warnings(source, file, profile.uniforms.get("light_direction", ()),
                                                     profile.uniforms.get("light_position", ()))
                               + texture_level_warnings(source, file))  # fmt: skip

@@ -104,8 +104,11 @@ class _Tellable:
             return
         path = _TELLABLE_FOLDER[0] / f"{self.key}.json"
         part = path.with_suffix(f".{os.getpid()}.part")
-        part.write_text(json.dumps(self.known))
-        os.replace(part, path)  # whole or not at all, for a process reading it meanwhile
+        try:
+            part.write_text(json.dumps(self.known))
+            os.replace(part, path)  # whole or not at all, for a process reading it meanwhile
+        except OSError:  # the folder removed, the file open elsewhere (Windows): only renders are lost
+            part.unlink(missing_ok=True)
         self.new = False
 
 

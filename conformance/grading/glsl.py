@@ -130,8 +130,8 @@ def light_kind_warnings(source: str, file: str, directions, positions=()) -> lis
             line = code.count("\n", 0, told.start()) + 1
             direction = next(iter(directions), "light_dir")
             said = (f"{file}:{line}: {KIND_BY_POSITION}, {name}: a point light at the origin is then taken for a "
-                    "directional light. The harness sets the other light's uniform to (0, 0, 0), and a point light's "
-                    f"direction is that: tell the kind by the direction, {direction} != vec3(0)")  # fmt: skip
+                    f"directional light. For a point light the harness sets {direction} to (0, 0, 0): tell the kind "
+                    f"by the direction, {direction} != vec3(0)")  # fmt: skip
             return [said]
     for name in directions:
         # one component or a swizzle of two (a teacher reviewer's light_dir.xy != vec2(0) missed a light along z)
@@ -199,7 +199,10 @@ def _qualified_inputs(source: str, file: str, qualifier: str, told: str) -> list
         for found in re.finditer(r"[^;{}]*(?:[;{}]|$)", text):  # always matching: linear time, unlike [^;{}]+;
             statement = found.group(0)
             if statement.endswith(";") and (whole or marked.search(statement)):
-                names = re.findall(r"(\w+)\s*(?:\[[^\]]*\])?\s*(?=[,;])", statement)
+                declared = re.sub(r"\blayout\s*\([^()]*\)", "", statement)  # layout(location = 0, component = 1)
+                if qualifier == "flat" and re.search(r"\b(?:u?int|[iu]vec[234])\b", declared):
+                    continue  # an integer input must be flat
+                names = re.findall(r"\b(\w+)\s*(?:\[[^\]]*\])?\s*(?=[,;])", declared)
                 yield names, offset + found.start() + len(statement) - len(statement.lstrip())
 
     pieces, end = [], 0  # the declarations outside the blocks: the code with the blocks blanked out, newlines kept
@@ -225,27 +228,51 @@ def _line_numbers(code: str):
     return lambda at: bisect_left(newlines, at) + 1
 
 
-def _call_arguments(code: str):
-    """``start -> [argument, ...]``: the top-level arguments, stripped, of the call whose ``(`` ends at ``start``
-    (running to the end of the code where its ``)`` is missing). The parentheses are matched in one scan for every
-    call: a scan from each call is quadratic in a file of unclosed ones (``pow(pow(pow(...``)."""
-    commas, closes, open_ = {}, {}, []
-    for found in re.finditer(r"[(),]", code):
-        c, at = found.group(0), found.start()
-        if c == "(":
-            open_.append(at + 1)
-            commas[at + 1] = []
-        elif open_:
-            if c == ",":
-                commas[open_[-1]].append(at)
-            else:
-                closes[open_.pop()] = at
+class _Calls:
+    """The parentheses of ``code`` matched in one scan, and each call's top-level arguments by position: a scan, or
+    a copy of the arguments, per call is quadratic in a file of nested or unclosed calls (``pow(pow(pow(...``)."""
 
-    def arguments(start: int) -> list[str]:
-        bounds = [start - 1, *commas.get(start, ()), closes.get(start, len(code))]
-        return [code[a + 1 : b].strip() for a, b in pairwise(bounds)]
+    def __init__(self, code: str):
+        self.code, self.commas, self.closes, open_ = code, {}, {}, []
+        for found in re.finditer(r"[(),]", code):
+            c, at = found.group(0), found.start()
+            if c == "(":
+                open_.append(at + 1)
+                self.commas[at + 1] = []
+            elif open_:
+                if c == ",":
+                    self.commas[open_[-1]].append(at)
+                else:
+                    self.closes[open_.pop()] = at
 
-    return arguments
+    def spans(self, start: int) -> list[tuple[int, int]]:
+        """``(begin, end)`` of each top-level argument, its spaces left out, of the call whose ``(`` ends at
+        ``start``; none for a call never closed (it does not compile)."""
+        if start not in self.closes:
+            return []
+        bounds, code, out = [start - 1, *self.commas[start], self.closes[start]], self.code, []
+        for a, b in pairwise(bounds):
+            a = _SPACES.match(code, a + 1, b).end()
+            while b > a and code[b - 1].isspace():
+                b -= 1
+            out.append((a, b))
+        return out
+
+    def is_one_call(self, span: tuple[int, int], name: re.Pattern) -> bool:
+        """Whether the argument ``span`` is one call of a function ``name`` matches (up to its ``(``), whole."""
+        found = name.match(self.code, *span)
+        return found is not None and self.closes.get(found.end()) == span[1] - 1
+
+    def shown(self, span: tuple[int, int], most: int = 80) -> str:
+        """The argument as a message shows it: spaces collapsed, cut after ``most`` characters."""
+        text = " ".join(self.code[span[0] : min(span[1], span[0] + most + 1)].split())
+        return text if span[1] - span[0] <= most else text[:most] + "..."
+
+
+_SPACES = re.compile(r"\s*")
+
+
+_ZERO = re.compile(r"0(\.0*)?(?:[eE][-+]?\d+)?[fF]?|0?\.0+(?:[eE][-+]?\d+)?[fF]?")
 
 
 def texture_level_warnings(source: str, file: str) -> list[str]:
@@ -253,40 +280,64 @@ def texture_level_warnings(source: str, file: str) -> list[str]:
     (``textureLod(s, uv, 2.0)``): the harness's textures have one level, so the image is the lab's here, and a lab
     program that makes mipmaps blurs it (a teacher reviewer's bias of 3 scored 100 %)."""
     code = _without_directives(strip_comments(source))
-    arguments = _call_arguments(code)
+    calls = _Calls(code)
     for found in re.finditer(r"\b(texture|textureLod)\s*\(", code):
-        args = arguments(found.end())
+        args = calls.spans(found.end())
         # a bias of 0 or level 0 is the lab's sampling (a teacher reviewer's texture(texImage, uv, 0.0) was warned of)
-        if len(args) >= 3 and not re.fullmatch(r"0(\.0*)?f?|0?\.0+f?", args[2]):
+        if len(args) >= 3 and not _ZERO.fullmatch(code, *args[2]):
             line = code.count("\n", 0, found.start()) + 1
-            what = "a level-of-detail bias" if found.group(1) == "texture" else f"level {args[2]}"
+            what = "a level-of-detail bias" if found.group(1) == "texture" else f"level {calls.shown(args[2])}"
             said = (f"{file}:{line}: samples the texture with {what}: {NO_MIPMAPS}, and where the lab makes mipmaps "
                     "it blurs the texture. Sample texture(texImage, uv)")  # fmt: skip
             return [said]
     return []
 
 
-def blend_warnings(source: str, file: str) -> list[str]:
-    """``mix(a, b, float(c))`` or ``mix(a, b, step(...))`` with a ``normalize`` in ``a`` or ``b``: a blend computes
-    both, and GLSL's ``0 * NaN`` is NaN, so where the side weighted 0 is the normalised zero vector (the harness sets
-    the other light's uniform to (0, 0, 0)) the result is NaN. Mesa turns such a mix into a select, and a teacher
-    reviewer's ``mix(normalize(light_pos - p), -normalize(light_dir), float(light_dir != vec3(0)))`` scored 100 %;
-    another driver may blend. ``?:`` or a ``bvec`` weight selects."""
+def blend_warnings(source: str, file: str, lights=()) -> list[str]:
+    """``mix(a, b, float(c))`` or ``mix(a, b, step(e, x))`` where ``a`` or ``b`` normalises a light uniform (``lights``,
+    their GLSL names): a blend computes both sides, and GLSL's ``0 * NaN`` is NaN, so where the side weighted 0
+    normalises the zero vector the harness gives the other light, the result is NaN. Mesa turns such a mix into a
+    select, and a teacher reviewer's ``mix(normalize(light_pos - p), -normalize(light_dir), isDir)``, with ``float isDir
+    = float(light_dir != vec3(0));``, scored 100 %; another driver may blend. ``?:`` or a ``bvec`` weight selects.
+    The weight is one ``float(...)`` or ``step(...)`` call, whole, or a name given one."""
+    if not lights:
+        return []
     code = _without_directives(strip_comments(source))
-    arguments, zero_or_one = _call_arguments(code), r"(?:float|step)\s*\("
-    # names given such a weight (float isDir = float(light_dir != vec3(0));), as the teacher reviewer's was
-    weights = {m.group(1) for m in re.finditer(rf"\b(\w+)\s*=\s*{zero_or_one}", code)}
+    calls = _Calls(code)
+    light_at = [m.start() for m in re.finditer(rf"\b(?:{'|'.join(map(re.escape, lights))})\b", code)]
+
+    def lit(span) -> bool:  # a light uniform inside the span
+        k = bisect_left(light_at, span[0])
+        return k < len(light_at) and light_at[k] < span[1]
+
+    # the spans of normalize(...)'s arguments that hold a light uniform, by their start
+    normalised = sorted(a for m in re.finditer(r"\bnormalize\s*\(", code) for a, b in calls.spans(m.end())[:1]
+                        if lit((a, b)))  # fmt: skip
+
+    def normalises_a_light(span) -> bool:
+        k = bisect_left(normalised, span[0])
+        return k < len(normalised) and normalised[k] < span[1]
+
+    weight = re.compile(r"(?:float|step)\s*\(")
+    # names given such a weight, whole (float isDir = float(light_dir != vec3(0));)
+    given = {m.group(1) for m in re.finditer(r"\b(\w+)\s*=\s*(?=(?:float|step)\s*\()", code)
+             if (close := calls.closes.get(weight.match(code, m.end()).end())) is not None
+             and re.match(r"\s*;", code[close + 1 : close + 64])}  # fmt: skip
     for found in re.finditer(r"\bmix\s*\(", code):
-        args = arguments(found.end())
-        if (len(args) == 3 and (re.match(zero_or_one, args[2]) or args[2] in weights)
-                and any(re.search(r"\bnormalize\s*\(", a) for a in args[:2])):  # fmt: skip
+        args = calls.spans(found.end())
+        a, b = args[2] if len(args) == 3 else (0, 0)
+        if len(args) != 3 or not (calls.is_one_call((a, b), weight) or (b - a <= 64 and code[a:b] in given)):
+            continue
+        if normalises_a_light(args[0]) or normalises_a_light(args[1]):
             line = code.count("\n", 0, found.start()) + 1
-            said = (f"{file}:{line}: mix(..., {' '.join(args[2].split())}) {BLENDS_BOTH}: it computes both sides, "
-                    "and where the one weighted 0 is NaN (normalize of the zero vector the harness gives the other "
-                    "light), GLSL's 0 * NaN is NaN. Mesa makes it a select, another driver may not: choose with "
-                    "c ? a : b")  # fmt: skip
+            said = (f"{file}:{line}: mix(..., {calls.shown(args[2])}) {BLENDS_BOTH}: it computes both sides, and "
+                    "where the one weighted 0 normalises the zero vector the harness gives the other light, GLSL's "
+                    "0 * NaN is NaN. Mesa makes it a select, another driver may not: choose with c ? a : b")  # fmt: skip
             return [said]
     return []
+
+
+_DOT = re.compile(r"dot\s*\(")
 
 
 def negative_power_warnings(source: str, file: str) -> list[str]:
@@ -295,12 +346,12 @@ def negative_power_warnings(source: str, file: str) -> list[str]:
     can come out right here and wrong on a GPU (a teacher's student clamped after the power and scored 100 %).
     The base is read up to its top-level comma; one clamped, max'ed or abs'ed first is not warned of."""
     code = _without_directives(strip_comments(source))
-    arguments, line_of, warnings = _call_arguments(code), _line_numbers(code), []
+    calls, line_of, warnings = _Calls(code), _line_numbers(code), []
     for found in re.finditer(r"\bpow\s*\(", code):
-        base = arguments(found.end())[0]
-        if re.fullmatch(r"dot\s*\(.*\)", base, re.DOTALL):
+        args = calls.spans(found.end())
+        if args and calls.is_one_call(args[0], _DOT):
             line = line_of(found.start())
-            warnings.append(f"{file}:{line}: pow({' '.join(base.split())}, ...) {NEGATIVE_POWER}, which GLSL leaves undefined (Mesa gives NaN, a GPU may give anything): clamp "
+            warnings.append(f"{file}:{line}: pow({calls.shown(args[0])}, ...) {NEGATIVE_POWER}, which GLSL leaves undefined (Mesa gives NaN, a GPU may give anything): clamp "
                             "the base first, pow(clamp(dot(e, r), 0.0, 1.0), specular_power)")  # fmt: skip
     return warnings
 
@@ -440,10 +491,13 @@ def _condition(kind: str, expression: str, defined: set[str], undefined: set[str
         name = (expression.split() or [""])[0]
         value = True if name in defined else False if name in undefined else None
         return None if value is None else value != (kind == "ifndef")
-    expression, tokens = expression.strip(), []
-    read = list(_PP_TOKEN.finditer(expression))
-    if sum(len(t.group(0)) for t in read) != len(expression):
-        return None  # something it does not read (+, *, a function-like macro): unknown
+    expression, tokens, read, at = expression.strip(), [], [], 0
+    while at < len(expression):  # token by token from where the last ended (finditer would retry every space)
+        found = _PP_TOKEN.match(expression, at)
+        if found is None:
+            return None  # something it does not read (+, *, a function-like macro): unknown
+        read.append(found)
+        at = found.end()
     for found in read:
         if found.group(1):  # defined NAME, defined(NAME)
             name = found.group(2) or found.group(3)
@@ -465,7 +519,8 @@ def _condition(kind: str, expression: str, defined: set[str], undefined: set[str
 
 
 # a preprocessor condition's tokens: defined NAME, a number, a name, an operator of the few read
-_PP_TOKEN = re.compile(r"\s*(?:(defined)\s*(?:\(\s*(\w+)\s*\)|(\w+))|(\d+)[uU]?\b|([A-Za-z_]\w*)|(&&|\|\||==|!=|<=|>=|[!<>()]))")
+_PP_TOKEN = re.compile(r"\s*(?:(defined)\b\s*(?:\(\s*(\w+)\s*\)|(\w+))|(0|[1-9]\d*)[uU]?\b|([A-Za-z_]\w*)"
+                       r"|(&&|\|\||==|!=|<=|>=|[!<>()]))")  # a number in decimal: 010 is octal, unknown here
 _PP_BINARY = [("||",), ("&&",), ("==", "!="), ("<", ">", "<=", ">=")]  # loosest first
 _PP_OPERATOR = {"||": lambda a, b: a or b, "&&": lambda a, b: a and b, "==": int.__eq__, "!=": int.__ne__,
                 "<": int.__lt__, ">": int.__gt__, "<=": int.__le__, ">=": int.__ge__}  # fmt: skip
@@ -535,7 +590,7 @@ def _inactive_lines(lines: list[str]):
             values.pop(name, None)
             if all(entry[4] for entry in stack):  # surely run: the name is surely (un)defined after it
                 (defined if kind == "define" else undefined).add(name)
-                if kind == "define" and (number := re.fullmatch(r"\w+[ \t]+(\d+)[uU]?[ \t]*", rest)):
+                if kind == "define" and (number := re.fullmatch(r"\w+[ \t]+(0|[1-9]\d*)[uU]?[ \t]*", rest)):
                     values[name] = int(number.group(1))
 
 

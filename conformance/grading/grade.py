@@ -859,6 +859,7 @@ def main(argv=None) -> int:
     if "--tellable" in given:
         at = given.index("--tellable")
         given = given[:at] + given[at + 2 :]
+    given = [a for a in given if not a.startswith("--tellable=")]
     command = [sys.executable, "-P", "-m", "conformance.grading.grade", *given]
     grade_submission(Path(args.submission), cases, Path(args.out), args.profile, args.timeout, command)
     return 0

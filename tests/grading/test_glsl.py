@@ -66,10 +66,12 @@ def test_a_condition_on_macros_the_file_defines_to_numbers_is_evaluated():
     every branch."""
     from conformance.grading.glsl import discard_warnings
 
-    head = ["#version 330 core", "#define A 0", "#define B 2", "#if __VERSION__ >= 400", "#define MAYBE 1", "#endif"]
+    head = ["#version 330 core", "#define A 0", "#define B 2", "#if __VERSION__ >= 400", "#define MAYBE 1", "#endif",
+            "#define OCT 00"]  # fmt: skip
     for condition, read in [("A", False), ("B", True), ("!A && B == 2", True), ("A || B < 2", False),
                             ("(A || B) && !defined(GL_ES)", True), ("B > 1 && (A", True), ("MAYBE", True),
-                            ("A + 1", True), ("UNKNOWN", True), ("defined(A) && A", False), ("1 2", True)]:  # fmt: skip
+                            ("A + 1", True), ("UNKNOWN", True), ("defined(A) && A", False), ("1 2", True),
+                            ("definedA", True), ("OCT", True), ("010", True)]:  # fmt: skip
         source = "\n".join([*head, f"#if {condition}", "uniform float x;", "#endif", "void main() {}"])
         assert bool(declarations(source)) == read, condition
     off = "#version 330 core\n#define USE_BLINN 0\nvoid main() {\n#if USE_BLINN\n  discard;\n#endif\n}\n"
@@ -311,7 +313,12 @@ def test_noperspective_inputs_are_told_in_blocks_and_declarations_of_several_nam
 
 
 @pytest.mark.parametrize("source", ["pow(" * 40000, "texture(s, " * 40000, "in x " * 40000,
-                                    "noperspective in vec3 a;" * 10000], ids=["pow", "texture", "in", "noperspective"])
+                                    "noperspective in vec3 a;" * 10000, "pow(dot(" * 40000, "mix(a, b, " * 40000,
+                                    "mix(normalize(light_dir), b, float(" * 20000,
+                                    "flat in vec3 " + "a" * 100000 + " b;",
+                                    "#version 330 core\n#if 1" + " " * 100000 + "+\nuniform float x;\n#endif\n"],
+                         ids=["pow", "texture", "in", "noperspective", "pow-dot", "mix", "mix-normalize", "long-name",
+                              "if-spaces"])  # fmt: skip
 def test_the_static_checks_take_linear_time_on_a_hostile_file(source):
     """Student code is untrusted: a scan from each unclosed call to the end of the file hung on these (minutes:
     quadratic in the file's length). A guard against a hang, not a speed measure: each check reads them in well
@@ -321,27 +328,37 @@ def test_the_static_checks_take_linear_time_on_a_hostile_file(source):
     from conformance.grading import glsl
 
     checks = [glsl.texture_level_warnings, glsl.negative_power_warnings, glsl.noperspective_warnings,
-              glsl.discard_warnings, glsl.unset_local_warnings]  # fmt: skip
+              glsl.flat_input_warnings, glsl.discard_warnings, glsl.unset_local_warnings,
+              lambda code, file: glsl.blend_warnings(code, file, ["light_dir", "light_pos"]),
+              lambda code, file: glsl.light_kind_warnings(code, file, ["light_dir"], ["light_pos"]),
+              lambda code, file: glsl.declarations(code)]  # fmt: skip
     for check in checks:
         t0 = time.process_time()
         check(source, "phong.frag")
-        assert time.process_time() - t0 < 10.0, check.__name__
+        assert time.process_time() - t0 < 10.0, getattr(check, "__name__", check)
 
 
-def test_a_blend_by_a_weight_of_0_or_1_of_a_normalised_vector_is_warned_of():
+def test_a_blend_by_a_weight_of_0_or_1_of_a_normalised_light_is_warned_of():
     """A teacher reviewer's mix(normalize(light_pos - p), -normalize(light_dir), isDir), isDir = float(light_dir !=
     vec3(0)), scored 100 %: Mesa makes the mix a select, and a driver that blends gets 0 * NaN = NaN from the
-    normalised zero vector of the other light. A select, or a blend of nothing normalised, is not warned of."""
+    normalised zero vector of the other light. A select, a weight that is more than one float() or step() call, and a
+    blend that normalises no light are not warned of (a code reviewer's two-sided normal, float(gl_FrontFacing))."""
     from conformance.grading.glsl import BLENDS_BOTH, blend_warnings
 
+    lights = ["light_dir", "light_pos"]
     for code in ("vec3 l = mix(normalize(light_pos - p), -normalize(light_dir), float(light_dir != vec3(0)));",
                  "float isDir = float(light_dir != vec3(0));\nvec3 l = mix(normalize(light_pos - p), d, isDir);",
-                 "vec3 l = mix(a, normalize(b), step(0.5, k));"):  # fmt: skip
-        (said,) = blend_warnings(f"void main() {{\n{code}\n}}", "phong.frag")
+                 "vec3 l = mix(a, -normalize(light_dir), step(0.5, k));"):  # fmt: skip
+        (said,) = blend_warnings(f"void main() {{\n{code}\n}}", "phong.frag", lights)
         assert said.startswith("phong.frag:") and BLENDS_BOTH in said and "c ? a : b" in said, code
-    for fine in ("vec3 l = d != vec3(0) ? -normalize(d) : normalize(q - p);", "vec3 c = mix(a, b, float(k > 0.0));",
-                 "vec3 l = mix(normalize(a), normalize(b), 0.5);", "vec3 l = mix(normalize(a), b, bvec3(k));"):  # fmt: skip
-        assert blend_warnings(f"void main() {{\n{fine}\n}}", "phong.frag") == [], fine
+    for fine in ("vec3 l = d != vec3(0) ? -normalize(light_dir) : normalize(light_pos - p);",
+                 "vec3 c = mix(a, b, float(k > 0.0));", "vec3 l = mix(normalize(light_pos - p), a, 0.5);",
+                 "vec3 l = mix(normalize(light_pos - p), b, bvec3(k));",
+                 "vec3 n = mix(-normalize(n0), normalize(n0), float(gl_FrontFacing));",
+                 "vec3 l = mix(normalize(light_pos - p), b, float(i) / 10.0);",
+                 "float t = float(i) * 0.1;\nvec3 l = mix(normalize(light_pos - p), b, t);",
+                 "vec3 l = mix(normalize(light_pos - p), b, step(0.5, x) * 0.5 + 0.25);"):  # fmt: skip
+        assert blend_warnings(f"void main() {{\n{fine}\n}}", "phong.frag", lights) == [], fine
 
 
 def test_flat_inputs_are_told_with_their_names():
@@ -350,3 +367,7 @@ def test_flat_inputs_are_told_with_their_names():
     source = "#version 330 core\nflat in vec3 vs_out_pos, vs_out_norm;\nin vec2 uv;\nflat out vec4 colour;\n"
     assert flat_input_warnings(source, "phong.frag") == [
         f"phong.frag:2: in vs_out_pos, vs_out_norm are {FLAT_INPUT} (the lab's varyings are smooth, the default)"]
+    # a code reviewer's: an integer input must be flat, and a layout's commas name nothing
+    source = "flat in int material;\nlayout(location = 0, component = 1) flat in vec3 n;\nflat in ivec2 cell;\n"
+    assert flat_input_warnings(source, "phong.frag") == [
+        f"phong.frag:2: in n is {FLAT_INPUT} (the lab's varyings are smooth, the default)"]
