@@ -46,10 +46,12 @@ PARTIAL_LIGHT_KIND = "tells the light's kind by part of"
 KIND_BY_POSITION = "tells the light's kind by the light's position"
 BLENDS_BOTH = "blends two values by a weight of 0 or 1"
 DISCARDS = "discards fragments, and the lab's model draws every fragment of the object"
-FLAT_INPUT = "declared flat: one value per triangle, its provoking vertex's, not interpolated"
+# not among the marks that head a passing row: a value the same at every vertex may well be flat (a teacher
+# reviewer's correct ambient varying was)
+FLAT_INPUT = ("declared flat: one value per triangle, its provoking vertex's, not interpolated (right for a value "
+              "the same at every vertex, wrong for a position, a normal or a uv)")
 DRIVER_DEPENDENT = (NEGATIVE_POWER, UNDEFINED_READ, NEVER_SET, PARTIAL_LIGHT_KIND, KIND_BY_POSITION, BLENDS_BOTH,
-                    FLAT_INPUT, DISCARDS, NO_MIPMAPS, NOT_IN_PROFILE, WRITES_FRAGDEPTH, READS_FRAGCOORD,
-                    USED_BUT_REMOVED)  # fmt: skip
+                    DISCARDS, NO_MIPMAPS, NOT_IN_PROFILE, WRITES_FRAGDEPTH, READS_FRAGCOORD, USED_BUT_REMOVED)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -177,7 +179,8 @@ def noperspective_warnings(source: str, file: str) -> list[str]:
 def flat_input_warnings(source: str, file: str) -> list[str]:
     """A Phong or Gouraud fragment shader's inputs declared ``flat``, each with its line: the lab interpolates them
     (a teacher reviewer's flat position and flat normal in phong.frag were told only that two terms are wrong). Flat
-    shading's own shaders are not read: their lighting is the provoking vertex's by design."""
+    shading's own shaders are not read: their lighting is the provoking vertex's by design. Said in the warnings,
+    not at the head of a passing row: a value the same at every vertex is right flat (another's ambient varying)."""
     return _qualified_inputs(source, file, "flat", FLAT_INPUT)
 
 

@@ -371,3 +371,7 @@ def test_flat_inputs_are_told_with_their_names():
     source = "flat in int material;\nlayout(location = 0, component = 1) flat in vec3 n;\nflat in ivec2 cell;\n"
     assert flat_input_warnings(source, "phong.frag") == [
         f"phong.frag:2: in n is {FLAT_INPUT} (the lab's varyings are smooth, the default)"]
+    # a warning, not the head of a passing row: a teacher reviewer's correct ambient varying was flat
+    from conformance.grading.batch import _passing_headline
+
+    assert _passing_headline(flat_input_warnings("flat in vec3 vs_out_ambient;\n", "phong.frag")) == ""
