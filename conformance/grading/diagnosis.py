@@ -45,23 +45,27 @@ def _nan_pixels(image) -> np.ndarray:
     return ~np.all(np.isfinite(image), axis=-1)
 
 
-def _fails(M: np.ndarray, E: np.ndarray, expected: Expectation) -> bool:
-    """Whether the clipped image ``M`` fails against the clipped expected image ``E`` on a judged pixel."""
-    return bool(np.any(np.abs(M - E) > expected.tolerance, axis=-1)[expected.mask == 0].any())
+def _failing_pixels(rendered: np.ndarray, expected: Expectation) -> np.ndarray:
+    """(H, W) bool: the judged pixels where the clipped render is off by more than the tolerance."""
+    off = np.any(np.abs(_clip(rendered) - np.clip(expected.image, 0.0, 1.0)) > expected.tolerance, axis=-1)
+    return off & (expected.mask == 0)
 
 
-def mistake_shows(case, mistake, expected: Expectation) -> bool:
-    """Whether ``mistake``'s image fails the case: a passing submission does not make it there."""
+def mistakes_shown(case, mistakes, expected: Expectation) -> list[str]:
+    """The ids of those of ``mistakes`` whose image fails the case: a passing submission does not make them there."""
     raster = expected.raster or mesh_raster(case.scene)
-    tells = _Tellable(case, expected, raster)
-    if tells.known.get(mistake.id) is False:
-        return False
-    image = render_variant(case.scene, mistake, raster)
-    nan = _nan_pixels(image)[expected.mask == 0].any()  # an error verdict, not a pass
-    shows = bool(nan) or _fails(_clip(image), np.clip(expected.image, 0.0, 1.0), expected)
-    tells.note(mistake.id, shows or not np.isfinite(image).all())
+    tells, shown = _Tellable(case, expected, raster), []
+    for mistake in mistakes:
+        if tells.known.get(mistake.id) is False:
+            continue
+        image = render_variant(case.scene, mistake, raster)
+        nan = _nan_pixels(image)[expected.mask == 0].any()  # an error verdict, not a pass
+        shows = bool(nan) or bool(_failing_pixels(image, expected).any())
+        tells.note(mistake.id, shows or not np.isfinite(image).all())
+        if shows:
+            shown.append(mistake.id)
     tells.save()
-    return shows
+    return shown
 
 
 _TELLABLE: dict[str, dict[str, bool]] = {}  # per expectation (_Tellable.key): mistake id -> whether it can tell it
@@ -1129,12 +1133,6 @@ def _drawn_in_background_colour(case, expected: Expectation, rerender) -> bool:
     shown, around = image[expected.coverage & (expected.mask == 0)], image[~expected.coverage & (expected.mask == 0)]
     honoured = bool(around.size) and np.allclose(around, other, rtol=0, atol=1e-6)  # else the re-render tells nothing
     return honoured and bool(shown.size) and not np.allclose(shown, other, rtol=0, atol=1e-6)
-
-
-def _failing_pixels(rendered: np.ndarray, expected: Expectation) -> np.ndarray:
-    """(H, W) bool: the judged pixels where the clipped render is off by more than the tolerance."""
-    off = np.any(np.abs(_clip(rendered) - np.clip(expected.image, 0.0, 1.0)) > expected.tolerance, axis=-1)
-    return off & (expected.mask == 0)
 
 
 def _lighting_right_untextured(case, rerender, failing: np.ndarray) -> bool:

@@ -494,14 +494,12 @@ def _condition(kind: str, expression: str, defined: set[str], undefined: set[str
         name = (expression.split() or [""])[0]
         value = True if name in defined else False if name in undefined else None
         return None if value is None else value != (kind == "ifndef")
-    expression, tokens, read, at = expression.strip(), [], [], 0
+    expression, tokens, at = expression.strip(), [], 0
     while at < len(expression):  # token by token from where the last ended (finditer would retry every space)
         found = _PP_TOKEN.match(expression, at)
         if found is None:
             return None  # something it does not read (+, *, a function-like macro): unknown
-        read.append(found)
         at = found.end()
-    for found in read:
         if found.group(1):  # defined NAME, defined(NAME)
             name = found.group(2) or found.group(3)
             tokens.append(1 if name in defined else 0 if name in undefined else None)

@@ -24,7 +24,7 @@ from conformance.grading.diagnosis import (
     diagnose,
     listed,
     mistake_record,
-    mistake_shows,
+    mistakes_shown,
     nan_output,
     remember_tellable_in,
     sentence,
@@ -642,7 +642,7 @@ def _rule_out_by_passes(records: list[dict], cases: list[Case]) -> None:
         ids = [m for m, modes in named.items() if m in by_id and r.get("shading") in modes]
         if r["status"] == "passed" and ids and (case := by_case.get(r["case"])):
             expected = _expectation(case, "mesh")
-            r["ruled_out"] = [m for m in ids if mistake_shows(case, by_id[m], expected)]
+            r["ruled_out"] = mistakes_shown(case, [by_id[m] for m in ids], expected)
 
 
 def naming_modes(records: list[dict]) -> dict[str, set]:

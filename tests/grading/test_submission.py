@@ -1580,7 +1580,7 @@ def test_a_mistake_the_case_cannot_tell_explains_no_failure():
     import numpy as np
 
     from conformance.cases import load_case
-    from conformance.grading.diagnosis import diagnose_mistakes, mistake_shows
+    from conformance.grading.diagnosis import diagnose_mistakes, mistakes_shown
     from conformance.grading.variants import MISTAKES, Variant, grading_expectation, render_variant
     from reference_impl.expectation import mesh_expectation
 
@@ -1594,7 +1594,7 @@ def test_a_mistake_the_case_cannot_tell_explains_no_failure():
     rendered[wide] += 3 * away[wide] * exact.tolerance[wide]
     named = {m["id"] for m in diagnose_mistakes(case, rendered, expected, graded=True)}
     by_id = {m.id: m for m in MISTAKES}
-    assert all(mistake_shows(case, by_id[i], expected) for i in named), named
+    assert set(mistakes_shown(case, [by_id[i] for i in named], expected)) == named, named
     assert not {"no-texture", "provoking-first", "texture-v-flipped"} & named
 
 
