@@ -16,7 +16,9 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import itertools
 import json
 import os
 from dataclasses import replace
@@ -79,16 +81,25 @@ def remember_tellable_in(folder: Path) -> None:
     _TELLABLE_FOLDER[:] = [folder]
 
 
+@functools.cache
+def _mistakes_code_digest() -> bytes:
+    """A digest of the sources a mistake's image comes from: the variants and the reference they are built of."""
+    here = Path(__file__).resolve()
+    sources = [here.with_name("variants.py"), *sorted((here.parents[2] / "reference_impl").glob("*.py"))]
+    return hashlib.blake2b(b"".join(p.read_bytes() for p in sources), digest_size=16).digest()
+
+
 class _Tellable:
     """Which known mistakes one expectation can tell: a mistake cannot where its image holds no NaN and lies within
     tolerance of the expected image on every judged pixel, so that it explains no failure there and needs no
     render the next time. On the shipped cases 43 % of the pairs are such, and a batch's diagnoses render the same
     pairs for every submission: each expectation's answers are kept in the process (the test suite diagnoses 77
     folders), and in the folder :func:`remember_tellable_in` names (``conformance grade``'s processes).
-    The key is the case's hash and a digest of the expected image, its tolerance, its mask and the raster."""
+    The key is the case's hash, a digest of the expected image, its tolerance, its mask and the raster, and one of
+    the code that renders the mistakes (a folder given by hand outlives a change of it)."""
 
     def __init__(self, case, expected: Expectation, raster):
-        digest = hashlib.blake2b(str(getattr(case, "hash", "")).encode(), digest_size=16)
+        digest = hashlib.blake2b(str(getattr(case, "hash", "")).encode() + _mistakes_code_digest(), digest_size=16)
         for a in (expected.image, expected.tolerance, expected.mask, raster.pix, raster.tri, raster.bary):
             digest.update(np.ascontiguousarray(a).view(np.uint8))
         self.key, self.new = digest.hexdigest(), False
@@ -927,9 +938,43 @@ def fit_other_light(submission_term: np.ndarray, reference_term: np.ndarray, ren
     return found
 
 
-def _other_light_said(term: str, others: list[str]) -> str:
+_SWIZZLES = [p for p in itertools.permutations(range(3)) if p != (0, 1, 2)]
+
+
+def fit_swizzle(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged, light,
+                material, term: str) -> list[str]:  # fmt: skip
+    """The products with one factor's channels reordered (``Ls.bgr * Ks``, ``Ls * Ks.gbr``) the submission's
+    ``term`` may be written with.
+
+    A term is linear in each factor's channels, so one written with ``L.bgr`` is ``L[2 - c] / L[c]`` times the
+    model's in channel ``c`` (as :func:`fit_other_light`, each channel's median ratio within 2 % of it, where the
+    ratios differ between the channels). A teacher reviewer's ``Ls.bgr * Ks`` was told ``Ld * Ks`` on the one case
+    whose Ld is its Ls reversed, and only that the specular term is wrong on the two others with a coloured Ls.
+    """
+    light_name, coefficient_name = _LIGHT_COLOURS[term]
+    factors = {light_name: np.asarray(getattr(light, light_name), dtype=np.float64),
+               coefficient_name: np.asarray(getattr(material, coefficient_name), dtype=np.float64)}  # fmt: skip
+    if min(f.min() for f in factors.values()) <= 0:
+        return []
+    medians = _channel_ratios(submission_term, reference_term, rendered, judged)
+    if medians is None:
+        return []
+    found = []
+    for name, factor in factors.items():
+        for order in _SWIZZLES:
+            ratio = factor[list(order)] / factor
+            if np.ptp(ratio) > 0.05 * ratio.max() and all(abs(m / ratio[c] - 1) < 0.02 for c, m in enumerate(medians)):
+                swizzled = f"{name}.{''.join('rgb'[k] for k in order)}"
+                found.append(f"{swizzled} * {coefficient_name}" if name == light_name else f"{light_name} * {swizzled}")
+    return found
+
+
+def _other_light_said(term: str, written: list[str]) -> str:
+    """``written``: the products the term may be written with (``Ld * Ks``, ``Ls.bgr * Ks``)."""
     light, coefficient = _LIGHT_COLOURS[term]
-    which = " or ".join(f"{other} * {coefficient}" for other in others)
+    which = " or ".join(written)
+    if all("." in form for form in written):
+        return f"The {term} light is {which}: it is {light} * {coefficient}, each channel its own."
     return f"The {term} light is {which}: it is {light} * {coefficient}, the {term} light's own colour."
 
 
@@ -1236,12 +1281,16 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
     fitting = fitting and whole is None
     other_lights = {}
     for term, status in terms.items() if fitting else ():
-        if status == "wrong" and term in contributions and (
-                found_lights := fit_other_light(*contributions[term], rendered, judged, case.scene.light, term)):
-            other_lights[term] = found_lights
+        if status == "wrong" and term in contributions:
+            coefficient = _LIGHT_COLOURS[term][1]
+            written = [f"{light} * {coefficient}" for light in fit_other_light(
+                *contributions[term], rendered, judged, case.scene.light, term)] + fit_swizzle(
+                *contributions[term], rendered, judged, case.scene.light, case.scene.material, term)  # fmt: skip
+            if written:
+                other_lights[term] = written
     if other_lights:
         found["other_light"] = other_lights
-        notes += [_other_light_said(t, lights) for t, lights in other_lights.items()]
+        notes += [_other_light_said(t, written) for t, written in other_lights.items()]
         found["notes"] = notes
     channels = {}
     for term, status in terms.items() if fitting else ():

@@ -654,12 +654,29 @@ def naming_modes(records: list[dict]) -> dict[str, set]:
     return modes
 
 
+def _tell_what_other_cases_rule_out(records: list[dict]) -> None:
+    """Give each failed record's diagnosis the sentence :func:`told_sentence` says, and the mistakes it leaves out as
+    ``ruled_out_by_other_cases``: a case's own page had named what the submission's other cases rule out (a teacher
+    reviewer's toon diffuse, step(0, ndl), normalises the light, and the planes it saturates were told to normalise
+    it: the sphere cases, which that would fail otherwise, do not name it)."""
+    modes = naming_modes(records)
+    for r in records:
+        diagnosis = r.get("diagnosis") or {}
+        ruled = [m["id"] for m in diagnosis.get("mistakes", []) if ruled_out(m["id"], records, modes[m["id"]])]
+        if r["status"] == "failed" and ruled:
+            said = told_sentence(r, records)
+            diagnosis["ruled_out_by_other_cases"] = ruled
+            diagnosis["sentence"] = said
+
+
 def told_sentence(record: dict, records: list[dict]) -> str:
     """The record's sentence without the mistakes the submission's other cases rule out (:func:`ruled_out`), or
     where every one is, what its terms say: a teacher's gl_FragCoord position was headed normal-inward, which the
     mistakes column had already dropped; a teacher reviewer's Gouraud light_dir sign was headed "light-direction-sign
     or normal-inward", which its passing Gouraud cases rule out."""
     diagnosis = record["diagnosis"]
+    if "ruled_out_by_other_cases" in diagnosis:  # told already (:func:`_tell_what_other_cases_rule_out`)
+        return diagnosis["sentence"]
     mistakes, modes = diagnosis.get("mistakes", []), naming_modes(records)
     kept = [m for m in mistakes if not ruled_out(m["id"], records, modes[m["id"]])]
     described = all("description" in m and "fix" in m for m in mistakes)
@@ -833,6 +850,7 @@ def grade_submission(folder: Path, cases: list[Case], out_dir: Path, profile="el
     if glossary:
         results["submission"]["names in the feedback"] = glossary
     results["rubric"] = rubric(results["records"], profile)
+    _tell_what_other_cases_rule_out(results["records"])
     write_results(results, out_dir)
     write_reports(results, out_dir)
     return results

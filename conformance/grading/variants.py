@@ -84,6 +84,7 @@ class Variant:
     reflect_light_normalize: bool = True  # False: reflect(-L, n) with L = q - p or -d unnormalised, ndl from l
     specular_point_light: bool = False  # the highlight reflects normalize(light_pos - p) whatever the light
     light_world: bool = False  # the light position goes through world as if it were the object's
+    eye_world: bool = False  # the eye position goes through world as if it were the object's
     light_direction_world: bool = False  # the light direction goes through world as if it were a normal
     # vertex stage
     renormalize: bool = True  # normalise the interpolated normal
@@ -290,6 +291,10 @@ MISTAKES = [
             "normalise the view vector: e = normalize(eye_pos - position)", view_normalize=False, terms=('specular',)),
     Variant("light-position-world", "the light position goes through world, like the object's vertices",
             "light_pos is already in world space: use it as it is", light_world=True, terms=('diffuse', 'specular')),
+    # a teacher reviewer's, told on single cases a wrong guard, a wrong reflection or the power of the product
+    Variant("eye-position-world", "the eye position goes through world, like the object's vertices",
+            "eye_pos is already in world space: use it as it is, e = normalize(eye_pos - position)", eye_world=True,
+            terms=('specular',)),
     # a teacher reviewer's student; under a rotation alone its image is normal-not-transformed's, named together
     Variant("light-direction-world", "the light direction goes through world, like a normal",
             "light_dir is already in world space: use it as it is, toLight = -normalize(light_dir)",
@@ -555,6 +560,7 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
         total = total + diffuse_term(di, light.Ld, Kd)
     if v.specular:  # computed even with Ks = 0: NaN * 0 is still NaN, as on a GPU
         eye = view_matrix(scene.camera)[:3, 3] if v.eye_from_view else np.asarray(scene.camera.eye)
+        eye = scene.world[:3, :3] @ eye + scene.world[:3, 3] if v.eye_world else eye
         toEye = v.view_sign * (np.broadcast_to(eye, (N, 3)) if v.view_from_origin else eye - p)
         toEye = normalize(toEye) if v.view_normalize else toEye
         toEye = toEye if vectors is None else vectors[1]

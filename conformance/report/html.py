@@ -313,7 +313,10 @@ def _diagnosis_view(d) -> dict | None:
         status = str(status)
         css = {"ok": "passed", "missing": "failed", "wrong": "failed"}.get(status, "skipped")
         terms.append((str(term), status, css))
-    return {"sentence": str(d.get("sentence") or ""), "mistakes": mistakes, "terms": terms}
+    ruled = d.get("ruled_out_by_other_cases") if isinstance(d.get("ruled_out_by_other_cases"), list) else []
+    kept = [m for m in mistakes if m["id"] not in ruled]
+    return {"sentence": str(d.get("sentence") or ""), "mistakes": kept, "terms": terms,
+            "ruled_out": [m["id"] for m in mistakes if m["id"] in ruled]}
 
 
 def _rubric_view(rubric) -> list[dict]:

@@ -1498,6 +1498,34 @@ def test_a_term_written_with_another_lights_colour_is_told_which():
     assert fit_other_light(ref / light.La, ref, ref, judged, white, "ambient") == []  # Ka alone, or Ls * Ka
 
 
+def test_a_term_written_with_a_factors_channels_reordered_is_told_which():
+    """A teacher reviewer's Ls.bgr * Ks was told Ld * Ks on the case whose Ld is its Ls reversed, and only that the
+    specular term is wrong on the others: each reordering of the light's or the coefficient's channels is tried,
+    one that changes no channel's ratio (a grey factor) is not told, nor is a factor or noise."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from conformance.grading.diagnosis import _other_light_said, fit_swizzle
+
+    rng = np.random.default_rng(3)
+    ref = rng.uniform(0.05, 0.5, (2000, 3))
+    judged = np.ones(2000, bool)
+    light = SimpleNamespace(La=np.full(3, 0.3), Ld=np.full(3, 0.8), Ls=np.array([0.6, 0.8, 1.0]))
+    material = SimpleNamespace(Ka=np.full(3, 0.2), Kd=np.full(3, 0.7), Ks=np.array([0.9, 0.5, 0.7]))
+    bgr = ref * light.Ls[[2, 1, 0]] / light.Ls
+    assert fit_swizzle(bgr, ref, bgr, judged, light, material, "specular") == ["Ls.bgr * Ks"]
+    gbr = ref * material.Ks[[1, 2, 0]] / material.Ks
+    assert fit_swizzle(gbr, ref, gbr, judged, light, material, "specular") == ["Ls * Ks.gbr"]
+    assert fit_swizzle(ref * 0.5, ref, ref * 0.5, judged, light, material, "specular") == []  # a factor
+    assert fit_swizzle(ref * rng.uniform(0.5, 1.5, ref.shape), ref, ref, judged, light, material, "specular") == []
+    assert fit_swizzle(ref, ref, ref, judged, light, material, "diffuse") == []  # grey Ld and Kd: no order tells
+    said = _other_light_said("specular", ["Ls.bgr * Ks"])
+    assert said == "The specular light is Ls.bgr * Ks: it is Ls * Ks, each channel its own."
+    assert "Ld * Ks or Ls.bgr * Ks: it is Ls * Ks, the specular light's own colour" in _other_light_said(
+        "specular", ["Ld * Ks", "Ls.bgr * Ks"])
+
+
 def test_a_grey_colour_left_out_of_a_term_is_told_by_its_factor():
     """A teacher reviewer's specular Ks * si (Ls = 0.9 left out) was told "1.11 times the model's: look for ... a
     vector that is not of unit length"."""
