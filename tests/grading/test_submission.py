@@ -570,6 +570,30 @@ def test_a_mistake_the_passing_cases_rule_out_does_not_hide_where_the_failures_a
     assert "Every directional-light case passes, so look" in rubric(records)["point light"]["feedback"]
 
 
+def test_a_cases_own_sentence_leaves_out_what_the_other_cases_rule_out():
+    """A teacher reviewer's toon diffuse, step(0, ndl), was told on the planes it saturates to normalise the light
+    vector, which its sphere cases rule out; the case keeps the mistake aside and its page says why it is not
+    told, and the batch's headline reads the sentence as told, not again."""
+    from conformance.grading.grade import _tell_what_other_cases_rule_out, told_sentence
+    from conformance.report.html import _diagnosis_view
+
+    named = {"id": "light-vector-not-normalized", "description": "the light vector is not normalised",
+             "fix": "normalise it"}  # fmt: skip
+    plane = _record("plane", "failed", ["point", "diffuse"], mistakes=[named])
+    plane["diagnosis"].update(terms={"diffuse": "wrong"}, sentence="It looks like the light vector is not normalised "
+                              "(light-vector-not-normalized): normalise it.")  # fmt: skip
+    spheres = [{**_record(f"s{k}", "passed", ["point", "diffuse"]), "ruled_out": [named["id"]]} for k in range(2)]
+    kept = _record("other", "failed", ["point", "diffuse"], mistakes=[{"id": "missing-diffuse"}])
+    records = [plane, *spheres, kept]
+    _tell_what_other_cases_rule_out(records)
+    assert plane["diagnosis"]["ruled_out_by_other_cases"] == [named["id"]]
+    assert plane["diagnosis"]["sentence"] == "The diffuse term is wrong."
+    assert "ruled_out_by_other_cases" not in kept["diagnosis"] and kept["diagnosis"]["sentence"] == "It looks like x."
+    assert told_sentence(plane, records) == "The diffuse term is wrong."  # said once, not worked out again
+    view = _diagnosis_view(plane["diagnosis"])
+    assert view["mistakes"] == [] and view["ruled_out"] == [named["id"]]
+
+
 def test_an_eye_position_the_shaders_never_use_is_named():
     """A reviewer's e = normalize(-position) was told to add the specular term; the unused eye_pos says why."""
     unused = ["phong.frag:13: uniform eye_pos is declared but unused (the compiler removed it)"]

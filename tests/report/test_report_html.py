@@ -234,3 +234,16 @@ def test_a_mistake_the_sentence_tells_is_not_told_twice(fabricated, tmp_path):
     rec["diagnosis"]["sentence"] = f"It looks like {m['description']} ({m['id']}): {m['fix']}."
     text = _page(render_report(told, out, tmp_path / "told")).text
     assert text.count(m["fix"]) == 1 and m["id"] in text
+
+
+def test_a_mistake_the_other_cases_rule_out_is_said_aside(fabricated, tmp_path):
+    """A case whose image alone fits a mistake that the submission's other cases rule out keeps it aside: not in
+    the likely column nor with its fix, but said to fit this image alone."""
+    out, results, _ = fabricated
+    told = copy.deepcopy(results)
+    rec = next(r for r in told["records"] if r.get("diagnosis", {}).get("mistakes"))
+    m = rec["diagnosis"]["mistakes"][0]
+    rec["diagnosis"].update(mistakes=[m], ruled_out_by_other_cases=[m["id"]], sentence="The diffuse term is wrong.")
+    text = _page(render_report(told, out, tmp_path / "ruled")).text
+    assert f"likely: {m['id']}" not in text and m["fix"] not in text
+    assert f"This case's image alone would also fit {m['id']}, which more of these shaders' other cases" in text
