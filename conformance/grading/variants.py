@@ -51,6 +51,7 @@ class Variant:
     diffuse_clamp: bool = True
     diffuse_abs: bool = False  # abs(dot(l, n)): light from behind lights the surface
     half_lambert: bool = False  # 0.5 dot(l, n) + 0.5 (wrap lighting, half-Lambert unsquared): lit down to ndl = -1
+    diffuse_step: bool = False  # step(0, dot(l, n)): 1 wherever the light reaches, the cosine lost (a toon shader)
     swap_kd_ks: bool = False  # Kd in the specular product, Ks in the diffuse one
     swap_ka_ks: bool = False  # Ka in the specular product, Ks in the ambient one
     texture_ambient: bool = True  # False: the texture multiplies diffuse + specular only
@@ -302,6 +303,9 @@ MISTAKES = [
     Variant("diffuse-abs", "the diffuse factor is abs(dot(l, n)): light from behind lights the surface",
             "clamp the diffuse factor: clamp(dot(l, n), 0, 1), not abs", diffuse_abs=True, terms=('diffuse',)),
     # a teacher reviewer's: told only "the diffuse term is wrong"
+    # a teacher reviewer's toon shader, told on the planes it saturates to normalise the light vector
+    Variant("diffuse-step", "the diffuse factor is step(0, dot(l, n)): 1 wherever the light reaches, the cosine lost",
+            "the diffuse factor is the cosine, clamp(dot(l, n), 0, 1)", diffuse_step=True, terms=('diffuse',)),
     Variant("half-lambert", "the diffuse factor is half-Lambert's 0.5 dot(l, n) + 0.5 (wrap lighting): the side "
             "away from the light is lit too", "the lab's diffuse factor is clamp(dot(l, n), 0, 1)", half_lambert=True,
             terms=('diffuse',)),
@@ -549,6 +553,7 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
     ndl = np.sum(toLight * n, axis=-1)
     di = np.clip(np.abs(ndl) if v.diffuse_abs else ndl, 0.0, 1.0) if v.diffuse_clamp else ndl
     di = 0.5 * ndl + 0.5 if v.half_lambert else di
+    di = (ndl >= 0).astype(np.float64) if v.diffuse_step else di
     total = np.zeros((N, 3))
     if v.ambient:
         ambient = ambient_term(light.La, Ka)
