@@ -301,7 +301,9 @@ MISTAKES = [
             "light_dir is already in world space: use it as it is, toLight = -normalize(light_dir)",
             light_direction_world=True, terms=('diffuse', 'specular')),
     Variant("diffuse-abs", "the diffuse factor is abs(dot(l, n)): light from behind lights the surface",
-            "clamp the diffuse factor: clamp(dot(l, n), 0, 1), not abs", diffuse_abs=True, terms=('diffuse',)),
+            "clamp the diffuse factor: clamp(dot(l, n), 0, 1), not abs (where only faces seen from behind differ: "
+            "light them with the normal the mesh gives, not one turned towards the eye by gl_FrontFacing or taken "
+            "from dFdx and dFdy)", diffuse_abs=True, terms=('diffuse',)),
     # a teacher reviewer's: told only "the diffuse term is wrong"
     # a teacher reviewer's toon shader, told on the planes it saturates to normalise the light vector
     Variant("diffuse-step", "the diffuse factor is step(0, dot(l, n)): 1 wherever the light reaches, the cosine lost",
@@ -491,9 +493,59 @@ def derivative_normal_tolerance(scene: Scene, exact: Expectation) -> np.ndarray:
     ndl = np.sum(l * n, axis=1)
     x = np.clip(np.sum(e * reflect(-l, n), axis=1), 0.0, 1.0)
     s = m.specular_power
-    spec = np.power(np.minimum(x + 4 * dn, 1.0), s) - np.where(np.abs(ndl) <= dn, 0.0, np.power(x, s))
+    spec = np.power(np.minimum(x + 4 * dn, 1.0), s) - np.where(ndl > dn, np.power(x, s), 0.0)
+    spec = np.where(ndl >= -dn, spec, 0.0)  # the light firmly behind: no highlight either way
     brightest = 1.0 if scene.texture.is_white else float(np.max(scene.texture.texels))
     widen[r.pix] = brightest * (np.asarray(light.Ld) * m.Kd * dn[:, None] + np.asarray(light.Ls) * m.Ks * spec[:, None])
+    return widen.reshape(H, W, 3)
+
+
+def view_space_tolerance(scene: Scene, exact: Expectation) -> np.ndarray:
+    """What lighting a point light in view space costs beyond the lab's rounding: ``l = normalize((view *
+    vec4(light_pos, 1)).xyz - p_view)`` is the lab's ``light_pos - p`` turned by the view matrix, but a difference
+    of two points each as far from the origin as the eye ``c`` is.
+
+    ``view * x`` of a world point is ``R x + t`` with unit rows and ``|t| = |c|``: the translation adds about
+    ``3 sqrt(3) u |c|`` to each of ``q_view`` and ``p_view`` (the lab's world-space ``q - p`` has the rest), and
+    interpolating ``p_view`` adds ``eps_interp |c|``: ``delta = (11 u + eps_interp) |c|``, which turns the light
+    vector by ``dl = delta / |q - p|``. The eye vector ``normalize(-p_view)`` and the normal keep their relative
+    rounding. The colour moves by ``Ld Kd dl`` (diffuse, none where ``dot(l, n) < -dl`` clamps it to 0 either way)
+    and by ``Ls Ks`` times what ``pow`` does over ``x = dot(e, r)`` moved by ``2 dl`` where the light is in front
+    (``dot(l, n) > dl``); where ``|dot(l, n)| <= dl`` the guard may flip and the highlight come or go. Taken where the shading mode lights: at the fragment (Phong), at
+    its triangle's corners (Gouraud, the largest), at the provoking corner (flat). A case reviewer's eye 3 000 away
+    from a unit sphere (fov 0.01) failed the view-space shaders by up to 11 times the lab's tolerance on 69 % of the
+    pixels (1.8e-4 in the diffuse light; this bound is about twice that).
+    """
+    from reference_impl.shading import vertex_shader
+    from reference_impl.tolerance import U, interpolation_error
+
+    H, W = scene.camera.height, scene.camera.width
+    widen = np.zeros((H * W, 3))
+    r = exact.raster
+    if scene.light.kind != "point" or r is None or not len(r.pix):
+        return widen.reshape(H, W, 3)
+    mesh = drawn_mesh(scene)
+    world_space = vertex_shader(mesh, scene.world)
+    corners, normals = (a[mesh.triangles[r.tri]] for a in (world_space.vs_out_pos, world_space.vs_out_norm))
+    if scene.shading == "phong":
+        lit = [(np.einsum("nj,njk->nk", r.bary, corners), normalize(np.einsum("nj,njk->nk", r.bary, normals)))]
+    else:
+        lit = [(corners[:, k], normalize(normals[:, k])) for k in ((2,) if scene.shading == "flat" else range(3))]
+    delta = (11 * U + interpolation_error(r.inv_w_slope, W, H)) * np.linalg.norm(scene.camera.eye)
+    light, m = scene.light, scene.material
+    worst = np.zeros((len(r.pix), 3))
+    for p, n in lit:
+        dl = np.minimum(delta / np.maximum(np.linalg.norm(np.asarray(light.position, float) - p, axis=1), 1e-30), 2.0)
+        l, e = _unit_vectors(scene, p)
+        ndl = np.sum(l * n, axis=1)
+        bound = np.asarray(light.Ld) * m.Kd * np.where(ndl >= -dl, dl, 0.0)[:, None]  # clamped at 0 behind
+        if np.any(m.Ks):
+            x = np.clip(np.sum(e * reflect(-l, n), axis=1), 0.0, 1.0)
+            s = m.specular_power
+            spec = np.power(np.minimum(x + 2 * dl, 1.0), s) - np.where(ndl > dl, np.power(x, s), 0.0)
+            bound = bound + np.asarray(light.Ls) * m.Ks * np.where(ndl >= -dl, spec, 0.0)[:, None]
+        worst = np.maximum(worst, bound)
+    widen[r.pix] = (1.0 if scene.texture.is_white else float(np.max(scene.texture.texels))) * worst
     return widen.reshape(H, W, 3)
 
 
@@ -512,10 +564,15 @@ ADMISSIBLE = [
             why="worldIT's last column is (0, 0, 0, 1) for an affine world matrix: the translation lands in w"),
     Variant("vectors-in-vertex-shader", "toLight and toEye computed unnormalised in the vertex shader, normalised per pixel",
             changes_image=False, why="q - p and c - p are affine in p, so interpolating them is exact"),
+    # admissible where each face is seen from its front, as on every shipped case: a face seen from behind (a case
+    # reviewer's open mesh) the lab lights with its own normal, pointing away, and the derivatives' faces the eye
     Variant("flat-normal-from-derivatives", "flat shading whose face normal is normalize(cross(dFdx(p), dFdy(p))) "
             "per pixel, lit at the provoking vertex", changes_image=False,
-            why="the same plane's normal; the derivatives' rounding turns it by up to 1e-4 (derivative_normal_tolerance)",
-            extra_tolerance=derivative_normal_tolerance),
+            why="the same plane's normal where the face is seen from its front; the derivatives' rounding turns it by "
+            "up to 1e-4 (derivative_normal_tolerance)", extra_tolerance=derivative_normal_tolerance),
+    Variant("view-space", "the model evaluated in view space, the eye at the origin", changes_image=False,
+            why="the same vectors turned by the view matrix; a point light's vector is then a difference of two "
+            "points as far from the origin as the eye (view_space_tolerance)", extra_tolerance=view_space_tolerance),
 ]  # fmt: skip
 
 

@@ -109,6 +109,58 @@ def test_correct_submissions_pass_every_case(folder, tmp_path):
     assert len(results["records"]) == len(CASES)
 
 
+_FAR_EYE = """description = "A telephoto view of the sphere from 1000 away (a case reviewer's)."
+tags = ["sphere", "point", "phong", "ambient", "diffuse", "specular"]
+shading = "phong"
+[camera]
+eye = [0.0, 187.5, 1000]
+target = [0.0, 0.0, 0.0]
+fov_y = 0.149
+width = 96
+height = 96
+near = 500.0
+far = 2000
+[object]
+kind = "sphere"
+slices = 32
+stacks = 16
+[material]
+Ka = [0.15, 0.1, 0.1]
+Kd = [0.7, 0.35, 0.25]
+Ks = [0.6, 0.8, 0.6]
+specular_power = 25.0
+[light]
+kind = "point"
+position = [2.0, 2.5, 3.0]
+La = [0.6, 0.6, 0.6]
+Ld = [0.9, 0.9, 0.9]
+Ls = [0.9, 0.9, 0.9]
+"""
+
+
+def test_view_space_lighting_of_a_far_eye_is_graded_within_its_own_rounding(tmp_path):
+    """A case reviewer's eye 1000 away: the view-space shaders' light vector is a difference of two points that far
+    out, and they failed by twice the lab's tolerance. Run judges them strictly and fails them still; grading adds
+    the bound of that rounding (view_space_tolerance) and passes them, and the lab's shaders either way."""
+    (tmp_path / "far.toml").write_text(_FAR_EYE)
+    cases = load_cases(tmp_path)
+    view_space = ROOT / "shaders" / "admissible" / "view-space"
+    strict = _verdicts_of(view_space, cases)
+    assert strict["far"].status == "failed", strict["far"].reason
+    graded = _grade(view_space, tmp_path, cases)["records"]
+    assert [r["status"] for r in graded] == ["passed"], graded[0]["reason"]
+    lab = _grade(ROOT / "shaders" / "reference", tmp_path, cases)["records"]
+    assert [r["status"] for r in lab] == ["passed"]
+
+
+def _verdicts_of(folder, cases):
+    backend = _gl(folder)
+    try:
+        return {case.name: judge(backend.render(case, "mesh").image, mesh_expectation(case.scene)) for case in cases}
+    finally:
+        backend.close()
+
+
 def test_strict_run_keeps_exactness(tmp_path):
     """The admissible range is for grading only: `conformance run` judges one variant."""
     backend = _gl(ROOT / "shaders" / "admissible" / "vertex-normalized")
