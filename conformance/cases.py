@@ -588,8 +588,13 @@ def _check_camera_outside(path, scene: Scene) -> None:
     if scene.surface.kind != "sphere":
         return
     eye_obj = np.linalg.inv(scene.world) @ np.append(scene.camera.eye, 1.0)
-    if np.linalg.norm(eye_obj[:3]) <= scene.surface.radius:
-        raise CaseError(path, "[camera] eye", "is inside the sphere", "move the camera outside the object")
+    distance = float(np.linalg.norm(eye_obj[:3]))
+    if distance <= scene.surface.radius:
+        where = "on the sphere" if np.isclose(distance, scene.surface.radius, rtol=1e-9) else "inside the sphere"
+        # the analytic expectation casts from the eye onto the ideal sphere, whatever its tessellation
+        raise CaseError(path, "[camera] eye", f"is {where} (the ideal sphere of radius {scene.surface.radius:g} the "
+                        "analytic expectation is cast onto, however coarse the tessellation drawn)",
+                        "move the camera outside the object")  # fmt: skip
 
 
 def derived_tags(scene: Scene) -> set[str]:
