@@ -459,6 +459,23 @@ def _grade(args) -> int:
                        archives)  # fmt: skip
 
 
+def _catches(args) -> int:
+    from conformance.grading.catches import said, what_cases_catch, write
+
+    cases = _cases(args)
+    if cases is None:
+        return 2
+    if args.json and (problem := _out_problem(str(Path(args.json).parent), "--json FILE: its folder")):
+        print(f"conformance: {problem}", file=sys.stderr)
+        return 2
+    found = what_cases_catch(cases, progress=not args.quiet and sys.stderr.isatty())
+    print(said(found))
+    if args.json:
+        write(found, Path(args.json))
+        print(f"written to {args.json}")
+    return 0
+
+
 def _random_cases(args) -> int:
     from conformance.random_cases import write_random_cases
 
@@ -611,6 +628,19 @@ def build_parser() -> argparse.ArgumentParser:
     grade.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
     grade.add_argument("--quiet", action="store_true", help="no progress bar")
     grade.set_defaults(func=_grade)
+    catches = sub.add_parser(
+        "catches", help="which known mistakes each case catches (a case author's check; no shader, no GPU)",
+        description="Render each case under every known mistake a student's shaders can make (the reference's "
+        "model of each, as the diagnosis does) and judge it as grading does: a mistake is caught where its image "
+        "fails the case. Prints, per case, how many it catches and which it misses, then the mistakes no case "
+        "catches. A case that cannot be judged is said with its reason. About a second per case at 256 x 256.",
+    )  # fmt: skip
+    catches.add_argument("--cases", default=str(DEFAULT_CASES), metavar="DIR",
+                         help="folder of case files (default: %(default)s)")  # fmt: skip
+    catches.add_argument("--case", action="append", metavar="GLOB", help="only cases whose name matches (repeatable)")
+    catches.add_argument("--json", metavar="FILE", help="also write the table as JSON to FILE")
+    catches.add_argument("--quiet", action="store_true", help="no progress bar")
+    catches.set_defaults(func=_catches)
     rand = sub.add_parser(
         "random-cases", help="write random valid case files (a stress run of the error model or a backend)",
         description="Write --count random valid cases to OUT (and the mesh they may use): any camera, transform, "

@@ -789,3 +789,21 @@ def test_an_export_of_other_cases_says_which_folder_to_run_with(tmp_path):
          str(tmp_path / "o"), "--quiet")  # fmt: skip
     (record,) = json.loads((tmp_path / "o" / "results.json").read_text())["records"]
     assert record["status"] == "skipped" and f"it holds the cases of {mine.resolve()}; run with --cases" in record["reason"]
+
+
+def test_catches_says_which_known_mistakes_each_case_catches(tmp_path):
+    """A case author's check: a case reviewer's exponent of 1e5 let Blinn-Phong pass, and nothing said the case
+    could not tell it. Case 09 is the one plane that catches a missing ndl > 0 guard, case 11 catches Blinn-Phong
+    (SPEC §4); neither catches the other's."""
+    out = tmp_path / "catches.json"
+    proc = _cli("catches", "--case", "09_*", "--case", "11_*", "--json", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    found = json.loads(out.read_text())["cases"]
+    guard, blinn = found["09_light_behind_grazing_even"], found["11_high_exponent_sphere"]
+    assert "no-ndl-guard" in guard["caught"] and "blinn-phong" in guard["missed"]
+    assert "blinn-phong" in blinn["caught"] and "no-ndl-guard" in blinn["missed"]
+    line = next(s for s in proc.stdout.splitlines() if s.startswith("11_high_exponent_sphere"))
+    assert "no other case here:" in line and "blinn-phong" in line.split("no other case here:")[1]
+    assert "misses:" in proc.stdout and "caught by no case here" in proc.stdout
+    bad = _cli("catches", "--cases", str(tmp_path / "none"))
+    assert bad.returncode == 2 and "--cases" in bad.stderr
