@@ -13,12 +13,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from conformance.grading.diagnosis import mistakes_shown
 from conformance.grading.grade import _expectation
 from conformance.grading.variants import MISTAKES
 from conformance.judge import judge
+from reference_impl.raster import TooManyFragments
 
 
 def what_cases_catch(cases, progress: bool = True) -> dict:
@@ -27,12 +29,17 @@ def what_cases_catch(cases, progress: bool = True) -> dict:
     graded = [m for m in MISTAKES if m.graded]
     found, caught_anywhere = {}, set()
     for case in tqdm(cases, desc="cases", unit="case", disable=not progress, leave=False):
-        expected = _expectation(case, "mesh")
+        try:
+            expected = _expectation(case, "mesh")
+        except TooManyFragments as exc:  # grading skips it too
+            found[case.name] = {"skipped": str(exc)}
+            continue
         itself = judge(expected.image, expected, case.masked_share_cap, case.extra_tolerance)
         if itself.status == "skipped":  # grading skips it too: it catches nothing
             found[case.name] = {"skipped": itself.reason}
             continue
-        caught = set(mistakes_shown(case, graded, expected))
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # a mistake's NaN is its image
+            caught = set(mistakes_shown(case, graded, expected))
         caught_anywhere |= caught
         found[case.name] = {"caught": [m.id for m in graded if m.id in caught],
                             "missed": [m.id for m in graded if m.id not in caught]}  # fmt: skip
