@@ -23,6 +23,7 @@ from conformance.grading.glsl import (
     READS_FRAGCOORD,
     USED_BUT_REMOVED,
     WRITES_FRAGDEPTH,
+    active_code,
     blend_warnings,
     compile_messages,
     declarations,
@@ -33,6 +34,7 @@ from conformance.grading.glsl import (
     names_in_code,
     negative_power_warnings,
     noperspective_warnings,
+    out_parameter_warnings,
     portability_warnings,
     strip_comments,
     texture_level_warnings,
@@ -120,6 +122,7 @@ class BoundProgram:
         self._check_interface(vdecl, fdecl, vname, fname)
         for source, file in ((pair.vertex_source, vname), (pair.fragment_source, fname)):
             self.warnings += (portability_warnings(source, file) + unset_local_warnings(source, file)
+                              + out_parameter_warnings(source, file)
                               + negative_power_warnings(source, file)
                               + blend_warnings(source, file, [*profile.uniforms.get("light_direction", ()),
                                                               *profile.uniforms.get("light_position", ())])
@@ -201,8 +204,9 @@ class BoundProgram:
         for d, file in [(d, vname) for d in vdecl] + [(d, fname) for d in fdecl]:
             declared.setdefault((d.storage, d.name), (d, file))
         self._names_in_code = names_in_code((pair.vertex_source, pair.fragment_source))  # read once, for _bind
-        # statements without comments and preprocessor lines; a write anywhere in one (after an if, or +=)
-        code = re.sub(r"(?m)^[ \t]*#.*$", "", strip_comments(pair.fragment_source))
+        # statements of the code compiled (a teacher reviewer's #if 0 debugging block had been warned of); a write
+        # anywhere in one (after an if, or +=)
+        code = active_code(pair.fragment_source)
         statements = re.split(r"[;{}]", code)
         own_depth = r"\bgl_FragDepth\s*=\s*gl_FragCoord\s*\.\s*z\s*$"  # its own depth handed back: fine
         depth = [st for st in statements if re.search(r"\bgl_FragDepth\s*[-+*/]?=(?!=)", st)]

@@ -123,11 +123,17 @@ def light_kind_warnings(source: str, file: str, directions, positions=()) -> lis
     A kind told by the position (``light_pos != vec3(0)``, ``length(light_pos) > 0``) takes a point light at the
     origin for a directional one (a teacher reviewer's scored 100 %: no case puts a light there).
     ``directions``, ``positions``: the GLSL names of the light direction and light position uniforms."""
-    code = _without_directives(strip_comments(source))
-    for name in positions:
-        n = re.escape(name)
-        told = re.search(rf"\b{n}\s*(?:\.\s*[xyzrgbstp]{{1,4}}\s*)?[!=]=|[!=]=\s*{n}\b|\b(?:length|any|all|"
+    code = active_code(source)
+
+    def whole(n: str):  # a test of the whole vector: n != vec3(0), length(n) > 0, any(notEqual(n, ...)), dot(n, n)
+        return re.search(rf"\b{n}\s*(?:\.\s*[xyzrgbstp]{{1,4}}\s*)?[!=]=|[!=]=\s*{n}\b|\b(?:length|any|all|"
                          rf"notEqual|equal)\s*\(\s*{n}\s*[,)]|\bdot\s*\(\s*{n}\s*,\s*{n}\s*\)", code)  # fmt: skip
+
+    # the direction tested whole anywhere decides the kind (a teacher reviewer's light_dir == vec3(0) ? ... :
+    # light_pos == vec3(0) ? ..., a leftover choosing between two equal sides, had been warned of)
+    tested = any(whole(re.escape(name)) for name in directions)
+    for name in positions if not tested else ():
+        told = whole(re.escape(name))
         if told:
             line = code.count("\n", 0, told.start()) + 1
             direction = next(iter(directions), "light_dir")
@@ -137,8 +143,9 @@ def light_kind_warnings(source: str, file: str, directions, positions=()) -> lis
             return [said]
     for name in directions:
         # one component or a swizzle of two (a teacher reviewer's light_dir.xy != vec2(0) missed a light along z)
-        compared = list(re.finditer(rf"\b{re.escape(name)}\s*(?:\.\s*([xyzrgbstp]{{1,3}})\b|\[\s*([0-2])\s*\])\s*"
-                                    r"(?:[!=]=|[<>]=?)", code))  # fmt: skip
+        # ... also inside a call compared (a teacher reviewer's abs(light_dir.y) > 0.0, length(light_dir.xz) > 0.0)
+        compared = list(re.finditer(rf"\b{re.escape(name)}\s*(?:\.\s*([xyzrgbstp]{{1,3}})\b|\[\s*([0-2])\s*\])"
+                                    r"(?:\s*\))?\s*(?:[!=]=|[<>]=?)", code))  # fmt: skip
         axes = {"xrs0": "x", "ygt1": "y", "zbp2": "z"}
         parts = {axis for m in compared for c in (m.group(1) or m.group(2))
                  for letters, axis in axes.items() if c in letters}  # fmt: skip
@@ -157,7 +164,7 @@ def discard_warnings(source: str, file: str) -> list[str]:
     """``discard`` in a fragment shader (``if (texel.r < 0.2) discard;``): the lab's model draws every fragment of
     the object, and a discarded one shows the background or the object behind it. Warned of, with the line, because
     the cases may not send a fragment there (a teacher reviewer's discard of dark texels scored 100 %)."""
-    code = _without_directives(strip_comments(source))
+    code = active_code(source)
     if (found := re.search(r"\bdiscard\b", code)) is None:
         return []
     line = code.count("\n", 0, found.start()) + 1
@@ -190,7 +197,7 @@ def _qualified_inputs(source: str, file: str, qualifier: str, told: str) -> list
     Every name of a declaration is told (``noperspective in vec3 a, b;``), and the members of an input block
     (``in VS_OUT { noperspective vec3 n; } fs_in;``, or every member where the block is ``noperspective in``) as
     ``instance.member``."""
-    code = _without_directives(strip_comments(source))
+    code = active_code(source)
     said, line_of, marked = [], _line_numbers(code), re.compile(rf"\b{qualifier}\b")
 
     def tell(names, at: int) -> None:
@@ -282,7 +289,7 @@ def texture_level_warnings(source: str, file: str) -> list[str]:
     """A texture sampled with a level-of-detail bias (``texture(s, uv, 3.0)``) or at a level other than 0
     (``textureLod(s, uv, 2.0)``): the harness's textures have one level, so the image is the lab's here, and a lab
     program that makes mipmaps blurs it (a teacher reviewer's bias of 3 scored 100 %)."""
-    code = _without_directives(strip_comments(source))
+    code = active_code(source)
     calls = _Calls(code)
     for found in re.finditer(r"\b(texture|textureLod)\s*\(", code):
         args = calls.spans(found.end())
@@ -296,16 +303,21 @@ def texture_level_warnings(source: str, file: str) -> list[str]:
     return []
 
 
+_NUMBER_ONE, _NUMBER_ZERO = r"1(?:\.0*)?[fF]?", r"(?:0(?:\.0*)?|\.0+)[fF]?"
+_ONE_OR_ZERO_CHOICE = rf"\s*(?:{_NUMBER_ONE}\s*:\s*{_NUMBER_ZERO}|{_NUMBER_ZERO}\s*:\s*{_NUMBER_ONE})"
+_CHOICE_OF_ONE_OR_ZERO = re.compile(r"[^;{}?]{1,200}\?" + _ONE_OR_ZERO_CHOICE + r"\s*")  # c ? 1.0 : 0.0
+
+
 def blend_warnings(source: str, file: str, lights=()) -> list[str]:
     """``mix(a, b, float(c))`` or ``mix(a, b, step(e, x))`` where ``a`` or ``b`` normalises a light uniform (``lights``,
     their GLSL names): a blend computes both sides, and GLSL's ``0 * NaN`` is NaN, so where the side weighted 0
     normalises the zero vector the harness gives the other light, the result is NaN. Mesa turns such a mix into a
     select, and a teacher reviewer's ``mix(normalize(light_pos - p), -normalize(light_dir), isDir)``, with ``float isDir
-    = float(light_dir != vec3(0));``, scored 100 %; another driver may blend. ``?:`` or a ``bvec`` weight selects.
-    The weight is one ``float(...)`` or ``step(...)`` call, whole, or a name given one."""
+    = float(light_dir != vec3(0));``, scored 100 %; another driver may blend. A ``bvec`` weight selects.
+    The weight is one ``float(...)`` or ``step(...)`` call, whole, a choice ``c ? 1.0 : 0.0``, or a name given one."""
     if not lights:
         return []
-    code = _without_directives(strip_comments(source))
+    code = active_code(source)
     calls = _Calls(code)
     light_at = [m.start() for m in re.finditer(rf"\b(?:{'|'.join(map(re.escape, lights))})\b", code)]
 
@@ -326,10 +338,13 @@ def blend_warnings(source: str, file: str, lights=()) -> list[str]:
     given = {m.group(1) for m in re.finditer(r"\b(\w+)\s*=\s*(?=(?:float|step)\s*\()", code)
              if (close := calls.closes.get(weight.match(code, m.end()).end())) is not None
              and re.match(r"\s*;", code[close + 1 : close + 64])}  # fmt: skip
+    # ... or a choice of 1 and 0 (a teacher reviewer's float isDir = light_dir != vec3(0) ? 1.0 : 0.0;)
+    given |= {m.group(1) for m in re.finditer(r"\b(\w+)\s*=(?!=)[^;{}?]{1,200}\?" + _ONE_OR_ZERO_CHOICE + r"\s*;", code)}
     for found in re.finditer(r"\bmix\s*\(", code):
         args = calls.spans(found.end())
         a, b = args[2] if len(args) == 3 else (0, 0)
-        if len(args) != 3 or not (calls.is_one_call((a, b), weight) or (b - a <= 64 and code[a:b] in given)):
+        if len(args) != 3 or not (calls.is_one_call((a, b), weight) or (b - a <= 64 and code[a:b].strip() in given)
+                                  or _CHOICE_OF_ONE_OR_ZERO.fullmatch(code, a, b)):  # fmt: skip
             continue
         if normalises_a_light(args[0]) or normalises_a_light(args[1]):
             line = code.count("\n", 0, found.start()) + 1
@@ -344,22 +359,108 @@ _DOT = re.compile(r"dot\s*\(")
 
 
 def negative_power_warnings(source: str, file: str) -> list[str]:
-    """``pow(x, y)`` whose base is a bare dot product (``pow(dot(e, r), s)``, ``clamp(pow(dot(e, r), s), 0, 1)``):
+    """``pow(x, y)`` whose base is a bare dot product (``pow(dot(e, r), s)``, ``clamp(pow(dot(e, r), s), 0, 1)``),
+    or a name every assignment of which is one (``float rde = dot(e, r); ... pow(rde, s)``, a teacher reviewer's):
     GLSL leaves ``pow`` undefined for ``x < 0``. Mesa gives NaN, which a clamp after it turns into 0, so the image
     can come out right here and wrong on a GPU (a teacher's student clamped after the power and scored 100 %).
-    The base is read up to its top-level comma; one clamped, max'ed or abs'ed first is not warned of."""
-    code = _without_directives(strip_comments(source))
+    The base is read up to its top-level comma; one clamped, max'ed or abs'ed first is not warned of, nor a power
+    that runs only where the same base tested positive (``if (dot(e, r) > 0.0) si = pow(dot(e, r), s);``, or the
+    test before a ``?``, another teacher reviewer's)."""
+    code = active_code(source)
     calls, line_of, warnings = _Calls(code), _line_numbers(code), []
+    assigned: dict[str, bool] = {}  # name -> whether every assignment of it is one dot(...) call, whole
+    for m in re.finditer(r"(?<![\w.])(\w+)\s*=(?!=)\s*", code):
+        close = calls.closes.get(dot.end()) if (dot := _DOT.match(code, m.end())) else None
+        bare = close is not None and re.match(r"\s*[;,]", code[close + 1 : close + 64]) is not None
+        assigned[m.group(1)] = assigned.get(m.group(1), True) and bare
+    dots = {name for name, bare in assigned.items() if bare}
     for found in re.finditer(r"\bpow\s*\(", code):
         args = calls.spans(found.end())
-        if args and calls.is_one_call(args[0], _DOT):
+        if args and (calls.is_one_call(args[0], _DOT) or code[slice(*args[0])] in dots) and not _tested_positive(
+                code, calls, code[slice(*args[0])], found.start()):  # fmt: skip
             line = line_of(found.start())
             warnings.append(f"{file}:{line}: pow({calls.shown(args[0])}, ...) {NEGATIVE_POWER}, which GLSL leaves undefined (Mesa gives NaN, a GPU may give anything): clamp "
                             "the base first, pow(clamp(dot(e, r), 0.0, 1.0), specular_power)")  # fmt: skip
     return warnings
 
 
-_LOCAL_WITHOUT_VALUE = re.compile(r"(?<![\w.])(?:float|int|uint|bool|[biu]?vec[234]|mat[234])\s+(\w+)\s*;")
+_IF, _BRACE, _ELSE = re.compile(r"\bif\s*\("), re.compile(r"[{}]"), re.compile(r"\belse\b")
+
+
+def _tested_positive(code: str, calls: _Calls, base: str, at: int) -> bool:
+    """Whether the code at ``at`` runs only where ``base`` (its text) tested positive: inside the statement or the
+    braces an ``if`` with ``base > 0`` (``>=``, or ``0 < base``) in its condition runs, or after such a test and a
+    ``?`` in the same statement, or after ``base <= 0 ?`` and its ``:``. Looked for among the nearest 8 tests within
+    the 2 000 characters before it, an ``if`` within 400 before its test."""
+    b = re.escape(" ".join(base.split())).replace(r"\ ", r"\s*")
+    zero = f"(?:{_ZERO.pattern})"
+    positive = re.compile(rf"(?<![\w.]){b}\s*>=?\s*{zero}(?![\w.])|(?<![\w.]){zero}\s*<=?\s*{b}(?![\w(])")
+    negative = re.compile(rf"(?<![\w.]){b}\s*<=?\s*{zero}(?![\w.])|(?<![\w.]){zero}\s*>=?\s*{b}(?![\w(])")
+    begin = max(0, at - 2000)
+    for test in list(negative.finditer(code, begin, at))[-8:]:  # base <= 0.0 ? ... : pow(base, s)
+        between = code[test.end() : at]
+        if re.match(r"\s*\?", between) and ":" in between and not re.search(r"[;{}]", between):
+            return True
+    for test in list(positive.finditer(code, begin, at))[-8:]:  # the nearest few: a hostile file repeats them
+        between = code[test.end() : at]
+        if "?" in between and not re.search(r"[;{}]", between):
+            return True
+        condition = next((c for c in _IF.finditer(code, max(begin, test.start() - 400), test.start())
+                          if calls.closes.get(c.end(), -1) > test.start()), None)  # fmt: skip
+        if condition is None:
+            continue
+        body = _SPACES.match(code, calls.closes[condition.end()] + 1).end()
+        if code.startswith("{", body):
+            depth, k = 0, body
+            for brace in _BRACE.finditer(code, body, body + 20000):  # at lies within 2 000 of the test
+                depth += 1 if brace.group(0) == "{" else -1
+                if depth == 0:
+                    k = brace.start()
+                    break
+            else:
+                k = len(code)
+            if body < at < k:
+                return True
+        elif body <= at and ";" not in code[body:at]:
+            return True
+    return False
+
+
+_LOCAL_DECLARATION = re.compile(r"(?<![\w.])(float|int|uint|bool|[biu]?vec[234]|mat[234])\s+(\w+)\b([^;{}]{0,2000});")
+
+
+@dataclass(frozen=True)
+class _Unset:
+    """A variable declared without a value: its type, its name, where its declaration starts and ends."""
+
+    gtype: str
+    name: str
+    start: int
+    end: int
+
+
+def _unset_declarations(code: str) -> list[_Unset]:
+    """The variables declared without a value, one per declarator: ``vec3 specular;``, and the ``specular`` of
+    ``vec3 ambient = La * Ka, specular;`` (a teacher reviewer's, read unset and not warned of). A function's
+    prototype and what is not a whole declaration (a parenthesis closed that it did not open) are none."""
+    found = []
+    for m in _LOCAL_DECLARATION.finditer(code):
+        rest = m.group(3)
+        if rest.lstrip().startswith("("):
+            continue  # vec3 f(...);
+        depth, cuts = 0, [m.start(2)]
+        for i, c in enumerate(rest):
+            depth += (c in "([") - (c in ")]")
+            if depth < 0:
+                break
+            if c == "," and depth == 0:
+                cuts.append(m.start(3) + i + 1)
+        if depth != 0:
+            continue
+        for a, b in pairwise([*cuts, m.end()]):
+            if name := re.fullmatch(r"\s*(\w+)\s*", code[a : b - 1]):  # each part without its , or ;
+                found.append(_Unset(m.group(1), name.group(1), m.start(), m.end()))
+    return found
 
 
 _IDENTIFIER = re.compile(r"(?<![\w.])[A-Za-z_]\w*")
@@ -372,6 +473,57 @@ _NOT_JUDGED = re.compile(r"\b(?:modf|frexp|uaddCarry|usubBorrow|umulExtended|imu
 _CONDITIONAL = re.compile(r"\s*(?:else\b|(?:if|for|while)\s*\()")  # a statement that may not run its body
 
 
+_OUT_PARAMETERS = re.compile(r"\b\w+\s+\w+\s*\(([^(){};]*)\)\s*\{")  # a function's definition: its parameters
+
+
+def out_parameter_warnings(source: str, file: str) -> list[str]:
+    """An ``out`` parameter written only inside an ``if`` (or a loop): ``out`` copies no value in, so where the
+    block does not run the caller gets an undefined value back (GLSL 4.60 section 6.1.1), which Mesa makes 0: a
+    teacher reviewer's specular term written only where ``ndl > 0`` scored 100 %. Warned of where no write lies at
+    the top level of the function's body (a braceless ``if (c) s = ...;`` is inside the ``if``)."""
+    code, warnings = active_code(source), []
+
+    def plain(at: int, top: list[tuple[int, int]]) -> bool:  # at the body's level, in no if/else/for/while
+        if not any(a <= at < b for a, b in top):
+            return False
+        begin = max(code.rfind(";", 0, at), code.rfind("{", 0, at), code.rfind("}", 0, at)) + 1
+        return not _CONDITIONAL.match(code, begin)
+
+    braces = [b.start() for b in _BRACE.finditer(code)]
+    closes, stack = {}, []  # each { matched in one pass: a scan per function is quadratic in a hostile file
+    for at in braces:
+        if code[at] == "{":
+            stack.append(at)
+        elif stack:
+            closes[stack.pop()] = at
+    for header in _OUT_PARAMETERS.finditer(code):
+        names = re.findall(r"(?:^|,)\s*(?:(?:highp|mediump|lowp|precise)\s+)*out\s+\w+\s+(\w+)", header.group(1))
+        body = header.end() - 1
+        if not names or body not in closes:
+            continue  # no out parameter, or never closed (it does not compile)
+        top, level_start = [], body + 1  # the spans at the body's own level, between its inner blocks
+        while (k := bisect_right(braces, level_start - 1)) < len(braces) and braces[k] < closes[body]:
+            inner = braces[k]
+            top.append((level_start, inner))
+            if inner not in closes:
+                break
+            level_start = closes[inner] + 1
+        top.append((level_start, closes[body]))
+        for name in names:
+            write = re.compile(rf"(?<![\w.]){re.escape(name)}\s*(?:\.\s*\w+\s*|\[[^\]]*\]\s*)?[-+*/]?=(?!=)")
+            written = [w.start() for w in write.finditer(code, body, top[-1][1])]
+            # an else at the body's level with a write on each side: perhaps every path (if ... else)
+            either = any(written[0] < e.start() < written[-1] and any(a <= e.start() < b for a, b in top)
+                         for e in _ELSE.finditer(code, body, top[-1][1]))  # fmt: skip
+            if written and not either and not any(plain(at, top) for at in written):  # none: not this check's
+                line = code.count("\n", 0, written[0]) + 1
+                warnings.append(f"{file}:{line}: {name}, an out parameter, is written only inside an if or a loop: "
+                                f"out copies no value in, so where that block does not run the value handed back "
+                                f"{UNDEFINED_READ}. Fix: write it on every path (give it a value first), or make "
+                                "it inout")  # fmt: skip
+    return warnings
+
+
 def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
     """A local variable read where no value may have been given to it: declared without one, then read before
     any assignment, or assigned only inside a block (``vec3 specular; if (ndl > 0.0) specular = ...;``, braces
@@ -380,10 +532,10 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
     it is set. Conservative: a file with a function taking an ``out`` or ``inout`` parameter (its own, or a
     built-in's such as ``modf``) or a ``switch``, or a variable written in part (``s.x = ...``), is not judged.
     One pass over the braces and one over the names: linear in the source. At most ``most`` warnings."""
-    code = _without_directives(strip_comments(source))
+    code = active_code(source)
     if re.search(r"[(,]\s*(?:in)?out\s+\w+\s+\w+", code) or _NOT_JUDGED.search(code):
         return []
-    decls = list(_LOCAL_WITHOUT_VALUE.finditer(code))
+    decls = _unset_declarations(code)
     if not decls:
         return []
     # the braces alone are visited: each declaration's own block (its innermost "{") and the outermost one,
@@ -392,7 +544,7 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
     brace_at = [at for at, _ in braces]
     blocks, stack, close, inside, k = [], [], {}, [], 0
     for at, ch in [*braces, (len(code), "")]:
-        while k < len(decls) and decls[k].start() < at:
+        while k < len(decls) and decls[k].start < at:
             blocks.append((stack[-1], stack[0]) if stack else None)
             k += 1
         if ch == "{":
@@ -412,7 +564,7 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
         opening = inside[k - 1] if k else -1
         return (opening, close.get(opening, len(code))) if opening >= 0 else (0, len(code))
 
-    wanted = {d.group(1) for d in decls}
+    wanted = {d.name for d in decls}
     uses = {}
     for m in _IDENTIFIER.finditer(code):
         if m.group(0) in wanted:
@@ -426,10 +578,10 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
         before = code[max(0, outer - 200) : outer].rstrip()  # a function's body follows its ")"
         if not before.endswith(")"):
             continue  # a struct's or an interface block's member
-        name, end, stop = decl.group(1), decl.end(), close.get(own, len(code))
+        name, end, stop = decl.name, decl.end, close.get(own, len(code))
         set_in = []  # the blocks a value was given in, below the declaration's own
         seen = uses[name]
-        for j in range(bisect_right(seen, decl.start()), len(seen)):  # no slice: a name may be declared often
+        for j in range(bisect_right(seen, decl.start), len(seen)):  # no slice: a name may be declared often
             at = seen[j]
             if at >= stop:
                 break
@@ -450,7 +602,7 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
             line = code.count("\n", 0, at) + 1
             how = ("is read here but given a value only inside a block above it (an if without else, or a loop): "
                    "where that block does not run, it" if set_in else "is read here before it is given a value: it")
-            gtype = decl.group(0).split()[0]
+            gtype = decl.gtype
             zero = {"float": "0.0", "int": "0", "uint": "0u", "bool": "false"}.get(gtype, f"{gtype}(0)")
             warnings.append(f"{file}:{line}: {name} {how} {UNDEFINED_READ}. "
                             f"Fix: give it a value where it is declared: {gtype} {name} = {zero};")  # fmt: skip
@@ -458,6 +610,12 @@ def unset_local_warnings(source: str, file: str, most: int = 10) -> list[str]:
         if len(warnings) >= most:
             break
     return warnings
+
+
+def active_code(source: str) -> str:
+    """``source`` without comments, preprocessor lines and the code the preprocessor leaves out, each character of
+    them a space (line numbers and columns stay)."""
+    return _without_directives(strip_comments(source))
 
 
 def _without_directives(code: str) -> str:
@@ -474,15 +632,17 @@ _CONDITIONAL_DIRECTIVE = re.compile(r"[ \t]*#[ \t]*(if|ifdef|ifndef|elif|else|en
 _PROFILE_MACROS = {"GL_ES": "es", "GL_core_profile": "core", "GL_compatibility_profile": "compatibility"}
 
 
-def _predefined(lines: list[str]) -> tuple[set[str], set[str]]:
-    """The names a desktop GL compiler surely defines before the first line, and those it surely does not: the
-    profile's macro of the ``#version`` line (``GL_ES`` only for ``es``: ``#ifdef GL_ES`` blocks are WebGL's).
-    Any other ``GL_`` name is an extension's, which the driver may define (Mesa defines
-    ``GL_ARB_explicit_attrib_location``): unknown, as a name the file defines in a branch that may not be taken."""
+def _predefined(lines: list[str]) -> tuple[set[str], set[str], dict[str, int]]:
+    """The names a desktop GL compiler surely defines before the first line, those it surely does not, and the
+    values known: the profile's macro of the ``#version`` line (``GL_ES`` only for ``es``: ``#ifdef GL_ES`` blocks
+    are WebGL's) and ``__VERSION__``, its number (110 without one: a teacher reviewer's correct shader was warned
+    of what a dead ``#if __VERSION__ < 130`` branch does). Any other ``GL_`` name is an extension's, which the
+    driver may define (Mesa defines ``GL_ARB_explicit_attrib_location``): unknown, as a name the file defines in a
+    branch that may not be taken."""
     version = _CORE_VERSION.search("\n".join(lines))
     profile = (version.group(2) or ("core" if int(version.group(1)) >= 150 else "")) if version else ""
     defined = {"__LINE__", "__FILE__", "__VERSION__"} | {m for m, p in _PROFILE_MACROS.items() if p == profile}
-    return defined, set(_PROFILE_MACROS) - defined
+    return defined, set(_PROFILE_MACROS) - defined, {"__VERSION__": int(version.group(1)) if version else 110}
 
 
 def _condition(kind: str, expression: str, defined: set[str], undefined: set[str], values: dict[str, int]) -> bool | None:
@@ -555,11 +715,10 @@ def _pp_unary(tokens: list, i: int) -> tuple[int, int]:
 def _inactive_lines(lines: list[str]):
     """The indices of the lines (of comment-free code) that conditional compilation leaves out: ``#if 0`` ...
     ``#endif``, the other branch of ``#if 1`` ... ``#else``, ``#ifdef GL_ES`` in a desktop shader, ``#ifndef`` of a
-    name the file defines. A condition it cannot evaluate (``#if __VERSION__ >= 330``, an extension's macro) keeps
+    name the file defines. A condition it cannot evaluate (an extension's macro, a function-like macro) keeps
     every branch (a teacher's ``#if 0`` around a declaration had the directional-light cases judged, and failed,
     as "never used"; a diff reviewer's output declared under ``#ifdef GL_ARB_explicit_attrib_location`` must stay)."""
-    defined, undefined = _predefined(lines)
-    values: dict[str, int] = {}  # names surely defined to a number
+    defined, undefined, values = _predefined(lines)  # values: names surely defined to a number
     # per open #if: [enclosing active, this branch active, a branch surely taken, an unknown branch seen, this
     # branch surely taken (so what it #defines is sure)]
     stack = []
@@ -613,7 +772,7 @@ def _qualifier_prefix(text: str) -> bool:
 
 def declarations(source: str) -> list[Declaration]:
     """Global ``uniform``/``in``/``out`` declarations (interface blocks are not read)."""
-    code = _without_directives(strip_comments(source))
+    code = active_code(source)
     found = []
     start, line, counted = 0, 1, 0  # line: that of offset counted
     for delimiter in _DELIMITER.finditer(code):
@@ -713,7 +872,7 @@ def uniform_block_members(source: str) -> dict[str, tuple[str, int, str]]:
     Their values live in a uniform buffer, which the harness does not bind (it sets plain uniforms), so a role
     played by one is never set.
     """
-    code = _without_directives(strip_comments(source))
+    code = active_code(source)
     members = {}
     for block in _UNIFORM_BLOCK.finditer(code):
         line = code.count("\n", 0, block.start()) + 1
@@ -734,7 +893,7 @@ def names_in_code(sources) -> set[str]:
     :func:`declarations`. A name used only through a macro is not told apart."""
     names = set()
     for source in sources:
-        code = _without_directives(strip_comments(source))
+        code = active_code(source)
         parts, delimiters = _DELIMITER.split(code), [*_DELIMITER.findall(code), ""]  # statements between ; { }
         block = 0  # depth inside an interface block or a struct
         for statement, delimiter in zip(parts, delimiters):

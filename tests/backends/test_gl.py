@@ -825,3 +825,22 @@ def test_whether_the_colour_output_is_written_is_read_from_the_source(body, writ
     assert _written(source, "fs_out_col") is written
     macro = "#version 330 core\n#define OUT fs_out_col\nout vec4 fs_out_col;\nvoid main() { OUT = vec4(1); }\n"
     assert _written(macro, "fs_out_col")
+
+
+def test_code_the_preprocessor_leaves_out_warns_of_nothing(tmp_path):
+    """A teacher reviewer's debugging block under #if 0, and a branch for GLSL before 1.30 under #if __VERSION__ <
+    130, had a correct shader headed by gl_FragDepth, gl_FragCoord and discard warnings; the same lines compiled
+    are warned of."""
+    dead = ("#if __VERSION__ < 130\n\tif (ndl < -0.5) discard;\n\tgl_FragDepth = 0.5;\n#endif\n"
+            "#if 0\n\tfs_out_col = vec4(vec3(gl_FragCoord.z), 1);\n\tgl_FragDepth = 0.5;\n#endif\n")  # fmt: skip
+    frag = REF_FRAG.replace("\tfs_out_col = vec4(", dead + "\tfs_out_col = vec4(")
+    backend = _backend(_submission(tmp_path, frag=frag))
+    render = backend.render(CASE, "mesh")
+    backend.close()
+    assert not render.info.get("warnings"), render.info
+    live = frag.replace("#if __VERSION__ < 130", "#if __VERSION__ >= 330")
+    backend = _backend(_submission(tmp_path, frag=live, name="live"))
+    warnings = backend.render(CASE, "mesh").info["warnings"]
+    backend.close()
+    assert any("writes gl_FragDepth" in w for w in warnings) and any("discards fragments" in w for w in warnings)
+    assert not any("gl_FragCoord" in w for w in warnings)  # still under #if 0

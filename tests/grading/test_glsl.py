@@ -42,7 +42,7 @@ def test_code_the_preprocessor_leaves_out_declares_nothing():
     lines = ["#version 330 core", "#if 0", "uniform vec3 light_dir;", "#endif", "uniform vec3 light_pos;",
              "#ifdef GL_ES", "uniform float es;", "#else", "uniform float desktop;", "#endif",
              "#define USE_X", "#ifndef USE_X", "uniform float not_x;", "#elif 1", "uniform float elif_one;",
-             "#endif", "#if __VERSION__ >= 330", "uniform float unknown;", "#else",
+             "#endif", "#if GL_ARB_shading_language_420pack", "uniform float unknown;", "#else",
              "uniform float unknown_else;", "#endif", "#if 0", "#if 1", "uniform float nested;", "#endif",
              "#else", "uniform float else_on;", "#endif", "#if 1", "uniform float one;", "#elif 1",
              "uniform float never;", "#endif", "void main() {}"]  # fmt: skip
@@ -316,9 +316,13 @@ def test_noperspective_inputs_are_told_in_blocks_and_declarations_of_several_nam
                                     "noperspective in vec3 a;" * 10000, "pow(dot(" * 40000, "mix(a, b, " * 40000,
                                     "mix(normalize(light_dir), b, float(" * 20000,
                                     "flat in vec3 " + "a" * 100000 + " b;",
-                                    "#version 330 core\n#if 1" + " " * 100000 + "+\nuniform float x;\n#endif\n"],
+                                    "#version 330 core\n#if 1" + " " * 100000 + "+\nuniform float x;\n#endif\n",
+                                    "if (x > 0.0) pow(x, 2.0);" * 20000, "x = dot(e, r); pow(x, " * 20000,
+                                    "void f(out vec3 s) { if (c) s = a; }" * 10000, "vec3 a, " * 40000,
+                                    "void f(out vec3 s) {" * 20000],
                          ids=["pow", "texture", "in", "noperspective", "pow-dot", "mix", "mix-normalize", "long-name",
-                              "if-spaces"])  # fmt: skip
+                              "if-spaces", "pow-guarded", "pow-of-a-name", "out-parameter", "declarators",
+                              "out-unclosed"])  # fmt: skip
 def test_the_static_checks_take_linear_time_on_a_hostile_file(source):
     """Student code is untrusted: a scan from each unclosed call to the end of the file hung on these (minutes:
     quadratic in the file's length). A guard against a hang, not a speed measure: each check reads them in well
@@ -328,7 +332,7 @@ def test_the_static_checks_take_linear_time_on_a_hostile_file(source):
     from conformance.grading import glsl
 
     checks = [glsl.texture_level_warnings, glsl.negative_power_warnings, glsl.noperspective_warnings,
-              glsl.flat_input_warnings, glsl.discard_warnings, glsl.unset_local_warnings,
+              glsl.flat_input_warnings, glsl.discard_warnings, glsl.unset_local_warnings, glsl.out_parameter_warnings,
               lambda code, file: glsl.blend_warnings(code, file, ["light_dir", "light_pos"]),
               lambda code, file: glsl.light_kind_warnings(code, file, ["light_dir"], ["light_pos"]),
               lambda code, file: glsl.declarations(code)]  # fmt: skip
@@ -375,3 +379,66 @@ def test_flat_inputs_are_told_with_their_names():
     from conformance.grading.batch import _passing_headline
 
     assert _passing_headline(flat_input_warnings("flat in vec3 vs_out_ambient;\n", "phong.frag")) == ""
+
+
+def test_the_static_checks_read_what_a_teacher_reviewer_wrote_around_them():
+    """Correct code each check had warned of, and wrong code each had missed (teacher review 30)."""
+    from conformance.grading.glsl import (
+        light_kind_warnings,
+        negative_power_warnings,
+        out_parameter_warnings,
+        unset_local_warnings,
+    )
+
+    def main(body: str) -> str:
+        return f"#version 330 core\nvoid main()\n{{\n{body}\n}}\n"
+
+    # a power that runs only where its base tested positive, by if or by ?: is defined
+    guarded = ["float si = 0.0;\nif (dot(e, r) > 0.0)\n\tsi = pow(dot(e, r), s);",
+               "float si = 0.0;\nif (ndl > 0.0 && dot(e, r) > 0.0) { si = pow(dot(e, r), s); }",
+               "float rde = dot(e, r);\nvec3 c = rde <= 0.0 ? vec3(0) : Ls * pow(rde, s);",
+               "float si = dot(e, r) > 0.0 ? pow(dot(e, r), s) : 0.0;"]
+    for body in guarded:
+        assert negative_power_warnings(main(body), "p.frag") == [], body
+    # ... and one of a name given a bare dot, or run where the base is not positive, is not
+    unguarded = ["float rde = dot(e, r);\nfloat si = clamp(pow(rde, s), 0.0, 1.0);",
+                 "float si = 0.0;\nif (dot(e, r) > 0.0) si = 1.0;\nsi = pow(dot(e, r), s);",
+                 "float rde = dot(e, r);\nvec3 c = rde <= 0.0 ? Ls * pow(rde, s) : vec3(0);"]
+    for body in unguarded:
+        assert len(negative_power_warnings(main(body), "p.frag")) == 1, body
+    assert negative_power_warnings(main("float x = dot(e, r);\nx = max(x, 0.0);\nfloat si = pow(x, s);"), "p.frag") == []
+    # the kind told by the direction first: a later test of the position is a leftover, not the kind's test
+    first = main("vec3 l = light_dir == vec3(0) ? normalize(light_pos - p) : light_pos == vec3(0) ? -normalize("
+                 "light_dir) : -normalize(light_dir);")  # fmt: skip
+    assert light_kind_warnings(first, "p.frag", ["light_dir"], ["light_pos"]) == []
+    only = main("vec3 l = light_pos != vec3(0) ? normalize(light_pos - p) : -normalize(light_dir);")
+    assert "tells the light's kind by the light's position" in light_kind_warnings(only, "p.frag", ["light_dir"], ["light_pos"])[0]
+    # part of the direction inside a call compared
+    for test in ("abs(light_dir.y) > 0.0", "length(light_dir.xz) > 0.0"):
+        said = light_kind_warnings(main(f"vec3 l = {test} ? -normalize(light_dir) : normalize(light_pos - p);"),
+                                   "p.frag", ["light_dir"], ["light_pos"])  # fmt: skip
+        assert said and "tells the light's kind by part of light_dir" in said[0], test
+    # a local declared beside another, read unset
+    said = unset_local_warnings(main("vec3 ambient = La * Ka, specular;\nif (ndl > 0.0) specular = Ls;\nc = ambient + "
+                                     "specular;"), "p.frag")  # fmt: skip
+    assert len(said) == 1 and said[0].startswith("p.frag:6: specular is read here but given a value only inside")
+    assert unset_local_warnings(main("vec3 a = x, b = y;\nc = a + b;"), "p.frag") == []
+    # an out parameter written only inside an if; on both sides of an else, or first of all, it is set
+    partial = "void f(vec3 l, out vec3 s)\n{\n\tif (dot(l, n) > 0.0)\n\t\ts = Ls;\n}\n"
+    (said,) = out_parameter_warnings(partial, "p.frag")
+    assert said.startswith("p.frag:4: s, an out parameter, is written only inside an if or a loop")
+    for whole in ("void f(vec3 l, out vec3 s)\n{\n\ts = vec3(0);\n\tif (l.x > 0.0) s = Ls;\n}\n",
+                  "void f(vec3 l, out vec3 s)\n{\n\tif (l.x > 0.0) { s = Ls; } else { s = vec3(0); }\n}\n",
+                  "void f(vec3 l, inout vec3 s)\n{\n\tif (l.x > 0.0) s = Ls;\n}\n"):
+        assert out_parameter_warnings(whole, "p.frag") == [], whole
+
+
+def test_version_is_read_by_the_preprocessor_reading():
+    """A teacher reviewer's dead #if __VERSION__ < 130 branch was read as code: __VERSION__ is the #version line's
+    number (110 without one)."""
+    from conformance.grading.glsl import discard_warnings
+
+    branch = "void main()\n{\n#if __VERSION__ {}\n\tdiscard;\n#endif\n}\n"
+    assert discard_warnings("#version 330 core\n" + branch.replace("{}", "< 130", 1), "p.frag") == []
+    assert discard_warnings("#version 330 core\n" + branch.replace("{}", ">= 330", 1), "p.frag")
+    assert discard_warnings(branch.replace("{}", "< 130", 1), "p.frag")  # no #version: 110
