@@ -969,12 +969,32 @@ def fit_swizzle(submission_term: np.ndarray, reference_term: np.ndarray, rendere
     return found
 
 
+def fit_extra_factor(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged, light,
+                     term: str) -> list[str]:  # fmt: skip
+    """The products with another coloured light multiplied in as well (``Ld * Ls * Ks``): the term
+    is then that colour times the model's, channel by channel (as :func:`fit_other_light`, within 2 %, where the
+    colour differs between the channels). A teacher reviewer's ``Ld * Ls * Ks`` was asked whether Ld stood for Ls,
+    which its grey cases rule out."""
+    medians = _channel_ratios(submission_term, reference_term, rendered, judged)
+    if medians is None:
+        return []
+    found = []
+    for name in ("La", "Ld", "Ls"):  # another coefficient multiplied in: _other_coefficient_note's
+        colour = np.asarray(getattr(light, name), dtype=np.float64)
+        if (name not in _LIGHT_COLOURS[term] and colour.min() > 0 and np.ptp(colour) > 0.05 * colour.max()
+                and all(abs(m / colour[c] - 1) < 0.02 for c, m in enumerate(medians))):  # fmt: skip
+            found.append(f"{name} * {' * '.join(_LIGHT_COLOURS[term])}")
+    return found
+
+
 def _other_light_said(term: str, written: list[str]) -> str:
-    """``written``: the products the term may be written with (``Ld * Ks``, ``Ls.bgr * Ks``)."""
+    """``written``: the products the term may be written with (``Ld * Ks``, ``Ls.bgr * Ks``, ``Ld * Ls * Ks``)."""
     light, coefficient = _LIGHT_COLOURS[term]
     which = " or ".join(written)
     if all("." in form for form in written):
         return f"The {term} light is {which}: it is {light} * {coefficient}, each channel its own."
+    if all(form.count("*") == 2 for form in written):
+        return f"The {term} light is {which}: it is {light} * {coefficient}."
     return f"The {term} light is {which}: it is {light} * {coefficient}, the {term} light's own colour."
 
 
@@ -1000,10 +1020,15 @@ def _factor_said(term: str, factor: float, specular_power: float, light=None, ma
     others = [] if light is None else [  # grey lights: another light's colour in its place is one factor too
         other for other in ("La", "Ld", "Ls") if other != own and np.allclose(
             np.asarray(getattr(light, other), dtype=np.float64), factor * np.asarray(getattr(light, own)), rtol=0.02)]
-    if others:
-        return (f"The {term} light is {factor:.3g} times the model's everywhere, which is "
-                f"{' or '.join(f'{o} / {own}' for o in others)}: is it written with "
-                f"{' or '.join(others)} instead of {own}? Else look for what scales it.")  # fmt: skip
+    # ... or multiplied in as well (a teacher reviewer's Ld * Ls * Ks had been asked whether Ld stood for Ls)
+    also = [] if light is None else [name for name in ("La", "Ld", "Ls") if name != own
+                                     and np.allclose(np.asarray(getattr(light, name), dtype=np.float64), factor, rtol=0.02)]  # fmt: skip
+    if others or also:
+        which = [f"{o} / {own}" for o in others] + also
+        asked = [f"with {' or '.join(others)} instead of {own}"] if others else []
+        asked += [f"with {' or '.join(also)} multiplied in as well ({also[0]} * {' * '.join(_LIGHT_COLOURS[term])})"] if also else []
+        return (f"The {term} light is {factor:.3g} times the model's everywhere, which is {' or '.join(which)}: is it "
+                f"written {', or '.join(asked)}? Else look for what scales it.")  # fmt: skip
     # a grey light colour or coefficient left out of the product: a teacher reviewer's Ks * si (Ls = 0.9) was told
     # "1.11 times the model's: ... a vector that is not of unit length"
     left_out = [name for name, source in zip(_LIGHT_COLOURS[term], (light, material)) if source is not None
@@ -1285,7 +1310,8 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
             coefficient = _LIGHT_COLOURS[term][1]
             written = [f"{light} * {coefficient}" for light in fit_other_light(
                 *contributions[term], rendered, judged, case.scene.light, term)] + fit_swizzle(
-                *contributions[term], rendered, judged, case.scene.light, case.scene.material, term)  # fmt: skip
+                *contributions[term], rendered, judged, case.scene.light, case.scene.material, term) + fit_extra_factor(
+                *contributions[term], rendered, judged, case.scene.light, term)  # fmt: skip
             if written:
                 other_lights[term] = written
     if other_lights:

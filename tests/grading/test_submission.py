@@ -1517,7 +1517,7 @@ def test_a_term_written_with_another_lights_colour_is_told_which():
     assert fit_other_light(ref * rng.uniform(1.5, 2.5, ref.shape), ref, ref, judged, light, "ambient") == []
     grey = SimpleNamespace(La=np.full(3, 0.5), Ld=np.full(3, 1.0), Ls=np.full(3, 1.0))
     assert fit_other_light(ref * 0.5, ref, ref, judged, grey, "diffuse") == []  # La / Ld is one factor
-    assert "is it written with La instead of Ld?" in _factor_said("diffuse", 0.5, 25.0, grey)
+    assert "is it written with La instead of Ld" in _factor_said("diffuse", 0.5, 25.0, grey)
     white = SimpleNamespace(La=light.La, Ld=light.Ld, Ls=np.ones(3))
     assert fit_other_light(ref / light.La, ref, ref, judged, white, "ambient") == []  # Ka alone, or Ls * Ka
 
@@ -1765,3 +1765,25 @@ def test_shaders_that_take_no_derivatives_get_no_advice_about_them():
     without = _what_the_shaders_use(case, named, {"warnings": []}, elte, derivatives=False)
     assert "dFdx" not in without["mistakes"][0]["fix"] and "dFdx" not in without["sentence"]
     assert "check that the light vector points from the surface to the light" in without["sentence"]
+
+
+def test_a_light_multiplied_in_as_well_is_told_so():
+    """A teacher reviewer's Ld * Ls * Ks was asked whether Ld stood for Ls, which its cases where Ld = Ls rule out:
+    a factor that is another light's colour is asked about as multiplied in as well, grey or coloured."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from conformance.grading.diagnosis import _factor_said, _other_light_said, fit_extra_factor
+
+    grey = SimpleNamespace(La=np.full(3, 0.5), Ld=np.full(3, 0.9), Ls=np.full(3, 0.9))
+    said = _factor_said("specular", 0.9, 25.0, grey)
+    assert "which is Ld: is it written with Ld multiplied in as well (Ld * Ls * Ks)?" in said, said
+    rng = np.random.default_rng(4)
+    ref = rng.uniform(0.05, 0.5, (2000, 3))
+    judged = np.ones(2000, bool)
+    coloured = SimpleNamespace(La=np.full(3, 0.3), Ld=np.array([1.0, 0.85, 0.7]), Ls=np.array([0.7, 0.85, 1.0]))
+    sub = ref * coloured.Ld
+    assert fit_extra_factor(sub, ref, sub, judged, coloured, "specular") == ["Ld * Ls * Ks"]
+    assert fit_extra_factor(ref * 0.5, ref, ref * 0.5, judged, coloured, "specular") == []
+    assert _other_light_said("specular", ["Ld * Ls * Ks"]) == "The specular light is Ld * Ls * Ks: it is Ls * Ks."
