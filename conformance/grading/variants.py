@@ -84,6 +84,7 @@ class Variant:
     light_from_eye: bool = False  # point light, True: l = normalize(q - c), from the eye, the same at every point
     reflect_light_normalize: bool = True  # False: reflect(-L, n) with L = q - p or -d unnormalised, ndl from l
     specular_point_light: bool = False  # the highlight reflects normalize(light_pos - p) whatever the light
+    guard_point_light: bool = False  # the ndl > 0 guard takes normalize(light_pos - p) whatever the light
     light_world: bool = False  # the light position goes through world as if it were the object's
     eye_world: bool = False  # the eye position goes through world as if it were the object's
     light_direction_world: bool = False  # the light direction goes through world as if it were a normal
@@ -154,7 +155,7 @@ class Variant:
     def light_kind_only(self) -> str | None:
         """The light kind whose cases alone this changes (its image is the lab's under the other), or None."""
         if (self.light_direction_sign != -1.0 or not self.light_direction_normalize or self.light_direction_world
-                or self.specular_point_light or self.light_direction_as_position):  # fmt: skip
+                or self.specular_point_light or self.guard_point_light or self.light_direction_as_position):  # fmt: skip
             return "directional"
         point = (self.light_vector_sign != 1.0 or not self.light_vector_normalize or self.light_from_origin
                  or self.light_world or self.light_from_eye)  # fmt: skip
@@ -279,6 +280,11 @@ MISTAKES = [
             "(light_pos - position, or -light_dir)", "reflect the normalised light vector: r = reflect(-toLight, n) "
             "with toLight = normalize(light_pos - position)", reflect_light_normalize=False, terms=('specular',)),
     # a teacher reviewer's student: the translation column of the view matrix is not the camera's position
+    # a teacher reviewer's, named specular-point-light-only, whose fix the student's reflection already had
+    Variant("guard-point-light-only", "the highlight's ndl > 0 guard takes the point light's vector, "
+            "normalize(light_pos - position), whatever the light: under a directional light (light_pos is (0, 0, 0)) "
+            "it tests a light at the origin", "guard with the ndl of the case's light, the one the diffuse term uses",
+            guard_point_light=True, terms=('specular',)),
     Variant("eye-from-view-matrix", "the eye position is taken from the view matrix's translation, view[3].xyz, "
             "which is -R * eye (the world origin seen from the camera), not the eye",
             "use eye_pos, the eye's world position (the eye is inverse(view)[3].xyz, not view[3].xyz)",
@@ -646,6 +652,8 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
         si = np.where(base < 0, np.nan, power(np.abs(base), exponent))  # the reference's own power
         if v.ndl_guard:
             guard = np.sum(toLight * model_normal, axis=-1) if v.guard_model_normal else ndl
+            if v.guard_point_light and light.kind == "directional":  # light_pos is (0, 0, 0) there
+                guard = np.sum(normalize(-p) * n, axis=-1)
             si = np.where(guard > 0, si, 0.0)
         specular = specular_term(si, light.Ls, Ks)
         if v.power_of_product:  # pow(Ls * Ks * x, s): the coefficients raised to the power with the cosine

@@ -16,10 +16,10 @@ import pytest
 from conformance.backends.gl import GLBackend
 from conformance.cases import load_cases
 from conformance.grading.batch import grade_batch, likely_mistakes
-from conformance.grading.diagnosis import diagnose_mistakes
+from conformance.grading.diagnosis import diagnose_mistakes, mistakes_shown
 from conformance.grading.glsl import DISCARDS
 from conformance.grading.grade import grading_run, rubric
-from conformance.grading.variants import ADMISSIBLE, MISTAKES, Variant, render_variant
+from conformance.grading.variants import ADMISSIBLE, MISTAKES, Variant, grading_expectation, render_variant
 from conformance.judge import judge
 from reference_impl.expectation import mesh_expectation
 
@@ -227,15 +227,21 @@ def test_each_mistake_is_failed_and_diagnosed(folder, tmp_path):
     assert folder.name in named, f"diagnosed as {named}"
     # Another mistake may be named beside it only where it gives the very same image
     # (reflect-sign and view-vector-sign always do; normal-world-matrix and
-    # normal-translated do on an object without translation).
+    # normal-translated do on an object without translation), or where more of the passing cases rule it out than
+    # failures name it, as grading's own pass over them does (_rule_out_by_passes; not run here, to keep this fast)
     by_id = {m.id: m for m in MISTAKES}
     cases = {c.name: c for c in CASES}
     for other in set(named) - {folder.name}:
-        for r in failed:
-            if other in [m["id"] for m in r.get("diagnosis", {}).get("mistakes", [])]:
-                scene = cases[r["case"]].scene
-                a, b = render_variant(scene, by_id[folder.name]), render_variant(scene, by_id[other])
-                assert np.allclose(np.nan_to_num(a), np.nan_to_num(b), atol=1e-9), (other, r["case"])
+        naming = [r for r in failed if other in [m["id"] for m in r.get("diagnosis", {}).get("mistakes", [])]]
+        same = all(np.allclose(np.nan_to_num(render_variant(cases[r["case"]].scene, by_id[folder.name])),
+                               np.nan_to_num(render_variant(cases[r["case"]].scene, by_id[other])), atol=1e-9)
+                   for r in naming)  # fmt: skip
+        if not same:
+            modes = {r.get("shading") for r in naming}
+            passes = [cases[r["case"]] for r in results["records"] if r["status"] == "passed" and r.get("shading") in modes]
+            ruling = sum(bool(mistakes_shown(c, [by_id[other]], grading_expectation(c.scene, mesh_expectation(c.scene))))
+                         for c in passes)  # fmt: skip
+            assert ruling > len(naming), (other, [r["case"] for r in naming])
 
 
 def test_terms_tell_which_term_is_wrong(tmp_path):
