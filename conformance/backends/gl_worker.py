@@ -52,6 +52,9 @@ GL_TYPE_NAMES = {
 }  # fmt: skip
 
 
+_GL_BOOL_TYPES = (0x8B56, 0x8B57, 0x8B58, 0x8B59)  # GL_BOOL, GL_BOOL_VEC2 ... GL_BOOL_VEC4
+
+
 class ShaderError(Exception):
     """A problem with the submitted shaders; the message names the file, the line and the fix."""
 
@@ -343,9 +346,11 @@ class BoundProgram:
             value = np.asarray(self.prog[name].value, dtype=np.float64)
         except (TypeError, ValueError, KeyError, AttributeError):  # a struct, a block: not read
             return "stays 0 unless declared with a value"
+        boolean = getattr(self.prog[name], "gl_type", None) in _GL_BOOL_TYPES  # a teacher reviewer's bool was told 1
         if not np.any(value):
-            return "stays 0"
-        shown = f"{float(value):g}" if value.ndim == 0 else "(" + ", ".join(f"{v:g}" for v in value.ravel()) + ")"
+            return "stays false" if boolean else "stays 0"
+        said = [("true" if v else "false") if boolean else f"{v:g}" for v in value.ravel()]
+        shown = said[0] if value.ndim == 0 else "(" + ", ".join(said) + ")"
         return f"keeps the value it is declared with, {shown}"
 
     def _bind(self, storage, roles, types, declared, errors: list, only_file=None) -> dict:

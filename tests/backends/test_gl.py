@@ -512,6 +512,13 @@ def test_a_uniform_no_role_sets_warns(tmp_path):
     given.close()
     assert any("uniform float intensity is none of the elte profile's uniforms: the harness never sets it, so it "
                "keeps the value it is declared with, 0.5" in w for w in warnings), warnings  # fmt: skip
+    # a bool's value is said as GLSL writes it (a teacher reviewer's `uniform bool use_texture = true;` was told 1)
+    flag = frag.replace("uniform float intensity;", "uniform bool lit = true;").replace("intensity * vec4(", "float(lit) * vec4(")
+    given = _backend(_submission(tmp_path, name="flag", frag=flag))
+    warnings = given.render(CASE, "mesh").info["warnings"]
+    given.close()
+    assert any("uniform bool lit is none of the elte profile's uniforms: the harness never sets it, so it keeps the "
+               "value it is declared with, true" in w for w in warnings), warnings  # fmt: skip
 
 
 def test_a_flat_input_of_phong_shading_warns_and_flat_shadings_own_do_not(tmp_path):
