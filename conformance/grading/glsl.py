@@ -44,6 +44,7 @@ NO_MIPMAPS = "the harness uploads one level, no mipmaps, so it changes nothing h
 # have y != 0, and a discard of dark texels passed every case, whose textures have none that dark
 PARTIAL_LIGHT_KIND = "tells the light's kind by part of"
 KIND_BY_POSITION = "tells the light's kind by the light's position"
+NORMALISED_KIND = "tells the light's kind by the normalised"
 BLENDS_BOTH = "blends two values by a weight of 0 or 1"
 DISCARDS = "discards fragments, and the lab's model draws every fragment of the object"
 # not among the marks that head a passing row: a value the same at every vertex may well be flat (a teacher
@@ -121,7 +122,9 @@ def light_kind_warnings(source: str, file: str, directions, positions=()) -> lis
     reviewers' students tested x, y and z; the cases cannot hold every direction, so it is warned of, with the line.
     Every component compared (``light_dir.x != 0.0 || light_dir.y != 0.0 || ...``) is the whole vector: no warning.
     A kind told by the position (``light_pos != vec3(0)``, ``length(light_pos) > 0``) takes a point light at the
-    origin for a directional one (a teacher reviewer's scored 100 %: no case puts a light there).
+    origin for a directional one (a teacher reviewer's scored 100 %: no case puts a light there). A kind told by the
+    direction normalised first (``dir = normalize(light_dir); dir != vec3(0) ? ...``) takes every point light for a
+    directional one of direction NaN (another's was told depth-reversed and normal-inward case by case).
     ``directions``, ``positions``: the GLSL names of the light direction and light position uniforms."""
     code = active_code(source)
 
@@ -129,6 +132,14 @@ def light_kind_warnings(source: str, file: str, directions, positions=()) -> lis
         return re.search(rf"\b{n}\s*(?:\.\s*[xyzrgbstp]{{1,4}}\s*)?[!=]=|[!=]=\s*{n}\b|\b(?:length|any|all|"
                          rf"notEqual|equal)\s*\(\s*{n}\s*[,)]|\bdot\s*\(\s*{n}\s*,\s*{n}\s*\)", code)  # fmt: skip
 
+    for name in directions:  # the kind told by the direction normalised: NaN where it is (0, 0, 0)
+        for given in re.finditer(rf"(?<![\w.])(\w+)\s*=(?!=)\s*-?\s*normalize\s*\(\s*{re.escape(name)}\s*\)\s*;", code):
+            if told := whole(re.escape(given.group(1))):
+                line = code.count("\n", 0, told.start()) + 1
+                said = (f"{file}:{line}: {NORMALISED_KIND} {name}, {given.group(1)}: for a point light the harness "
+                        f"sets {name} to (0, 0, 0), whose normalize is NaN, and NaN != 0 is true, so the point light "
+                        f"is lit as a directional one of direction NaN. Test {name} itself: {name} != vec3(0)")  # fmt: skip
+                return [said]
     # the direction tested whole anywhere decides the kind (a teacher reviewer's light_dir == vec3(0) ? ... :
     # light_pos == vec3(0) ? ..., a leftover choosing between two equal sides, had been warned of)
     tested = any(whole(re.escape(name)) for name in directions)

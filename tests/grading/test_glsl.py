@@ -413,6 +413,10 @@ def test_the_static_checks_read_what_a_teacher_reviewer_wrote_around_them():
     assert light_kind_warnings(first, "p.frag", ["light_dir"], ["light_pos"]) == []
     only = main("vec3 l = light_pos != vec3(0) ? normalize(light_pos - p) : -normalize(light_dir);")
     assert "tells the light's kind by the light's position" in light_kind_warnings(only, "p.frag", ["light_dir"], ["light_pos"])[0]
+    # the kind told by the direction normalised first: NaN for every point light
+    said = light_kind_warnings(main("vec3 dir = normalize(light_dir);\nvec3 l = dir != vec3(0) ? -dir : "
+                                    "normalize(light_pos - p);"), "p.frag", ["light_dir"], ["light_pos"])  # fmt: skip
+    assert said and said[0].startswith("p.frag:5: tells the light's kind by the normalised light_dir, dir"), said
     # part of the direction inside a call compared
     for test in ("abs(light_dir.y) > 0.0", "length(light_dir.xz) > 0.0"):
         said = light_kind_warnings(main(f"vec3 l = {test} ? -normalize(light_dir) : normalize(light_pos - p);"),
