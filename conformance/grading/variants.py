@@ -85,6 +85,7 @@ class Variant:
     reflect_light_normalize: bool = True  # False: reflect(-L, n) with L = q - p or -d unnormalised, ndl from l
     specular_point_light: bool = False  # the highlight reflects normalize(light_pos - p) whatever the light
     guard_point_light: bool = False  # the ndl > 0 guard takes normalize(light_pos - p) whatever the light
+    point_light_always: bool = False  # the point light's diffuse and specular added whatever the light
     light_world: bool = False  # the light position goes through world as if it were the object's
     eye_world: bool = False  # the eye position goes through world as if it were the object's
     light_direction_world: bool = False  # the light direction goes through world as if it were a normal
@@ -155,7 +156,8 @@ class Variant:
     def light_kind_only(self) -> str | None:
         """The light kind whose cases alone this changes (its image is the lab's under the other), or None."""
         if (self.light_direction_sign != -1.0 or not self.light_direction_normalize or self.light_direction_world
-                or self.specular_point_light or self.guard_point_light or self.light_direction_as_position):  # fmt: skip
+                or self.specular_point_light or self.guard_point_light or self.point_light_always
+                or self.light_direction_as_position):  # fmt: skip
             return "directional"
         point = (self.light_vector_sign != 1.0 or not self.light_vector_normalize or self.light_from_origin
                  or self.light_world or self.light_from_eye)  # fmt: skip
@@ -285,6 +287,11 @@ MISTAKES = [
             "normalize(light_pos - position), whatever the light: under a directional light (light_pos is (0, 0, 0)) "
             "it tests a light at the origin", "guard with the ndl of the case's light, the one the diffuse term uses",
             guard_point_light=True, terms=('specular',)),
+    # a teacher reviewer's, told to look at the directional light's vector, which was the lab's
+    Variant("point-light-always", "the point light's diffuse and specular light are added whatever the light: under "
+            "a directional light (light_pos is (0, 0, 0)) a second light shines from the origin",
+            "light with one light, the case's: the point light only where light_dir is (0, 0, 0)",
+            point_light_always=True, terms=('diffuse', 'specular')),
     Variant("eye-from-view-matrix", "the eye position is taken from the view matrix's translation, view[3].xyz, "
             "which is -R * eye (the world origin seen from the camera), not the eye",
             "use eye_pos, the eye's world position (the eye is inverse(view)[3].xyz, not view[3].xyz)",
@@ -663,6 +670,11 @@ def _lighting(scene: Scene, p, n, v: Variant, model_normal=None, specular_normal
         total = total + specular
         if not v.texture_specular:
             untextured = untextured + specular
+    if v.point_light_always and light.kind == "directional":  # the point light's terms too, from light_pos = 0
+        origin = replace(scene, light=replace(light, kind="point", position=np.zeros(3), direction=None))
+        extra, extra_untextured = _lighting(origin, p, n, replace(v, point_light_always=False, ambient=False),
+                                            model_normal, specular_normal)  # fmt: skip
+        total, untextured = total + extra, untextured + extra_untextured
     if v.lighting_clamp:  # where the shader computes it: per fragment in Phong, per vertex in Gouraud and flat
         total = np.clip(total, 0.0, 1.0)
     return total, untextured
