@@ -50,24 +50,24 @@ class Submission:
 def _read(path: Path) -> str:
     limit = MAX_SOURCE_BYTES if path.suffix == ".toml" else MAX_FILE_BYTES
     if path.stat().st_size > limit:
-        raise SubmissionError(f"{path}: larger than {limit // 1024} KiB; is this really a shader?")
+        raise SubmissionError(f"{path.name}: larger than {limit // 1024} KiB; is this really a shader?")
     data = path.read_bytes()
     if not data.removeprefix(b"\xef\xbb\xbf").strip() and path.suffix != ".toml":  # a byte order mark alone too
-        raise SubmissionError(f"{path}: empty; a shader needs at least a main()")
+        raise SubmissionError(f"{path.name}: empty; a shader needs at least a main()")
     if data.startswith((b"\xff\xfe", b"\xfe\xff")) or (b"\0" in data and _utf16(data)):
-        raise SubmissionError(f"{path}: UTF-16 text (as some Windows editors save it), which no GLSL compiler "
+        raise SubmissionError(f"{path.name}: UTF-16 text (as some Windows editors save it), which no GLSL compiler "
                               "reads; save it as UTF-8")  # fmt: skip
     if b"\0" in data:  # where, for a stray one (a teacher reviewer's correct file with one NUL at its end)
         nuls, first = data.count(b"\0"), data.index(b"\0")
         where = f"{nuls} NUL bytes, the first" if nuls > 1 else "a NUL byte"
-        raise SubmissionError(f"{path}: not text ({where} at offset {first} of {len(data)}); is this really a GLSL "
+        raise SubmissionError(f"{path.name}: not text ({where} at offset {first} of {len(data)}); is this really a GLSL "
                               "file?")  # fmt: skip
     data = data.removeprefix(b"\xef\xbb\xbf")  # a byte order mark, as Windows editors save UTF-8: no GLSL compiles it
     if path.suffix == ".toml":  # TOML must be UTF-8; a shader's stray bytes are for the compiler to name
         try:
             return data.decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise SubmissionError(f"{path}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
+            raise SubmissionError(f"{path.name}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
                                   "save it as UTF-8") from None  # fmt: skip
     text = data.decode("utf-8", errors="replace")
     # A stray byte (a comment in Latin-2 or cp1251, any share of them) is for the compiler to name; control
@@ -75,7 +75,7 @@ def _read(path: Path) -> str:
     # controls, was told it declares no colour output).
     controls = control_characters(text)
     if controls > max(16, len(text) // 50):
-        raise SubmissionError(f"{path}: not text ({controls} of its {len(text)} characters are control characters); "
+        raise SubmissionError(f"{path.name}: not text ({controls} of its {len(text)} characters are control characters); "
                               "is this really a GLSL file?")  # fmt: skip
     # GLSL ends a line at CR, LF or CRLF: one form for the readers of the source (a // comment ends at the line)
     text = text.replace("\r\n", "\n").replace("\r", "\n")
@@ -83,7 +83,7 @@ def _read(path: Path) -> str:
     stripped = strip_comments(text)
     code = len(stripped) - sum(stripped.count(c) for c in " \t\n\f\v")
     if code > MAX_SOURCE_BYTES:
-        raise SubmissionError(f"{path}: more than {MAX_SOURCE_BYTES // 1024} KiB of code without its comments; is "
+        raise SubmissionError(f"{path.name}: more than {MAX_SOURCE_BYTES // 1024} KiB of code without its comments; is "
                               "this really a shader?")  # fmt: skip
     return text
 

@@ -297,8 +297,9 @@ def test_a_pair_meant_as_a_modes_shaders_under_other_names_is_told(tmp_path):
 def test_an_empty_or_binary_shader_file_is_named(tmp_path, content, message):
     folder = _submission(tmp_path)
     (folder / "phong.frag").write_bytes(content)
-    with pytest.raises(SubmissionError, match=re.escape(f"{folder / 'phong.frag'}: {message}")):
+    with pytest.raises(SubmissionError, match=re.escape(f"phong.frag: {message}")) as raised:
         load_submission(folder)
+    assert str(folder) not in str(raised.value)  # the file, as every other message names it (a teacher reviewer's)
 
 
 def test_feedback_points_at_the_light_vector_when_only_point_lights_fail():
