@@ -201,8 +201,8 @@ def cannot_judge(expected: Expectation, masked_share_cap: float = 0.10, extra_to
                 "size; or judge the backend on the analytic expectation")  # fmt: skip
     on_object = coverage & (mask == 0)
     if not on_object.any():
-        where = ("no pixel centre lies on it: it is out of view, beyond the near or far plane, or smaller than a pixel "
-                 "(or falls between the pixel centres of a row or column: an image one pixel high or wide)"
+        where = ("no pixel centre lies on it: it is out of view, beyond the near or far plane, smaller than a pixel, "
+                 "or between the pixel centres of an image one pixel high or wide"
                  if not coverage.any() else "every pixel it covers is don't-care")  # fmt: skip
         return (f"the case tests nothing: no pixel of the object is judged ({where}). Fix the case: bring the "
                 "object into view, between the near and far planes, large enough to cover pixels")  # fmt: skip

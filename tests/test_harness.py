@@ -131,9 +131,10 @@ def test_a_case_that_cannot_tell_renders_apart_is_skipped_with_the_reason(tmp_pa
     records = {r["expectation"]: r for r in run_cases([far], [ReferenceBackend()], tmp_path, quiet=True)["records"]}
     assert records["mesh"]["status"] == records["analytic"]["status"] == "skipped"
     assert records["mesh"]["reason"] == ("the case tests nothing: no pixel of the object is judged (no pixel centre "
-                                         "lies on it: it is out of view, beyond the near or far plane, or smaller "
-                                         "than a pixel). Fix the case: bring the object into view, between the near "
-                                         "and far planes, large enough to cover pixels")  # fmt: skip
+                                         "lies on it: it is out of view, beyond the near or far plane, smaller than "
+                                         "a pixel, or between the pixel centres of an image one pixel high or wide). "
+                                         "Fix the case: bring the object into view, between the near and far planes, "
+                                         "large enough to cover pixels")  # fmt: skip
 
 
 class _Port(Backend):
