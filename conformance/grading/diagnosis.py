@@ -911,80 +911,65 @@ def _channel_ratios(submission_term: np.ndarray, reference_term: np.ndarray, ren
     return None if None in medians else medians
 
 
-def fit_other_light(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged, light,
-                    term: str) -> list[str]:  # fmt: skip
-    """The other light colours (``La``, ``Ld``, ``Ls``) the submission's ``term`` may be written with: each whose
-    ratio to the term's own light is the term's, channel by channel.
+def fit_written(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged,
+                candidates: list[tuple[str, np.ndarray]]) -> list[str]:  # fmt: skip
+    """The forms among ``candidates`` (a form, and its ratio to the model's term in each channel) the submission's
+    term is written in: each channel's median ratio to the model's (as :func:`fit_light_channel`: the middle 90 %
+    within :data:`FACTOR_SPREAD` of it, the render not clipped) within 2 % of the form's. Only a ratio that differs
+    between the channels tells a form (one that does not is any factor: :func:`_factor_said` names it). The medians
+    are taken once for all the forms a term is tried in (:func:`other_lights`, :func:`swizzles`,
+    :func:`extra_lights`)."""
+    candidates = [(form, ratio) for form, ratio in candidates if np.ptp(ratio) > 0.05 * ratio.max()]
+    medians = _channel_ratios(submission_term, reference_term, rendered, judged) if candidates else None
+    if medians is None:
+        return []
+    return [form for form, ratio in candidates if all(abs(m / ratio[c] - 1) < 0.02 for c, m in enumerate(medians))]
 
-    A term is linear in its light's colour, so one written with another light (a teacher reviewer's ambient
-    ``Ka * Ld``, a specular ``Ld * Ks``) is ``L'[c] / L[c]`` times the model's in channel ``c``: each channel's
-    median ratio (as :func:`fit_light_channel`) within 2 % of it. Only a ratio that differs between the channels
-    tells a light (one that does not is any factor: :func:`_factor_said` names it), and a light of (1, 1, 1) is
-    the light left out as well (a diff reviewer's). Tried before the channel fit, which it would otherwise meet by
-    chance (``Ka * Ld`` had been told "La.g", case 01's Ld being its La's green).
-    """
+
+def other_lights(light, term: str) -> list[tuple[str, np.ndarray]]:
+    """The other light colours (``La``, ``Ld``, ``Ls``) a ``term`` may be written with, for :func:`fit_written`: a
+    term is linear in its light's colour, so one written with another light (a teacher reviewer's ambient ``Ka *
+    Ld``, a specular ``Ld * Ks``) is ``L'[c] / L[c]`` times the model's in channel ``c``. A light of (1, 1, 1) is the
+    light left out as well (a diff reviewer's), not told. Tried before the channel fit, which it would otherwise
+    meet by chance (``Ka * Ld`` had been told "La.g", case 01's Ld being its La's green)."""
     own = np.asarray(getattr(light, _LIGHT_COLOURS[term][0]), dtype=np.float64)
     if own.min() <= 0:
         return []
-    medians = _channel_ratios(submission_term, reference_term, rendered, judged)
-    if medians is None:
-        return []
-    found = []
-    for name in ("La", "Ld", "Ls"):
-        ratio = np.asarray(getattr(light, name), dtype=np.float64) / own
-        if (name != _LIGHT_COLOURS[term][0] and np.ptp(ratio) > 0.05 * ratio.max() and not np.allclose(ratio * own, 1)
-                and all(abs(m / ratio[c] - 1) < 0.02 for c, m in enumerate(medians))):  # fmt: skip
-            found.append(name)
-    return found
+    colours = {name: np.asarray(getattr(light, name), dtype=np.float64) for name in ("La", "Ld", "Ls")}
+    return [(name, colour / own) for name, colour in colours.items()
+            if name != _LIGHT_COLOURS[term][0] and not np.allclose(colour, 1)]  # fmt: skip
 
 
 _SWIZZLES = [p for p in itertools.permutations(range(3)) if p != (0, 1, 2)]
 
 
-def fit_swizzle(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged, light,
-                material, term: str) -> list[str]:  # fmt: skip
-    """The products with one factor's channels reordered (``Ls.bgr * Ks``, ``Ls * Ks.gbr``) the submission's
-    ``term`` may be written with.
-
-    A term is linear in each factor's channels, so one written with ``L.bgr`` is ``L[2 - c] / L[c]`` times the
-    model's in channel ``c`` (as :func:`fit_other_light`, each channel's median ratio within 2 % of it, where the
-    ratios differ between the channels). A teacher reviewer's ``Ls.bgr * Ks`` was told ``Ld * Ks`` on the one case
-    whose Ld is its Ls reversed, and only that the specular term is wrong on the two others with a coloured Ls.
-    """
+def swizzles(light, material, term: str) -> list[tuple[str, np.ndarray]]:
+    """The products with one factor's channels reordered (``Ls.bgr * Ks``, ``Ls * Ks.gbr``), for :func:`fit_written`:
+    a term is linear in each factor's channels, so one written with ``L.bgr`` is ``L[2 - c] / L[c]`` times the
+    model's in channel ``c``. A teacher reviewer's ``Ls.bgr * Ks`` was told ``Ld * Ks`` on the one case whose Ld is
+    its Ls reversed, and only that the specular term is wrong on the two others with a coloured Ls."""
     light_name, coefficient_name = _LIGHT_COLOURS[term]
     factors = {light_name: np.asarray(getattr(light, light_name), dtype=np.float64),
                coefficient_name: np.asarray(getattr(material, coefficient_name), dtype=np.float64)}  # fmt: skip
     if min(f.min() for f in factors.values()) <= 0:
         return []
-    medians = _channel_ratios(submission_term, reference_term, rendered, judged)
-    if medians is None:
-        return []
     found = []
     for name, factor in factors.items():
         for order in _SWIZZLES:
-            ratio = factor[list(order)] / factor
-            if np.ptp(ratio) > 0.05 * ratio.max() and all(abs(m / ratio[c] - 1) < 0.02 for c, m in enumerate(medians)):
-                swizzled = f"{name}.{''.join('rgb'[k] for k in order)}"
-                found.append(f"{swizzled} * {coefficient_name}" if name == light_name else f"{light_name} * {swizzled}")
+            swizzled = f"{name}.{''.join('rgb'[k] for k in order)}"
+            form = f"{swizzled} * {coefficient_name}" if name == light_name else f"{light_name} * {swizzled}"
+            found.append((form, factor[list(order)] / factor))
     return found
 
 
-def fit_extra_factor(submission_term: np.ndarray, reference_term: np.ndarray, rendered: np.ndarray, judged, light,
-                     term: str) -> list[str]:  # fmt: skip
-    """The products with another coloured light multiplied in as well (``Ld * Ls * Ks``): the term
-    is then that colour times the model's, channel by channel (as :func:`fit_other_light`, within 2 %, where the
-    colour differs between the channels). A teacher reviewer's ``Ld * Ls * Ks`` was asked whether Ld stood for Ls,
-    which its grey cases rule out."""
-    medians = _channel_ratios(submission_term, reference_term, rendered, judged)
-    if medians is None:
-        return []
-    found = []
-    for name in ("La", "Ld", "Ls"):  # another coefficient multiplied in: _other_coefficient_note's
-        colour = np.asarray(getattr(light, name), dtype=np.float64)
-        if (name not in _LIGHT_COLOURS[term] and colour.min() > 0 and np.ptp(colour) > 0.05 * colour.max()
-                and all(abs(m / colour[c] - 1) < 0.02 for c, m in enumerate(medians))):  # fmt: skip
-            found.append(f"{name} * {' * '.join(_LIGHT_COLOURS[term])}")
-    return found
+def extra_lights(light, term: str) -> list[tuple[str, np.ndarray]]:
+    """The products with another light's colour multiplied in as well (``Ld * Ls * Ks``), for :func:`fit_written`:
+    the term is then that colour times the model's, channel by channel. A teacher reviewer's ``Ld * Ls * Ks`` was
+    asked whether Ld stood for Ls, which its grey cases rule out. (Another coefficient multiplied in is
+    :func:`_other_coefficient_note`'s.)"""
+    colours = {name: np.asarray(getattr(light, name), dtype=np.float64) for name in ("La", "Ld", "Ls")}
+    return [(f"{name} * {' * '.join(_LIGHT_COLOURS[term])}", colour) for name, colour in colours.items()
+            if name not in _LIGHT_COLOURS[term] and colour.min() > 0]  # fmt: skip
 
 
 def _other_light_said(term: str, written: list[str]) -> str:
@@ -1304,23 +1289,21 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
                      "the sum (a factor or a division on ambient + diffuse + specular, or on the output).")
         found["notes"] = notes
     fitting = fitting and whole is None
-    other_lights = {}
+    written_with = {}
     for term, status in terms.items() if fitting else ():
         if status == "wrong" and term in contributions:
-            coefficient = _LIGHT_COLOURS[term][1]
-            written = [f"{light} * {coefficient}" for light in fit_other_light(
-                *contributions[term], rendered, judged, case.scene.light, term)] + fit_swizzle(
-                *contributions[term], rendered, judged, case.scene.light, case.scene.material, term) + fit_extra_factor(
-                *contributions[term], rendered, judged, case.scene.light, term)  # fmt: skip
-            if written:
-                other_lights[term] = written
-    if other_lights:
-        found["other_light"] = other_lights
-        notes += [_other_light_said(t, written) for t, written in other_lights.items()]
+            light, coefficient = case.scene.light, _LIGHT_COLOURS[term][1]
+            forms = ([(f"{name} * {coefficient}", ratio) for name, ratio in other_lights(light, term)]
+                     + swizzles(light, case.scene.material, term) + extra_lights(light, term))  # fmt: skip
+            if written := fit_written(*contributions[term], rendered, judged, forms):
+                written_with[term] = written
+    if written_with:
+        found["other_light"] = written_with
+        notes += [_other_light_said(t, written) for t, written in written_with.items()]
         found["notes"] = notes
     channels = {}
     for term, status in terms.items() if fitting else ():
-        if status == "wrong" and term in contributions and term not in other_lights:
+        if status == "wrong" and term in contributions and term not in written_with:
             light = getattr(case.scene.light, _LIGHT_COLOURS[term][0])
             if found_channels := fit_light_channel(*contributions[term], rendered, judged, light):
                 channels[term] = found_channels
@@ -1330,7 +1313,7 @@ def diagnose(case, rendered, expected: Expectation, rerender=None) -> dict:
         found["notes"] = notes
     factors = {}
     for term, status in terms.items() if fitting and case.scene.texture.is_white else ():
-        if status == "wrong" and term in contributions and term not in channels and term not in other_lights and not (
+        if status == "wrong" and term in contributions and term not in channels and term not in written_with and not (
                 term == "specular" and "specular_power" in found):  # fmt: skip
             factor = fit_term_factor(*contributions[term], rendered, judged)
             if factor is not None:

@@ -384,11 +384,11 @@ def negative_power_warnings(source: str, file: str) -> list[str]:
         close = calls.closes.get(dot.end()) if (dot := _DOT.match(code, m.end())) else None
         bare = close is not None and re.match(r"\s*[;,]", code[close + 1 : close + 64]) is not None
         assigned[m.group(1)] = assigned.get(m.group(1), True) and bare
-    dots = {name for name, bare in assigned.items() if bare}
+    dots, (_, closes) = {name for name, bare in assigned.items() if bare}, _braces(code)
     for found in re.finditer(r"\bpow\s*\(", code):
         args = calls.spans(found.end())
         if args and (calls.is_one_call(args[0], _DOT) or code[slice(*args[0])] in dots) and not _tested_positive(
-                code, calls, code[slice(*args[0])], found.start()):  # fmt: skip
+                code, calls, closes, code[slice(*args[0])], found.start()):  # fmt: skip
             line = line_of(found.start())
             warnings.append(f"{file}:{line}: pow({calls.shown(args[0])}, ...) {NEGATIVE_POWER}, which GLSL leaves undefined (Mesa gives NaN, a GPU may give anything): clamp "
                             "the base first, pow(clamp(dot(e, r), 0.0, 1.0), specular_power)")  # fmt: skip
@@ -398,7 +398,19 @@ def negative_power_warnings(source: str, file: str) -> list[str]:
 _IF, _BRACE, _ELSE = re.compile(r"\bif\s*\("), re.compile(r"[{}]"), re.compile(r"\belse\b")
 
 
-def _tested_positive(code: str, calls: _Calls, base: str, at: int) -> bool:
+def _braces(code: str) -> tuple[list[int], dict[int, int]]:
+    """Where the braces are, and each ``{`` matched to its ``}`` in one pass (a scan per block is quadratic in a
+    hostile file); an unclosed ``{`` has none."""
+    at, closes, stack = [b.start() for b in _BRACE.finditer(code)], {}, []
+    for k in at:
+        if code[k] == "{":
+            stack.append(k)
+        elif stack:
+            closes[stack.pop()] = k
+    return at, closes
+
+
+def _tested_positive(code: str, calls: _Calls, closes: dict[int, int], base: str, at: int) -> bool:
     """Whether the code at ``at`` runs only where ``base`` (its text) tested positive: inside the statement or the
     braces an ``if`` with ``base > 0`` (``>=``, or ``0 < base``) in its condition runs, or after such a test and a
     ``?`` in the same statement, or after ``base <= 0 ?`` and its ``:``. Looked for among the nearest 8 tests within
@@ -422,15 +434,7 @@ def _tested_positive(code: str, calls: _Calls, base: str, at: int) -> bool:
             continue
         body = _SPACES.match(code, calls.closes[condition.end()] + 1).end()
         if code.startswith("{", body):
-            depth, k = 0, body
-            for brace in _BRACE.finditer(code, body, body + 20000):  # at lies within 2 000 of the test
-                depth += 1 if brace.group(0) == "{" else -1
-                if depth == 0:
-                    k = brace.start()
-                    break
-            else:
-                k = len(code)
-            if body < at < k:
+            if body < at < closes.get(body, len(code)):
                 return True
         elif body <= at and ";" not in code[body:at]:
             return True
@@ -500,13 +504,7 @@ def out_parameter_warnings(source: str, file: str) -> list[str]:
         begin = max(code.rfind(";", 0, at), code.rfind("{", 0, at), code.rfind("}", 0, at)) + 1
         return not _CONDITIONAL.match(code, begin)
 
-    braces = [b.start() for b in _BRACE.finditer(code)]
-    closes, stack = {}, []  # each { matched in one pass: a scan per function is quadratic in a hostile file
-    for at in braces:
-        if code[at] == "{":
-            stack.append(at)
-        elif stack:
-            closes[stack.pop()] = at
+    braces, closes = _braces(code)
     for header in _OUT_PARAMETERS.finditer(code):
         names = re.findall(r"(?:^|,)\s*(?:(?:highp|mediump|lowp|precise)\s+)*out\s+\w+\s+(\w+)", header.group(1))
         body = header.end() - 1

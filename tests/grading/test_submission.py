@@ -1505,22 +1505,22 @@ def test_a_term_written_with_another_lights_colour_is_told_which():
 
     import numpy as np
 
-    from conformance.grading.diagnosis import _factor_said, fit_other_light
+    from conformance.grading.diagnosis import _factor_said, fit_written, other_lights
 
     rng = np.random.default_rng(2)
     ref = rng.uniform(0.05, 0.5, (2000, 3))
     judged = np.ones(2000, bool)
     light = SimpleNamespace(La=np.array([0.5, 0.4, 0.3]), Ld=np.array([0.8, 0.8, 0.8]), Ls=np.array([1.0, 0.9, 0.6]))
     sub = ref * (light.Ld / light.La)
-    assert fit_other_light(sub, ref, sub, judged, light, "ambient") == ["Ld"]
-    assert fit_other_light(ref * (light.Ls / light.Ld), ref, ref, judged, light, "diffuse") == ["Ls"]
-    assert fit_other_light(ref * 0.5, ref, ref * 0.5, judged, light, "ambient") == []  # a factor, no light's
-    assert fit_other_light(ref * rng.uniform(1.5, 2.5, ref.shape), ref, ref, judged, light, "ambient") == []
+    assert fit_written(sub, ref, sub, judged, other_lights(light, "ambient")) == ["Ld"]
+    assert fit_written(ref * (light.Ls / light.Ld), ref, ref, judged, other_lights(light, "diffuse")) == ["Ls"]
+    assert fit_written(ref * 0.5, ref, ref * 0.5, judged, other_lights(light, "ambient")) == []  # a factor, no light's
+    assert fit_written(ref * rng.uniform(1.5, 2.5, ref.shape), ref, ref, judged, other_lights(light, "ambient")) == []
     grey = SimpleNamespace(La=np.full(3, 0.5), Ld=np.full(3, 1.0), Ls=np.full(3, 1.0))
-    assert fit_other_light(ref * 0.5, ref, ref, judged, grey, "diffuse") == []  # La / Ld is one factor
+    assert fit_written(ref * 0.5, ref, ref, judged, other_lights(grey, "diffuse")) == []  # La / Ld is one factor
     assert "is it written with La instead of Ld" in _factor_said("diffuse", 0.5, 25.0, grey)
     white = SimpleNamespace(La=light.La, Ld=light.Ld, Ls=np.ones(3))
-    assert fit_other_light(ref / light.La, ref, ref, judged, white, "ambient") == []  # Ka alone, or Ls * Ka
+    assert fit_written(ref / light.La, ref, ref, judged, other_lights(white, "ambient")) == []  # Ka alone, or Ls * Ka
 
 
 def test_a_term_written_with_a_factors_channels_reordered_is_told_which():
@@ -1531,7 +1531,7 @@ def test_a_term_written_with_a_factors_channels_reordered_is_told_which():
 
     import numpy as np
 
-    from conformance.grading.diagnosis import _other_light_said, fit_swizzle
+    from conformance.grading.diagnosis import _other_light_said, fit_written, swizzles
 
     rng = np.random.default_rng(3)
     ref = rng.uniform(0.05, 0.5, (2000, 3))
@@ -1539,12 +1539,12 @@ def test_a_term_written_with_a_factors_channels_reordered_is_told_which():
     light = SimpleNamespace(La=np.full(3, 0.3), Ld=np.full(3, 0.8), Ls=np.array([0.6, 0.8, 1.0]))
     material = SimpleNamespace(Ka=np.full(3, 0.2), Kd=np.full(3, 0.7), Ks=np.array([0.9, 0.5, 0.7]))
     bgr = ref * light.Ls[[2, 1, 0]] / light.Ls
-    assert fit_swizzle(bgr, ref, bgr, judged, light, material, "specular") == ["Ls.bgr * Ks"]
+    assert fit_written(bgr, ref, bgr, judged, swizzles(light, material, "specular")) == ["Ls.bgr * Ks"]
     gbr = ref * material.Ks[[1, 2, 0]] / material.Ks
-    assert fit_swizzle(gbr, ref, gbr, judged, light, material, "specular") == ["Ls * Ks.gbr"]
-    assert fit_swizzle(ref * 0.5, ref, ref * 0.5, judged, light, material, "specular") == []  # a factor
-    assert fit_swizzle(ref * rng.uniform(0.5, 1.5, ref.shape), ref, ref, judged, light, material, "specular") == []
-    assert fit_swizzle(ref, ref, ref, judged, light, material, "diffuse") == []  # grey Ld and Kd: no order tells
+    assert fit_written(gbr, ref, gbr, judged, swizzles(light, material, "specular")) == ["Ls * Ks.gbr"]
+    assert fit_written(ref * 0.5, ref, ref * 0.5, judged, swizzles(light, material, "specular")) == []  # a factor
+    assert fit_written(ref * rng.uniform(0.5, 1.5, ref.shape), ref, ref, judged, swizzles(light, material, "specular")) == []
+    assert fit_written(ref, ref, ref, judged, swizzles(light, material, "diffuse")) == []  # grey Ld and Kd: no order tells
     said = _other_light_said("specular", ["Ls.bgr * Ks"])
     assert said == "The specular light is Ls.bgr * Ks: it is Ls * Ks, each channel its own."
     assert "Ld * Ks or Ls.bgr * Ks: it is Ls * Ks, the specular light's own colour" in _other_light_said(
@@ -1775,7 +1775,7 @@ def test_a_light_multiplied_in_as_well_is_told_so():
 
     import numpy as np
 
-    from conformance.grading.diagnosis import _factor_said, _other_light_said, fit_extra_factor
+    from conformance.grading.diagnosis import _factor_said, _other_light_said, extra_lights, fit_written
 
     grey = SimpleNamespace(La=np.full(3, 0.5), Ld=np.full(3, 0.9), Ls=np.full(3, 0.9))
     said = _factor_said("specular", 0.9, 25.0, grey)
@@ -1785,6 +1785,6 @@ def test_a_light_multiplied_in_as_well_is_told_so():
     judged = np.ones(2000, bool)
     coloured = SimpleNamespace(La=np.full(3, 0.3), Ld=np.array([1.0, 0.85, 0.7]), Ls=np.array([0.7, 0.85, 1.0]))
     sub = ref * coloured.Ld
-    assert fit_extra_factor(sub, ref, sub, judged, coloured, "specular") == ["Ld * Ls * Ks"]
-    assert fit_extra_factor(ref * 0.5, ref, ref * 0.5, judged, coloured, "specular") == []
+    assert fit_written(sub, ref, sub, judged, extra_lights(coloured, "specular")) == ["Ld * Ls * Ks"]
+    assert fit_written(ref * 0.5, ref, ref * 0.5, judged, extra_lights(coloured, "specular")) == []
     assert _other_light_said("specular", ["Ld * Ls * Ks"]) == "The specular light is Ld * Ls * Ks: it is Ls * Ks."
