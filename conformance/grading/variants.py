@@ -466,6 +466,14 @@ MISTAKES = [
     Variant("matrix-transposed", "the transpose of MVP is applied (vector * matrix)", "multiply matrix * vector: MVP * vec4(vs_in_pos, 1)", transposed_mvp=True, terms=()),
 ]  # fmt: skip
 
+def _highlight_bound(x: np.ndarray, ndl: np.ndarray, x_moved: np.ndarray, ndl_moved: np.ndarray, s: float) -> np.ndarray:
+    """How far the guarded highlight ``pow(x, s)`` (0 where ``ndl <= 0``) may move where ``x = dot(e, r)`` moves by
+    up to ``x_moved`` and ``ndl`` by up to ``ndl_moved``: to ``pow(x + x_moved, s)`` where the light is in front,
+    the whole of it where the guard may flip, nothing where the light is firmly behind (no highlight either way)."""
+    spec = np.power(np.minimum(x + x_moved, 1.0), s) - np.where(ndl > ndl_moved, np.power(x, s), 0.0)
+    return np.where(ndl >= -ndl_moved, spec, 0.0)
+
+
 def derivative_normal_tolerance(scene: Scene, exact: Expectation) -> np.ndarray:
     """What flat shading's face normal costs when a shader takes it per pixel as ``normalize(cross(dFdx(p),
     dFdy(p)))`` (lighting still at the provoking vertex): the same value as the lab's in exact arithmetic.
@@ -506,8 +514,7 @@ def derivative_normal_tolerance(scene: Scene, exact: Expectation) -> np.ndarray:
     ndl = np.sum(l * n, axis=1)
     x = np.clip(np.sum(e * reflect(-l, n), axis=1), 0.0, 1.0)
     s = m.specular_power
-    spec = np.power(np.minimum(x + 4 * dn, 1.0), s) - np.where(ndl > dn, np.power(x, s), 0.0)
-    spec = np.where(ndl >= -dn, spec, 0.0)  # the light firmly behind: no highlight either way
+    spec = _highlight_bound(x, ndl, 4 * dn, dn, s)
     brightest = 1.0 if scene.texture.is_white else float(np.max(scene.texture.texels))
     widen[r.pix] = brightest * (np.asarray(light.Ld) * m.Kd * dn[:, None] + np.asarray(light.Ls) * m.Ks * spec[:, None])
     return widen.reshape(H, W, 3)
@@ -555,8 +562,7 @@ def view_space_tolerance(scene: Scene, exact: Expectation) -> np.ndarray:
         if np.any(m.Ks):
             x = np.clip(np.sum(e * reflect(-l, n), axis=1), 0.0, 1.0)
             s = m.specular_power
-            spec = np.power(np.minimum(x + 2 * dl, 1.0), s) - np.where(ndl > dl, np.power(x, s), 0.0)
-            bound = bound + np.asarray(light.Ls) * m.Ks * np.where(ndl >= -dl, spec, 0.0)[:, None]
+            bound = bound + np.asarray(light.Ls) * m.Ks * _highlight_bound(x, ndl, 2 * dl, dl, s)[:, None]
         worst = np.maximum(worst, bound)
     widen[r.pix] = (1.0 if scene.texture.is_white else float(np.max(scene.texture.texels))) * worst
     return widen.reshape(H, W, 3)
